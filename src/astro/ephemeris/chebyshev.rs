@@ -1,0 +1,161 @@
+//! Type-2 Chebyshev segments (SPK type 2 positions, binary PCK type 2 Euler angles).
+//!
+//! A segment is N records of equal length INTLEN starting at INIT; each record holds its
+//! midpoint, its half-length and `ncoef` coefficients for each of three components. The last
+//! four words of the array are INIT, INTLEN, RSIZE, N.
+
+use super::daf::DafError;
+
+#[derive(Clone, Debug)]
+pub struct ChebyshevSegment {
+    /// Coverage from the segment summary, TDB seconds past J2000.
+    pub start_s: f64,
+    pub end_s: f64,
+    pub init_s: f64,
+    pub interval_s: f64,
+    pub record_words: usize,
+    pub n_records: usize,
+    pub n_coefficients: usize,
+    /// All records, back to back.
+    pub records: Vec<f64>,
+}
+
+impl ChebyshevSegment {
+    /// Builds a segment from its DAF array (records followed by the four directory words).
+    pub fn from_array(start_s: f64, end_s: f64, words: Vec<f64>) -> Result<Self, DafError> {
+        if words.len() < 4 {
+            return Err(DafError::Malformed("type-2 segment shorter than its directory".into()));
+        }
+        let dir = &words[words.len() - 4..];
+        let (init_s, interval_s, rsize, n) = (dir[0], dir[1], dir[2], dir[3]);
+        let valid = interval_s > 0.0
+            && rsize >= 5.0
+            && rsize.fract() == 0.0
+            && n >= 1.0
+            && n.fract() == 0.0
+            && ((rsize as usize - 2) % 3 == 0);
+        if !valid {
+            return Err(DafError::Malformed(format!(
+                "type-2 directory INIT={init_s} INTLEN={interval_s} RSIZE={rsize} N={n}"
+            )));
+        }
+        let record_words = rsize as usize;
+        let n_records = n as usize;
+        if record_words * n_records + 4 != words.len() {
+            return Err(DafError::Malformed(format!(
+                "type-2 segment has {} words, directory says {}×{}+4",
+                words.len(),
+                n_records,
+                record_words
+            )));
+        }
+        let mut records = words;
+        records.truncate(record_words * n_records);
+        Ok(Self {
+            start_s,
+            end_s,
+            init_s,
+            interval_s,
+            record_words,
+            n_records,
+            n_coefficients: (record_words - 2) / 3,
+            records,
+        })
+    }
+
+    pub fn covers(&self, t_s: f64) -> bool {
+        t_s >= self.start_s && t_s <= self.end_s
+    }
+
+    #[inline]
+    fn record(&self, t_s: f64) -> &[f64] {
+        // The last record also serves its own end point.
+        let idx = ((t_s - self.init_s) / self.interval_s).floor();
+        let idx = if idx < 0.0 { 0 } else { (idx as usize).min(self.n_records - 1) };
+        &self.records[idx * self.record_words..(idx + 1) * self.record_words]
+    }
+
+    /// The three components at `t_s` (caller has checked coverage).
+    #[inline]
+    pub fn value(&self, t_s: f64) -> [f64; 3] {
+        let rec = self.record(t_s);
+        let x = (t_s - rec[0]) / rec[1];
+        let n = self.n_coefficients;
+        let c = &rec[2..];
+        // Clenshaw's recurrence, three components at once.
+        let (mut b1, mut b2) = ([0.0f64; 3], [0.0f64; 3]);
+        let two_x = 2.0 * x;
+        for k in (1..n).rev() {
+            for j in 0..3 {
+                let b0 = c[j * n + k] + two_x * b1[j] - b2[j];
+                b2[j] = b1[j];
+                b1[j] = b0;
+            }
+        }
+        [
+            c[0] + x * b1[0] - b2[0],
+            c[n] + x * b1[1] - b2[1],
+            c[2 * n] + x * b1[2] - b2[2],
+        ]
+    }
+
+    /// Components and their time derivatives (per second) at `t_s`.
+    #[inline]
+    pub fn value_and_rate(&self, t_s: f64) -> ([f64; 3], [f64; 3]) {
+        let rec = self.record(t_s);
+        let radius = rec[1];
+        let x = (t_s - rec[0]) / radius;
+        let n = self.n_coefficients;
+        let c = &rec[2..];
+        let mut p = [0.0f64; 3];
+        let mut dp = [0.0f64; 3];
+        // T_k and T_k' by the three-term recurrences.
+        let (mut t_prev, mut t_cur) = (1.0, x);
+        let (mut d_prev, mut d_cur) = (0.0, 1.0);
+        for j in 0..3 {
+            p[j] = c[j * n];
+        }
+        if n > 1 {
+            for j in 0..3 {
+                p[j] += c[j * n + 1] * t_cur;
+                dp[j] += c[j * n + 1] * d_cur;
+            }
+        }
+        for k in 2..n {
+            let t_next = 2.0 * x * t_cur - t_prev;
+            let d_next = 2.0 * t_cur + 2.0 * x * d_cur - d_prev;
+            for j in 0..3 {
+                p[j] += c[j * n + k] * t_next;
+                dp[j] += c[j * n + k] * d_next;
+            }
+            t_prev = t_cur;
+            t_cur = t_next;
+            d_prev = d_cur;
+            d_cur = d_next;
+        }
+        for d in dp.iter_mut() {
+            *d /= radius;
+        }
+        (p, dp)
+    }
+
+    /// The records overlapping `[from_s, to_s]`, as a new segment array (records + directory)
+    /// with its coverage. Coefficients are copied bit for bit.
+    pub fn subset(&self, from_s: f64, to_s: f64) -> Option<(f64, f64, Vec<f64>)> {
+        let lo = from_s.max(self.start_s);
+        let hi = to_s.min(self.end_s);
+        if lo > hi {
+            return None;
+        }
+        let first = (((lo - self.init_s) / self.interval_s).floor().max(0.0) as usize).min(self.n_records - 1);
+        let last = (((hi - self.init_s) / self.interval_s).floor().max(0.0) as usize).min(self.n_records - 1);
+        let mut words =
+            self.records[first * self.record_words..(last + 1) * self.record_words].to_vec();
+        let init = self.init_s + first as f64 * self.interval_s;
+        let n = last - first + 1;
+        words.extend_from_slice(&[init, self.interval_s, self.record_words as f64, n as f64]);
+        let start = init.max(self.start_s);
+        let end = (init + n as f64 * self.interval_s).min(self.end_s);
+        Some((start, end, words))
+    }
+}

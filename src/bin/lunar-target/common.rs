@@ -1,0 +1,75 @@
+//! Options shared by the subcommands.
+
+use anyhow::{Context, Result};
+use clap::{Args, ValueEnum};
+use lunar_targeting::astro::EpochTdb;
+use lunar_targeting::astro::ephemeris::{AnalyticMoonSun, CircularEarthMoon, Ephemeris, KernelSet};
+use nalgebra::Vector3;
+use serde_json::{Value, json};
+use std::path::PathBuf;
+use std::sync::Arc;
+
+#[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
+pub enum EphemerisModel {
+    /// JPL DE421 (embedded 2000–2050 subset unless --spk is given).
+    De421,
+    /// Montenbruck & Gill low-precision Moon/Sun series.
+    Analytic,
+    /// Circular Earth–Moon model of the CRTBP (no Sun).
+    Circular,
+}
+
+#[derive(Args, Clone, Debug)]
+pub struct EphemerisArgs {
+    #[arg(long, value_enum, default_value_t = EphemerisModel::De421)]
+    pub ephemeris: EphemerisModel,
+    /// A type-2 SPK to use instead of the embedded DE421 subset.
+    #[arg(long)]
+    pub spk: Option<PathBuf>,
+    /// A binary PCK with lunar PA librations (used with --spk).
+    #[arg(long)]
+    pub pck: Option<PathBuf>,
+    /// A frame kernel defining the lunar ME frame relative to PA (used with --pck).
+    #[arg(long)]
+    pub frame_kernel: Option<PathBuf>,
+}
+
+impl EphemerisArgs {
+    pub fn load(&self) -> Result<Arc<dyn Ephemeris>> {
+        Ok(match self.ephemeris {
+            EphemerisModel::De421 => match &self.spk {
+                Some(spk) => Arc::new(
+                    KernelSet::load(spk, self.pck.as_deref(), self.frame_kernel.as_deref())
+                        .with_context(|| format!("loading {}", spk.display()))?,
+                ),
+                None => KernelSet::embedded_de421(),
+            },
+            EphemerisModel::Analytic => Arc::new(AnalyticMoonSun),
+            EphemerisModel::Circular => Arc::new(CircularEarthMoon::default()),
+        })
+    }
+}
+
+pub fn parse_epoch(text: &str) -> Result<EpochTdb> {
+    EpochTdb::parse(text).with_context(|| format!("epoch {text:?}"))
+}
+
+pub fn parse_vec3(text: &str, what: &str) -> Result<Vector3<f64>> {
+    let parts: Vec<f64> = text
+        .split(',')
+        .map(|p| p.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .with_context(|| format!("{what}: expected three comma-separated numbers, got {text:?}"))?;
+    if parts.len() != 3 || parts.iter().any(|x| !x.is_finite()) {
+        anyhow::bail!("{what}: expected three finite numbers, got {text:?}");
+    }
+    Ok(Vector3::new(parts[0], parts[1], parts[2]))
+}
+
+pub fn epoch_json(t: EpochTdb) -> Value {
+    json!({ "tdb_iso": t.iso_tdb(), "utc_iso": t.iso_utc(), "tdb_s_past_j2000": t.tdb_seconds() })
+}
+
+pub fn vec_json(v: &Vector3<f64>) -> Value {
+    json!([v.x, v.y, v.z])
+}

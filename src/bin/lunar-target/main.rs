@@ -1,0 +1,54 @@
+//! `lunar-target`: the command-line face of the engine.
+//!
+//! Each subcommand prints a human-readable report, or JSON with `--json` (units in key names,
+//! epochs both as ISO strings and as TDB seconds past J2000).
+
+mod common;
+mod ephem;
+mod integrators;
+mod propagate;
+mod svg;
+
+use clap::{Parser, Subcommand};
+
+#[derive(Parser)]
+#[command(name = "lunar-target", version, about = "Translunar targeting engine: ephemerides, frames, propagation")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// State of a body relative to a centre at an epoch (ICRF axes).
+    Ephem(ephem::EphemArgs),
+    /// Rotation matrix between two frames at an epoch.
+    Frame(ephem::FrameArgs),
+    /// Propagate a state to a stop condition.
+    Propagate(propagate::PropagateArgs),
+    /// Write the small DE421 kernel subset the binary embeds.
+    EphemSubset(ephem::SubsetArgs),
+    /// Error of the analytic Moon/Sun model against DE421 over a span.
+    EphemAccuracy(ephem::AccuracyArgs),
+    /// Error versus work of every integrator on the Earth–Moon two-body problem (seed-000 Figs. 4–8).
+    Integrators(integrators::IntegratorsArgs),
+}
+
+fn main() -> std::process::ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Ephem(a) => ephem::run_ephem(a),
+        Command::Frame(a) => ephem::run_frame(a),
+        Command::Propagate(a) => propagate::run(a),
+        Command::EphemSubset(a) => ephem::run_subset(a),
+        Command::EphemAccuracy(a) => ephem::run_accuracy(a),
+        Command::Integrators(a) => integrators::run(a),
+    };
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}

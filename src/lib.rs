@@ -1,0 +1,2 @@
+pub mod astro;
+pub mod propagate;
