@@ -89,7 +89,12 @@ impl AnalyticMoonSun {
         let t = D1::variable(t_s / SECONDS_PER_CENTURY, 0);
         let m = Self::angle(357.525_6, 35_999.049, t);
         let two_m = m * D1::constant(2.0);
-        let lon = m + 282.94 * DEG + m.sin() * (6_892.0 * ARCSEC) + two_m.sin() * (72.0 * ARCSEC);
+        // Longitude of the Sun's perigee referred to the J2000 equinox, 282.94° + 0.3233° T.
+        // Montenbruck & Gill hold it constant; over 2000–2050 that drifts 0.16° (measured
+        // against DE421), so we keep the secular term (Simon et al. 1994: ϖ = 102.937° +
+        // 0.3233° T heliocentric, J2000 frame).
+        let perigee = Self::angle(282.94, 0.3233, t);
+        let lon = m + perigee + m.sin() * (6_892.0 * ARCSEC) + two_m.sin() * (72.0 * ARCSEC);
         let r = (m.cos() * -2.499 + two_m.cos() * -0.021 + 149.619) * 1.0e6;
         let per_s = |x: D1| D1 { value: x.value, partials: [x.partials[0] / SECONDS_PER_CENTURY] };
         ecliptic_to_equator(per_s(r), per_s(lon), D1::constant(0.0))
