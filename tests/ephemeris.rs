@@ -22,15 +22,20 @@ fn shared(name: &str) -> PathBuf {
 fn full_kernels() -> &'static KernelSet {
     static SET: OnceLock<KernelSet> = OnceLock::new();
     SET.get_or_init(|| {
-        KernelSet::load(&shared("de421.bsp"), Some(&shared("moon_pa_de421_1900-2050.bpc")), Some(&shared("moon_080317.tf")))
-            .expect("full DE421 kernels in ../shared/ephemeris")
+        KernelSet::load(
+            &shared("de421.bsp"),
+            Some(&shared("moon_pa_de421_1900-2050.bpc")),
+            Some(&shared("moon_080317.tf")),
+        )
+        .expect("full DE421 kernels in ../shared/ephemeris")
     })
 }
 
 fn almanac() -> &'static Almanac {
     static A: OnceLock<Almanac> = OnceLock::new();
     A.get_or_init(|| {
-        let fk = anise::naif::kpl::parser::convert_fk(shared("moon_080317.tf"), false).expect("anise reads the frame kernel");
+        let fk = anise::naif::kpl::parser::convert_fk(shared("moon_080317.tf"), false)
+            .expect("anise reads the frame kernel");
         Almanac::new(shared("de421.bsp").to_str().unwrap())
             .and_then(|a| a.load(shared("moon_pa_de421_1900-2050.bpc").to_str().unwrap()))
             .expect("anise loads DE421")
@@ -51,7 +56,12 @@ fn geocentric_moon_2000_01_11_matches_spice_to_a_millimetre() {
     for eph in [&*KernelSet::embedded_de421(), full_kernels()] {
         let s = eph.state(Body::Moon, Body::Earth, epoch("2000-01-11T12:00:00 TDB")).unwrap();
         // The oracle is printed to 1e-6 km; the agreement is at that rounding.
-        assert!((s.position_km - r_spice).norm() < 1e-6, "{}: Δr = {:e} km", eph.name(), (s.position_km - r_spice).norm());
+        assert!(
+            (s.position_km - r_spice).norm() < 1e-6,
+            "{}: Δr = {:e} km",
+            eph.name(),
+            (s.position_km - r_spice).norm()
+        );
         assert!((s.velocity_km_s - v_spice).norm() < 1e-9, "Δv = {:e} km/s", (s.velocity_km_s - v_spice).norm());
     }
 }

@@ -2,12 +2,12 @@
 //! < 1e-7, issue 2 / digest §9 item 5), the zonal field agrees with seed-000 Eqs. (3)–(4), and
 //! the SRP magnitude matches seed-001 Table 6.1.
 
+use lunar_targeting::astro::EpochTdb;
 use lunar_targeting::astro::constants::de421;
 use lunar_targeting::astro::ephemeris::{AnalyticMoonSun, KernelSet};
 use lunar_targeting::astro::forces::{
     Centre, Crtbp, Dynamics, EphemerisGravity, SolarRadiationPressure, TwoBody, ZonalHarmonics,
 };
-use lunar_targeting::astro::EpochTdb;
 use nalgebra::{Matrix3, Vector3};
 use std::sync::Arc;
 
@@ -34,7 +34,10 @@ fn assert_jacobians(model: &dyn Dynamics, t: f64, r: Vector3<f64>, v: Vector3<f6
     let fd_v = fd_jacobian(&|x| model.acceleration(t, &r, x).unwrap(), &v, 1e-4);
     let scale = jac.d_accel_d_velocity.norm().max(1e-30);
     let rel_v = (jac.d_accel_d_velocity - fd_v).norm() / scale;
-    assert!(jac.d_accel_d_velocity.norm() == 0.0 && fd_v.norm() == 0.0 || rel_v < 1e-7, "{label}: ∂a/∂v relative error {rel_v:e}");
+    assert!(
+        jac.d_accel_d_velocity.norm() == 0.0 && fd_v.norm() == 0.0 || rel_v < 1e-7,
+        "{label}: ∂a/∂v relative error {rel_v:e}"
+    );
 }
 
 fn t_2024() -> f64 {
@@ -54,7 +57,10 @@ fn point_mass_third_body_zonal_and_srp_gradients_match_central_differences() {
     let models: Vec<(EphemerisGravity, &str)> = vec![
         (EphemerisGravity::earth_moon_sun(eph.clone()), "Earth+Moon+Sun"),
         (EphemerisGravity::earth_moon_sun(eph.clone()).with_earth_zonal(ZonalHarmonics::earth_egm96()), "+J2-J4"),
-        (EphemerisGravity::earth_moon_sun(eph.clone()).with_earth_zonal(ZonalHarmonics::earth_j2_seed001()), "+J2 (seed-001)"),
+        (
+            EphemerisGravity::earth_moon_sun(eph.clone()).with_earth_zonal(ZonalHarmonics::earth_j2_seed001()),
+            "+J2 (seed-001)",
+        ),
         (EphemerisGravity::earth_moon_sun(eph.clone()).with_srp(SolarRadiationPressure::seed001_example()), "+SRP"),
         (EphemerisGravity::earth_moon_sun(Arc::new(AnalyticMoonSun)), "analytic ephemeris"),
     ];
@@ -64,7 +70,9 @@ fn point_mass_third_body_zonal_and_srp_gradients_match_central_differences() {
         }
     }
     // Moon-centred, with the Earth as third body and Earth J2 evaluated at r − r_ME.
-    let moon_centred = EphemerisGravity::earth_moon_sun(eph.clone()).with_centre(Centre::Moon).with_earth_zonal(ZonalHarmonics::earth_egm96());
+    let moon_centred = EphemerisGravity::earth_moon_sun(eph.clone())
+        .with_centre(Centre::Moon)
+        .with_earth_zonal(ZonalHarmonics::earth_egm96());
     for r in [Vector3::new(1837.0, 0.0, 0.0), Vector3::new(-5000.0, 8000.0, 12000.0)] {
         assert_jacobians(&moon_centred, t_2024(), r, v, "Moon-centred");
     }
@@ -76,7 +84,13 @@ fn crtbp_and_two_body_gradients_match_central_differences() {
     for r in [Vector3::new(100_000.0, 20_000.0, 3_000.0), Vector3::new(381_569.9, -1_000.0, 200.0)] {
         assert_jacobians(&c, 0.0, r, Vector3::new(0.3, -1.1, 0.05), "CRTBP");
     }
-    assert_jacobians(&TwoBody { gm_km3_s2: 398600.0 }, 0.0, Vector3::new(7000.0, 100.0, -300.0), Vector3::zeros(), "two-body");
+    assert_jacobians(
+        &TwoBody { gm_km3_s2: 398600.0 },
+        0.0,
+        Vector3::new(7000.0, 100.0, -300.0),
+        Vector3::zeros(),
+        "two-body",
+    );
 }
 
 /// seed-000 Eqs. (3)–(4): radial and transverse zonal accelerations in terms of the co-latitude
@@ -87,7 +101,9 @@ fn zonal_field_matches_seed000_equations_3_and_4() {
     let z = ZonalHarmonics::earth_egm96();
     let (mu, re) = (z.gm_km3_s2, z.reference_radius_km);
     let [j2, j3, j4] = z.j;
-    for (r_km, colat_deg, lon_deg) in [(6678.0, 30.0, 10.0), (7000.0, 73.2, 200.0), (12000.0, 150.0, -40.0), (6800.0, 16.8, 0.0)] {
+    for (r_km, colat_deg, lon_deg) in
+        [(6678.0, 30.0, 10.0), (7000.0, 73.2, 200.0), (12000.0, 150.0, -40.0), (6800.0, 16.8, 0.0)]
+    {
         let phi = f64::to_radians(colat_deg);
         let lam = f64::to_radians(lon_deg);
         let r_hat = Vector3::new(phi.sin() * lam.cos(), phi.sin() * lam.sin(), phi.cos());
@@ -100,13 +116,26 @@ fn zonal_field_matches_seed000_equations_3_and_4() {
         let p3 = 0.5 * (5.0 * c * c * c - 3.0 * c);
         let p4 = (35.0 * c.powi(4) - 30.0 * c * c + 3.0) / 8.0;
         // Eq. (3) without its leading point-mass term.
-        let a_r = -mu / (r_km * r_km) * (-3.0 * j2 * q * q * p2 - 4.0 * j3 * q.powi(3) * p3 - 5.0 * j4 * q.powi(4) * p4);
+        let a_r =
+            -mu / (r_km * r_km) * (-3.0 * j2 * q * q * p2 - 4.0 * j3 * q.powi(3) * p3 - 5.0 * j4 * q.powi(4) * p4);
         // Eq. (4), corrected J4 factor; a_t is along increasing co-latitude.
-        let a_t = 3.0 * mu / (r_km * r_km) * q * q * phi.sin() * c
+        let a_t = 3.0 * mu / (r_km * r_km)
+            * q
+            * q
+            * phi.sin()
+            * c
             * (j2 + 0.5 * j3 * q / c * (5.0 * c * c - 1.0) + 5.0 / 6.0 * j4 * q * q * (7.0 * c * c - 3.0));
         let scale = mu / (r_km * r_km) * j2 * q * q;
-        assert!((a.dot(&r_hat) - a_r).abs() < 1e-9 * scale, "radial at r={r_km}, φ={colat_deg}: {} vs {a_r}", a.dot(&r_hat));
-        assert!((a.dot(&phi_hat) - a_t).abs() < 1e-9 * scale, "transverse at r={r_km}, φ={colat_deg}: {} vs {a_t}", a.dot(&phi_hat));
+        assert!(
+            (a.dot(&r_hat) - a_r).abs() < 1e-9 * scale,
+            "radial at r={r_km}, φ={colat_deg}: {} vs {a_r}",
+            a.dot(&r_hat)
+        );
+        assert!(
+            (a.dot(&phi_hat) - a_t).abs() < 1e-9 * scale,
+            "transverse at r={r_km}, φ={colat_deg}: {} vs {a_t}",
+            a.dot(&phi_hat)
+        );
         // Zonal: no east–west component.
         assert!(a.dot(&r_hat.cross(&phi_hat)).abs() < 1e-12 * scale);
     }

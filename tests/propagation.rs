@@ -58,7 +58,8 @@ fn kepler_orbit_closes_after_one_period() {
     let (_, _, period) = kepler_setup();
     // seed-000 quotes "approximately 27.48 days" for its DE405 state at 2010-01-01.
     assert!((period / 86400.0 - 27.48).abs() < 0.3, "period {} d", period / 86400.0);
-    let (e853, n853) = position_error_after_one_period(Method::Dop853, IntegratorOptions::adaptive(Method::Dop853, 1e-12));
+    let (e853, n853) =
+        position_error_after_one_period(Method::Dop853, IntegratorOptions::adaptive(Method::Dop853, 1e-12));
     let (e45, _) = position_error_after_one_period(Method::Dopri5, IntegratorOptions::adaptive(Method::Dopri5, 1e-12));
     eprintln!("DOP853 rtol 1e-12: {:.3e} m with {n853} evaluations; DOPRI5: {:.3e} m", e853 * 1e3, e45 * 1e3);
     assert!(e853 < 1e-3, "DOP853 closes to {e853} km");
@@ -69,7 +70,13 @@ fn kepler_orbit_closes_after_one_period() {
 #[test]
 fn fixed_step_methods_converge_at_their_order() {
     let (_, _, period) = kepler_setup();
-    for (method, steps) in [(Method::Rk1, 200_000.0), (Method::Rk2, 8_000.0), (Method::Rk3, 2_000.0), (Method::Rk4, 500.0), (Method::Rk5, 400.0)] {
+    for (method, steps) in [
+        (Method::Rk1, 200_000.0),
+        (Method::Rk2, 8_000.0),
+        (Method::Rk3, 2_000.0),
+        (Method::Rk4, 500.0),
+        (Method::Rk5, 400.0),
+    ] {
         let coarse = position_error_after_one_period(method, IntegratorOptions::fixed(method, period / steps)).0;
         let fine = position_error_after_one_period(method, IntegratorOptions::fixed(method, period / (2.0 * steps))).0;
         let observed = (coarse / fine).log2();
@@ -101,7 +108,8 @@ impl Forced {
             let a = x0[i] - k;
             let b = x0[3 + i] / self.w0;
             y[i] = a * (self.w0 * t).cos() + b * (self.w0 * t).sin() + k * (self.w * t).cos();
-            y[3 + i] = -a * self.w0 * (self.w0 * t).sin() + b * self.w0 * (self.w0 * t).cos() - k * self.w * (self.w * t).sin();
+            y[3 + i] = -a * self.w0 * (self.w0 * t).sin() + b * self.w0 * (self.w0 * t).cos()
+                - k * self.w * (self.w * t).sin();
         }
         y
     }
@@ -150,9 +158,18 @@ fn crtbp_jacobi_constant_is_conserved() {
     let c = Crtbp::default();
     let r = Vector3::new(c.moon_position_km().x + 1738.0 + 100.0, 0.0, 0.0);
     let v = Vector3::new(0.0, -2.56296, 0.0);
-    let sol = propagate_state(&c, 0.0, &v6(r, v), 3.0 * 86400.0, &IntegratorOptions::adaptive(Method::Dop853, 1e-12), &mut []).unwrap();
+    let sol = propagate_state(
+        &c,
+        0.0,
+        &v6(r, v),
+        3.0 * 86400.0,
+        &IntegratorOptions::adaptive(Method::Dop853, 1e-12),
+        &mut [],
+    )
+    .unwrap();
     let c0 = c.jacobi_constant(&r, &v);
-    let c1 = c.jacobi_constant(&Vector3::new(sol.y[0], sol.y[1], sol.y[2]), &Vector3::new(sol.y[3], sol.y[4], sol.y[5]));
+    let c1 =
+        c.jacobi_constant(&Vector3::new(sol.y[0], sol.y[1], sol.y[2]), &Vector3::new(sol.y[3], sol.y[4], sol.y[5]));
     assert!(((c1 - c0) / c0).abs() < 1e-10, "ΔC/C = {:e}", (c1 - c0) / c0);
 }
 
@@ -191,7 +208,15 @@ fn perilune_event_on_a_hyperbolic_flyby_matches_the_closed_form() {
     let t_to_peri = -(e * f.sinh() - f) / n;
     let mut peri = Perilune { moon: MoonLocation::Origin, terminal: true };
     let mut evs: [&mut dyn EventFunction; 1] = [&mut peri];
-    let sol = propagate_state(&TwoBody { gm_km3_s2: mu }, 0.0, &v6(pos, vel), 10.0 * 86400.0, &IntegratorOptions::adaptive(Method::Dop853, 1e-12), &mut evs).unwrap();
+    let sol = propagate_state(
+        &TwoBody { gm_km3_s2: mu },
+        0.0,
+        &v6(pos, vel),
+        10.0 * 86400.0,
+        &IntegratorOptions::adaptive(Method::Dop853, 1e-12),
+        &mut evs,
+    )
+    .unwrap();
     assert_eq!(sol.stopped_by_event, Some(0));
     let r_found = sol.y.fixed_rows::<3>(0).norm();
     assert!((sol.t_s - t_to_peri).abs() < 1e-6, "perilune at {} s, closed form {t_to_peri} s", sol.t_s);
@@ -222,9 +247,17 @@ fn translunar_perilune_event_is_a_minimum_of_moon_distance() {
     let model = EphemerisGravity::earth_moon_sun(de.clone());
     let (t0, y0) = translunar_state();
     let mut peri = Perilune { moon: MoonLocation::Ephemeris(de.as_ref()), terminal: true };
-    let mut soi = MoonDistance { moon: MoonLocation::Ephemeris(de.as_ref()), radius_km: 66_000.0, direction: Crossing::Falling, terminal: false, label: "soi".into() };
+    let mut soi = MoonDistance {
+        moon: MoonLocation::Ephemeris(de.as_ref()),
+        radius_km: 66_000.0,
+        direction: Crossing::Falling,
+        terminal: false,
+        label: "soi".into(),
+    };
     let mut evs: [&mut dyn EventFunction; 2] = [&mut peri, &mut soi];
-    let (sol, traj) = propagate_state_recorded(&model, t0, &y0, t0 + 10.0 * 86400.0, &IntegratorOptions::default(), &mut evs).unwrap();
+    let (sol, traj) =
+        propagate_state_recorded(&model, t0, &y0, t0 + 10.0 * 86400.0, &IntegratorOptions::default(), &mut evs)
+            .unwrap();
     assert_eq!(sol.stopped_by_event, Some(0), "events: {:?}", sol.events.iter().map(|e| &e.name).collect::<Vec<_>>());
     let dist = |t: f64| {
         let y = traj.at(t).unwrap();
@@ -239,7 +272,12 @@ fn translunar_perilune_event_is_a_minimum_of_moon_distance() {
     assert_eq!(entry.name, "soi");
     let m = de.state(Body::Moon, Body::Earth, EpochTdb::from_tdb_seconds(entry.t_s).unwrap()).unwrap().position_km;
     assert!(((Vector3::new(entry.y[0], entry.y[1], entry.y[2]) - m).norm() - 66_000.0).abs() < 1e-5);
-    eprintln!("perilune {rp:.3} km after {:.3} d, {} steps, {} evaluations", (sol.t_s - t0) / 86400.0, sol.stats.accepted_steps, sol.stats.function_evaluations);
+    eprintln!(
+        "perilune {rp:.3} km after {:.3} d, {} steps, {} evaluations",
+        (sol.t_s - t0) / 86400.0,
+        sol.stats.accepted_steps,
+        sol.stats.function_evaluations
+    );
 }
 
 /// Φ from the variational equations equals central differences of propagated states
@@ -272,7 +310,13 @@ fn stm_matches_finite_differences_of_propagated_states() {
 fn plane_crossing_event_both_directions() {
     let c = Crtbp::default();
     let x0 = V6::from([c.moon_position_km().x + 1838.0, 0.0, 0.0, 0.0, -2.56296, 0.0]);
-    let mut cross = PlaneCrossing { normal: Vector3::y(), point_km: Vector3::zeros(), direction: Crossing::Either, terminal: true, label: "x-axis".into() };
+    let mut cross = PlaneCrossing {
+        normal: Vector3::y(),
+        point_km: Vector3::zeros(),
+        direction: Crossing::Either,
+        terminal: true,
+        label: "x-axis".into(),
+    };
     let mut evs: [&mut dyn EventFunction; 1] = [&mut cross];
     // Starting on the axis (g = 0) does not count; the next crossing does.
     let sol = propagate_state(&c, 0.0, &x0, 8.0 * 86400.0, &IntegratorOptions::default(), &mut evs).unwrap();
@@ -286,14 +330,21 @@ fn bad_integrator_input_is_a_named_error() {
     let d = TwoBody { gm_km3_s2: 398600.0 };
     let y0 = V6::from([7000.0, 0.0, 0.0, 0.0, 7.5, 0.0]);
     let nan = V6::from([f64::NAN, 0.0, 0.0, 0.0, 7.5, 0.0]);
-    assert!(matches!(propagate_state(&d, 0.0, &nan, 10.0, &IntegratorOptions::default(), &mut []), Err(IntegrationError::NonFiniteInput)));
+    assert!(matches!(
+        propagate_state(&d, 0.0, &nan, 10.0, &IntegratorOptions::default(), &mut []),
+        Err(IntegrationError::NonFiniteInput)
+    ));
     let bad = IntegratorOptions { relative_tolerance: -1.0, ..IntegratorOptions::default() };
     assert!(matches!(propagate_state(&d, 0.0, &y0, 10.0, &bad, &mut []), Err(IntegrationError::InvalidOption(_))));
     let few = IntegratorOptions { max_steps: 3, ..IntegratorOptions::default() };
-    assert!(matches!(propagate_state(&d, 0.0, &y0, 86400.0, &few, &mut []), Err(IntegrationError::TooManySteps { .. })));
+    assert!(matches!(
+        propagate_state(&d, 0.0, &y0, 86400.0, &few, &mut []),
+        Err(IntegrationError::TooManySteps { .. })
+    ));
     // Out of ephemeris coverage mid-flight surfaces the ephemeris error.
     let m = EphemerisGravity::earth_moon_sun(KernelSet::embedded_de421());
     let t_late = EpochTdb::parse("2049-12-31T00:00:00 TDB").unwrap().tdb_seconds();
-    let err = propagate_state(&m, t_late, &y0, t_late + 5.0 * 86400.0, &IntegratorOptions::default(), &mut []).unwrap_err();
+    let err =
+        propagate_state(&m, t_late, &y0, t_late + 5.0 * 86400.0, &IntegratorOptions::default(), &mut []).unwrap_err();
     assert!(err.to_string().contains("outside the coverage"), "{err}");
 }

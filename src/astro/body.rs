@@ -15,13 +15,8 @@ pub enum Body {
 }
 
 impl Body {
-    pub const ALL: [Body; 5] = [
-        Body::SolarSystemBarycenter,
-        Body::Sun,
-        Body::EarthMoonBarycenter,
-        Body::Earth,
-        Body::Moon,
-    ];
+    pub const ALL: [Body; 5] =
+        [Body::SolarSystemBarycenter, Body::Sun, Body::EarthMoonBarycenter, Body::Earth, Body::Moon];
 
     pub fn naif_id(self) -> i32 {
         match self {

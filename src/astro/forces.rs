@@ -34,7 +34,12 @@ pub trait Dynamics: Send + Sync {
     /// `t_s` is the integrator's independent variable: TDB seconds past J2000 for ephemeris
     /// models, seconds past the model epoch for the CRTBP.
     fn acceleration(&self, t_s: f64, r: &Vector3<f64>, v: &Vector3<f64>) -> Result<Vector3<f64>, DynamicsError>;
-    fn acceleration_jacobian(&self, t_s: f64, r: &Vector3<f64>, v: &Vector3<f64>) -> Result<AccelerationJacobian, DynamicsError>;
+    fn acceleration_jacobian(
+        &self,
+        t_s: f64,
+        r: &Vector3<f64>,
+        v: &Vector3<f64>,
+    ) -> Result<AccelerationJacobian, DynamicsError>;
     /// Gravitational parameter of the central body (for osculating elements and checks).
     fn central_gm_km3_s2(&self) -> f64;
 }
@@ -97,11 +102,7 @@ impl ZonalHarmonics {
     /// (a test checks the radial and transverse components against them; seed-000 Eq. (4)
     /// prints the J4 factor as (7cos²φ − 1) where the derivative of P4 gives (7cos²φ − 3)).
     pub fn acceleration(&self, r: &Vector3<f64>) -> Vector3<f64> {
-        let a = self.generic([
-            Dual::<0>::constant(r.x),
-            Dual::<0>::constant(r.y),
-            Dual::<0>::constant(r.z),
-        ]);
+        let a = self.generic([Dual::<0>::constant(r.x), Dual::<0>::constant(r.y), Dual::<0>::constant(r.z)]);
         Vector3::new(a[0].value, a[1].value, a[2].value)
     }
 
@@ -162,7 +163,12 @@ pub struct SolarRadiationPressure {
 impl SolarRadiationPressure {
     /// seed-001 §6.1.6.2: A = 80 m², c_R = 0.9, m = 20000 kg, p = 4.51e-6 N/m².
     pub fn seed001_example() -> Self {
-        Self { pressure_n_m2: constants::SOLAR_PRESSURE_NEAR_EARTH_N_M2, reflectivity_cr: 0.9, area_m2: 80.0, mass_kg: 20_000.0 }
+        Self {
+            pressure_n_m2: constants::SOLAR_PRESSURE_NEAR_EARTH_N_M2,
+            reflectivity_cr: 0.9,
+            area_m2: 80.0,
+            mass_kg: 20_000.0,
+        }
     }
 
     /// Magnitude in km/s² (N/m² · m² / kg = m/s², then /1000).
@@ -254,7 +260,12 @@ impl EphemerisGravity {
         })
     }
 
-    fn evaluate(&self, t_s: f64, r: &Vector3<f64>, with_gradient: bool) -> Result<(Vector3<f64>, Matrix3<f64>), DynamicsError> {
+    fn evaluate(
+        &self,
+        t_s: f64,
+        r: &Vector3<f64>,
+        with_gradient: bool,
+    ) -> Result<(Vector3<f64>, Matrix3<f64>), DynamicsError> {
         if !(r.x.is_finite() && r.y.is_finite() && r.z.is_finite()) {
             return Err(DynamicsError::NonFiniteState { t_s });
         }
@@ -267,7 +278,10 @@ impl EphemerisGravity {
         };
         let rn = r.norm();
         if rn == 0.0 {
-            return Err(DynamicsError::Singular { body: if self.centre == Centre::Earth { "earth" } else { "moon" }, distance_km: 0.0 });
+            return Err(DynamicsError::Singular {
+                body: if self.centre == Centre::Earth { "earth" } else { "moon" },
+                distance_km: 0.0,
+            });
         }
         a += point_mass(gm_c, r);
         if with_gradient {
@@ -314,7 +328,12 @@ impl Dynamics for EphemerisGravity {
         Ok(self.evaluate(t_s, r, false)?.0)
     }
 
-    fn acceleration_jacobian(&self, t_s: f64, r: &Vector3<f64>, _v: &Vector3<f64>) -> Result<AccelerationJacobian, DynamicsError> {
+    fn acceleration_jacobian(
+        &self,
+        t_s: f64,
+        r: &Vector3<f64>,
+        _v: &Vector3<f64>,
+    ) -> Result<AccelerationJacobian, DynamicsError> {
         let (a, g) = self.evaluate(t_s, r, true)?;
         Ok(AccelerationJacobian { acceleration_km_s2: a, d_accel_d_position: g, d_accel_d_velocity: Matrix3::zeros() })
     }
@@ -341,7 +360,11 @@ impl Default for Crtbp {
     /// seed-001 §2.1 constants.
     fn default() -> Self {
         let c = CircularEarthMoon::default();
-        Self { gm_earth_km3_s2: c.gm_earth_km3_s2, gm_moon_km3_s2: c.gm_moon_km3_s2, distance_km: c.earth_moon_distance_km }
+        Self {
+            gm_earth_km3_s2: c.gm_earth_km3_s2,
+            gm_moon_km3_s2: c.gm_moon_km3_s2,
+            distance_km: c.earth_moon_distance_km,
+        }
     }
 }
 
@@ -365,7 +388,8 @@ impl Crtbp {
         let w = self.omega_rad_s();
         let r1 = (r - self.earth_position_km()).norm();
         let r2 = (r - self.moon_position_km()).norm();
-        w * w * (r.x * r.x + r.y * r.y) + 2.0 * self.gm_earth_km3_s2 / r1 + 2.0 * self.gm_moon_km3_s2 / r2 - v.norm_squared()
+        w * w * (r.x * r.x + r.y * r.y) + 2.0 * self.gm_earth_km3_s2 / r1 + 2.0 * self.gm_moon_km3_s2 / r2
+            - v.norm_squared()
     }
 }
 
@@ -383,7 +407,12 @@ impl Dynamics for Crtbp {
     }
 
     /// seed-001 Eqs. (2.16)–(2.17).
-    fn acceleration_jacobian(&self, t_s: f64, r: &Vector3<f64>, v: &Vector3<f64>) -> Result<AccelerationJacobian, DynamicsError> {
+    fn acceleration_jacobian(
+        &self,
+        t_s: f64,
+        r: &Vector3<f64>,
+        v: &Vector3<f64>,
+    ) -> Result<AccelerationJacobian, DynamicsError> {
         let a = self.acceleration(t_s, r, v)?;
         let w = self.omega_rad_s();
         let g = point_mass_gradient(self.gm_earth_km3_s2, &(r - self.earth_position_km()))
@@ -411,7 +440,12 @@ impl Dynamics for TwoBody {
         }
         Ok(point_mass(self.gm_km3_s2, r))
     }
-    fn acceleration_jacobian(&self, t_s: f64, r: &Vector3<f64>, v: &Vector3<f64>) -> Result<AccelerationJacobian, DynamicsError> {
+    fn acceleration_jacobian(
+        &self,
+        t_s: f64,
+        r: &Vector3<f64>,
+        v: &Vector3<f64>,
+    ) -> Result<AccelerationJacobian, DynamicsError> {
         Ok(AccelerationJacobian {
             acceleration_km_s2: self.acceleration(t_s, r, v)?,
             d_accel_d_position: point_mass_gradient(self.gm_km3_s2, r),

@@ -13,8 +13,8 @@
 //! - `CrtbpRotating`: the CRTBP barycentric rotating frame (seed-001 §2.1). Its axes are the rtn
 //!   axes of the model's Moon; it differs from `EarthMoonRtn` by its origin (the barycentre).
 
-use crate::astro::ephemeris::{Ephemeris, EphemerisError};
 use crate::astro::ephemeris::text_kernel::frame_rotation;
+use crate::astro::ephemeris::{Ephemeris, EphemerisError};
 use crate::astro::{Body, EpochTdb, StateVector};
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
@@ -64,7 +64,9 @@ impl fmt::Display for Frame {
 }
 
 #[derive(Debug, thiserror::Error, PartialEq)]
-#[error("unknown frame {0:?} (known: icrf|j2000, moon-pa, moon-me, moon-iau, earth-moon-rtn, earth-moon-pulsating, crtbp-rotating)")]
+#[error(
+    "unknown frame {0:?} (known: icrf|j2000, moon-pa, moon-me, moon-iau, earth-moon-rtn, earth-moon-pulsating, crtbp-rotating)"
+)]
 pub struct UnknownFrame(pub String);
 
 impl FromStr for Frame {
@@ -120,7 +122,10 @@ pub fn rotation(from: Frame, to: Frame, t: EpochTdb, eph: &dyn Ephemeris) -> Res
 
 /// ICRF → lunar mean-Earth axes, from librations when the ephemeris has them and from the IAU
 /// model otherwise. Says which it used.
-pub fn icrf_to_moon_me_or_iau(t: EpochTdb, eph: &dyn Ephemeris) -> Result<(Matrix3<f64>, LunarOrientationSource), EphemerisError> {
+pub fn icrf_to_moon_me_or_iau(
+    t: EpochTdb,
+    eph: &dyn Ephemeris,
+) -> Result<(Matrix3<f64>, LunarOrientationSource), EphemerisError> {
     match icrf_to(Frame::MoonMe, t, eph) {
         Ok(m) => Ok((m, LunarOrientationSource::Librations)),
         Err(EphemerisError::NoLunarOrientation { .. }) => Ok((icrf_to_moon_iau(t), LunarOrientationSource::IauModel)),
@@ -182,19 +187,16 @@ pub fn icrf_to_moon_iau(t: EpochTdb) -> Matrix3<f64> {
     let e11 = e(119.743, 0.003_609_6);
     let e12 = e(239.961, 0.164_357_3);
     let e13 = e(25.053, 12.959_008_8);
-    let alpha = 269.9949 + 0.0031 * tc - 3.8787 * e1.sin() - 0.1204 * e2.sin() + 0.0700 * e3.sin()
-        - 0.0172 * e4.sin()
+    let alpha = 269.9949 + 0.0031 * tc - 3.8787 * e1.sin() - 0.1204 * e2.sin() + 0.0700 * e3.sin() - 0.0172 * e4.sin()
         + 0.0072 * e6.sin()
         - 0.0052 * e10.sin()
         + 0.0043 * e13.sin();
-    let delta = 66.5392 + 0.0130 * tc + 1.5419 * e1.cos() + 0.0239 * e2.cos() - 0.0278 * e3.cos()
-        + 0.0068 * e4.cos()
+    let delta = 66.5392 + 0.0130 * tc + 1.5419 * e1.cos() + 0.0239 * e2.cos() - 0.0278 * e3.cos() + 0.0068 * e4.cos()
         - 0.0029 * e6.cos()
         + 0.0009 * e7.cos()
         + 0.0008 * e10.cos()
         - 0.0009 * e13.cos();
-    let w = 38.3213 + 13.176_358_15 * d - 1.4e-12 * d * d + 3.5610 * e1.sin() + 0.1208 * e2.sin()
-        - 0.0642 * e3.sin()
+    let w = 38.3213 + 13.176_358_15 * d - 1.4e-12 * d * d + 3.5610 * e1.sin() + 0.1208 * e2.sin() - 0.0642 * e3.sin()
         + 0.0158 * e4.sin()
         + 0.0252 * e5.sin()
         - 0.0066 * e6.sin()

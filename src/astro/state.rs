@@ -17,10 +17,7 @@ impl StateVector {
     }
 
     pub fn from_array(y: &[f64; 6]) -> Self {
-        Self {
-            position_km: Vector3::new(y[0], y[1], y[2]),
-            velocity_km_s: Vector3::new(y[3], y[4], y[5]),
-        }
+        Self { position_km: Vector3::new(y[0], y[1], y[2]), velocity_km_s: Vector3::new(y[3], y[4], y[5]) }
     }
 
     pub fn to_vector6(&self) -> SVector<f64, 6> {
@@ -30,10 +27,7 @@ impl StateVector {
     }
 
     pub fn from_slice(y: &[f64]) -> Self {
-        Self {
-            position_km: Vector3::new(y[0], y[1], y[2]),
-            velocity_km_s: Vector3::new(y[3], y[4], y[5]),
-        }
+        Self { position_km: Vector3::new(y[0], y[1], y[2]), velocity_km_s: Vector3::new(y[3], y[4], y[5]) }
     }
 
     pub fn is_finite(&self) -> bool {

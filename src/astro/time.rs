@@ -25,11 +25,7 @@ impl EpochTdb {
     pub const J2000: EpochTdb = EpochTdb(0.0);
 
     pub fn from_tdb_seconds(seconds_past_j2000: f64) -> Result<Self, TimeError> {
-        if seconds_past_j2000.is_finite() {
-            Ok(Self(seconds_past_j2000))
-        } else {
-            Err(TimeError::NotFinite)
-        }
+        if seconds_past_j2000.is_finite() { Ok(Self(seconds_past_j2000)) } else { Err(TimeError::NotFinite) }
     }
 
     pub fn tdb_seconds(self) -> f64 {
@@ -44,14 +40,18 @@ impl EpochTdb {
     /// `TAI`, `TDB`, `ET`, `GPST`); no suffix means UTC (hifitime's rule).
     ///
     /// An epoch written in TDB or ET is taken exactly as written. Any other scale goes to TDB
-    /// through hifitime's leap-second table and its TDB model.
+    /// through hifitime's leap-second table and SPICE's ET model (the one the kernels use).
     pub fn parse(text: &str) -> Result<Self, TimeError> {
         let trimmed = text.trim();
-        let epoch = hifitime::Epoch::from_str(trimmed).map_err(|e| TimeError::Parse {
-            text: text.to_string(),
-            reason: e.to_string(),
-        })?;
-        Self::from_tdb_seconds(epoch.to_tdb_seconds())
+        let epoch = hifitime::Epoch::from_str(trimmed)
+            .map_err(|e| TimeError::Parse { text: text.to_string(), reason: e.to_string() })?;
+        // Kernels are indexed by SPICE's ET, so other scales go through SPICE's TDB model
+        // (hifitime's `to_et_seconds`); an epoch written in TDB or ET is taken as written.
+        let seconds = match epoch.time_scale {
+            hifitime::TimeScale::TDB => epoch.to_tdb_seconds(),
+            _ => epoch.to_et_seconds(),
+        };
+        Self::from_tdb_seconds(seconds)
     }
 
     pub fn to_hifitime(self) -> hifitime::Epoch {
@@ -63,9 +63,9 @@ impl EpochTdb {
         format!("{}", self.to_hifitime().to_time_scale(hifitime::TimeScale::TDB))
     }
 
-    /// ISO-8601 in UTC with a trailing ` UTC`.
+    /// ISO-8601 in UTC with a trailing ` UTC` (through SPICE's ET model, as `parse`).
     pub fn iso_utc(self) -> String {
-        format!("{}", self.to_hifitime().to_time_scale(hifitime::TimeScale::UTC))
+        format!("{}", hifitime::Epoch::from_et_seconds(self.0).to_time_scale(hifitime::TimeScale::UTC))
     }
 
     /// Julian centuries of TDB past J2000 (the argument of the analytic series).
@@ -99,19 +99,24 @@ mod tests {
     }
 
     /// Issue 2's example: at 2000-01-19T23:00:00 UTC, TT−UTC = 64.184 s (32 leap seconds plus
-    /// 32.184 s) and TDB−TT ≈ 0.000402 s.
+    /// 32.184 s). For TDB−TT the issue quotes ≈ 0.000402 s; we do not reproduce that number.
+    /// SPICE's ET model (naif0012.tls: K = 1.657e-3 s, EB = 1.671e-2, M0 = 6.239996 rad,
+    /// M1 = 1.99096871e-7 rad/s; TDB−TT = K sin(M + EB sin M)) gives 0.000456 s, and so does
+    /// hifitime; the six-term Fairhead–Bretagnon series gives 0.000431 s. We follow SPICE,
+    /// because the ephemeris kernels are indexed by SPICE's ET, and check against its formula
+    /// (hifitime's own TDB model differs from it by 3e-7 s here).
     #[test]
     fn utc_tt_tdb_offsets_at_lunar_perigee_2000_01_19() {
         let utc = hifitime::Epoch::from_str("2000-01-19T23:00:00 UTC").unwrap();
-        let leap = utc.leap_seconds(true).unwrap();
-        assert_eq!(leap, 32.0);
-        let tt = utc.to_tt_seconds();
-        let tdb = EpochTdb::parse("2000-01-19T23:00:00 UTC").unwrap().tdb_seconds();
-        // TT seconds past J2000 TT, from the calendar: 18.458333… days past J2000 noon in UTC.
+        assert_eq!(utc.leap_seconds(true).unwrap(), 32.0);
+        let tt = utc.to_tt_since_j2k().to_seconds();
         let utc_past_j2000_s = 18.0 * SECONDS_PER_DAY + 11.0 * 3600.0;
         assert!((tt - utc_past_j2000_s - 64.184).abs() < 1e-6, "TT-UTC = {}", tt - utc_past_j2000_s);
-        let tdb_minus_tt = tdb - tt;
-        assert!((tdb_minus_tt - 0.000402).abs() < 2e-5, "TDB-TT = {tdb_minus_tt}");
+        let tdb = EpochTdb::parse("2000-01-19T23:00:00 UTC").unwrap().tdb_seconds();
+        let m = 6.239996 + 1.99096871e-7 * tt;
+        let spice_tdb_minus_tt = 1.657e-3 * (m + 1.671e-2 * m.sin()).sin();
+        assert!((spice_tdb_minus_tt - 0.000456).abs() < 1e-6);
+        assert!((tdb - tt - spice_tdb_minus_tt).abs() < 1e-7, "TDB-TT = {}", tdb - tt);
     }
 
     #[test]

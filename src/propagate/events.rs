@@ -1,10 +1,10 @@
 //! Stop conditions as event functions.
 
 use super::integrator::{Crossing, EventFunction};
+use crate::astro::Body;
 use crate::astro::EpochTdb;
 use crate::astro::ephemeris::{Ephemeris, EphemerisError};
 use crate::astro::forces::{Centre, DynamicsError};
-use crate::astro::Body;
 use nalgebra::{SVector, Vector3};
 
 /// Where the Moon is, seen from the integration centre.

@@ -311,7 +311,12 @@ pub fn integrate<const N: usize>(
                     break;
                 }
             }
-            found.push(EventOccurrence { event_index: i, name: events[i].name().to_string(), t_s: t_event, y: dense.at(t_event) });
+            found.push(EventOccurrence {
+                event_index: i,
+                name: events[i].name().to_string(),
+                t_s: t_event,
+                y: dense.at(t_event),
+            });
             if events[i].terminal() && terminal_hit.is_none() {
                 terminal_hit = Some((t_event, i));
             }

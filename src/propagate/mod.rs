@@ -7,8 +7,8 @@ pub mod ode;
 pub mod tableau;
 
 pub use integrator::{
-    Crossing, DenseStep, EventFunction, EventOccurrence, IntegrationError, IntegrationStats, IntegratorOptions,
-    Method, OdeSystem, Solution, integrate,
+    Crossing, DenseStep, EventFunction, EventOccurrence, IntegrationError, IntegrationStats, IntegratorOptions, Method,
+    OdeSystem, Solution, integrate,
 };
 pub use ode::{StateOde, StmOde};
 

@@ -27,10 +27,7 @@ const SECONDS_PER_CENTURY: f64 = 36_525.0 * SECONDS_PER_DAY;
 pub struct AnalyticMoonSun;
 
 impl AnalyticMoonSun {
-    pub const COVERAGE: Coverage = Coverage {
-        start_s: -36_525.0 * SECONDS_PER_DAY,
-        end_s: 36_525.0 * SECONDS_PER_DAY,
-    };
+    pub const COVERAGE: Coverage = Coverage { start_s: -36_525.0 * SECONDS_PER_DAY, end_s: 36_525.0 * SECONDS_PER_DAY };
 
     fn angle(deg0: f64, deg_per_century: f64, t: D1) -> D1 {
         (t * (deg_per_century * DEG)) + deg0 * DEG
@@ -134,10 +131,9 @@ impl AnalyticMoonSun {
                 let k = GM_MOON_KM3_S2 / (GM_EARTH_KM3_S2 + GM_MOON_KM3_S2);
                 Ok(StateVector::new(m.position_km * k, m.velocity_km_s * k))
             }
-            Body::SolarSystemBarycenter => Err(EphemerisError::BodyNotInModel {
-                model: self.name().to_string(),
-                body: body.to_string(),
-            }),
+            Body::SolarSystemBarycenter => {
+                Err(EphemerisError::BodyNotInModel { model: self.name().to_string(), body: body.to_string() })
+            }
         }
     }
 }

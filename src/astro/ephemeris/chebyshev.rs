@@ -92,11 +92,7 @@ impl ChebyshevSegment {
                 b1[j] = b0;
             }
         }
-        [
-            c[0] + x * b1[0] - b2[0],
-            c[n] + x * b1[1] - b2[1],
-            c[2 * n] + x * b1[2] - b2[2],
-        ]
+        [c[0] + x * b1[0] - b2[0], c[n] + x * b1[1] - b2[1], c[2 * n] + x * b1[2] - b2[2]]
     }
 
     /// Components and their time derivatives (per second) at `t_s`.
@@ -149,8 +145,7 @@ impl ChebyshevSegment {
         }
         let first = (((lo - self.init_s) / self.interval_s).floor().max(0.0) as usize).min(self.n_records - 1);
         let last = (((hi - self.init_s) / self.interval_s).floor().max(0.0) as usize).min(self.n_records - 1);
-        let mut words =
-            self.records[first * self.record_words..(last + 1) * self.record_words].to_vec();
+        let mut words = self.records[first * self.record_words..(last + 1) * self.record_words].to_vec();
         let init = self.init_s + first as f64 * self.interval_s;
         let n = last - first + 1;
         words.extend_from_slice(&[init, self.interval_s, self.record_words as f64, n as f64]);

@@ -51,10 +51,9 @@ impl CircularEarthMoon {
                 let k = self.mass_ratio();
                 Ok(StateVector::new(moon.position_km * k, moon.velocity_km_s * k))
             }
-            Body::Sun | Body::SolarSystemBarycenter => Err(EphemerisError::BodyNotInModel {
-                model: self.name().to_string(),
-                body: body.to_string(),
-            }),
+            Body::Sun | Body::SolarSystemBarycenter => {
+                Err(EphemerisError::BodyNotInModel { model: self.name().to_string(), body: body.to_string() })
+            }
         }
     }
 }

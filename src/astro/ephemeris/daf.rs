@@ -44,8 +44,7 @@ pub struct Daf {
 
 impl Daf {
     pub fn open(path: &Path) -> Result<Self, DafError> {
-        let bytes = std::fs::read(path)
-            .map_err(|source| DafError::Io { path: path.display().to_string(), source })?;
+        let bytes = std::fs::read(path).map_err(|source| DafError::Io { path: path.display().to_string(), source })?;
         Self::from_bytes(bytes)
     }
 
@@ -202,9 +201,7 @@ impl Daf {
         let start = (begin as usize - 1) * WORD_BYTES;
         let stop = end as usize * WORD_BYTES;
         if stop > self.bytes.len() {
-            return Err(DafError::Malformed(format!(
-                "array at words {begin}..{end} runs past the end of the file"
-            )));
+            return Err(DafError::Malformed(format!("array at words {begin}..{end} runs past the end of the file")));
         }
         Ok((start..stop).step_by(WORD_BYTES).map(|o| self.f64_at(o)).collect())
     }

@@ -78,8 +78,7 @@ pub fn read_pck(daf: &Daf) -> Result<Vec<PckSegment>, DafError> {
     }
     let mut out = Vec::new();
     for s in &daf.summaries {
-        let (body_frame, base_frame, kind, begin, end) =
-            (s.ints[0], s.ints[1], s.ints[2], s.ints[3], s.ints[4]);
+        let (body_frame, base_frame, kind, begin, end) = (s.ints[0], s.ints[1], s.ints[2], s.ints[3], s.ints[4]);
         if kind != 2 {
             return Err(DafError::Unsupported(format!("PCK segment {body_frame} is type {kind}")));
         }
@@ -205,7 +204,8 @@ impl KernelSet {
     }
 
     fn out_of_coverage(&self, body: i32, t: f64, seg: Option<&ChebyshevSegment>) -> EphemerisError {
-        let (start_s, end_s) = seg.map(|s| (s.start_s, s.end_s)).unwrap_or((self.coverage.start_s, self.coverage.end_s));
+        let (start_s, end_s) =
+            seg.map(|s| (s.start_s, s.end_s)).unwrap_or((self.coverage.start_s, self.coverage.end_s));
         EphemerisError::OutOfCoverage {
             model: self.name.clone(),
             body: Body::from_naif_id(body).map(|b| b.to_string()).unwrap_or_else(|| body.to_string()),
@@ -259,10 +259,8 @@ impl KernelSet {
     }
 
     fn pa_segment(&self, t: f64) -> Result<&PckSegment, EphemerisError> {
-        let seg = self
-            .moon_pa
-            .as_ref()
-            .ok_or_else(|| EphemerisError::NoLunarOrientation { model: self.name.clone() })?;
+        let seg =
+            self.moon_pa.as_ref().ok_or_else(|| EphemerisError::NoLunarOrientation { model: self.name.clone() })?;
         if !seg.data.covers(t) {
             return Err(self.out_of_coverage(seg.body_frame, t, Some(&seg.data)));
         }

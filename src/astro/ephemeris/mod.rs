@@ -20,7 +20,9 @@ pub use kernels::KernelSet;
 
 #[derive(Debug, thiserror::Error)]
 pub enum EphemerisError {
-    #[error("epoch {epoch} (TDB s {tdb_s}) is outside the coverage of {body} in {model}: {start_s} .. {end_s} TDB s past J2000")]
+    #[error(
+        "epoch {epoch} (TDB s {tdb_s}) is outside the coverage of {body} in {model}: {start_s} .. {end_s} TDB s past J2000"
+    )]
     OutOfCoverage { model: String, body: String, tdb_s: f64, epoch: String, start_s: f64, end_s: f64 },
     #[error("{body} is not in the {model} ephemeris")]
     BodyNotInModel { model: String, body: String },

@@ -31,7 +31,11 @@ pub fn subset_spk(src: &Daf, targets: &[i32], from_s: f64, to_s: f64, provenance
         "Subset of {:?} ({}) written by lunar-target ephem-subset.\nTargets (NAIF ids): {}\nSpan: {} .. {} TDB s past J2000\n{}\n",
         src.internal_name,
         src.id_word,
-        targets.iter().map(|t| Body::from_naif_id(*t).map(|b| format!("{t} {b}")).unwrap_or(t.to_string())).collect::<Vec<_>>().join(", "),
+        targets
+            .iter()
+            .map(|t| Body::from_naif_id(*t).map(|b| format!("{t} {b}")).unwrap_or(t.to_string()))
+            .collect::<Vec<_>>()
+            .join(", "),
         from_s,
         to_s,
         provenance

@@ -48,9 +48,8 @@ impl TextKernel {
             }
             let after = rest[eq + 1..].trim_start();
             let (values_text, remainder) = if let Some(stripped) = after.strip_prefix('(') {
-                let close = stripped
-                    .find(')')
-                    .ok_or_else(|| TextKernelError::Malformed(format!("{name}: no closing ')'")))?;
+                let close =
+                    stripped.find(')').ok_or_else(|| TextKernelError::Malformed(format!("{name}: no closing ')'")))?;
                 (&stripped[..close], &stripped[close + 1..])
             } else {
                 let end = after.find('\n').unwrap_or(after.len());
@@ -63,10 +62,7 @@ impl TextKernel {
     }
 
     pub fn get(&self, name: &str) -> Result<&[KernelValue], TextKernelError> {
-        self.variables
-            .get(name)
-            .map(Vec::as_slice)
-            .ok_or_else(|| TextKernelError::Missing(name.to_string()))
+        self.variables.get(name).map(Vec::as_slice).ok_or_else(|| TextKernelError::Missing(name.to_string()))
     }
 
     fn numbers(&self, name: &str) -> Result<Vec<f64>, TextKernelError> {
@@ -197,10 +193,8 @@ mod tests {
 
     #[test]
     fn parses_assignments_strings_and_lists() {
-        let k = TextKernel::parse(
-            "junk\n\\begindata\n A = ( 1.5 2D0, 3 )\n B = 'it''s'\n\\begintext\n C = 9\n",
-        )
-        .unwrap();
+        let k =
+            TextKernel::parse("junk\n\\begindata\n A = ( 1.5 2D0, 3 )\n B = 'it''s'\n\\begintext\n C = 9\n").unwrap();
         assert_eq!(
             k.get("A").unwrap(),
             &[KernelValue::Number(1.5), KernelValue::Number(2.0), KernelValue::Number(3.0)]

@@ -49,7 +49,10 @@ pub fn run_ephem(a: EphemArgs) -> Result<()> {
         println!("{} relative to {} at {} ({})", a.target, a.center, t.iso_tdb(), eph.name());
         println!("  TDB s past J2000  {:.6}", t.tdb_seconds());
         println!("  position km       {:>18.6} {:>18.6} {:>18.6}", s.position_km.x, s.position_km.y, s.position_km.z);
-        println!("  velocity km/s     {:>18.9} {:>18.9} {:>18.9}", s.velocity_km_s.x, s.velocity_km_s.y, s.velocity_km_s.z);
+        println!(
+            "  velocity km/s     {:>18.9} {:>18.9} {:>18.9}",
+            s.velocity_km_s.x, s.velocity_km_s.y, s.velocity_km_s.z
+        );
         println!("  distance km       {:>18.6}", s.position_km.norm());
     }
     Ok(())
@@ -116,7 +119,8 @@ pub fn run_subset(a: SubsetArgs) -> Result<()> {
     let to = parse_epoch(&a.to)?;
     let spk = Daf::open(&a.spk)?;
     let pck = Daf::open(&a.pck)?;
-    let provenance = format!("From {} and {}; span {} .. {}", a.spk.display(), a.pck.display(), from.iso_tdb(), to.iso_tdb());
+    let provenance =
+        format!("From {} and {}; span {} .. {}", a.spk.display(), a.pck.display(), from.iso_tdb(), to.iso_tdb());
     let spk_bytes = subset_spk(&spk, &ENGINE_SPK_TARGETS, from.tdb_seconds(), to.tdb_seconds(), &provenance)?;
     let pck_bytes = subset_pck(&pck, from.tdb_seconds(), to.tdb_seconds(), &provenance)?;
     std::fs::create_dir_all(&a.out_dir)?;
@@ -124,7 +128,13 @@ pub fn run_subset(a: SubsetArgs) -> Result<()> {
     let pck_out = a.out_dir.join("moon_pa_de421_2000_2050.bpc");
     std::fs::write(&spk_out, &spk_bytes).with_context(|| spk_out.display().to_string())?;
     std::fs::write(&pck_out, &pck_bytes).with_context(|| pck_out.display().to_string())?;
-    println!("wrote {} ({} bytes) and {} ({} bytes)", spk_out.display(), spk_bytes.len(), pck_out.display(), pck_bytes.len());
+    println!(
+        "wrote {} ({} bytes) and {} ({} bytes)",
+        spk_out.display(),
+        spk_bytes.len(),
+        pck_out.display(),
+        pck_bytes.len()
+    );
     Ok(())
 }
 

@@ -11,8 +11,8 @@ use lunar_targeting::astro::constants::de421::{GM_EARTH_KM3_S2, GM_MOON_KM3_S2};
 use lunar_targeting::astro::ephemeris::{Ephemeris, KernelSet};
 use lunar_targeting::astro::forces::TwoBody;
 use lunar_targeting::astro::{Body, EpochTdb};
-use lunar_targeting::propagate::{IntegratorOptions, Method, propagate_state};
 use lunar_targeting::propagate::integrator::IntegrationStats;
+use lunar_targeting::propagate::{IntegratorOptions, Method, propagate_state};
 use nalgebra::{SVector, Vector3};
 use std::path::PathBuf;
 use std::time::Instant;
@@ -55,7 +55,13 @@ pub fn run(a: IntegratorsArgs) -> Result<()> {
     let y0 = s0.to_vector6();
     let h0 = s0.position_km.cross(&s0.velocity_km_s);
     let mut rows = Vec::new();
-    let fixed = [(Method::Rk1, 2.0, 6.5), (Method::Rk2, 2.0, 5.5), (Method::Rk3, 2.0, 5.0), (Method::Rk4, 1.5, 4.5), (Method::Rk5, 1.5, 4.0)];
+    let fixed = [
+        (Method::Rk1, 2.0, 6.5),
+        (Method::Rk2, 2.0, 5.5),
+        (Method::Rk3, 2.0, 5.0),
+        (Method::Rk4, 1.5, 4.5),
+        (Method::Rk5, 1.5, 4.0),
+    ];
     let mut jobs: Vec<(Method, IntegratorOptions, f64)> = Vec::new();
     for (m, lo, hi) in fixed {
         let mut e = lo;
@@ -95,12 +101,21 @@ pub fn run(a: IntegratorsArgs) -> Result<()> {
             angular_momentum_error_km2_s: (r.cross(&v) - h0).norm(),
         });
     }
-    let mut csv = String::from("method,steps_or_tolerance,accepted_steps,rejected_steps,function_evaluations,median_time_s,position_error_km,velocity_error_km_s,angular_momentum_error_km2_s\n");
+    let mut csv = String::from(
+        "method,steps_or_tolerance,accepted_steps,rejected_steps,function_evaluations,median_time_s,position_error_km,velocity_error_km_s,angular_momentum_error_km2_s\n",
+    );
     for r in &rows {
         csv += &format!(
             "{},{:e},{},{},{},{:e},{:e},{:e},{:e}\n",
-            r.method.name(), r.setting, r.stats.accepted_steps, r.stats.rejected_steps, r.stats.function_evaluations,
-            r.median_time_s, r.position_error_km, r.velocity_error_km_s, r.angular_momentum_error_km2_s
+            r.method.name(),
+            r.setting,
+            r.stats.accepted_steps,
+            r.stats.rejected_steps,
+            r.stats.function_evaluations,
+            r.median_time_s,
+            r.position_error_km,
+            r.velocity_error_km_s,
+            r.angular_momentum_error_km2_s
         );
     }
     std::fs::write(&a.csv, csv)?;
@@ -109,14 +124,40 @@ pub fn run(a: IntegratorsArgs) -> Result<()> {
         .iter()
         .map(|m| Series {
             label: m.name().to_string(),
-            points: rows.iter().filter(|r| r.method == *m).map(|r| (r.median_time_s, r.position_error_km * 1000.0)).collect(),
+            points: rows
+                .iter()
+                .filter(|r| r.method == *m)
+                .map(|r| (r.median_time_s, r.position_error_km * 1000.0))
+                .collect(),
         })
         .collect();
-    std::fs::write(&a.svg, log_log_chart("Position error after one period vs computation time (seed-000 Figs. 4-8)", "median computation time (s)", "position error (m)", &series))?;
-    println!("period {:.6} d; {} runs; wrote {} and {}", period / 86400.0, rows.len(), a.csv.display(), a.svg.display());
+    std::fs::write(
+        &a.svg,
+        log_log_chart(
+            "Position error after one period vs computation time (seed-000 Figs. 4-8)",
+            "median computation time (s)",
+            "position error (m)",
+            &series,
+        ),
+    )?;
+    println!(
+        "period {:.6} d; {} runs; wrote {} and {}",
+        period / 86400.0,
+        rows.len(),
+        a.csv.display(),
+        a.svg.display()
+    );
     for m in methods {
-        if let Some(best) = rows.iter().filter(|r| r.method == m).min_by(|x, y| x.position_error_km.total_cmp(&y.position_error_km)) {
-            println!("  {:<7} best position error {:.3e} m with {} evaluations in {:.3e} s", m.name(), best.position_error_km * 1000.0, best.stats.function_evaluations, best.median_time_s);
+        if let Some(best) =
+            rows.iter().filter(|r| r.method == m).min_by(|x, y| x.position_error_km.total_cmp(&y.position_error_km))
+        {
+            println!(
+                "  {:<7} best position error {:.3e} m with {} evaluations in {:.3e} s",
+                m.name(),
+                best.position_error_km * 1000.0,
+                best.stats.function_evaluations,
+                best.median_time_s
+            );
         }
     }
     Ok(())

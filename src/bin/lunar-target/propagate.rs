@@ -7,7 +7,9 @@ use lunar_targeting::astro::EpochTdb;
 use lunar_targeting::astro::constants::{LUNAR_SOI_RADIUS_KM, de421};
 use lunar_targeting::astro::forces::{Centre, EphemerisGravity, SolarRadiationPressure, ZonalHarmonics};
 use lunar_targeting::propagate::events::{MoonDistance, MoonLocation, OriginDistance, Perilune};
-use lunar_targeting::propagate::{Crossing, EventFunction, IntegratorOptions, Method, propagate_state, propagate_with_stm};
+use lunar_targeting::propagate::{
+    Crossing, EventFunction, IntegratorOptions, Method, propagate_state, propagate_with_stm,
+};
 use nalgebra::SVector;
 use serde_json::json;
 
@@ -109,8 +111,18 @@ pub fn run(a: PropagateArgs) -> Result<()> {
             }))
         }
         ("soi", km) => {
-            let radius = if km.is_empty() { LUNAR_SOI_RADIUS_KM } else { km.parse().map_err(|_| anyhow::anyhow!("--stop soi:KM needs a number"))? };
-            Some(Box::new(MoonDistance { moon: moon(), radius_km: radius, direction: Crossing::Falling, terminal: true, label: format!("enter sphere of radius {radius} km") }))
+            let radius = if km.is_empty() {
+                LUNAR_SOI_RADIUS_KM
+            } else {
+                km.parse().map_err(|_| anyhow::anyhow!("--stop soi:KM needs a number"))?
+            };
+            Some(Box::new(MoonDistance {
+                moon: moon(),
+                radius_km: radius,
+                direction: Crossing::Falling,
+                terminal: true,
+                label: format!("enter sphere of radius {radius} km"),
+            }))
         }
         ("earth-altitude", km) => {
             if centre != Centre::Earth {
@@ -125,7 +137,9 @@ pub fn run(a: PropagateArgs) -> Result<()> {
                 label: format!("earth altitude {km} km"),
             }))
         }
-        (other, _) => bail!("unknown --stop {other:?} (perilune, duration, moon-altitude:KM, earth-altitude:KM, soi[:KM])"),
+        (other, _) => {
+            bail!("unknown --stop {other:?} (perilune, duration, moon-altitude:KM, earth-altitude:KM, soi[:KM])")
+        }
     };
     let y0 = SVector::<f64, 6>::from([r0.x, r0.y, r0.z, v0.x, v0.y, v0.z]);
     let tf = t0.tdb_seconds() + a.duration_s;
@@ -168,11 +182,21 @@ pub fn run(a: PropagateArgs) -> Result<()> {
         }
         println!("{}", serde_json::to_string_pretty(&out)?);
     } else {
-        println!("stopped by {stop_reason} at {} ({:.3} s after start)", t_end.iso_tdb(), t_end.tdb_seconds() - t0.tdb_seconds());
+        println!(
+            "stopped by {stop_reason} at {} ({:.3} s after start)",
+            t_end.iso_tdb(),
+            t_end.tdb_seconds() - t0.tdb_seconds()
+        );
         println!("  position km    {:>18.6} {:>18.6} {:>18.6}", r.x, r.y, r.z);
         println!("  velocity km/s  {:>18.9} {:>18.9} {:>18.9}", v.x, v.y, v.z);
         println!("  moon distance  {:.6} km", rel_moon.0.norm());
-        println!("  {}: {} steps accepted, {} rejected, {} force evaluations", a.method.name(), stats.accepted_steps, stats.rejected_steps, stats.function_evaluations);
+        println!(
+            "  {}: {} steps accepted, {} rejected, {} force evaluations",
+            a.method.name(),
+            stats.accepted_steps,
+            stats.rejected_steps,
+            stats.function_evaluations
+        );
         if let Some(phi) = stm {
             println!("  STM Φ(t, t0):");
             for i in 0..6 {
