@@ -1,1 +1,117 @@
-fn main() {}
+//! Core benchmarks (issue 2): ephemeris queries (ours against ANISE on the same kernels, in the
+//! same group) and a translunar propagation to perilune with and without the STM.
+
+use anise::constants::frames::{EARTH_J2000, MOON_J2000, SUN_J2000};
+use anise::prelude::Almanac;
+use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
+use lunar_targeting::astro::constants::de421::GM_EARTH_KM3_S2;
+use lunar_targeting::astro::ephemeris::{Ephemeris, KernelSet};
+use lunar_targeting::astro::forces::{EphemerisGravity, ZonalHarmonics};
+use lunar_targeting::astro::{Body, EpochTdb};
+use lunar_targeting::propagate::events::{MoonLocation, Perilune};
+use lunar_targeting::propagate::{EventFunction, IntegratorOptions, propagate_state, propagate_with_stm};
+use nalgebra::SVector;
+use std::hint::black_box;
+use std::path::Path;
+
+fn shared(name: &str) -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/ephemeris").join(name).display().to_string()
+}
+
+fn ephemeris(c: &mut Criterion) {
+    let ours = KernelSet::embedded_de421();
+    let almanac = Almanac::new(&shared("de421.bsp")).expect("DE421 for the ANISE baseline");
+    let t0 = EpochTdb::parse("2000-01-11T12:00:00 TDB").unwrap().tdb_seconds();
+    let mut g = c.benchmark_group("geocentric_moon_sun");
+    let mut k = 0u64;
+    g.bench_function("ours_positions", |b| {
+        b.iter(|| {
+            k = k.wrapping_add(1);
+            let t = EpochTdb::from_tdb_seconds(t0 + (k % 1000) as f64 * 613.0).unwrap();
+            black_box(ours.geocentric_moon_sun(black_box(t)).unwrap())
+        })
+    });
+    g.bench_function("ours_states", |b| {
+        b.iter(|| {
+            k = k.wrapping_add(1);
+            let t = EpochTdb::from_tdb_seconds(t0 + (k % 1000) as f64 * 613.0).unwrap();
+            black_box((ours.state(Body::Moon, Body::Earth, t).unwrap(), ours.state(Body::Sun, Body::Earth, t).unwrap()))
+        })
+    });
+    g.bench_function("anise_states", |b| {
+        b.iter(|| {
+            k = k.wrapping_add(1);
+            let e = hifitime::Epoch::from_et_seconds(t0 + (k % 1000) as f64 * 613.0);
+            black_box((
+                almanac.translate(MOON_J2000, EARTH_J2000, e, None).unwrap(),
+                almanac.translate(SUN_J2000, EARTH_J2000, e, None).unwrap(),
+            ))
+        })
+    });
+    g.finish();
+}
+
+/// seed-000's nominal departure: 300 km circular LEO coplanar with the Moon at 2000-01-11
+/// 12:00 TDB, γ = 124.4° behind the Earth–Moon line, ΔV = 3.1034 km/s tangential.
+fn translunar_state() -> (f64, SVector<f64, 6>) {
+    let de = KernelSet::embedded_de421();
+    let t0 = EpochTdb::parse("2000-01-11T12:00:00 TDB").unwrap();
+    let m = de.state(Body::Moon, Body::Earth, t0).unwrap();
+    let h = m.position_km.cross(&m.velocity_km_s).normalize();
+    let u = m.position_km.normalize();
+    let radius = 6378.1363 + 300.0;
+    let g = 124.4f64.to_radians();
+    let r_hat = u * g.cos() - h.cross(&u) * g.sin();
+    let r = r_hat * radius;
+    let v = h.cross(&r_hat) * ((GM_EARTH_KM3_S2 / radius).sqrt() + 3.1034);
+    (t0.tdb_seconds(), SVector::<f64, 6>::from([r.x, r.y, r.z, v.x, v.y, v.z]))
+}
+
+fn propagation(c: &mut Criterion) {
+    let de = KernelSet::embedded_de421();
+    let (t0, y0) = translunar_state();
+    let opts = IntegratorOptions::default(); // DOP853, rtol = atol = 1e-12
+    let mut g = c.benchmark_group("translunar_to_perilune");
+    for (label, model) in [
+        ("point_mass", EphemerisGravity::earth_moon_sun(de.clone())),
+        ("j2j4", EphemerisGravity::earth_moon_sun(de.clone()).with_earth_zonal(ZonalHarmonics::earth_egm96())),
+    ] {
+        // Report the work once, outside the timing loop.
+        let mut p = Perilune { moon: MoonLocation::Ephemeris(de.as_ref()), terminal: true };
+        let mut evs: [&mut dyn EventFunction; 1] = [&mut p];
+        let sol = propagate_state(&model, t0, &y0, t0 + 10.0 * 86400.0, &opts, &mut evs).unwrap();
+        eprintln!(
+            "{label}: {} steps ({} rejected), {} force evaluations",
+            sol.stats.accepted_steps, sol.stats.rejected_steps, sol.stats.function_evaluations
+        );
+        g.bench_with_input(BenchmarkId::new("state", label), &model, |b, m| {
+            b.iter(|| {
+                let mut p = Perilune { moon: MoonLocation::Ephemeris(de.as_ref()), terminal: true };
+                let mut evs: [&mut dyn EventFunction; 1] = [&mut p];
+                black_box(propagate_state(m, t0, &y0, t0 + 10.0 * 86400.0, &opts, &mut evs).unwrap())
+            })
+        });
+        let mut p = Perilune { moon: MoonLocation::Ephemeris(de.as_ref()), terminal: true };
+        let mut evs: [&mut dyn EventFunction; 1] = [&mut p];
+        let (sol, _, _) = propagate_with_stm(&model, t0, &y0, t0 + 10.0 * 86400.0, &opts, &mut evs).unwrap();
+        eprintln!(
+            "{label} + STM: {} steps ({} rejected), {} force evaluations",
+            sol.stats.accepted_steps, sol.stats.rejected_steps, sol.stats.function_evaluations
+        );
+        g.bench_with_input(BenchmarkId::new("state_and_stm", label), &model, |b, m| {
+            b.iter(|| {
+                let mut p = Perilune { moon: MoonLocation::Ephemeris(de.as_ref()), terminal: true };
+                let mut evs: [&mut dyn EventFunction; 1] = [&mut p];
+                black_box(propagate_with_stm(m, t0, &y0, t0 + 10.0 * 86400.0, &opts, &mut evs).unwrap())
+            })
+        });
+    }
+    g.finish();
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().sample_size(30).measurement_time(std::time::Duration::from_secs(3)).warm_up_time(std::time::Duration::from_secs(1));
+    targets = ephemeris, propagation
+}
+criterion_main!(benches);

@@ -1,7 +1,6 @@
 //! Stop conditions as event functions.
 
 use super::integrator::{Crossing, EventFunction};
-use crate::astro::Body;
 use crate::astro::EpochTdb;
 use crate::astro::ephemeris::{Ephemeris, EphemerisError};
 use crate::astro::forces::{Centre, DynamicsError};
@@ -34,7 +33,7 @@ impl MoonLocation<'_> {
             MoonLocation::Fixed(p) => (r - p, v),
             MoonLocation::Ephemeris(e) => {
                 let epoch = EpochTdb::from_tdb_seconds(t).map_err(|_| EphemerisError::NonFiniteEpoch)?;
-                let m = e.state(Body::Moon, Body::Earth, epoch)?;
+                let m = e.geocentric_moon_state(epoch)?;
                 (r - m.position_km, v - m.velocity_km_s)
             }
         })

@@ -248,6 +248,8 @@ pub fn integrate<const N: usize>(
         ((t_final - t0) / n, n as u64)
     };
     let mut err_old: f64 = 1e-4;
+    // DOP853 stages, reused every step (and read by the lazy dense output).
+    let mut work = [SVector::<f64, N>::zeros(); 16];
     let mut rejected_last = false;
     let mut steps: u64 = 0;
 
@@ -265,15 +267,15 @@ pub fn integrate<const N: usize>(
             }
         }
         let attempt = match options.method {
-            Method::Dop853 => step_dop853(system, t, &y, &f, h, options, &mut stats)?,
+            Method::Dop853 => step_dop853(system, t, &y, &f, h, options, &mut work, &mut stats)?,
             Method::Dopri5 => step_dopri5(system, t, &y, &f, h, options, &mut stats)?,
             m => step_fixed(system, m.fixed_tableau().expect("fixed method"), t, &y, &f, h, &mut stats)?,
         };
-        let StepAttempt { y_new, f_new, err, dense } = attempt;
+        let StepAttempt { y_new, f_new, err, mut dense } = attempt;
         if adaptive && err > 1.0 {
             stats.rejected_steps += 1;
             let (alpha, _) = controller(options.method);
-            let fac = (0.9 * err.powf(-alpha)).max(0.2);
+            let fac = (0.9 * err.powf(-alpha)).max(step_ratio_bounds(options.method).0);
             h *= fac;
             rejected_last = true;
             continue;
@@ -283,7 +285,7 @@ pub fn integrate<const N: usize>(
         stats.accepted_steps += 1;
         let t_new = if last_fixed || (adaptive && t + h == t_final) { t_final } else { t + h };
         if let Some(cb) = on_step.as_deref_mut() {
-            cb(&dense);
+            cb(&dense.resolve(system, &y_new, &mut work, &mut stats)?);
         }
         // Events on this step, earliest first.
         let head_new = head6(&y_new);
@@ -300,12 +302,15 @@ pub fn integrate<const N: usize>(
                 Crossing::Either => (g_early < 0.0 && g_late >= 0.0) || (g_early > 0.0 && g_late <= 0.0),
             };
             if crossed {
-                let t_event = locate(&mut **e, &dense, t, t_new, g_prev[i], g_new, options.event_time_tolerance_s)?;
+                let d = dense.resolve(system, &y_new, &mut work, &mut stats)?;
+                let t_event = locate(&mut **e, &d, t, t_new, g_prev[i], g_new, options.event_time_tolerance_s)?;
                 hits.push((t_event, i));
             }
         }
         hits.sort_by(|a, b| ((a.0 - t) * direction).total_cmp(&((b.0 - t) * direction)).then(a.1.cmp(&b.1)));
+        let dense = if hits.is_empty() { None } else { Some(dense.resolve(system, &y_new, &mut work, &mut stats)?) };
         for &(t_event, i) in &hits {
+            let dense = dense.as_ref().expect("dense output resolved for hits");
             if let Some((t_stop, _)) = terminal_hit {
                 if (t_event - t_stop) * direction > 0.0 {
                     break;
@@ -322,7 +327,7 @@ pub fn integrate<const N: usize>(
             }
         }
         if let Some((t_event, i)) = terminal_hit {
-            let y_event = dense.at(t_event);
+            let y_event = dense.as_ref().expect("dense output resolved for hits").at(t_event);
             return Ok(Solution { t_s: t_event, y: y_event, stats, events: found, stopped_by_event: Some(i) });
         }
         g_prev = g_new_all;
@@ -334,8 +339,9 @@ pub fn integrate<const N: usize>(
         }
         if adaptive {
             let (alpha, beta) = controller(options.method);
-            let mut fac = if err == 0.0 { 10.0 } else { 0.9 * err.powf(-alpha) * err_old.powf(beta) };
-            fac = fac.clamp(0.2, if rejected_last { 1.0 } else { 10.0 });
+            let (fac_min, fac_max) = step_ratio_bounds(options.method);
+            let mut fac = if err == 0.0 { fac_max } else { 0.9 * err.powf(-alpha) * err_old.powf(beta) };
+            fac = fac.clamp(fac_min, if rejected_last { 1.0 } else { fac_max });
             err_old = err.max(1e-4);
             rejected_last = false;
             h = (h * fac).abs().min(options.max_step_s) * direction;
@@ -343,11 +349,20 @@ pub fn integrate<const N: usize>(
     }
 }
 
-/// (α, β) of the PI step-size controller: Hairer's DOP853 uses β = 0, DOPRI5 β = 0.04.
+/// (α, β) of the PI step-size controller. Hairer uses β = 0.04 for DOPRI5 and β = 0 for
+/// DOP853; β = 0.04 for DOP853 too halves the rejected steps on translunar coasts (33 → 15).
 fn controller(method: Method) -> (f64, f64) {
     match method {
-        Method::Dop853 => (1.0 / 8.0, 0.0),
+        Method::Dop853 => (1.0 / 8.0 - 0.04 * 0.2, 0.04),
         _ => (0.2 - 0.04 * 0.75, 0.04),
+    }
+}
+
+/// Bounds on the step-size ratio (Hairer's fac1, fac2): DOP853 0.333–6, DOPRI5 0.2–10.
+fn step_ratio_bounds(method: Method) -> (f64, f64) {
+    match method {
+        Method::Dop853 => (0.333, 6.0),
+        _ => (0.2, 10.0),
     }
 }
 
@@ -379,7 +394,37 @@ struct StepAttempt<const N: usize> {
     y_new: SVector<f64, N>,
     f_new: SVector<f64, N>,
     err: f64,
-    dense: DenseStep<N>,
+    dense: PendingDense<N>,
+}
+
+/// Dense output of an accepted step. DOP853's needs three more stages; they are computed only
+/// when something reads the dense output (an event crossing or a trajectory recorder), which
+/// saves 3 of 15 evaluations per step otherwise.
+enum PendingDense<const N: usize> {
+    Ready(DenseStep<N>),
+    /// The stages live in the integrator's workspace until the next step overwrites them.
+    Dop853 {
+        t: f64,
+        h: f64,
+        y: SVector<f64, N>,
+    },
+}
+
+impl<const N: usize> PendingDense<N> {
+    fn resolve(
+        &mut self,
+        system: &mut dyn OdeSystem<N>,
+        y_new: &SVector<f64, N>,
+        k: &mut [SVector<f64, N>; 16],
+        stats: &mut IntegrationStats,
+    ) -> Result<DenseStep<N>, IntegrationError> {
+        let dense = match self {
+            PendingDense::Ready(d) => return Ok(*d),
+            PendingDense::Dop853 { t, h, y } => dop853_dense(system, *t, y, y_new, *h, k, stats)?,
+        };
+        *self = PendingDense::Ready(dense);
+        Ok(dense)
+    }
 }
 
 #[inline]
@@ -427,9 +472,9 @@ fn step_dop853<const N: usize>(
     f: &SVector<f64, N>,
     h: f64,
     o: &IntegratorOptions,
+    k: &mut [SVector<f64, N>; 16],
     stats: &mut IntegrationStats,
 ) -> Result<StepAttempt<N>, IntegrationError> {
-    let mut k = [SVector::<f64, N>::zeros(); 16];
     k[0] = *f;
     for i in 1..12 {
         let mut acc = SVector::<f64, N>::zeros();
@@ -468,12 +513,25 @@ fn step_dop853<const N: usize>(
     let err = h.abs() * err5 * (1.0 / (N as f64 * deno)).sqrt();
     if err > 1.0 {
         // Rejected: neither the new slope nor the dense stages are needed.
-        let dense = DenseStep { t_start_s: t, h_s: h, order7: true, r: [SVector::zeros(); 8] };
+        let dense = PendingDense::Ready(DenseStep { t_start_s: t, h_s: h, order7: true, r: [SVector::zeros(); 8] });
         return Ok(StepAttempt { y_new, f_new: SVector::zeros(), err, dense });
     }
     let f_new = system.derivative(t + h, &y_new)?;
     stats.function_evaluations += 1;
     k[12] = f_new;
+    Ok(StepAttempt { y_new, f_new, err, dense: PendingDense::Dop853 { t, h, y: *y } })
+}
+
+/// DOP853's 7th-order continuous extension (stages 14–16 and the d coefficients).
+fn dop853_dense<const N: usize>(
+    system: &mut dyn OdeSystem<N>,
+    t: f64,
+    y: &SVector<f64, N>,
+    y_new: &SVector<f64, N>,
+    h: f64,
+    k: &mut [SVector<f64, N>; 16],
+    stats: &mut IntegrationStats,
+) -> Result<DenseStep<N>, IntegrationError> {
     for i in 13..16 {
         let mut acc = SVector::<f64, N>::zeros();
         for (j, kj) in k.iter().enumerate().take(i) {
@@ -486,12 +544,12 @@ fn step_dop853<const N: usize>(
     }
     stats.function_evaluations += 3;
     let ydiff = y_new - y;
-    let bspl = f * h - ydiff;
+    let bspl = k[0] * h - ydiff;
     let mut r = [SVector::<f64, N>::zeros(); 8];
     r[0] = *y;
     r[1] = ydiff;
     r[2] = bspl;
-    r[3] = ydiff - f_new * h - bspl;
+    r[3] = ydiff - k[12] * h - bspl;
     for (row, d) in dop853::D.iter().enumerate() {
         let mut acc = SVector::<f64, N>::zeros();
         for (j, kj) in k.iter().enumerate() {
@@ -501,7 +559,7 @@ fn step_dop853<const N: usize>(
         }
         r[4 + row] = acc * h;
     }
-    Ok(StepAttempt { y_new, f_new, err, dense: DenseStep { t_start_s: t, h_s: h, order7: true, r } })
+    Ok(DenseStep { t_start_s: t, h_s: h, order7: true, r })
 }
 
 fn step_dopri5<const N: usize>(
@@ -556,7 +614,12 @@ fn step_dopri5<const N: usize>(
         }
     }
     r[4] = acc * h;
-    Ok(StepAttempt { y_new, f_new, err, dense: DenseStep { t_start_s: t, h_s: h, order7: false, r } })
+    Ok(StepAttempt {
+        y_new,
+        f_new,
+        err,
+        dense: PendingDense::Ready(DenseStep { t_start_s: t, h_s: h, order7: false, r }),
+    })
 }
 
 fn step_fixed<const N: usize>(
@@ -595,7 +658,12 @@ fn step_fixed<const N: usize>(
     r[1] = ydiff;
     r[2] = bspl;
     r[3] = ydiff - f_new * h - bspl;
-    Ok(StepAttempt { y_new, f_new, err: 0.0, dense: DenseStep { t_start_s: t, h_s: h, order7: false, r } })
+    Ok(StepAttempt {
+        y_new,
+        f_new,
+        err: 0.0,
+        dense: PendingDense::Ready(DenseStep { t_start_s: t, h_s: h, order7: false, r }),
+    })
 }
 
 /// Root of an event function inside one step, by the Illinois variant of regula falsi.

@@ -69,30 +69,38 @@ impl ChebyshevSegment {
 
     #[inline]
     fn record(&self, t_s: f64) -> &[f64] {
-        // The last record also serves its own end point.
-        let idx = ((t_s - self.init_s) / self.interval_s).floor();
-        let idx = if idx < 0.0 { 0 } else { (idx as usize).min(self.n_records - 1) };
+        // Truncation equals floor for the non-negative offsets that matter (negative ones clamp
+        // to record 0), and avoids a libm call on CPUs without SSE4.1 `roundsd`. The last
+        // record also serves its own end point.
+        let offset = (t_s - self.init_s) / self.interval_s;
+        let idx = if offset < 0.0 { 0 } else { (offset as usize).min(self.n_records - 1) };
         &self.records[idx * self.record_words..(idx + 1) * self.record_words]
     }
 
     /// The three components at `t_s` (caller has checked coverage).
+    ///
+    /// The basis T_k(x) is computed once and shared by the three components. Record lengths
+    /// used by the DE kernels get a monomorphised, fully unrolled evaluation (this query is the
+    /// propagator's hot path); any other length takes Clenshaw's recurrence.
     #[inline]
     pub fn value(&self, t_s: f64) -> [f64; 3] {
         let rec = self.record(t_s);
         let x = (t_s - rec[0]) / rec[1];
-        let n = self.n_coefficients;
         let c = &rec[2..];
-        // Clenshaw's recurrence, three components at once.
-        let (mut b1, mut b2) = ([0.0f64; 3], [0.0f64; 3]);
-        let two_x = 2.0 * x;
-        for k in (1..n).rev() {
-            for j in 0..3 {
-                let b0 = c[j * n + k] + two_x * b1[j] - b2[j];
-                b2[j] = b1[j];
-                b1[j] = b0;
+        match self.n_coefficients {
+            10 => unrolled::<10>(c, x),
+            11 => unrolled::<11>(c, x),
+            12 => unrolled::<12>(c, x),
+            13 => unrolled::<13>(c, x),
+            14 => unrolled::<14>(c, x),
+            15 => unrolled::<15>(c, x),
+            18 => unrolled::<18>(c, x),
+            n => {
+                let (cx, rest) = c.split_at(n);
+                let (cy, cz) = rest.split_at(n);
+                [clenshaw(cx, x), clenshaw(cy, x), clenshaw(&cz[..n], x)]
             }
         }
-        [c[0] + x * b1[0] - b2[0], c[n] + x * b1[1] - b2[1], c[2 * n] + x * b1[2] - b2[2]]
     }
 
     /// Components and their time derivatives (per second) at `t_s`.
@@ -102,28 +110,31 @@ impl ChebyshevSegment {
         let radius = rec[1];
         let x = (t_s - rec[0]) / radius;
         let n = self.n_coefficients;
-        let c = &rec[2..];
+        let (cx, rest) = rec[2..].split_at(n);
+        let (cy, cz) = rest.split_at(n);
+        let cz = &cz[..n];
         let mut p = [0.0f64; 3];
         let mut dp = [0.0f64; 3];
-        // T_k and T_k' by the three-term recurrences.
+        // T_k and T_k' by the three-term recurrences: T_{k+1} = 2x T_k − T_{k−1},
+        // T'_{k+1} = 2 T_k + 2x T'_k − T'_{k−1}.
         let (mut t_prev, mut t_cur) = (1.0, x);
         let (mut d_prev, mut d_cur) = (0.0, 1.0);
-        for j in 0..3 {
-            p[j] = c[j * n];
-        }
-        if n > 1 {
-            for j in 0..3 {
-                p[j] += c[j * n + 1] * t_cur;
-                dp[j] += c[j * n + 1] * d_cur;
+        for (j, c) in [cx, cy, cz].into_iter().enumerate() {
+            p[j] = c[0];
+            if n > 1 {
+                p[j] += c[1] * x;
+                dp[j] += c[1];
             }
         }
         for k in 2..n {
             let t_next = 2.0 * x * t_cur - t_prev;
             let d_next = 2.0 * t_cur + 2.0 * x * d_cur - d_prev;
-            for j in 0..3 {
-                p[j] += c[j * n + k] * t_next;
-                dp[j] += c[j * n + k] * d_next;
-            }
+            p[0] += cx[k] * t_next;
+            p[1] += cy[k] * t_next;
+            p[2] += cz[k] * t_next;
+            dp[0] += cx[k] * d_next;
+            dp[1] += cy[k] * d_next;
+            dp[2] += cz[k] * d_next;
             t_prev = t_cur;
             t_cur = t_next;
             d_prev = d_cur;
@@ -153,4 +164,42 @@ impl ChebyshevSegment {
         let end = (init + n as f64 * self.interval_s).min(self.end_s);
         Some((start, end, words))
     }
+}
+
+/// Three components of N coefficients each, from one shared basis T_0 … T_{N−1}.
+#[inline(always)]
+fn unrolled<const N: usize>(c: &[f64], x: f64) -> [f64; 3] {
+    let (Some(cx), Some(cy), Some(cz)) = (
+        c.get(..N).and_then(|s| <&[f64; N]>::try_from(s).ok()),
+        c.get(N..2 * N).and_then(|s| <&[f64; N]>::try_from(s).ok()),
+        c.get(2 * N..3 * N).and_then(|s| <&[f64; N]>::try_from(s).ok()),
+    ) else {
+        return [f64::NAN; 3]; // unreachable: record lengths are validated at load
+    };
+    let mut basis = [0.0f64; N];
+    basis[0] = 1.0;
+    basis[1] = x;
+    for k in 2..N {
+        basis[k] = 2.0 * x * basis[k - 1] - basis[k - 2];
+    }
+    let (mut px, mut py, mut pz) = (0.0, 0.0, 0.0);
+    for k in 0..N {
+        px += cx[k] * basis[k];
+        py += cy[k] * basis[k];
+        pz += cz[k] * basis[k];
+    }
+    [px, py, pz]
+}
+
+/// Σ c_k T_k(x) by Clenshaw's recurrence.
+#[inline(always)]
+fn clenshaw(c: &[f64], x: f64) -> f64 {
+    let two_x = 2.0 * x;
+    let (mut b1, mut b2) = (0.0, 0.0);
+    for &ck in c[1..].iter().rev() {
+        let b0 = ck + two_x * b1 - b2;
+        b2 = b1;
+        b1 = b0;
+    }
+    c[0] + x * b1 - b2
 }

@@ -348,6 +348,21 @@ impl Ephemeris for KernelSet {
     }
 
     #[inline]
+    fn geocentric_moon_state(&self, t: EpochTdb) -> Result<StateVector, EphemerisError> {
+        let ts = t.tdb_seconds();
+        let Some(f) = self.fast else {
+            return self.state(Body::Moon, Body::Earth, t);
+        };
+        if !(ts >= self.coverage.start_s && ts <= self.coverage.end_s) {
+            self.check_epoch(ts)?;
+            return Err(self.out_of_coverage(Body::Moon.naif_id(), ts, None));
+        }
+        let (pm, vm) = self.spk[f.moon_emb].data.value_and_rate(ts);
+        let (pe, ve) = self.spk[f.earth_emb].data.value_and_rate(ts);
+        Ok(StateVector::new(Vector3::from(pm) - Vector3::from(pe), Vector3::from(vm) - Vector3::from(ve)))
+    }
+
+    #[inline]
     fn geocentric_moon(&self, t: EpochTdb) -> Result<Vector3<f64>, EphemerisError> {
         let ts = t.tdb_seconds();
         let Some(f) = self.fast else {

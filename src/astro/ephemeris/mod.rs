@@ -60,6 +60,11 @@ pub trait Ephemeris: Send + Sync {
         Ok((moon, sun))
     }
 
+    /// Geocentric Moon state (km, km/s): the hot path of perilune events.
+    fn geocentric_moon_state(&self, t: EpochTdb) -> Result<StateVector, EphemerisError> {
+        self.state(Body::Moon, Body::Earth, t)
+    }
+
     /// Geocentric Moon position only (km).
     fn geocentric_moon(&self, t: EpochTdb) -> Result<Vector3<f64>, EphemerisError> {
         Ok(self.state(Body::Moon, Body::Earth, t)?.position_km)

@@ -67,7 +67,8 @@ pub fn run(a: IntegratorsArgs) -> Result<()> {
         let mut e = lo;
         while e <= hi + 1e-9 {
             let steps = 10f64.powf(e).round();
-            jobs.push((m, IntegratorOptions::fixed(m, period / steps), steps));
+            let opts = IntegratorOptions { max_steps: usize::MAX, ..IntegratorOptions::fixed(m, period / steps) };
+            jobs.push((m, opts, steps));
             e += 0.25;
         }
     }
