@@ -1,2 +1,4 @@
 pub mod astro;
 pub mod propagate;
+pub mod solve;
+pub mod target;

@@ -46,6 +46,32 @@ pub struct Perilune<'a> {
     pub terminal: bool,
 }
 
+/// A perilune that only counts when the spacecraft is farther than `min_origin_distance_km`
+/// from the integration origin: near a departure orbit the Moon distance oscillates with the
+/// orbit, and those minima are not lunar flybys.
+pub struct GuardedPerilune<'a> {
+    pub perilune: Perilune<'a>,
+    pub min_origin_distance_km: f64,
+}
+
+impl EventFunction for GuardedPerilune<'_> {
+    fn name(&self) -> &str {
+        "perilune"
+    }
+    fn value(&mut self, t: f64, s: &SVector<f64, 6>) -> Result<f64, DynamicsError> {
+        self.perilune.value(t, s)
+    }
+    fn direction(&self) -> Crossing {
+        Crossing::Rising
+    }
+    fn terminal(&self) -> bool {
+        self.perilune.terminal
+    }
+    fn accept(&mut self, _t: f64, s: &SVector<f64, 6>) -> Result<bool, DynamicsError> {
+        Ok(Vector3::new(s[0], s[1], s[2]).norm() > self.min_origin_distance_km)
+    }
+}
+
 impl EventFunction for Perilune<'_> {
     fn name(&self) -> &str {
         "perilune"

@@ -151,6 +151,11 @@ pub trait EventFunction {
     fn direction(&self) -> Crossing;
     /// Stop the integration at this event.
     fn terminal(&self) -> bool;
+    /// Whether a located zero counts (e.g. a perilune only far from the Earth). Rejected zeros
+    /// are skipped without a trace.
+    fn accept(&mut self, _t: f64, _state: &SVector<f64, 6>) -> Result<bool, DynamicsError> {
+        Ok(true)
+    }
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -304,7 +309,9 @@ pub fn integrate<const N: usize>(
             if crossed {
                 let d = dense.resolve(system, &y_new, &mut work, &mut stats)?;
                 let t_event = locate(&mut **e, &d, t, t_new, g_prev[i], g_new, options.event_time_tolerance_s)?;
-                hits.push((t_event, i));
+                if e.accept(t_event, &head6(&d.at(t_event)))? {
+                    hits.push((t_event, i));
+                }
             }
         }
         hits.sort_by(|a, b| ((a.0 - t) * direction).total_cmp(&((b.0 - t) * direction)).then(a.1.cmp(&b.1)));

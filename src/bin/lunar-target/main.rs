@@ -8,6 +8,7 @@ mod ephem;
 mod integrators;
 mod propagate;
 mod svg;
+mod tli;
 
 use clap::{Parser, Subcommand};
 
@@ -32,6 +33,11 @@ enum Command {
     EphemAccuracy(ephem::AccuracyArgs),
     /// Error versus work of every integrator on the Earth–Moon two-body problem (seed-000 Figs. 4–8).
     Integrators(integrators::IntegratorsArgs),
+    /// Translunar-injection targeting: seed-000's coplanar formulation (--altitude-km) or the
+    /// onboard one from a nav state (--nav-position/--nav-velocity).
+    Tli(tli::TliArgs),
+    /// Mid-course correction: the ΔV at a coast state that restores the perilune targets.
+    Midcourse(tli::MidcourseArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -43,6 +49,8 @@ fn main() -> std::process::ExitCode {
         Command::EphemSubset(a) => ephem::run_subset(a),
         Command::EphemAccuracy(a) => ephem::run_accuracy(a),
         Command::Integrators(a) => integrators::run(a),
+        Command::Tli(a) => tli::run_tli(a),
+        Command::Midcourse(a) => tli::run_midcourse(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

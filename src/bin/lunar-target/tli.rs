@@ -1,0 +1,275 @@
+//! `tli` and `midcourse`.
+
+use crate::common::{EphemerisArgs, epoch_json, parse_epoch, parse_vec3, vec_json};
+use anyhow::{Result, bail};
+use clap::{Args, ValueEnum};
+use lunar_targeting::astro::forces::{EphemerisGravity, ZonalHarmonics};
+use lunar_targeting::astro::{EpochTdb, StateVector};
+use lunar_targeting::solve::{CorrectorMethod, CorrectorOptions, IterationReport};
+use lunar_targeting::target::tli::{
+    CoplanarParkingOrbit, FlybyBranch, MidcourseProblem, OnboardTliProblem, PeriluneTargets, Predictor, SeedSolveOptions,
+    SeedVariables, TliSolution, solve_midcourse, solve_onboard, solve_seed,
+};
+use serde_json::json;
+use std::io::Write;
+
+#[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
+pub enum Model {
+    /// Earth, Moon, Sun point masses.
+    PointMass,
+    /// Point masses plus Earth J2–J4.
+    J2j4,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
+pub enum BranchArg {
+    Front,
+    Back,
+}
+
+#[derive(Args, Clone)]
+pub struct TargetArgs {
+    /// Target perilune radius, km (seed-000 nominal: 2605.5 = 1.5 lunar radii).
+    #[arg(long)]
+    pub rp_km: Option<f64>,
+    /// Target perilune latitude, deg (Moon ME frame).
+    #[arg(long, allow_hyphen_values = true)]
+    pub lat_deg: Option<f64>,
+    /// Target perilune inclination, deg (Moon ME frame).
+    #[arg(long)]
+    pub inc_deg: Option<f64>,
+    #[arg(long, value_enum, default_value_t = Model::PointMass)]
+    pub model: Model,
+    #[arg(long, default_value = "dogleg")]
+    pub method: CorrectorMethod,
+    /// Forward-difference step of the Jacobian, scaled variables.
+    #[arg(long, default_value_t = 1e-6)]
+    pub fd_step: f64,
+    #[arg(long, default_value_t = 50)]
+    pub max_iterations: usize,
+    #[command(flatten)]
+    pub eph: EphemerisArgs,
+    #[arg(long)]
+    pub json: bool,
+    /// Print one line per corrector iteration on stderr.
+    #[arg(long)]
+    pub progress: bool,
+}
+
+impl TargetArgs {
+    pub fn targets(&self) -> PeriluneTargets {
+        PeriluneTargets { radius_km: self.rp_km, latitude_deg: self.lat_deg, inclination_deg: self.inc_deg }
+    }
+    pub fn predictor(&self) -> Result<Predictor> {
+        let eph = self.eph.load()?;
+        let mut g = EphemerisGravity::earth_moon_sun(eph);
+        if self.model == Model::J2j4 {
+            g = g.with_earth_zonal(ZonalHarmonics::earth_egm96());
+        }
+        Ok(Predictor::new(g))
+    }
+    pub fn corrector(&self) -> CorrectorOptions {
+        CorrectorOptions { method: self.method, fd_step: self.fd_step, max_iterations: self.max_iterations, ..CorrectorOptions::default() }
+    }
+}
+
+#[derive(Args)]
+pub struct TliArgs {
+    /// Departure epoch (seed formulation) or nav-state epoch (onboard formulation).
+    #[arg(long)]
+    epoch: String,
+    /// Seed formulation: circular parking-orbit altitude, km.
+    #[arg(long)]
+    altitude_km: Option<f64>,
+    /// Seed formulation: also free the flight-path angle φ.
+    #[arg(long)]
+    free_flight_path_angle: bool,
+    /// Initial guess: seed "ΔV,γ[,φ]" (km/s, deg) or onboard "delay_s,ΔV,pitch_deg,yaw_deg".
+    #[arg(long, allow_hyphen_values = true)]
+    guess: Option<String>,
+    /// Preferred flyby branch for the automatic guess.
+    #[arg(long, value_enum)]
+    branch: Option<BranchArg>,
+    /// Onboard formulation: nav position "x,y,z" km, ICRF, Earth-centred.
+    #[arg(long, allow_hyphen_values = true)]
+    nav_position: Option<String>,
+    /// Onboard formulation: nav velocity "vx,vy,vz" km/s.
+    #[arg(long, allow_hyphen_values = true)]
+    nav_velocity: Option<String>,
+    #[command(flatten)]
+    t: TargetArgs,
+}
+
+fn progress_printer(enabled: bool) -> impl FnMut(&IterationReport) {
+    move |it: &IterationReport| {
+        if enabled {
+            let _ = writeln!(
+                std::io::stderr(),
+                "  iteration {:>3}: |F| = {:.3e} (tolerance ratio {:.2e}), step {:.2e}, {} evaluations",
+                it.iteration, it.residual_norm, it.tolerance_ratio, it.step_norm, it.function_evaluations
+            );
+        }
+    }
+}
+
+fn parse_list(text: &str, what: &str) -> Result<Vec<f64>> {
+    text.split(',').map(|p| p.trim().parse::<f64>().map_err(|_| anyhow::anyhow!("{what}: {p:?} is not a number"))).collect()
+}
+
+pub fn run_tli(a: TliArgs) -> Result<()> {
+    let predictor = a.t.predictor()?;
+    let epoch = parse_epoch(&a.epoch)?;
+    let targets = a.t.targets();
+    let mut progress = progress_printer(a.t.progress);
+    let sol = match (a.altitude_km, &a.nav_position, &a.nav_velocity) {
+        (Some(alt), None, None) => {
+            let orbit = CoplanarParkingOrbit::new(epoch, alt, predictor.ephemeris())?;
+            let options = SeedSolveOptions {
+                corrector: a.t.corrector(),
+                initial_guess: a.guess.as_deref().map(|g| parse_list(g, "--guess")).transpose()?,
+                branch: a.branch.map(|b| match b {
+                    BranchArg::Front => FlybyBranch::FrontSide,
+                    BranchArg::Back => FlybyBranch::BackSide,
+                }),
+                ..SeedSolveOptions::default()
+            };
+            let vars = if a.free_flight_path_angle { SeedVariables::DvGammaPhi } else { SeedVariables::DvGamma };
+            solve_seed(&predictor, &orbit, &targets, vars, &options, None, &mut progress)?
+        }
+        (None, Some(p), Some(v)) => {
+            let nav = StateVector::new(parse_vec3(p, "--nav-position")?, parse_vec3(v, "--nav-velocity")?);
+            let mut problem = OnboardTliProblem::new(&predictor, epoch, nav, targets)?;
+            let guess = match &a.guess {
+                Some(g) => {
+                    let v = parse_list(g, "--guess")?;
+                    if v.len() != 4 {
+                        bail!("--guess for the onboard formulation is delay_s,ΔV,pitch_deg,yaw_deg");
+                    }
+                    [v[0], v[1], v[2], v[3]]
+                }
+                None => lunar_targeting::target::tli::onboard_initial_guess(&problem)?,
+            };
+            solve_onboard(&mut problem, guess, &a.t.corrector(), None, &mut progress)?
+        }
+        _ => bail!("give --altitude-km (seed formulation) or --nav-position and --nav-velocity (onboard formulation)"),
+    };
+    print_solution(&sol, a.t.json, epoch)?;
+    if !sol.converged {
+        bail!("did not converge: {:?}", sol.termination);
+    }
+    Ok(())
+}
+
+#[derive(Args)]
+pub struct MidcourseArgs {
+    /// Epoch of the coast state.
+    #[arg(long)]
+    epoch: String,
+    /// Coast position "x,y,z", km, ICRF, Earth-centred.
+    #[arg(long, allow_hyphen_values = true)]
+    position: String,
+    /// Coast velocity "vx,vy,vz", km/s.
+    #[arg(long, allow_hyphen_values = true)]
+    velocity: String,
+    #[command(flatten)]
+    t: TargetArgs,
+}
+
+pub fn run_midcourse(a: MidcourseArgs) -> Result<()> {
+    let predictor = a.t.predictor()?;
+    let epoch = parse_epoch(&a.epoch)?;
+    let state = StateVector::new(parse_vec3(&a.position, "--position")?, parse_vec3(&a.velocity, "--velocity")?);
+    let mut problem = MidcourseProblem::new(&predictor, epoch, state, a.t.targets())?;
+    let mut options = a.t.corrector();
+    if options.method == CorrectorMethod::Broyden {
+        options.method = CorrectorMethod::Dogleg;
+    }
+    let mut progress = progress_printer(a.t.progress);
+    let sol = solve_midcourse(&mut problem, &options, None, &mut progress)?;
+    print_solution(&sol, a.t.json, epoch)?;
+    if !sol.converged {
+        bail!("did not converge: {:?}", sol.termination);
+    }
+    Ok(())
+}
+
+fn print_solution(s: &TliSolution, as_json: bool, _epoch: EpochTdb) -> Result<()> {
+    let post = s.burn.post_burn_state();
+    let p = &s.perilune;
+    if as_json {
+        let out = json!({
+            "converged": s.converged,
+            "termination": s.termination,
+            "method": s.method.name(),
+            "iterations": s.iterations,
+            "function_evaluations": s.function_evaluations,
+            "propagations": s.propagations,
+            "variables": s.variables,
+            "burn": {
+                "ignition_epoch": epoch_json(s.burn.ignition_epoch),
+                "dv_icrf_km_s": vec_json(&s.burn.dv_icrf_km_s),
+                "dv_vnc_km_s": vec_json(&s.burn.dv_vnc_km_s),
+                "dv_magnitude_km_s": s.burn.dv_icrf_km_s.norm(),
+            },
+            "post_burn_state": {
+                "frame": "icrf", "centre": "earth",
+                "position_km": vec_json(&post.position_km),
+                "velocity_km_s": vec_json(&post.velocity_km_s),
+            },
+            "perilune": {
+                "epoch": epoch_json(p.epoch),
+                "time_of_flight_s": p.time_of_flight_s,
+                "radius_km": p.radius_km,
+                "latitude_deg": p.latitude_deg,
+                "inclination_deg": p.inclination_deg,
+                "position_me_km": vec_json(&p.position_me_km),
+                "velocity_me_km_s": vec_json(&p.velocity_me_km_s),
+                "lunar_orientation": p.lunar_orientation,
+                "branch": s.branch,
+            },
+        });
+        println!("{}", serde_json::to_string_pretty(&out)?);
+        return Ok(());
+    }
+    println!(
+        "{} ({:?}) with {}: {} iterations, {} evaluations, {} propagations",
+        if s.converged { "converged" } else { "NOT converged" },
+        s.termination,
+        s.method.name(),
+        s.iterations,
+        s.function_evaluations,
+        s.propagations
+    );
+    let v = &s.variables;
+    let mut vars = format!("  ΔV {:.6} km/s", v.dv_km_s);
+    if let Some(g) = v.phase_angle_deg {
+        vars += &format!(", γ {g:.4}°");
+    }
+    if let Some(f) = v.flight_path_angle_deg {
+        vars += &format!(", φ {f:.4}°");
+    }
+    if let Some(d) = v.ignition_delay_s {
+        vars += &format!(", ignition {d:+.3} s");
+    }
+    if let (Some(pi), Some(y)) = (v.pitch_deg, v.yaw_deg) {
+        vars += &format!(", pitch {pi:.4}°, yaw {y:.4}°");
+    }
+    println!("{vars}");
+    println!("  ignition      {}  (TDB s {:.3})", s.burn.ignition_epoch.iso_tdb(), s.burn.ignition_epoch.tdb_seconds());
+    let d = &s.burn.dv_icrf_km_s;
+    let n = &s.burn.dv_vnc_km_s;
+    println!("  ΔV ICRF km/s  {:>13.9} {:>13.9} {:>13.9}", d.x, d.y, d.z);
+    println!("  ΔV VNC  km/s  {:>13.9} {:>13.9} {:>13.9}", n.x, n.y, n.z);
+    println!("  post-burn r   {:>15.6} {:>15.6} {:>15.6} km", post.position_km.x, post.position_km.y, post.position_km.z);
+    println!("  post-burn v   {:>15.9} {:>15.9} {:>15.9} km/s", post.velocity_km_s.x, post.velocity_km_s.y, post.velocity_km_s.z);
+    println!(
+        "  perilune      {} after {:.4} d: r {:.4} km, latitude {:.5}°, inclination {:.4}° ({:?})",
+        p.epoch.iso_tdb(),
+        p.time_of_flight_s / 86400.0,
+        p.radius_km,
+        p.latitude_deg,
+        p.inclination_deg,
+        s.branch
+    );
+    Ok(())
+}
