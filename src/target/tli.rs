@@ -722,36 +722,56 @@ pub fn solve_seed(
     let mut best: Option<(crate::solve::CorrectorResult, PerilunePrediction)> = None;
     let mut found: Vec<(crate::solve::CorrectorResult, PerilunePrediction)> = Vec::new();
     let multi = options.initial_guess.is_none();
-    for x0 in &starts {
-        let corrector = if multi { crate::solve::CorrectorOptions { method: crate::solve::CorrectorMethod::Dogleg, ..options.corrector.clone() } } else { options.corrector.clone() };
-        let r = match solve(&mut problem, x0, &tol, &corrector, cancel, report) {
-            Ok(r) => r,
-            Err(SolveError::Evaluation(e)) | Err(SolveError::InitialGuess(e)) if multi && matches!(e, EvaluationError::Infeasible(_)) => continue,
-            Err(SolveError::Evaluation(EvaluationError::Fatal(m))) | Err(SolveError::InitialGuess(EvaluationError::Fatal(m))) => {
-                return Err(TliError::Unreachable(m));
+    let mut contour = None;
+    for phase in 0..2 {
+        let phase_starts = if phase == 0 {
+            starts.clone()
+        } else {
+            // Phase 2 of the automatic guess: follow the r_p contour to the target latitude.
+            if !multi || !found.is_empty() || r_is_canceled(&best) {
+                break;
             }
-            Err(e) => return Err(TliError::Unreachable(e.to_string())),
+            let (Some(rp), Some(lat)) = (targets.radius_km, targets.latitude_deg) else { break };
+            let c = radius_contour(&problem, rp, options.max_direct_time_of_flight_s);
+            let s = contour_starts(&problem, &c, lat);
+            contour = Some(c);
+            s
         };
-        let p = problem.predict(&r.x)?;
-        if multi && p.time_of_flight_s > options.max_direct_time_of_flight_s {
-            continue;
-        }
-        if r.converged() {
-            if !found.iter().any(|(f, _)| (&f.x - &r.x).norm() < 1e-6) {
+        for x0 in &phase_starts {
+            let corrector = if multi { crate::solve::CorrectorOptions { method: crate::solve::CorrectorMethod::Dogleg, ..options.corrector.clone() } } else { options.corrector.clone() };
+            let r = match solve(&mut problem, x0, &tol, &corrector, cancel, report) {
+                Ok(r) => r,
+                Err(SolveError::Evaluation(e)) | Err(SolveError::InitialGuess(e)) if multi && matches!(e, EvaluationError::Infeasible(_)) => continue,
+                Err(SolveError::Evaluation(EvaluationError::Fatal(m))) | Err(SolveError::InitialGuess(EvaluationError::Fatal(m))) => {
+                    return Err(TliError::Unreachable(m));
+                }
+                Err(e) => return Err(TliError::Unreachable(e.to_string())),
+            };
+            let p = problem.predict(&r.x)?;
+            if multi && p.time_of_flight_s > options.max_direct_time_of_flight_s {
+                continue;
+            }
+            if r.converged() && !found.iter().any(|(f, _)| (&f.x - &r.x).norm() < 1e-6) {
                 found.push((r.clone(), p.clone()));
             }
-        }
-        if best.as_ref().is_none_or(|(b, _)| r.residuals.norm() < b.residuals.norm()) {
-            best = Some((r, p));
-        }
-        if r_is_canceled(&best) {
-            break;
+            if best.as_ref().is_none_or(|(b, _)| r.residuals.norm() < b.residuals.norm()) {
+                best = Some((r, p));
+            }
+            if r_is_canceled(&best) {
+                break;
+            }
         }
     }
     let chosen = if found.is_empty() {
         match best {
             Some(b) if options.initial_guess.is_some() => b,
-            _ => return Err(TliError::Unreachable(unreachable_reason(&problem, targets))),
+            _ => {
+                let contour = match contour {
+                    Some(c) => c,
+                    None => targets.radius_km.map(|rp| radius_contour(&problem, rp, options.max_direct_time_of_flight_s)).unwrap_or_default(),
+                };
+                return Err(TliError::Unreachable(unreachable_reason(&contour, targets)));
+            }
         }
     } else {
         found.sort_by(|a, b| a.0.x[0].total_cmp(&b.0.x[0]));
@@ -827,31 +847,100 @@ fn automatic_starts(problem: &SeedTliProblem<'_>, dv_hohmann: f64, max_tof_s: f6
         .collect())
 }
 
-/// Why no coplanar trajectory meets the targets, from the reachable band along a γ scan.
-fn unreachable_reason(problem: &SeedTliProblem<'_>, targets: &PeriluneTargets) -> String {
-    let mut lat_min = f64::INFINITY;
-    let mut lat_max = f64::NEG_INFINITY;
-    let mut rp_min = f64::INFINITY;
-    let dv = problem.orbit.hohmann_dv_km_s();
-    for k in 0..=130 {
-        for ddv in [-0.005, 0.0, 0.01, 0.03] {
-            let mut x = DVector::zeros(problem.n_variables());
-            x[0] = dv + ddv;
-            x[1] = f64::to_radians(70.0 + k as f64);
-            if let Ok(p) = problem.predict(&x) {
-                rp_min = rp_min.min(p.radius_km);
-                if targets.radius_km.is_none_or(|r| (p.radius_km - r).abs() < 0.25 * r) {
-                    lat_min = lat_min.min(p.latitude_deg);
-                    lat_max = lat_max.max(p.latitude_deg);
+/// Points (γ deg, ΔV, latitude deg, inclination deg) on the r_p = target contour, direct
+/// transfers only: for each γ of a 1° scan over 70°–200°, ΔV by secant from just below and just
+/// above the Hohmann estimate (the contour has a root on each side of the impact line).
+fn radius_contour(problem: &SeedTliProblem<'_>, rp_target: f64, max_tof_s: f64) -> Vec<(f64, f64, f64, f64)> {
+    let dv0 = problem.orbit.hohmann_dv_km_s();
+    let n = problem.n_variables();
+    let rp_at = |dv: f64, gamma_deg: f64| -> Option<(f64, f64, f64)> {
+        let mut x = DVector::zeros(n);
+        x[0] = dv;
+        x[1] = gamma_deg.to_radians();
+        problem
+            .predict(&x)
+            .ok()
+            .filter(|p| p.time_of_flight_s <= max_tof_s)
+            .map(|p| (p.radius_km - rp_target, p.latitude_deg, p.inclination_deg))
+    };
+    let mut out = Vec::new();
+    for gamma in (70..=200).map(f64::from) {
+        for (a0, b0) in [(dv0 - 0.02, dv0 - 0.005), (dv0 + 0.005, dv0 + 0.02)] {
+            let (mut a, mut b) = (a0, b0);
+            let (Some(mut fa), Some(mut fb)) = (rp_at(a, gamma), rp_at(b, gamma)) else { continue };
+            for _ in 0..12 {
+                if fb.0.abs() < 1.0 || fb.0 == fa.0 {
+                    break;
                 }
+                let c = b - fb.0 * (b - a) / (fb.0 - fa.0);
+                if !c.is_finite() || (c - dv0).abs() > 0.2 {
+                    break;
+                }
+                let Some(fc) = rp_at(c, gamma) else { break };
+                (a, fa, b, fb) = (b, fb, c, fc);
+            }
+            if fb.0.abs() < 1.0 && !out.iter().any(|o: &(f64, f64, f64, f64)| o.0 == gamma && (o.1 - b).abs() < 1e-5) {
+                out.push((gamma, b, fb.1, fb.2));
             }
         }
     }
-    match (targets.latitude_deg, lat_min.is_finite()) {
-        (Some(l), true) if l < lat_min || l > lat_max => format!(
-            "latitude {l}° is outside the band reachable by a coplanar departure near the requested perilune radius ({lat_min:.3}° .. {lat_max:.3}°); free the out-of-plane angle (onboard formulation)"
-        ),
-        _ => format!("the correctors found no coplanar (ΔV, γ) meeting the targets (smallest perilune radius seen {rp_min:.0} km); free the out-of-plane angle (onboard formulation)"),
+    out
+}
+
+/// Starts where the latitude along the r_p contour crosses the target latitude.
+fn contour_starts(problem: &SeedTliProblem<'_>, contour: &[(f64, f64, f64, f64)], lat_target: f64) -> Vec<DVector<f64>> {
+    let n = problem.n_variables();
+    let mut out = Vec::new();
+    for (i, a) in contour.iter().enumerate() {
+        // The neighbour one degree on, on the same side of the impact line (closest ΔV).
+        let Some(b) = contour[i + 1..]
+            .iter()
+            .filter(|b| (b.0 - a.0 - 1.0).abs() < 1e-9 && (b.3 > 90.0) == (a.3 > 90.0))
+            .min_by(|x, y| (x.1 - a.1).abs().total_cmp(&(y.1 - a.1).abs()))
+        else {
+            continue;
+        };
+        if (a.2 - lat_target) * (b.2 - lat_target) <= 0.0 {
+            let t = (lat_target - a.2) / (b.2 - a.2);
+            let mut x = DVector::zeros(n);
+            x[0] = a.1 + t * (b.1 - a.1);
+            x[1] = (a.0 + t * (b.0 - a.0)).to_radians();
+            out.push(x);
+        }
+    }
+    out
+}
+
+/// Why no coplanar trajectory meets the targets, from the latitude band along the contour.
+fn unreachable_reason(contour: &[(f64, f64, f64, f64)], targets: &PeriluneTargets) -> String {
+    let advice = "free the out-of-plane angle (onboard formulation)";
+    let (Some(rp_target), Some(lat_target)) = (targets.radius_km, targets.latitude_deg) else {
+        return format!("the correctors found no coplanar (ΔV, γ) meeting the targets; {advice}");
+    };
+    if contour.is_empty() {
+        return format!("no coplanar direct transfer reaches a perilune radius of {rp_target} km; {advice}");
+    }
+    let band = |front: bool| {
+        let lats = contour.iter().filter(|c| (c.3 > 90.0) == front).map(|c| c.2);
+        let lo = lats.clone().fold(f64::INFINITY, f64::min);
+        let hi = lats.fold(f64::NEG_INFINITY, f64::max);
+        (lo, hi)
+    };
+    let describe = |(lo, hi): (f64, f64)| if lo.is_finite() { format!("{lo:.3}° .. {hi:.3}°") } else { "none".to_string() };
+    let (back, front) = (band(false), band(true));
+    let inside = |(lo, hi): (f64, f64)| lat_target >= lo && lat_target <= hi;
+    if !inside(back) && !inside(front) {
+        format!(
+            "latitude {lat_target}° is outside the bands a coplanar departure reaches along the r_p = {rp_target} km contour (back-side flybys {}, front-side {}); {advice}",
+            describe(back),
+            describe(front)
+        )
+    } else {
+        format!(
+            "the r_p = {rp_target} km contour reaches latitude {lat_target}° (back-side {}, front-side {}), but no coplanar (ΔV, γ) started from there converged; {advice}",
+            describe(back),
+            describe(front)
+        )
     }
 }
 
