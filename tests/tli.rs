@@ -1,0 +1,258 @@
+//! TLI targeting against seed-000 (Reed 2011): the nominal case and its second solution, the
+//! J2–J4 sensitivity, the Figure 10–14 trends, a small Tables 1–4 grid, the onboard and
+//! mid-course formulations, and bad input. Differences from the seed are explained in comments
+//! and in the README ("TLI targeting").
+
+use lunar_targeting::astro::ephemeris::KernelSet;
+use lunar_targeting::astro::forces::{EphemerisGravity, ZonalHarmonics};
+use lunar_targeting::astro::{EpochTdb, StateVector};
+use lunar_targeting::propagate::{IntegratorOptions, propagate_state};
+use lunar_targeting::solve::{CorrectorMethod, CorrectorOptions, solve};
+use lunar_targeting::target::tli::*;
+use nalgebra::{DVector, Vector3};
+
+fn epoch(s: &str) -> EpochTdb {
+    EpochTdb::parse(s).unwrap()
+}
+
+fn point_mass() -> Predictor {
+    Predictor::new(EphemerisGravity::earth_moon_sun(KernelSet::embedded_de421()))
+}
+
+fn j2j4() -> Predictor {
+    Predictor::new(EphemerisGravity::earth_moon_sun(KernelSet::embedded_de421()).with_earth_zonal(ZonalHarmonics::earth_egm96()))
+}
+
+/// seed-000 nominal case: A = 300 km, 2000-01-11 12:00 (we take TDB; UTC moves γ by 0.02°).
+fn nominal_orbit(p: &Predictor) -> CoplanarParkingOrbit {
+    CoplanarParkingOrbit::new(epoch("2000-01-11T12:00:00 TDB"), 300.0, p.ephemeris()).unwrap()
+}
+
+fn nominal_targets() -> PeriluneTargets {
+    PeriluneTargets { radius_km: Some(2605.5), latitude_deg: Some(3.0), inclination_deg: None }
+}
+
+fn solve_from(p: &Predictor, guess: [f64; 2], method: CorrectorMethod) -> TliSolution {
+    let options = SeedSolveOptions {
+        corrector: CorrectorOptions { method, fd_step: if method == CorrectorMethod::Broyden { 1e-3 } else { 1e-6 }, ..Default::default() },
+        initial_guess: Some(guess.to_vec()),
+        ..Default::default()
+    };
+    solve_seed(p, &nominal_orbit(p), &nominal_targets(), SeedVariables::DvGamma, &options, None, &mut |_| {}).unwrap()
+}
+
+/// seed-000 "Correctors": r_p = 2605.5 km, λ_p = 3° at ΔV ≈ 3.1034 km/s, γ ≈ 124.4°, and a second
+/// solution at ΔV = 3.1158 km/s, γ = 136.9°. Started from the seed's values we converge to
+/// (3.10409 km/s, 125.848°) and (3.15099 km/s, 137.170°), both back-side flybys (i ≈ 6.9°).
+/// The seed's own (ΔV, γ) gives r_p ≈ 2100 km in our model. None of the assumptions the seed
+/// leaves open moves γ by more than 0.8° (measured by examples/nominal_sensitivity.rs: UTC vs TDB
+/// 0.02°, R_E 6371 vs 6378 km 0.02°, no Sun 0.2°, ode45-like tolerance 0.00°, analytic
+/// ephemeris 0.8°); we have not found the cause of the 1.45° difference in γ.
+#[test]
+fn nominal_case_and_second_solution() {
+    let p = point_mass();
+    let first = solve_from(&p, [3.1034, 124.4], CorrectorMethod::Dogleg);
+    assert!(first.converged);
+    assert!((first.perilune.radius_km - 2605.5).abs() <= 1e-3 && (first.perilune.latitude_deg - 3.0).abs() <= 1e-3);
+    assert!((first.variables.dv_km_s - 3.10409).abs() < 2e-5, "ΔV {}", first.variables.dv_km_s);
+    let g1 = first.variables.phase_angle_deg.unwrap();
+    assert!((g1 - 125.848).abs() < 0.01, "γ {g1}");
+    // Within 1 m/s and 1.5° of the seed.
+    assert!((first.variables.dv_km_s - 3.1034).abs() < 0.001 && (g1 - 124.4).abs() < 1.5);
+    assert_eq!(first.branch, FlybyBranch::BackSide);
+
+    let second = solve_from(&p, [3.1158, 136.9], CorrectorMethod::Dogleg);
+    assert!(second.converged);
+    let g2 = second.variables.phase_angle_deg.unwrap();
+    assert!((second.variables.dv_km_s - 3.15099).abs() < 1e-4 && (g2 - 137.170).abs() < 0.01, "{:?}", second.variables);
+    assert!((g2 - 136.9).abs() < 0.5, "second solution's γ within 0.5° of the seed");
+    assert!((second.variables.dv_km_s - first.variables.dv_km_s).abs() > 0.02, "a distinct solution");
+    // The burn is tangential (φ = 0): all of ΔV along V̂.
+    let vnc = first.burn.dv_vnc_km_s;
+    assert!((vnc.x - first.variables.dv_km_s).abs() < 1e-12 && vnc.y.abs() < 1e-12 && vnc.z.abs() < 1e-12);
+}
+
+/// The automatic guess (Hohmann estimate, Eq. 47, and a γ scan) needs no user guess.
+#[test]
+fn automatic_guess_finds_the_nominal_solution() {
+    let p = point_mass();
+    let orbit = nominal_orbit(&p);
+    // Eq. (47): ≈ 3.1 km/s for 300 km.
+    assert!((orbit.hohmann_dv_km_s() - 3.108).abs() < 0.005, "{}", orbit.hohmann_dv_km_s());
+    let s = solve_seed(&p, &orbit, &nominal_targets(), SeedVariables::DvGamma, &SeedSolveOptions::default(), None, &mut |_| {}).unwrap();
+    assert!(s.converged);
+    assert!((s.variables.dv_km_s - 3.10409).abs() < 2e-5 && (s.variables.phase_angle_deg.unwrap() - 125.848).abs() < 0.01);
+}
+
+/// seed-000: flying the point-mass solution with J2–J4 moves the perilune to 7910 km and 5.56°.
+/// We see 5300+ km and several degrees (our solution and constants differ; the sign and size
+/// agree). Solving coplanar with J2–J4 has no solution: the latitude band along the r_p contour
+/// excludes 3°, and the error says so; the onboard formulation's yaw reaches the targets.
+#[test]
+fn oblateness_moves_the_perilune_and_the_out_of_plane_angle_recovers_it() {
+    let pm = point_mass();
+    let first = solve_from(&pm, [3.1034, 124.4], CorrectorMethod::Dogleg);
+    let with_j2 = j2j4();
+    let flown = with_j2.predict(first.burn.ignition_epoch, &first.burn.post_burn_state()).unwrap();
+    eprintln!("point-mass solution under J2-J4: r_p {:.1} km, latitude {:.3}°", flown.radius_km, flown.latitude_deg);
+    assert!(flown.radius_km - 2605.5 > 3000.0, "r_p {}", flown.radius_km);
+    assert!((flown.latitude_deg - 3.0).abs() > 0.5, "latitude {}", flown.latitude_deg);
+
+    let orbit = nominal_orbit(&with_j2);
+    let err = solve_seed(&with_j2, &orbit, &nominal_targets(), SeedVariables::DvGamma, &SeedSolveOptions::default(), None, &mut |_| {}).unwrap_err();
+    let msg = err.to_string();
+    assert!(msg.contains("outside the bands") && msg.contains("out-of-plane"), "{msg}");
+
+    let mut onboard = OnboardTliProblem::new(&with_j2, first.burn.ignition_epoch, first.burn.pre_burn_state, nominal_targets()).unwrap();
+    let guess = [0.0, first.variables.dv_km_s, 0.0, 0.0];
+    let s = solve_onboard(&mut onboard, guess, &CorrectorOptions::default(), None, &mut |_| {}).unwrap();
+    assert!(s.converged, "{:?}", s.termination);
+    assert!((s.perilune.radius_km - 2605.5).abs() <= 1e-3 && (s.perilune.latitude_deg - 3.0).abs() <= 1e-3);
+    assert!(s.variables.yaw_deg.unwrap().abs() > 0.1, "needs the out-of-plane angle");
+}
+
+/// Onboard formulation from a parking-orbit nav state with no guess, all three targets.
+#[test]
+fn onboard_targeting_from_a_nav_state_with_three_targets() {
+    let p = point_mass();
+    let first = solve_from(&p, [3.1034, 124.4], CorrectorMethod::Dogleg);
+    // Start a quarter orbit earlier on the parking orbit.
+    let pre = first.burn.pre_burn_state;
+    let back = propagate_state(&p.dynamics, first.burn.ignition_epoch.tdb_seconds(), &pre.to_vector6(), first.burn.ignition_epoch.tdb_seconds() - 1400.0, &IntegratorOptions::default(), &mut []).unwrap();
+    let nav = StateVector::from_slice(back.y.as_slice());
+    let targets = PeriluneTargets { radius_km: Some(2605.5), latitude_deg: Some(3.0), inclination_deg: Some(7.5) };
+    let mut problem = OnboardTliProblem::new(&p, EpochTdb::from_tdb_seconds(back.t_s).unwrap(), nav, targets).unwrap();
+    let guess = onboard_initial_guess(&problem).unwrap();
+    let s = solve_onboard(&mut problem, guess, &CorrectorOptions::default(), None, &mut |_| {}).unwrap();
+    assert!(s.converged, "{:?}", s.termination);
+    assert!((s.perilune.inclination_deg - 7.5).abs() <= 1e-3);
+    assert!(s.variables.ignition_delay_s.unwrap() > 0.0);
+}
+
+/// Mid-course: a day after the point-mass TLI, flown under J2–J4, the ΔV that restores the targets
+/// (minimum-norm for two targets and three ΔV components).
+#[test]
+fn midcourse_correction_restores_the_perilune_targets() {
+    let pm = point_mass();
+    let first = solve_from(&pm, [3.1034, 124.4], CorrectorMethod::Dogleg);
+    let truth = j2j4();
+    let t0 = first.burn.ignition_epoch.tdb_seconds();
+    let coast = propagate_state(&truth.dynamics, t0, &first.burn.post_burn_state().to_vector6(), t0 + 86400.0, &IntegratorOptions::default(), &mut []).unwrap();
+    let mut problem = MidcourseProblem::new(&truth, EpochTdb::from_tdb_seconds(coast.t_s).unwrap(), StateVector::from_slice(coast.y.as_slice()), nominal_targets()).unwrap();
+    let s = solve_midcourse(&mut problem, &CorrectorOptions { method: CorrectorMethod::GaussNewton, ..Default::default() }, None, &mut |_| {}).unwrap();
+    assert!(s.converged, "{:?}", s.termination);
+    let dv_m_s = s.burn.dv_icrf_km_s.norm() * 1000.0;
+    eprintln!("mid-course ΔV {dv_m_s:.3} m/s after {} propagations", s.propagations);
+    assert!(dv_m_s > 0.1 && dv_m_s < 50.0, "{dv_m_s} m/s");
+}
+
+/// seed-000 Figs. 10 and 12 (departure at lunar perigee, 2000-01-19 23:00 UTC): closest approach
+/// below 50 000 km only for γ between ≈ 100° and 144°, and flyby inclinations ≈ 6.8° (back side)
+/// and 173.2° (front side) either side of the impact line.
+#[test]
+fn figure_10_to_13_trends() {
+    let p = point_mass();
+    let orbit = CoplanarParkingOrbit::new(epoch("2000-01-19T23:00:00 UTC"), 300.0, p.ephemeris()).unwrap();
+    let problem = SeedTliProblem::new(&p, orbit, nominal_targets(), SeedVariables::DvGamma).unwrap();
+    let (mut g_lo, mut g_hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    let (mut back, mut front) = (Vec::new(), Vec::new());
+    for dv in [3.05, 3.1, 3.15, 3.2] {
+        for g in (70..=200).step_by(2) {
+            let x = DVector::from_vec(vec![dv, f64::from(g).to_radians()]);
+            if let Ok(pr) = problem.predict(&x) {
+                if pr.radius_km < 50_000.0 {
+                    g_lo = g_lo.min(f64::from(g));
+                    g_hi = g_hi.max(f64::from(g));
+                }
+                if pr.radius_km > 10_000.0 && pr.radius_km < 50_000.0 {
+                    if pr.inclination_deg < 90.0 { back.push(pr.inclination_deg) } else { front.push(pr.inclination_deg) }
+                }
+            }
+        }
+    }
+    eprintln!("close-approach band γ {g_lo}..{g_hi}°; back-side inclinations {back:?}; front-side {front:?}");
+    assert!((g_lo - 100.0).abs() <= 6.0 && (g_hi - 144.0).abs() <= 6.0, "band {g_lo}..{g_hi}");
+    assert!(!back.is_empty() && back.iter().all(|i| (i - 6.8).abs() < 0.6), "{back:?}");
+    assert!(!front.is_empty() && front.iter().all(|i| (i - 173.2).abs() < 0.6), "{front:?}");
+}
+
+/// Tables 1–4 in miniature: every corrector converges from the ±0.1 % corners of the (ΔV, γ)
+/// guess; the Jacobian-recomputing ones to the nominal solution. Broyden (FD step 0.001, as in
+/// the seed's middle block) may jump to the second solution, as the seed reports for guesses
+/// farther out. (The full 11×11 grids: `lunar-target tli-tables`.)
+#[test]
+fn tables_1_to_4_corners_converge_for_every_corrector() {
+    let p = point_mass();
+    let orbit = nominal_orbit(&p);
+    let targets = nominal_targets();
+    let mut problem = SeedTliProblem::new(&p, orbit, targets.clone(), SeedVariables::DvGamma).unwrap();
+    let tol = targets.tolerances(&problem.scaling);
+    // Deviations about our nominal solution, as the seed's grid is about its own.
+    let (dv0, g0) = (3.104093, 125.8484f64.to_radians());
+    for method in CorrectorMethod::ALL {
+        let opts = CorrectorOptions { method, fd_step: if method == CorrectorMethod::Broyden { 1e-3 } else { 1e-6 }, ..Default::default() };
+        for (ddv, dg) in [(-0.001, -0.001), (0.001, 0.001), (-0.001, 0.001), (0.001, -0.001)] {
+            let x0 = DVector::from_vec(vec![dv0 * (1.0 + ddv), g0 * (1.0 + dg)]);
+            let r = solve(&mut problem, &x0, &tol, &opts, None, &mut |_| {}).unwrap();
+            assert!(r.converged(), "{} from ({ddv}, {dg}): {:?}", method.name(), r.termination);
+            let at_nominal = (r.x[0] - dv0).abs() < 1e-5 && (r.x[1] - g0).abs() < 1e-5;
+            let at_second = (r.x[0] - 3.15099).abs() < 1e-4 && (r.x[1].to_degrees() - 137.1705).abs() < 1e-3;
+            if method == CorrectorMethod::Broyden {
+                assert!(at_nominal || at_second, "broyden went elsewhere: {} {}", r.x[0], r.x[1].to_degrees());
+            } else {
+                assert!(at_nominal, "{} went elsewhere: {} {}", method.name(), r.x[0], r.x[1].to_degrees());
+            }
+        }
+    }
+}
+
+/// Eqs. (42)–(44): the conic periapsis of a two-body state is exact for a two-body orbit, and the
+/// sphere-of-influence shortcut underestimates the true r_p, less so for smaller spheres (Fig. 9).
+#[test]
+fn sphere_of_influence_shortcut_error_shrinks_with_the_sphere() {
+    let mu: f64 = 4902.800076;
+    let (rp, e): (f64, f64) = (2000.0, 1.3);
+    let (r, v) = (Vector3::new(rp, 0.0, 0.0), Vector3::new(0.0, (mu * (1.0 + e) / rp).sqrt(), 0.0));
+    let k = KeplerPeriapsis::from_state(mu, &r, &v);
+    assert!((k.radius_km - rp).abs() < 1e-9 && (k.eccentricity - e).abs() < 1e-12);
+
+    let p = point_mass();
+    let first = solve_from(&p, [3.1034, 124.4], CorrectorMethod::Dogleg);
+    let truth = first.perilune.radius_km;
+    let mut previous = f64::INFINITY;
+    for radius in [66_000.0, 40_000.0, 20_000.0] {
+        let mut shortcut = point_mass();
+        shortcut.method = PeriluneMethod::SphereOfInfluence { radius_km: radius };
+        let est = shortcut.predict(first.burn.ignition_epoch, &first.burn.post_burn_state()).unwrap();
+        let err = (est.radius_km - truth).abs();
+        eprintln!("sphere {radius} km: Kepler r_p {:.1} km (true {truth:.1})", est.radius_km);
+        assert!(err < previous, "error must shrink with the sphere");
+        previous = err;
+    }
+}
+
+#[test]
+fn bad_input_gets_a_named_error() {
+    let p = point_mass();
+    let e = |r: Result<CoplanarParkingOrbit, TliError>| r.unwrap_err().to_string();
+    assert!(e(CoplanarParkingOrbit::new(epoch("2000-01-11T12:00:00 TDB"), f64::NAN, p.ephemeris())).contains("parking_altitude_km"));
+    assert!(e(CoplanarParkingOrbit::new(epoch("2000-01-11T12:00:00 TDB"), -5.0, p.ephemeris())).contains("parking_altitude_km"));
+    assert!(e(CoplanarParkingOrbit::new(epoch("2060-01-01T00:00:00 TDB"), 300.0, p.ephemeris())).contains("outside the coverage"));
+    let orbit = nominal_orbit(&p);
+    let bad = |t: PeriluneTargets| SeedTliProblem::new(&p, orbit.clone(), t, SeedVariables::DvGamma).err().unwrap().to_string();
+    assert!(bad(PeriluneTargets { radius_km: Some(1000.0), latitude_deg: Some(3.0), inclination_deg: None }).contains("below the lunar surface"));
+    assert!(bad(PeriluneTargets { radius_km: Some(2605.5), latitude_deg: Some(95.0), inclination_deg: None }).contains("perilune_latitude_deg"));
+    assert!(bad(PeriluneTargets { radius_km: Some(f64::NAN), latitude_deg: None, inclination_deg: None }).contains("perilune_radius_km"));
+    assert!(bad(PeriluneTargets { radius_km: None, latitude_deg: None, inclination_deg: None }).contains("at least one"));
+    let t = nominal_targets();
+    let inside = StateVector::new(Vector3::new(3000.0, 0.0, 0.0), Vector3::new(0.0, 7.0, 0.0));
+    assert!(OnboardTliProblem::new(&p, orbit.epoch, inside, t.clone()).err().unwrap().to_string().contains("inside the Earth"));
+    let hyperbolic = StateVector::new(Vector3::new(7000.0, 0.0, 0.0), Vector3::new(0.0, 11.5, 0.0));
+    assert!(OnboardTliProblem::new(&p, orbit.epoch, hyperbolic, t.clone()).err().unwrap().to_string().contains("hyperbolic"));
+    let nan = StateVector::new(Vector3::new(f64::NAN, 0.0, 0.0), Vector3::new(0.0, 7.0, 0.0));
+    assert!(OnboardTliProblem::new(&p, orbit.epoch, nan, t).err().unwrap().to_string().contains("not finite"));
+    // A target no coplanar trajectory reaches (latitude 30° is beyond the ±7° band).
+    let far = PeriluneTargets { radius_km: Some(2605.5), latitude_deg: Some(30.0), inclination_deg: None };
+    let err = solve_seed(&p, &orbit, &far, SeedVariables::DvGamma, &SeedSolveOptions::default(), None, &mut |_| {}).unwrap_err();
+    assert!(err.to_string().contains("latitude 30° is outside"), "{err}");
+}
