@@ -177,9 +177,10 @@ fn figure_10_to_13_trends() {
 }
 
 /// Tables 1–4 in miniature: every corrector converges from the ±0.1 % corners of the (ΔV, γ)
-/// guess; the Jacobian-recomputing ones to the nominal solution. Broyden (FD step 0.001, as in
-/// the seed's middle block) may jump to the second solution, as the seed reports for guesses
-/// farther out. (The full 11×11 grids: `lunar-target tli-tables`.)
+/// guess with the default FD step (1e-6); the Jacobian-recomputing ones to the nominal
+/// solution, Broyden possibly to the second one, as the seed reports for guesses farther out.
+/// With the seed's coarse Broyden steps (0.01, 0.001) Broyden fails on some corners, as in
+/// Table 1; `lunar-target tli-tables` runs those grids.
 #[test]
 fn tables_1_to_4_corners_converge_for_every_corrector() {
     let p = point_mass();
@@ -190,7 +191,7 @@ fn tables_1_to_4_corners_converge_for_every_corrector() {
     // Deviations about our nominal solution, as the seed's grid is about its own.
     let (dv0, g0) = (3.104093, 125.8484f64.to_radians());
     for method in CorrectorMethod::ALL {
-        let opts = CorrectorOptions { method, fd_step: if method == CorrectorMethod::Broyden { 1e-3 } else { 1e-6 }, ..Default::default() };
+        let opts = CorrectorOptions { method, ..Default::default() };
         for (ddv, dg) in [(-0.001, -0.001), (0.001, 0.001), (-0.001, 0.001), (0.001, -0.001)] {
             let x0 = DVector::from_vec(vec![dv0 * (1.0 + ddv), g0 * (1.0 + dg)]);
             let r = solve(&mut problem, &x0, &tol, &opts, None, &mut |_| {}).unwrap();

@@ -297,7 +297,10 @@ fn newton_step(j: &DMatrix<f64>, f: &DVector<f64>) -> Option<DVector<f64>> {
 }
 
 /// Broyden's "good" method on the inverse Jacobian, updated by Sherman–Morrison; the first
-/// Jacobian by forward differences. Infeasible trial points halve the step (up to 5 times).
+/// Jacobian by forward differences. Infeasible trial points halve the step (up to 5 times);
+/// otherwise the full step is taken, as in seed-000. (A backtracking variant with Jacobian
+/// refresh was tried and converged less often on the TLI problem: it cannot jump the ridge
+/// next to the impact line.)
 fn broyden<P: ResidualProblem + ?Sized>(run: &mut Run<'_, P>, mut x: DVector<f64>, mut f: DVector<f64>) -> Result<CorrectorResult, SolveError> {
     let Some(j) = run.jacobian(&x, &f)? else {
         return Ok(run.finish(x, f, Termination::Stalled, 0));
