@@ -8,6 +8,7 @@ mod ephem;
 mod integrators;
 mod propagate;
 mod svg;
+mod tables;
 mod tli;
 
 use clap::{Parser, Subcommand};
@@ -38,6 +39,8 @@ enum Command {
     Tli(tli::TliArgs),
     /// Mid-course correction: the ΔV at a coast state that restores the perilune targets.
     Midcourse(tli::MidcourseArgs),
+    /// seed-000 Tables 1–4: every corrector over a grid of initial-guess deviations.
+    TliTables(tables::TablesArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -51,6 +54,7 @@ fn main() -> std::process::ExitCode {
         Command::Integrators(a) => integrators::run(a),
         Command::Tli(a) => tli::run_tli(a),
         Command::Midcourse(a) => tli::run_midcourse(a),
+        Command::TliTables(a) => tables::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
