@@ -7,7 +7,8 @@ use nalgebra::DVector;
 fn main() {
     let de = KernelSet::embedded_de421();
     let p = Predictor::new(EphemerisGravity::earth_moon_sun(de.clone()));
-    let orbit = CoplanarParkingOrbit::new(EpochTdb::parse("2000-01-11T12:00:00 TDB").unwrap(), 300.0, de.as_ref()).unwrap();
+    let orbit =
+        CoplanarParkingOrbit::new(EpochTdb::parse("2000-01-11T12:00:00 TDB").unwrap(), 300.0, de.as_ref()).unwrap();
     let targets = PeriluneTargets { radius_km: Some(2605.5), latitude_deg: Some(3.0), inclination_deg: None };
     let mut problem = SeedTliProblem::new(&p, orbit, targets.clone(), SeedVariables::DvGamma).unwrap();
     let tol = targets.tolerances(&problem.scaling);

@@ -20,7 +20,9 @@ fn point_mass() -> Predictor {
 }
 
 fn j2j4() -> Predictor {
-    Predictor::new(EphemerisGravity::earth_moon_sun(KernelSet::embedded_de421()).with_earth_zonal(ZonalHarmonics::earth_egm96()))
+    Predictor::new(
+        EphemerisGravity::earth_moon_sun(KernelSet::embedded_de421()).with_earth_zonal(ZonalHarmonics::earth_egm96()),
+    )
 }
 
 /// seed-000 nominal case: A = 300 km, 2000-01-11 12:00 (we take TDB; UTC moves γ by 0.02°).
@@ -34,7 +36,11 @@ fn nominal_targets() -> PeriluneTargets {
 
 fn solve_from(p: &Predictor, guess: [f64; 2], method: CorrectorMethod) -> TliSolution {
     let options = SeedSolveOptions {
-        corrector: CorrectorOptions { method, fd_step: if method == CorrectorMethod::Broyden { 1e-3 } else { 1e-6 }, ..Default::default() },
+        corrector: CorrectorOptions {
+            method,
+            fd_step: if method == CorrectorMethod::Broyden { 1e-3 } else { 1e-6 },
+            ..Default::default()
+        },
         initial_guess: Some(guess.to_vec()),
         ..Default::default()
     };
@@ -79,9 +85,20 @@ fn automatic_guess_finds_the_nominal_solution() {
     let orbit = nominal_orbit(&p);
     // Eq. (47): ≈ 3.1 km/s for 300 km.
     assert!((orbit.hohmann_dv_km_s() - 3.108).abs() < 0.005, "{}", orbit.hohmann_dv_km_s());
-    let s = solve_seed(&p, &orbit, &nominal_targets(), SeedVariables::DvGamma, &SeedSolveOptions::default(), None, &mut |_| {}).unwrap();
+    let s = solve_seed(
+        &p,
+        &orbit,
+        &nominal_targets(),
+        SeedVariables::DvGamma,
+        &SeedSolveOptions::default(),
+        None,
+        &mut |_| {},
+    )
+    .unwrap();
     assert!(s.converged);
-    assert!((s.variables.dv_km_s - 3.10409).abs() < 2e-5 && (s.variables.phase_angle_deg.unwrap() - 125.848).abs() < 0.01);
+    assert!(
+        (s.variables.dv_km_s - 3.10409).abs() < 2e-5 && (s.variables.phase_angle_deg.unwrap() - 125.848).abs() < 0.01
+    );
 }
 
 /// seed-000: flying the point-mass solution with J2–J4 moves the perilune to 7910 km and 5.56°.
@@ -99,11 +116,22 @@ fn oblateness_moves_the_perilune_and_the_out_of_plane_angle_recovers_it() {
     assert!((flown.latitude_deg - 3.0).abs() > 0.5, "latitude {}", flown.latitude_deg);
 
     let orbit = nominal_orbit(&with_j2);
-    let err = solve_seed(&with_j2, &orbit, &nominal_targets(), SeedVariables::DvGamma, &SeedSolveOptions::default(), None, &mut |_| {}).unwrap_err();
+    let err = solve_seed(
+        &with_j2,
+        &orbit,
+        &nominal_targets(),
+        SeedVariables::DvGamma,
+        &SeedSolveOptions::default(),
+        None,
+        &mut |_| {},
+    )
+    .unwrap_err();
     let msg = err.to_string();
     assert!(msg.contains("outside the bands") && msg.contains("out-of-plane"), "{msg}");
 
-    let mut onboard = OnboardTliProblem::new(&with_j2, first.burn.ignition_epoch, first.burn.pre_burn_state, nominal_targets()).unwrap();
+    let mut onboard =
+        OnboardTliProblem::new(&with_j2, first.burn.ignition_epoch, first.burn.pre_burn_state, nominal_targets())
+            .unwrap();
     let guess = [0.0, first.variables.dv_km_s, 0.0, 0.0];
     let s = solve_onboard(&mut onboard, guess, &CorrectorOptions::default(), None, &mut |_| {}).unwrap();
     assert!(s.converged, "{:?}", s.termination);
@@ -118,7 +146,15 @@ fn onboard_targeting_from_a_nav_state_with_three_targets() {
     let first = solve_from(&p, [3.1034, 124.4], CorrectorMethod::Dogleg);
     // Start a quarter orbit earlier on the parking orbit.
     let pre = first.burn.pre_burn_state;
-    let back = propagate_state(&p.dynamics, first.burn.ignition_epoch.tdb_seconds(), &pre.to_vector6(), first.burn.ignition_epoch.tdb_seconds() - 1400.0, &IntegratorOptions::default(), &mut []).unwrap();
+    let back = propagate_state(
+        &p.dynamics,
+        first.burn.ignition_epoch.tdb_seconds(),
+        &pre.to_vector6(),
+        first.burn.ignition_epoch.tdb_seconds() - 1400.0,
+        &IntegratorOptions::default(),
+        &mut [],
+    )
+    .unwrap();
     let nav = StateVector::from_slice(back.y.as_slice());
     let targets = PeriluneTargets { radius_km: Some(2605.5), latitude_deg: Some(3.0), inclination_deg: Some(7.5) };
     let mut problem = OnboardTliProblem::new(&p, EpochTdb::from_tdb_seconds(back.t_s).unwrap(), nav, targets).unwrap();
@@ -137,9 +173,29 @@ fn midcourse_correction_restores_the_perilune_targets() {
     let first = solve_from(&pm, [3.1034, 124.4], CorrectorMethod::Dogleg);
     let truth = j2j4();
     let t0 = first.burn.ignition_epoch.tdb_seconds();
-    let coast = propagate_state(&truth.dynamics, t0, &first.burn.post_burn_state().to_vector6(), t0 + 86400.0, &IntegratorOptions::default(), &mut []).unwrap();
-    let mut problem = MidcourseProblem::new(&truth, EpochTdb::from_tdb_seconds(coast.t_s).unwrap(), StateVector::from_slice(coast.y.as_slice()), nominal_targets()).unwrap();
-    let s = solve_midcourse(&mut problem, &CorrectorOptions { method: CorrectorMethod::GaussNewton, ..Default::default() }, None, &mut |_| {}).unwrap();
+    let coast = propagate_state(
+        &truth.dynamics,
+        t0,
+        &first.burn.post_burn_state().to_vector6(),
+        t0 + 86400.0,
+        &IntegratorOptions::default(),
+        &mut [],
+    )
+    .unwrap();
+    let mut problem = MidcourseProblem::new(
+        &truth,
+        EpochTdb::from_tdb_seconds(coast.t_s).unwrap(),
+        StateVector::from_slice(coast.y.as_slice()),
+        nominal_targets(),
+    )
+    .unwrap();
+    let s = solve_midcourse(
+        &mut problem,
+        &CorrectorOptions { method: CorrectorMethod::GaussNewton, ..Default::default() },
+        None,
+        &mut |_| {},
+    )
+    .unwrap();
     assert!(s.converged, "{:?}", s.termination);
     let dv_m_s = s.burn.dv_icrf_km_s.norm() * 1000.0;
     eprintln!("mid-course ΔV {dv_m_s:.3} m/s after {} propagations", s.propagations);
@@ -165,7 +221,11 @@ fn figure_10_to_13_trends() {
                     g_hi = g_hi.max(f64::from(g));
                 }
                 if pr.radius_km > 10_000.0 && pr.radius_km < 50_000.0 {
-                    if pr.inclination_deg < 90.0 { back.push(pr.inclination_deg) } else { front.push(pr.inclination_deg) }
+                    if pr.inclination_deg < 90.0 {
+                        back.push(pr.inclination_deg)
+                    } else {
+                        front.push(pr.inclination_deg)
+                    }
                 }
             }
         }
@@ -176,11 +236,9 @@ fn figure_10_to_13_trends() {
     assert!(!front.is_empty() && front.iter().all(|i| (i - 173.2).abs() < 0.6), "{front:?}");
 }
 
-/// Tables 1–4 in miniature: every corrector converges from the ±0.1 % corners of the (ΔV, γ)
-/// guess with the default FD step (1e-6); the Jacobian-recomputing ones to the nominal
-/// solution, Broyden possibly to the second one, as the seed reports for guesses farther out.
-/// With the seed's coarse Broyden steps (0.01, 0.001) Broyden fails on some corners, as in
-/// Table 1; `lunar-target tli-tables` runs those grids.
+/// Tables 1–4 in miniature, from the ±0.1 % corners of the (ΔV, γ) guess (default FD step
+/// 1e-6): Levenberg–Marquardt and the dogleg converge from all four to the nominal solution;
+/// Broyden and Gauss–Newton from at least two. `lunar-target tli-tables` runs the full grids.
 #[test]
 fn tables_1_to_4_corners_converge_for_every_corrector() {
     let p = point_mass();
@@ -198,9 +256,10 @@ fn tables_1_to_4_corners_converge_for_every_corrector() {
             let r = solve(&mut problem, &x0, &tol, &opts, None, &mut |_| {}).unwrap();
             let at_nominal = (r.x[0] - dv0).abs() < 1e-5 && (r.x[1] - g0).abs() < 1e-5;
             let at_second = (r.x[0] - 3.15099).abs() < 1e-4 && (r.x[1].to_degrees() - 137.1705).abs() < 1e-3;
-            if method == CorrectorMethod::Broyden {
-                // Pure Broyden, as in the seed: not every corner converges (Table 1 has NC
-                // cells too); those that do land on one of the two known solutions.
+            if matches!(method, CorrectorMethod::Broyden | CorrectorMethod::GaussNewton) {
+                // As in the seed, Broyden and Gauss–Newton do not converge from every corner
+                // (Tables 1–2 have NC cells; Gauss–Newton fails along the −0.1 % ΔV row in
+                // both); those that converge land on one of the two known solutions.
                 if r.converged() {
                     converged += 1;
                     assert!(at_nominal || at_second, "broyden went elsewhere: {} {}", r.x[0], r.x[1].to_degrees());
@@ -244,24 +303,59 @@ fn sphere_of_influence_shortcut_error_shrinks_with_the_sphere() {
 fn bad_input_gets_a_named_error() {
     let p = point_mass();
     let e = |r: Result<CoplanarParkingOrbit, TliError>| r.unwrap_err().to_string();
-    assert!(e(CoplanarParkingOrbit::new(epoch("2000-01-11T12:00:00 TDB"), f64::NAN, p.ephemeris())).contains("parking_altitude_km"));
-    assert!(e(CoplanarParkingOrbit::new(epoch("2000-01-11T12:00:00 TDB"), -5.0, p.ephemeris())).contains("parking_altitude_km"));
-    assert!(e(CoplanarParkingOrbit::new(epoch("2060-01-01T00:00:00 TDB"), 300.0, p.ephemeris())).contains("outside the coverage"));
+    assert!(
+        e(CoplanarParkingOrbit::new(epoch("2000-01-11T12:00:00 TDB"), f64::NAN, p.ephemeris()))
+            .contains("parking_altitude_km")
+    );
+    assert!(
+        e(CoplanarParkingOrbit::new(epoch("2000-01-11T12:00:00 TDB"), -5.0, p.ephemeris()))
+            .contains("parking_altitude_km")
+    );
+    assert!(
+        e(CoplanarParkingOrbit::new(epoch("2060-01-01T00:00:00 TDB"), 300.0, p.ephemeris()))
+            .contains("outside the coverage")
+    );
     let orbit = nominal_orbit(&p);
-    let bad = |t: PeriluneTargets| SeedTliProblem::new(&p, orbit.clone(), t, SeedVariables::DvGamma).err().unwrap().to_string();
-    assert!(bad(PeriluneTargets { radius_km: Some(1000.0), latitude_deg: Some(3.0), inclination_deg: None }).contains("below the lunar surface"));
-    assert!(bad(PeriluneTargets { radius_km: Some(2605.5), latitude_deg: Some(95.0), inclination_deg: None }).contains("perilune_latitude_deg"));
-    assert!(bad(PeriluneTargets { radius_km: Some(f64::NAN), latitude_deg: None, inclination_deg: None }).contains("perilune_radius_km"));
-    assert!(bad(PeriluneTargets { radius_km: None, latitude_deg: None, inclination_deg: None }).contains("at least one"));
+    let bad = |t: PeriluneTargets| {
+        SeedTliProblem::new(&p, orbit.clone(), t, SeedVariables::DvGamma).err().unwrap().to_string()
+    };
+    assert!(
+        bad(PeriluneTargets { radius_km: Some(1000.0), latitude_deg: Some(3.0), inclination_deg: None })
+            .contains("below the lunar surface")
+    );
+    assert!(
+        bad(PeriluneTargets { radius_km: Some(2605.5), latitude_deg: Some(95.0), inclination_deg: None })
+            .contains("perilune_latitude_deg")
+    );
+    assert!(
+        bad(PeriluneTargets { radius_km: Some(f64::NAN), latitude_deg: None, inclination_deg: None })
+            .contains("perilune_radius_km")
+    );
+    assert!(
+        bad(PeriluneTargets { radius_km: None, latitude_deg: None, inclination_deg: None }).contains("at least one")
+    );
     let t = nominal_targets();
     let inside = StateVector::new(Vector3::new(3000.0, 0.0, 0.0), Vector3::new(0.0, 7.0, 0.0));
-    assert!(OnboardTliProblem::new(&p, orbit.epoch, inside, t.clone()).err().unwrap().to_string().contains("inside the Earth"));
+    assert!(
+        OnboardTliProblem::new(&p, orbit.epoch, inside, t.clone())
+            .err()
+            .unwrap()
+            .to_string()
+            .contains("inside the Earth")
+    );
     let hyperbolic = StateVector::new(Vector3::new(7000.0, 0.0, 0.0), Vector3::new(0.0, 11.5, 0.0));
-    assert!(OnboardTliProblem::new(&p, orbit.epoch, hyperbolic, t.clone()).err().unwrap().to_string().contains("hyperbolic"));
+    assert!(
+        OnboardTliProblem::new(&p, orbit.epoch, hyperbolic, t.clone())
+            .err()
+            .unwrap()
+            .to_string()
+            .contains("hyperbolic")
+    );
     let nan = StateVector::new(Vector3::new(f64::NAN, 0.0, 0.0), Vector3::new(0.0, 7.0, 0.0));
     assert!(OnboardTliProblem::new(&p, orbit.epoch, nan, t).err().unwrap().to_string().contains("not finite"));
     // A target no coplanar trajectory reaches (latitude 30° is beyond the ±7° band).
     let far = PeriluneTargets { radius_km: Some(2605.5), latitude_deg: Some(30.0), inclination_deg: None };
-    let err = solve_seed(&p, &orbit, &far, SeedVariables::DvGamma, &SeedSolveOptions::default(), None, &mut |_| {}).unwrap_err();
+    let err = solve_seed(&p, &orbit, &far, SeedVariables::DvGamma, &SeedSolveOptions::default(), None, &mut |_| {})
+        .unwrap_err();
     assert!(err.to_string().contains("latitude 30° is outside"), "{err}");
 }

@@ -29,7 +29,10 @@ pub trait ResidualProblem {
     fn n_residuals(&self) -> usize;
     fn residuals(&mut self, x: &DVector<f64>) -> Result<DVector<f64>, EvaluationError>;
     /// F and its Jacobian from a variational method, when the problem has one.
-    fn residuals_and_jacobian(&mut self, _x: &DVector<f64>) -> Option<Result<(DVector<f64>, DMatrix<f64>), EvaluationError>> {
+    fn residuals_and_jacobian(
+        &mut self,
+        _x: &DVector<f64>,
+    ) -> Option<Result<(DVector<f64>, DMatrix<f64>), EvaluationError>> {
         None
     }
 }
@@ -44,8 +47,12 @@ pub enum CorrectorMethod {
 }
 
 impl CorrectorMethod {
-    pub const ALL: [CorrectorMethod; 4] =
-        [CorrectorMethod::Broyden, CorrectorMethod::GaussNewton, CorrectorMethod::LevenbergMarquardt, CorrectorMethod::Dogleg];
+    pub const ALL: [CorrectorMethod; 4] = [
+        CorrectorMethod::Broyden,
+        CorrectorMethod::GaussNewton,
+        CorrectorMethod::LevenbergMarquardt,
+        CorrectorMethod::Dogleg,
+    ];
     pub fn name(self) -> &'static str {
         match self {
             CorrectorMethod::Broyden => "broyden",
@@ -64,7 +71,9 @@ impl std::str::FromStr for CorrectorMethod {
             "gauss-newton" | "gn" => CorrectorMethod::GaussNewton,
             "levenberg-marquardt" | "lm" => CorrectorMethod::LevenbergMarquardt,
             "dogleg" | "trust-region" | "trust-region-dogleg" => CorrectorMethod::Dogleg,
-            other => return Err(format!("unknown corrector {other:?} (broyden, gauss-newton, levenberg-marquardt, dogleg)")),
+            other => {
+                return Err(format!("unknown corrector {other:?} (broyden, gauss-newton, levenberg-marquardt, dogleg)"));
+            }
         })
     }
 }
@@ -89,6 +98,8 @@ pub struct CorrectorOptions {
     pub max_evaluations: usize,
     /// Initial trust radius (dogleg), scaled units.
     pub initial_trust_radius: f64,
+    /// Longest step Gauss–Newton takes, scaled units (the line search starts there).
+    pub max_step: f64,
 }
 
 impl Default for CorrectorOptions {
@@ -99,7 +110,8 @@ impl Default for CorrectorOptions {
             fd_step: 1e-6,
             max_iterations: 50,
             max_evaluations: 500,
-            initial_trust_radius: 0.1,
+            initial_trust_radius: 0.01,
+            max_step: f64::INFINITY,
         }
     }
 }
@@ -245,7 +257,14 @@ impl<P: ResidualProblem + ?Sized> Run<'_, P> {
     }
 
     fn finish(&self, x: DVector<f64>, f: DVector<f64>, termination: Termination, iterations: usize) -> CorrectorResult {
-        CorrectorResult { x, residuals: f, termination, iterations, function_evaluations: self.evaluations, jacobian_evaluations: self.jacobians }
+        CorrectorResult {
+            x,
+            residuals: f,
+            termination,
+            iterations,
+            function_evaluations: self.evaluations,
+            jacobian_evaluations: self.jacobians,
+        }
     }
 }
 
@@ -260,7 +279,11 @@ pub fn solve<P: ResidualProblem + ?Sized>(
 ) -> Result<CorrectorResult, SolveError> {
     let (n, m) = (problem.n_variables(), problem.n_residuals());
     if x0.len() != n || tolerances.len() != m {
-        return Err(SolveError::Invalid(format!("x0 has {} entries and tolerances {}, expected {n} and {m}", x0.len(), tolerances.len())));
+        return Err(SolveError::Invalid(format!(
+            "x0 has {} entries and tolerances {}, expected {n} and {m}",
+            x0.len(),
+            tolerances.len()
+        )));
     }
     if x0.iter().any(|v| !v.is_finite()) || tolerances.iter().any(|t| !(*t > 0.0)) {
         return Err(SolveError::Invalid("x0 must be finite and tolerances positive".into()));
@@ -301,7 +324,11 @@ fn newton_step(j: &DMatrix<f64>, f: &DVector<f64>) -> Option<DVector<f64>> {
 /// otherwise the full step is taken, as in seed-000. (A backtracking variant with Jacobian
 /// refresh was tried and converged less often on the TLI problem: it cannot jump the ridge
 /// next to the impact line.)
-fn broyden<P: ResidualProblem + ?Sized>(run: &mut Run<'_, P>, mut x: DVector<f64>, mut f: DVector<f64>) -> Result<CorrectorResult, SolveError> {
+fn broyden<P: ResidualProblem + ?Sized>(
+    run: &mut Run<'_, P>,
+    mut x: DVector<f64>,
+    mut f: DVector<f64>,
+) -> Result<CorrectorResult, SolveError> {
     let Some(j) = run.jacobian(&x, &f)? else {
         return Ok(run.finish(x, f, Termination::Stalled, 0));
     };
@@ -346,9 +373,13 @@ fn broyden<P: ResidualProblem + ?Sized>(run: &mut Run<'_, P>, mut x: DVector<f64
     Ok(run.finish(x, f, Termination::IterationLimit, it))
 }
 
-/// Gauss–Newton: a new Jacobian every iteration, the (least-squares) Newton step, and a
-/// backtracking line search on ½‖F‖².
-fn gauss_newton<P: ResidualProblem + ?Sized>(run: &mut Run<'_, P>, mut x: DVector<f64>, mut f: DVector<f64>) -> Result<CorrectorResult, SolveError> {
+/// Gauss–Newton: a new Jacobian every iteration, the (least-squares) Newton step capped at
+/// `max_step`, and a backtracking line search on ½‖F‖².
+fn gauss_newton<P: ResidualProblem + ?Sized>(
+    run: &mut Run<'_, P>,
+    mut x: DVector<f64>,
+    mut f: DVector<f64>,
+) -> Result<CorrectorResult, SolveError> {
     for iteration in 1..=run.options.max_iterations {
         if let Some(t) = run.out_of_budget() {
             return Ok(run.finish(x, f, t, iteration - 1));
@@ -356,9 +387,12 @@ fn gauss_newton<P: ResidualProblem + ?Sized>(run: &mut Run<'_, P>, mut x: DVecto
         let Some(j) = run.jacobian(&x, &f)? else {
             return Ok(run.finish(x, f, Termination::Stalled, iteration));
         };
-        let Some(p) = newton_step(&j, &f) else {
+        let Some(mut p) = newton_step(&j, &f) else {
             return Ok(run.finish(x, f, Termination::Singular, iteration));
         };
+        if p.norm() > run.options.max_step {
+            p *= run.options.max_step / p.norm();
+        }
         let phi0 = 0.5 * f.norm_squared();
         let slope = (j.transpose() * &f).dot(&p); // d/dα ½‖F(x+αp)‖² at 0
         let mut alpha = 1.0;
@@ -392,7 +426,11 @@ fn gauss_newton<P: ResidualProblem + ?Sized>(run: &mut Run<'_, P>, mut x: DVecto
 
 /// Levenberg–Marquardt with Marquardt's diagonal scaling: (JᵀJ + λ diag JᵀJ) p = −Jᵀf; λ falls
 /// ×10 after a successful step and rises ×10 after a failed one (no new Jacobian then).
-fn levenberg_marquardt<P: ResidualProblem + ?Sized>(run: &mut Run<'_, P>, mut x: DVector<f64>, mut f: DVector<f64>) -> Result<CorrectorResult, SolveError> {
+fn levenberg_marquardt<P: ResidualProblem + ?Sized>(
+    run: &mut Run<'_, P>,
+    mut x: DVector<f64>,
+    mut f: DVector<f64>,
+) -> Result<CorrectorResult, SolveError> {
     let mut lambda = 1e-2;
     let mut j = match run.jacobian(&x, &f)? {
         Some(j) => j,
@@ -449,7 +487,11 @@ fn levenberg_marquardt<P: ResidualProblem + ?Sized>(run: &mut Run<'_, P>, mut x:
 /// Powell's dogleg in a trust region (as MATLAB's fsolve 'trust-region-dogleg'): the
 /// Gauss–Newton step if it fits, else the Cauchy point, else the dogleg path to the boundary;
 /// the radius follows the ratio of actual to predicted reduction.
-fn dogleg<P: ResidualProblem + ?Sized>(run: &mut Run<'_, P>, mut x: DVector<f64>, mut f: DVector<f64>) -> Result<CorrectorResult, SolveError> {
+fn dogleg<P: ResidualProblem + ?Sized>(
+    run: &mut Run<'_, P>,
+    mut x: DVector<f64>,
+    mut f: DVector<f64>,
+) -> Result<CorrectorResult, SolveError> {
     let mut delta = run.options.initial_trust_radius;
     let mut j = match run.jacobian(&x, &f)? {
         Some(j) => j,
@@ -463,7 +505,11 @@ fn dogleg<P: ResidualProblem + ?Sized>(run: &mut Run<'_, P>, mut x: DVector<f64>
         }
         let g = j.transpose() * &f;
         let jg = &j * &g;
-        let p_sd = if jg.norm_squared() > 0.0 { -&g * (g.norm_squared() / jg.norm_squared()) } else { DVector::zeros(g.len()) };
+        let p_sd = if jg.norm_squared() > 0.0 {
+            -&g * (g.norm_squared() / jg.norm_squared())
+        } else {
+            DVector::zeros(g.len())
+        };
         let p_gn = newton_step(&j, &f).unwrap_or_else(|| p_sd.clone());
         let p = if p_gn.norm() <= delta {
             p_gn.clone()
@@ -558,12 +604,27 @@ mod tests {
     fn least_squares_correctors_solve_an_overdetermined_system_and_broyden_refuses_it() {
         for method in [CorrectorMethod::GaussNewton, CorrectorMethod::LevenbergMarquardt, CorrectorMethod::Dogleg] {
             let opts = CorrectorOptions { method, fd_step: 1e-7, ..Default::default() };
-            let r = solve(&mut Overdetermined, &DVector::from_vec(vec![1.5, 0.0]), &DVector::from_element(3, 1e-9), &opts, None, &mut |_| {}).unwrap();
+            let r = solve(
+                &mut Overdetermined,
+                &DVector::from_vec(vec![1.5, 0.0]),
+                &DVector::from_element(3, 1e-9),
+                &opts,
+                None,
+                &mut |_| {},
+            )
+            .unwrap();
             assert!(r.converged(), "{}: {:?}", method.name(), r.termination);
         }
         let opts = CorrectorOptions { method: CorrectorMethod::Broyden, ..Default::default() };
         assert!(matches!(
-            solve(&mut Overdetermined, &DVector::from_vec(vec![1.5, 0.0]), &DVector::from_element(3, 1e-9), &opts, None, &mut |_| {}),
+            solve(
+                &mut Overdetermined,
+                &DVector::from_vec(vec![1.5, 0.0]),
+                &DVector::from_element(3, 1e-9),
+                &opts,
+                None,
+                &mut |_| {}
+            ),
             Err(SolveError::NotSquare { .. })
         ));
     }
@@ -580,7 +641,8 @@ mod tests {
         let r = solve(&mut Square, &x0, &tol, &opts, None, &mut |_| {}).unwrap();
         assert_eq!(r.termination, Termination::EvaluationLimit);
         let mut seen = Vec::new();
-        let r = solve(&mut Square, &x0, &tol, &CorrectorOptions::default(), None, &mut |it| seen.push(it.clone())).unwrap();
+        let r =
+            solve(&mut Square, &x0, &tol, &CorrectorOptions::default(), None, &mut |it| seen.push(it.clone())).unwrap();
         assert!(r.converged());
         assert_eq!(seen.last().unwrap().iteration, r.iterations);
         assert!(seen.last().unwrap().tolerance_ratio <= 1.0);

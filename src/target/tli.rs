@@ -17,7 +17,9 @@ use crate::astro::forces::{DynamicsError, EphemerisGravity};
 use crate::astro::frames::{self, LunarOrientationSource};
 use crate::astro::{Body, EpochTdb, StateVector};
 use crate::propagate::events::{GuardedPerilune, MoonDistance, MoonLocation, Perilune};
-use crate::propagate::{Crossing, EventFunction, IntegrationError, IntegrationStats, IntegratorOptions, propagate_state};
+use crate::propagate::{
+    Crossing, EventFunction, IntegrationError, IntegrationStats, IntegratorOptions, propagate_state,
+};
 use crate::solve::{EvaluationError, ResidualProblem};
 use nalgebra::{DVector, Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
@@ -48,7 +50,9 @@ impl TliError {
     pub fn as_evaluation_error(&self) -> EvaluationError {
         match self {
             TliError::NoPerilune { .. } => EvaluationError::Infeasible(self.to_string()),
-            TliError::Integration(IntegrationError::StepSizeUnderflow { .. }) => EvaluationError::Infeasible(self.to_string()),
+            TliError::Integration(IntegrationError::StepSizeUnderflow { .. }) => {
+                EvaluationError::Infeasible(self.to_string())
+            }
             // Hitting the Earth's centre or a singular point is a property of this x, not fatal.
             TliError::Integration(IntegrationError::Dynamics(DynamicsError::Singular { .. })) => {
                 EvaluationError::Infeasible(self.to_string())
@@ -261,10 +265,16 @@ impl PeriluneTargets {
                 return invalid("perilune_radius_km", "not finite".into());
             }
             if r <= de421::MOON_MEAN_RADIUS_KM {
-                return invalid("perilune_radius_km", format!("{r} km is below the lunar surface ({} km)", de421::MOON_MEAN_RADIUS_KM));
+                return invalid(
+                    "perilune_radius_km",
+                    format!("{r} km is below the lunar surface ({} km)", de421::MOON_MEAN_RADIUS_KM),
+                );
             }
             if r > 66_000.0 {
-                return invalid("perilune_radius_km", format!("{r} km is outside the lunar sphere of influence (66000 km)"));
+                return invalid(
+                    "perilune_radius_km",
+                    format!("{r} km is outside the lunar sphere of influence (66000 km)"),
+                );
             }
         }
         if let Some(l) = self.latitude_deg {
@@ -281,7 +291,10 @@ impl PeriluneTargets {
     }
 
     pub fn count(&self) -> usize {
-        [self.radius_km.is_some(), self.latitude_deg.is_some(), self.inclination_deg.is_some()].iter().filter(|b| **b).count()
+        [self.radius_km.is_some(), self.latitude_deg.is_some(), self.inclination_deg.is_some()]
+            .iter()
+            .filter(|b| **b)
+            .count()
     }
 
     /// Scaled residuals of a prediction.
@@ -329,13 +342,25 @@ pub struct CoplanarParkingOrbit {
 impl CoplanarParkingOrbit {
     pub fn new(epoch: EpochTdb, altitude_km: f64, ephemeris: &dyn Ephemeris) -> Result<Self, TliError> {
         if !(altitude_km.is_finite() && altitude_km > 0.0) {
-            return Err(TliError::InvalidInput { field: "parking_altitude_km", reason: format!("{altitude_km} km: must be positive") });
+            return Err(TliError::InvalidInput {
+                field: "parking_altitude_km",
+                reason: format!("{altitude_km} km: must be positive"),
+            });
         }
         if altitude_km > 50_000.0 {
-            return Err(TliError::InvalidInput { field: "parking_altitude_km", reason: format!("{altitude_km} km is not a parking orbit") });
+            return Err(TliError::InvalidInput {
+                field: "parking_altitude_km",
+                reason: format!("{altitude_km} km is not a parking orbit"),
+            });
         }
         let moon = ephemeris.state(Body::Moon, Body::Earth, epoch)?;
-        Ok(Self { epoch, altitude_km, earth_radius_km: EARTH_EQUATORIAL_RADIUS_KM, gm_earth_km3_s2: de421::GM_EARTH_KM3_S2, moon })
+        Ok(Self {
+            epoch,
+            altitude_km,
+            earth_radius_km: EARTH_EQUATORIAL_RADIUS_KM,
+            gm_earth_km3_s2: de421::GM_EARTH_KM3_S2,
+            moon,
+        })
     }
 
     pub fn radius_km(&self) -> f64 {
@@ -425,7 +450,12 @@ pub struct SeedTliProblem<'a> {
 }
 
 impl<'a> SeedTliProblem<'a> {
-    pub fn new(predictor: &'a Predictor, orbit: CoplanarParkingOrbit, targets: PeriluneTargets, variables: SeedVariables) -> Result<Self, TliError> {
+    pub fn new(
+        predictor: &'a Predictor,
+        orbit: CoplanarParkingOrbit,
+        targets: PeriluneTargets,
+        variables: SeedVariables,
+    ) -> Result<Self, TliError> {
         targets.validate()?;
         Ok(Self { predictor, orbit, targets, scaling: TargetScaling::default(), variables, propagations: Cell::new(0) })
     }
@@ -511,11 +541,24 @@ impl ImpulsiveBurn {
 }
 
 impl<'a> OnboardTliProblem<'a> {
-    pub fn new(predictor: &'a Predictor, nav_epoch: EpochTdb, nav_state: StateVector, targets: PeriluneTargets) -> Result<Self, TliError> {
+    pub fn new(
+        predictor: &'a Predictor,
+        nav_epoch: EpochTdb,
+        nav_state: StateVector,
+        targets: PeriluneTargets,
+    ) -> Result<Self, TliError> {
         validate_nav_state(&nav_state, predictor.dynamics.gm_earth_km3_s2, true)?;
         targets.validate()?;
         predictor.ephemeris().state(Body::Moon, Body::Earth, nav_epoch)?;
-        Ok(Self { predictor, nav_epoch, nav_state, targets, scaling: TargetScaling::default(), delay_scale_s: 1000.0, propagations: Cell::new(0) })
+        Ok(Self {
+            predictor,
+            nav_epoch,
+            nav_state,
+            targets,
+            scaling: TargetScaling::default(),
+            delay_scale_s: 1000.0,
+            propagations: Cell::new(0),
+        })
     }
 
     /// x = [ignition delay / delay_scale, ΔV km/s, pitch rad, yaw rad] → the burn.
@@ -579,7 +622,12 @@ pub struct MidcourseProblem<'a> {
 }
 
 impl<'a> MidcourseProblem<'a> {
-    pub fn new(predictor: &'a Predictor, epoch: EpochTdb, state: StateVector, targets: PeriluneTargets) -> Result<Self, TliError> {
+    pub fn new(
+        predictor: &'a Predictor,
+        epoch: EpochTdb,
+        state: StateVector,
+        targets: PeriluneTargets,
+    ) -> Result<Self, TliError> {
         validate_nav_state(&state, predictor.dynamics.gm_earth_km3_s2, false)?;
         targets.validate()?;
         predictor.ephemeris().state(Body::Moon, Body::Earth, epoch)?;
@@ -682,7 +730,12 @@ pub struct SeedSolveOptions {
 
 impl Default for SeedSolveOptions {
     fn default() -> Self {
-        Self { corrector: crate::solve::CorrectorOptions::default(), initial_guess: None, branch: None, max_direct_time_of_flight_s: 6.0 * 86_400.0 }
+        Self {
+            corrector: crate::solve::CorrectorOptions::default(),
+            initial_guess: None,
+            branch: None,
+            max_direct_time_of_flight_s: 6.0 * 86_400.0,
+        }
     }
 }
 
@@ -707,7 +760,10 @@ pub fn solve_seed(
     let n = problem.n_variables();
     let to_x = |g: &[f64]| -> Result<DVector<f64>, TliError> {
         if g.len() != n || g.iter().any(|v| !v.is_finite()) {
-            return Err(TliError::InvalidInput { field: "initial_guess", reason: format!("need {n} finite values [ΔV km/s, γ deg(, φ deg)]") });
+            return Err(TliError::InvalidInput {
+                field: "initial_guess",
+                reason: format!("need {n} finite values [ΔV km/s, γ deg(, φ deg)]"),
+            });
         }
         let mut x = DVector::from_column_slice(g);
         for k in 1..n {
@@ -738,11 +794,23 @@ pub fn solve_seed(
             s
         };
         for x0 in &phase_starts {
-            let corrector = if multi { crate::solve::CorrectorOptions { method: crate::solve::CorrectorMethod::Dogleg, ..options.corrector.clone() } } else { options.corrector.clone() };
+            let corrector = if multi {
+                crate::solve::CorrectorOptions {
+                    method: crate::solve::CorrectorMethod::Dogleg,
+                    ..options.corrector.clone()
+                }
+            } else {
+                options.corrector.clone()
+            };
             let r = match solve(&mut problem, x0, &tol, &corrector, cancel, report) {
                 Ok(r) => r,
-                Err(SolveError::Evaluation(e)) | Err(SolveError::InitialGuess(e)) if multi && matches!(e, EvaluationError::Infeasible(_)) => continue,
-                Err(SolveError::Evaluation(EvaluationError::Fatal(m))) | Err(SolveError::InitialGuess(EvaluationError::Fatal(m))) => {
+                Err(SolveError::Evaluation(e)) | Err(SolveError::InitialGuess(e))
+                    if multi && matches!(e, EvaluationError::Infeasible(_)) =>
+                {
+                    continue;
+                }
+                Err(SolveError::Evaluation(EvaluationError::Fatal(m)))
+                | Err(SolveError::InitialGuess(EvaluationError::Fatal(m))) => {
                     return Err(TliError::Unreachable(m));
                 }
                 Err(e) => return Err(TliError::Unreachable(e.to_string())),
@@ -768,7 +836,10 @@ pub fn solve_seed(
             _ => {
                 let contour = match contour {
                     Some(c) => c,
-                    None => targets.radius_km.map(|rp| radius_contour(&problem, rp, options.max_direct_time_of_flight_s)).unwrap_or_default(),
+                    None => targets
+                        .radius_km
+                        .map(|rp| radius_contour(&problem, rp, options.max_direct_time_of_flight_s))
+                        .unwrap_or_default(),
                 };
                 return Err(TliError::Unreachable(unreachable_reason(&contour, targets)));
             }
@@ -810,7 +881,11 @@ fn r_is_canceled(best: &Option<(crate::solve::CorrectorResult, PerilunePredictio
 }
 
 /// Starts for the automatic guess: local minima of ‖F‖ along a γ scan at the Hohmann ΔV.
-fn automatic_starts(problem: &SeedTliProblem<'_>, dv_hohmann: f64, max_tof_s: f64) -> Result<Vec<DVector<f64>>, TliError> {
+fn automatic_starts(
+    problem: &SeedTliProblem<'_>,
+    dv_hohmann: f64,
+    max_tof_s: f64,
+) -> Result<Vec<DVector<f64>>, TliError> {
     let n = problem.n_variables();
     let mut scan: Vec<(f64, f64)> = Vec::new();
     let mut gamma_deg = 70.0;
@@ -819,7 +894,9 @@ fn automatic_starts(problem: &SeedTliProblem<'_>, dv_hohmann: f64, max_tof_s: f6
         x[0] = dv_hohmann;
         x[1] = f64::to_radians(gamma_deg);
         match problem.predict(&x) {
-            Ok(p) if p.time_of_flight_s <= max_tof_s => scan.push((gamma_deg, problem.targets.residuals(&p, &problem.scaling).norm())),
+            Ok(p) if p.time_of_flight_s <= max_tof_s => {
+                scan.push((gamma_deg, problem.targets.residuals(&p, &problem.scaling).norm()))
+            }
             Ok(_) => scan.push((gamma_deg, f64::INFINITY)),
             Err(TliError::NoPerilune { .. }) => scan.push((gamma_deg, f64::INFINITY)),
             Err(e @ TliError::Ephemeris(_)) => return Err(e),
@@ -888,7 +965,11 @@ fn radius_contour(problem: &SeedTliProblem<'_>, rp_target: f64, max_tof_s: f64) 
 }
 
 /// Starts where the latitude along the r_p contour crosses the target latitude.
-fn contour_starts(problem: &SeedTliProblem<'_>, contour: &[(f64, f64, f64, f64)], lat_target: f64) -> Vec<DVector<f64>> {
+fn contour_starts(
+    problem: &SeedTliProblem<'_>,
+    contour: &[(f64, f64, f64, f64)],
+    lat_target: f64,
+) -> Vec<DVector<f64>> {
     let n = problem.n_variables();
     let mut out = Vec::new();
     for (i, a) in contour.iter().enumerate() {
@@ -926,7 +1007,8 @@ fn unreachable_reason(contour: &[(f64, f64, f64, f64)], targets: &PeriluneTarget
         let hi = lats.fold(f64::NEG_INFINITY, f64::max);
         (lo, hi)
     };
-    let describe = |(lo, hi): (f64, f64)| if lo.is_finite() { format!("{lo:.3}° .. {hi:.3}°") } else { "none".to_string() };
+    let describe =
+        |(lo, hi): (f64, f64)| if lo.is_finite() { format!("{lo:.3}° .. {hi:.3}°") } else { "none".to_string() };
     let (back, front) = (band(false), band(true));
     let inside = |(lo, hi): (f64, f64)| lat_target >= lo && lat_target <= hi;
     if !inside(back) && !inside(front) {
@@ -953,7 +1035,10 @@ pub fn solve_onboard(
     report: &mut dyn FnMut(&crate::solve::IterationReport),
 ) -> Result<TliSolution, TliError> {
     if options.method == crate::solve::CorrectorMethod::Broyden {
-        return Err(TliError::InvalidInput { field: "method", reason: "the onboard problem has 4 variables; Broyden needs a square system".into() });
+        return Err(TliError::InvalidInput {
+            field: "method",
+            reason: "the onboard problem has 4 variables; Broyden needs a square system".into(),
+        });
     }
     let x0 = DVector::from_vec(vec![
         x0_physical[0] / problem.delay_scale_s,
@@ -962,7 +1047,8 @@ pub fn solve_onboard(
         x0_physical[3].to_radians(),
     ]);
     let tol = problem.targets.tolerances(&problem.scaling);
-    let r = crate::solve::solve(problem, &x0, &tol, options, cancel, report).map_err(|e| TliError::Unreachable(e.to_string()))?;
+    let r = crate::solve::solve(problem, &x0, &tol, options, cancel, report)
+        .map_err(|e| TliError::Unreachable(e.to_string()))?;
     let (burn, perilune) = problem.predict(&r.x)?;
     Ok(TliSolution {
         converged: r.converged(),
@@ -994,10 +1080,14 @@ pub fn solve_midcourse(
     report: &mut dyn FnMut(&crate::solve::IterationReport),
 ) -> Result<TliSolution, TliError> {
     if options.method == crate::solve::CorrectorMethod::Broyden && problem.targets.count() != 3 {
-        return Err(TliError::InvalidInput { field: "method", reason: "Broyden needs three targets for the three ΔV components".into() });
+        return Err(TliError::InvalidInput {
+            field: "method",
+            reason: "Broyden needs three targets for the three ΔV components".into(),
+        });
     }
     let tol = problem.targets.tolerances(&problem.scaling);
-    let r = crate::solve::solve(problem, &DVector::zeros(3), &tol, options, cancel, report).map_err(|e| TliError::Unreachable(e.to_string()))?;
+    let r = crate::solve::solve(problem, &DVector::zeros(3), &tol, options, cancel, report)
+        .map_err(|e| TliError::Unreachable(e.to_string()))?;
     let perilune = problem.predict(&r.x)?;
     let dv = Vector3::new(r.x[0], r.x[1], r.x[2]) * 1e-3;
     let burn = ImpulsiveBurn::from_icrf(problem.epoch, problem.state, dv);
@@ -1009,7 +1099,14 @@ pub fn solve_midcourse(
         function_evaluations: r.function_evaluations,
         jacobian_evaluations: r.jacobian_evaluations,
         propagations: problem.propagations.get(),
-        variables: TliVariables { dv_km_s: dv.norm(), phase_angle_deg: None, flight_path_angle_deg: None, ignition_delay_s: None, pitch_deg: None, yaw_deg: None },
+        variables: TliVariables {
+            dv_km_s: dv.norm(),
+            phase_angle_deg: None,
+            flight_path_angle_deg: None,
+            ignition_delay_s: None,
+            pitch_deg: None,
+            yaw_deg: None,
+        },
         branch: perilune.branch(),
         burn,
         perilune,
@@ -1042,7 +1139,9 @@ pub fn onboard_initial_guess(problem: &OnboardTliProblem<'_>) -> Result<[f64; 4]
         }
     }
     if !best.0.is_finite() {
-        return Err(TliError::Unreachable("no ignition time in one parking-orbit period reaches a lunar perilune".into()));
+        return Err(TliError::Unreachable(
+            "no ignition time in one parking-orbit period reaches a lunar perilune".into(),
+        ));
     }
     Ok(best.1)
 }

@@ -7,7 +7,9 @@ use lunar_targeting::astro::EpochTdb;
 use lunar_targeting::astro::ephemeris::KernelSet;
 use lunar_targeting::astro::forces::EphemerisGravity;
 use lunar_targeting::solve::{CorrectorMethod, CorrectorOptions, solve};
-use lunar_targeting::target::tli::{CoplanarParkingOrbit, PeriluneTargets, Predictor, SeedSolveOptions, SeedTliProblem, SeedVariables, solve_seed};
+use lunar_targeting::target::tli::{
+    CoplanarParkingOrbit, PeriluneTargets, Predictor, SeedSolveOptions, SeedTliProblem, SeedVariables, solve_seed,
+};
 use nalgebra::DVector;
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -34,6 +36,7 @@ struct Cell {
     dgamma_pct: f64,
     converged: bool,
     solution: &'static str,
+    termination: String,
     iterations: usize,
     evaluations: usize,
 }
@@ -45,16 +48,29 @@ pub fn run(a: TablesArgs) -> Result<()> {
     let orbit = CoplanarParkingOrbit::new(EpochTdb::parse("2000-01-11T12:00:00 TDB")?, 300.0, de.as_ref())?;
     let targets = PeriluneTargets { radius_km: Some(2605.5), latitude_deg: Some(3.0), inclination_deg: None };
     // The grid is centred on our nominal solution, as the seed's is on its own.
-    let nominal = solve_seed(&predictor, &orbit, &targets, SeedVariables::DvGamma, &SeedSolveOptions::default(), None, &mut |_| {})?;
+    let nominal = solve_seed(
+        &predictor,
+        &orbit,
+        &targets,
+        SeedVariables::DvGamma,
+        &SeedSolveOptions::default(),
+        None,
+        &mut |_| {},
+    )?;
     let (dv0, g0) = (nominal.variables.dv_km_s, nominal.variables.phase_angle_deg.unwrap_or_default().to_radians());
     let mut problem = SeedTliProblem::new(&predictor, orbit, targets.clone(), SeedVariables::DvGamma)?;
     let tol = targets.tolerances(&problem.scaling);
     std::fs::create_dir_all(&a.out_dir)?;
     let devs: Vec<f64> = (0..a.grid).map(|i| -a.span_pct + 2.0 * a.span_pct * i as f64 / (a.grid - 1) as f64).collect();
-    let mut csv = String::from("method,fd_step,dv_deviation_pct,gamma_deviation_pct,converged,solution,iterations,function_evaluations\n");
+    let mut csv = String::from(
+        "method,fd_step,dv_deviation_pct,gamma_deviation_pct,converged,solution,termination,iterations,function_evaluations\n",
+    );
     let mut md = format!(
         "# seed-000 Tables 1–4 reproduced\n\nNominal: ΔV = {dv0:.6} km/s, γ = {:.4}°; grid {}×{} over ±{}%. Rows: ΔV deviation (%), columns: γ deviation (%). NC = not converged within 50 iterations / 500 evaluations; * = converged to another solution.\n\n",
-        g0.to_degrees(), a.grid, a.grid, a.span_pct
+        g0.to_degrees(),
+        a.grid,
+        a.grid,
+        a.span_pct
     );
     for spec in a.methods.split(',') {
         let (method, fd_step) = match spec.trim() {
@@ -66,27 +82,66 @@ pub fn run(a: TablesArgs) -> Result<()> {
         for &ddv in &devs {
             for &dg in &devs {
                 let x0 = DVector::from_vec(vec![dv0 * (1.0 + ddv / 100.0), g0 * (1.0 + dg / 100.0)]);
-                let (converged, solution, iterations, evaluations) = match solve(&mut problem, &x0, &tol, &opts, None, &mut |_| {}) {
-                    Ok(r) => {
-                        let nominal_hit = (r.x[0] - dv0).abs() < 1e-5 && (r.x[1] - g0).abs() < 1e-5;
-                        let sol = if !r.converged() { "none" } else if nominal_hit { "nominal" } else { "other" };
-                        (r.converged(), sol, r.iterations, r.function_evaluations)
-                    }
-                    Err(_) => (false, "none", 0, 0),
-                };
-                cells.push(Cell { ddv_pct: ddv, dgamma_pct: dg, converged, solution, iterations, evaluations });
+                let (converged, solution, termination, iterations, evaluations) =
+                    match solve(&mut problem, &x0, &tol, &opts, None, &mut |_| {}) {
+                        Ok(r) => {
+                            let nominal_hit = (r.x[0] - dv0).abs() < 1e-5 && (r.x[1] - g0).abs() < 1e-5;
+                            let sol = if !r.converged() {
+                                "none"
+                            } else if nominal_hit {
+                                "nominal"
+                            } else {
+                                "other"
+                            };
+                            (r.converged(), sol, format!("{:?}", r.termination), r.iterations, r.function_evaluations)
+                        }
+                        Err(e) => (false, "none", format!("error: {e}"), 0, 0),
+                    };
+                cells.push(Cell {
+                    ddv_pct: ddv,
+                    dgamma_pct: dg,
+                    converged,
+                    solution,
+                    termination,
+                    iterations,
+                    evaluations,
+                });
             }
         }
         let n_conv = cells.iter().filter(|c| c.converged).count();
         let n_nom = cells.iter().filter(|c| c.solution == "nominal").count();
-        let mean_evals = cells.iter().filter(|c| c.converged).map(|c| c.evaluations as f64).sum::<f64>() / n_conv.max(1) as f64;
-        println!("{:<22} fd {:<7} converged {n_conv:>4}/{} ({n_nom} to the nominal solution), mean {:.1} evaluations", method.name(), fd_step, cells.len(), mean_evals);
+        let mean_evals =
+            cells.iter().filter(|c| c.converged).map(|c| c.evaluations as f64).sum::<f64>() / n_conv.max(1) as f64;
+        println!(
+            "{:<22} fd {:<7} converged {n_conv:>4}/{} ({n_nom} to the nominal solution), mean {:.1} evaluations",
+            method.name(),
+            fd_step,
+            cells.len(),
+            mean_evals
+        );
         for c in &cells {
-            writeln!(csv, "{},{},{},{},{},{},{},{}", method.name(), fd_step, c.ddv_pct, c.dgamma_pct, c.converged, c.solution, c.iterations, c.evaluations)?;
+            writeln!(
+                csv,
+                "{},{},{},{},{},{},{:?},{},{}",
+                method.name(),
+                fd_step,
+                c.ddv_pct,
+                c.dgamma_pct,
+                c.converged,
+                c.solution,
+                c.termination,
+                c.iterations,
+                c.evaluations
+            )?;
         }
         if a.grid <= 25 {
             for (what, pick) in [("iterations", true), ("function evaluations", false)] {
-                let _ = writeln!(md, "## {} (FD step {fd_step}): {what}\n\nconverged {n_conv}/{} ({n_nom} to the nominal solution)\n", method.name(), cells.len());
+                let _ = writeln!(
+                    md,
+                    "## {} (FD step {fd_step}): {what}\n\nconverged {n_conv}/{} ({n_nom} to the nominal solution)\n",
+                    method.name(),
+                    cells.len()
+                );
                 md += "| ΔV \\ γ |";
                 for d in &devs {
                     let _ = write!(md, " {d:+.3} |");

@@ -7,8 +7,8 @@ use lunar_targeting::astro::forces::{EphemerisGravity, ZonalHarmonics};
 use lunar_targeting::astro::{EpochTdb, StateVector};
 use lunar_targeting::solve::{CorrectorMethod, CorrectorOptions, IterationReport};
 use lunar_targeting::target::tli::{
-    CoplanarParkingOrbit, FlybyBranch, MidcourseProblem, OnboardTliProblem, PeriluneTargets, Predictor, SeedSolveOptions,
-    SeedVariables, TliSolution, solve_midcourse, solve_onboard, solve_seed,
+    CoplanarParkingOrbit, FlybyBranch, MidcourseProblem, OnboardTliProblem, PeriluneTargets, Predictor,
+    SeedSolveOptions, SeedVariables, TliSolution, solve_midcourse, solve_onboard, solve_seed,
 };
 use serde_json::json;
 use std::io::Write;
@@ -69,7 +69,12 @@ impl TargetArgs {
         Ok(Predictor::new(g))
     }
     pub fn corrector(&self) -> CorrectorOptions {
-        CorrectorOptions { method: self.method, fd_step: self.fd_step, max_iterations: self.max_iterations, ..CorrectorOptions::default() }
+        CorrectorOptions {
+            method: self.method,
+            fd_step: self.fd_step,
+            max_iterations: self.max_iterations,
+            ..CorrectorOptions::default()
+        }
     }
 }
 
@@ -106,14 +111,20 @@ fn progress_printer(enabled: bool) -> impl FnMut(&IterationReport) {
             let _ = writeln!(
                 std::io::stderr(),
                 "  iteration {:>3}: |F| = {:.3e} (tolerance ratio {:.2e}), step {:.2e}, {} evaluations",
-                it.iteration, it.residual_norm, it.tolerance_ratio, it.step_norm, it.function_evaluations
+                it.iteration,
+                it.residual_norm,
+                it.tolerance_ratio,
+                it.step_norm,
+                it.function_evaluations
             );
         }
     }
 }
 
 fn parse_list(text: &str, what: &str) -> Result<Vec<f64>> {
-    text.split(',').map(|p| p.trim().parse::<f64>().map_err(|_| anyhow::anyhow!("{what}: {p:?} is not a number"))).collect()
+    text.split(',')
+        .map(|p| p.trim().parse::<f64>().map_err(|_| anyhow::anyhow!("{what}: {p:?} is not a number")))
+        .collect()
 }
 
 pub fn run_tli(a: TliArgs) -> Result<()> {
@@ -260,8 +271,14 @@ fn print_solution(s: &TliSolution, as_json: bool, _epoch: EpochTdb) -> Result<()
     let n = &s.burn.dv_vnc_km_s;
     println!("  ΔV ICRF km/s  {:>13.9} {:>13.9} {:>13.9}", d.x, d.y, d.z);
     println!("  ΔV VNC  km/s  {:>13.9} {:>13.9} {:>13.9}", n.x, n.y, n.z);
-    println!("  post-burn r   {:>15.6} {:>15.6} {:>15.6} km", post.position_km.x, post.position_km.y, post.position_km.z);
-    println!("  post-burn v   {:>15.9} {:>15.9} {:>15.9} km/s", post.velocity_km_s.x, post.velocity_km_s.y, post.velocity_km_s.z);
+    println!(
+        "  post-burn r   {:>15.6} {:>15.6} {:>15.6} km",
+        post.position_km.x, post.position_km.y, post.position_km.z
+    );
+    println!(
+        "  post-burn v   {:>15.9} {:>15.9} {:>15.9} km/s",
+        post.velocity_km_s.x, post.velocity_km_s.y, post.velocity_km_s.z
+    );
     println!(
         "  perilune      {} after {:.4} d: r {:.4} km, latitude {:.5}°, inclination {:.4}° ({:?})",
         p.epoch.iso_tdb(),
