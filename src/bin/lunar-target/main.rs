@@ -6,6 +6,7 @@
 mod common;
 mod ephem;
 mod integrators;
+mod map;
 mod propagate;
 mod svg;
 mod tables;
@@ -41,6 +42,10 @@ enum Command {
     Midcourse(tli::MidcourseArgs),
     /// seed-000 Tables 1–4: every corrector over a grid of initial-guess deviations.
     TliTables(tables::TablesArgs),
+    /// seed-000 Figs. 10–14: perilune radius, latitude, inclination over (ΔV, γ), CSV + SVG.
+    TliMap(map::MapArgs),
+    /// seed-000 Fig. 9: error of the sphere-of-influence shortcut against full integration.
+    TliSoiError(map::SoiErrorArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -55,6 +60,8 @@ fn main() -> std::process::ExitCode {
         Command::Tli(a) => tli::run_tli(a),
         Command::Midcourse(a) => tli::run_midcourse(a),
         Command::TliTables(a) => tables::run(a),
+        Command::TliMap(a) => map::run_map(a),
+        Command::TliSoiError(a) => map::run_soi_error(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
