@@ -359,3 +359,35 @@ fn bad_input_gets_a_named_error() {
         .unwrap_err();
     assert!(err.to_string().contains("latitude 30° is outside"), "{err}");
 }
+
+/// The STM Jacobian of the seed problem (variational equations + perilune-time shift + ME
+/// rotation rate) equals central differences of the residuals; solving with it converges.
+#[test]
+fn stm_jacobian_matches_finite_differences_and_solves() {
+    use lunar_targeting::solve::{JacobianSource, ResidualProblem};
+    let p = point_mass();
+    let targets = PeriluneTargets { radius_km: Some(2605.5), latitude_deg: Some(3.0), inclination_deg: Some(7.0) };
+    let mut problem = SeedTliProblem::new(&p, nominal_orbit(&p), targets.clone(), SeedVariables::DvGammaPhi).unwrap();
+    let x = DVector::from_vec(vec![3.1045, 125.7f64.to_radians(), 0.3f64.to_radians()]);
+    let (f, j) = problem.residuals_and_jacobian(&x).unwrap().unwrap();
+    let f_plain = problem.residuals(&x).unwrap();
+    assert!((&f - &f_plain).norm() < 1e-6 * f.norm().max(1.0), "STM and plain propagations disagree");
+    for k in 0..3 {
+        let h = 1e-7;
+        let mut xp = x.clone();
+        let mut xm = x.clone();
+        xp[k] += h;
+        xm[k] -= h;
+        let col = (problem.residuals(&xp).unwrap() - problem.residuals(&xm).unwrap()) / (2.0 * h);
+        let rel = (j.column(k) - &col).norm() / col.norm();
+        assert!(rel < 1e-4, "column {k}: STM {:?} vs FD {:?} (relative {rel:e})", j.column(k), col);
+    }
+    let mut square = SeedTliProblem::new(&p, nominal_orbit(&p), nominal_targets(), SeedVariables::DvGamma).unwrap();
+    let tol = nominal_targets().tolerances(&square.scaling);
+    let x0 = DVector::from_vec(vec![3.104093 * 1.001, 125.8484f64.to_radians() * 0.999]);
+    let opts =
+        CorrectorOptions { method: CorrectorMethod::Dogleg, jacobian: JacobianSource::Analytic, ..Default::default() };
+    let r = solve(&mut square, &x0, &tol, &opts, None, &mut |_| {}).unwrap();
+    assert!(r.converged(), "{:?}", r.termination);
+    assert!((r.x[0] - 3.104093).abs() < 1e-5);
+}

@@ -72,7 +72,9 @@ impl std::str::FromStr for CorrectorMethod {
             "levenberg-marquardt" | "lm" => CorrectorMethod::LevenbergMarquardt,
             "dogleg" | "trust-region" | "trust-region-dogleg" => CorrectorMethod::Dogleg,
             other => {
-                return Err(format!("unknown corrector {other:?} (broyden, gauss-newton, levenberg-marquardt, dogleg)"));
+                return Err(format!(
+                    "unknown corrector {other:?} (broyden, gauss-newton, levenberg-marquardt, dogleg)"
+                ));
             }
         })
     }

@@ -188,6 +188,112 @@ impl Predictor {
     }
 }
 
+impl Predictor {
+    /// As [`predict`](Self::predict), with the derivatives of (r_p km, latitude deg,
+    /// inclination deg) with respect to variables x, given dy0/dx (6 × n) of the initial state.
+    ///
+    /// From the state-transition matrix: δy_p = Φ(t_p, t0) δy0, plus the shift of the perilune
+    /// time, δt_p = −(∂g/∂y · δy_p)/ġ with g = ρ·ρ̇ (ρ the Moon-relative position), ġ = |ρ̇|² +
+    /// ρ·(a − a_M); the ME rotation's rate enters through δt_p. (The integrated perilune only;
+    /// the SOI shortcut has no sensitivity here.)
+    pub fn predict_with_sensitivity(
+        &self,
+        t0: EpochTdb,
+        state: &StateVector,
+        dy0_dx: &nalgebra::DMatrix<f64>,
+    ) -> Result<(PerilunePrediction, nalgebra::DMatrix<f64>), TliError> {
+        use crate::propagate::propagate_with_stm;
+        let eph = self.ephemeris();
+        let mut peri = GuardedPerilune {
+            perilune: Perilune { moon: MoonLocation::Ephemeris(eph), terminal: true },
+            min_origin_distance_km: self.min_earth_distance_km,
+        };
+        let mut evs: [&mut dyn EventFunction; 1] = [&mut peri];
+        let tf = t0.tdb_seconds() + self.max_time_of_flight_s;
+        let (sol, y_p, phi) =
+            propagate_with_stm(&self.dynamics, t0.tdb_seconds(), &state.to_vector6(), tf, &self.integrator, &mut evs)?;
+        if sol.stopped_by_event.is_none() {
+            return Err(TliError::NoPerilune { max_days: self.max_time_of_flight_s / 86_400.0 });
+        }
+        let t_p = sol.t_s;
+        let epoch_p = EpochTdb::from_tdb_seconds(t_p).map_err(|_| EphemerisError::NonFiniteEpoch)?;
+        let (rho, rho_dot) = MoonLocation::Ephemeris(eph).relative(t_p, &y_p)?;
+        let r = Vector3::new(y_p[0], y_p[1], y_p[2]);
+        let v = Vector3::new(y_p[3], y_p[4], y_p[5]);
+        let a_sc = crate::astro::forces::Dynamics::acceleration(&self.dynamics, t_p, &r, &v)?;
+        // The Moon's geocentric acceleration by central differences of its ephemeris velocity.
+        let h = 30.0;
+        let vm = |dt: f64| -> Result<Vector3<f64>, TliError> {
+            Ok(eph.geocentric_moon_state(epoch_p.plus_seconds(dt))?.velocity_km_s)
+        };
+        let a_moon = (vm(h)? - vm(-h)?) / (2.0 * h);
+        let a_rel = a_sc - a_moon;
+        let g_dot = rho_dot.norm_squared() + rho.dot(&a_rel);
+        let s = phi * dy0_dx; // 6 × n, at fixed time
+        let n = dy0_dx.ncols();
+        let (to_me, source) = frames::icrf_to_moon_me_or_iau(epoch_p, eph)?;
+        let rot = |dt: f64| -> Result<Matrix3<f64>, TliError> {
+            Ok(frames::icrf_to_moon_me_or_iau(epoch_p.plus_seconds(dt), eph)?.0)
+        };
+        let hr = 10.0;
+        let to_me_dot = (rot(hr)? - rot(-hr)?) / (2.0 * hr);
+        let rm = to_me * rho;
+        let vme = to_me * rho_dot;
+        let hm = rm.cross(&vme);
+        let (rn, hn) = (rm.norm(), hm.norm());
+        let lat = (rm.z / rn).asin();
+        let inc = (hm.z / hn).clamp(-1.0, 1.0).acos();
+        let mut jac = nalgebra::DMatrix::zeros(3, n);
+        for k in 0..n {
+            let dr = Vector3::new(s[(0, k)], s[(1, k)], s[(2, k)]);
+            let dv = Vector3::new(s[(3, k)], s[(4, k)], s[(5, k)]);
+            let dt = -(rho_dot.dot(&dr) + rho.dot(&dv)) / g_dot;
+            let d_rho = dr + rho_dot * dt;
+            let d_rho_dot = dv + a_rel * dt;
+            let d_rm = to_me * d_rho + to_me_dot * rho * dt;
+            let d_vme = to_me * d_rho_dot + to_me_dot * rho_dot * dt;
+            let d_rn = rm.dot(&d_rm) / rn;
+            let d_lat = (d_rm.z / rn - rm.z * d_rn / (rn * rn)) / lat.cos();
+            let d_h = d_rm.cross(&vme) + rm.cross(&d_vme);
+            let d_cos_i = d_h.z / hn - hm.z * hm.dot(&d_h) / (hn * hn * hn);
+            let d_inc = -d_cos_i / inc.sin().max(1e-12);
+            jac[(0, k)] = d_rn;
+            jac[(1, k)] = d_lat.to_degrees();
+            jac[(2, k)] = d_inc.to_degrees();
+        }
+        let prediction = PerilunePrediction {
+            epoch: epoch_p,
+            time_of_flight_s: t_p - t0.tdb_seconds(),
+            radius_km: rn,
+            latitude_deg: lat.to_degrees(),
+            inclination_deg: inc.to_degrees(),
+            position_me_km: rm,
+            velocity_me_km_s: vme,
+            lunar_orientation: source,
+            integration: sol.stats,
+        };
+        Ok((prediction, jac))
+    }
+}
+
+impl PeriluneTargets {
+    /// Rows of a (r_p, latitude, inclination) Jacobian for the chosen targets, scaled like
+    /// [`residuals`](Self::residuals).
+    pub fn scaled_jacobian(&self, jac: &nalgebra::DMatrix<f64>, s: &TargetScaling) -> nalgebra::DMatrix<f64> {
+        let mut rows = Vec::new();
+        if self.radius_km.is_some() {
+            rows.push(jac.row(0) / s.moon_radius_km);
+        }
+        if self.latitude_deg.is_some() {
+            rows.push(jac.row(1).into_owned());
+        }
+        if self.inclination_deg.is_some() {
+            rows.push(jac.row(2).into_owned());
+        }
+        nalgebra::DMatrix::from_rows(&rows)
+    }
+}
+
 /// Periapsis of the osculating two-body conic, seed-000 Eqs. (42)–(44), with the time to reach
 /// it (hyperbolic or elliptic Kepler equation).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -495,6 +601,37 @@ impl ResidualProblem for SeedTliProblem<'_> {
             Err(e) => Err(e.as_evaluation_error()),
         }
     }
+
+    /// Residuals and the STM Jacobian. dy0/dx of the closed-form departure state (Eqs. 24–26)
+    /// by central differences (no propagation involved).
+    fn residuals_and_jacobian(
+        &mut self,
+        x: &DVector<f64>,
+    ) -> Option<Result<(DVector<f64>, nalgebra::DMatrix<f64>), EvaluationError>> {
+        let run = || -> Result<(DVector<f64>, nalgebra::DMatrix<f64>), TliError> {
+            let (dv, gamma, phi) = self.unpack(x);
+            let y0 = self.orbit.departure_state(dv, gamma, phi)?;
+            let n = self.n_variables();
+            let mut dy0 = nalgebra::DMatrix::zeros(6, n);
+            for k in 0..n {
+                let h = 1e-6;
+                let mut xp = x.clone();
+                let mut xm = x.clone();
+                xp[k] += h;
+                xm[k] -= h;
+                let (a, b, c) = self.unpack(&xp);
+                let (d, e, f) = self.unpack(&xm);
+                let col = (self.orbit.departure_state(a, b, c)?.to_vector6()
+                    - self.orbit.departure_state(d, e, f)?.to_vector6())
+                    / (2.0 * h);
+                dy0.set_column(k, &col);
+            }
+            self.propagations.set(self.propagations.get() + 1);
+            let (p, jac) = self.predictor.predict_with_sensitivity(self.orbit.epoch, &y0, &dy0)?;
+            Ok((self.targets.residuals(&p, &self.scaling), self.targets.scaled_jacobian(&jac, &self.scaling)))
+        };
+        Some(run().map_err(|e| e.as_evaluation_error()))
+    }
 }
 
 /// Velocity / normal / co-normal axes of a state (V̂ along v, N̂ along r×v, Ĉ = V̂×N̂), as the
@@ -656,6 +793,25 @@ impl ResidualProblem for MidcourseProblem<'_> {
             Ok(p) => Ok(self.targets.residuals(&p, &self.scaling)),
             Err(e) => Err(e.as_evaluation_error()),
         }
+    }
+
+    /// Residuals and the STM Jacobian: dy0/dx = [0; 10⁻³ I] (x in m/s).
+    fn residuals_and_jacobian(
+        &mut self,
+        x: &DVector<f64>,
+    ) -> Option<Result<(DVector<f64>, nalgebra::DMatrix<f64>), EvaluationError>> {
+        let run = || -> Result<(DVector<f64>, nalgebra::DMatrix<f64>), TliError> {
+            let dv = Vector3::new(x[0], x[1], x[2]) * 1e-3;
+            let y0 = StateVector::new(self.state.position_km, self.state.velocity_km_s + dv);
+            let mut dy0 = nalgebra::DMatrix::zeros(6, 3);
+            for k in 0..3 {
+                dy0[(3 + k, k)] = 1e-3;
+            }
+            self.propagations.set(self.propagations.get() + 1);
+            let (p, jac) = self.predictor.predict_with_sensitivity(self.epoch, &y0, &dy0)?;
+            Ok((self.targets.residuals(&p, &self.scaling), self.targets.scaled_jacobian(&jac, &self.scaling)))
+        };
+        Some(run().map_err(|e| e.as_evaluation_error()))
     }
 }
 

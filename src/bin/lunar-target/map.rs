@@ -6,7 +6,10 @@ use crate::common::{EphemerisArgs, parse_epoch};
 use anyhow::Result;
 use clap::Args;
 use lunar_targeting::astro::forces::EphemerisGravity;
-use lunar_targeting::target::tli::{CoplanarParkingOrbit, PeriluneMethod, PeriluneTargets, Predictor, SeedSolveOptions, SeedTliProblem, SeedVariables, solve_seed};
+use lunar_targeting::target::tli::{
+    CoplanarParkingOrbit, PeriluneMethod, PeriluneTargets, Predictor, SeedSolveOptions, SeedTliProblem, SeedVariables,
+    solve_seed,
+};
 use nalgebra::DVector;
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -45,8 +48,11 @@ pub fn run_map(a: MapArgs) -> Result<()> {
     let orbit = CoplanarParkingOrbit::new(parse_epoch(&a.epoch)?, a.altitude_km, eph.as_ref())?;
     let targets = PeriluneTargets { radius_km: Some(2605.5), latitude_deg: None, inclination_deg: None };
     let problem = SeedTliProblem::new(&predictor, orbit, targets, SeedVariables::DvGamma)?;
-    let dvs: Vec<f64> = (0..a.dv_steps).map(|i| a.dv_min + (a.dv_max - a.dv_min) * i as f64 / (a.dv_steps - 1) as f64).collect();
-    let gammas: Vec<f64> = (0..a.gamma_steps).map(|i| a.gamma_min_deg + (a.gamma_max_deg - a.gamma_min_deg) * i as f64 / (a.gamma_steps - 1) as f64).collect();
+    let dvs: Vec<f64> =
+        (0..a.dv_steps).map(|i| a.dv_min + (a.dv_max - a.dv_min) * i as f64 / (a.dv_steps - 1) as f64).collect();
+    let gammas: Vec<f64> = (0..a.gamma_steps)
+        .map(|i| a.gamma_min_deg + (a.gamma_max_deg - a.gamma_min_deg) * i as f64 / (a.gamma_steps - 1) as f64)
+        .collect();
     let mut grid: Vec<Vec<Option<(f64, f64, f64, f64)>>> = Vec::new();
     let mut csv = String::from("dv_km_s,gamma_deg,perilune_radius_km,latitude_deg,inclination_deg,time_of_flight_d\n");
     let total = dvs.len() * gammas.len();
@@ -75,12 +81,17 @@ pub fn run_map(a: MapArgs) -> Result<()> {
         ("latitude", "perilune latitude (deg)", 1, false),
         ("inclination", "inclination (deg)", 2, false),
     ] {
-        let values: Vec<Vec<Option<f64>>> = grid.iter().map(|r| r.iter().map(|c| c.map(|c| [c.0, c.1, c.2][pick])).collect()).collect();
+        let values: Vec<Vec<Option<f64>>> =
+            grid.iter().map(|r| r.iter().map(|c| c.map(|c| [c.0, c.1, c.2][pick])).collect()).collect();
         let svg = heat_map(&title(label), &dvs, &gammas, &values, log);
         let path = PathBuf::from(format!("{}_{name}.svg", a.out.display()));
         std::fs::write(&path, svg)?;
     }
-    println!("wrote {}.csv and {}_{{radius,latitude,inclination}}.svg ({total} trajectories)", a.out.display(), a.out.display());
+    println!(
+        "wrote {}.csv and {}_{{radius,latitude,inclination}}.svg ({total} trajectories)",
+        a.out.display(),
+        a.out.display()
+    );
     Ok(())
 }
 
@@ -93,7 +104,10 @@ fn heat_map(title: &str, dvs: &[f64], gammas: &[f64], v: &[Vec<Option<f64>>], lo
     let hi = vals.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     let cw = (w - left - right) / gammas.len() as f64;
     let ch = (h - top - bottom) / dvs.len() as f64;
-    let mut s = format!("<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n<text x=\"{}\" y=\"28\" text-anchor=\"middle\" font-size=\"15\">{title}</text>\n", w / 2.0);
+    let mut s = format!(
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n<text x=\"{}\" y=\"28\" text-anchor=\"middle\" font-size=\"15\">{title}</text>\n",
+        w / 2.0
+    );
     for (i, row) in v.iter().enumerate() {
         for (j, c) in row.iter().enumerate() {
             let x = left + j as f64 * cw;
@@ -103,7 +117,12 @@ fn heat_map(title: &str, dvs: &[f64], gammas: &[f64], v: &[Vec<Option<f64>>], lo
                 Some(_) => colour(0.5),
                 None => "#dddddd".to_string(),
             };
-            let _ = writeln!(s, "<rect x=\"{x:.2}\" y=\"{y:.2}\" width=\"{:.2}\" height=\"{:.2}\" fill=\"{fill}\"/>", cw + 0.3, ch + 0.3);
+            let _ = writeln!(
+                s,
+                "<rect x=\"{x:.2}\" y=\"{y:.2}\" width=\"{:.2}\" height=\"{:.2}\" fill=\"{fill}\"/>",
+                cw + 0.3,
+                ch + 0.3
+            );
         }
     }
     for k in 0..=6 {
@@ -114,12 +133,28 @@ fn heat_map(title: &str, dvs: &[f64], gammas: &[f64], v: &[Vec<Option<f64>>], lo
         let y = h - bottom - (h - top - bottom) * k as f64 / 6.0;
         let _ = writeln!(s, "<text x=\"{}\" y=\"{}\" text-anchor=\"end\">{d:.3}</text>", left - 6.0, y + 4.0);
     }
-    let _ = writeln!(s, "<text x=\"{}\" y=\"{}\" text-anchor=\"middle\">departure phase angle γ (deg)</text>", (left + w - right) / 2.0, h - 20.0);
-    let _ = writeln!(s, "<text x=\"18\" y=\"{0}\" text-anchor=\"middle\" transform=\"rotate(-90 18 {0})\">ΔV (km/s)</text>", (top + h - bottom) / 2.0);
+    let _ = writeln!(
+        s,
+        "<text x=\"{}\" y=\"{}\" text-anchor=\"middle\">departure phase angle γ (deg)</text>",
+        (left + w - right) / 2.0,
+        h - 20.0
+    );
+    let _ = writeln!(
+        s,
+        "<text x=\"18\" y=\"{0}\" text-anchor=\"middle\" transform=\"rotate(-90 18 {0})\">ΔV (km/s)</text>",
+        (top + h - bottom) / 2.0
+    );
     for k in 0..=50 {
         let t = k as f64 / 50.0;
         let y = h - bottom - (h - top - bottom) * t;
-        let _ = writeln!(s, "<rect x=\"{}\" y=\"{:.2}\" width=\"20\" height=\"{:.2}\" fill=\"{}\"/>", w - right + 20.0, y - (h - top - bottom) / 50.0, (h - top - bottom) / 50.0 + 0.5, colour(t));
+        let _ = writeln!(
+            s,
+            "<rect x=\"{}\" y=\"{:.2}\" width=\"20\" height=\"{:.2}\" fill=\"{}\"/>",
+            w - right + 20.0,
+            y - (h - top - bottom) / 50.0,
+            (h - top - bottom) / 50.0 + 0.5,
+            colour(t)
+        );
     }
     for k in 0..=4 {
         let t = k as f64 / 4.0;
@@ -135,7 +170,8 @@ fn heat_map(title: &str, dvs: &[f64], gammas: &[f64], v: &[Vec<Option<f64>>], lo
 /// A perceptually ordered blue → green → yellow ramp.
 fn colour(t: f64) -> String {
     let t = t.clamp(0.0, 1.0);
-    let stops = [(68.0, 1.0, 84.0), (59.0, 82.0, 139.0), (33.0, 145.0, 140.0), (94.0, 201.0, 98.0), (253.0, 231.0, 37.0)];
+    let stops =
+        [(68.0, 1.0, 84.0), (59.0, 82.0, 139.0), (33.0, 145.0, 140.0), (94.0, 201.0, 98.0), (253.0, 231.0, 37.0)];
     let x = t * (stops.len() - 1) as f64;
     let i = (x.floor() as usize).min(stops.len() - 2);
     let u = x - i as f64;
@@ -160,10 +196,23 @@ pub fn run_soi_error(a: SoiErrorArgs) -> Result<()> {
     let predictor = Predictor::new(EphemerisGravity::earth_moon_sun(eph.clone()));
     let orbit = CoplanarParkingOrbit::new(parse_epoch("2000-01-11T12:00:00 TDB")?, 300.0, eph.as_ref())?;
     let targets = PeriluneTargets { radius_km: Some(a.rp_km), latitude_deg: Some(a.lat_deg), inclination_deg: None };
-    let sol = solve_seed(&predictor, &orbit, &targets, SeedVariables::DvGamma, &SeedSolveOptions::default(), None, &mut |_| {})?;
+    let sol = solve_seed(
+        &predictor,
+        &orbit,
+        &targets,
+        SeedVariables::DvGamma,
+        &SeedSolveOptions::default(),
+        None,
+        &mut |_| {},
+    )?;
     let truth = sol.perilune.radius_km;
-    let mut csv = String::from("sphere_radius_km,kepler_perilune_radius_km,true_perilune_radius_km,error_km,error_pct\n");
-    println!("trajectory with r_p = {truth:.1} km (ΔV {:.5} km/s, γ {:.3}°)", sol.variables.dv_km_s, sol.variables.phase_angle_deg.unwrap_or_default());
+    let mut csv =
+        String::from("sphere_radius_km,kepler_perilune_radius_km,true_perilune_radius_km,error_km,error_pct\n");
+    println!(
+        "trajectory with r_p = {truth:.1} km (ΔV {:.5} km/s, γ {:.3}°)",
+        sol.variables.dv_km_s,
+        sol.variables.phase_angle_deg.unwrap_or_default()
+    );
     for radius in [100_000.0, 80_000.0, 66_000.0, 50_000.0, 40_000.0, 30_000.0, 25_000.0, 20_000.0, 15_000.0] {
         if radius <= truth {
             continue;
@@ -173,7 +222,11 @@ pub fn run_soi_error(a: SoiErrorArgs) -> Result<()> {
         let est = p.predict(sol.burn.ignition_epoch, &sol.burn.post_burn_state())?;
         let err = est.radius_km - truth;
         writeln!(csv, "{radius},{},{truth},{err},{}", est.radius_km, 100.0 * err / truth)?;
-        println!("  sphere {radius:>7.0} km: Kepler r_p {:>9.1} km, error {err:>+9.1} km ({:+.2} %)", est.radius_km, 100.0 * err / truth);
+        println!(
+            "  sphere {radius:>7.0} km: Kepler r_p {:>9.1} km, error {err:>+9.1} km ({:+.2} %)",
+            est.radius_km,
+            100.0 * err / truth
+        );
     }
     if let Some(parent) = a.out.parent() {
         std::fs::create_dir_all(parent)?;

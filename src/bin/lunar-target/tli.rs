@@ -22,6 +22,12 @@ pub enum Model {
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
+pub enum JacobianArg {
+    Fd,
+    Stm,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
 pub enum BranchArg {
     Front,
     Back,
@@ -45,6 +51,10 @@ pub struct TargetArgs {
     /// Forward-difference step of the Jacobian, scaled variables.
     #[arg(long, default_value_t = 1e-6)]
     pub fd_step: f64,
+    /// Jacobians from finite differences or the state-transition matrix (seed formulation and
+    /// mid-course; the onboard formulation uses differences).
+    #[arg(long, value_enum, default_value_t = JacobianArg::Fd)]
+    pub jacobian: JacobianArg,
     #[arg(long, default_value_t = 50)]
     pub max_iterations: usize,
     #[command(flatten)]
@@ -69,10 +79,15 @@ impl TargetArgs {
         Ok(Predictor::new(g))
     }
     pub fn corrector(&self) -> CorrectorOptions {
+        let jacobian = match self.jacobian {
+            JacobianArg::Fd => lunar_targeting::solve::JacobianSource::FiniteDifference,
+            JacobianArg::Stm => lunar_targeting::solve::JacobianSource::Analytic,
+        };
         CorrectorOptions {
             method: self.method,
             fd_step: self.fd_step,
             max_iterations: self.max_iterations,
+            jacobian,
             ..CorrectorOptions::default()
         }
     }
@@ -150,6 +165,9 @@ pub fn run_tli(a: TliArgs) -> Result<()> {
         (None, Some(p), Some(v)) => {
             let nav = StateVector::new(parse_vec3(p, "--nav-position")?, parse_vec3(v, "--nav-velocity")?);
             let mut problem = OnboardTliProblem::new(&predictor, epoch, nav, targets)?;
+            if a.t.jacobian == JacobianArg::Stm {
+                bail!("--jacobian stm is not available for the onboard formulation yet; use fd");
+            }
             let guess = match &a.guess {
                 Some(g) => {
                     let v = parse_list(g, "--guess")?;

@@ -1,0 +1,100 @@
+//! TLI benchmarks (issue 6): the nominal seed-000 solve from the four ±0.1 % corner guesses
+//! with each corrector, and the automatic guess + solve from nothing.
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use lunar_targeting::astro::EpochTdb;
+use lunar_targeting::astro::ephemeris::KernelSet;
+use lunar_targeting::astro::forces::EphemerisGravity;
+use lunar_targeting::solve::{CorrectorMethod, CorrectorOptions};
+use lunar_targeting::target::tli::{
+    CoplanarParkingOrbit, PeriluneTargets, Predictor, SeedSolveOptions, SeedVariables, solve_seed,
+};
+use std::hint::black_box;
+
+fn setup() -> (Predictor, CoplanarParkingOrbit, PeriluneTargets) {
+    let de = KernelSet::embedded_de421();
+    let p = Predictor::new(EphemerisGravity::earth_moon_sun(de.clone()));
+    let orbit =
+        CoplanarParkingOrbit::new(EpochTdb::parse("2000-01-11T12:00:00 TDB").unwrap(), 300.0, de.as_ref()).unwrap();
+    let t = PeriluneTargets { radius_km: Some(2605.5), latitude_deg: Some(3.0), inclination_deg: None };
+    (p, orbit, t)
+}
+
+const NOMINAL: (f64, f64) = (3.104093, 125.8484);
+const CORNERS: [(f64, f64); 4] = [(-0.001, -0.001), (-0.001, 0.001), (0.001, -0.001), (0.001, 0.001)];
+
+fn corner_options(method: CorrectorMethod, corner: (f64, f64)) -> SeedSolveOptions {
+    SeedSolveOptions {
+        corrector: CorrectorOptions { method, ..CorrectorOptions::default() },
+        initial_guess: Some(vec![NOMINAL.0 * (1.0 + corner.0), NOMINAL.1 * (1.0 + corner.1)]),
+        ..SeedSolveOptions::default()
+    }
+}
+
+fn solves(c: &mut Criterion) {
+    let (p, orbit, targets) = setup();
+    let mut g = c.benchmark_group("tli_nominal_from_corners");
+    for method in CorrectorMethod::ALL {
+        // Work per solve, reported once outside the timing loop.
+        let mut line = String::new();
+        for corner in CORNERS {
+            match solve_seed(
+                &p,
+                &orbit,
+                &targets,
+                SeedVariables::DvGamma,
+                &corner_options(method, corner),
+                None,
+                &mut |_| {},
+            ) {
+                Ok(s) => line += &format!(" {}{}", s.propagations, if s.converged { "" } else { "(NC)" }),
+                Err(_) => line += " err",
+            }
+        }
+        eprintln!("{}: propagations per corner solve:{line}", method.name());
+        g.bench_function(method.name(), |b| {
+            b.iter(|| {
+                for corner in CORNERS {
+                    let _ = black_box(solve_seed(
+                        &p,
+                        &orbit,
+                        &targets,
+                        SeedVariables::DvGamma,
+                        &corner_options(method, corner),
+                        None,
+                        &mut |_| {},
+                    ));
+                }
+            })
+        });
+    }
+    g.finish();
+    let mut g = c.benchmark_group("tli_automatic");
+    let s = solve_seed(&p, &orbit, &targets, SeedVariables::DvGamma, &SeedSolveOptions::default(), None, &mut |_| {})
+        .unwrap();
+    eprintln!("automatic guess + solve: {} propagations", s.propagations);
+    g.bench_function("guess_and_solve", |b| {
+        b.iter(|| {
+            black_box(
+                solve_seed(
+                    &p,
+                    &orbit,
+                    &targets,
+                    SeedVariables::DvGamma,
+                    &SeedSolveOptions::default(),
+                    None,
+                    &mut |_| {},
+                )
+                .unwrap(),
+            )
+        })
+    });
+    g.finish();
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().sample_size(10).measurement_time(std::time::Duration::from_secs(5)).warm_up_time(std::time::Duration::from_secs(1));
+    targets = solves
+}
+criterion_main!(benches);
