@@ -899,8 +899,10 @@ impl Default for SeedSolveOptions {
 ///
 /// The automatic guess: ΔV from the Hohmann estimate (Eq. 47), a scan of γ over 70°–200° in 2°
 /// steps at that ΔV (seed-000 Figs. 10–13 range), the local minima of the scaled residual as
-/// starts, each solved with the trust-region dogleg; the solutions found are told apart by
-/// branch (front- or back-side flyby) and the one asked for (else the lowest ΔV) is returned.
+/// starts (best first), each solved with the trust-region dogleg until one converges on the
+/// asked-for branch (front- or back-side flyby; any when none is asked). If none does, starts
+/// where the latitude along the r_p = target contour crosses the target latitude; if still
+/// none, the error names the latitude bands the contour reaches.
 pub fn solve_seed(
     predictor: &Predictor,
     orbit: &CoplanarParkingOrbit,
@@ -977,6 +979,12 @@ pub fn solve_seed(
             }
             if r.converged() && !found.iter().any(|(f, _)| (&f.x - &r.x).norm() < 1e-6) {
                 found.push((r.clone(), p.clone()));
+            }
+            // The first solution of the asked-for branch (or any, when none was asked) ends the
+            // search: the starts are ordered best first.
+            if multi && r.converged() && options.branch.is_none_or(|b| p.branch() == b) {
+                best = Some((r, p));
+                break;
             }
             if best.as_ref().is_none_or(|(b, _)| r.residuals.norm() < b.residuals.norm()) {
                 best = Some((r, p));

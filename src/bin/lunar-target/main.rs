@@ -49,6 +49,13 @@ enum Command {
 }
 
 fn main() -> std::process::ExitCode {
+    // Behave like a Unix filter: `lunar-target … | head` ends quietly instead of panicking on
+    // a closed pipe.
+    #[cfg(unix)]
+    // SAFETY: restoring the default disposition of SIGPIPE before any thread starts.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Ephem(a) => ephem::run_ephem(a),
