@@ -260,6 +260,9 @@ fn earth_moon_rtn_axes() {
     assert!((r.transpose() * r - Matrix3::identity()).norm() < 1e-14);
     let moon_rtn = frames::icrf_to(Frame::EarthMoonRtn, e, k.as_ref()).unwrap() * m.position_km;
     assert!((moon_rtn - Vector3::new(m.position_km.norm(), 0.0, 0.0)).norm() < 1e-8);
+    // Eq. (2.35): the Moon at (1, 0, 0) in the pulsating frame.
+    let moon_pulsating = frames::icrf_to_pulsating_position(&m.position_km, &m);
+    assert!((moon_pulsating - Vector3::new(1.0, 0.0, 0.0)).norm() < 1e-14);
     // Round trip of a rotating-frame state transform.
     let omega = Vector3::new(1e-7, -2e-7, 2.66e-6);
     let s = lunar_targeting::astro::StateVector::new(Vector3::new(1e5, 2e5, 3e4), Vector3::new(0.1, -0.5, 0.2));

@@ -142,6 +142,12 @@ pub fn rtn_to_icrf(moon_wrt_earth: &StateVector) -> Matrix3<f64> {
     Matrix3::from_columns(&[r_hat, t_hat, n_hat])
 }
 
+/// seed-001 Eq. (2.35): Earth-centred ICRF position → rotating–pulsating coordinates,
+/// r' = Rᵀ r / r_EM(t); the Moon sits at (1, 0, 0).
+pub fn icrf_to_pulsating_position(r_icrf_km: &Vector3<f64>, moon_wrt_earth: &StateVector) -> Vector3<f64> {
+    rtn_to_icrf(moon_wrt_earth).transpose() * r_icrf_km / moon_wrt_earth.position_km.norm()
+}
+
 /// Angular velocity (ICRF components, rad/s) of the rtn axes, exactly: ω = (h/r²) n̂ +
 /// (r (a·n̂)/h) r̂, with a the Moon's geocentric acceleration.
 pub fn rtn_angular_velocity(moon_wrt_earth: &StateVector, moon_acceleration_km_s2: &Vector3<f64>) -> Vector3<f64> {
