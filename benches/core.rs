@@ -4,12 +4,12 @@
 use anise::constants::frames::{EARTH_J2000, MOON_J2000, SUN_J2000};
 use anise::prelude::Almanac;
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
-use lunar_targeting::astro::constants::de421::GM_EARTH_KM3_S2;
 use lunar_targeting::astro::ephemeris::{Ephemeris, KernelSet};
 use lunar_targeting::astro::forces::{EphemerisGravity, ZonalHarmonics};
 use lunar_targeting::astro::{Body, EpochTdb};
 use lunar_targeting::propagate::events::{MoonLocation, Perilune};
 use lunar_targeting::propagate::{EventFunction, IntegratorOptions, propagate_state, propagate_with_stm};
+use lunar_targeting::target::tli::CoplanarParkingOrbit;
 use nalgebra::SVector;
 use std::hint::black_box;
 use std::path::Path;
@@ -51,20 +51,13 @@ fn ephemeris(c: &mut Criterion) {
     g.finish();
 }
 
-/// seed-000's nominal departure: 300 km circular LEO coplanar with the Moon at 2000-01-11
-/// 12:00 TDB, γ = 124.4° behind the Earth–Moon line, ΔV = 3.1034 km/s tangential.
+/// seed-000's nominal departure (Eqs. 17–25): 300 km circular LEO coplanar with the Moon at
+/// 2000-01-11 12:00 TDB, γ = 124.4°, ΔV = 3.1034 km/s tangential.
 fn translunar_state() -> (f64, SVector<f64, 6>) {
     let de = KernelSet::embedded_de421();
-    let t0 = EpochTdb::parse("2000-01-11T12:00:00 TDB").unwrap();
-    let m = de.state(Body::Moon, Body::Earth, t0).unwrap();
-    let h = m.position_km.cross(&m.velocity_km_s).normalize();
-    let u = m.position_km.normalize();
-    let radius = 6378.1363 + 300.0;
-    let g = 124.4f64.to_radians();
-    let r_hat = u * g.cos() - h.cross(&u) * g.sin();
-    let r = r_hat * radius;
-    let v = h.cross(&r_hat) * ((GM_EARTH_KM3_S2 / radius).sqrt() + 3.1034);
-    (t0.tdb_seconds(), SVector::<f64, 6>::from([r.x, r.y, r.z, v.x, v.y, v.z]))
+    let orbit = CoplanarParkingOrbit::new(EpochTdb::parse("2000-01-11T12:00:00 TDB").unwrap(), 300.0, de.as_ref()).unwrap();
+    let s = orbit.departure_state(3.1034, 124.4f64.to_radians(), 0.0).unwrap();
+    (orbit.epoch.tdb_seconds(), s.to_vector6())
 }
 
 fn propagation(c: &mut Criterion) {

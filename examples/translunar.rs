@@ -1,25 +1,18 @@
 //! One translunar coast to perilune, repeated, for instruction-level profiling
 //! (`valgrind --tool=callgrind target/release/examples/translunar`).
-use lunar_targeting::astro::constants::de421::GM_EARTH_KM3_S2;
-use lunar_targeting::astro::ephemeris::{Ephemeris, KernelSet};
+use lunar_targeting::astro::ephemeris::KernelSet;
 use lunar_targeting::astro::forces::EphemerisGravity;
-use lunar_targeting::astro::{Body, EpochTdb};
+use lunar_targeting::astro::EpochTdb;
 use lunar_targeting::propagate::events::{MoonLocation, Perilune};
 use lunar_targeting::propagate::{EventFunction, IntegratorOptions, propagate_state_recorded};
-use nalgebra::SVector;
+use lunar_targeting::target::tli::CoplanarParkingOrbit;
 
 fn main() {
     let de = KernelSet::embedded_de421();
-    let t0 = EpochTdb::parse("2000-01-11T12:00:00 TDB").unwrap();
-    let m = de.state(Body::Moon, Body::Earth, t0).unwrap();
-    let h = m.position_km.cross(&m.velocity_km_s).normalize();
-    let u = m.position_km.normalize();
-    let radius = 6378.1363 + 300.0;
-    let g = 124.4f64.to_radians();
-    let r_hat = u * g.cos() - h.cross(&u) * g.sin();
-    let r = r_hat * radius;
-    let v = h.cross(&r_hat) * ((GM_EARTH_KM3_S2 / radius).sqrt() + 3.1034);
-    let y0 = SVector::<f64, 6>::from([r.x, r.y, r.z, v.x, v.y, v.z]);
+    // seed-000's nominal departure (Eqs. 17–25): γ = 124.4°, ΔV = 3.1034 km/s.
+    let orbit = CoplanarParkingOrbit::new(EpochTdb::parse("2000-01-11T12:00:00 TDB").unwrap(), 300.0, de.as_ref()).unwrap();
+    let t0 = orbit.epoch;
+    let y0 = orbit.departure_state(3.1034, 124.4f64.to_radians(), 0.0).unwrap().to_vector6();
     let model = EphemerisGravity::earth_moon_sun(de.clone());
     let repeats: usize = std::env::args().nth(1).and_then(|a| a.parse().ok()).unwrap_or(20);
     for i in 0..repeats {

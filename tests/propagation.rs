@@ -10,6 +10,7 @@ use lunar_targeting::propagate::{
     Crossing, EventFunction, IntegrationError, IntegratorOptions, Method, OdeSystem, integrate, propagate_state,
     propagate_state_recorded, propagate_with_stm,
 };
+use lunar_targeting::target::tli::CoplanarParkingOrbit;
 use nalgebra::{SVector, Vector3};
 
 type V6 = SVector<f64, 6>;
@@ -223,21 +224,13 @@ fn perilune_event_on_a_hyperbolic_flyby_matches_the_closed_form() {
     assert!((r_found - rp).abs() < 1e-6, "perilune radius {r_found} km");
 }
 
-fn translunar_state() -> (f64, V6) {
-    // A 300 km circular LEO coplanar with the Moon's orbit at 2000-01-11 12:00 TDB, rotated
-    // 124.4° behind the Earth–Moon line (seed-000 Eqs. 20–24 rotate the position by −γ about
-    // the orbit normal), +3.1034 km/s along the velocity (seed-000's nominal case).
+/// seed-000's nominal departure (Eqs. 17–25): 300 km circular LEO coplanar with the Moon at
+/// 2000-01-11 12:00 TDB, γ = 124.4°, ΔV = 3.1034 km/s tangential.
+fn translunar_state() -> (f64, SVector<f64, 6>) {
     let de = KernelSet::embedded_de421();
-    let t0 = EpochTdb::parse("2000-01-11T12:00:00 TDB").unwrap();
-    let m = de.state(Body::Moon, Body::Earth, t0).unwrap();
-    let h = m.position_km.cross(&m.velocity_km_s).normalize();
-    let u = m.position_km.normalize();
-    let radius = 6378.1363 + 300.0;
-    let g = f64::to_radians(124.4);
-    let r_hat = u * g.cos() - h.cross(&u) * g.sin();
-    let r = r_hat * radius;
-    let v = h.cross(&r_hat) * ((GM_EARTH_KM3_S2 / radius).sqrt() + 3.1034);
-    (t0.tdb_seconds(), v6(r, v))
+    let orbit = CoplanarParkingOrbit::new(EpochTdb::parse("2000-01-11T12:00:00 TDB").unwrap(), 300.0, de.as_ref()).unwrap();
+    let s = orbit.departure_state(3.1034, 124.4f64.to_radians(), 0.0).unwrap();
+    (orbit.epoch.tdb_seconds(), s.to_vector6())
 }
 
 /// A translunar coast stops at perilune: d|r − r_M|²/dt = 0 there and the distance is a minimum.

@@ -550,13 +550,7 @@ fn dop853_dense<const N: usize>(
         k[i] = system.derivative(t + dop853::C[i] * h, &(y + acc * h))?;
     }
     stats.function_evaluations += 3;
-    let ydiff = y_new - y;
-    let bspl = k[0] * h - ydiff;
-    let mut r = [SVector::<f64, N>::zeros(); 8];
-    r[0] = *y;
-    r[1] = ydiff;
-    r[2] = bspl;
-    r[3] = ydiff - k[12] * h - bspl;
+    let mut r = hermite_terms(y, y_new, &k[0], &k[12], h);
     for (row, d) in dop853::D.iter().enumerate() {
         let mut acc = SVector::<f64, N>::zeros();
         for (j, kj) in k.iter().enumerate() {
@@ -607,13 +601,7 @@ fn step_dopri5<const N: usize>(
         err += (h * e / scale(y, &y_new, i, o)).powi(2);
     }
     let err = (err / N as f64).sqrt();
-    let ydiff = y_new - y;
-    let bspl = f * h - ydiff;
-    let mut r = [SVector::<f64, N>::zeros(); 8];
-    r[0] = *y;
-    r[1] = ydiff;
-    r[2] = bspl;
-    r[3] = ydiff - f_new * h - bspl;
+    let mut r = hermite_terms(y, &y_new, f, &f_new, h);
     let mut acc = SVector::<f64, N>::zeros();
     for (j, kj) in k.iter().enumerate() {
         if dopri5::D[j] != 0.0 {
@@ -658,6 +646,24 @@ fn step_fixed<const N: usize>(
     let f_new = system.derivative(t + h, &y_new)?;
     stats.function_evaluations += 1;
     // Cubic Hermite dense output from the end values and slopes.
+    let r = hermite_terms(y, &y_new, f, &f_new, h);
+    Ok(StepAttempt {
+        y_new,
+        f_new,
+        err: 0.0,
+        dense: PendingDense::Ready(DenseStep { t_start_s: t, h_s: h, order7: false, r }),
+    })
+}
+
+/// The first four terms of every dense output here: the cubic Hermite interpolant through
+/// (y, h f) and (y_new, h f_new), in Hairer's nested form.
+fn hermite_terms<const N: usize>(
+    y: &SVector<f64, N>,
+    y_new: &SVector<f64, N>,
+    f: &SVector<f64, N>,
+    f_new: &SVector<f64, N>,
+    h: f64,
+) -> [SVector<f64, N>; 8] {
     let ydiff = y_new - y;
     let bspl = f * h - ydiff;
     let mut r = [SVector::<f64, N>::zeros(); 8];
@@ -665,12 +671,7 @@ fn step_fixed<const N: usize>(
     r[1] = ydiff;
     r[2] = bspl;
     r[3] = ydiff - f_new * h - bspl;
-    Ok(StepAttempt {
-        y_new,
-        f_new,
-        err: 0.0,
-        dense: PendingDense::Ready(DenseStep { t_start_s: t, h_s: h, order7: false, r }),
-    })
+    r
 }
 
 /// Root of an event function inside one step, by the Illinois variant of regula falsi.
