@@ -952,9 +952,12 @@ pub fn solve_seed(
             s
         };
         for x0 in &phase_starts {
+            // Automatic starts lie up to a scan step (2°) away: a wider first trust region
+            // reaches them in fewer iterations.
             let corrector = if multi {
                 crate::solve::CorrectorOptions {
                     method: crate::solve::CorrectorMethod::Dogleg,
+                    initial_trust_radius: 0.1,
                     ..options.corrector.clone()
                 }
             } else {
