@@ -98,6 +98,18 @@ fn propagation(c: &mut Criterion) {
                 black_box(propagate_with_stm(m, t0, &y0, t0 + 10.0 * 86400.0, &opts, &mut evs).unwrap())
             })
         });
+        let six = IntegratorOptions { error_control_components: Some(6), ..opts };
+        let mut p = Perilune { moon: MoonLocation::Ephemeris(de.as_ref()), terminal: true };
+        let mut evs: [&mut dyn EventFunction; 1] = [&mut p];
+        let (sol, _, _) = propagate_with_stm(&model, t0, &y0, t0 + 10.0 * 86400.0, &six, &mut evs).unwrap();
+        eprintln!("{label} + STM, state-only error control: {} steps ({} rejected), {} force evaluations", sol.stats.accepted_steps, sol.stats.rejected_steps, sol.stats.function_evaluations);
+        g.bench_with_input(BenchmarkId::new("state_and_stm_state_error_control", label), &model, |b, m| {
+            b.iter(|| {
+                let mut p = Perilune { moon: MoonLocation::Ephemeris(de.as_ref()), terminal: true };
+                let mut evs: [&mut dyn EventFunction; 1] = [&mut p];
+                black_box(propagate_with_stm(m, t0, &y0, t0 + 10.0 * 86400.0, &six, &mut evs).unwrap())
+            })
+        });
     }
     g.finish();
 }

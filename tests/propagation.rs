@@ -296,6 +296,11 @@ fn stm_matches_finite_differences_of_propagated_states() {
         let col = (yp - ym) / (2.0 * h);
         let rel = (phi.column(j) - col).norm() / col.norm();
         assert!(rel < 1e-5, "STM column {j}: relative error {rel:e}");
+        // Error control on the six state components only: fewer steps, the STM still to 1e-5.
+        let six = IntegratorOptions { error_control_components: Some(6), ..opts };
+        let (_, _, phi6) = propagate_with_stm(&model, t0, &y0, tf, &six, &mut []).unwrap();
+        let rel6 = (phi6.column(j) - col).norm() / col.norm();
+        assert!(rel6 < 1e-5, "STM column {j} with state-only error control: relative error {rel6:e}");
     }
 }
 

@@ -86,6 +86,9 @@ pub struct IntegratorOptions {
     pub max_step_s: f64,
     pub max_steps: usize,
     pub event_time_tolerance_s: f64,
+    /// Error control on the first `m` components only (e.g. 6: the state, not its STM);
+    /// `None` controls them all.
+    pub error_control_components: Option<usize>,
 }
 
 impl Default for IntegratorOptions {
@@ -99,6 +102,7 @@ impl Default for IntegratorOptions {
             max_step_s: f64::INFINITY,
             max_steps: 1_000_000,
             event_time_tolerance_s: 1e-7,
+            error_control_components: None,
         }
     }
 }
@@ -434,6 +438,12 @@ impl<const N: usize> PendingDense<N> {
     }
 }
 
+/// How many leading components the error norm covers.
+#[inline]
+fn controlled(o: &IntegratorOptions, n: usize) -> usize {
+    o.error_control_components.map_or(n, |m| m.clamp(1, n))
+}
+
 #[inline]
 fn scale<const N: usize>(y: &SVector<f64, N>, y_new: &SVector<f64, N>, i: usize, o: &IntegratorOptions) -> f64 {
     o.absolute_tolerance + o.relative_tolerance * y[i].abs().max(y_new[i].abs())
@@ -503,7 +513,8 @@ fn step_dop853<const N: usize>(
     let y_new = y + incr * h;
     // Error: Hairer's combination of the 5th- and 3rd-order estimates.
     let (mut err5, mut err3) = (0.0, 0.0);
-    for i in 0..N {
+    let m = controlled(o, N);
+    for i in 0..m {
         let mut e5 = 0.0;
         for (j, kj) in k.iter().enumerate().take(12) {
             e5 += dop853::ER[j] * kj[i];
@@ -517,7 +528,7 @@ fn step_dop853<const N: usize>(
     if deno <= 0.0 {
         deno = 1.0;
     }
-    let err = h.abs() * err5 * (1.0 / (N as f64 * deno)).sqrt();
+    let err = h.abs() * err5 * (1.0 / (m as f64 * deno)).sqrt();
     if err > 1.0 {
         // Rejected: neither the new slope nor the dense stages are needed.
         let dense = PendingDense::Ready(DenseStep { t_start_s: t, h_s: h, order7: true, r: [SVector::zeros(); 8] });
@@ -593,14 +604,15 @@ fn step_dopri5<const N: usize>(
     let y_new = y + incr * h;
     let f_new = k[6];
     let mut err = 0.0;
-    for i in 0..N {
+    let m = controlled(o, N);
+    for i in 0..m {
         let mut e = 0.0;
         for (j, kj) in k.iter().enumerate() {
             e += dopri5::E[j] * kj[i];
         }
         err += (h * e / scale(y, &y_new, i, o)).powi(2);
     }
-    let err = (err / N as f64).sqrt();
+    let err = (err / m as f64).sqrt();
     let mut r = hermite_terms(y, &y_new, f, &f_new, h);
     let mut acc = SVector::<f64, N>::zeros();
     for (j, kj) in k.iter().enumerate() {
