@@ -210,8 +210,11 @@ impl Predictor {
         };
         let mut evs: [&mut dyn EventFunction; 1] = [&mut peri];
         let tf = t0.tdb_seconds() + self.max_time_of_flight_s;
+        // Step control on the state alone: the STM rides along at the state's accuracy (checked
+        // against differences in the tests) with fewer steps.
+        let stm_options = IntegratorOptions { error_control_components: Some(6), ..self.integrator };
         let (sol, y_p, phi) =
-            propagate_with_stm(&self.dynamics, t0.tdb_seconds(), &state.to_vector6(), tf, &self.integrator, &mut evs)?;
+            propagate_with_stm(&self.dynamics, t0.tdb_seconds(), &state.to_vector6(), tf, &stm_options, &mut evs)?;
         if sol.stopped_by_event.is_none() {
             return Err(TliError::NoPerilune { max_days: self.max_time_of_flight_s / 86_400.0 });
         }
