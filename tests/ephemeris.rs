@@ -269,3 +269,21 @@ fn earth_moon_rtn_axes() {
     let back = frames::from_rotating(&frames::to_rotating(&s, &r.transpose(), &omega), &r.transpose(), &omega);
     assert!((back.position_km - s.position_km).norm() < 1e-9 && (back.velocity_km_s - s.velocity_km_s).norm() < 1e-15);
 }
+
+/// The hot-path queries (precombined Moon − Earth and Sun − EMB segments) agree with the
+/// generic chain to rounding: < 1e-8 km for the Moon, < 1e-6 km for the Sun (1.5e8 km away).
+#[test]
+fn fast_geocentric_queries_agree_with_the_generic_chain() {
+    let k = KernelSet::embedded_de421();
+    for t in sample_epochs(300, 6) {
+        let e = EpochTdb::from_tdb_seconds(t).unwrap();
+        let (m, s) = k.geocentric_moon_sun(e).unwrap();
+        let moon = k.state(Body::Moon, Body::Earth, e).unwrap();
+        let sun = k.state(Body::Sun, Body::Earth, e).unwrap();
+        assert!((m - moon.position_km).norm() < 1e-8, "{:e}", (m - moon.position_km).norm());
+        assert!((s - sun.position_km).norm() < 1e-6, "{:e}", (s - sun.position_km).norm());
+        let ms = k.geocentric_moon_state(e).unwrap();
+        assert!((ms.velocity_km_s - moon.velocity_km_s).norm() < 1e-13);
+        assert!((k.geocentric_moon(e).unwrap() - m).norm() == 0.0);
+    }
+}

@@ -146,6 +146,44 @@ impl ChebyshevSegment {
         (p, dp)
     }
 
+    /// `self − other` as one segment, when both have the same records (start, length, and each
+    /// record's midpoint and radius): then the difference of two bodies' positions costs one
+    /// evaluation instead of two. Shorter coefficient lists are padded with zeros. Results agree
+    /// with subtracting two evaluations to rounding (≈1e-16 relative).
+    pub fn difference(&self, other: &ChebyshevSegment) -> Option<ChebyshevSegment> {
+        if self.init_s != other.init_s || self.interval_s != other.interval_s || self.n_records != other.n_records {
+            return None;
+        }
+        let n = self.n_coefficients.max(other.n_coefficients);
+        let record_words = 2 + 3 * n;
+        let mut records = Vec::with_capacity(record_words * self.n_records);
+        for r in 0..self.n_records {
+            let a = &self.records[r * self.record_words..(r + 1) * self.record_words];
+            let b = &other.records[r * other.record_words..(r + 1) * other.record_words];
+            if a[0] != b[0] || a[1] != b[1] {
+                return None;
+            }
+            records.extend_from_slice(&a[..2]);
+            for j in 0..3 {
+                for k in 0..n {
+                    let ca = if k < self.n_coefficients { a[2 + j * self.n_coefficients + k] } else { 0.0 };
+                    let cb = if k < other.n_coefficients { b[2 + j * other.n_coefficients + k] } else { 0.0 };
+                    records.push(ca - cb);
+                }
+            }
+        }
+        Some(ChebyshevSegment {
+            start_s: self.start_s.max(other.start_s),
+            end_s: self.end_s.min(other.end_s),
+            init_s: self.init_s,
+            interval_s: self.interval_s,
+            record_words,
+            n_records: self.n_records,
+            n_coefficients: n,
+            records,
+        })
+    }
+
     /// The records overlapping `[from_s, to_s]`, as a new segment array (records + directory)
     /// with its coverage. Coefficients are copied bit for bit.
     pub fn subset(&self, from_s: f64, to_s: f64) -> Option<(f64, f64, Vec<f64>)> {

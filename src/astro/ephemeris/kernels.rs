@@ -88,13 +88,14 @@ pub fn read_pck(daf: &Daf) -> Result<Vec<PckSegment>, DafError> {
     Ok(out)
 }
 
-/// Indices of the four segments the geocentric Moon+Sun query needs.
-#[derive(Clone, Copy, Debug)]
+/// The geocentric Moon+Sun query in three Chebyshev evaluations instead of four: DE kernels
+/// give Moon and Earth relative to the EMB on identical records, and Sun and EMB relative to the
+/// SSB on identical records, so Moon − Earth and Sun − EMB are precombined at load.
+#[derive(Clone, Debug)]
 struct FastPath {
-    moon_emb: usize,
+    moon_wrt_earth: ChebyshevSegment,
+    sun_wrt_emb: ChebyshevSegment,
     earth_emb: usize,
-    emb_ssb: usize,
-    sun_ssb: usize,
 }
 
 /// A DE ephemeris: SPK segments for the bodies, optionally lunar librations and the PA→ME
@@ -106,7 +107,7 @@ pub struct KernelSet {
     pub moon_pa: Option<PckSegment>,
     pa_to_me: Option<Matrix3<f64>>,
     coverage: Coverage,
-    fast: Option<FastPath>,
+    fast: Option<Box<FastPath>>,
 }
 
 impl KernelSet {
@@ -196,7 +197,12 @@ impl KernelSet {
         };
         set.fast = match (find(301, 3), find(399, 3), find(3, 0), find(10, 0)) {
             (Some(moon_emb), Some(earth_emb), Some(emb_ssb), Some(sun_ssb)) => {
-                Some(FastPath { moon_emb, earth_emb, emb_ssb, sun_ssb })
+                let moon_wrt_earth = set.spk[moon_emb].data.difference(&set.spk[earth_emb].data);
+                let sun_wrt_emb = set.spk[sun_ssb].data.difference(&set.spk[emb_ssb].data);
+                match (moon_wrt_earth, sun_wrt_emb) {
+                    (Some(moon_wrt_earth), Some(sun_wrt_emb)) => Some(Box::new(FastPath { moon_wrt_earth, sun_wrt_emb, earth_emb })),
+                    _ => None,
+                }
             }
             _ => None,
         };
@@ -256,6 +262,15 @@ impl KernelSet {
             return Err(EphemerisError::NonFiniteEpoch);
         }
         Ok(())
+    }
+
+    #[inline]
+    fn check_fast(&self, ts: f64) -> Result<(), EphemerisError> {
+        if ts >= self.coverage.start_s && ts <= self.coverage.end_s {
+            return Ok(());
+        }
+        self.check_epoch(ts)?;
+        Err(self.out_of_coverage(Body::Moon.naif_id(), ts, None))
     }
 
     fn pa_segment(&self, t: f64) -> Result<&PckSegment, EphemerisError> {
@@ -331,50 +346,37 @@ impl Ephemeris for KernelSet {
     #[inline]
     fn geocentric_moon_sun(&self, t: EpochTdb) -> Result<(Vector3<f64>, Vector3<f64>), EphemerisError> {
         let ts = t.tdb_seconds();
-        let Some(f) = self.fast else {
+        let Some(f) = self.fast.as_deref() else {
             let moon = self.state(Body::Moon, Body::Earth, t)?.position_km;
             let sun = self.state(Body::Sun, Body::Earth, t)?.position_km;
             return Ok((moon, sun));
         };
-        if !(ts >= self.coverage.start_s && ts <= self.coverage.end_s) {
-            self.check_epoch(ts)?;
-            return Err(self.out_of_coverage(Body::Moon.naif_id(), ts, None));
-        }
-        let moon_emb = Vector3::from(self.spk[f.moon_emb].data.value(ts));
+        self.check_fast(ts)?;
+        let moon = Vector3::from(f.moon_wrt_earth.value(ts));
+        let sun_emb = Vector3::from(f.sun_wrt_emb.value(ts));
         let earth_emb = Vector3::from(self.spk[f.earth_emb].data.value(ts));
-        let emb_ssb = Vector3::from(self.spk[f.emb_ssb].data.value(ts));
-        let sun_ssb = Vector3::from(self.spk[f.sun_ssb].data.value(ts));
-        Ok((moon_emb - earth_emb, sun_ssb - emb_ssb - earth_emb))
+        Ok((moon, sun_emb - earth_emb))
     }
 
     #[inline]
     fn geocentric_moon_state(&self, t: EpochTdb) -> Result<StateVector, EphemerisError> {
         let ts = t.tdb_seconds();
-        let Some(f) = self.fast else {
+        let Some(f) = self.fast.as_deref() else {
             return self.state(Body::Moon, Body::Earth, t);
         };
-        if !(ts >= self.coverage.start_s && ts <= self.coverage.end_s) {
-            self.check_epoch(ts)?;
-            return Err(self.out_of_coverage(Body::Moon.naif_id(), ts, None));
-        }
-        let (pm, vm) = self.spk[f.moon_emb].data.value_and_rate(ts);
-        let (pe, ve) = self.spk[f.earth_emb].data.value_and_rate(ts);
-        Ok(StateVector::new(Vector3::from(pm) - Vector3::from(pe), Vector3::from(vm) - Vector3::from(ve)))
+        self.check_fast(ts)?;
+        let (p, v) = f.moon_wrt_earth.value_and_rate(ts);
+        Ok(StateVector::new(Vector3::from(p), Vector3::from(v)))
     }
 
     #[inline]
     fn geocentric_moon(&self, t: EpochTdb) -> Result<Vector3<f64>, EphemerisError> {
         let ts = t.tdb_seconds();
-        let Some(f) = self.fast else {
+        let Some(f) = self.fast.as_deref() else {
             return Ok(self.state(Body::Moon, Body::Earth, t)?.position_km);
         };
-        if !(ts >= self.coverage.start_s && ts <= self.coverage.end_s) {
-            self.check_epoch(ts)?;
-            return Err(self.out_of_coverage(Body::Moon.naif_id(), ts, None));
-        }
-        let moon_emb = Vector3::from(self.spk[f.moon_emb].data.value(ts));
-        let earth_emb = Vector3::from(self.spk[f.earth_emb].data.value(ts));
-        Ok(moon_emb - earth_emb)
+        self.check_fast(ts)?;
+        Ok(Vector3::from(f.moon_wrt_earth.value(ts)))
     }
 
     fn icrf_to_moon_pa(&self, t: EpochTdb) -> Result<Matrix3<f64>, EphemerisError> {
