@@ -7,7 +7,7 @@
 use crate::astro::constants::{self, de421};
 use crate::astro::dual::Dual;
 use crate::astro::ephemeris::{CircularEarthMoon, Ephemeris, EphemerisError};
-use crate::astro::{Body, EpochTdb};
+use crate::astro::EpochTdb;
 use nalgebra::{Matrix3, Vector3};
 use std::sync::Arc;
 
@@ -454,13 +454,5 @@ impl Dynamics for TwoBody {
     }
     fn central_gm_km3_s2(&self) -> f64 {
         self.gm_km3_s2
-    }
-}
-
-/// Body names used in errors.
-pub fn centre_body(c: Centre) -> Body {
-    match c {
-        Centre::Earth => Body::Earth,
-        Centre::Moon => Body::Moon,
     }
 }
