@@ -261,6 +261,8 @@ pub fn integrate<const N: usize>(
     let mut work = [SVector::<f64, N>::zeros(); 16];
     let mut rejected_last = false;
     let mut steps: u64 = 0;
+    // Event values at the end of the step, swapped with `g_prev` (no allocation per step).
+    let mut g_new_all: Vec<f64> = Vec::with_capacity(events.len());
 
     loop {
         if steps as usize >= options.max_steps {
@@ -300,7 +302,7 @@ pub fn integrate<const N: usize>(
         let head_new = head6(&y_new);
         let mut terminal_hit: Option<(f64, usize)> = None;
         let mut hits: Vec<(f64, usize)> = Vec::new();
-        let mut g_new_all = Vec::with_capacity(events.len());
+        g_new_all.clear();
         for (i, e) in events.iter_mut().enumerate() {
             let g_new = e.value(t_new, &head_new)?;
             g_new_all.push(g_new);
@@ -341,7 +343,7 @@ pub fn integrate<const N: usize>(
             let y_event = dense.as_ref().expect("dense output resolved for hits").at(t_event);
             return Ok(Solution { t_s: t_event, y: y_event, stats, events: found, stopped_by_event: Some(i) });
         }
-        g_prev = g_new_all;
+        std::mem::swap(&mut g_prev, &mut g_new_all);
         t = t_new;
         y = y_new;
         f = f_new;
