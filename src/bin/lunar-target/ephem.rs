@@ -112,6 +112,8 @@ pub struct SubsetArgs {
     /// Output directory; writes de421_2000_2050.bsp and moon_pa_de421_2000_2050.bpc.
     #[arg(long, default_value = "data")]
     out_dir: PathBuf,
+    #[arg(long)]
+    json: bool,
 }
 
 pub fn run_subset(a: SubsetArgs) -> Result<()> {
@@ -128,13 +130,19 @@ pub fn run_subset(a: SubsetArgs) -> Result<()> {
     let pck_out = a.out_dir.join("moon_pa_de421_2000_2050.bpc");
     std::fs::write(&spk_out, &spk_bytes).with_context(|| spk_out.display().to_string())?;
     std::fs::write(&pck_out, &pck_bytes).with_context(|| pck_out.display().to_string())?;
-    println!(
-        "wrote {} ({} bytes) and {} ({} bytes)",
-        spk_out.display(),
-        spk_bytes.len(),
-        pck_out.display(),
-        pck_bytes.len()
-    );
+    if a.json {
+        let out = json!({
+            "spk_path": spk_out.display().to_string(),
+            "spk_bytes": spk_bytes.len(),
+            "pck_path": pck_out.display().to_string(),
+            "pck_bytes": pck_bytes.len(),
+            "from": epoch_json(from),
+            "to": epoch_json(to),
+        });
+        println!("{}", serde_json::to_string_pretty(&out)?);
+    } else {
+        println!("wrote {} ({} bytes) and {} ({} bytes)", spk_out.display(), spk_bytes.len(), pck_out.display(), pck_bytes.len());
+    }
     Ok(())
 }
 
