@@ -287,3 +287,23 @@ fn fast_geocentric_queries_agree_with_the_generic_chain() {
         assert!((k.geocentric_moon(e).unwrap() - m).norm() == 0.0);
     }
 }
+
+/// The embedded subset is generated, never edited: writing it again from the full kernels gives
+/// the same segments, word for word (the comment area, which names the input paths, aside).
+#[test]
+fn embedded_subset_regenerates_from_the_full_kernels() {
+    use lunar_targeting::astro::ephemeris::kernels::{read_pck, read_spk};
+    use lunar_targeting::astro::ephemeris::subset::{ENGINE_SPK_TARGETS, subset_pck, subset_spk};
+    let (from, to) = (epoch("2000-01-01T00:00:00 TDB").tdb_seconds(), epoch("2050-01-01T00:00:00 TDB").tdb_seconds());
+    let spk = subset_spk(&Daf::open(&shared("de421.bsp")).unwrap(), &ENGINE_SPK_TARGETS, from, to, "test").unwrap();
+    let pck = subset_pck(&Daf::open(&shared("moon_pa_de421_1900-2050.bpc")).unwrap(), from, to, "test").unwrap();
+    let fresh = read_spk(&Daf::from_bytes(spk).unwrap()).unwrap();
+    let embedded = KernelSet::embedded_de421();
+    assert_eq!(fresh.len(), embedded.spk.len());
+    for (a, b) in fresh.iter().zip(embedded.spk.iter()) {
+        assert_eq!((a.target, a.center, a.data.init_s, a.data.n_records), (b.target, b.center, b.data.init_s, b.data.n_records));
+        assert!(a.data.records == b.data.records, "segment {} differs", a.target);
+    }
+    let fresh_pa = read_pck(&Daf::from_bytes(pck).unwrap()).unwrap();
+    assert!(fresh_pa[0].data.records == embedded.moon_pa.as_ref().unwrap().data.records);
+}
