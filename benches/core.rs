@@ -55,7 +55,8 @@ fn ephemeris(c: &mut Criterion) {
 /// 2000-01-11 12:00 TDB, γ = 124.4°, ΔV = 3.1034 km/s tangential.
 fn translunar_state() -> (f64, SVector<f64, 6>) {
     let de = KernelSet::embedded_de421();
-    let orbit = CoplanarParkingOrbit::new(EpochTdb::parse("2000-01-11T12:00:00 TDB").unwrap(), 300.0, de.as_ref()).unwrap();
+    let orbit =
+        CoplanarParkingOrbit::new(EpochTdb::parse("2000-01-11T12:00:00 TDB").unwrap(), 300.0, de.as_ref()).unwrap();
     let s = orbit.departure_state(3.1034, 124.4f64.to_radians(), 0.0).unwrap();
     (orbit.epoch.tdb_seconds(), s.to_vector6())
 }
@@ -102,7 +103,10 @@ fn propagation(c: &mut Criterion) {
         let mut p = Perilune { moon: MoonLocation::Ephemeris(de.as_ref()), terminal: true };
         let mut evs: [&mut dyn EventFunction; 1] = [&mut p];
         let (sol, _, _) = propagate_with_stm(&model, t0, &y0, t0 + 10.0 * 86400.0, &six, &mut evs).unwrap();
-        eprintln!("{label} + STM, state-only error control: {} steps ({} rejected), {} force evaluations", sol.stats.accepted_steps, sol.stats.rejected_steps, sol.stats.function_evaluations);
+        eprintln!(
+            "{label} + STM, state-only error control: {} steps ({} rejected), {} force evaluations",
+            sol.stats.accepted_steps, sol.stats.rejected_steps, sol.stats.function_evaluations
+        );
         g.bench_with_input(BenchmarkId::new("state_and_stm_state_error_control", label), &model, |b, m| {
             b.iter(|| {
                 let mut p = Perilune { moon: MoonLocation::Ephemeris(de.as_ref()), terminal: true };

@@ -1,8 +1,8 @@
 //! One translunar coast to perilune, repeated, for instruction-level profiling
 //! (`valgrind --tool=callgrind target/release/examples/translunar`).
+use lunar_targeting::astro::EpochTdb;
 use lunar_targeting::astro::ephemeris::KernelSet;
 use lunar_targeting::astro::forces::EphemerisGravity;
-use lunar_targeting::astro::EpochTdb;
 use lunar_targeting::propagate::events::{MoonLocation, Perilune};
 use lunar_targeting::propagate::{EventFunction, IntegratorOptions, propagate_state_recorded};
 use lunar_targeting::target::tli::CoplanarParkingOrbit;
@@ -10,7 +10,8 @@ use lunar_targeting::target::tli::CoplanarParkingOrbit;
 fn main() {
     let de = KernelSet::embedded_de421();
     // seed-000's nominal departure (Eqs. 17–25): γ = 124.4°, ΔV = 3.1034 km/s.
-    let orbit = CoplanarParkingOrbit::new(EpochTdb::parse("2000-01-11T12:00:00 TDB").unwrap(), 300.0, de.as_ref()).unwrap();
+    let orbit =
+        CoplanarParkingOrbit::new(EpochTdb::parse("2000-01-11T12:00:00 TDB").unwrap(), 300.0, de.as_ref()).unwrap();
     let t0 = orbit.epoch;
     let y0 = orbit.departure_state(3.1034, 124.4f64.to_radians(), 0.0).unwrap().to_vector6();
     let model = EphemerisGravity::earth_moon_sun(de.clone());

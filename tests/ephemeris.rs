@@ -301,7 +301,10 @@ fn embedded_subset_regenerates_from_the_full_kernels() {
     let embedded = KernelSet::embedded_de421();
     assert_eq!(fresh.len(), embedded.spk.len());
     for (a, b) in fresh.iter().zip(embedded.spk.iter()) {
-        assert_eq!((a.target, a.center, a.data.init_s, a.data.n_records), (b.target, b.center, b.data.init_s, b.data.n_records));
+        assert_eq!(
+            (a.target, a.center, a.data.init_s, a.data.n_records),
+            (b.target, b.center, b.data.init_s, b.data.n_records)
+        );
         assert!(a.data.records == b.data.records, "segment {} differs", a.target);
     }
     let fresh_pa = read_pck(&Daf::from_bytes(pck).unwrap()).unwrap();

@@ -228,7 +228,8 @@ fn perilune_event_on_a_hyperbolic_flyby_matches_the_closed_form() {
 /// 2000-01-11 12:00 TDB, γ = 124.4°, ΔV = 3.1034 km/s tangential.
 fn translunar_state() -> (f64, SVector<f64, 6>) {
     let de = KernelSet::embedded_de421();
-    let orbit = CoplanarParkingOrbit::new(EpochTdb::parse("2000-01-11T12:00:00 TDB").unwrap(), 300.0, de.as_ref()).unwrap();
+    let orbit =
+        CoplanarParkingOrbit::new(EpochTdb::parse("2000-01-11T12:00:00 TDB").unwrap(), 300.0, de.as_ref()).unwrap();
     let s = orbit.departure_state(3.1034, 124.4f64.to_radians(), 0.0).unwrap();
     (orbit.epoch.tdb_seconds(), s.to_vector6())
 }

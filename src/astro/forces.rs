@@ -4,10 +4,10 @@
 //! Small functions mirror the seeds' equations and carry their numbers. The composite models at
 //! the end ([`EphemerisGravity`], [`Crtbp`]) implement [`Dynamics`], the integrators' view.
 
+use crate::astro::EpochTdb;
 use crate::astro::constants::{self, de421};
 use crate::astro::dual::Dual;
 use crate::astro::ephemeris::{CircularEarthMoon, Ephemeris, EphemerisError};
-use crate::astro::EpochTdb;
 use nalgebra::{Matrix3, Vector3};
 use std::sync::Arc;
 

@@ -873,6 +873,32 @@ pub struct TliVariables {
     pub yaw_deg: Option<f64>,
 }
 
+impl TliSolution {
+    /// Assembles a solution from a corrector result and what it led to.
+    fn from_result(
+        r: &crate::solve::CorrectorResult,
+        method: crate::solve::CorrectorMethod,
+        propagations: usize,
+        variables: TliVariables,
+        burn: ImpulsiveBurn,
+        perilune: PerilunePrediction,
+    ) -> Self {
+        TliSolution {
+            converged: r.converged(),
+            termination: r.termination,
+            method,
+            iterations: r.iterations,
+            function_evaluations: r.function_evaluations,
+            jacobian_evaluations: r.jacobian_evaluations,
+            propagations,
+            variables,
+            branch: perilune.branch(),
+            burn,
+            perilune,
+        }
+    }
+}
+
 /// Options of the seed-formulation solve.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SeedSolveOptions {
@@ -1024,26 +1050,16 @@ pub fn solve_seed(
     let pre = orbit.parking_state(gamma);
     let post = orbit.departure_state(dv, gamma, phi)?;
     let burn = ImpulsiveBurn::from_icrf(orbit.epoch, pre, post.velocity_km_s - pre.velocity_km_s);
-    Ok(TliSolution {
-        converged: r.converged(),
-        termination: r.termination,
-        method: if multi { crate::solve::CorrectorMethod::Dogleg } else { options.corrector.method },
-        iterations: r.iterations,
-        function_evaluations: r.function_evaluations,
-        jacobian_evaluations: r.jacobian_evaluations,
-        propagations: problem.propagations.get(),
-        variables: TliVariables {
-            dv_km_s: dv,
-            phase_angle_deg: Some(gamma.to_degrees()),
-            flight_path_angle_deg: Some(phi.to_degrees()),
-            ignition_delay_s: None,
-            pitch_deg: None,
-            yaw_deg: None,
-        },
-        branch: perilune.branch(),
-        burn,
-        perilune,
-    })
+    let method = if multi { crate::solve::CorrectorMethod::Dogleg } else { options.corrector.method };
+    let variables = TliVariables {
+        dv_km_s: dv,
+        phase_angle_deg: Some(gamma.to_degrees()),
+        flight_path_angle_deg: Some(phi.to_degrees()),
+        ignition_delay_s: None,
+        pitch_deg: None,
+        yaw_deg: None,
+    };
+    Ok(TliSolution::from_result(&r, method, problem.propagations.get(), variables, burn, perilune))
 }
 
 fn r_is_canceled(best: &Option<(crate::solve::CorrectorResult, PerilunePrediction)>) -> bool {
@@ -1220,26 +1236,15 @@ pub fn solve_onboard(
     let r = crate::solve::solve(problem, &x0, &tol, options, cancel, report)
         .map_err(|e| TliError::Unreachable(e.to_string()))?;
     let (burn, perilune) = problem.predict(&r.x)?;
-    Ok(TliSolution {
-        converged: r.converged(),
-        termination: r.termination,
-        method: options.method,
-        iterations: r.iterations,
-        function_evaluations: r.function_evaluations,
-        jacobian_evaluations: r.jacobian_evaluations,
-        propagations: problem.propagations.get(),
-        variables: TliVariables {
-            dv_km_s: r.x[1],
-            phase_angle_deg: None,
-            flight_path_angle_deg: None,
-            ignition_delay_s: Some(r.x[0] * problem.delay_scale_s),
-            pitch_deg: Some(r.x[2].to_degrees()),
-            yaw_deg: Some(r.x[3].to_degrees()),
-        },
-        branch: perilune.branch(),
-        burn,
-        perilune,
-    })
+    let variables = TliVariables {
+        dv_km_s: r.x[1],
+        phase_angle_deg: None,
+        flight_path_angle_deg: None,
+        ignition_delay_s: Some(r.x[0] * problem.delay_scale_s),
+        pitch_deg: Some(r.x[2].to_degrees()),
+        yaw_deg: Some(r.x[3].to_degrees()),
+    };
+    Ok(TliSolution::from_result(&r, options.method, problem.propagations.get(), variables, burn, perilune))
 }
 
 /// Solves a mid-course correction from zero ΔV.
@@ -1261,26 +1266,15 @@ pub fn solve_midcourse(
     let perilune = problem.predict(&r.x)?;
     let dv = Vector3::new(r.x[0], r.x[1], r.x[2]) * 1e-3;
     let burn = ImpulsiveBurn::from_icrf(problem.epoch, problem.state, dv);
-    Ok(TliSolution {
-        converged: r.converged(),
-        termination: r.termination,
-        method: options.method,
-        iterations: r.iterations,
-        function_evaluations: r.function_evaluations,
-        jacobian_evaluations: r.jacobian_evaluations,
-        propagations: problem.propagations.get(),
-        variables: TliVariables {
-            dv_km_s: dv.norm(),
-            phase_angle_deg: None,
-            flight_path_angle_deg: None,
-            ignition_delay_s: None,
-            pitch_deg: None,
-            yaw_deg: None,
-        },
-        branch: perilune.branch(),
-        burn,
-        perilune,
-    })
+    let variables = TliVariables {
+        dv_km_s: dv.norm(),
+        phase_angle_deg: None,
+        flight_path_angle_deg: None,
+        ignition_delay_s: None,
+        pitch_deg: None,
+        yaw_deg: None,
+    };
+    Ok(TliSolution::from_result(&r, options.method, problem.propagations.get(), variables, burn, perilune))
 }
 
 /// Initial guess for the onboard problem: pitch = yaw = 0, ΔV to raise apogee to the Moon's

@@ -200,7 +200,9 @@ impl KernelSet {
                 let moon_wrt_earth = set.spk[moon_emb].data.difference(&set.spk[earth_emb].data);
                 let sun_wrt_emb = set.spk[sun_ssb].data.difference(&set.spk[emb_ssb].data);
                 match (moon_wrt_earth, sun_wrt_emb) {
-                    (Some(moon_wrt_earth), Some(sun_wrt_emb)) => Some(Box::new(FastPath { moon_wrt_earth, sun_wrt_emb, earth_emb })),
+                    (Some(moon_wrt_earth), Some(sun_wrt_emb)) => {
+                        Some(Box::new(FastPath { moon_wrt_earth, sun_wrt_emb, earth_emb }))
+                    }
                     _ => None,
                 }
             }

@@ -141,7 +141,13 @@ pub fn run_subset(a: SubsetArgs) -> Result<()> {
         });
         println!("{}", serde_json::to_string_pretty(&out)?);
     } else {
-        println!("wrote {} ({} bytes) and {} ({} bytes)", spk_out.display(), spk_bytes.len(), pck_out.display(), pck_bytes.len());
+        println!(
+            "wrote {} ({} bytes) and {} ({} bytes)",
+            spk_out.display(),
+            spk_bytes.len(),
+            pck_out.display(),
+            pck_bytes.len()
+        );
     }
     Ok(())
 }
