@@ -1,0 +1,185 @@
+//! Checks of decoded values. A failure names the field (dotted path) so the daemon can reject
+//! with VALIDATION_ERROR and tell the sender exactly what was wrong.
+
+use crate::messages::*;
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct ValidationError {
+    pub field: String,
+    pub reason: String,
+}
+
+impl std::fmt::Display for ValidationError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}: {}", self.field, self.reason)
+    }
+}
+
+impl std::error::Error for ValidationError {}
+
+pub trait Validate {
+    fn validate(&self) -> Result<(), ValidationError>;
+}
+
+fn err(field: &str, reason: impl Into<String>) -> Result<(), ValidationError> {
+    Err(ValidationError { field: field.to_string(), reason: reason.into() })
+}
+
+fn finite(field: &str, x: f64) -> Result<(), ValidationError> {
+    if x.is_finite() { Ok(()) } else { err(field, format!("{x} is not finite")) }
+}
+
+fn finite3(field: &str, v: &[f64; 3]) -> Result<(), ValidationError> {
+    for (i, x) in v.iter().enumerate() {
+        finite(&format!("{field}[{i}]"), *x)?;
+    }
+    Ok(())
+}
+
+/// Identifiers become key-expression chunks: 1–64 characters of [A-Za-z0-9_.-].
+pub fn identifier(field: &str, s: &str) -> Result<(), ValidationError> {
+    if s.is_empty() || s.len() > 64 {
+        return err(field, format!("length {} is not in 1..=64", s.len()));
+    }
+    if let Some(c) = s.chars().find(|c| !(c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.'))) {
+        return err(field, format!("character {c:?} is not allowed (use A-Z a-z 0-9 _ - .)"));
+    }
+    Ok(())
+}
+
+fn text(field: &str, s: &str, max: usize) -> Result<(), ValidationError> {
+    if s.len() > max { err(field, format!("{} bytes is longer than {max}", s.len())) } else { Ok(()) }
+}
+
+impl Validate for Header {
+    fn validate(&self) -> Result<(), ValidationError> {
+        if self.proto_version != crate::PROTO_VERSION {
+            return err(
+                "header.proto_version",
+                format!("{} is not supported (this build speaks {})", self.proto_version, crate::PROTO_VERSION),
+            );
+        }
+        identifier("header.source", &self.source)
+    }
+}
+
+impl Validate for NavState {
+    fn validate(&self) -> Result<(), ValidationError> {
+        self.header.validate()?;
+        identifier("vehicle", &self.vehicle)?;
+        finite("epoch_tdb_s", self.epoch_tdb_s)?;
+        finite3("position_km", &self.position_km)?;
+        finite3("velocity_km_s", &self.velocity_km_s)
+    }
+}
+
+impl Validate for PeriluneTargets {
+    fn validate(&self) -> Result<(), ValidationError> {
+        if self.radius_km.is_none() && self.latitude_deg.is_none() && self.inclination_deg.is_none() {
+            return err("spec.targets", "at least one of radius_km, latitude_deg, inclination_deg");
+        }
+        if let Some(r) = self.radius_km {
+            finite("spec.targets.radius_km", r)?;
+            if r <= 0.0 {
+                return err("spec.targets.radius_km", format!("{r} must be positive"));
+            }
+        }
+        if let Some(l) = self.latitude_deg {
+            finite("spec.targets.latitude_deg", l)?;
+            if l.abs() > 90.0 {
+                return err("spec.targets.latitude_deg", format!("{l} is not in [-90, 90]"));
+            }
+        }
+        if let Some(i) = self.inclination_deg {
+            finite("spec.targets.inclination_deg", i)?;
+            if !(0.0..=180.0).contains(&i) {
+                return err("spec.targets.inclination_deg", format!("{i} is not in [0, 180]"));
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Validate for TargetRequest {
+    fn validate(&self) -> Result<(), ValidationError> {
+        self.header.validate()?;
+        identifier("request_id", &self.request_id)?;
+        identifier("vehicle", &self.vehicle)?;
+        match &self.spec {
+            TargetSpec::Tli(t) => {
+                if let TliDeparture::Coplanar { epoch_tdb_s, parking_altitude_km } = t.departure {
+                    finite("spec.departure.epoch_tdb_s", epoch_tdb_s)?;
+                    finite("spec.departure.parking_altitude_km", parking_altitude_km)?;
+                    if parking_altitude_km <= 0.0 {
+                        return err(
+                            "spec.departure.parking_altitude_km",
+                            format!("{parking_altitude_km} must be positive"),
+                        );
+                    }
+                }
+                t.targets.validate()
+            }
+            TargetSpec::Midcourse(m) => m.targets.validate(),
+        }
+    }
+}
+
+impl Validate for CancelRequest {
+    fn validate(&self) -> Result<(), ValidationError> {
+        self.header.validate()?;
+        identifier("request_id", &self.request_id)
+    }
+}
+
+impl Validate for ClockTick {
+    fn validate(&self) -> Result<(), ValidationError> {
+        self.header.validate()
+    }
+}
+
+impl Validate for RequestAck {
+    fn validate(&self) -> Result<(), ValidationError> {
+        self.header.validate()?;
+        identifier("request_id", &self.request_id)?;
+        text("message", &self.message, 1024)
+    }
+}
+
+impl Validate for ConvergenceTelemetry {
+    fn validate(&self) -> Result<(), ValidationError> {
+        self.header.validate()?;
+        identifier("request_id", &self.request_id)
+    }
+}
+
+impl Validate for TargetingResult {
+    fn validate(&self) -> Result<(), ValidationError> {
+        self.header.validate()?;
+        identifier("request_id", &self.request_id)?;
+        text("message", &self.message, 1024)
+    }
+}
+
+impl Validate for BurnCommand {
+    fn validate(&self) -> Result<(), ValidationError> {
+        self.header.validate()?;
+        identifier("request_id", &self.request_id)?;
+        identifier("vehicle", &self.vehicle)?;
+        finite("ignition_epoch_tdb_s", self.ignition_epoch_tdb_s)?;
+        finite3("dv_icrf_km_s", &self.dv_icrf_km_s)?;
+        finite3("dv_vnc_km_s", &self.dv_vnc_km_s)
+    }
+}
+
+impl Validate for Housekeeping {
+    fn validate(&self) -> Result<(), ValidationError> {
+        self.header.validate()
+    }
+}
+
+impl Validate for Event {
+    fn validate(&self) -> Result<(), ValidationError> {
+        self.header.validate()?;
+        text("message", &self.message, 1024)
+    }
+}

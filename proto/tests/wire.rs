@@ -1,0 +1,249 @@
+//! Wire tests: golden bytes (a test fails if any encoding changes), round trips, and every
+//! rejection the decoder and the validator make.
+//!
+//! `UPDATE_GOLDEN=1 cargo test -p lunar-proto` rewrites the fixtures after a deliberate change
+//! (which for v1 must never happen: add a V2 variant instead).
+
+use lunar_proto::keys::Keys;
+use lunar_proto::*;
+use std::path::PathBuf;
+
+fn header() -> Header {
+    Header { proto_version: PROTO_VERSION, sequence: 7, stamp_ns: 1_234_567_890, source: "rig-1".into() }
+}
+
+fn targets() -> PeriluneTargets {
+    PeriluneTargets { radius_km: Some(2605.5), latitude_deg: Some(3.0), inclination_deg: None }
+}
+
+fn tli_request() -> TargetRequestMsg {
+    TargetRequestMsg::V1(TargetRequest {
+        header: header(),
+        request_id: "req-0001".into(),
+        vehicle: "orion".into(),
+        deadline_ns: Some(5_000_000_000),
+        spec: TargetSpec::Tli(TliSpec {
+            departure: TliDeparture::Coplanar { epoch_tdb_s: 864000.0, parking_altitude_km: 300.0 },
+            targets: targets(),
+            model: GravityModel::PointMass,
+            corrector: Corrector::Dogleg,
+            branch: None,
+        }),
+    })
+}
+
+/// One canonical instance of every message, by fixture name.
+fn canonical() -> Vec<(&'static str, Vec<u8>)> {
+    let h = header();
+    vec![
+        (
+            "nav_state",
+            encode(&NavStateMsg::V1(NavState {
+                header: h.clone(),
+                vehicle: "orion".into(),
+                epoch_tdb_s: 864000.0,
+                frame: StateFrame::IcrfEarth,
+                position_km: [-5251.455741, -3987.131257, -1059.481657],
+                velocity_km_s: [4.735773159, -5.579852126, -2.47488978],
+            }))
+            .unwrap(),
+        ),
+        ("target_request_tli", encode(&tli_request()).unwrap()),
+        (
+            "target_request_midcourse",
+            encode(&TargetRequestMsg::V1(TargetRequest {
+                header: h.clone(),
+                request_id: "req-0002".into(),
+                vehicle: "orion".into(),
+                deadline_ns: None,
+                spec: TargetSpec::Midcourse(MidcourseSpec {
+                    targets: targets(),
+                    model: GravityModel::PointMassJ2J4,
+                    corrector: Corrector::GaussNewton,
+                }),
+            }))
+            .unwrap(),
+        ),
+        (
+            "cancel_request",
+            encode(&CancelRequestMsg::V1(CancelRequest { header: h.clone(), request_id: "req-0001".into() })).unwrap(),
+        ),
+        (
+            "request_ack",
+            encode(&RequestAckMsg::V1(RequestAck {
+                header: h.clone(),
+                request_id: "req-0001".into(),
+                status: AckStatus::ValidationError,
+                field: Some("spec.targets.latitude_deg".into()),
+                message: "95 is not in [-90, 90]".into(),
+            }))
+            .unwrap(),
+        ),
+        (
+            "convergence_telemetry",
+            encode(&ConvergenceTelemetryMsg::V1(ConvergenceTelemetry {
+                header: h.clone(),
+                request_id: "req-0001".into(),
+                iteration: 3,
+                residual_norm: 0.07616,
+                tolerance_ratio: 85700.0,
+                step_norm: 0.0134,
+                function_evaluations: 10,
+                jacobian_evaluations: 4,
+            }))
+            .unwrap(),
+        ),
+        (
+            "targeting_result",
+            encode(&TargetingResultMsg::V1(TargetingResult {
+                header: h.clone(),
+                request_id: "req-0001".into(),
+                state: GoalState::Succeeded,
+                message: "converged".into(),
+                iterations: 13,
+                propagations: 103,
+                perilune: Some(Perilune {
+                    epoch_tdb_s: 1187281.17,
+                    radius_km: 2605.5,
+                    latitude_deg: 3.0,
+                    inclination_deg: 6.9806,
+                    position_me_km: [1.0, 2.0, 3.0],
+                }),
+            }))
+            .unwrap(),
+        ),
+        (
+            "burn_command",
+            encode(&BurnCommandMsg::V1(BurnCommand {
+                header: h.clone(),
+                request_id: "req-0001".into(),
+                vehicle: "orion".into(),
+                ignition_epoch_tdb_s: 864000.0,
+                dv_icrf_km_s: [1.902761496, -2.241899563, -0.994373003],
+                dv_vnc_km_s: [3.104092884, 0.0, 0.0],
+            }))
+            .unwrap(),
+        ),
+        (
+            "housekeeping",
+            encode(&HousekeepingMsg::V1(Housekeeping {
+                header: h.clone(),
+                lifecycle: Lifecycle::Running,
+                commands_accepted: 10,
+                commands_rejected: 2,
+                jobs_queued: 1,
+                jobs_active: 2,
+                jobs_done: 8,
+                jobs_failed: 1,
+                recorder_drops: 0,
+            }))
+            .unwrap(),
+        ),
+        (
+            "event",
+            encode(&EventMsg::V1(Event {
+                header: h.clone(),
+                severity: Severity::Warning,
+                code: "QUEUE_FULL".into(),
+                message: "request req-9 rejected: BUSY".into(),
+            }))
+            .unwrap(),
+        ),
+        ("clock_tick", encode(&ClockTickMsg::V1(ClockTick { header: h, sim_time_ns: 864_000_000_000_000 })).unwrap()),
+    ]
+}
+
+fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+#[test]
+fn golden_bytes_never_change() {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/golden");
+    let update = std::env::var("UPDATE_GOLDEN").is_ok();
+    for (name, bytes) in canonical() {
+        let path = dir.join(format!("{name}.hex"));
+        if update {
+            std::fs::write(&path, hex(&bytes) + "\n").unwrap();
+            continue;
+        }
+        let expected = std::fs::read_to_string(&path).unwrap_or_else(|_| panic!("missing fixture {}", path.display()));
+        assert_eq!(hex(&bytes), expected.trim(), "encoding of {name} changed");
+    }
+}
+
+/// The first byte is the envelope's version tag (0 = v1); the header follows.
+#[test]
+fn payloads_start_with_the_version_tag_and_round_trip() {
+    let bytes = encode(&tli_request()).unwrap();
+    assert_eq!(bytes[0], 0, "v1 tag");
+    assert_eq!(&bytes[1..3], &[1, 7], "proto_version 1, sequence 7 (varints)");
+    let back: TargetRequestMsg = decode(&bytes).unwrap();
+    assert_eq!(back, tli_request());
+    let TargetRequestMsg::V1(r) = back;
+    r.validate().unwrap();
+}
+
+#[test]
+fn decoder_rejects_undecodable_trailing_oversize_and_unknown_versions() {
+    let bytes = encode(&tli_request()).unwrap();
+    assert!(matches!(decode::<TargetRequestMsg>(&bytes[..bytes.len() - 3]), Err(DecodeError::Malformed(_))));
+    assert!(matches!(decode::<TargetRequestMsg>(&[0xff, 0xff, 0xff]), Err(DecodeError::Malformed(_))));
+    let mut trailing = bytes.clone();
+    trailing.extend_from_slice(&[1, 2]);
+    assert_eq!(decode::<TargetRequestMsg>(&trailing), Err(DecodeError::TrailingBytes { trailing: 2 }));
+    let big = vec![0u8; MAX_MESSAGE_BYTES + 1];
+    assert_eq!(decode::<TargetRequestMsg>(&big), Err(DecodeError::TooLarge { bytes: MAX_MESSAGE_BYTES + 1 }));
+    let mut v2 = bytes;
+    v2[0] = 1; // a version this build does not know
+    assert!(matches!(decode::<TargetRequestMsg>(&v2), Err(DecodeError::Malformed(_))));
+}
+
+#[test]
+fn validation_names_the_field() {
+    let TargetRequestMsg::V1(mut r) = tli_request();
+    r.spec = TargetSpec::Tli(TliSpec {
+        departure: TliDeparture::Coplanar { epoch_tdb_s: f64::NAN, parking_altitude_km: 300.0 },
+        targets: targets(),
+        model: GravityModel::PointMass,
+        corrector: Corrector::Dogleg,
+        branch: None,
+    });
+    assert_eq!(r.validate().unwrap_err().field, "spec.departure.epoch_tdb_s");
+    let TargetRequestMsg::V1(mut r) = tli_request();
+    r.spec = TargetSpec::Midcourse(MidcourseSpec {
+        targets: PeriluneTargets { radius_km: None, latitude_deg: Some(95.0), inclination_deg: None },
+        model: GravityModel::PointMass,
+        corrector: Corrector::Dogleg,
+    });
+    assert_eq!(r.validate().unwrap_err().field, "spec.targets.latitude_deg");
+    let TargetRequestMsg::V1(mut r) = tli_request();
+    r.request_id = "a/b".into();
+    assert_eq!(r.validate().unwrap_err().field, "request_id");
+    let TargetRequestMsg::V1(mut r) = tli_request();
+    r.header.proto_version = 2;
+    assert_eq!(r.validate().unwrap_err().field, "header.proto_version");
+    let nav = NavState {
+        header: header(),
+        vehicle: "orion".into(),
+        epoch_tdb_s: 0.0,
+        frame: StateFrame::IcrfEarth,
+        position_km: [1.0, f64::INFINITY, 0.0],
+        velocity_km_s: [0.0; 3],
+    };
+    assert_eq!(nav.validate().unwrap_err().field, "position_km[1]");
+}
+
+#[test]
+fn key_expressions() {
+    let k = Keys::new("lunar", None).unwrap();
+    assert_eq!(k.nav_state("orion"), "lunar/v1/nav/state/orion");
+    assert_eq!(k.request(), "lunar/v1/targeting/request");
+    assert_eq!(k.ack("req-1"), "lunar/v1/targeting/ack/req-1");
+    assert_eq!(k.burn("orion"), "lunar/v1/guidance/burn/orion");
+    assert_eq!(k.housekeeping("t1"), "lunar/v1/targeting/t1/hk");
+    let n = Keys::new("lunar", Some("rig7/test-42")).unwrap();
+    assert_eq!(n.clock(), "rig7/test-42/lunar/v1/clock");
+    assert!(Keys::new("lun*ar", None).is_err());
+    assert!(Keys::new("lunar", Some("a//b")).is_err());
+}
