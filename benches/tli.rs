@@ -5,7 +5,7 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use lunar_targeting::astro::EpochTdb;
 use lunar_targeting::astro::ephemeris::KernelSet;
 use lunar_targeting::astro::forces::EphemerisGravity;
-use lunar_targeting::solve::{CorrectorMethod, CorrectorOptions};
+use lunar_targeting::solve::{CorrectorMethod, CorrectorOptions, JacobianSource};
 use lunar_targeting::target::tli::{
     CoplanarParkingOrbit, PeriluneTargets, Predictor, SeedSolveOptions, SeedVariables, solve_seed,
 };
@@ -23,9 +23,9 @@ fn setup() -> (Predictor, CoplanarParkingOrbit, PeriluneTargets) {
 const NOMINAL: (f64, f64) = (3.104093, 125.8484);
 const CORNERS: [(f64, f64); 4] = [(-0.001, -0.001), (-0.001, 0.001), (0.001, -0.001), (0.001, 0.001)];
 
-fn corner_options(method: CorrectorMethod, corner: (f64, f64)) -> SeedSolveOptions {
+fn corner_options(method: CorrectorMethod, corner: (f64, f64), jacobian: JacobianSource) -> SeedSolveOptions {
     SeedSolveOptions {
-        corrector: CorrectorOptions { method, ..CorrectorOptions::default() },
+        corrector: CorrectorOptions { method, jacobian, ..CorrectorOptions::default() },
         initial_guess: Some(vec![NOMINAL.0 * (1.0 + corner.0), NOMINAL.1 * (1.0 + corner.1)]),
         ..SeedSolveOptions::default()
     }
@@ -34,7 +34,11 @@ fn corner_options(method: CorrectorMethod, corner: (f64, f64)) -> SeedSolveOptio
 fn solves(c: &mut Criterion) {
     let (p, orbit, targets) = setup();
     let mut g = c.benchmark_group("tli_nominal_from_corners");
-    for method in CorrectorMethod::ALL {
+    let runs = CorrectorMethod::ALL
+        .into_iter()
+        .map(|m| (m, JacobianSource::FiniteDifference, m.name().to_string()))
+        .chain(std::iter::once((CorrectorMethod::Dogleg, JacobianSource::Analytic, "dogleg-stm".to_string())));
+    for (method, jacobian, label) in runs {
         // Work per solve, reported once outside the timing loop.
         let mut line = String::new();
         for corner in CORNERS {
@@ -43,7 +47,7 @@ fn solves(c: &mut Criterion) {
                 &orbit,
                 &targets,
                 SeedVariables::DvGamma,
-                &corner_options(method, corner),
+                &corner_options(method, corner, jacobian),
                 None,
                 &mut |_| {},
             ) {
@@ -51,8 +55,8 @@ fn solves(c: &mut Criterion) {
                 Err(_) => line += " err",
             }
         }
-        eprintln!("{}: propagations per corner solve:{line}", method.name());
-        g.bench_function(method.name(), |b| {
+        eprintln!("{label}: propagations per corner solve:{line}");
+        g.bench_function(&label, |b| {
             b.iter(|| {
                 for corner in CORNERS {
                     let _ = black_box(solve_seed(
@@ -60,7 +64,7 @@ fn solves(c: &mut Criterion) {
                         &orbit,
                         &targets,
                         SeedVariables::DvGamma,
-                        &corner_options(method, corner),
+                        &corner_options(method, corner, jacobian),
                         None,
                         &mut |_| {},
                     ));
