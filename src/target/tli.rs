@@ -629,12 +629,33 @@ impl ResidualProblem for SeedTliProblem<'_> {
                     / (2.0 * h);
                 dy0.set_column(k, &col);
             }
-            self.propagations.set(self.propagations.get() + 1);
-            let (p, jac) = self.predictor.predict_with_sensitivity(self.orbit.epoch, &y0, &dy0)?;
-            Ok((self.targets.residuals(&p, &self.scaling), self.targets.scaled_jacobian(&jac, &self.scaling)))
+            scaled_sensitivity(
+                self.predictor,
+                &self.targets,
+                &self.scaling,
+                &self.propagations,
+                self.orbit.epoch,
+                &y0,
+                &dy0,
+            )
         };
         Some(run().map_err(|e| e.as_evaluation_error()))
     }
+}
+
+/// Scaled residuals and Jacobian of the targets from one STM propagation (counted).
+fn scaled_sensitivity(
+    predictor: &Predictor,
+    targets: &PeriluneTargets,
+    scaling: &TargetScaling,
+    propagations: &Cell<usize>,
+    t0: EpochTdb,
+    y0: &StateVector,
+    dy0_dx: &nalgebra::DMatrix<f64>,
+) -> Result<(DVector<f64>, nalgebra::DMatrix<f64>), TliError> {
+    propagations.set(propagations.get() + 1);
+    let (p, jac) = predictor.predict_with_sensitivity(t0, y0, dy0_dx)?;
+    Ok((targets.residuals(&p, scaling), targets.scaled_jacobian(&jac, scaling)))
 }
 
 /// Velocity / normal / co-normal axes of a state (V̂ along v, N̂ along r×v, Ĉ = V̂×N̂), as the
@@ -810,9 +831,7 @@ impl ResidualProblem for MidcourseProblem<'_> {
             for k in 0..3 {
                 dy0[(3 + k, k)] = 1e-3;
             }
-            self.propagations.set(self.propagations.get() + 1);
-            let (p, jac) = self.predictor.predict_with_sensitivity(self.epoch, &y0, &dy0)?;
-            Ok((self.targets.residuals(&p, &self.scaling), self.targets.scaled_jacobian(&jac, &self.scaling)))
+            scaled_sensitivity(self.predictor, &self.targets, &self.scaling, &self.propagations, self.epoch, &y0, &dy0)
         };
         Some(run().map_err(|e| e.as_evaluation_error()))
     }
