@@ -21,6 +21,11 @@ pub trait Validate {
     fn validate(&self) -> Result<(), ValidationError>;
 }
 
+/// DE421's mean lunar radius.
+pub const MOON_MEAN_RADIUS_KM: f64 = 1737.4;
+/// The lunar sphere of influence of seed-000 (Eq. 42).
+pub const MAX_PERILUNE_RADIUS_KM: f64 = 66_000.0;
+
 fn err(field: &str, reason: impl Into<String>) -> Result<(), ValidationError> {
     Err(ValidationError { field: field.to_string(), reason: reason.into() })
 }
@@ -80,8 +85,15 @@ impl Validate for PeriluneTargets {
         }
         if let Some(r) = self.radius_km {
             finite("spec.targets.radius_km", r)?;
-            if r <= 0.0 {
-                return err("spec.targets.radius_km", format!("{r} must be positive"));
+            // A perilune inside the Moon is an impact, not a flyby; beyond the lunar sphere of
+            // influence (≈ 66,000 km) the Moon no longer shapes the arc.
+            if !(MOON_MEAN_RADIUS_KM..=MAX_PERILUNE_RADIUS_KM).contains(&r) {
+                return err(
+                    "spec.targets.radius_km",
+                    format!(
+                        "{r} km is not in [{MOON_MEAN_RADIUS_KM}, {MAX_PERILUNE_RADIUS_KM}] (Moon surface to its sphere of influence)"
+                    ),
+                );
             }
         }
         if let Some(l) = self.latitude_deg {

@@ -217,6 +217,16 @@ fn validation_names_the_field() {
         corrector: Corrector::Dogleg,
     });
     assert_eq!(r.validate().unwrap_err().field, "spec.targets.latitude_deg");
+    // Perilune radius between the Moon's surface and its sphere of influence.
+    for rp in [1000.0, 70_000.0] {
+        let TargetRequestMsg::V1(mut r) = tli_request();
+        r.spec = TargetSpec::Midcourse(MidcourseSpec {
+            targets: PeriluneTargets { radius_km: Some(rp), latitude_deg: None, inclination_deg: None },
+            model: GravityModel::PointMass,
+            corrector: Corrector::Dogleg,
+        });
+        assert_eq!(r.validate().unwrap_err().field, "spec.targets.radius_km");
+    }
     let TargetRequestMsg::V1(mut r) = tli_request();
     r.request_id = "a/b".into();
     assert_eq!(r.validate().unwrap_err().field, "request_id");

@@ -8,6 +8,8 @@ mod ephem;
 mod integrators;
 mod map;
 mod propagate;
+#[cfg(feature = "bus")]
+mod request;
 mod svg;
 mod tables;
 mod tli;
@@ -46,6 +48,16 @@ enum Command {
     TliMap(map::MapArgs),
     /// seed-000 Fig. 9: error of the sphere-of-influence shortcut against full integration.
     TliSoiError(map::SoiErrorArgs),
+    /// Send a targeting request to lunar-targetd and follow it: ack, convergence, result, burn.
+    /// Exit status 0 = succeeded, 1 = failed or timed out, 2 = rejected.
+    #[cfg(feature = "bus")]
+    Request(request::RequestArgs),
+    /// Publish a vehicle's nav state to lunar-targetd.
+    #[cfg(feature = "bus")]
+    Nav(request::NavArgs),
+    /// Cancel a request.
+    #[cfg(feature = "bus")]
+    Cancel(request::CancelArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -58,6 +70,12 @@ fn main() -> std::process::ExitCode {
     }
     let cli = Cli::parse();
     let result = match cli.command {
+        #[cfg(feature = "bus")]
+        Command::Request(a) => return exit(request::run_request(a)),
+        #[cfg(feature = "bus")]
+        Command::Nav(a) => return exit(request::run_nav(a)),
+        #[cfg(feature = "bus")]
+        Command::Cancel(a) => return exit(request::run_cancel(a)),
         Command::Ephem(a) => ephem::run_ephem(a),
         Command::Frame(a) => ephem::run_frame(a),
         Command::Propagate(a) => propagate::run(a),
@@ -77,4 +95,12 @@ fn main() -> std::process::ExitCode {
             std::process::ExitCode::FAILURE
         }
     }
+}
+
+#[cfg(feature = "bus")]
+fn exit(r: anyhow::Result<std::process::ExitCode>) -> std::process::ExitCode {
+    r.unwrap_or_else(|e| {
+        eprintln!("error: {e:#}");
+        std::process::ExitCode::FAILURE
+    })
 }

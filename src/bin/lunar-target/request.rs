@@ -1,0 +1,340 @@
+//! `request`, `cancel` and `nav`: a client of `lunar-targetd` on Zenoh.
+
+use std::io::Write;
+use std::path::PathBuf;
+use std::time::Duration;
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, ValueEnum};
+use lunar_proto::{self as proto, keys::Keys};
+use lunar_targeting::bus::client::{Client, Exchange};
+
+use crate::common::{parse_epoch, parse_vec3};
+
+#[derive(Args, Clone)]
+pub struct BusArgs {
+    /// Zenoh endpoint of the daemon (or of a router).
+    #[arg(long, default_value = "tcp/127.0.0.1:7447")]
+    connect: Vec<String>,
+    #[arg(long, default_value = "lunar")]
+    root: String,
+    #[arg(long)]
+    namespace: Option<String>,
+    /// How long to wait for the daemon, the ack and the result, seconds.
+    #[arg(long, default_value_t = 120.0)]
+    timeout_s: f64,
+}
+
+impl BusArgs {
+    async fn client(&self) -> Result<Client> {
+        let keys = Keys::new(&self.root, self.namespace.as_deref()).map_err(|e| anyhow::anyhow!("{e}"))?;
+        let client = Client::connect(&self.connect, keys).await?;
+        client.wait_for_daemon(None, self.timeout()).await?;
+        Ok(client)
+    }
+    fn timeout(&self) -> Duration {
+        Duration::from_secs_f64(self.timeout_s.max(0.0))
+    }
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
+pub enum Kind {
+    /// Seed-000's coplanar parking orbit at --epoch (needs --altitude-km).
+    TliCoplanar,
+    /// Onboard TLI from the vehicle's latest nav state.
+    TliFromNav,
+    /// Mid-course correction from the vehicle's latest nav state.
+    Midcourse,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
+pub enum ModelArg {
+    PointMass,
+    J2j4,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
+pub enum CorrectorArg {
+    Broyden,
+    GaussNewton,
+    LevenbergMarquardt,
+    Dogleg,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
+pub enum BranchArg {
+    Front,
+    Back,
+}
+
+#[derive(Args)]
+pub struct RequestArgs {
+    #[command(flatten)]
+    bus: BusArgs,
+    /// Request id (default: derived from the process id and the time).
+    #[arg(long)]
+    id: Option<String>,
+    #[arg(long, default_value = "sc1")]
+    vehicle: String,
+    /// The TargetSpec as a JSON or TOML file (serde form of proto's TargetSpec); replaces the
+    /// flags below.
+    #[arg(long)]
+    spec: Option<PathBuf>,
+    #[arg(long, value_enum, default_value_t = Kind::TliCoplanar)]
+    kind: Kind,
+    /// Departure epoch of the coplanar formulation.
+    #[arg(long)]
+    epoch: Option<String>,
+    #[arg(long)]
+    altitude_km: Option<f64>,
+    #[arg(long)]
+    rp_km: Option<f64>,
+    #[arg(long, allow_hyphen_values = true)]
+    lat_deg: Option<f64>,
+    #[arg(long)]
+    inc_deg: Option<f64>,
+    #[arg(long, value_enum, default_value_t = ModelArg::PointMass)]
+    model: ModelArg,
+    #[arg(long, value_enum, default_value_t = CorrectorArg::Dogleg)]
+    corrector: CorrectorArg,
+    #[arg(long, value_enum)]
+    branch: Option<BranchArg>,
+    /// Deadline, nanoseconds of the daemon's active clock.
+    #[arg(long)]
+    deadline_ns: Option<i64>,
+    /// Print the exchange as JSON on stdout.
+    #[arg(long)]
+    json: bool,
+}
+
+fn read_spec(path: &PathBuf) -> Result<proto::TargetSpec> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let spec = if path.extension().is_some_and(|e| e == "toml") {
+        toml::from_str(&text).with_context(|| format!("{} is not a TargetSpec", path.display()))?
+    } else {
+        serde_json::from_str(&text).with_context(|| format!("{} is not a TargetSpec", path.display()))?
+    };
+    Ok(spec)
+}
+
+impl RequestArgs {
+    fn spec(&self) -> Result<proto::TargetSpec> {
+        if let Some(p) = &self.spec {
+            return read_spec(p);
+        }
+        let targets =
+            proto::PeriluneTargets { radius_km: self.rp_km, latitude_deg: self.lat_deg, inclination_deg: self.inc_deg };
+        let model = match self.model {
+            ModelArg::PointMass => proto::GravityModel::PointMass,
+            ModelArg::J2j4 => proto::GravityModel::PointMassJ2J4,
+        };
+        let corrector = match self.corrector {
+            CorrectorArg::Broyden => proto::Corrector::Broyden,
+            CorrectorArg::GaussNewton => proto::Corrector::GaussNewton,
+            CorrectorArg::LevenbergMarquardt => proto::Corrector::LevenbergMarquardt,
+            CorrectorArg::Dogleg => proto::Corrector::Dogleg,
+        };
+        let branch = self.branch.map(|b| match b {
+            BranchArg::Front => proto::FlybyBranch::FrontSide,
+            BranchArg::Back => proto::FlybyBranch::BackSide,
+        });
+        Ok(match self.kind {
+            Kind::TliCoplanar => {
+                let (Some(epoch), Some(alt)) = (&self.epoch, self.altitude_km) else {
+                    bail!("--kind tli-coplanar needs --epoch and --altitude-km (or give --spec)");
+                };
+                let departure = proto::TliDeparture::Coplanar {
+                    epoch_tdb_s: parse_epoch(epoch)?.tdb_seconds(),
+                    parking_altitude_km: alt,
+                };
+                proto::TargetSpec::Tli(proto::TliSpec { departure, targets, model, corrector, branch })
+            }
+            Kind::TliFromNav => proto::TargetSpec::Tli(proto::TliSpec {
+                departure: proto::TliDeparture::FromNavState,
+                targets,
+                model,
+                corrector,
+                branch,
+            }),
+            Kind::Midcourse => proto::TargetSpec::Midcourse(proto::MidcourseSpec { targets, model, corrector }),
+        })
+    }
+}
+
+fn header(sequence: u64) -> proto::Header {
+    proto::Header {
+        proto_version: proto::PROTO_VERSION,
+        sequence,
+        stamp_ns: lunar_targeting::service::clock::wall_now_ns(),
+        source: format!("lunar-target-{}", std::process::id()),
+    }
+}
+
+fn runtime() -> Result<tokio::runtime::Runtime> {
+    tokio::runtime::Builder::new_multi_thread().worker_threads(1).enable_all().build().context("async runtime")
+}
+
+/// Exit status: 0 succeeded, 1 failed (aborted, canceled, timed out), 2 rejected.
+pub fn run_request(a: RequestArgs) -> Result<std::process::ExitCode> {
+    let request = proto::TargetRequest {
+        header: header(0),
+        request_id: a.id.clone().unwrap_or_else(|| {
+            format!("req-{}-{}", std::process::id(), lunar_targeting::service::clock::wall_now_ns() / 1_000_000)
+        }),
+        vehicle: a.vehicle.clone(),
+        deadline_ns: a.deadline_ns,
+        spec: a.spec()?,
+    };
+    let rt = runtime()?;
+    let exchange = rt.block_on(async {
+        let client = a.bus.client().await?;
+        let mut progress = |t: &proto::ConvergenceTelemetry| {
+            if !a.json {
+                let _ = writeln!(
+                    std::io::stderr(),
+                    "  iteration {:>3}: |F| = {:.3e}  tolerance ratio {:.2e}  step {:.2e}  {} evaluations",
+                    t.iteration,
+                    t.residual_norm,
+                    t.tolerance_ratio,
+                    t.step_norm,
+                    t.function_evaluations
+                );
+            }
+        };
+        let ex = client.request(&request, a.bus.timeout(), &mut progress).await;
+        let _ = client.session.close().await;
+        Ok::<_, anyhow::Error>(ex?)
+    })?;
+    print_exchange(&request, &exchange, a.json)?;
+    Ok(exit_code(&exchange))
+}
+
+fn exit_code(ex: &Exchange) -> std::process::ExitCode {
+    if !ex.accepted() {
+        std::process::ExitCode::from(2)
+    } else if ex.succeeded() {
+        std::process::ExitCode::SUCCESS
+    } else {
+        std::process::ExitCode::FAILURE
+    }
+}
+
+fn print_exchange(request: &proto::TargetRequest, ex: &Exchange, json: bool) -> Result<()> {
+    let mut out = std::io::stdout().lock();
+    if json {
+        let v = serde_json::json!({
+            "request": request,
+            "ack": ex.ack,
+            "telemetry": ex.telemetry,
+            "result": ex.result,
+            "burn": ex.burn,
+        });
+        writeln!(out, "{}", serde_json::to_string_pretty(&v)?)?;
+        return Ok(());
+    }
+    if let Some(ack) = &ex.ack {
+        let field = ack.field.as_deref().map(|f| format!(" [{f}]")).unwrap_or_default();
+        writeln!(out, "ack     {}: {:?}{field} {}", ack.request_id, ack.status, ack.message)?;
+    }
+    if let Some(r) = &ex.result {
+        writeln!(
+            out,
+            "result  {:?}: {} ({} iterations, {} propagations)",
+            r.state, r.message, r.iterations, r.propagations
+        )?;
+        if let Some(p) = &r.perilune {
+            writeln!(
+                out,
+                "perilune  epoch {:.3} s TDB  r_p {:.3} km  latitude {:.4}°  inclination {:.4}°",
+                p.epoch_tdb_s, p.radius_km, p.latitude_deg, p.inclination_deg
+            )?;
+        }
+    }
+    if let Some(b) = &ex.burn {
+        let norm = b.dv_icrf_km_s.iter().map(|x| x * x).sum::<f64>().sqrt();
+        writeln!(
+            out,
+            "burn    {}: ignition {:.3} s TDB  |ΔV| {:.6} km/s  ICRF [{:.6}, {:.6}, {:.6}]  VNC [{:.6}, {:.6}, {:.6}]",
+            b.vehicle,
+            b.ignition_epoch_tdb_s,
+            norm,
+            b.dv_icrf_km_s[0],
+            b.dv_icrf_km_s[1],
+            b.dv_icrf_km_s[2],
+            b.dv_vnc_km_s[0],
+            b.dv_vnc_km_s[1],
+            b.dv_vnc_km_s[2]
+        )?;
+    }
+    Ok(())
+}
+
+#[derive(Args)]
+pub struct NavArgs {
+    #[command(flatten)]
+    bus: BusArgs,
+    #[arg(long, default_value = "sc1")]
+    vehicle: String,
+    #[arg(long)]
+    epoch: String,
+    /// "x,y,z", km.
+    #[arg(long, allow_hyphen_values = true)]
+    position: String,
+    /// "vx,vy,vz", km/s.
+    #[arg(long, allow_hyphen_values = true)]
+    velocity: String,
+    /// Centre of the ICRF state.
+    #[arg(long, value_enum, default_value_t = CentreArg::Earth)]
+    centre: CentreArg,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
+pub enum CentreArg {
+    Earth,
+    Moon,
+}
+
+pub fn run_nav(a: NavArgs) -> Result<std::process::ExitCode> {
+    let r = parse_vec3(&a.position, "--position")?;
+    let v = parse_vec3(&a.velocity, "--velocity")?;
+    let nav = proto::NavState {
+        header: header(0),
+        vehicle: a.vehicle.clone(),
+        epoch_tdb_s: parse_epoch(&a.epoch)?.tdb_seconds(),
+        frame: match a.centre {
+            CentreArg::Earth => proto::StateFrame::IcrfEarth,
+            CentreArg::Moon => proto::StateFrame::IcrfMoon,
+        },
+        position_km: [r.x, r.y, r.z],
+        velocity_km_s: [v.x, v.y, v.z],
+    };
+    runtime()?.block_on(async {
+        let client = a.bus.client().await?;
+        client.publish_nav(nav, a.bus.timeout()).await?;
+        let _ = client.session.close().await;
+        Ok::<_, anyhow::Error>(())
+    })?;
+    println!("nav state of {} published", a.vehicle);
+    Ok(std::process::ExitCode::SUCCESS)
+}
+
+#[derive(Args)]
+pub struct CancelArgs {
+    #[command(flatten)]
+    bus: BusArgs,
+    /// The request to cancel.
+    id: String,
+}
+
+pub fn run_cancel(a: CancelArgs) -> Result<std::process::ExitCode> {
+    runtime()?.block_on(async {
+        let client = a.bus.client().await?;
+        client
+            .publish_cancel(proto::CancelRequest { header: header(0), request_id: a.id.clone() }, a.bus.timeout())
+            .await?;
+        let _ = client.session.close().await;
+        Ok::<_, anyhow::Error>(())
+    })?;
+    println!("cancel of {} published", a.id);
+    Ok(std::process::ExitCode::SUCCESS)
+}

@@ -1,0 +1,140 @@
+//! `lunar-targetd` on Zenoh.
+//!
+//! Threads: Zenoh's own runtime delivers samples to subscriber callbacks, which only copy the
+//! bytes into the intake channel (never blocking Zenoh's receive path); one intake thread runs
+//! [`Service::handle`] in arrival order; `workers` solver threads; one publisher thread; one
+//! housekeeping thread. The async side only opens and closes the session and waits for the
+//! shutdown signal.
+
+use std::future::Future;
+use std::sync::Arc;
+use std::sync::mpsc;
+use std::time::Duration;
+
+use super::BusError;
+use super::publisher::ZenohOutbox;
+use super::zconfig::zenoh_config;
+use crate::service::engine::Engine;
+use crate::service::intake::Shared;
+use crate::service::shutdown::{ShutdownReport, drain_or_cancel};
+use crate::service::workers::WorkerPool;
+use crate::service::{ActiveClock, DaemonConfig, Input, InputChannel, Service};
+
+/// Outputs waiting for the publisher thread.
+const OUTBOX_CAPACITY: usize = 4096;
+
+/// Runs the daemon until `shutdown` resolves, then drains or cancels, publishes the final
+/// results and closes the session. Returns what the shutdown did.
+pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> Result<ShutdownReport, BusError> {
+    let ephemeris = Engine::load_ephemeris(&config.engine).map_err(BusError::Setup)?;
+    let engine = Arc::new(Engine::new(ephemeris, &config.engine));
+    let zconf = zenoh_config(&config.zenoh)?;
+    let session = zenoh::open(zconf).await.map_err(BusError::zenoh)?;
+    tracing::info!(zid = %session.zid(), instance = %config.instance, "zenoh session open");
+
+    let outbox = ZenohOutbox::start(session.clone(), OUTBOX_CAPACITY).map_err(|e| BusError::Setup(e.to_string()))?;
+    let clock = Arc::new(ActiveClock::new(config.clock));
+    let drain_timeout = Duration::from_millis(config.drain_timeout_ms);
+    let close_timeout = Duration::from_millis(config.close_timeout_ms);
+    let hk_period = Duration::from_millis(config.housekeeping_period_ms);
+    let shared = Shared::new(config, clock, outbox.clone());
+    let keys = shared.keys.clone();
+
+    let workers = WorkerPool::start(shared.clone(), engine).map_err(|e| BusError::Setup(e.to_string()))?;
+    let (input_tx, input_rx) = mpsc::channel::<Input>();
+    let intake = {
+        let mut service = Service::new(shared.clone());
+        std::thread::Builder::new()
+            .name("intake".into())
+            .spawn(move || {
+                while let Ok(input) = input_rx.recv() {
+                    service.handle(&input);
+                }
+            })
+            .map_err(|e| BusError::Setup(e.to_string()))?
+    };
+
+    let mut subscribers = Vec::new();
+    for (channel, key) in [
+        (InputChannel::NavState, keys.nav_state_all()),
+        (InputChannel::Clock, keys.clock()),
+        (InputChannel::Request, keys.request()),
+        (InputChannel::Cancel, keys.cancel()),
+    ] {
+        let tx = input_tx.clone();
+        let sub = session
+            .declare_subscriber(&key)
+            .callback(move |sample: zenoh::sample::Sample| {
+                let input = Input {
+                    channel,
+                    key: sample.key_expr().as_str().to_string(),
+                    payload: sample.payload().to_bytes().into_owned(),
+                };
+                // Fails only once intake has stopped, during shutdown.
+                let _ = tx.send(input);
+            })
+            .await
+            .map_err(BusError::zenoh)?;
+        subscribers.push(sub);
+    }
+    drop(input_tx);
+
+    let (hk_stop_tx, hk_stop_rx) = mpsc::channel::<()>();
+    let housekeeping = {
+        let shared = shared.clone();
+        let outbox = outbox.clone();
+        std::thread::Builder::new()
+            .name("housekeeping".into())
+            .spawn(move || {
+                shared.publish_housekeeping();
+                while let Err(mpsc::RecvTimeoutError::Timeout) = hk_stop_rx.recv_timeout(hk_period) {
+                    if outbox.dropped() > 0 {
+                        tracing::debug!(dropped = outbox.dropped(), "droppable outputs dropped by the publisher");
+                    }
+                    shared.publish_housekeeping();
+                }
+            })
+            .map_err(|e| BusError::Setup(e.to_string()))?
+    };
+
+    // Readiness: the token appears only once every subscriber is declared.
+    let token =
+        session.liveliness().declare_token(keys.alive(&shared.config.instance)).await.map_err(BusError::zenoh)?;
+    shared.mark_running();
+
+    shutdown.await;
+    tracing::info!("shutdown: draining");
+
+    // Intake stays subscribed while draining so late requests are answered BUSY, not lost.
+    let report = {
+        let shared = shared.clone();
+        tokio::task::spawn_blocking(move || drain_or_cancel(&shared, workers, drain_timeout))
+            .await
+            .map_err(|e| BusError::Setup(format!("shutdown task: {e}")))?
+    };
+    for sub in subscribers {
+        if let Err(e) = sub.undeclare().await {
+            tracing::warn!("undeclaring a subscriber: {e}");
+        }
+    }
+    let _ = hk_stop_tx.send(());
+    let _ = tokio::task::spawn_blocking(move || {
+        let _ = intake.join();
+        let _ = housekeeping.join();
+    })
+    .await;
+    if let Err(e) = token.undeclare().await {
+        tracing::warn!("undeclaring the liveliness token: {e}");
+    }
+    {
+        let outbox = outbox.clone();
+        let _ = tokio::task::spawn_blocking(move || outbox.flush_and_stop()).await;
+    }
+    match tokio::time::timeout(close_timeout, session.close()).await {
+        Ok(Ok(())) => {}
+        Ok(Err(e)) => tracing::warn!("closing the session: {e}"),
+        Err(_) => tracing::warn!("closing the session took longer than {close_timeout:?}"),
+    }
+    tracing::info!(drained = report.drained, canceled = report.canceled, "stopped");
+    Ok(report)
+}

@@ -1,0 +1,209 @@
+//! `lunar-targetd.toml`. Every field has a default, so the daemon runs with no file at all:
+//! peer mode, listening on 127.0.0.1:7447 only, multicast and gossip scouting off.
+
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+use super::clock::ClockMode;
+
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("cannot read {path}: {source}")]
+    Read { path: PathBuf, source: std::io::Error },
+    #[error("{path}: {message}")]
+    Parse { path: PathBuf, message: String },
+    #[error("config field {field}: {reason}")]
+    Invalid { field: &'static str, reason: String },
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DaemonConfig {
+    /// This daemon's id: the `<instance>` chunk of its hk/event/alive keys and the `source` of
+    /// its headers.
+    pub instance: String,
+    /// First chunk of every key (after the namespace).
+    pub root: String,
+    /// Optional key prefix in front of `root` (one or more chunks), to share a router.
+    pub namespace: Option<String>,
+    /// Solver threads.
+    pub workers: usize,
+    /// Jobs waiting for a worker; a request beyond this is answered BUSY.
+    pub queue_capacity: usize,
+    pub clock: ClockMode,
+    pub housekeeping_period_ms: u64,
+    /// On SIGINT/SIGTERM: how long queued and running jobs may finish before they are canceled.
+    pub drain_timeout_ms: u64,
+    /// How long closing the Zenoh session may take.
+    pub close_timeout_ms: u64,
+    /// Finished requests remembered for DUPLICATE answers (oldest forgotten first).
+    pub result_cache: usize,
+    pub log_format: LogFormat,
+    pub zenoh: ZenohSection,
+    pub engine: EngineSection,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LogFormat {
+    Text,
+    Json,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ZenohSection {
+    /// A Zenoh JSON5 config; relative paths are taken from the TOML file's directory. The
+    /// fields below override it when set. Without a file, the built-in default is peer mode,
+    /// listening on `tcp/127.0.0.1:7447`, multicast and gossip scouting off.
+    pub config_file: Option<PathBuf>,
+    /// `peer` or `client`.
+    pub mode: Option<String>,
+    pub listen: Option<Vec<String>>,
+    pub connect: Option<Vec<String>>,
+}
+
+/// Where the daemon listens when nothing else is configured (loopback only).
+pub const DEFAULT_LISTEN_ENDPOINT: &str = "tcp/127.0.0.1:7447";
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EngineSection {
+    pub max_iterations: usize,
+    pub max_evaluations: usize,
+    /// A type-2 SPK to use instead of the embedded DE421 2000–2050 subset.
+    pub spk: Option<PathBuf>,
+    pub pck: Option<PathBuf>,
+    pub frame_kernel: Option<PathBuf>,
+}
+
+impl Default for DaemonConfig {
+    fn default() -> Self {
+        Self {
+            instance: "targetd".into(),
+            root: "lunar".into(),
+            namespace: None,
+            workers: 2,
+            queue_capacity: 32,
+            clock: ClockMode::Wall,
+            housekeeping_period_ms: 1000,
+            drain_timeout_ms: 10_000,
+            close_timeout_ms: 3_000,
+            result_cache: 1024,
+            log_format: LogFormat::Text,
+            zenoh: ZenohSection::default(),
+            engine: EngineSection::default(),
+        }
+    }
+}
+
+impl Default for ZenohSection {
+    fn default() -> Self {
+        Self { config_file: None, mode: None, listen: None, connect: None }
+    }
+}
+
+impl Default for EngineSection {
+    fn default() -> Self {
+        Self { max_iterations: 50, max_evaluations: 500, spk: None, pck: None, frame_kernel: None }
+    }
+}
+
+impl DaemonConfig {
+    /// Reads and checks a TOML file; relative paths inside it become relative to its directory.
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let text =
+            std::fs::read_to_string(path).map_err(|source| ConfigError::Read { path: path.to_path_buf(), source })?;
+        let mut config = Self::from_toml(&text).map_err(|e| match e {
+            ConfigError::Parse { message, .. } => ConfigError::Parse { path: path.to_path_buf(), message },
+            other => other,
+        })?;
+        let base = path.parent().unwrap_or(Path::new("."));
+        let rebase = |p: &mut Option<PathBuf>| {
+            if let Some(q) = p.as_mut().filter(|q| q.is_relative()) {
+                *q = base.join(&*q);
+            }
+        };
+        rebase(&mut config.zenoh.config_file);
+        rebase(&mut config.engine.spk);
+        rebase(&mut config.engine.pck);
+        rebase(&mut config.engine.frame_kernel);
+        Ok(config)
+    }
+
+    pub fn from_toml(text: &str) -> Result<Self, ConfigError> {
+        let config: Self =
+            toml::from_str(text).map_err(|e| ConfigError::Parse { path: PathBuf::new(), message: e.to_string() })?;
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// The effective configuration, as TOML (what a recording attaches).
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).unwrap_or_else(|e| format!("# cannot render the config: {e}\n"))
+    }
+
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let invalid = |field, reason: String| Err(ConfigError::Invalid { field, reason });
+        if let Err(e) = lunar_proto::validate::identifier("instance", &self.instance) {
+            return invalid("instance", e.reason);
+        }
+        if let Err(e) = lunar_proto::keys::Keys::new(&self.root, self.namespace.as_deref()) {
+            return invalid(if e.field == "root" { "root" } else { "namespace" }, e.reason);
+        }
+        if self.workers == 0 || self.workers > 64 {
+            return invalid("workers", format!("{} is not in 1..=64", self.workers));
+        }
+        if self.queue_capacity == 0 {
+            return invalid("queue_capacity", "must be at least 1".into());
+        }
+        if self.housekeeping_period_ms == 0 {
+            return invalid("housekeeping_period_ms", "must be at least 1".into());
+        }
+        if let Some(mode) = &self.zenoh.mode
+            && !matches!(mode.as_str(), "peer" | "client")
+        {
+            return invalid("zenoh.mode", format!("{:?} is not peer or client", self.zenoh.mode));
+        }
+        if self.engine.max_iterations == 0 {
+            return invalid("engine.max_iterations", "must be at least 1".into());
+        }
+        Ok(())
+    }
+
+    pub fn keys(&self) -> lunar_proto::keys::Keys {
+        // validate() has checked root and namespace.
+        lunar_proto::keys::Keys::new(&self.root, self.namespace.as_deref())
+            .unwrap_or_else(|_| lunar_proto::keys::Keys::new("lunar", None).expect("the default root is valid"))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_empty_file_is_the_default_config() {
+        assert_eq!(DaemonConfig::from_toml("").unwrap(), DaemonConfig::default());
+    }
+
+    #[test]
+    fn unknown_fields_and_bad_values_are_named() {
+        let e = DaemonConfig::from_toml("wokers = 3").unwrap_err();
+        assert!(e.to_string().contains("wokers"), "{e}");
+        let e = DaemonConfig::from_toml("workers = 0").unwrap_err();
+        assert!(matches!(e, ConfigError::Invalid { field: "workers", .. }), "{e}");
+        let e = DaemonConfig::from_toml("namespace = \"a b\"").unwrap_err();
+        assert!(matches!(e, ConfigError::Invalid { field: "namespace", .. }), "{e}");
+        let e = DaemonConfig::from_toml("[zenoh]\nmode = \"router\"").unwrap_err();
+        assert!(matches!(e, ConfigError::Invalid { field: "zenoh.mode", .. }), "{e}");
+    }
+
+    #[test]
+    fn the_effective_config_round_trips_through_toml() {
+        let mut c = DaemonConfig::default();
+        c.namespace = Some("rig/a".into());
+        c.clock = ClockMode::Sim;
+        assert_eq!(DaemonConfig::from_toml(&c.to_toml()).unwrap(), c);
+    }
+}

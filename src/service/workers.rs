@@ -1,0 +1,193 @@
+//! The solver threads. Each takes a job, publishes one telemetry message per corrector
+//! iteration (droppable: a slow link never slows a solver), then the result and, on success,
+//! the burn command. Cancel and deadline are checked at every iteration through the engine's
+//! cancel flag.
+
+use std::sync::Arc;
+use std::sync::atomic::Ordering;
+use std::thread::JoinHandle;
+
+use lunar_proto as proto;
+
+use super::engine::{Engine, JobError};
+use super::intake::{CancelReason, Job, Shared};
+use super::outbox::{Delivery, Output};
+use crate::solve::{IterationReport, Termination};
+use crate::target::tli::TliSolution;
+
+pub struct WorkerPool {
+    handles: Vec<JoinHandle<()>>,
+}
+
+impl WorkerPool {
+    /// Starts `shared.config.workers` threads sharing one engine.
+    pub fn start(shared: Arc<Shared>, engine: Arc<Engine>) -> std::io::Result<Self> {
+        let mut handles = Vec::with_capacity(shared.config.workers);
+        for i in 0..shared.config.workers {
+            let (shared, engine) = (shared.clone(), engine.clone());
+            handles.push(
+                std::thread::Builder::new().name(format!("solver-{i}")).spawn(move || worker_loop(&shared, &engine))?,
+            );
+        }
+        Ok(Self { handles })
+    }
+
+    /// Waits for every worker to return (after the queue is closed and drained).
+    pub fn join(self) {
+        for h in self.handles {
+            if h.join().is_err() {
+                tracing::error!("a solver thread panicked");
+            }
+        }
+    }
+}
+
+fn worker_loop(shared: &Shared, engine: &Engine) {
+    while let Some(job) = shared.queue.pop() {
+        shared.stats.jobs_active.fetch_add(1, Ordering::AcqRel);
+        run_job(shared, engine, &job);
+        shared.stats.jobs_active.fetch_sub(1, Ordering::AcqRel);
+        shared.notify_if_idle();
+    }
+}
+
+/// Runs one job to its final state and publishes what it produced.
+pub fn run_job(shared: &Shared, engine: &Engine, job: &Job) {
+    if job.cancel.is_raised() {
+        return finish_unrun(shared, job);
+    }
+    if let Some(deadline) = job.request.deadline_ns
+        && shared.clock.passed(deadline)
+    {
+        job.cancel.raise(CancelReason::Deadline);
+        return finish_unrun(shared, job);
+    }
+    let rid = &job.request.request_id;
+    let feedback_key = shared.keys.feedback(rid);
+    // Sequence 0 was the ack; this exchange's outputs count on from there.
+    let mut sequence = 1u64;
+    let mut last_iteration = 0usize;
+    let mut report = |it: &IterationReport| {
+        last_iteration = it.iteration;
+        let msg = proto::ConvergenceTelemetryMsg::V1(proto::ConvergenceTelemetry {
+            header: shared.header(sequence, job.stamp_ns),
+            request_id: rid.clone(),
+            iteration: saturate(it.iteration),
+            residual_norm: it.residual_norm,
+            tolerance_ratio: it.tolerance_ratio,
+            step_norm: it.step_norm,
+            function_evaluations: saturate(it.function_evaluations),
+            jacobian_evaluations: saturate(it.jacobian_evaluations),
+        });
+        sequence += 1;
+        shared.publish_encoded(feedback_key.clone(), &msg, Delivery::Droppable);
+        if let Some(deadline) = job.request.deadline_ns
+            && shared.clock.passed(deadline)
+        {
+            job.cancel.raise(CancelReason::Deadline);
+        }
+    };
+    let outcome = engine.solve(&job.request, job.nav.as_ref(), &job.cancel.flag, &mut report);
+    let (state, message, solution) = match outcome {
+        Ok(sol) if sol.converged => {
+            (proto::GoalState::Succeeded, format!("converged in {} iterations", sol.iterations), Some(sol))
+        }
+        Ok(sol) if sol.termination == Termination::Canceled => {
+            let (state, message) = canceled_state(job.cancel.reason(), last_iteration);
+            (state, message, Some(sol))
+        }
+        Ok(sol) => (
+            proto::GoalState::Aborted,
+            format!("EXECUTION_ERROR: did not converge ({:?} after {} iterations)", sol.termination, sol.iterations),
+            Some(sol),
+        ),
+        Err(_) if job.cancel.is_raised() => {
+            let (state, message) = canceled_state(job.cancel.reason(), last_iteration);
+            (state, message, None)
+        }
+        Err(JobError::Invalid { field, reason }) => {
+            (proto::GoalState::Aborted, format!("VALIDATION_ERROR: {field}: {reason}"), None)
+        }
+        Err(JobError::Execution(m)) => (proto::GoalState::Aborted, format!("EXECUTION_ERROR: {m}"), None),
+    };
+    publish_final(shared, job, sequence, state, message, solution.as_ref());
+}
+
+fn canceled_state(reason: CancelReason, iteration: usize) -> (proto::GoalState, String) {
+    match reason {
+        CancelReason::Deadline => (
+            proto::GoalState::Aborted,
+            format!("EXECUTION_ERROR: deadline passed (stopped after iteration {iteration})"),
+        ),
+        CancelReason::Shutdown => {
+            (proto::GoalState::Canceled, format!("canceled: the daemon is shutting down (after iteration {iteration})"))
+        }
+        CancelReason::Requested | CancelReason::None => {
+            (proto::GoalState::Canceled, format!("canceled on request (after iteration {iteration})"))
+        }
+    }
+}
+
+/// Final answer of a job that never reached the engine (canceled or expired while queued, or
+/// caught by shutdown).
+pub fn finish_unrun(shared: &Shared, job: &Job) {
+    let (state, message) = match job.cancel.reason() {
+        CancelReason::Deadline => {
+            (proto::GoalState::Aborted, "EXECUTION_ERROR: deadline passed while the request was queued".to_string())
+        }
+        CancelReason::Shutdown => (proto::GoalState::Canceled, "canceled: the daemon is shutting down".to_string()),
+        CancelReason::Requested | CancelReason::None => {
+            (proto::GoalState::Canceled, "canceled on request before it started".to_string())
+        }
+    };
+    publish_final(shared, job, 1, state, message, None);
+}
+
+fn publish_final(
+    shared: &Shared,
+    job: &Job,
+    sequence: u64,
+    state: proto::GoalState,
+    message: String,
+    solution: Option<&TliSolution>,
+) {
+    let rid = &job.request.request_id;
+    let succeeded = state == proto::GoalState::Succeeded;
+    let result = proto::TargetingResultMsg::V1(proto::TargetingResult {
+        header: shared.header(sequence, job.stamp_ns),
+        request_id: rid.clone(),
+        state,
+        message,
+        iterations: solution.map_or(0, |s| saturate(s.iterations)),
+        propagations: solution.map_or(0, |s| saturate(s.propagations)),
+        perilune: solution.filter(|_| succeeded).map(|s| proto::Perilune {
+            epoch_tdb_s: s.perilune.epoch.tdb_seconds(),
+            radius_km: s.perilune.radius_km,
+            latitude_deg: s.perilune.latitude_deg,
+            inclination_deg: s.perilune.inclination_deg,
+            position_me_km: s.perilune.position_me_km.into(),
+        }),
+    });
+    let mut published: Vec<Output> = Vec::with_capacity(2);
+    published.extend(shared.publish_encoded(shared.keys.result(rid), &result, Delivery::Reliable));
+    if let Some(s) = solution.filter(|_| succeeded) {
+        let burn = proto::BurnCommandMsg::V1(proto::BurnCommand {
+            header: shared.header(sequence + 1, job.stamp_ns),
+            request_id: rid.clone(),
+            vehicle: job.request.vehicle.clone(),
+            ignition_epoch_tdb_s: s.burn.ignition_epoch.tdb_seconds(),
+            dv_icrf_km_s: s.burn.dv_icrf_km_s.into(),
+            dv_vnc_km_s: s.burn.dv_vnc_km_s.into(),
+        });
+        published.extend(shared.publish_encoded(shared.keys.burn(&job.request.vehicle), &burn, Delivery::Reliable));
+    }
+    if state == proto::GoalState::Aborted {
+        shared.stats.jobs_failed.fetch_add(1, Ordering::AcqRel);
+    }
+    shared.stats.jobs_done.fetch_add(1, Ordering::AcqRel);
+    shared.finish_job(rid, published);
+}
+
+fn saturate(n: usize) -> u32 {
+    u32::try_from(n).unwrap_or(u32::MAX)
+}

@@ -1,0 +1,358 @@
+//! lunar-targetd in this process, over a real Zenoh session on a Unix socket per test, with a
+//! unique namespace, multicast and gossip scouting off, readiness by liveliness.
+#![cfg(feature = "bus")]
+
+mod support;
+
+use std::sync::atomic::AtomicBool;
+
+use lunar_proto as proto;
+use lunar_targeting::astro::ephemeris::KernelSet;
+use lunar_targeting::bus::client::Exchange;
+use lunar_targeting::service::config::EngineSection;
+use lunar_targeting::service::engine::Engine;
+use support::*;
+
+async fn send_raw(d: &TestDaemon, rid: &str, bytes: Vec<u8>) -> Exchange {
+    let follower = d.client.follow(rid, "sc1").await.expect("follow");
+    d.client.put_when_matched(&d.client.keys.request(), bytes, STEP).await.expect("put");
+    follower.collect(STEP, &mut |_| {}).await.expect("exchange")
+}
+
+async fn send(d: &TestDaemon, r: &proto::TargetRequest) -> Exchange {
+    d.client.request(r, STEP, &mut |_| {}).await.expect("exchange")
+}
+
+/// The daemon still answers a real request after a bad input.
+async fn assert_healthy(d: &TestDaemon, rid: &str) {
+    let ex = send(d, &nominal_tli(rid)).await;
+    assert!(ex.succeeded(), "daemon unhealthy after bad input: {ex:?}");
+}
+
+fn ack_of(ex: &Exchange) -> &proto::RequestAck {
+    ex.ack.as_ref().expect("an ack")
+}
+
+// seed-000 nominal case through the bus: the burn equals the engine's own answer bit for bit.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn nominal_tli_request_gets_ack_telemetry_result_and_the_engines_burn() {
+    let d = TestDaemon::start("nominal", |_| {}).await;
+    let request = nominal_tli("nominal-1");
+    let ex = send(&d, &request).await;
+    let ack = ack_of(&ex);
+    assert_eq!(ack.status, proto::AckStatus::Accepted);
+    assert_eq!(ack.header.sequence, 0);
+    assert!(!ex.telemetry.is_empty(), "one telemetry message per iteration");
+    for (i, t) in ex.telemetry.iter().enumerate() {
+        assert_eq!(t.header.sequence, i as u64 + 1, "telemetry follows the ack in order");
+        assert_eq!(t.request_id, "nominal-1");
+    }
+    assert!(ex.telemetry.last().unwrap().tolerance_ratio < 1.0, "the last iteration is converged");
+    let result = ex.result.as_ref().expect("result");
+    assert_eq!(result.state, proto::GoalState::Succeeded, "{}", result.message);
+    assert_eq!(result.header.sequence, ex.telemetry.len() as u64 + 1);
+    let p = result.perilune.as_ref().expect("perilune");
+    assert!((p.radius_km - 2605.5).abs() < 1e-2, "r_p {}", p.radius_km);
+    assert!((p.latitude_deg - 3.0).abs() < 1e-3, "latitude {}", p.latitude_deg);
+    let burn = ex.burn.as_ref().expect("burn");
+    assert_eq!(burn.header.sequence, result.header.sequence + 1);
+    assert_eq!(burn.vehicle, "sc1");
+
+    let engine = Engine::new(KernelSet::embedded_de421(), &EngineSection::default());
+    let direct = engine.solve(&request, None, &AtomicBool::new(false), &mut |_| {}).expect("engine solves");
+    assert_eq!(burn.dv_icrf_km_s, <[f64; 3]>::from(direct.burn.dv_icrf_km_s), "same inputs, same bytes");
+    assert_eq!(burn.ignition_epoch_tdb_s, direct.burn.ignition_epoch.tdb_seconds());
+    assert_eq!(ex.telemetry.len(), direct.iterations);
+    // seed-000 nominal: ΔV ≈ 3.1 km/s (ours 3.104093 km/s, README).
+    let dv = burn.dv_icrf_km_s.iter().map(|x| x * x).sum::<f64>().sqrt();
+    assert!((dv - 3.104093).abs() < 1e-5, "|ΔV| = {dv}");
+
+    let hk = d.housekeeping_until(|hk| hk.jobs_done >= 1).await;
+    assert_eq!(hk.commands_accepted, 1);
+    assert_eq!(hk.jobs_failed, 0);
+    assert_eq!(hk.lifecycle, proto::Lifecycle::Running);
+    let report = d.stop().await;
+    assert!(report.drained);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn undecodable_bytes_are_a_format_error_event_and_counted() {
+    let d = TestDaemon::start("garbage", |_| {}).await;
+    let events = d.events().await;
+    d.client.put_when_matched(&d.client.keys.request(), vec![0xff; 7], STEP).await.unwrap();
+    let e = next_event_with_code(&events, "FORMAT_ERROR").await;
+    assert_eq!(e.severity, proto::Severity::Warning);
+    d.housekeeping_until(|hk| hk.commands_rejected == 1).await;
+    assert_healthy(&d, "after-garbage").await;
+    d.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn trailing_bytes_are_answered_format_error_on_the_request_ack_key() {
+    let d = TestDaemon::start("trailing", |_| {}).await;
+    let mut bytes = encode_request(&nominal_tli("trail-1"));
+    bytes.extend_from_slice(&[0, 1, 2]);
+    let ex = send_raw(&d, "trail-1", bytes).await;
+    let ack = ack_of(&ex);
+    assert_eq!(ack.status, proto::AckStatus::FormatError);
+    assert!(ack.message.contains("3 trailing bytes"), "{}", ack.message);
+    assert!(ex.result.is_none());
+    d.housekeeping_until(|hk| hk.commands_rejected == 1 && hk.commands_accepted == 0).await;
+    assert_healthy(&d, "after-trailing").await;
+    d.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn oversize_payload_is_a_format_error() {
+    let d = TestDaemon::start("oversize", |_| {}).await;
+    let mut bytes = encode_request(&nominal_tli("big-1"));
+    bytes.resize(proto::MAX_MESSAGE_BYTES + 1, 0);
+    let ex = send_raw(&d, "big-1", bytes).await;
+    let ack = ack_of(&ex);
+    assert_eq!(ack.status, proto::AckStatus::FormatError);
+    assert!(ack.message.contains("exceeds"), "{}", ack.message);
+    d.housekeeping_until(|hk| hk.commands_rejected == 1).await;
+    assert_healthy(&d, "after-oversize").await;
+    d.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn unknown_envelope_version_is_a_format_error_naming_the_version() {
+    let d = TestDaemon::start("version", |_| {}).await;
+    let mut bytes = encode_request(&nominal_tli("v2-1"));
+    bytes[0] = 1; // a "v2" envelope
+    let ex = send_raw(&d, "v2-1", bytes).await;
+    let ack = ack_of(&ex);
+    assert_eq!(ack.status, proto::AckStatus::FormatError);
+    assert!(ack.message.contains("version tag 1"), "{}", ack.message);
+    d.housekeeping_until(|hk| hk.commands_rejected == 1).await;
+    assert_healthy(&d, "after-version").await;
+    d.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn nan_and_infinite_fields_are_validation_errors_naming_the_field() {
+    let d = TestDaemon::start("nan", |_| {}).await;
+    let mut r = nominal_tli("nan-1");
+    if let proto::TargetSpec::Tli(t) = &mut r.spec {
+        t.targets.radius_km = Some(f64::NAN);
+    }
+    let ex = send(&d, &r).await;
+    assert_eq!(ack_of(&ex).status, proto::AckStatus::ValidationError);
+    assert_eq!(ack_of(&ex).field.as_deref(), Some("spec.targets.radius_km"));
+    let mut r = nominal_tli("inf-1");
+    if let proto::TargetSpec::Tli(t) = &mut r.spec {
+        t.departure = proto::TliDeparture::Coplanar { epoch_tdb_s: f64::INFINITY, parking_altitude_km: 300.0 };
+    }
+    let ex = send(&d, &r).await;
+    assert_eq!(ack_of(&ex).field.as_deref(), Some("spec.departure.epoch_tdb_s"));
+    d.housekeeping_until(|hk| hk.commands_rejected == 2).await;
+    assert_healthy(&d, "after-nan").await;
+    d.stop().await;
+}
+
+fn nav(vehicle: &str, position_km: [f64; 3]) -> proto::NavState {
+    proto::NavState {
+        header: header(),
+        vehicle: vehicle.into(),
+        epoch_tdb_s: 10.0 * 86_400.0,
+        frame: proto::StateFrame::IcrfEarth,
+        position_km,
+        velocity_km_s: [0.0, 7.7, 0.0],
+    }
+}
+
+fn from_nav(request_id: &str, vehicle: &str) -> proto::TargetRequest {
+    let mut r = nominal_tli(request_id);
+    r.vehicle = vehicle.into();
+    if let proto::TargetSpec::Tli(t) = &mut r.spec {
+        t.departure = proto::TliDeparture::FromNavState;
+    }
+    r
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn nav_state_inside_the_earth_is_rejected_naming_position_and_not_stored() {
+    let d = TestDaemon::start("inside", |_| {}).await;
+    let events = d.events().await;
+    d.client.publish_nav(nav("sc9", [1000.0, 0.0, 0.0]), STEP).await.unwrap();
+    let e = next_event_with_code(&events, "VALIDATION_ERROR").await;
+    assert!(e.message.contains("position_km") && e.message.contains("inside the Earth"), "{}", e.message);
+    d.housekeeping_until(|hk| hk.commands_rejected == 1).await;
+    // Not stored: a request that needs it finds no nav state for the vehicle.
+    let ex = send(&d, &from_nav("inside-1", "sc9")).await;
+    assert_eq!(ack_of(&ex).field.as_deref(), Some("vehicle"));
+    assert_healthy(&d, "after-inside").await;
+    d.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn unknown_vehicle_is_a_validation_error_naming_vehicle() {
+    let d = TestDaemon::start("vehicle", |_| {}).await;
+    let ex = send(&d, &from_nav("who-1", "nobody")).await;
+    let ack = ack_of(&ex);
+    assert_eq!(ack.status, proto::AckStatus::ValidationError);
+    assert_eq!(ack.field.as_deref(), Some("vehicle"));
+    assert!(ack.message.contains("nobody"));
+    d.housekeeping_until(|hk| hk.commands_rejected == 1).await;
+    assert_healthy(&d, "after-vehicle").await;
+    d.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn unreachable_target_is_aborted_with_an_execution_error() {
+    let d = TestDaemon::start("unreachable", |_| {}).await;
+    // A parking orbit coplanar with the Moon's orbit cannot reach a perilune at 60° latitude.
+    let mut r = nominal_tli("far-1");
+    if let proto::TargetSpec::Tli(t) = &mut r.spec {
+        t.targets.latitude_deg = Some(60.0);
+    }
+    let ex = send(&d, &r).await;
+    assert_eq!(ack_of(&ex).status, proto::AckStatus::Accepted);
+    let result = ex.result.as_ref().expect("result");
+    assert_eq!(result.state, proto::GoalState::Aborted);
+    assert!(result.message.starts_with("EXECUTION_ERROR"), "{}", result.message);
+    assert!(ex.burn.is_none(), "no burn for a failed solve");
+    d.housekeeping_until(|hk| hk.jobs_failed == 1).await;
+    assert_healthy(&d, "after-unreachable").await;
+    d.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn duplicate_request_id_is_answered_from_the_stored_result_without_rerunning() {
+    let d = TestDaemon::start("duplicate", |_| {}).await;
+    let first = send(&d, &nominal_tli("dup-1")).await;
+    assert!(first.succeeded());
+    let again = send(&d, &nominal_tli("dup-1")).await;
+    assert_eq!(ack_of(&again).status, proto::AckStatus::Duplicate);
+    assert!(again.telemetry.is_empty(), "not re-run");
+    assert_eq!(again.result, first.result, "the stored result, byte for byte");
+    assert_eq!(again.burn, first.burn);
+    let hk = d.housekeeping_until(|hk| hk.commands_rejected == 1).await;
+    assert_eq!(hk.jobs_done, 1);
+    d.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_full_queue_answers_busy_and_every_accepted_request_finishes() {
+    let d = TestDaemon::start("busy", |c| {
+        c.workers = 1;
+        c.queue_capacity = 1;
+    })
+    .await;
+    // Follow all, then send all at once: one runs, one waits, the rest are BUSY.
+    let mut followers = Vec::new();
+    for i in 0..5 {
+        followers.push(d.client.follow(&format!("busy-{i}"), "sc1").await.unwrap());
+    }
+    for i in 0..5 {
+        let bytes = encode_request(&nominal_tli(&format!("busy-{i}")));
+        d.client.put_when_matched(&d.client.keys.request(), bytes, STEP).await.unwrap();
+    }
+    let mut statuses = Vec::new();
+    for f in &followers {
+        let ex = f.collect(STEP, &mut |_| {}).await.unwrap();
+        let status = ack_of(&ex).status;
+        if status == proto::AckStatus::Accepted {
+            assert!(ex.succeeded(), "accepted requests finish: {ex:?}");
+        }
+        statuses.push(status);
+    }
+    let busy = statuses.iter().filter(|s| **s == proto::AckStatus::Busy).count();
+    let accepted = statuses.iter().filter(|s| **s == proto::AckStatus::Accepted).count();
+    assert_eq!(busy + accepted, 5, "{statuses:?}");
+    // One running and at most one waiting (whether the worker has taken the first job off the
+    // queue when the second arrives is a race): the other three or four are BUSY.
+    assert!((1..=2).contains(&accepted) && busy >= 3, "{statuses:?}");
+    d.housekeeping_until(|hk| hk.commands_rejected == busy as u64 && hk.jobs_done == accepted as u64).await;
+    d.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn cancel_of_an_unknown_id_is_rejected_naming_request_id() {
+    let d = TestDaemon::start("cancel-unknown", |_| {}).await;
+    let follower = d.client.follow("ghost", "sc1").await.unwrap();
+    d.client.publish_cancel(proto::CancelRequest { header: header(), request_id: "ghost".into() }, STEP).await.unwrap();
+    let ex = follower.collect(STEP, &mut |_| {}).await.unwrap();
+    let ack = ack_of(&ex);
+    assert_eq!(ack.status, proto::AckStatus::ValidationError);
+    assert_eq!(ack.field.as_deref(), Some("request_id"));
+    d.housekeeping_until(|hk| hk.commands_rejected == 1).await;
+    assert_healthy(&d, "after-cancel").await;
+    d.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_deadline_already_past_is_an_execution_error_naming_deadline() {
+    let d = TestDaemon::start("deadline", |_| {}).await;
+    let mut r = nominal_tli("late-1");
+    r.deadline_ns = Some(1_000_000_000); // 1970-01-01T00:00:01 in the wall clock
+    let ex = send(&d, &r).await;
+    let ack = ack_of(&ex);
+    assert_eq!(ack.status, proto::AckStatus::ExecutionError);
+    assert_eq!(ack.field.as_deref(), Some("deadline_ns"));
+    d.housekeeping_until(|hk| hk.commands_rejected == 1).await;
+    assert_healthy(&d, "after-deadline").await;
+    d.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn cancel_of_a_running_request_ends_it_canceled() {
+    let d = TestDaemon::start("cancel", |c| c.queue_capacity = 4).await;
+    let follower = d.client.follow("long-1", "sc1").await.unwrap();
+    // The unreachable latitude keeps the solver busy long enough to cancel it mid-run.
+    let mut r = nominal_tli("long-1");
+    if let proto::TargetSpec::Tli(t) = &mut r.spec {
+        t.targets.latitude_deg = Some(60.0);
+    }
+    d.client.put_when_matched(&d.client.keys.request(), encode_request(&r), STEP).await.unwrap();
+    // Cancel once the first telemetry shows it running.
+    let feedback = d.client.session.declare_subscriber(d.client.keys.feedback("long-1")).await.unwrap();
+    tokio::time::timeout(STEP, feedback.recv_async()).await.expect("telemetry").unwrap();
+    d.client
+        .publish_cancel(proto::CancelRequest { header: header(), request_id: "long-1".into() }, STEP)
+        .await
+        .unwrap();
+    let ex = follower.collect(STEP, &mut |_| {}).await.unwrap();
+    let result = ex.result.expect("result");
+    assert_eq!(result.state, proto::GoalState::Canceled, "{}", result.message);
+    d.stop().await;
+}
+
+// Shutdown while jobs run and wait: every accepted request still gets a final result.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn shutdown_while_jobs_run_gives_every_accepted_request_a_final_result() {
+    let d = TestDaemon::start("shutdown", |c| {
+        c.workers = 1;
+        c.queue_capacity = 8;
+        c.drain_timeout_ms = 0;
+    })
+    .await;
+    let mut followers = Vec::new();
+    for i in 0..4 {
+        let rid = format!("sd-{i}");
+        followers.push(d.client.follow(&rid, "sc1").await.unwrap());
+        let mut r = nominal_tli(&rid);
+        if let proto::TargetSpec::Tli(t) = &mut r.spec {
+            t.targets.latitude_deg = Some(60.0); // long-running
+        }
+        d.client.put_when_matched(&d.client.keys.request(), encode_request(&r), STEP).await.unwrap();
+    }
+    d.housekeeping_until(|hk| hk.commands_accepted == 4).await;
+    let feedback = d.client.session.declare_subscriber(d.client.keys.feedback("sd-0")).await.unwrap();
+    tokio::time::timeout(STEP, feedback.recv_async()).await.expect("first job running").unwrap();
+    let client_session = d.client.session.clone();
+    let keys = d.config.keys();
+    let stop = tokio::spawn(d.stop());
+    let mut finals = Vec::new();
+    for f in &followers {
+        let ex = f.collect(STEP, &mut |_| {}).await.expect("final result before the session closes");
+        assert_eq!(ack_of(&ex).status, proto::AckStatus::Accepted);
+        finals.push(ex.result.expect("final result").state);
+    }
+    let report = tokio::time::timeout(STEP, stop).await.unwrap().unwrap();
+    assert!(!report.drained);
+    assert!(report.canceled >= 3, "{report:?}");
+    assert!(finals.iter().all(|s| *s == proto::GoalState::Canceled), "{finals:?}");
+    drop((client_session, keys));
+}

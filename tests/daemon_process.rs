@@ -1,0 +1,175 @@
+//! The real `lunar-targetd` binary in its own process, driven by the Rust client, the
+//! `lunar-target request` CLI and the independent Python client (eclipse-zenoh + a postcard
+//! codec written from proto/README.md).
+#![cfg(feature = "bus")]
+
+mod support;
+
+use std::process::Stdio;
+use std::sync::atomic::AtomicBool;
+use std::time::Duration;
+
+use lunar_proto as proto;
+use lunar_proto::keys::Keys;
+use lunar_targeting::astro::ephemeris::KernelSet;
+use lunar_targeting::bus::client::Client;
+use lunar_targeting::service::config::EngineSection;
+use lunar_targeting::service::engine::Engine;
+use support::*;
+use tokio::process::{Child, Command};
+
+struct DaemonProcess {
+    child: Child,
+    endpoint: String,
+    namespace: String,
+    client: Client,
+}
+
+impl DaemonProcess {
+    async fn start(tag: &str, extra: &[&str]) -> Self {
+        let (endpoint, namespace) = unique(tag);
+        let child = Command::new(env!("CARGO_BIN_EXE_lunar-targetd"))
+            .args(["--listen", &endpoint, "--namespace", &namespace, "--instance", "tdp"])
+            .args(extra)
+            .env("RUST_LOG", "info,zenoh=warn")
+            .stdin(Stdio::null())
+            .kill_on_drop(true)
+            .spawn()
+            .expect("lunar-targetd starts");
+        let keys = Keys::new("lunar", Some(&namespace)).unwrap();
+        let client = tokio::time::timeout(STEP, Client::connect(&[endpoint.clone()], keys))
+            .await
+            .expect("connect in time")
+            .expect("connects");
+        client.wait_for_daemon(Some("tdp"), STEP).await.expect("daemon process is alive");
+        Self { child, endpoint, namespace, client }
+    }
+
+    /// SIGTERM, then the exit status.
+    async fn terminate(mut self) -> std::process::ExitStatus {
+        let pid = self.child.id().expect("running") as libc::pid_t;
+        // SAFETY: signalling our own child process.
+        assert_eq!(unsafe { libc::kill(pid, libc::SIGTERM) }, 0);
+        tokio::time::timeout(STEP, self.child.wait()).await.expect("exits after SIGTERM").expect("status")
+    }
+}
+
+fn nominal_dv_from_the_engine() -> [f64; 3] {
+    let engine = Engine::new(KernelSet::embedded_de421(), &EngineSection::default());
+    let sol = engine.solve(&nominal_tli("direct"), None, &AtomicBool::new(false), &mut |_| {}).unwrap();
+    sol.burn.dv_icrf_km_s.into()
+}
+
+// The independent client: eclipse-zenoh (pinned to the Rust crate's 1.10.2) and a hand-written
+// postcard codec. The burn it decodes equals the engine's, bit for bit.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn python_client_encodes_a_tli_request_by_hand_and_decodes_ack_telemetry_and_burn() {
+    let d = DaemonProcess::start("py", &[]).await;
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/python/zenoh_client.py");
+    let out = tokio::time::timeout(
+        STEP,
+        Command::new("python3")
+            .args([script, "--connect", &d.endpoint, "--namespace", &d.namespace, "--request-id", "py-1"])
+            .args(["--timeout-s", "50"])
+            .output(),
+    )
+    .await
+    .expect("python client in time")
+    .expect("python3 runs (pip install -r tests/python/requirements.txt)");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "python client failed: {stderr}\n{}", String::from_utf8_lossy(&out.stdout));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON from the python client");
+    assert_eq!(v["ack"]["status"], "Accepted");
+    assert_eq!(v["ack"]["request_id"], "py-1");
+    let telemetry = v["telemetry"].as_array().unwrap();
+    assert!(!telemetry.is_empty());
+    assert!(telemetry.last().unwrap()["tolerance_ratio"].as_f64().unwrap() < 1.0);
+    assert_eq!(v["result"]["state"], "Succeeded");
+    let rp = v["result"]["perilune"]["radius_km"].as_f64().unwrap();
+    assert!((rp - 2605.5).abs() < 1e-2, "r_p {rp}");
+    let dv: Vec<f64> = v["burn"]["dv_icrf_km_s"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+    // JSON carries f64 exactly (shortest round-trip representation).
+    assert_eq!(dv, nominal_dv_from_the_engine().to_vec());
+    let status = d.terminate().await;
+    assert!(status.success(), "exit status after SIGTERM: {status}");
+}
+
+// The README quick start: `lunar-target request` against the daemon binary; exit 0 with a burn,
+// exit 2 with the field named on a rejection.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn lunar_target_request_cli_prints_the_burn_and_exits_2_on_rejection() {
+    let d = DaemonProcess::start("cli", &[]).await;
+    let run = |args: Vec<String>| async move {
+        tokio::time::timeout(STEP, Command::new(env!("CARGO_BIN_EXE_lunar-target")).args(args).output())
+            .await
+            .expect("cli in time")
+            .expect("cli runs")
+    };
+    let base = |id: &str, rp: &str| -> Vec<String> {
+        [
+            "request",
+            "--connect",
+            &d.endpoint,
+            "--namespace",
+            &d.namespace,
+            "--id",
+            id,
+            "--timeout-s",
+            "50",
+            "--epoch",
+            "2000-01-11T12:00:00 TDB",
+            "--altitude-km",
+            "300",
+            "--rp-km",
+            rp,
+            "--lat-deg",
+            "3",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect()
+    };
+    let ok = run(base("cli-1", "2605.5")).await;
+    let stdout = String::from_utf8_lossy(&ok.stdout);
+    assert!(ok.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&ok.stderr));
+    assert!(stdout.contains("ack     cli-1: Accepted"), "{stdout}");
+    assert!(stdout.contains("result  Succeeded"), "{stdout}");
+    assert!(stdout.contains("|ΔV| 3.104093 km/s"), "{stdout}");
+    assert!(String::from_utf8_lossy(&ok.stderr).contains("iteration"), "live convergence on stderr");
+
+    let rejected = run(base("cli-2", "100")).await;
+    let stdout = String::from_utf8_lossy(&rejected.stdout);
+    assert_eq!(rejected.status.code(), Some(2), "{stdout}");
+    assert!(stdout.contains("ValidationError [spec.targets.radius_km]"), "{stdout}");
+    assert!(d.terminate().await.success());
+}
+
+// SIGTERM with a job running and others queued: each accepted request gets its final result
+// before the process exits, and the exit is clean.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn sigterm_with_jobs_running_publishes_every_final_result_then_exits_zero() {
+    let d = DaemonProcess::start("sigterm", &["--workers", "1", "--drain-timeout-ms", "0"]).await;
+    let mut followers = Vec::new();
+    for i in 0..3 {
+        let rid = format!("term-{i}");
+        let mut r = nominal_tli(&rid);
+        if let proto::TargetSpec::Tli(t) = &mut r.spec {
+            t.targets.latitude_deg = Some(60.0); // unreachable: the solver searches for a while
+        }
+        followers.push(d.client.follow(&rid, "sc1").await.unwrap());
+        d.client.put_when_matched(&d.client.keys.request(), encode_request(&r), STEP).await.unwrap();
+    }
+    let feedback = d.client.session.declare_subscriber(d.client.keys.feedback("term-0")).await.unwrap();
+    tokio::time::timeout(STEP, feedback.recv_async()).await.expect("first job running").unwrap();
+    let session = d.client.session.clone();
+    // No drain time: the running job and the queued ones are canceled, each with a result.
+    let status = d.terminate().await;
+    assert!(status.success(), "{status}");
+    for f in &followers {
+        let ex = f.collect(Duration::from_secs(5), &mut |_| {}).await.expect("result arrived before exit");
+        assert_eq!(ex.ack.as_ref().unwrap().status, proto::AckStatus::Accepted);
+        let r = ex.result.expect("final result");
+        assert_eq!(r.state, proto::GoalState::Canceled, "{r:?}");
+    }
+    drop(session);
+}

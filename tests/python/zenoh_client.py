@@ -1,0 +1,281 @@
+#!/usr/bin/env python3
+"""An independent client of lunar-targetd: the Python `eclipse-zenoh` package and a postcard
+encoder/decoder written by hand from proto/README.md (no Rust code, no generated bindings).
+
+It waits for the daemon's liveliness token, sends the seed-000 nominal TLI request, and decodes
+the ack, every telemetry message, the result and the burn. It prints what it decoded as one JSON
+object on stdout; the Rust test compares that with the engine's own answer. Exit status 0 when
+the request succeeded and a burn arrived, 1 otherwise.
+"""
+
+import argparse
+import json
+import math
+import queue
+import struct
+import sys
+import threading
+
+import zenoh
+
+
+# ---- postcard, as proto/README.md specifies it -------------------------------------------
+
+def varint(n: int) -> bytes:
+    out = bytearray()
+    while True:
+        b = n & 0x7F
+        n >>= 7
+        if n:
+            out.append(b | 0x80)
+        else:
+            out.append(b)
+            return bytes(out)
+
+
+def zigzag(n: int) -> int:
+    return (n << 1) ^ (n >> 63)
+
+
+def string(s: str) -> bytes:
+    b = s.encode("utf-8")
+    return varint(len(b)) + b
+
+
+def f64(x: float) -> bytes:
+    return struct.pack("<d", x)
+
+
+def option(value, encode) -> bytes:
+    return b"\x00" if value is None else b"\x01" + encode(value)
+
+
+def header(sequence: int, stamp_ns: int, source: str) -> bytes:
+    return varint(1) + varint(sequence) + varint(zigzag(stamp_ns)) + string(source)
+
+
+def tli_request(request_id: str, vehicle: str) -> bytes:
+    """TargetRequestMsg::V1 for seed-000's nominal case (proto/README.md, worked example)."""
+    return (
+        varint(0)  # TargetRequestMsg::V1
+        + header(0, 0, "py-client")
+        + string(request_id)
+        + string(vehicle)
+        + option(None, None)  # deadline_ns
+        + varint(0)  # TargetSpec::Tli
+        + varint(0)  # TliDeparture::Coplanar
+        + f64(10.0 * 86400.0)  # epoch_tdb_s: 2000-01-11T12:00:00 TDB
+        + f64(300.0)  # parking_altitude_km
+        + option(2605.5, f64)  # targets.radius_km
+        + option(3.0, f64)  # targets.latitude_deg
+        + option(None, None)  # targets.inclination_deg
+        + varint(0)  # GravityModel::PointMass
+        + varint(3)  # Corrector::Dogleg
+        + option(None, None)  # branch
+    )
+
+
+class Reader:
+    def __init__(self, data: bytes):
+        self.data = data
+        self.pos = 0
+
+    def u8(self) -> int:
+        b = self.data[self.pos]
+        self.pos += 1
+        return b
+
+    def varint(self) -> int:
+        n, shift = 0, 0
+        while True:
+            b = self.u8()
+            n |= (b & 0x7F) << shift
+            shift += 7
+            if not b & 0x80:
+                return n
+
+    def i64(self) -> int:
+        z = self.varint()
+        return (z >> 1) ^ -(z & 1)
+
+    def f64(self) -> float:
+        (x,) = struct.unpack_from("<d", self.data, self.pos)
+        self.pos += 8
+        return x
+
+    def f64x3(self):
+        return [self.f64(), self.f64(), self.f64()]
+
+    def string(self) -> str:
+        n = self.varint()
+        s = self.data[self.pos:self.pos + n].decode("utf-8")
+        self.pos += n
+        return s
+
+    def option(self, decode):
+        tag = self.u8()
+        if tag == 0:
+            return None
+        if tag != 1:
+            raise ValueError(f"bad Option tag {tag}")
+        return decode()
+
+    def header(self) -> dict:
+        return {
+            "proto_version": self.varint(),
+            "sequence": self.varint(),
+            "stamp_ns": self.i64(),
+            "source": self.string(),
+        }
+
+    def envelope(self):
+        version = self.varint()
+        if version != 0:
+            raise ValueError(f"envelope version {version} is not v1")
+
+    def end(self):
+        if self.pos != len(self.data):
+            raise ValueError(f"{len(self.data) - self.pos} trailing bytes")
+
+
+ACK_STATUS = ["Accepted", "FormatError", "ValidationError", "Busy", "Duplicate", "ExecutionError"]
+GOAL_STATE = ["Succeeded", "Canceled", "Aborted"]
+
+
+def decode_ack(b: bytes) -> dict:
+    r = Reader(b)
+    r.envelope()
+    m = {"header": r.header(), "request_id": r.string(), "status": ACK_STATUS[r.varint()],
+         "field": r.option(r.string), "message": r.string()}
+    r.end()
+    return m
+
+
+def decode_telemetry(b: bytes) -> dict:
+    r = Reader(b)
+    r.envelope()
+    m = {"header": r.header(), "request_id": r.string(), "iteration": r.varint(),
+         "residual_norm": r.f64(), "tolerance_ratio": r.f64(), "step_norm": r.f64(),
+         "function_evaluations": r.varint(), "jacobian_evaluations": r.varint()}
+    r.end()
+    return m
+
+
+def decode_result(b: bytes) -> dict:
+    r = Reader(b)
+    r.envelope()
+    m = {"header": r.header(), "request_id": r.string(), "state": GOAL_STATE[r.varint()],
+         "message": r.string(), "iterations": r.varint(), "propagations": r.varint()}
+
+    def perilune():
+        return {"epoch_tdb_s": r.f64(), "radius_km": r.f64(), "latitude_deg": r.f64(),
+                "inclination_deg": r.f64(), "position_me_km": r.f64x3()}
+
+    m["perilune"] = r.option(perilune)
+    r.end()
+    return m
+
+
+def decode_burn(b: bytes) -> dict:
+    r = Reader(b)
+    r.envelope()
+    m = {"header": r.header(), "request_id": r.string(), "vehicle": r.string(),
+         "ignition_epoch_tdb_s": r.f64(), "dv_icrf_km_s": r.f64x3(), "dv_vnc_km_s": r.f64x3()}
+    r.end()
+    return m
+
+
+# ---- the exchange ------------------------------------------------------------------------
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--connect", required=True)
+    ap.add_argument("--namespace", default=None)
+    ap.add_argument("--root", default="lunar")
+    ap.add_argument("--request-id", default="py-0001")
+    ap.add_argument("--vehicle", default="sc1")
+    ap.add_argument("--timeout-s", type=float, default=120.0)
+    a = ap.parse_args()
+    prefix = (a.namespace + "/" if a.namespace else "") + a.root + "/v1"
+
+    conf = zenoh.Config()
+    conf.insert_json5("mode", '"peer"')
+    conf.insert_json5("listen/endpoints", "[]")
+    conf.insert_json5("connect/endpoints", json.dumps([a.connect]))
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    conf.insert_json5("scouting/gossip/enabled", "false")
+    session = zenoh.open(conf)
+
+    inbox: "queue.Queue[tuple[str, bytes]]" = queue.Queue()
+
+    def on(kind):
+        return lambda sample: inbox.put((kind, bytes(sample.payload.to_bytes())))
+
+    alive = threading.Event()
+
+    def on_alive(sample):
+        if sample.kind == zenoh.SampleKind.PUT:
+            alive.set()
+
+    rid = a.request_id
+    subs = [
+        session.liveliness().declare_subscriber(f"{prefix}/targeting/*/alive", on_alive, history=True),
+        session.declare_subscriber(f"{prefix}/targeting/ack/{rid}", on("ack")),
+        session.declare_subscriber(f"{prefix}/targeting/feedback/{rid}", on("telemetry")),
+        session.declare_subscriber(f"{prefix}/targeting/result/{rid}", on("result")),
+        session.declare_subscriber(f"{prefix}/guidance/burn/{a.vehicle}", on("burn")),
+    ]
+    if not alive.wait(a.timeout_s):
+        print("no daemon liveliness token", file=sys.stderr)
+        return 1
+
+    publisher = session.declare_publisher(f"{prefix}/targeting/request")
+    matched = threading.Event()
+    listener = publisher.declare_matching_listener(lambda status: matched.set() if status.matching else None)
+    if publisher.matching_status.matching:
+        matched.set()
+    if not matched.wait(a.timeout_s):
+        print("no subscriber on the request key", file=sys.stderr)
+        return 1
+    publisher.put(tli_request(rid, a.vehicle))
+
+    out = {"ack": None, "telemetry": [], "result": None, "burn": None}
+    try:
+        while out["burn"] is None:
+            kind, payload = inbox.get(timeout=a.timeout_s)
+            if kind == "ack":
+                out["ack"] = decode_ack(payload)
+                if out["ack"]["status"] != "Accepted":
+                    break
+            elif kind == "telemetry":
+                out["telemetry"].append(decode_telemetry(payload))
+            elif kind == "result":
+                out["result"] = decode_result(payload)
+                if out["result"]["state"] != "Succeeded":
+                    break
+            elif kind == "burn":
+                burn = decode_burn(payload)
+                if burn["request_id"] == rid:
+                    out["burn"] = burn
+    except queue.Empty:
+        print("timed out waiting for the exchange", file=sys.stderr)
+    # Telemetry sent before the result may still be queued.
+    while not inbox.empty():
+        kind, payload = inbox.get_nowait()
+        if kind == "telemetry":
+            out["telemetry"].append(decode_telemetry(payload))
+
+    listener.undeclare()
+    for s in subs:
+        s.undeclare()
+    session.close()
+    burn = out["burn"]
+    if burn is not None:
+        out["dv_km_s"] = math.sqrt(sum(x * x for x in burn["dv_icrf_km_s"]))
+    print(json.dumps(out))
+    ok = out["result"] is not None and out["result"]["state"] == "Succeeded" and burn is not None
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

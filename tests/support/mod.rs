@@ -1,0 +1,137 @@
+//! Shared by the daemon tests: a daemon in this process on its own Unix socket and namespace,
+//! a client connected to it, and request builders.
+#![allow(dead_code)]
+
+use std::sync::atomic::{AtomicU32, Ordering};
+use std::time::Duration;
+
+use lunar_proto as proto;
+use lunar_targeting::bus::client::Client;
+use lunar_targeting::service::DaemonConfig;
+use lunar_targeting::service::shutdown::ShutdownReport;
+use tokio::sync::oneshot;
+use tokio::task::JoinHandle;
+
+/// Every await in these tests is bounded by this.
+pub const STEP: Duration = Duration::from_secs(60);
+
+static COUNTER: AtomicU32 = AtomicU32::new(0);
+
+/// A socket path and namespace no other test (or test process) uses.
+pub fn unique(tag: &str) -> (String, String) {
+    let n = COUNTER.fetch_add(1, Ordering::Relaxed);
+    let pid = std::process::id();
+    let path = std::env::temp_dir().join(format!("lt-{tag}-{pid}-{n}.sock"));
+    let _ = std::fs::remove_file(&path);
+    (format!("unixsock-stream/{}", path.display()), format!("test-{tag}-{pid}-{n}"))
+}
+
+pub struct TestDaemon {
+    pub endpoint: String,
+    pub config: DaemonConfig,
+    pub client: Client,
+    stop: Option<oneshot::Sender<()>>,
+    task: Option<JoinHandle<Result<ShutdownReport, lunar_targeting::bus::BusError>>>,
+}
+
+impl TestDaemon {
+    /// Starts a daemon with `tweak` applied to a test config (1 worker unless changed, 100 ms
+    /// housekeeping) and waits for its liveliness token.
+    pub async fn start(tag: &str, tweak: impl FnOnce(&mut DaemonConfig)) -> Self {
+        let (endpoint, namespace) = unique(tag);
+        let mut config = DaemonConfig::default();
+        config.namespace = Some(namespace);
+        config.instance = "td".into();
+        config.workers = 1;
+        config.housekeeping_period_ms = 100;
+        config.drain_timeout_ms = 30_000;
+        config.zenoh.listen = Some(vec![endpoint.clone()]);
+        tweak(&mut config);
+        config.validate().expect("test config is valid");
+        let (stop_tx, stop_rx) = oneshot::channel::<()>();
+        let task = tokio::spawn(lunar_targeting::bus::daemon::run(config.clone(), async move {
+            let _ = stop_rx.await;
+        }));
+        let client = tokio::time::timeout(STEP, Client::connect(&[endpoint.clone()], config.keys()))
+            .await
+            .expect("connect in time")
+            .expect("client connects");
+        client.wait_for_daemon(Some(&config.instance), STEP).await.expect("daemon is alive");
+        Self { endpoint, config, client, stop: Some(stop_tx), task: Some(task) }
+    }
+
+    /// SIGTERM's equivalent; returns the daemon's shutdown report.
+    pub async fn stop(mut self) -> ShutdownReport {
+        if let Some(s) = self.stop.take() {
+            let _ = s.send(());
+        }
+        let task = self.task.take().expect("running");
+        tokio::time::timeout(STEP, task).await.expect("daemon stops in time").expect("task").expect("run")
+    }
+
+    /// Waits for a housekeeping message that satisfies `pred`.
+    pub async fn housekeeping_until(&self, pred: impl Fn(&proto::Housekeeping) -> bool) -> proto::Housekeeping {
+        let key = self.config.keys().housekeeping(&self.config.instance);
+        let sub = self.client.session.declare_subscriber(key).await.expect("hk subscriber");
+        let wait = async {
+            loop {
+                let s = sub.recv_async().await.expect("hk sample");
+                let proto::HousekeepingMsg::V1(hk) = proto::decode(&s.payload().to_bytes()).expect("hk decodes");
+                if pred(&hk) {
+                    return hk;
+                }
+            }
+        };
+        tokio::time::timeout(STEP, wait).await.expect("housekeeping in time")
+    }
+
+    /// Subscribes to this daemon's events (before triggering them).
+    pub async fn events(
+        &self,
+    ) -> zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>> {
+        let key = self.config.keys().event(&self.config.instance);
+        self.client.session.declare_subscriber(key).await.expect("event subscriber")
+    }
+}
+
+pub async fn next_event_with_code(
+    sub: &zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
+    code: &str,
+) -> proto::Event {
+    let wait = async {
+        loop {
+            let s = sub.recv_async().await.expect("event sample");
+            let proto::EventMsg::V1(e) = proto::decode(&s.payload().to_bytes()).expect("event decodes");
+            if e.code == code {
+                return e;
+            }
+        }
+    };
+    tokio::time::timeout(STEP, wait).await.expect("event in time")
+}
+
+pub fn header() -> proto::Header {
+    proto::Header { proto_version: proto::PROTO_VERSION, sequence: 0, stamp_ns: 0, source: "test".into() }
+}
+
+/// seed-000's nominal case: 2000-01-11 12:00 TDB, 300 km parking orbit, r_p = 2605.5 km
+/// (1.5 lunar radii), latitude 3°, point masses, dogleg.
+pub fn nominal_tli(request_id: &str) -> proto::TargetRequest {
+    proto::TargetRequest {
+        header: header(),
+        request_id: request_id.into(),
+        vehicle: "sc1".into(),
+        deadline_ns: None,
+        spec: proto::TargetSpec::Tli(proto::TliSpec {
+            departure: proto::TliDeparture::Coplanar { epoch_tdb_s: 10.0 * 86_400.0, parking_altitude_km: 300.0 },
+            targets: proto::PeriluneTargets { radius_km: Some(2605.5), latitude_deg: Some(3.0), inclination_deg: None },
+            model: proto::GravityModel::PointMass,
+            corrector: proto::Corrector::Dogleg,
+            branch: None,
+        }),
+    }
+}
+
+pub fn encode_request(r: &proto::TargetRequest) -> Vec<u8> {
+    proto::encode(&proto::TargetRequestMsg::V1(r.clone())).expect("encodes")
+}
