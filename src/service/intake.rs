@@ -45,6 +45,17 @@ pub struct ServiceStats {
     pub jobs_failed: AtomicU64,
     pub recorder_drops: AtomicU64,
     pub nav_states_accepted: AtomicU64,
+    pub clock_ticks_accepted: AtomicU64,
+}
+
+impl ServiceStats {
+    /// Inputs intake has dealt with: every input lands in exactly one of these counters.
+    pub fn inputs_accounted(&self) -> u64 {
+        [&self.commands_accepted, &self.commands_rejected, &self.nav_states_accepted, &self.clock_ticks_accepted]
+            .iter()
+            .map(|c| c.load(Ordering::Acquire))
+            .sum()
+    }
 }
 
 /// Why a job's cancel flag was raised.
@@ -580,6 +591,7 @@ impl Service {
         if let Err(v) = tick.validate() {
             return self.reject_input("VALIDATION_ERROR", "clock tick", v.to_string());
         }
+        self.shared.stats.clock_ticks_accepted.fetch_add(1, Ordering::AcqRel);
         if self.shared.clock.mode() == ClockMode::Sim && !self.shared.clock.set_ns(tick.sim_time_ns) {
             tracing::debug!("clock tick {} ns is older than the clock; ignored", tick.sim_time_ns);
         }

@@ -1,0 +1,107 @@
+//! Intake without any transport: every input, however mangled, is accounted for exactly once
+//! (accepted, or rejected with an event and, when it names a request id, an ack), and nothing
+//! panics. Deterministic: every single-byte mutation of a request, then seeded random payloads
+//! on each of the four inbound channels.
+
+#[allow(dead_code)]
+mod common_rng;
+
+use std::sync::Arc;
+
+use common_rng::SplitMix64;
+use lunar_proto as proto;
+use lunar_targeting::service::outbox::CollectingOutbox;
+use lunar_targeting::service::{ActiveClock, ClockMode, DaemonConfig, Input, InputChannel, Service};
+
+fn service(queue_capacity: usize) -> (Service, Arc<CollectingOutbox>) {
+    let config = DaemonConfig { queue_capacity, result_cache: 64, ..DaemonConfig::default() };
+    let outbox = Arc::new(CollectingOutbox::default());
+    let shared = lunar_targeting::service::intake::Shared::new(
+        config,
+        Arc::new(ActiveClock::new(ClockMode::Sim)),
+        outbox.clone(),
+    );
+    shared.mark_running();
+    outbox.take();
+    (Service::new(shared), outbox)
+}
+
+fn request_bytes() -> Vec<u8> {
+    proto::encode(&proto::TargetRequestMsg::V1(proto::TargetRequest {
+        header: proto::Header { proto_version: 1, sequence: 7, stamp_ns: 1_234_567_890, source: "rig-1".into() },
+        request_id: "req-0001".into(),
+        vehicle: "orion".into(),
+        deadline_ns: Some(5_000_000_000),
+        spec: proto::TargetSpec::Tli(proto::TliSpec {
+            departure: proto::TliDeparture::Coplanar { epoch_tdb_s: 864_000.0, parking_altitude_km: 300.0 },
+            targets: proto::PeriluneTargets { radius_km: Some(2605.5), latitude_deg: Some(3.0), inclination_deg: None },
+            model: proto::GravityModel::PointMass,
+            corrector: proto::Corrector::Dogleg,
+            branch: None,
+        }),
+    }))
+    .unwrap()
+}
+
+/// Feeds one input and checks it was counted once and, if rejected, answered.
+fn feed(service: &mut Service, outbox: &CollectingOutbox, input: &Input) {
+    let stats = &service.shared().stats;
+    let before = stats.inputs_accounted();
+    let rejected_before = stats.commands_rejected.load(std::sync::atomic::Ordering::Acquire);
+    service.handle(input);
+    let stats = &service.shared().stats;
+    assert_eq!(stats.inputs_accounted(), before + 1, "input counted exactly once: {input:?}");
+    let outputs = outbox.take();
+    if stats.commands_rejected.load(std::sync::atomic::Ordering::Acquire) > rejected_before {
+        assert!(
+            outputs.iter().any(|o| o.key.ends_with("/event")),
+            "a rejection raises an event: {input:?} → {outputs:?}"
+        );
+    }
+    for o in &outputs {
+        assert!(o.payload.len() <= proto::MAX_MESSAGE_BYTES);
+    }
+}
+
+#[test]
+fn every_single_byte_mutation_of_a_request_is_accounted_for_exactly_once() {
+    let (mut service, outbox) = service(8);
+    let valid = request_bytes();
+    let mut n = 0;
+    for i in 0..valid.len() {
+        for b in 0..=255u8 {
+            let mut bytes = valid.clone();
+            bytes[i] = b;
+            feed(&mut service, &outbox, &Input { channel: InputChannel::Request, key: "k".into(), payload: bytes });
+            n += 1;
+        }
+    }
+    assert_eq!(n, valid.len() * 256);
+    // The queue (no workers here) took at most its capacity; the rest were answered.
+    assert!(service.shared().queue.len() <= 8);
+}
+
+#[test]
+fn seeded_random_payloads_on_every_inbound_channel_are_accounted_for() {
+    let (mut service, outbox) = service(4);
+    let mut rng = SplitMix64(0x5EED_0003);
+    let channels = [InputChannel::NavState, InputChannel::Clock, InputChannel::Request, InputChannel::Cancel];
+    for i in 0..40_000 {
+        let len = (rng.next_u64() % 96) as usize;
+        let mut payload: Vec<u8> = (0..len).map(|_| rng.next_u64() as u8).collect();
+        // Keep a valid-looking front half the time so decoding goes deep.
+        if i % 2 == 0 && !payload.is_empty() {
+            payload[0] = 0;
+            if payload.len() > 1 {
+                payload[1] = 1;
+            }
+        }
+        let channel = channels[i % 4];
+        let key = match channel {
+            InputChannel::NavState => "lunar/v1/nav/state/orion",
+            _ => "k",
+        };
+        feed(&mut service, &outbox, &Input { channel, key: key.into(), payload });
+    }
+    assert_eq!(service.shared().stats.inputs_accounted(), 40_000);
+}
