@@ -89,9 +89,7 @@ pub fn run_job(shared: &Shared, engine: &Engine, job: &Job) {
     };
     let outcome = engine.solve(&job.request, job.nav.as_ref(), &job.cancel.flag, &mut report);
     let (state, message, solution) = match outcome {
-        Ok(sol) if sol.converged => {
-            (proto::GoalState::Succeeded, format!("converged in {} iterations", sol.iterations), Some(sol))
-        }
+        Ok(sol) if sol.converged => (proto::GoalState::Succeeded, "converged".to_string(), Some(sol)),
         Ok(sol) if sol.termination == Termination::Canceled => {
             let (state, message) = canceled_state(job.cancel.reason(), last_iteration);
             (state, message, Some(sol))

@@ -234,7 +234,11 @@ fn print_exchange(request: &proto::TargetRequest, ex: &Exchange, json: bool) -> 
     }
     if let Some(ack) = &ex.ack {
         let field = ack.field.as_deref().map(|f| format!(" [{f}]")).unwrap_or_default();
-        writeln!(out, "ack     {}: {:?}{field} {}", ack.request_id, ack.status, ack.message)?;
+        if ack.status == proto::AckStatus::Accepted {
+            writeln!(out, "ack     {}: Accepted", ack.request_id)?;
+        } else {
+            writeln!(out, "ack     {}: {:?}{field} {}", ack.request_id, ack.status, ack.message)?;
+        }
     }
     if let Some(r) = &ex.result {
         writeln!(

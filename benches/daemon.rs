@@ -1,0 +1,244 @@
+//! lunar-targetd under load, over loopback TCP (run with `cargo bench --bench daemon`).
+//!
+//! 1. Latency overhead: request published → burn received, minus the engine's own solve time
+//!    for the same request measured in this process right after. The request is a mid-course
+//!    correction from a state already on target (one propagation), so the solve is short and
+//!    its run-to-run noise does not hide the service's overhead.
+//! 2. Burst: 1000 requests at once into a daemon process with a queue of 32 and 2 workers: each
+//!    must get exactly one ack (ACCEPTED or BUSY); throughput and the process's peak RSS.
+//!
+//! Not criterion: these are distributions (p50/p99) and counts over one real session each.
+
+use std::collections::HashMap;
+use std::sync::atomic::AtomicBool;
+use std::time::{Duration, Instant};
+
+use lunar_proto::{self as proto, keys::Keys};
+use lunar_targeting::astro::ephemeris::KernelSet;
+use lunar_targeting::bus::client::Client;
+use lunar_targeting::service::DaemonConfig;
+use lunar_targeting::service::config::EngineSection;
+use lunar_targeting::service::engine::Engine;
+use tokio::sync::oneshot;
+
+const STEP: Duration = Duration::from_secs(120);
+
+fn header() -> proto::Header {
+    proto::Header { proto_version: 1, sequence: 0, stamp_ns: 0, source: "bench".into() }
+}
+
+fn free_loopback_endpoint() -> String {
+    let l = std::net::TcpListener::bind("127.0.0.1:0").expect("bind");
+    let port = l.local_addr().expect("addr").port();
+    drop(l);
+    format!("tcp/127.0.0.1:{port}")
+}
+
+/// The seed-000 nominal TLI, flown: its post-burn state and achieved perilune.
+fn on_target_midcourse(engine: &Engine) -> (proto::NavState, proto::TargetSpec) {
+    let tli = proto::TargetRequest {
+        header: header(),
+        request_id: "setup".into(),
+        vehicle: "sc1".into(),
+        deadline_ns: None,
+        spec: proto::TargetSpec::Tli(proto::TliSpec {
+            departure: proto::TliDeparture::Coplanar { epoch_tdb_s: 864_000.0, parking_altitude_km: 300.0 },
+            targets: proto::PeriluneTargets { radius_km: Some(2605.5), latitude_deg: Some(3.0), inclination_deg: None },
+            model: proto::GravityModel::PointMass,
+            corrector: proto::Corrector::Dogleg,
+            branch: None,
+        }),
+    };
+    let sol = engine.solve(&tli, None, &AtomicBool::new(false), &mut |_| {}).expect("nominal TLI");
+    let post = sol.burn.post_burn_state();
+    let nav = proto::NavState {
+        header: header(),
+        vehicle: "sc1".into(),
+        epoch_tdb_s: sol.burn.ignition_epoch.tdb_seconds(),
+        frame: proto::StateFrame::IcrfEarth,
+        position_km: post.position_km.into(),
+        velocity_km_s: post.velocity_km_s.into(),
+    };
+    let spec = proto::TargetSpec::Midcourse(proto::MidcourseSpec {
+        targets: proto::PeriluneTargets {
+            radius_km: Some(sol.perilune.radius_km),
+            latitude_deg: Some(sol.perilune.latitude_deg),
+            inclination_deg: None,
+        },
+        model: proto::GravityModel::PointMass,
+        corrector: proto::Corrector::Dogleg,
+    });
+    (nav, spec)
+}
+
+fn percentile(sorted: &[f64], p: f64) -> f64 {
+    let i = ((sorted.len() as f64 - 1.0) * p).round() as usize;
+    sorted[i]
+}
+
+fn summary(name: &str, mut v: Vec<f64>) {
+    v.sort_by(f64::total_cmp);
+    println!(
+        "{name:<28} n={:<4} p50 {:>8.3} ms  p90 {:>8.3} ms  p99 {:>8.3} ms  max {:>8.3} ms",
+        v.len(),
+        percentile(&v, 0.5),
+        percentile(&v, 0.9),
+        percentile(&v, 0.99),
+        v[v.len() - 1]
+    );
+}
+
+type Sub = zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>;
+
+async fn latency(engine: &Engine, nav: &proto::NavState, spec: &proto::TargetSpec) {
+    let endpoint = free_loopback_endpoint();
+    let mut config = DaemonConfig::default();
+    config.namespace = Some(format!("bench-{}", std::process::id()));
+    config.zenoh.listen = Some(vec![endpoint.clone()]);
+    config.workers = 1;
+    let keys = config.keys();
+    let (stop_tx, stop_rx) = oneshot::channel::<()>();
+    let daemon = tokio::spawn(lunar_targeting::bus::daemon::run(config.clone(), async move {
+        let _ = stop_rx.await;
+    }));
+    let client = Client::connect(&[endpoint], keys.clone()).await.expect("connect");
+    client.wait_for_daemon(None, STEP).await.expect("daemon");
+    client.publish_nav(nav.clone(), STEP).await.expect("nav");
+    let burns: Sub = client.session.declare_subscriber(keys.burn("sc1")).await.expect("sub");
+    let publisher = client.session.declare_publisher(keys.request()).await.expect("publisher");
+
+    let (mut end_to_end, mut engine_only, mut overhead) = (Vec::new(), Vec::new(), Vec::new());
+    let n = 300;
+    for i in 0..n + 20 {
+        let request = proto::TargetRequest {
+            header: header(),
+            request_id: format!("lat-{i}"),
+            vehicle: "sc1".into(),
+            deadline_ns: None,
+            spec: spec.clone(),
+        };
+        let bytes = proto::encode(&proto::TargetRequestMsg::V1(request.clone())).expect("encode");
+        let t0 = Instant::now();
+        publisher.put(bytes).await.expect("put");
+        let burn = tokio::time::timeout(STEP, burns.recv_async()).await.expect("burn in time").expect("sample");
+        let e = t0.elapsed().as_secs_f64() * 1e3;
+        let proto::BurnCommandMsg::V1(b) = proto::decode(&burn.payload().to_bytes()).expect("burn decodes");
+        assert_eq!(b.request_id, request.request_id);
+        let t1 = Instant::now();
+        engine.solve(&request, Some(nav), &AtomicBool::new(false), &mut |_| {}).expect("solve");
+        let s = t1.elapsed().as_secs_f64() * 1e3;
+        if i >= 20 {
+            // The first 20 warm caches and the session's routes.
+            end_to_end.push(e);
+            engine_only.push(s);
+            overhead.push(e - s);
+        }
+    }
+    println!("latency overhead over loopback TCP (mid-course from an on-target state, 1 worker):");
+    summary("request → burn", end_to_end);
+    summary("engine solve (same request)", engine_only);
+    summary("overhead (difference)", overhead);
+    let _ = stop_tx.send(());
+    let _ = tokio::time::timeout(STEP, daemon).await;
+    let _ = client.session.close().await;
+}
+
+fn peak_rss_kib(pid: u32) -> Option<u64> {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    status.lines().find_map(|l| l.strip_prefix("VmHWM:")).and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
+}
+
+async fn burst(nav: &proto::NavState, spec: &proto::TargetSpec) {
+    let endpoint = free_loopback_endpoint();
+    let namespace = format!("burst-{}", std::process::id());
+    let mut child = tokio::process::Command::new(env!("CARGO_BIN_EXE_lunar-targetd"))
+        .args(["--listen", &endpoint, "--namespace", &namespace, "--workers", "2", "--queue-capacity", "32"])
+        .env("RUST_LOG", "error")
+        .kill_on_drop(true)
+        .spawn()
+        .expect("daemon process");
+    let pid = child.id().expect("pid");
+    let keys = Keys::new("lunar", Some(&namespace)).expect("keys");
+    let client = Client::connect(&[endpoint], keys.clone()).await.expect("connect");
+    client.wait_for_daemon(None, STEP).await.expect("daemon");
+    client.publish_nav(nav.clone(), STEP).await.expect("nav");
+    let rss_idle = peak_rss_kib(pid);
+    let acks: Sub = client.session.declare_subscriber(keys.ack("*")).await.expect("sub");
+    let results: Sub = client.session.declare_subscriber(keys.result("*")).await.expect("sub");
+    let publisher = client.session.declare_publisher(keys.request()).await.expect("publisher");
+
+    let n = 1000;
+    let payloads: Vec<Vec<u8>> = (0..n)
+        .map(|i| {
+            proto::encode(&proto::TargetRequestMsg::V1(proto::TargetRequest {
+                header: header(),
+                request_id: format!("burst-{i}"),
+                vehicle: "sc1".into(),
+                deadline_ns: None,
+                spec: spec.clone(),
+            }))
+            .expect("encode")
+        })
+        .collect();
+    let t0 = Instant::now();
+    for p in payloads {
+        publisher.put(p).await.expect("put");
+    }
+    let sent = t0.elapsed();
+    let mut ack_count: HashMap<String, (usize, proto::AckStatus)> = HashMap::new();
+    let mut results_seen = 0usize;
+    let collect = async {
+        loop {
+            let accepted = ack_count.values().filter(|(_, s)| *s == proto::AckStatus::Accepted).count();
+            if ack_count.len() == n && results_seen == accepted {
+                return;
+            }
+            tokio::select! {
+                biased;
+                s = acks.recv_async() => {
+                    let proto::RequestAckMsg::V1(a) = proto::decode(&s.expect("ack").payload().to_bytes()).expect("ack decodes");
+                    ack_count.entry(a.request_id).and_modify(|e| e.0 += 1).or_insert((1, a.status));
+                }
+                s = results.recv_async() => {
+                    let _ = s.expect("result");
+                    results_seen += 1;
+                }
+            }
+        }
+    };
+    tokio::time::timeout(STEP, collect).await.expect("all acks and results in time");
+    let elapsed = t0.elapsed();
+    let accepted = ack_count.values().filter(|(_, s)| *s == proto::AckStatus::Accepted).count();
+    let busy = ack_count.values().filter(|(_, s)| *s == proto::AckStatus::Busy).count();
+    let once = ack_count.values().all(|(c, _)| *c == 1);
+    let rss_peak = peak_rss_kib(pid);
+    println!("burst: {n} requests at once, queue 32, 2 workers, daemon in its own process:");
+    println!(
+        "  acks {} (exactly one each: {once}), accepted {accepted}, busy {busy}, results {results_seen}",
+        ack_count.len()
+    );
+    println!(
+        "  published in {:.1} ms; all answered in {:.1} ms: {:.0} acks/s, {:.0} solves/s",
+        sent.as_secs_f64() * 1e3,
+        elapsed.as_secs_f64() * 1e3,
+        n as f64 / elapsed.as_secs_f64(),
+        results_seen as f64 / elapsed.as_secs_f64()
+    );
+    println!("  daemon peak RSS: idle {:?} KiB, after the burst {:?} KiB", rss_idle, rss_peak);
+    let _ = child.start_kill();
+    let _ = child.wait().await;
+    let _ = client.session.close().await;
+    assert!(once && ack_count.len() == n, "every request gets exactly one ack");
+}
+
+fn main() {
+    // `cargo bench` passes --bench; `cargo test --benches` runs this with no flag: do nothing then.
+    if !std::env::args().any(|a| a == "--bench") {
+        return;
+    }
+    let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().expect("runtime");
+    let engine = Engine::new(KernelSet::embedded_de421(), &EngineSection::default());
+    let (nav, spec) = on_target_midcourse(&engine);
+    rt.block_on(latency(&engine, &nav, &spec));
+    rt.block_on(burst(&nav, &spec));
+}
