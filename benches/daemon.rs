@@ -145,7 +145,10 @@ async fn latency(engine: &Engine, nav: &proto::NavState, spec: &proto::TargetSpe
 
 fn peak_rss_kib(pid: u32) -> Option<u64> {
     let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
-    status.lines().find_map(|l| l.strip_prefix("VmHWM:")).and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
+    status
+        .lines()
+        .find_map(|l| l.strip_prefix("VmHWM:"))
+        .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
 }
 
 async fn burst(nav: &proto::NavState, spec: &proto::TargetSpec) {
@@ -153,6 +156,8 @@ async fn burst(nav: &proto::NavState, spec: &proto::TargetSpec) {
     let namespace = format!("burst-{}", std::process::id());
     let mut child = tokio::process::Command::new(env!("CARGO_BIN_EXE_lunar-targetd"))
         .args(["--listen", &endpoint, "--namespace", &namespace, "--workers", "2", "--queue-capacity", "32"])
+        .arg("--record-dir")
+        .arg(std::env::temp_dir().join(format!("lt-bench-{namespace}")))
         .env("RUST_LOG", "error")
         .kill_on_drop(true)
         .spawn()

@@ -19,6 +19,7 @@ pub mod astro;
 #[cfg(feature = "bus")]
 pub mod bus;
 pub mod propagate;
+pub mod record;
 pub mod service;
 pub mod solve;
 pub mod target;

@@ -30,6 +30,8 @@ impl DaemonProcess {
         let (endpoint, namespace) = unique(tag);
         let child = Command::new(env!("CARGO_BIN_EXE_lunar-targetd"))
             .args(["--listen", &endpoint, "--namespace", &namespace, "--instance", "tdp"])
+            .arg("--record-dir")
+            .arg(std::env::temp_dir().join(format!("lt-rec-{namespace}")))
             .args(extra)
             .env("RUST_LOG", "info,zenoh=warn")
             .stdin(Stdio::null())

@@ -36,7 +36,10 @@ fn every_zenoh_json5_in_config_and_deploy_is_a_valid_zenoh_config() {
 
 #[test]
 fn config_lunar_targetd_toml_documents_exactly_the_built_in_defaults() {
-    let c = DaemonConfig::load(&repo("config/lunar-targetd.toml")).unwrap();
+    let mut c = DaemonConfig::load(&repo("config/lunar-targetd.toml")).unwrap();
+    // Relative paths are taken from the file's directory.
+    assert_eq!(c.record.dir, repo("config/recordings"));
+    c.record.dir = DaemonConfig::default().record.dir;
     assert_eq!(c, DaemonConfig::default());
     // The commented zenoh.json5 beside it is the built-in Zenoh default written out.
     let from_file = zenoh::Config::from_file(repo("config/zenoh.json5")).unwrap();
@@ -86,6 +89,8 @@ async fn the_router_topology_of_deploy_carries_a_request_end_to_end() {
     assert_eq!(zenoh_config(&daemon_conf.zenoh).unwrap().get_json("mode").unwrap(), "\"client\"");
     daemon_conf.zenoh.connect = Some(vec![endpoint.clone()]);
     daemon_conf.namespace = Some(namespace.clone());
+    assert_eq!(daemon_conf.record.dir, Path::new("/var/lib/lunar-targetd"), "systemd's StateDirectory");
+    daemon_conf.record.dir = std::env::temp_dir().join(format!("lt-rec-{namespace}"));
     let (stop_tx, stop_rx) = oneshot::channel::<()>();
     let daemon = tokio::spawn(lunar_targetd_run(daemon_conf.clone(), stop_rx));
 

@@ -20,6 +20,7 @@ fn service(queue_capacity: usize) -> (Service, Arc<CollectingOutbox>) {
         config,
         Arc::new(ActiveClock::new(ClockMode::Sim)),
         outbox.clone(),
+        None,
     );
     shared.mark_running();
     outbox.take();

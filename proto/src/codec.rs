@@ -13,6 +13,9 @@ pub enum DecodeError {
     Malformed(String),
     /// A valid message followed by more bytes.
     TrailingBytes { trailing: usize },
+    /// Decodes, but not from the one encoding of its value (an overlong varint): each message
+    /// has exactly one byte string on the wire.
+    NonCanonical,
 }
 
 impl std::fmt::Display for DecodeError {
@@ -21,6 +24,7 @@ impl std::fmt::Display for DecodeError {
             DecodeError::TooLarge { bytes } => write!(f, "payload of {bytes} bytes exceeds {MAX_MESSAGE_BYTES}"),
             DecodeError::Malformed(m) => write!(f, "undecodable payload: {m}"),
             DecodeError::TrailingBytes { trailing } => write!(f, "{trailing} trailing bytes after the message"),
+            DecodeError::NonCanonical => write!(f, "non-canonical encoding (an overlong varint)"),
         }
     }
 }
@@ -46,7 +50,12 @@ pub fn encode<T: Serialize>(message: &T) -> Result<Vec<u8>, EncodeError> {
     Ok(bytes)
 }
 
-pub fn decode<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, DecodeError> {
+/// Decodes one message that fills `bytes` exactly, in its canonical encoding.
+///
+/// postcard itself accepts overlong varints (`0x81 0x00` for 1); found by the fuzzer
+/// (`proto/fuzz`). Re-encoding and comparing rejects them, so that a message and its bytes are
+/// one-to-one: what is recorded, hashed or compared in replay has no second spelling.
+pub fn decode<T: Serialize + DeserializeOwned>(bytes: &[u8]) -> Result<T, DecodeError> {
     if bytes.len() > MAX_MESSAGE_BYTES {
         return Err(DecodeError::TooLarge { bytes: bytes.len() });
     }
@@ -54,5 +63,8 @@ pub fn decode<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, DecodeError> {
     if !rest.is_empty() {
         return Err(DecodeError::TrailingBytes { trailing: rest.len() });
     }
-    Ok(value)
+    match postcard::to_stdvec(&value) {
+        Ok(again) if again == bytes => Ok(value),
+        _ => Err(DecodeError::NonCanonical),
+    }
 }

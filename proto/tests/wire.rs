@@ -194,6 +194,12 @@ fn decoder_rejects_undecodable_trailing_oversize_and_unknown_versions() {
     assert_eq!(decode::<TargetRequestMsg>(&trailing), Err(DecodeError::TrailingBytes { trailing: 2 }));
     let big = vec![0u8; MAX_MESSAGE_BYTES + 1];
     assert_eq!(decode::<TargetRequestMsg>(&big), Err(DecodeError::TooLarge { bytes: MAX_MESSAGE_BYTES + 1 }));
+    // An overlong varint (found by the fuzzer): header.sequence = 7 spelled 87 00.
+    let TargetRequestMsg::V1(r) = tli_request();
+    let mut overlong = bytes.clone();
+    assert_eq!(overlong[2], r.header.sequence as u8);
+    overlong.splice(2..3, [0x87, 0x00]);
+    assert_eq!(decode::<TargetRequestMsg>(&overlong), Err(DecodeError::NonCanonical));
     let mut v2 = bytes;
     v2[0] = 1; // a version this build does not know
     assert!(matches!(decode::<TargetRequestMsg>(&v2), Err(DecodeError::Malformed(_))));

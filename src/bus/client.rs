@@ -39,7 +39,7 @@ fn timeout_error(what: &str, t: Duration) -> BusError {
     BusError::Timeout { what: what.into(), seconds: t.as_secs_f64() }
 }
 
-fn decode_sample<T: serde::de::DeserializeOwned>(s: &Sample, what: &str) -> Result<T, BusError> {
+fn decode_sample<T: serde::Serialize + serde::de::DeserializeOwned>(s: &Sample, what: &str) -> Result<T, BusError> {
     proto::decode::<T>(&s.payload().to_bytes())
         .map_err(|e| BusError::Zenoh(format!("undecodable {what} on {}: {e}", s.key_expr())))
 }

@@ -14,6 +14,7 @@ use std::time::Duration;
 use super::BusError;
 use super::publisher::ZenohOutbox;
 use super::zconfig::zenoh_config;
+use crate::record::{Recorder, RecorderOptions, SessionInfo};
 use crate::service::engine::Engine;
 use crate::service::intake::Shared;
 use crate::service::shutdown::{ShutdownReport, drain_or_cancel};
@@ -37,7 +38,26 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> Re
     let drain_timeout = Duration::from_millis(config.drain_timeout_ms);
     let close_timeout = Duration::from_millis(config.close_timeout_ms);
     let hk_period = Duration::from_millis(config.housekeeping_period_ms);
-    let shared = Shared::new(config, clock, outbox.clone());
+    let recorder = if config.record.enabled {
+        let options = RecorderOptions {
+            dir: config.record.dir.clone(),
+            flush_interval: Duration::from_millis(config.record.flush_interval_ms),
+            channel_capacity: config.record.channel_capacity,
+            chunk_size_bytes: config.record.chunk_size_bytes,
+        };
+        let info = SessionInfo {
+            session_id: format!("{}-{}", config.instance, std::process::id()),
+            clock_mode: format!("{:?}", config.clock).to_lowercase(),
+            config_toml: config.to_toml(),
+            started_unix_ns: crate::service::clock::wall_now_ns(),
+        };
+        let r = Recorder::start(&options, &info).map_err(|e| BusError::Setup(format!("recorder: {e}")))?;
+        tracing::info!(path = %r.part_path().display(), "recording");
+        Some(r)
+    } else {
+        None
+    };
+    let shared = Shared::new(config, clock, outbox.clone(), recorder.clone());
     let keys = shared.keys.clone();
 
     let workers = WorkerPool::start(shared.clone(), engine).map_err(|e| BusError::Setup(e.to_string()))?;
@@ -129,6 +149,13 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> Re
     {
         let outbox = outbox.clone();
         let _ = tokio::task::spawn_blocking(move || outbox.flush_and_stop()).await;
+    }
+    if let Some(r) = recorder {
+        match tokio::task::spawn_blocking(move || r.finish()).await {
+            Ok(Ok(path)) => tracing::info!(path = %path.display(), "recording finished"),
+            Ok(Err(e)) => tracing::error!("finishing the recording: {e}"),
+            Err(e) => tracing::error!("finishing the recording: {e}"),
+        }
     }
     match tokio::time::timeout(close_timeout, session.close()).await {
         Ok(Ok(())) => {}

@@ -41,6 +41,33 @@ pub struct DaemonConfig {
     pub log_format: LogFormat,
     pub zenoh: ZenohSection,
     pub engine: EngineSection,
+    pub record: RecordSection,
+}
+
+/// Session recording (MCAP): one file per daemon session.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RecordSection {
+    pub enabled: bool,
+    /// Where `<UTC stamp>_<session>.mcap` files go (relative to the TOML file's directory).
+    pub dir: PathBuf,
+    /// A chunk is closed and flushed to disk this often: what a crash can lose at most.
+    pub flush_interval_ms: u64,
+    /// Records waiting for the writer thread; beyond this they are dropped and counted.
+    pub channel_capacity: usize,
+    pub chunk_size_bytes: u64,
+}
+
+impl Default for RecordSection {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            dir: PathBuf::from("recordings"),
+            flush_interval_ms: 1000,
+            channel_capacity: 65_536,
+            chunk_size_bytes: 1 << 20,
+        }
+    }
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -93,6 +120,7 @@ impl Default for DaemonConfig {
             log_format: LogFormat::Text,
             zenoh: ZenohSection::default(),
             engine: EngineSection::default(),
+            record: RecordSection::default(),
         }
     }
 }
@@ -128,6 +156,9 @@ impl DaemonConfig {
         rebase(&mut config.engine.spk);
         rebase(&mut config.engine.pck);
         rebase(&mut config.engine.frame_kernel);
+        if config.record.dir.is_relative() {
+            config.record.dir = base.join(&config.record.dir);
+        }
         Ok(config)
     }
 
@@ -164,6 +195,9 @@ impl DaemonConfig {
             && !matches!(mode.as_str(), "peer" | "client")
         {
             return invalid("zenoh.mode", format!("{:?} is not peer or client", self.zenoh.mode));
+        }
+        if self.record.flush_interval_ms == 0 || self.record.channel_capacity == 0 {
+            return invalid("record", "flush_interval_ms and channel_capacity must be at least 1".into());
         }
         if self.engine.max_iterations == 0 {
             return invalid("engine.max_iterations", "must be at least 1".into());

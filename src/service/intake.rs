@@ -18,6 +18,7 @@ use super::clock::{ActiveClock, ClockMode};
 use super::config::DaemonConfig;
 use super::outbox::{Delivery, Outbox, Output};
 use super::queue::JobQueue;
+use crate::record::{OBSERVATION_TOPIC, Observation, Recorder};
 
 /// Which subscription an input came from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -101,6 +102,37 @@ pub struct Job {
     pub cancel: Arc<CancelFlag>,
     /// Active-clock reading when the request arrived: the stamp of every output it causes.
     pub stamp_ns: i64,
+    pub mode: JobMode,
+}
+
+/// Live jobs watch the clock and their cancel flag; replayed jobs are canceled where the
+/// recording says they were, and never read the clock.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum JobMode {
+    Live,
+    /// `canceled`: (reason, telemetry messages published before the solver stopped).
+    Replay {
+        started: bool,
+        canceled: Option<(CancelReason, u32)>,
+    },
+}
+
+/// How a job ended, as the recording keeps it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct JobEnding {
+    pub started: bool,
+    pub canceled: Option<(u8, u32)>,
+}
+
+impl CancelReason {
+    pub fn from_code(code: u8) -> Self {
+        match code {
+            1 => CancelReason::Requested,
+            2 => CancelReason::Deadline,
+            3 => CancelReason::Shutdown,
+            _ => CancelReason::None,
+        }
+    }
 }
 
 #[derive(Debug)]
@@ -130,7 +162,13 @@ pub struct Shared {
     pub config: DaemonConfig,
     pub keys: Keys,
     pub clock: Arc<ActiveClock>,
-    pub outbox: Arc<dyn Outbox>,
+    outbox: Arc<dyn Outbox>,
+    /// The session recording, if any: every input, output and observation goes through here.
+    recorder: Option<Arc<Recorder>>,
+    /// Held by intake for a whole input and by a worker while it marks a job finished: the
+    /// recorded order of inputs and job completions is the order intake saw them in.
+    order: Mutex<()>,
+    reported_drops: AtomicU64,
     pub queue: JobQueue<Job>,
     pub stats: ServiceStats,
     jobs: Mutex<JobTable>,
@@ -142,13 +180,21 @@ pub struct Shared {
 }
 
 impl Shared {
-    pub fn new(config: DaemonConfig, clock: Arc<ActiveClock>, outbox: Arc<dyn Outbox>) -> Arc<Self> {
+    pub fn new(
+        config: DaemonConfig,
+        clock: Arc<ActiveClock>,
+        outbox: Arc<dyn Outbox>,
+        recorder: Option<Arc<Recorder>>,
+    ) -> Arc<Self> {
         Arc::new(Self {
             keys: config.keys(),
             queue: JobQueue::new(config.queue_capacity),
             config,
             clock,
             outbox,
+            recorder,
+            order: Mutex::new(()),
+            reported_drops: AtomicU64::new(0),
             stats: ServiceStats::default(),
             jobs: Mutex::new(JobTable::default()),
             lifecycle: AtomicU8::new(LifecycleCode::Starting as u8),
@@ -157,6 +203,33 @@ impl Shared {
             idle: Condvar::new(),
             idle_lock: Mutex::new(()),
         })
+    }
+
+    fn order(&self) -> std::sync::MutexGuard<'_, ()> {
+        self.order.lock().unwrap_or_else(|p| p.into_inner())
+    }
+
+    pub fn recorder(&self) -> Option<&Arc<Recorder>> {
+        self.recorder.as_ref()
+    }
+
+    /// Records (if recording) and publishes one output.
+    pub fn emit(&self, output: Output) {
+        if let Some(r) = &self.recorder {
+            r.record(&output.key, self.clock.now_ns(), &output.payload);
+        }
+        self.outbox.publish(output);
+    }
+
+    fn observe(&self, observation: &Observation, clock_ns: Option<i64>) {
+        if let Some(r) = &self.recorder {
+            match postcard::to_stdvec(observation) {
+                Ok(bytes) => {
+                    r.record(OBSERVATION_TOPIC, clock_ns, &bytes);
+                }
+                Err(e) => tracing::error!("cannot encode an observation: {e}"),
+            }
+        }
     }
 
     fn jobs(&self) -> std::sync::MutexGuard<'_, JobTable> {
@@ -228,11 +301,20 @@ impl Shared {
             jobs_active: u32::try_from(load(&self.stats.jobs_active)).unwrap_or(u32::MAX),
             jobs_done: load(&self.stats.jobs_done),
             jobs_failed: load(&self.stats.jobs_failed),
-            recorder_drops: load(&self.stats.recorder_drops),
+            recorder_drops: self.recorder.as_ref().map_or(0, |r| r.dropped()),
         }
     }
 
+    /// Housekeeping, and an event when the recorder has dropped records since the last one.
     pub fn publish_housekeeping(&self) {
+        if let Some(r) = &self.recorder {
+            let dropped = r.dropped();
+            let before = self.reported_drops.swap(dropped, Ordering::AcqRel);
+            if dropped > before {
+                let message = format!("the recorder dropped {} records ({dropped} in this session)", dropped - before);
+                self.event(proto::Severity::Warning, "RECORDER_DROPS", message);
+            }
+        }
         let hk = proto::HousekeepingMsg::V1(self.housekeeping());
         self.publish_encoded(self.keys.housekeeping(&self.config.instance), &hk, Delivery::Droppable);
     }
@@ -243,7 +325,7 @@ impl Shared {
         match proto::encode(msg) {
             Ok(payload) => {
                 let out = Output { key, payload, delivery };
-                self.outbox.publish(out.clone());
+                self.emit(out.clone());
                 Some(out)
             }
             Err(e) => {
@@ -254,7 +336,21 @@ impl Shared {
     }
 
     /// Worker side: a job has reached its final state; `published` are its result and burns.
-    pub fn finish_job(&self, request_id: &str, published: Vec<Output>) {
+    pub fn finish_job(&self, request_id: &str, published: Vec<Output>, ending: JobEnding) {
+        let _order = self.order();
+        self.finish_job_ordered(request_id, published, ending);
+    }
+
+    /// `finish_job` for a caller that already holds the order lock (intake).
+    fn finish_job_ordered(&self, request_id: &str, published: Vec<Output>, ending: JobEnding) {
+        self.observe(
+            &Observation::JobFinished {
+                request_id: request_id.to_string(),
+                started: ending.started,
+                canceled: ending.canceled,
+            },
+            self.clock.now_ns(),
+        );
         let mut t = self.jobs();
         if let Some(e) = t.entries.get_mut(request_id) {
             e.finished = Some(published);
@@ -347,6 +443,14 @@ fn code_name(status: proto::AckStatus) -> &'static str {
     }
 }
 
+/// What an input met at intake besides its bytes (recorded, so replay can give it back).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct IntakeContext {
+    pub clock_ns: Option<i64>,
+    pub queue_len: u32,
+    pub lifecycle: proto::Lifecycle,
+}
+
 /// Intake's own state: lives on the intake thread only.
 pub struct Service {
     shared: Arc<Shared>,
@@ -362,11 +466,44 @@ impl Service {
         &self.shared
     }
 
-    /// Handles one input completely (decode, validate, answer, enqueue).
+    /// Handles one input completely (decode, validate, answer, enqueue), recording it with
+    /// what it met at intake.
     pub fn handle(&mut self, input: &Input) {
-        let now = self.shared.now_or_zero();
+        let shared = self.shared.clone();
+        let _order = shared.order();
+        let clock_ns = shared.clock.now_ns();
+        let context = IntakeContext {
+            clock_ns,
+            queue_len: u32::try_from(shared.queue.len()).unwrap_or(u32::MAX),
+            lifecycle: shared.lifecycle(),
+        };
+        if let Some(r) = &shared.recorder {
+            let input_sequence = r.record(&input.key, clock_ns, &input.payload);
+            shared.observe(
+                &Observation::Intake {
+                    input_sequence,
+                    clock_ns,
+                    queue_len: context.queue_len,
+                    lifecycle: context.lifecycle.into(),
+                },
+                clock_ns,
+            );
+        }
+        self.dispatch(input, &context);
+    }
+
+    /// Replay: handles a recorded input with the clock, queue length and lifecycle it met.
+    pub fn handle_observed(&mut self, input: &Input, context: &IntakeContext) {
+        if let Some(t) = context.clock_ns {
+            self.shared.clock.set_ns(t);
+        }
+        self.dispatch(input, context);
+    }
+
+    fn dispatch(&mut self, input: &Input, context: &IntakeContext) {
+        let now = context.clock_ns.unwrap_or(0);
         match input.channel {
-            InputChannel::Request => self.on_request(&input.payload, now),
+            InputChannel::Request => self.on_request(&input.payload, now, context),
             InputChannel::Cancel => self.on_cancel(&input.payload, now),
             InputChannel::NavState => self.on_nav_state(&input.key, &input.payload),
             InputChannel::Clock => self.on_clock(&input.payload),
@@ -412,7 +549,7 @@ impl Service {
         }
     }
 
-    fn on_request(&mut self, payload: &[u8], now: i64) {
+    fn on_request(&mut self, payload: &[u8], now: i64, context: &IntakeContext) {
         let request = match proto::decode::<proto::TargetRequestMsg>(payload) {
             Ok(proto::TargetRequestMsg::V1(r)) => r,
             Err(e) => {
@@ -443,12 +580,12 @@ impl Service {
         if self.answer_duplicate(rid, now) {
             return;
         }
-        if self.shared.lifecycle() != proto::Lifecycle::Running {
+        if context.lifecycle != proto::Lifecycle::Running {
             self.reject_request(Some(rid), proto::AckStatus::Busy, None, "the daemon is shutting down".into(), now);
             return;
         }
         if let Some(deadline) = request.deadline_ns
-            && self.shared.clock.passed(deadline)
+            && context.clock_ns.is_some_and(|t| t >= deadline)
         {
             let message = format!("deadline {deadline} ns has passed (active clock reads {now} ns)");
             self.reject_request(Some(rid), proto::AckStatus::ExecutionError, Some("deadline_ns".into()), message, now);
@@ -477,7 +614,7 @@ impl Service {
         } else {
             None
         };
-        if self.shared.queue.is_full() {
+        if context.queue_len as usize >= self.shared.queue.capacity() {
             let message = format!("the job queue is full ({} waiting)", self.shared.queue.capacity());
             self.reject_request(Some(rid), proto::AckStatus::Busy, None, message, now);
             return;
@@ -487,11 +624,17 @@ impl Service {
         self.shared.jobs().entries.insert(rid.to_string(), JobEntry { cancel: cancel.clone(), finished: None });
         self.shared.stats.commands_accepted.fetch_add(1, Ordering::AcqRel);
         self.ack(rid, proto::AckStatus::Accepted, None, "accepted".into(), now);
-        let job = Job { request, nav, cancel, stamp_ns: now };
+        let job = Job { request, nav, cancel, stamp_ns: now, mode: JobMode::Live };
         if let Err(job) = self.shared.queue.try_push(job) {
-            // Only intake pushes and it checked for room; the queue can only be closed here.
+            // Only intake pushes and it checked for room: the queue was closed by a shutdown
+            // that overtook this input. The job still gets its final result.
             job.cancel.raise(CancelReason::Shutdown);
-            super::workers::finish_unrun(&self.shared, &job);
+            let published = super::workers::publish_unrun(&self.shared, &job);
+            self.shared.finish_job_ordered(
+                &job.request.request_id,
+                published,
+                JobEnding { started: false, canceled: Some((CancelReason::Shutdown as u8, 0)) },
+            );
         }
     }
 
@@ -511,7 +654,7 @@ impl Service {
         };
         self.reject_request(Some(rid), proto::AckStatus::Duplicate, Some("request_id".into()), message.into(), now);
         for out in stored.into_iter().flatten() {
-            self.shared.outbox.publish(out);
+            self.shared.emit(out);
         }
         true
     }

@@ -71,6 +71,11 @@ impl<T> JobQueue<T> {
         }
     }
 
+    /// The next job if one is waiting (replay drains the queue itself).
+    pub fn try_pop(&self) -> Option<T> {
+        self.lock().items.pop_front()
+    }
+
     /// No more pushes; workers finish what is queued, then `pop` returns `None`.
     pub fn close(&self) {
         self.lock().closed = true;

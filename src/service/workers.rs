@@ -10,7 +10,7 @@ use std::thread::JoinHandle;
 use lunar_proto as proto;
 
 use super::engine::{Engine, JobError};
-use super::intake::{CancelReason, Job, Shared};
+use super::intake::{CancelReason, Job, JobEnding, JobMode, Shared};
 use super::outbox::{Delivery, Output};
 use crate::solve::{IterationReport, Termination};
 use crate::target::tli::TliSolution;
@@ -53,14 +53,30 @@ fn worker_loop(shared: &Shared, engine: &Engine) {
 
 /// Runs one job to its final state and publishes what it produced.
 pub fn run_job(shared: &Shared, engine: &Engine, job: &Job) {
-    if job.cancel.is_raised() {
-        return finish_unrun(shared, job);
-    }
-    if let Some(deadline) = job.request.deadline_ns
-        && shared.clock.passed(deadline)
-    {
-        job.cancel.raise(CancelReason::Deadline);
-        return finish_unrun(shared, job);
+    let never_started = match job.mode {
+        JobMode::Live => {
+            if !job.cancel.is_raised()
+                && let Some(deadline) = job.request.deadline_ns
+                && shared.clock.passed(deadline)
+            {
+                job.cancel.raise(CancelReason::Deadline);
+            }
+            job.cancel.is_raised()
+        }
+        JobMode::Replay { started: false, canceled } => {
+            job.cancel.raise(canceled.map_or(CancelReason::Requested, |c| c.0));
+            true
+        }
+        JobMode::Replay { started: true, canceled: Some((reason, 0)) } => {
+            job.cancel.raise(reason);
+            false
+        }
+        JobMode::Replay { .. } => false,
+    };
+    if never_started {
+        let published = publish_unrun(shared, job);
+        let canceled = Some((job.cancel.reason() as u8, 0));
+        return shared.finish_job(&job.request.request_id, published, JobEnding { started: false, canceled });
     }
     let rid = &job.request.request_id;
     let feedback_key = shared.keys.feedback(rid);
@@ -79,15 +95,25 @@ pub fn run_job(shared: &Shared, engine: &Engine, job: &Job) {
             function_evaluations: saturate(it.function_evaluations),
             jacobian_evaluations: saturate(it.jacobian_evaluations),
         });
-        sequence += 1;
         shared.publish_encoded(feedback_key.clone(), &msg, Delivery::Droppable);
-        if let Some(deadline) = job.request.deadline_ns
-            && shared.clock.passed(deadline)
-        {
-            job.cancel.raise(CancelReason::Deadline);
+        let published = sequence;
+        sequence += 1;
+        match job.mode {
+            JobMode::Live => {
+                if let Some(deadline) = job.request.deadline_ns
+                    && shared.clock.passed(deadline)
+                {
+                    job.cancel.raise(CancelReason::Deadline);
+                }
+            }
+            JobMode::Replay { canceled: Some((reason, after)), .. } if u64::from(after) == published => {
+                job.cancel.raise(reason);
+            }
+            JobMode::Replay { .. } => {}
         }
     };
     let outcome = engine.solve(&job.request, job.nav.as_ref(), &job.cancel.flag, &mut report);
+    let telemetry_published = saturate((sequence - 1) as usize);
     let (state, message, solution) = match outcome {
         Ok(sol) if sol.converged => (proto::GoalState::Succeeded, "converged".to_string(), Some(sol)),
         Ok(sol) if sol.termination == Termination::Canceled => {
@@ -108,7 +134,9 @@ pub fn run_job(shared: &Shared, engine: &Engine, job: &Job) {
         }
         Err(JobError::Execution(m)) => (proto::GoalState::Aborted, format!("EXECUTION_ERROR: {m}"), None),
     };
-    publish_final(shared, job, sequence, state, message, solution.as_ref());
+    let published = publish_final(shared, job, sequence, state, message, solution.as_ref());
+    let canceled = job.cancel.is_raised().then(|| (job.cancel.reason() as u8, telemetry_published));
+    shared.finish_job(rid, published, JobEnding { started: true, canceled });
 }
 
 fn canceled_state(reason: CancelReason, iteration: usize) -> (proto::GoalState, String) {
@@ -127,8 +155,8 @@ fn canceled_state(reason: CancelReason, iteration: usize) -> (proto::GoalState, 
 }
 
 /// Final answer of a job that never reached the engine (canceled or expired while queued, or
-/// caught by shutdown).
-pub fn finish_unrun(shared: &Shared, job: &Job) {
+/// caught by shutdown); the caller marks it finished.
+pub fn publish_unrun(shared: &Shared, job: &Job) -> Vec<Output> {
     let (state, message) = match job.cancel.reason() {
         CancelReason::Deadline => {
             (proto::GoalState::Aborted, "EXECUTION_ERROR: deadline passed while the request was queued".to_string())
@@ -138,7 +166,7 @@ pub fn finish_unrun(shared: &Shared, job: &Job) {
             (proto::GoalState::Canceled, "canceled on request before it started".to_string())
         }
     };
-    publish_final(shared, job, 1, state, message, None);
+    publish_final(shared, job, 1, state, message, None)
 }
 
 fn publish_final(
@@ -148,7 +176,7 @@ fn publish_final(
     state: proto::GoalState,
     message: String,
     solution: Option<&TliSolution>,
-) {
+) -> Vec<Output> {
     let rid = &job.request.request_id;
     let succeeded = state == proto::GoalState::Succeeded;
     let result = proto::TargetingResultMsg::V1(proto::TargetingResult {
@@ -183,7 +211,7 @@ fn publish_final(
         shared.stats.jobs_failed.fetch_add(1, Ordering::AcqRel);
     }
     shared.stats.jobs_done.fetch_add(1, Ordering::AcqRel);
-    shared.finish_job(rid, published);
+    published
 }
 
 fn saturate(n: usize) -> u32 {

@@ -39,6 +39,7 @@ impl TestDaemon {
     /// housekeeping) and waits for its liveliness token.
     pub async fn start(tag: &str, tweak: impl FnOnce(&mut DaemonConfig)) -> Self {
         let (endpoint, namespace) = unique(tag);
+        let namespace_for_dir = namespace.clone();
         let mut config = DaemonConfig::default();
         config.namespace = Some(namespace);
         config.instance = "td".into();
@@ -46,6 +47,7 @@ impl TestDaemon {
         config.housekeeping_period_ms = 100;
         config.drain_timeout_ms = 30_000;
         config.zenoh.listen = Some(vec![endpoint.clone()]);
+        config.record.dir = std::env::temp_dir().join(format!("lt-rec-{namespace_for_dir}"));
         tweak(&mut config);
         config.validate().expect("test config is valid");
         let (stop_tx, stop_rx) = oneshot::channel::<()>();

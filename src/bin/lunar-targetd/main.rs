@@ -11,6 +11,9 @@ use lunar_targeting::service::{ClockMode, DaemonConfig};
 #[derive(Parser)]
 #[command(name = "lunar-targetd", version, about = "Translunar targeting daemon on a Zenoh bus")]
 struct Cli {
+    /// Without a subcommand the daemon runs.
+    #[command(subcommand)]
+    command: Option<Tool>,
     /// TOML configuration (every field has a default; see config/lunar-targetd.toml).
     #[arg(long, short)]
     config: Option<PathBuf>,
@@ -34,12 +37,81 @@ struct Cli {
     drain_timeout_ms: Option<u64>,
     #[arg(long, value_parser = parse_clock)]
     clock: Option<ClockMode>,
+    /// Directory of the session recording (replaces `[record] dir`).
+    #[arg(long)]
+    record_dir: Option<PathBuf>,
+    /// Do not record this session.
+    #[arg(long)]
+    no_record: bool,
     /// JSON log lines instead of text.
     #[arg(long)]
     log_json: bool,
     /// Print the effective configuration as TOML and exit.
     #[arg(long)]
     print_config: bool,
+}
+
+#[derive(clap::Subcommand)]
+enum Tool {
+    /// Feed a recording's inputs through the service and engine (no Zenoh) and compare every
+    /// output byte; exit status 1 on any divergence.
+    Replay { file: PathBuf },
+    /// Rewrite the `.part` of a crashed session as a valid MCAP file, keeping every complete
+    /// message (default output: the name without `.part`).
+    Recover { part: PathBuf, out: Option<PathBuf> },
+    /// A session's requests, answers and burns as a table.
+    Summary { file: PathBuf },
+}
+
+fn run_tool(tool: Tool) -> Result<std::process::ExitCode> {
+    use lunar_targeting::record::{recover, replay, summary};
+    let read = |p: &PathBuf| -> Result<replay::Recording> {
+        let bytes = std::fs::read(p).with_context(|| format!("reading {}", p.display()))?;
+        Ok(replay::Recording::read(&bytes).with_context(|| format!("{} is not a readable recording", p.display()))?)
+    };
+    match tool {
+        Tool::Replay { file } => {
+            let report = replay::replay(&read(&file)?)?;
+            println!(
+                "replayed {}: {} inputs, {} jobs run, {} outputs compared, {} not compared (housekeeping, events), {} unfinished jobs",
+                file.display(),
+                report.inputs,
+                report.jobs_run,
+                report.outputs_compared,
+                report.outputs_not_compared,
+                report.unfinished_jobs
+            );
+            match &report.first_divergence {
+                None => {
+                    println!("no divergence");
+                    Ok(std::process::ExitCode::SUCCESS)
+                }
+                Some(d) => {
+                    println!("{} divergences; first: {d}", report.divergences);
+                    Ok(std::process::ExitCode::FAILURE)
+                }
+            }
+        }
+        Tool::Recover { part, out } => {
+            let out = out.unwrap_or_else(|| {
+                let s = part.to_string_lossy();
+                PathBuf::from(s.strip_suffix(".part").map_or_else(|| format!("{s}.recovered.mcap"), str::to_string))
+            });
+            let r = recover::recover(&part, &out)?;
+            println!(
+                "recovered {} messages on {} channels into {}{}",
+                r.messages,
+                r.channels,
+                out.display(),
+                r.stopped_at.map(|s| format!(" (the .part ends in a torn record: {s})")).unwrap_or_default()
+            );
+            Ok(std::process::ExitCode::SUCCESS)
+        }
+        Tool::Summary { file } => {
+            print!("{}", summary::summary(&read(&file)?));
+            Ok(std::process::ExitCode::SUCCESS)
+        }
+    }
 }
 
 fn parse_clock(s: &str) -> Result<ClockMode, String> {
@@ -79,6 +151,12 @@ fn effective_config(cli: &Cli) -> Result<DaemonConfig> {
     if let Some(clock) = cli.clock {
         c.clock = clock;
     }
+    if let Some(d) = &cli.record_dir {
+        c.record.dir = d.clone();
+    }
+    if cli.no_record {
+        c.record.enabled = false;
+    }
     if cli.log_json {
         c.log_format = LogFormat::Json;
     }
@@ -113,12 +191,15 @@ async fn termination_signal() {
     }
 }
 
-fn main() -> Result<()> {
-    let cli = Cli::parse();
+fn main() -> Result<std::process::ExitCode> {
+    let mut cli = Cli::parse();
+    if let Some(tool) = cli.command.take() {
+        return run_tool(tool);
+    }
     let config = effective_config(&cli)?;
     if cli.print_config {
         print!("{}", config.to_toml());
-        return Ok(());
+        return Ok(std::process::ExitCode::SUCCESS);
     }
     init_logging(config.log_format);
     let runtime = tokio::runtime::Builder::new_multi_thread()
@@ -133,5 +214,5 @@ fn main() -> Result<()> {
         elapsed_ms = report.elapsed.as_millis() as u64,
         "exit"
     );
-    Ok(())
+    Ok(std::process::ExitCode::SUCCESS)
 }

@@ -1,0 +1,117 @@
+//! Session recording to MCAP, and what reads it back: replay, recovery, summary.
+//!
+//! - [`channels`]: one MCAP channel per concrete key; schemas named by type path, described in
+//!   text a reader can use;
+//! - [`recorder`]: the writer thread behind a bounded channel (drops counted, never silent),
+//!   `.part` renamed on finish, periodic flush;
+//! - [`replay`]: recorded inputs through the same service logic without Zenoh, every output
+//!   byte compared;
+//! - [`recover`]: a crashed session's `.part` rewritten as a valid file;
+//! - [`summary`]: requests, results and burns as a table.
+//!
+//! What replay needs beyond the raw inputs is recorded too, as [`Observation`]s on their own
+//! channel: the active-clock reading, queue length and lifecycle each input met at intake, and
+//! when each job finished and whether (and after which telemetry message) it was canceled. With
+//! them, decisions that depend on timing (BUSY, DUPLICATE of a running job, a cancel or
+//! deadline mid-solve) replay exactly.
+
+pub mod channels;
+pub mod recorder;
+pub mod recover;
+pub mod replay;
+pub mod summary;
+
+use serde::{Deserialize, Serialize};
+
+pub use recorder::{Recorder, RecorderOptions, SessionInfo};
+
+/// Topic of the observation channel (not a Zenoh key).
+pub const OBSERVATION_TOPIC: &str = "_lunar-targetd/observations";
+/// Attachment holding the effective configuration.
+pub const CONFIG_ATTACHMENT: &str = "config.toml";
+/// Name of the metadata record.
+pub const METADATA_NAME: &str = "lunar-targetd";
+
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    #[error("{path}: {source}")]
+    Io { path: String, source: std::io::Error },
+    #[error("mcap: {0}")]
+    Mcap(String),
+    #[error("{0}")]
+    Invalid(String),
+}
+
+impl RecordError {
+    pub(crate) fn io(path: &std::path::Path, source: std::io::Error) -> Self {
+        RecordError::Io { path: path.display().to_string(), source }
+    }
+}
+
+impl From<mcap::McapError> for RecordError {
+    fn from(e: mcap::McapError) -> Self {
+        RecordError::Mcap(e.to_string())
+    }
+}
+
+/// Facts intake and the workers saw that are not in the input bytes.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum Observation {
+    /// What the input with MCAP sequence `input_sequence` met at intake.
+    Intake {
+        input_sequence: u64,
+        /// The active clock's reading (`None`: a sim clock before its first tick).
+        clock_ns: Option<i64>,
+        queue_len: u32,
+        lifecycle: proto_lifecycle::Code,
+    },
+    /// A job reached its final state.
+    JobFinished {
+        request_id: String,
+        /// Whether it reached a solver (false: canceled or expired while queued).
+        started: bool,
+        /// Raised cancel flag: reason code (1 request, 2 deadline, 3 shutdown) and how many
+        /// telemetry messages had been published when the solver stopped.
+        canceled: Option<(u8, u32)>,
+    },
+}
+
+/// The lifecycle as the observation stores it.
+pub mod proto_lifecycle {
+    use serde::{Deserialize, Serialize};
+
+    #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+    pub enum Code {
+        Starting,
+        Running,
+        Draining,
+        Stopped,
+    }
+
+    impl From<lunar_proto::Lifecycle> for Code {
+        fn from(l: lunar_proto::Lifecycle) -> Self {
+            match l {
+                lunar_proto::Lifecycle::Starting => Code::Starting,
+                lunar_proto::Lifecycle::Running => Code::Running,
+                lunar_proto::Lifecycle::Draining => Code::Draining,
+                lunar_proto::Lifecycle::Stopped => Code::Stopped,
+            }
+        }
+    }
+
+    impl From<Code> for lunar_proto::Lifecycle {
+        fn from(c: Code) -> Self {
+            match c {
+                Code::Starting => lunar_proto::Lifecycle::Starting,
+                Code::Running => lunar_proto::Lifecycle::Running,
+                Code::Draining => lunar_proto::Lifecycle::Draining,
+                Code::Stopped => lunar_proto::Lifecycle::Stopped,
+            }
+        }
+    }
+}
+
+/// FNV-1a, 64 bits: schema and config hashes in the metadata (identity, not security).
+pub fn fnv1a64(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ u64::from(*b)).wrapping_mul(0x0000_0100_0000_01b3))
+}

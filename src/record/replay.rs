@@ -1,0 +1,317 @@
+//! Offline replay: a recording's inputs, in recorded order, with the recorded clock and
+//! intake observations, through the same intake and worker code (no Zenoh, no threads), every
+//! request-answering output compared byte for byte with the recording.
+//!
+//! Compared: acks, telemetry, results and burns, grouped by (topic, request id) and in order
+//! within a group. Not compared: housekeeping and events, which follow the wall-clock timer and
+//! intake's event counter rather than the inputs (they are counted in the report).
+
+use std::collections::{BTreeMap, HashMap};
+use std::sync::Arc;
+
+use lunar_proto as proto;
+use serde_json::Value;
+
+use super::{CONFIG_ATTACHMENT, OBSERVATION_TOPIC, Observation, RecordError, channels};
+use crate::service::engine::Engine;
+use crate::service::intake::{CancelReason, IntakeContext, Job, JobMode, Shared};
+use crate::service::outbox::CollectingOutbox;
+use crate::service::{ActiveClock, DaemonConfig, Input, InputChannel, Service};
+
+/// One message as recorded.
+#[derive(Clone, Debug)]
+pub struct RecordedMessage {
+    pub topic: String,
+    pub sequence: u32,
+    pub log_time: u64,
+    pub data: Vec<u8>,
+}
+
+/// A session file, read back.
+pub struct Recording {
+    pub messages: Vec<RecordedMessage>,
+    pub metadata: BTreeMap<String, String>,
+    pub config_toml: Option<String>,
+}
+
+impl Recording {
+    pub fn read(bytes: &[u8]) -> Result<Self, RecordError> {
+        let mut messages = Vec::new();
+        for m in mcap::MessageStream::new(bytes)? {
+            let m = m?;
+            messages.push(RecordedMessage {
+                topic: m.channel.topic.clone(),
+                sequence: m.sequence,
+                log_time: m.log_time,
+                data: m.data.into_owned(),
+            });
+        }
+        messages.sort_by_key(|m| m.sequence);
+        let (mut metadata, mut config_toml) = (BTreeMap::new(), None);
+        for record in mcap::read::LinearReader::new(bytes)? {
+            match record? {
+                mcap::records::Record::Metadata(m) if m.name == super::METADATA_NAME => metadata = m.metadata,
+                mcap::records::Record::Attachment { header, data, .. } if header.name == CONFIG_ATTACHMENT => {
+                    config_toml = Some(String::from_utf8_lossy(&data).into_owned());
+                }
+                _ => {}
+            }
+        }
+        Ok(Self { messages, metadata, config_toml })
+    }
+}
+
+/// Where replay and recording first disagree.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Divergence {
+    pub topic: String,
+    pub request_id: String,
+    /// Position within the (topic, request id) group.
+    pub index: usize,
+    /// MCAP sequence of the recorded message (None: the recording has fewer).
+    pub recorded_sequence: Option<u32>,
+    /// The first differing field of the decoded messages (a JSON path), or why they differ.
+    pub field: String,
+    pub recorded: String,
+    pub replayed: String,
+}
+
+impl std::fmt::Display for Divergence {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let seq = self.recorded_sequence.map_or("-".into(), |s| s.to_string());
+        write!(
+            f,
+            "{} (request {}, message {} of its group, recorded sequence {seq}): {}: recorded {} / replayed {}",
+            self.topic, self.request_id, self.index, self.field, self.recorded, self.replayed
+        )
+    }
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct ReplayReport {
+    pub inputs: usize,
+    pub jobs_run: usize,
+    pub outputs_compared: usize,
+    pub outputs_not_compared: usize,
+    /// Requests whose job had not finished when the recording ends (a recovered crash).
+    pub unfinished_jobs: usize,
+    pub divergences: usize,
+    pub first_divergence: Option<Divergence>,
+}
+
+fn is_compared(topic: &str) -> bool {
+    let s = channels::schema_for_topic(topic);
+    s == channels::REQUEST_ACK || s == channels::TELEMETRY || s == channels::RESULT || s == channels::BURN
+}
+
+/// The request id an output answers (decoded), for grouping.
+fn request_id_of(topic: &str, data: &[u8]) -> String {
+    let s = channels::schema_for_topic(topic);
+    let rid = if s == channels::REQUEST_ACK {
+        proto::decode::<proto::RequestAckMsg>(data).ok().map(|proto::RequestAckMsg::V1(m)| m.request_id)
+    } else if s == channels::TELEMETRY {
+        proto::decode::<proto::ConvergenceTelemetryMsg>(data)
+            .ok()
+            .map(|proto::ConvergenceTelemetryMsg::V1(m)| m.request_id)
+    } else if s == channels::RESULT {
+        proto::decode::<proto::TargetingResultMsg>(data).ok().map(|proto::TargetingResultMsg::V1(m)| m.request_id)
+    } else if s == channels::BURN {
+        proto::decode::<proto::BurnCommandMsg>(data).ok().map(|proto::BurnCommandMsg::V1(m)| m.request_id)
+    } else {
+        None
+    };
+    rid.unwrap_or_else(|| "?".into())
+}
+
+/// A decoded output as JSON, for naming the field that differs.
+pub fn decode_to_json(topic: &str, data: &[u8]) -> Option<Value> {
+    let s = channels::schema_for_topic(topic);
+    macro_rules! j {
+        ($t:ty) => {
+            proto::decode::<$t>(data).ok().and_then(|m| serde_json::to_value(m).ok())
+        };
+    }
+    if s == channels::REQUEST_ACK {
+        j!(proto::RequestAckMsg)
+    } else if s == channels::TELEMETRY {
+        j!(proto::ConvergenceTelemetryMsg)
+    } else if s == channels::RESULT {
+        j!(proto::TargetingResultMsg)
+    } else if s == channels::BURN {
+        j!(proto::BurnCommandMsg)
+    } else if s == channels::TARGET_REQUEST {
+        j!(proto::TargetRequestMsg)
+    } else if s == channels::HOUSEKEEPING {
+        j!(proto::HousekeepingMsg)
+    } else if s == channels::EVENT {
+        j!(proto::EventMsg)
+    } else if s == channels::NAV_STATE {
+        j!(proto::NavStateMsg)
+    } else {
+        None
+    }
+}
+
+fn first_json_difference(a: &Value, b: &Value, path: &str) -> Option<(String, String, String)> {
+    match (a, b) {
+        (Value::Object(x), Value::Object(y)) => {
+            for (k, va) in x {
+                let p = if path.is_empty() { k.clone() } else { format!("{path}.{k}") };
+                match y.get(k) {
+                    Some(vb) => {
+                        if let Some(d) = first_json_difference(va, vb, &p) {
+                            return Some(d);
+                        }
+                    }
+                    None => return Some((p, va.to_string(), "(absent)".into())),
+                }
+            }
+            None
+        }
+        (Value::Array(x), Value::Array(y)) if x.len() == y.len() => {
+            x.iter().zip(y).enumerate().find_map(|(i, (va, vb))| first_json_difference(va, vb, &format!("{path}[{i}]")))
+        }
+        _ if a == b => None,
+        _ => Some((if path.is_empty() { "(message)".into() } else { path.to_string() }, a.to_string(), b.to_string())),
+    }
+}
+
+fn describe(topic: &str, recorded: &[u8], replayed: &[u8]) -> (String, String, String) {
+    match (decode_to_json(topic, recorded), decode_to_json(topic, replayed)) {
+        (Some(a), Some(b)) => first_json_difference(&a, &b, "").unwrap_or_else(|| {
+            ("(bytes)".into(), format!("{} bytes", recorded.len()), format!("{} bytes", replayed.len()))
+        }),
+        (None, _) => ("(undecodable recorded message)".into(), format!("{recorded:02x?}"), format!("{replayed:02x?}")),
+        (_, None) => ("(undecodable replayed message)".into(), format!("{recorded:02x?}"), format!("{replayed:02x?}")),
+    }
+}
+
+fn input_channel(keys: &lunar_proto::keys::Keys, topic: &str) -> Option<InputChannel> {
+    if topic == keys.request() {
+        Some(InputChannel::Request)
+    } else if topic == keys.cancel() {
+        Some(InputChannel::Cancel)
+    } else if topic == keys.clock() {
+        Some(InputChannel::Clock)
+    } else if channels::schema_for_topic(topic) == channels::NAV_STATE {
+        Some(InputChannel::NavState)
+    } else {
+        None
+    }
+}
+
+/// Replays a recording and compares. `engine` must be built like the recording daemon's.
+pub fn replay(recording: &Recording) -> Result<ReplayReport, RecordError> {
+    let config_toml = recording
+        .config_toml
+        .as_deref()
+        .ok_or_else(|| RecordError::Invalid(format!("no {CONFIG_ATTACHMENT} attachment")))?;
+    let config = DaemonConfig::from_toml(config_toml).map_err(|e| RecordError::Invalid(e.to_string()))?;
+    let ephemeris = Engine::load_ephemeris(&config.engine).map_err(RecordError::Invalid)?;
+    let engine = Engine::new(ephemeris, &config.engine);
+    let keys = config.keys();
+    let outbox = Arc::new(CollectingOutbox::default());
+    let clock = Arc::new(ActiveClock::pinned(config.clock));
+    let shared = Shared::new(config, clock, outbox.clone(), None);
+    let mut service = Service::new(shared.clone());
+
+    let by_sequence: HashMap<u64, &RecordedMessage> =
+        recording.messages.iter().map(|m| (u64::from(m.sequence), m)).collect();
+    let mut pending: HashMap<String, Job> = HashMap::new();
+    let (mut inputs, mut jobs_run) = (0usize, 0usize);
+    for m in recording.messages.iter().filter(|m| m.topic == OBSERVATION_TOPIC) {
+        let observation: Observation = postcard::from_bytes(&m.data)
+            .map_err(|e| RecordError::Invalid(format!("observation {}: {e}", m.sequence)))?;
+        match observation {
+            Observation::Intake { input_sequence, clock_ns, queue_len, lifecycle } => {
+                let Some(input) = by_sequence.get(&input_sequence) else {
+                    // A recovered file may end between an input and its observation's partner.
+                    continue;
+                };
+                let Some(channel) = input_channel(&keys, &input.topic) else {
+                    return Err(RecordError::Invalid(format!("input on unknown topic {}", input.topic)));
+                };
+                let context = IntakeContext { clock_ns, queue_len, lifecycle: lifecycle.into() };
+                service.handle_observed(
+                    &Input { channel, key: input.topic.clone(), payload: input.data.clone() },
+                    &context,
+                );
+                inputs += 1;
+                while let Some(job) = shared.queue.try_pop() {
+                    pending.insert(job.request.request_id.clone(), job);
+                }
+            }
+            Observation::JobFinished { request_id, started, canceled } => {
+                let Some(mut job) = pending.remove(&request_id) else {
+                    return Err(RecordError::Invalid(format!("job {request_id} finished but was never accepted")));
+                };
+                job.mode =
+                    JobMode::Replay { started, canceled: canceled.map(|(r, n)| (CancelReason::from_code(r), n)) };
+                crate::service::workers::run_job(&shared, &engine, &job);
+                jobs_run += 1;
+            }
+        }
+    }
+
+    // Compare per (topic, request id), in order.
+    type Groups = BTreeMap<(String, String), Vec<(Option<u32>, Vec<u8>)>>;
+    let mut recorded: Groups = BTreeMap::new();
+    let mut outputs_not_compared = 0usize;
+    let input_topics = |t: &str| input_channel(&keys, t).is_some() || t == OBSERVATION_TOPIC;
+    for m in recording.messages.iter().filter(|m| !input_topics(&m.topic)) {
+        if is_compared(&m.topic) {
+            let rid = request_id_of(&m.topic, &m.data);
+            recorded.entry((m.topic.clone(), rid)).or_default().push((Some(m.sequence), m.data.clone()));
+        } else {
+            outputs_not_compared += 1;
+        }
+    }
+    let mut replayed: Groups = BTreeMap::new();
+    for o in outbox.take().into_iter().filter(|o| is_compared(&o.key)) {
+        let rid = request_id_of(&o.key, &o.payload);
+        replayed.entry((o.key, rid)).or_default().push((None, o.payload));
+    }
+    let unfinished: std::collections::HashSet<&String> = pending.keys().collect();
+    let (mut compared, mut divergences, mut first) = (0usize, 0usize, None);
+    let all_keys: std::collections::BTreeSet<_> = recorded.keys().chain(replayed.keys()).cloned().collect();
+    for key in all_keys {
+        let empty = Vec::new();
+        let rec = recorded.get(&key).unwrap_or(&empty);
+        let rep = replayed.get(&key).unwrap_or(&empty);
+        // A job cut off by a crash: its telemetry is in the recording, its rerun is not.
+        let n = if unfinished.contains(&key.1) { rec.len().min(rep.len()) } else { rec.len().max(rep.len()) };
+        for i in 0..n {
+            compared += 1;
+            let (r, p) = (rec.get(i), rep.get(i));
+            let same = matches!((r, p), (Some(a), Some(b)) if a.1 == b.1);
+            if !same {
+                divergences += 1;
+                if first.is_none() {
+                    let (field, recorded_value, replayed_value) = match (r, p) {
+                        (Some(a), Some(b)) => describe(&key.0, &a.1, &b.1),
+                        (Some(_), None) => ("(message)".into(), "present".into(), "(not produced)".into()),
+                        _ => ("(message)".into(), "(absent)".into(), "produced".into()),
+                    };
+                    first = Some(Divergence {
+                        topic: key.0.clone(),
+                        request_id: key.1.clone(),
+                        index: i,
+                        recorded_sequence: r.and_then(|x| x.0),
+                        field,
+                        recorded: recorded_value,
+                        replayed: replayed_value,
+                    });
+                }
+            }
+        }
+    }
+    Ok(ReplayReport {
+        inputs,
+        jobs_run,
+        outputs_compared: compared,
+        outputs_not_compared,
+        unfinished_jobs: pending.len(),
+        divergences,
+        first_divergence: first,
+    })
+}
