@@ -90,9 +90,11 @@ fn summary(name: &str, mut v: Vec<f64>) {
 
 type Sub = zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>;
 
-async fn latency(engine: &Engine, nav: &proto::NavState, spec: &proto::TargetSpec) {
+async fn latency(engine: &Engine, nav: &proto::NavState, spec: &proto::TargetSpec, record: bool) -> f64 {
     let endpoint = free_loopback_endpoint();
     let mut config = DaemonConfig::default();
+    config.record.enabled = record;
+    config.record.dir = std::env::temp_dir().join(format!("lt-bench-latency-{}", std::process::id()));
     config.namespace = Some(format!("bench-{}", std::process::id()));
     config.zenoh.listen = Some(vec![endpoint.clone()]);
     config.workers = 1;
@@ -134,13 +136,20 @@ async fn latency(engine: &Engine, nav: &proto::NavState, spec: &proto::TargetSpe
             overhead.push(e - s);
         }
     }
-    println!("latency overhead over loopback TCP (mid-course from an on-target state, 1 worker):");
+    println!(
+        "latency over loopback TCP (mid-course from an on-target state, 1 worker, recording {}):",
+        if record { "on" } else { "off" }
+    );
+    let mut sorted = end_to_end.clone();
+    sorted.sort_by(f64::total_cmp);
+    let median = percentile(&sorted, 0.5);
     summary("request → burn", end_to_end);
     summary("engine solve (same request)", engine_only);
     summary("overhead (difference)", overhead);
     let _ = stop_tx.send(());
     let _ = tokio::time::timeout(STEP, daemon).await;
     let _ = client.session.close().await;
+    median
 }
 
 fn peak_rss_kib(pid: u32) -> Option<u64> {
@@ -244,6 +253,11 @@ fn main() {
     let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().expect("runtime");
     let engine = Engine::new(KernelSet::embedded_de421(), &EngineSection::default());
     let (nav, spec) = on_target_midcourse(&engine);
-    rt.block_on(latency(&engine, &nav, &spec));
+    let off = rt.block_on(latency(&engine, &nav, &spec, false));
+    let on = rt.block_on(latency(&engine, &nav, &spec, true));
+    println!(
+        "recording's effect on the median request → burn latency: {:+.1} % ({off:.3} → {on:.3} ms)",
+        (on / off - 1.0) * 100.0
+    );
     rt.block_on(burst(&nav, &spec));
 }

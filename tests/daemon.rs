@@ -356,3 +356,29 @@ async fn shutdown_while_jobs_run_gives_every_accepted_request_a_final_result() {
     assert!(finals.iter().all(|s| *s == proto::GoalState::Canceled), "{finals:?}");
     drop((client_session, keys));
 }
+
+// Sim time: deadlines are in the rig's clock, set by ClockTick, not the wall clock.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn in_sim_time_a_deadline_is_judged_by_the_latest_clock_tick() {
+    let d = TestDaemon::start("simclock", |c| c.clock = lunar_targeting::service::ClockMode::Sim).await;
+    let tick = |t: i64| {
+        proto::encode(&proto::ClockTickMsg::V1(proto::ClockTick { header: header(), sim_time_ns: t })).unwrap()
+    };
+    d.client.put_when_matched(&d.client.keys.clock(), tick(1_000), STEP).await.unwrap();
+    let mut late = nominal_tli("sim-late");
+    late.deadline_ns = Some(999);
+    let ex = send(&d, &late).await;
+    assert_eq!(ack_of(&ex).status, proto::AckStatus::ExecutionError);
+    assert_eq!(ack_of(&ex).header.stamp_ns, 1_000, "stamps are sim time");
+    // A deadline far in the sim future (the wall clock would call it past): accepted and solved.
+    let mut fine = nominal_tli("sim-fine");
+    fine.deadline_ns = Some(2_000);
+    let ex = send(&d, &fine).await;
+    assert!(ex.succeeded(), "{ex:?}");
+    // A tick that goes back in time is ignored: the clock never runs backwards.
+    d.client.put_when_matched(&d.client.keys.clock(), tick(10), STEP).await.unwrap();
+    let mut again = nominal_tli("sim-late-2");
+    again.deadline_ns = Some(500);
+    assert_eq!(ack_of(&send(&d, &again).await).status, proto::AckStatus::ExecutionError);
+    d.stop().await;
+}

@@ -271,3 +271,26 @@ async fn python_mcap_reads_a_recording_with_crc_validation() {
     assert!(py["config_toml"].as_str().unwrap().contains("[record]"));
     assert_eq!(py["sequences_unique"], true, "sequence is a global arrival counter");
 }
+
+// `play`: the recorded inputs drive a second, live daemon, which answers them the same way
+// (its stamps are its own clock's; the numbers are the engine's).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn play_republishes_a_recording_into_a_live_daemon_that_answers_the_same() {
+    let file = record_session("play-src", ClockMode::Wall).await;
+    let recording = Recording::read(&std::fs::read(&file).unwrap()).unwrap();
+    let recorded_burn = recording.messages.iter().find(|m| m.topic.ends_with("/guidance/burn/sc1")).unwrap();
+    let proto::BurnCommandMsg::V1(recorded_burn) = proto::decode(&recorded_burn.data).unwrap();
+
+    let live = TestDaemon::start("play-dst", |_| {}).await;
+    let follower = live.client.follow("rec-1", "sc1").await.unwrap();
+    let options =
+        lunar_targeting::bus::play::PlayOptions { keys: live.client.keys.clone(), speed: 20.0, clock_hz: 5.0 };
+    let report = lunar_targeting::bus::play::play(&recording, &live.client, &options).await.unwrap();
+    assert_eq!(report.inputs_published, 6, "{report:?}");
+    let ex = follower.collect(STEP, &mut |_| {}).await.unwrap();
+    assert_eq!(ex.ack.unwrap().status, proto::AckStatus::Accepted);
+    let burn = ex.burn.expect("burn");
+    assert_eq!(burn.dv_icrf_km_s, recorded_burn.dv_icrf_km_s);
+    live.housekeeping_until(|hk| hk.commands_rejected == 4 && hk.jobs_done == 1).await;
+    live.stop().await;
+}

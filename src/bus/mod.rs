@@ -4,13 +4,15 @@
 //! - [`publisher`]: the outbox thread that puts outputs on Zenoh in publication order;
 //! - [`daemon`]: subscribers → intake thread → workers → publisher; housekeeping; liveliness;
 //!   the shutdown sequence;
-//! - [`client`]: `lunar-target request` and `lunar-target nav`.
+//! - [`client`]: `lunar-target request` and `lunar-target nav`;
+//! - [`play`]: a recording's inputs republished onto Zenoh with their recorded timing.
 //!
 //! Everything here is plumbing. Decisions (what to accept, what to answer) are in
 //! [`crate::service`], which never sees a Zenoh type.
 
 pub mod client;
 pub mod daemon;
+pub mod play;
 pub mod publisher;
 pub mod zconfig;
 

@@ -61,6 +61,24 @@ enum Tool {
     Recover { part: PathBuf, out: Option<PathBuf> },
     /// A session's requests, answers and burns as a table.
     Summary { file: PathBuf },
+    /// Republish a recording's inputs onto Zenoh with their recorded spacing, and a ClockTick
+    /// stream on the recorded timeline, to drive a live daemon.
+    Play {
+        file: PathBuf,
+        #[arg(long, default_value = "tcp/127.0.0.1:7447")]
+        connect: Vec<String>,
+        #[arg(long, default_value = "lunar")]
+        root: String,
+        /// Namespace of the live daemon (the recording's own is replaced).
+        #[arg(long)]
+        namespace: Option<String>,
+        /// Playback speed (2 = twice as fast as recorded).
+        #[arg(long, default_value_t = 1.0)]
+        speed: f64,
+        /// ClockTick messages per second of playback (0: none).
+        #[arg(long, default_value_t = 10.0)]
+        clock_hz: f64,
+    },
 }
 
 fn run_tool(tool: Tool) -> Result<std::process::ExitCode> {
@@ -104,6 +122,26 @@ fn run_tool(tool: Tool) -> Result<std::process::ExitCode> {
                 r.channels,
                 out.display(),
                 r.stopped_at.map(|s| format!(" (the .part ends in a torn record: {s})")).unwrap_or_default()
+            );
+            Ok(std::process::ExitCode::SUCCESS)
+        }
+        Tool::Play { file, connect, root, namespace, speed, clock_hz } => {
+            let recording = read(&file)?;
+            let keys = lunar_proto::keys::Keys::new(&root, namespace.as_deref()).map_err(|e| anyhow::anyhow!("{e}"))?;
+            let runtime = tokio::runtime::Builder::new_multi_thread().worker_threads(1).enable_all().build()?;
+            let report = runtime.block_on(async {
+                let client = bus::client::Client::connect(&connect, keys.clone()).await?;
+                client.wait_for_daemon(None, std::time::Duration::from_secs(60)).await?;
+                let options = bus::play::PlayOptions { keys, speed, clock_hz };
+                let report = bus::play::play(&recording, &client, &options).await;
+                let _ = client.session.close().await;
+                report
+            })?;
+            println!(
+                "played {}: {} inputs, {} clock ticks",
+                file.display(),
+                report.inputs_published,
+                report.clock_ticks
             );
             Ok(std::process::ExitCode::SUCCESS)
         }
