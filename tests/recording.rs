@@ -294,3 +294,25 @@ async fn play_republishes_a_recording_into_a_live_daemon_that_answers_the_same()
     live.housekeeping_until(|hk| hk.commands_rejected == 4 && hk.jobs_done == 1).await;
     live.stop().await;
 }
+
+// Export to Foxglove's schemas: the file validates in the independent reader, carries the
+// well-known schemas, and the arc drawn is the one solved (it ends at the recorded perilune).
+#[test]
+fn export_writes_foxglove_schemas_and_the_drawn_arc_ends_at_the_recorded_perilune() {
+    let src = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/session-nominal.mcap");
+    let out = std::env::temp_dir().join(format!("lt-export-{}.mcap", std::process::id()));
+    let _ = std::fs::remove_file(&out);
+    let recording = Recording::read(&std::fs::read(src).unwrap()).unwrap();
+    let report = lunar_targeting::record::export::export(&recording, &out).unwrap();
+    assert_eq!(report.scene_updates, 2, "the Earth, and the one succeeded request");
+    assert_eq!(report.telemetry, 13);
+    assert!(report.logs >= 4, "{report:?}");
+    assert_eq!(report.arc_perilune_error_km.len(), 1);
+    assert!(report.arc_perilune_error_km[0] < 1.0, "{report:?}");
+    let py = python_read(&out);
+    assert_eq!(py["schemas"]["foxglove.SceneUpdate"], "protobuf");
+    assert_eq!(py["schemas"]["foxglove.Log"], "protobuf");
+    assert_eq!(py["schemas"]["lunar.ConvergenceTelemetry"], "jsonschema");
+    assert_eq!(py["topics"]["/targeting/telemetry"], 13);
+    let _ = std::fs::remove_file(&out);
+}

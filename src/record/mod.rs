@@ -7,7 +7,8 @@
 //! - [`replay`]: recorded inputs through the same service logic without Zenoh, every output
 //!   byte compared;
 //! - [`recover`]: a crashed session's `.part` rewritten as a valid file;
-//! - [`summary`]: requests, results and burns as a table.
+//! - [`summary`]: requests, results and burns as a table;
+//! - [`export`]: the session in Foxglove's well-known schemas (3D scene, plots, logs).
 //!
 //! What replay needs beyond the raw inputs is recorded too, as [`Observation`]s on their own
 //! channel: the active-clock reading, queue length and lifecycle each input met at intake, and
@@ -16,6 +17,7 @@
 //! deadline mid-solve) replay exactly.
 
 pub mod channels;
+pub mod export;
 pub mod recorder;
 pub mod recover;
 pub mod replay;

@@ -61,6 +61,9 @@ enum Tool {
     Recover { part: PathBuf, out: Option<PathBuf> },
     /// A session's requests, answers and burns as a table.
     Summary { file: PathBuf },
+    /// Rewrite a session with Foxglove's well-known schemas: a 3D scene of the Earth, the Moon,
+    /// each solved arc and its burn; plottable telemetry; events as logs.
+    Export { file: PathBuf, out: PathBuf },
     /// Republish a recording's inputs onto Zenoh with their recorded spacing, and a ClockTick
     /// stream on the recorded timeline, to drive a live daemon.
     Play {
@@ -142,6 +145,19 @@ fn run_tool(tool: Tool) -> Result<std::process::ExitCode> {
                 file.display(),
                 report.inputs_published,
                 report.clock_ticks
+            );
+            Ok(std::process::ExitCode::SUCCESS)
+        }
+        Tool::Export { file, out } => {
+            let r = lunar_targeting::record::export::export(&read(&file)?, &out)?;
+            println!(
+                "exported {} → {}: {} scene updates, {} telemetry messages, {} logs; arcs end within {:.3e} km of their recorded perilune radius",
+                file.display(),
+                out.display(),
+                r.scene_updates,
+                r.telemetry,
+                r.logs,
+                r.arc_perilune_error_km.iter().cloned().fold(0.0, f64::max)
             );
             Ok(std::process::ExitCode::SUCCESS)
         }
