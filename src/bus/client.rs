@@ -12,6 +12,9 @@ use zenoh::sample::Sample;
 use super::BusError;
 use super::zconfig::connect_only;
 
+/// How long an instant answer may take before the request is sent again (see `request`).
+const RESEND_AFTER: Duration = Duration::from_secs(2);
+
 pub struct Client {
     pub session: zenoh::Session,
     pub keys: Keys,
@@ -120,8 +123,23 @@ impl Client {
         let follower = self.follow(&request.request_id, &request.vehicle).await?;
         let bytes =
             proto::encode(&proto::TargetRequestMsg::V1(request.clone())).map_err(|e| BusError::Setup(e.to_string()))?;
-        self.put_when_matched(&self.keys.request(), bytes, within).await?;
-        follower.collect(within, progress).await
+        let deadline = Instant::now() + within;
+        self.put_when_matched(&self.keys.request(), bytes.clone(), within).await?;
+        // A subscription declared just before the request may not have reached the daemon when
+        // an instant answer (a rejection, or a DUPLICATE's stored result) is published. Requests
+        // are idempotent by id, so a stalled exchange is simply asked again.
+        let mut ex = Exchange::default();
+        for _ in 0..3 {
+            let left = deadline.saturating_duration_since(Instant::now());
+            let (got, stalled) = follower.collect_inner(left, progress, Some(RESEND_AFTER), ex).await?;
+            ex = got;
+            if !stalled {
+                return Ok(ex);
+            }
+            self.put_when_matched(&self.keys.request(), bytes.clone(), left).await?;
+        }
+        let left = deadline.saturating_duration_since(Instant::now());
+        Ok(follower.collect_inner(left, progress, None, ex).await?.0)
     }
 }
 
@@ -142,8 +160,19 @@ impl Follower {
         within: Duration,
         progress: &mut dyn FnMut(&proto::ConvergenceTelemetry),
     ) -> Result<Exchange, BusError> {
+        Ok(self.collect_inner(within, progress, None, Exchange::default()).await?.0)
+    }
+
+    /// As `collect`, continuing `ex`; with `stall`, returns `(ex, true)` when nothing has arrived
+    /// for that long while the ack is missing or is a DUPLICATE still waiting for its result.
+    async fn collect_inner(
+        &self,
+        within: Duration,
+        progress: &mut dyn FnMut(&proto::ConvergenceTelemetry),
+        stall: Option<Duration>,
+        mut ex: Exchange,
+    ) -> Result<(Exchange, bool), BusError> {
         let deadline = Instant::now() + within;
-        let mut ex = Exchange::default();
         loop {
             let done = match (&ex.ack, &ex.result) {
                 (Some(a), _) if !matches!(a.status, proto::AckStatus::Accepted | proto::AckStatus::Duplicate) => true,
@@ -157,7 +186,7 @@ impl Follower {
                     progress(&t);
                     ex.telemetry.push(t);
                 }
-                return Ok(ex);
+                return Ok((ex, false));
             }
             let what = if ex.ack.is_none() { "the ack" } else { "the result" };
             // Biased, in publication order: when several are already queued (a late reader),
@@ -171,7 +200,19 @@ impl Follower {
                     s = self.burn.recv_async() => Ok((3, s.map_err(BusError::zenoh)?)),
                 }
             };
-            let (which, sample) = timeout_at(deadline, step).await.map_err(|_| timeout_error(what, within))??;
+            let waiting_on_instant_answer = match &ex.ack {
+                None => true,
+                Some(a) => a.status == proto::AckStatus::Duplicate && ex.result.is_none(),
+            };
+            let step_deadline = match stall {
+                Some(s) if waiting_on_instant_answer => deadline.min(Instant::now() + s),
+                _ => deadline,
+            };
+            let (which, sample) = match timeout_at(step_deadline, step).await {
+                Ok(r) => r?,
+                Err(_) if step_deadline < deadline => return Ok((ex, true)),
+                Err(_) => return Err(timeout_error(what, within)),
+            };
             match which {
                 0 => {
                     let proto::RequestAckMsg::V1(a) = decode_sample(&sample, "ack")?;
