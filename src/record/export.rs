@@ -80,6 +80,7 @@ fn along(dir: V3<f64>) -> Quaternion {
     Quaternion { x: a.x, y: a.y, z: a.z, w: (angle / 2.0).cos() }
 }
 
+#[derive(Default)]
 struct Exchange {
     request: Option<proto::TargetRequest>,
     result: Option<proto::TargetingResult>,
@@ -116,11 +117,7 @@ pub fn export(recording: &Recording, out: &Path) -> Result<ExportReport, RecordE
         let s = channels::schema_for_topic(&m.topic);
         if s == channels::TARGET_REQUEST {
             if let Ok(proto::TargetRequestMsg::V1(r)) = proto::decode(&m.data) {
-                exchanges
-                    .entry(r.request_id.clone())
-                    .or_insert(Exchange { request: None, result: None, burn: None })
-                    .request
-                    .get_or_insert(r);
+                exchanges.entry(r.request_id.clone()).or_default().request.get_or_insert(r);
             }
         } else if s == channels::TELEMETRY {
             if let Ok(proto::ConvergenceTelemetryMsg::V1(t)) = proto::decode(&m.data) {
@@ -135,19 +132,11 @@ pub fn export(recording: &Recording, out: &Path) -> Result<ExportReport, RecordE
             }
         } else if s == channels::RESULT {
             if let Ok(proto::TargetingResultMsg::V1(r)) = proto::decode(&m.data) {
-                exchanges
-                    .entry(r.request_id.clone())
-                    .or_insert(Exchange { request: None, result: None, burn: None })
-                    .result
-                    .get_or_insert(r);
+                exchanges.entry(r.request_id.clone()).or_default().result.get_or_insert(r);
             }
         } else if s == channels::BURN {
             if let Ok(proto::BurnCommandMsg::V1(b)) = proto::decode(&m.data) {
-                exchanges
-                    .entry(b.request_id.clone())
-                    .or_insert(Exchange { request: None, result: None, burn: None })
-                    .burn
-                    .get_or_insert((m.log_time, b));
+                exchanges.entry(b.request_id.clone()).or_default().burn.get_or_insert((m.log_time, b));
             }
         } else if s == channels::EVENT {
             if let Ok(proto::EventMsg::V1(e)) = proto::decode(&m.data) {

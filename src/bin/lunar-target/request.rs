@@ -10,6 +10,8 @@ use lunar_proto::{self as proto, keys::Keys};
 use lunar_targeting::bus::client::{Client, Exchange};
 
 use crate::common::{parse_epoch, parse_vec3};
+use crate::tli::{BranchArg, Model};
+use lunar_targeting::solve::CorrectorMethod;
 
 #[derive(Args, Clone)]
 pub struct BusArgs {
@@ -47,26 +49,6 @@ pub enum Kind {
     Midcourse,
 }
 
-#[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
-pub enum ModelArg {
-    PointMass,
-    J2j4,
-}
-
-#[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
-pub enum CorrectorArg {
-    Broyden,
-    GaussNewton,
-    LevenbergMarquardt,
-    Dogleg,
-}
-
-#[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
-pub enum BranchArg {
-    Front,
-    Back,
-}
-
 #[derive(Args)]
 pub struct RequestArgs {
     #[command(flatten)]
@@ -93,10 +75,10 @@ pub struct RequestArgs {
     lat_deg: Option<f64>,
     #[arg(long)]
     inc_deg: Option<f64>,
-    #[arg(long, value_enum, default_value_t = ModelArg::PointMass)]
-    model: ModelArg,
-    #[arg(long, value_enum, default_value_t = CorrectorArg::Dogleg)]
-    corrector: CorrectorArg,
+    #[arg(long, value_enum, default_value_t = Model::PointMass)]
+    model: Model,
+    #[arg(long, default_value = "dogleg")]
+    corrector: CorrectorMethod,
     #[arg(long, value_enum)]
     branch: Option<BranchArg>,
     /// Deadline, nanoseconds of the daemon's active clock.
@@ -125,14 +107,14 @@ impl RequestArgs {
         let targets =
             proto::PeriluneTargets { radius_km: self.rp_km, latitude_deg: self.lat_deg, inclination_deg: self.inc_deg };
         let model = match self.model {
-            ModelArg::PointMass => proto::GravityModel::PointMass,
-            ModelArg::J2j4 => proto::GravityModel::PointMassJ2J4,
+            Model::PointMass => proto::GravityModel::PointMass,
+            Model::J2j4 => proto::GravityModel::PointMassJ2J4,
         };
         let corrector = match self.corrector {
-            CorrectorArg::Broyden => proto::Corrector::Broyden,
-            CorrectorArg::GaussNewton => proto::Corrector::GaussNewton,
-            CorrectorArg::LevenbergMarquardt => proto::Corrector::LevenbergMarquardt,
-            CorrectorArg::Dogleg => proto::Corrector::Dogleg,
+            CorrectorMethod::Broyden => proto::Corrector::Broyden,
+            CorrectorMethod::GaussNewton => proto::Corrector::GaussNewton,
+            CorrectorMethod::LevenbergMarquardt => proto::Corrector::LevenbergMarquardt,
+            CorrectorMethod::Dogleg => proto::Corrector::Dogleg,
         };
         let branch = self.branch.map(|b| match b {
             BranchArg::Front => proto::FlybyBranch::FrontSide,
