@@ -240,19 +240,24 @@ def main() -> int:
     publisher.put(tli_request(rid, a.vehicle))
 
     out = {"ack": None, "telemetry": [], "result": None, "burn": None}
+
+    def complete() -> bool:
+        # Callbacks of different subscribers may run on different threads: the burn can be
+        # queued before the result it follows on the wire, so wait for both, in any order.
+        ack, result = out["ack"], out["result"]
+        if ack is not None and ack["status"] != "Accepted":
+            return True
+        return result is not None and (result["state"] != "Succeeded" or out["burn"] is not None)
+
     try:
-        while out["burn"] is None:
+        while not complete():
             kind, payload = inbox.get(timeout=a.timeout_s)
             if kind == "ack":
                 out["ack"] = decode_ack(payload)
-                if out["ack"]["status"] != "Accepted":
-                    break
             elif kind == "telemetry":
                 out["telemetry"].append(decode_telemetry(payload))
             elif kind == "result":
                 out["result"] = decode_result(payload)
-                if out["result"]["state"] != "Succeeded":
-                    break
             elif kind == "burn":
                 burn = decode_burn(payload)
                 if burn["request_id"] == rid:
@@ -264,6 +269,7 @@ def main() -> int:
         kind, payload = inbox.get_nowait()
         if kind == "telemetry":
             out["telemetry"].append(decode_telemetry(payload))
+    out["telemetry"].sort(key=lambda t: t["header"]["sequence"])
 
     listener.undeclare()
     for s in subs:
