@@ -12,8 +12,9 @@ use zenoh::sample::Sample;
 use super::BusError;
 use super::zconfig::connect_only;
 
-/// How long an instant answer may take before the request is sent again (see `request`).
-const RESEND_AFTER: Duration = Duration::from_secs(2);
+/// How long an instant answer may take before the request is sent again (see `request`):
+/// long enough that a loaded machine does not resend (a resend is a second, visible DUPLICATE).
+const RESEND_AFTER: Duration = Duration::from_secs(10);
 
 pub struct Client {
     pub session: zenoh::Session,

@@ -75,6 +75,7 @@ impl TestDaemon {
     pub async fn housekeeping_until(&self, pred: impl Fn(&proto::Housekeeping) -> bool) -> proto::Housekeeping {
         let key = self.config.keys().housekeeping(&self.config.instance);
         let sub = self.client.session.declare_subscriber(key).await.expect("hk subscriber");
+        let last = std::sync::Mutex::new(None);
         let wait = async {
             loop {
                 let s = sub.recv_async().await.expect("hk sample");
@@ -82,9 +83,13 @@ impl TestDaemon {
                 if pred(&hk) {
                     return hk;
                 }
+                *last.lock().unwrap() = Some(hk);
             }
         };
-        tokio::time::timeout(STEP, wait).await.expect("housekeeping in time")
+        match tokio::time::timeout(STEP, wait).await {
+            Ok(hk) => hk,
+            Err(_) => panic!("no housekeeping in time met the condition; last: {:?}", last.lock().unwrap()),
+        }
     }
 
     /// Subscribes to this daemon's events (before triggering them).
