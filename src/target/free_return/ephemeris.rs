@@ -1,1 +1,245 @@
-//! Placeholder
+//! Free returns in the DE421 Earth+Moon+Sun model (seed-001 §6.1.2–6.1.3; digest §5.1).
+//!
+//! The flyby is pinned at the free-return epoch (FRE) on the vertical plane span(r̂, n̂) of the
+//! rtn axes (Eqs. 2.31–2.34; 6.5): Moon-relative position (R_M + h)(±cos φ, 0, sin φ) in rtn
+//! components, velocity of Eq. (3.14) in those axes. The TLI segment is propagated backward and
+//! the EEI segment forward in the Earth-centred ICRF ("J2000") frame, and the 4 × 4 system of
+//! [`super::general`] is solved there.
+//!
+//! Choices the seed leaves open (digest §8):
+//! - A10: the FRE is read in TDB (2024-12-31 06:00 TDB = 788896800 s past J2000).
+//! - A11: altitudes use the Table 2.1 mean radii (Earth 6371.01 km, Moon 1737.4 km).
+//! - A16: the flyby velocity is the velocity seen in the rotating rtn axes (their angular
+//!   velocity from the ephemeris, exactly), so h, φ, θ and γ mean what they mean in the CRTBP and
+//!   the dilated CRTBP solution is directly the initial estimate. The pulsation of the axes
+//!   (ṙ_EM/r_EM·r_MP, a few mm/s at these radii) is not part of the parameterisation.
+//! - Flight-path angles at TLI and EEI use the Earth-centred inertial velocity.
+//! - The departure sense of Table 3.1 is taken about n̂, the Moon's orbit normal at the FRE.
+
+use super::flyby::{EntryTarget, FlybyGeometry, FreeReturn, FreeReturnModel, State6, stack};
+use super::general::{GeneralSteps, general_free_return, solve_general, unknowns};
+use super::{CrtbpModel, DAY_S, FreeReturnError, free_return_integrator};
+use crate::astro::constants::de421;
+use crate::astro::ephemeris::Ephemeris;
+use crate::astro::forces::{Dynamics, EphemerisGravity};
+use crate::astro::frames::{rtn_angular_velocity, rtn_to_icrf};
+use crate::astro::{EpochTdb, StateVector};
+use crate::propagate::IntegratorOptions;
+use crate::solve::CorrectorOptions;
+use nalgebra::{DVector, Matrix3, Vector3};
+use std::sync::Arc;
+
+/// Seed-001 §6.1.3: "6:00 AM, Dec. 31, 2024", read as TDB (digest A10).
+pub const DEFAULT_FREE_RETURN_EPOCH_TDB_S: f64 = 788_896_800.0;
+
+/// Half-width of the central difference that gives the Moon's acceleration (the seed
+/// finite-differences the ephemeris velocity too, §6.1.4).
+const MOON_ACCELERATION_STEP_S: f64 = 60.0;
+
+/// The ephemeris model with the flyby pinned at an epoch.
+#[derive(Clone)]
+pub struct EphemerisModel {
+    pub dynamics: EphemerisGravity,
+    pub integrator: IntegratorOptions,
+    pub earth_radius_km: f64,
+    pub moon_radius_km: f64,
+    pub free_return_epoch: EpochTdb,
+    /// Geocentric Moon at the FRE, ICRF.
+    pub moon: StateVector,
+    /// rtn → ICRF at the FRE.
+    pub rtn_to_icrf: Matrix3<f64>,
+    /// Angular velocity of the rtn axes at the FRE (ICRF components, rad/s).
+    pub rtn_rate_rad_s: Vector3<f64>,
+}
+
+impl EphemerisModel {
+    /// Earth + Moon + Sun point masses (Table 2.1) from `ephemeris`, flyby at `epoch`.
+    pub fn new(ephemeris: Arc<dyn Ephemeris>, epoch: EpochTdb) -> Result<Self, FreeReturnError> {
+        let moon = ephemeris.geocentric_moon_state(epoch)?;
+        let before = ephemeris.geocentric_moon_state(epoch.plus_seconds(-MOON_ACCELERATION_STEP_S))?;
+        let after = ephemeris.geocentric_moon_state(epoch.plus_seconds(MOON_ACCELERATION_STEP_S))?;
+        let accel = (after.velocity_km_s - before.velocity_km_s) / (2.0 * MOON_ACCELERATION_STEP_S);
+        Ok(Self {
+            dynamics: EphemerisGravity::earth_moon_sun(ephemeris),
+            integrator: free_return_integrator(),
+            earth_radius_km: de421::EARTH_MEAN_RADIUS_KM,
+            moon_radius_km: de421::MOON_MEAN_RADIUS_KM,
+            free_return_epoch: epoch,
+            moon,
+            rtn_to_icrf: rtn_to_icrf(&moon),
+            rtn_rate_rad_s: rtn_angular_velocity(&moon, &accel),
+        })
+    }
+
+    pub fn earth_moon_distance_km(&self) -> f64 {
+        self.moon.position_km.norm()
+    }
+
+    /// §2.1.1: the CRTBP length ratio r_EM(FRE)/r_EM(CRTBP) (Eq. 2.3); times scale by its 3/2
+    /// power (2.6) and speeds by its −1/2 power (2.9).
+    pub fn dilation(&self, crtbp: &CrtbpModel) -> f64 {
+        self.earth_moon_distance_km() / crtbp.crtbp.distance_km
+    }
+}
+
+impl FreeReturnModel for EphemerisModel {
+    fn dynamics(&self) -> &dyn Dynamics {
+        &self.dynamics
+    }
+    fn integrator(&self) -> &IntegratorOptions {
+        &self.integrator
+    }
+    fn earth_radius_km(&self) -> f64 {
+        self.earth_radius_km
+    }
+    fn moon_radius_km(&self) -> f64 {
+        self.moon_radius_km
+    }
+    fn earth_gm_km3_s2(&self) -> f64 {
+        self.dynamics.gm_earth_km3_s2
+    }
+    fn flyby_time_s(&self) -> f64 {
+        self.free_return_epoch.tdb_seconds()
+    }
+    /// r = r_M + R r_MP, v = v_M + R v_rtn + ω × (R r_MP).
+    fn flyby_state(&self, g: &FlybyGeometry, speed_km_s: f64) -> Result<(State6, State6, State6), FreeReturnError> {
+        let r_mp = self.rtn_to_icrf * g.moon_relative_position_km(self.moon_radius_km);
+        let (dir, d_dir) = g.velocity_direction(self.moon_radius_km);
+        let (dir, d_dir) = (self.rtn_to_icrf * dir, self.rtn_to_icrf * d_dir);
+        let r = self.moon.position_km + r_mp;
+        let v = self.moon.velocity_km_s + dir * speed_km_s + self.rtn_rate_rad_s.cross(&r_mp);
+        Ok((stack(&r, &v), stack(&Vector3::zeros(), &dir), stack(&Vector3::zeros(), &(d_dir * speed_km_s))))
+    }
+    fn earth_offset_km(&self, _t_s: f64) -> Result<Vector3<f64>, FreeReturnError> {
+        Ok(Vector3::zeros())
+    }
+    fn inertial_velocity_km_s(&self, _t_s: f64, state: &State6) -> Result<Vector3<f64>, FreeReturnError> {
+        Ok(Vector3::new(state[3], state[4], state[5]))
+    }
+    fn orbit_normal(&self) -> Vector3<f64> {
+        self.rtn_to_icrf.column(2).into_owned()
+    }
+    /// The residuals of this model have a noise floor near 1e-8 (scaled) whatever the
+    /// integration tolerance (measured: 1.3e-8 at rtol 1e-12, 6.5e-9 at 1e-13), so Eq. (3.20)'s
+    /// 1e-8 would stall; 1e-7 is 10 cm in altitude and 1e-7 rad in γ.
+    fn convergence_norm(&self) -> f64 {
+        EPHEMERIS_CONVERGENCE_NORM
+    }
+}
+
+/// See [`EphemerisModel::convergence_norm`].
+pub const EPHEMERIS_CONVERGENCE_NORM: f64 = 1e-7;
+
+/// The CRTBP solution that seeds an ephemeris free return, and the dilated unknowns.
+#[derive(Clone, Debug)]
+pub struct DilatedEstimate {
+    pub crtbp: FreeReturn,
+    /// k = r_EM(FRE)/384400 km.
+    pub dilation: f64,
+    /// (v, t_EEI d, t_TLI d, γ rad) for the ephemeris problem.
+    pub unknowns: DVector<f64>,
+}
+
+/// §6.1.2 with §2.1.1: the CRTBP general free return whose dilation puts the flyby at the
+/// requested distance from the Moon — h_CRTBP = (R_M,eph + h)/k − R_M,CRTBP — with speeds × k^−½
+/// and times × k^{3/2}.
+pub fn dilated_estimate(
+    model: &EphemerisModel,
+    crtbp: &CrtbpModel,
+    geometry: &FlybyGeometry,
+    tli_target: &EntryTarget,
+    eei_target: &EntryTarget,
+    steps: GeneralSteps,
+    corrector: &CorrectorOptions,
+) -> Result<DilatedEstimate, FreeReturnError> {
+    geometry.validate()?;
+    let k = model.dilation(crtbp);
+    let h_crtbp = (model.moon_radius_km + geometry.altitude_km) / k - crtbp.moon_radius_km;
+    let g = FlybyGeometry { altitude_km: h_crtbp.max(0.0), ..*geometry };
+    let fr = general_free_return(crtbp, &g, tli_target, eei_target, steps, corrector)?;
+    let x = unknowns(&fr);
+    let t_scale = k.powf(1.5);
+    let unknowns = DVector::from_vec(vec![x[0] / k.sqrt(), x[1] * t_scale, x[2] * t_scale, x[3]]);
+    Ok(DilatedEstimate { crtbp: fr, dilation: k, unknowns })
+}
+
+/// An ephemeris-model free return at the model's epoch, from its dilated CRTBP estimate.
+pub fn ephemeris_free_return(
+    model: &EphemerisModel,
+    estimate: &DilatedEstimate,
+    geometry: &FlybyGeometry,
+    tli_target: &EntryTarget,
+    eei_target: &EntryTarget,
+    corrector: &CorrectorOptions,
+) -> Result<FreeReturn, FreeReturnError> {
+    solve_general(model, geometry, tli_target, eei_target, &estimate.unknowns, corrector)
+}
+
+/// Re-propagates a solved ephemeris free return from its TLI state alone, forward to the EEI
+/// epoch, and returns the position and velocity miss there (km, km/s).
+pub fn closure_at_eei(model: &EphemerisModel, fr: &FreeReturn) -> Result<(f64, f64), FreeReturnError> {
+    let sol = crate::propagate::propagate_state(
+        &model.dynamics,
+        fr.tli.time_s,
+        &fr.tli.state.to_vector6(),
+        fr.eei.time_s,
+        &model.integrator,
+        &mut [],
+    )?;
+    let end = StateVector::from_slice(sol.y.as_slice());
+    Ok(((end.position_km - fr.eei.state.position_km).norm(), (end.velocity_km_s - fr.eei.state.velocity_km_s).norm()))
+}
+
+/// Days, for reports.
+pub fn days(seconds: f64) -> f64 {
+    seconds / DAY_S
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::astro::ephemeris::kernels::KernelSet;
+    use crate::target::free_return::Passage;
+    use crate::target::free_return::symmetric::default_corrector;
+
+    fn model() -> EphemerisModel {
+        let eph: Arc<dyn Ephemeris> = KernelSet::embedded_de421();
+        EphemerisModel::new(eph, EpochTdb::from_tdb_seconds(DEFAULT_FREE_RETURN_EPOCH_TDB_S).unwrap()).unwrap()
+    }
+
+    /// The rtn axes at the FRE are orthonormal, the Moon sits on r̂, and the flyby state's
+    /// Moon-relative velocity in rotating axes is the requested speed.
+    #[test]
+    fn flyby_state_in_rtn_axes() {
+        let m = model();
+        let r = m.rtn_to_icrf;
+        assert!((r.transpose() * r - Matrix3::identity()).norm() < 1e-14);
+        assert!((r.transpose() * m.moon.position_km - Vector3::new(m.earth_moon_distance_km(), 0.0, 0.0)).norm() < 1e-6);
+        let g = FlybyGeometry::planar(100.0, 270.0, Passage::Circumlunar);
+        let (x, _, _) = m.flyby_state(&g, 2.5).unwrap();
+        let r_mp = Vector3::new(x[0], x[1], x[2]) - m.moon.position_km;
+        let v_rel = Vector3::new(x[3], x[4], x[5]) - m.moon.velocity_km_s - m.rtn_rate_rad_s.cross(&r_mp);
+        assert!((r_mp.norm() - 1837.4).abs() < 1e-9);
+        assert!((v_rel.norm() - 2.5).abs() < 1e-12);
+        assert!((r.transpose() * v_rel - Vector3::new(0.0, -2.5, 0.0)).norm() < 1e-12);
+    }
+
+    /// Issue 4's ephemeris oracle: the converged free return, re-propagated forward from its TLI
+    /// state alone in the same model, reaches its EEI state within 1 km, and meets both targets.
+    #[test]
+    fn ephemeris_free_return_closes_from_tli() {
+        let m = model();
+        let crtbp = CrtbpModel::default();
+        let c = default_corrector();
+        let g = FlybyGeometry::planar(100.0, 270.0, Passage::Circumlunar);
+        let (tli, eei) = (EntryTarget::SEED_TLI, EntryTarget::APOLLO_EEI);
+        let est = dilated_estimate(&m, &crtbp, &g, &tli, &eei, GeneralSteps::default(), &c).unwrap();
+        let fr = ephemeris_free_return(&m, &est, &g, &tli, &eei, &c).unwrap();
+        assert!((fr.tli.altitude_km - 350.0).abs() < 1e-3 && fr.tli.flight_path_deg.abs() < 1e-5);
+        assert!((fr.eei.altitude_km - 121.0).abs() < 1e-3 && (fr.eei.flight_path_deg + 6.0).abs() < 1e-5);
+        let (dr, dv) = closure_at_eei(&m, &fr).unwrap();
+        assert!(dr < 1.0, "closure {dr} km, {dv} km/s");
+        // Near the mean distance (§6.1.3), the ephemeris answer stays near the dilated CRTBP one.
+        assert!((days(fr.round_trip_s()) - days(est.crtbp.round_trip_s()) * est.dilation.powf(1.5)).abs() < 0.5);
+    }
+}

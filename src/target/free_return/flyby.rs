@@ -134,6 +134,13 @@ pub trait FreeReturnModel: Sync {
     fn earth_offset_km(&self, t_s: f64) -> Result<Vector3<f64>, FreeReturnError>;
     /// The spacecraft's Earth-relative inertial velocity (for reporting and departure sense).
     fn inertial_velocity_km_s(&self, t_s: f64, state: &State6) -> Result<Vector3<f64>, FreeReturnError>;
+    /// The Moon's orbit normal, for the departure sense of Table 3.1 (ẑ in the CRTBP).
+    fn orbit_normal(&self) -> Vector3<f64>;
+    /// ‖c‖ at which a solve has converged (Eq. 3.20's 1e-8 unless the model's residuals are
+    /// noisier than that).
+    fn convergence_norm(&self) -> f64 {
+        super::CONVERGENCE_NORM
+    }
 }
 
 impl FreeReturnModel for CrtbpModel {
@@ -168,6 +175,9 @@ impl FreeReturnModel for CrtbpModel {
         let (r, v) = split(state);
         let omega = Vector3::new(0.0, 0.0, self.crtbp.omega_rad_s());
         Ok(v + omega.cross(&(r - self.crtbp.earth_position_km())))
+    }
+    fn orbit_normal(&self) -> Vector3<f64> {
+        Vector3::z()
     }
 }
 
@@ -254,7 +264,8 @@ pub struct Endpoint {
     pub speed_km_s: f64,
     /// Earth-relative inertial speed.
     pub inertial_speed_km_s: f64,
-    /// ẑ component of the Earth-relative inertial angular momentum (km²/s): the departure sense.
+    /// Earth-relative inertial angular momentum along the Moon's orbit normal (km²/s): the
+    /// departure sense of Table 3.1.
     pub angular_momentum_z_km2_s: f64,
 }
 
@@ -272,7 +283,7 @@ impl Endpoint {
             flight_path_deg: c.flight_path_rad.to_degrees(),
             speed_km_s: v.norm(),
             inertial_speed_km_s: v_in.norm(),
-            angular_momentum_z_km2_s: r_ep.cross(&v_in).z,
+            angular_momentum_z_km2_s: r_ep.cross(&v_in).dot(&model.orbit_normal()),
         })
     }
 }
