@@ -12,6 +12,9 @@ use nalgebra::{Matrix3, Matrix6, RowSVector, SVector, Vector3};
 use serde::{Deserialize, Serialize};
 
 pub type State6 = SVector<f64, 6>;
+
+/// Highest flyby altitude accepted (km).
+pub const MAX_FLYBY_ALTITUDE_KM: f64 = 100_000.0;
 pub type Row6 = RowSVector<f64, 6>;
 
 /// Where and how the spacecraft passes the Moon: altitude h, latitude φ above the Earth–Moon
@@ -42,8 +45,9 @@ impl FlybyGeometry {
         if self.altitude_km < 0.0 {
             return bad("altitude_km", format!("{} km is below the lunar surface", self.altitude_km));
         }
-        if self.altitude_km > 66_000.0 {
-            return bad("altitude_km", format!("{} km is outside the lunar sphere of influence", self.altitude_km));
+        // Table 5.3 goes to 90000 km; beyond ~100000 km the "flyby" is no longer near the Moon.
+        if self.altitude_km > MAX_FLYBY_ALTITUDE_KM {
+            return bad("altitude_km", format!("{} km is above the {MAX_FLYBY_ALTITUDE_KM} km limit of a lunar flyby", self.altitude_km));
         }
         if !self.latitude_deg.is_finite() || self.latitude_deg.abs() > 90.0 {
             return bad("latitude_deg", format!("{} must lie in [−90°, 90°]", self.latitude_deg));

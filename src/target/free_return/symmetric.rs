@@ -18,8 +18,9 @@ pub struct SymmetricProblem<'a> {
     pub geometry: FlybyGeometry,
     pub target: EntryTarget,
     /// The EEI (hence TLI) angular momentum must keep this sense: "care must be exercised at
-    /// Earth to ensure the trajectory returns in the proper orientation" (§3.5).
-    pub departure: Departure,
+    /// Earth to ensure the trajectory returns in the proper orientation" (§3.5). `None` follows
+    /// a family through the polar TLI orbit where the sense changes.
+    pub departure: Option<Departure>,
 }
 
 impl SymmetricProblem<'_> {
@@ -34,7 +35,7 @@ impl SymmetricProblem<'_> {
         let r_ep = r - self.model.crtbp.earth_position_km();
         let omega = self.model.crtbp.omega_rad_s();
         let h_z = r_ep.x * (vel.y + omega * r_ep.x) - r_ep.y * (vel.x - omega * r_ep.y);
-        if Departure::of_angular_momentum_z(h_z) != self.departure {
+        if self.departure.is_some_and(|d| Departure::of_angular_momentum_z(h_z) != d) {
             return Err(EvaluationError::Infeasible("the return reaches the Earth in the other sense".into()));
         }
         let c = end_conditions(&r_ep, &vel, self.model.earth_radius_km);
@@ -116,7 +117,8 @@ pub fn check_symmetric_geometry(fr_type: FreeReturnType, g: &FlybyGeometry) -> R
     }
 }
 
-/// Solves Eqs. (3.18)–(3.20) at one flyby geometry from a guess (v km/s, t_EEI s).
+/// Solves Eqs. (3.18)–(3.20) at one flyby geometry from a guess (v km/s, t_EEI s), keeping the
+/// type's departure sense.
 pub fn solve_symmetric(
     model: &CrtbpModel,
     fr_type: FreeReturnType,
@@ -126,9 +128,21 @@ pub fn solve_symmetric(
     guess_flight_time_s: f64,
     corrector: &CorrectorOptions,
 ) -> Result<FreeReturn, FreeReturnError> {
+    solve_symmetric_with(model, fr_type, geometry, target, (guess_speed_km_s, guess_flight_time_s), Some(fr_type.departure), corrector)
+}
+
+fn solve_symmetric_with(
+    model: &CrtbpModel,
+    fr_type: FreeReturnType,
+    geometry: &FlybyGeometry,
+    target: &EntryTarget,
+    (guess_speed_km_s, guess_flight_time_s): (f64, f64),
+    departure: Option<Departure>,
+    corrector: &CorrectorOptions,
+) -> Result<FreeReturn, FreeReturnError> {
     check_symmetric_geometry(fr_type, geometry)?;
     target.validate("eei_target")?;
-    let mut problem = SymmetricProblem { model, geometry: *geometry, target: *target, departure: fr_type.departure };
+    let mut problem = SymmetricProblem { model, geometry: *geometry, target: *target, departure };
     let x0 = DVector::from_vec(vec![guess_speed_km_s, guess_flight_time_s / DAY_S]);
     let tol = DVector::from_element(2, CONVERGENCE_NORM / 2f64.sqrt());
     let r = solve(&mut problem, &x0, &tol, corrector, None, &mut |_| {})?;
@@ -305,6 +319,42 @@ pub fn planar_free_return(
     )
 }
 
+/// A family on an altitude grid (§3.6, Figs. 3.11–3.12): one member per altitude, each continued
+/// from the previous one (with step halving inside a grid interval). Stops at the first altitude
+/// that cannot be reached and returns what was solved with the reason.
+pub fn altitude_family(
+    model: &CrtbpModel,
+    fr_type: FreeReturnType,
+    first: &FreeReturn,
+    altitudes_km: &[f64],
+    target: &EntryTarget,
+    corrector: &CorrectorOptions,
+    mut progress: impl FnMut(usize, &FreeReturn),
+) -> (Vec<FreeReturn>, Option<FreeReturnError>) {
+    let mut members: Vec<FreeReturn> = Vec::with_capacity(altitudes_km.len());
+    for (i, &h) in altitudes_km.iter().enumerate() {
+        let from = members.last().unwrap_or(first);
+        let g0 = from.geometry;
+        let next = continue_symmetric(
+            model,
+            fr_type,
+            from,
+            |l| (FlybyGeometry { altitude_km: g0.altitude_km + l * (h - g0.altitude_km), ..g0 }, *target),
+            1,
+            corrector,
+            |_| {},
+        );
+        match next {
+            Ok(fr) => {
+                progress(i, &fr);
+                members.push(fr);
+            }
+            Err(e) => return (members, Some(e)),
+        }
+    }
+    (members, None)
+}
+
 /// The geometry of a symmetric member at out-of-plane angle α from its planar member.
 pub fn out_of_plane_geometry(fr_type: FreeReturnType, planar: &FlybyGeometry, angle_deg: f64) -> FlybyGeometry {
     match fr_type.symmetry {
@@ -343,7 +393,13 @@ pub fn continue_out_of_plane(
 
 /// The largest out-of-plane angle with a symmetric free return at this flyby altitude (the
 /// "Max Azimuth" of Table 5.3 for type 1, "Max Latitude" of Table 5.4 for type 2): continued in
-/// 1° steps until the corrector fails, then bisected to `resolution_deg`.
+/// 1° steps until the corrector fails, then in halved steps down to `resolution_deg` (the seed
+/// stepped 0.01° until its solver failed).
+///
+/// The family is followed through the polar TLI orbit: near its fold the departure sense
+/// changes (h_z(TLI) → 0 about 0.1° before the fold at 10000 km), and the seed's tables follow
+/// the family to the fold, not to the change of sense. The returned member may therefore be
+/// just retrograde.
 pub fn max_out_of_plane_angle(
     model: &CrtbpModel,
     fr_type: FreeReturnType,
@@ -372,29 +428,25 @@ pub fn max_out_of_plane_angle(
     };
     let try_at = |a: f64, hist: &[(f64, DVector<f64>)]| -> Option<FreeReturn> {
         let guess = predict(hist, a);
-        let fr = solve_symmetric(model, fr_type, &geometry(a), target, guess[0], guess[1] * DAY_S, corrector).ok()?;
+        let fr = solve_symmetric_with(model, fr_type, &geometry(a), target, (guess[0], guess[1] * DAY_S), None, corrector).ok()?;
         let jump = (unknowns(&fr) - &guess).abs();
         jump.iter().zip(jump_bounds().iter()).all(|(j, m)| j <= m).then_some(fr)
     };
-    let mut bad = loop {
-        let a = (good + ANGLE_STEP_DEG).min(limit);
-        match try_at(a, &history) {
-            Some(fr) if a < limit => {
-                history.push((a, unknowns(&fr)));
-                (good, good_fr) = (a, fr);
-            }
-            Some(fr) => return Ok((a, fr)),
-            None => break a,
-        }
-    };
-    while bad - good > resolution_deg {
-        let a = 0.5 * (good + bad);
+    // Step-halving, not bisection: a step can fail because it is too long for the corrector
+    // (at 90000 km a 1° step from 4° does) as well as because it crosses the fold, so after a
+    // success the search goes on from there.
+    let mut step = ANGLE_STEP_DEG;
+    while step >= resolution_deg {
+        let a = (good + step).min(limit);
         match try_at(a, &history) {
             Some(fr) => {
                 history.push((a, unknowns(&fr)));
                 (good, good_fr) = (a, fr);
+                if a >= limit {
+                    break;
+                }
             }
-            None => bad = a,
+            None => step /= 2.0,
         }
     }
     Ok((good, good_fr))

@@ -1,0 +1,195 @@
+//! Seed-001 chapter 3 and its tables, reproduced: the largest out-of-plane flyby angles
+//! (Tables 5.3 and 5.4, digest §9 item 20), the general free return's feasibility (item 21), the
+//! 0Ai family and the 2Ai latitude trend (item 22), the whole Table 3.1 set, and the bad inputs.
+//! The CRTBP has the seed's §2.1 constants; tolerances are the digest's.
+
+use lunar_targeting::target::free_return::general::{GeneralSteps, general_free_return, general_start, continue_general_to};
+use lunar_targeting::target::free_return::symmetric::{
+    altitude_family, continue_out_of_plane, default_corrector, max_out_of_plane_angle, planar_free_return,
+    symmetric_free_return,
+};
+use lunar_targeting::target::free_return::{
+    CrtbpModel, DAY_S, Departure, EntryTarget, FlybyGeometry, FreeReturnError, FreeReturnType, Passage, Symmetry,
+};
+
+/// Tables 5.3–5.4 come from chapter 5's symmetric problem, which targets γ_EEI = 0 (digest A2);
+/// with −6° every entry moves (type 2 at 10000 km: 38.95° instead of 39.35°).
+const EEI_ZERO: EntryTarget = EntryTarget { altitude_km: 121.0, flight_path_deg: 0.0 };
+
+fn max_angle(label: &str, altitude_km: f64) -> f64 {
+    let m = CrtbpModel::default();
+    let c = default_corrector();
+    let ty: FreeReturnType = label.parse().unwrap();
+    let planar = planar_free_return(&m, ty, altitude_km, &EEI_ZERO, &c, |_| {}).unwrap();
+    max_out_of_plane_angle(&m, ty, &planar, &EEI_ZERO, 0.01, &c).unwrap().0
+}
+
+/// Table 5.3 "Max Azimuth" for type 1 free returns, every row, ±0.03° (item 20).
+#[test]
+fn table_5_3_max_azimuth_type_1() {
+    let rows =
+        [(0.0, 10.51), (100.0, 10.50), (1000.0, 10.44), (10_000.0, 9.88), (20_000.0, 9.37), (30_000.0, 8.91), (40_000.0, 8.49), (50_000.0, 8.10), (90_000.0, 6.79)];
+    let mut worst: f64 = 0.0;
+    for (h, table) in rows {
+        let ours = max_angle("1Ai", h);
+        eprintln!("Table 5.3 h = {h:>6} km: seed {table:.2}°, ours {ours:.3}°");
+        worst = worst.max((ours - table).abs());
+        assert!((ours - table).abs() <= 0.03, "h = {h} km: {ours} vs {table}");
+    }
+    eprintln!("worst |Δ| = {worst:.3}°");
+}
+
+/// Table 5.4 "Max Latitude" for type 2 free returns, every row, ±0.03° (item 20); 90° from
+/// 19450 km up.
+#[test]
+fn table_5_4_max_latitude_type_2() {
+    let rows = [
+        (100.0, 13.41),
+        (1000.0, 15.98),
+        (2500.0, 19.90),
+        (5000.0, 26.15),
+        (7500.0, 32.54),
+        (10_000.0, 39.35),
+        (12_500.0, 46.92),
+        (15_000.0, 55.77),
+        (17_500.0, 67.48),
+        (19_450.0, 90.00),
+    ];
+    for (h, table) in rows {
+        let ours = max_angle("2Ai", h);
+        eprintln!("Table 5.4 h = {h:>6} km: seed {table:.2}°, ours {ours:.3}°");
+        assert!((ours - table).abs() <= 0.03, "h = {h} km: {ours} vs {table}");
+    }
+}
+
+/// Item 22 and §3.6: along the 0Ai family (Δh = 100 km, EEI 121 km / −6°) the TLI impulse falls to
+/// a minimum "near 13000 km" and rises beyond, and the minimum-impulse member flies ≈ 65 hr
+/// longer than the minimum-time one at 100 km.
+///
+/// The seed's saving of "approximately 25 m/s" is not reproduced: we find 19.0 m/s with every
+/// reading of "the impulse from a circular orbit at the same altitude" (rotating speed, inertial
+/// speed, inertial vector difference: 19.0, 19.0, 18.4 m/s), while the location (13550 km) and
+/// the +65.5 hr agree. The 25 m/s is read off a figure (Fig. 3.11); the test holds our value to
+/// 15–25 m/s so a change in either direction is seen.
+#[test]
+fn item_22_0ai_family_minimum_impulse() {
+    let m = CrtbpModel::default();
+    let c = default_corrector();
+    let ty: FreeReturnType = "0Ai".parse().unwrap();
+    let first = planar_free_return(&m, ty, 100.0, &EntryTarget::APOLLO_EEI, &c, |_| {}).unwrap();
+    let altitudes: Vec<f64> = (1..=200).map(|k| 100.0 * k as f64).collect();
+    let (family, stopped) = altitude_family(&m, ty, &first, &altitudes, &EntryTarget::APOLLO_EEI, &c, |_, _| {});
+    assert!(stopped.is_none(), "{stopped:?}");
+    assert_eq!(family.len(), 200);
+    assert!(family.iter().zip(&altitudes).all(|(fr, h)| (fr.geometry.altitude_km - h).abs() < 1e-9));
+    let best = family.iter().min_by(|a, b| a.tli_impulse_km_s(&m).total_cmp(&b.tli_impulse_km_s(&m))).unwrap();
+    let saving_m_s = (first.tli_impulse_km_s(&m) - best.tli_impulse_km_s(&m)) * 1000.0;
+    let extra_hr = (best.round_trip_s() - first.round_trip_s()) / 3600.0;
+    eprintln!("0Ai minimum impulse at {} km: saving {saving_m_s:.1} m/s, +{extra_hr:.1} hr", best.geometry.altitude_km);
+    assert!((12_000.0..=14_500.0).contains(&best.geometry.altitude_km));
+    assert!((15.0..=25.0).contains(&saving_m_s), "{saving_m_s}");
+    assert!((extra_hr - 65.0).abs() <= 0.2 * 65.0, "{extra_hr}");
+    // Flight time rises with flyby altitude for circumlunar free returns (§3.6).
+    assert!(family.windows(2).all(|w| w[1].round_trip_s() > w[0].round_trip_s()));
+}
+
+/// Item 22: type 2Ai at 20000 km, latitude 0° → 90°: the TLI impulse rises by ≈ 10 m/s (±20%),
+/// with the rotating-speed reading (the inertial readings fall by ≈ 7 m/s; digest addendum).
+#[test]
+fn item_22_type_2ai_latitude_raises_the_impulse() {
+    let m = CrtbpModel::default();
+    let c = default_corrector();
+    let ty: FreeReturnType = "2Ai".parse().unwrap();
+    let planar = planar_free_return(&m, ty, 20_000.0, &EntryTarget::APOLLO_EEI, &c, |_| {}).unwrap();
+    let polar = continue_out_of_plane(&m, ty, &planar, 90.0, &EntryTarget::APOLLO_EEI, &c, |_| {}).unwrap();
+    let rise_m_s = (polar.tli_impulse_km_s(&m) - planar.tli_impulse_km_s(&m)) * 1000.0;
+    eprintln!("2Ai at 20000 km, latitude 0 → 90°: +{rise_m_s:.1} m/s");
+    assert!((rise_m_s - 10.0).abs() <= 2.0, "{rise_m_s}");
+    assert!((polar.geometry.latitude_deg - 90.0).abs() < 1e-12);
+    assert_eq!(polar.departure(), Departure::Posigrade);
+}
+
+/// Table 3.1: every symmetric type, at 20000 km (1A at 5°, 2A at 30°; cislunar types at their
+/// planar member only — their out-of-plane families are not characterised by the seed).
+#[test]
+fn every_table_3_1_type() {
+    let m = CrtbpModel::default();
+    let c = default_corrector();
+    for ty in FreeReturnType::all() {
+        let angle = match ty.symmetry {
+            Symmetry::Planar => 0.0,
+            Symmetry::AxisRotation => 5.0,
+            Symmetry::VerticalPlane => 30.0,
+        };
+        let h = 20_000.0;
+        let fr = match symmetric_free_return(&m, ty, h, angle, &EntryTarget::APOLLO_EEI, &c) {
+            Ok(fr) => fr,
+            Err(e) => panic!("{ty}: {e}"),
+        };
+        eprintln!(
+            "{ty}: v {:.5} km/s, round trip {:.3} d, TLI impulse {:.4} km/s, EEI {:.5} km/s",
+            fr.flyby_speed_km_s,
+            fr.round_trip_s() / DAY_S,
+            fr.tli_impulse_km_s(&m),
+            fr.eei.inertial_speed_km_s
+        );
+        assert_eq!(fr.label.as_deref(), Some(ty.to_string().as_str()));
+        assert_eq!(fr.departure(), ty.departure, "{ty}");
+        assert!((fr.eei.altitude_km - 121.0).abs() < 1e-4 && (fr.eei.flight_path_deg + 6.0).abs() < 1e-6, "{ty}");
+        let x_rel = fr.flyby_state.position_km.x - m.crtbp.moon_position_km().x;
+        assert_eq!(x_rel.signum(), ty.passage.side(), "{ty}");
+        // The symmetry of the type, at the flyby: type 1 crosses the x̂ axis orthogonally, type 2
+        // the x̂ẑ plane perpendicularly.
+        let (r, v) = (fr.flyby_state.position_km, fr.flyby_state.velocity_km_s);
+        match ty.symmetry {
+            Symmetry::Planar => assert!(r.y.abs() < 1e-9 && r.z.abs() < 1e-9 && v.x.abs() < 1e-12 && v.z.abs() < 1e-12),
+            Symmetry::AxisRotation => assert!(r.y.abs() < 1e-9 && r.z.abs() < 1e-9 && v.x.abs() < 1e-12 && v.z.abs() > 0.05),
+            Symmetry::VerticalPlane => assert!(r.y.abs() < 1e-9 && r.z > 1000.0 && v.x.abs() < 1e-12 && v.z.abs() < 1e-12),
+        }
+    }
+}
+
+/// Item 21 (Sec. 3.7, Figs. 3.16–3.18): at h = 100 km the general free return's latitude is
+/// limited to about ±13°; beyond, the answer is a clear "infeasible at h, φ, θ" naming the last
+/// member solved. At 20000 km any latitude is feasible.
+#[test]
+fn item_21_general_feasibility() {
+    let m = CrtbpModel::default();
+    let c = default_corrector();
+    let (tli, eei) = (EntryTarget::SEED_TLI, EntryTarget::APOLLO_EEI);
+    let start = general_start(&m, &tli, &eei, &c).unwrap();
+    let at = |h: f64, lat: f64| FlybyGeometry { altitude_km: h, latitude_deg: lat, azimuth_deg: 270.0, flight_path_deg: 0.0, passage: Passage::Circumlunar };
+    let ok = continue_general_to(&m, &start, &at(100.0, 12.0), &tli, &eei, GeneralSteps::default(), &c).unwrap();
+    assert!((ok.geometry.latitude_deg - 12.0).abs() < 1e-12);
+    match continue_general_to(&m, &start, &at(100.0, 16.0), &tli, &eei, GeneralSteps::default(), &c) {
+        Err(FreeReturnError::Infeasible { latitude_deg, reached_latitude_deg, .. }) => {
+            assert_eq!(latitude_deg, 16.0);
+            eprintln!("h = 100 km: general free returns end at latitude {reached_latitude_deg:.3}°");
+            assert!((12.0..16.0).contains(&reached_latitude_deg), "{reached_latitude_deg}");
+        }
+        other => panic!("expected infeasible, got {other:?}"),
+    }
+    let high = general_free_return(&m, &at(20_000.0, 89.0), &tli, &eei, GeneralSteps::default(), &c).unwrap();
+    assert!((high.tli.altitude_km - 350.0).abs() < 1e-4);
+    assert!((high.eei.flight_path_deg + 6.0).abs() < 1e-6);
+}
+
+/// Bad requests are typed errors naming the field, before any propagation.
+#[test]
+fn bad_inputs_name_the_field() {
+    let m = CrtbpModel::default();
+    let c = default_corrector();
+    let ty: FreeReturnType = "0Ai".parse().unwrap();
+    let field = |r: Result<_, FreeReturnError>| match r {
+        Err(FreeReturnError::InvalidInput { field, .. }) => field,
+        other => panic!("expected InvalidInput, got {other:?}"),
+    };
+    assert_eq!(field(symmetric_free_return(&m, ty, -5.0, 0.0, &EntryTarget::APOLLO_EEI, &c)), "altitude_km");
+    assert_eq!(field(symmetric_free_return(&m, ty, f64::NAN, 0.0, &EntryTarget::APOLLO_EEI, &c)), "altitude_km");
+    let bad_eei = EntryTarget { altitude_km: 121.0, flight_path_deg: f64::NAN };
+    assert_eq!(field(symmetric_free_return(&m, ty, 100.0, 0.0, &bad_eei, &c)), "eei_target");
+    let lat = FlybyGeometry { altitude_km: 100.0, latitude_deg: 95.0, azimuth_deg: 270.0, flight_path_deg: 0.0, passage: Passage::Circumlunar };
+    assert_eq!(field(general_free_return(&m, &lat, &EntryTarget::SEED_TLI, &EntryTarget::APOLLO_EEI, GeneralSteps::default(), &c)), "latitude_deg");
+    let t2: FreeReturnType = "2Ai".parse().unwrap();
+    assert_eq!(field(symmetric_free_return(&m, t2, 100.0, 91.0, &EntryTarget::APOLLO_EEI, &c)), "latitude_deg");
+}
