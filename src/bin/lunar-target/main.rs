@@ -5,6 +5,7 @@
 
 mod common;
 mod ephem;
+mod free_return;
 mod integrators;
 mod map;
 mod propagate;
@@ -48,6 +49,9 @@ enum Command {
     TliMap(map::MapArgs),
     /// seed-000 Fig. 9: error of the sphere-of-influence shortcut against full integration.
     TliSoiError(map::SoiErrorArgs),
+    /// Earth–Moon–Earth free returns (seed-001 ch. 3): symmetric, general, DE421; families,
+    /// feasibility maps, largest out-of-plane angles.
+    FreeReturn(free_return::FreeReturnArgs),
     /// Send a targeting request to lunar-targetd and follow it: ack, convergence, result, burn.
     /// Exit status 0 = succeeded, 1 = failed or timed out, 2 = rejected.
     #[cfg(feature = "bus")]
@@ -87,6 +91,7 @@ fn main() -> std::process::ExitCode {
         Command::TliTables(a) => tables::run(a),
         Command::TliMap(a) => map::run_map(a),
         Command::TliSoiError(a) => map::run_soi_error(a),
+        Command::FreeReturn(a) => free_return::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -83,7 +83,7 @@ pub fn run_map(a: MapArgs) -> Result<()> {
     ] {
         let values: Vec<Vec<Option<f64>>> =
             grid.iter().map(|r| r.iter().map(|c| c.map(|c| [c.0, c.1, c.2][pick])).collect()).collect();
-        let svg = heat_map(&title(label), &dvs, &gammas, &values, log);
+        let svg = crate::svg::heat_map(&title(label), "departure phase angle γ (deg)", "ΔV (km/s)", &gammas, &dvs, &values, log);
         let path = PathBuf::from(format!("{}_{name}.svg", a.out.display()));
         std::fs::write(&path, svg)?;
     }
@@ -93,90 +93,6 @@ pub fn run_map(a: MapArgs) -> Result<()> {
         a.out.display()
     );
     Ok(())
-}
-
-/// A heat map with γ on x and ΔV on y, viridis-like colours, a colour bar.
-fn heat_map(title: &str, dvs: &[f64], gammas: &[f64], v: &[Vec<Option<f64>>], log: bool) -> String {
-    let (w, h, left, top, right, bottom) = (900.0, 560.0, 80.0, 50.0, 120.0, 60.0);
-    let f = |x: f64| if log { x.max(1.0).log10() } else { x };
-    let vals: Vec<f64> = v.iter().flatten().flatten().map(|x| f(*x)).collect();
-    let lo = vals.iter().copied().fold(f64::INFINITY, f64::min);
-    let hi = vals.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    let cw = (w - left - right) / gammas.len() as f64;
-    let ch = (h - top - bottom) / dvs.len() as f64;
-    let mut s = format!(
-        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" font-family=\"sans-serif\" font-size=\"12\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n<text x=\"{}\" y=\"28\" text-anchor=\"middle\" font-size=\"15\">{title}</text>\n",
-        w / 2.0
-    );
-    for (i, row) in v.iter().enumerate() {
-        for (j, c) in row.iter().enumerate() {
-            let x = left + j as f64 * cw;
-            let y = h - bottom - (i + 1) as f64 * ch;
-            let fill = match c {
-                Some(val) if hi > lo => colour((f(*val) - lo) / (hi - lo)),
-                Some(_) => colour(0.5),
-                None => "#dddddd".to_string(),
-            };
-            let _ = writeln!(
-                s,
-                "<rect x=\"{x:.2}\" y=\"{y:.2}\" width=\"{:.2}\" height=\"{:.2}\" fill=\"{fill}\"/>",
-                cw + 0.3,
-                ch + 0.3
-            );
-        }
-    }
-    for k in 0..=6 {
-        let g = gammas[0] + (gammas[gammas.len() - 1] - gammas[0]) * k as f64 / 6.0;
-        let x = left + (w - left - right) * k as f64 / 6.0;
-        let _ = writeln!(s, "<text x=\"{x}\" y=\"{}\" text-anchor=\"middle\">{g:.0}</text>", h - bottom + 16.0);
-        let d = dvs[0] + (dvs[dvs.len() - 1] - dvs[0]) * k as f64 / 6.0;
-        let y = h - bottom - (h - top - bottom) * k as f64 / 6.0;
-        let _ = writeln!(s, "<text x=\"{}\" y=\"{}\" text-anchor=\"end\">{d:.3}</text>", left - 6.0, y + 4.0);
-    }
-    let _ = writeln!(
-        s,
-        "<text x=\"{}\" y=\"{}\" text-anchor=\"middle\">departure phase angle γ (deg)</text>",
-        (left + w - right) / 2.0,
-        h - 20.0
-    );
-    let _ = writeln!(
-        s,
-        "<text x=\"18\" y=\"{0}\" text-anchor=\"middle\" transform=\"rotate(-90 18 {0})\">ΔV (km/s)</text>",
-        (top + h - bottom) / 2.0
-    );
-    for k in 0..=50 {
-        let t = k as f64 / 50.0;
-        let y = h - bottom - (h - top - bottom) * t;
-        let _ = writeln!(
-            s,
-            "<rect x=\"{}\" y=\"{:.2}\" width=\"20\" height=\"{:.2}\" fill=\"{}\"/>",
-            w - right + 20.0,
-            y - (h - top - bottom) / 50.0,
-            (h - top - bottom) / 50.0 + 0.5,
-            colour(t)
-        );
-    }
-    for k in 0..=4 {
-        let t = k as f64 / 4.0;
-        let val = lo + (hi - lo) * t;
-        let label = if log { format!("{:.0}", 10f64.powf(val)) } else { format!("{val:.1}") };
-        let y = h - bottom - (h - top - bottom) * t;
-        let _ = writeln!(s, "<text x=\"{}\" y=\"{}\">{label}</text>", w - right + 44.0, y + 4.0);
-    }
-    s += "</svg>\n";
-    s
-}
-
-/// A perceptually ordered blue → green → yellow ramp.
-fn colour(t: f64) -> String {
-    let t = t.clamp(0.0, 1.0);
-    let stops =
-        [(68.0, 1.0, 84.0), (59.0, 82.0, 139.0), (33.0, 145.0, 140.0), (94.0, 201.0, 98.0), (253.0, 231.0, 37.0)];
-    let x = t * (stops.len() - 1) as f64;
-    let i = (x.floor() as usize).min(stops.len() - 2);
-    let u = x - i as f64;
-    let (a, b) = (stops[i], stops[i + 1]);
-    format!("rgb({:.0},{:.0},{:.0})", a.0 + (b.0 - a.0) * u, a.1 + (b.1 - a.1) * u, a.2 + (b.2 - a.2) * u)
 }
 
 #[derive(Args)]

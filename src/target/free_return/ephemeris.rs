@@ -163,8 +163,8 @@ pub fn dilated_estimate(
     Ok(DilatedEstimate { crtbp: fr, dilation: k, unknowns })
 }
 
-/// An ephemeris-model free return at the model's epoch, from its dilated CRTBP estimate.
-pub fn ephemeris_free_return(
+/// Solves the ephemeris-model free return at the model's epoch from a dilated CRTBP estimate.
+pub fn solve_from_estimate(
     model: &EphemerisModel,
     estimate: &DilatedEstimate,
     geometry: &FlybyGeometry,
@@ -173,6 +173,40 @@ pub fn ephemeris_free_return(
     corrector: &CorrectorOptions,
 ) -> Result<FreeReturn, FreeReturnError> {
     solve_general(model, geometry, tli_target, eei_target, &estimate.unknowns, corrector)
+}
+
+/// How an ephemeris free return was reached.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EstimatePath {
+    /// Converged from the dilated CRTBP solution at the requested flyby.
+    Dilated,
+    /// The dilated estimate at the requested flyby did not converge (long or high free returns,
+    /// where the Sun and the lunar eccentricity matter most), so the planar 100 km free return was
+    /// solved from its dilated estimate and continued in the ephemeris model, altitude, then
+    /// latitude, then azimuth, as in the CRTBP.
+    ContinuedInEphemerisModel,
+}
+
+/// An ephemeris-model free return, with the estimate it came from and how it was reached.
+pub fn ephemeris_free_return(
+    model: &EphemerisModel,
+    crtbp: &CrtbpModel,
+    geometry: &FlybyGeometry,
+    tli_target: &EntryTarget,
+    eei_target: &EntryTarget,
+    steps: GeneralSteps,
+    corrector: &CorrectorOptions,
+) -> Result<(FreeReturn, DilatedEstimate, EstimatePath), FreeReturnError> {
+    let estimate = dilated_estimate(model, crtbp, geometry, tli_target, eei_target, steps, corrector)?;
+    if let Ok(fr) = solve_from_estimate(model, &estimate, geometry, tli_target, eei_target, corrector) {
+        return Ok((fr, estimate, EstimatePath::Dilated));
+    }
+    let planar = FlybyGeometry::planar(100.0, super::general::PLANAR_AZIMUTH_DEG, super::Passage::Circumlunar);
+    let start_estimate = dilated_estimate(model, crtbp, &planar, tli_target, eei_target, steps, corrector)?;
+    let start = solve_from_estimate(model, &start_estimate, &planar, tli_target, eei_target, corrector)?;
+    let fr = super::general::continue_general_to(model, &start, geometry, tli_target, eei_target, steps, corrector)?;
+    Ok((fr, estimate, EstimatePath::ContinuedInEphemerisModel))
 }
 
 /// Re-propagates a solved ephemeris free return from its TLI state alone, forward to the EEI
@@ -233,8 +267,8 @@ mod tests {
         let c = default_corrector();
         let g = FlybyGeometry::planar(100.0, 270.0, Passage::Circumlunar);
         let (tli, eei) = (EntryTarget::SEED_TLI, EntryTarget::APOLLO_EEI);
-        let est = dilated_estimate(&m, &crtbp, &g, &tli, &eei, GeneralSteps::default(), &c).unwrap();
-        let fr = ephemeris_free_return(&m, &est, &g, &tli, &eei, &c).unwrap();
+        let (fr, est, path) = ephemeris_free_return(&m, &crtbp, &g, &tli, &eei, GeneralSteps::default(), &c).unwrap();
+        assert_eq!(path, EstimatePath::Dilated);
         assert!((fr.tli.altitude_km - 350.0).abs() < 1e-3 && fr.tli.flight_path_deg.abs() < 1e-5);
         assert!((fr.eei.altitude_km - 121.0).abs() < 1e-3 && (fr.eei.flight_path_deg + 6.0).abs() < 1e-5);
         let (dr, dv) = closure_at_eei(&m, &fr).unwrap();

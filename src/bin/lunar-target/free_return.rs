@@ -1,0 +1,589 @@
+//! `free-return`: seed-001 chapter 3 from the command line — one symmetric or general free
+//! return (CRTBP or DE421), families over flyby altitude (Figs. 3.11–3.12), latitude–azimuth
+//! feasibility maps (Figs. 3.16–3.18) and the largest out-of-plane angles (Tables 5.3–5.4).
+
+use crate::common::{EphemerisArgs, epoch_json, parse_epoch, vec_json};
+use crate::svg::{Series, heat_map, line_chart};
+use anyhow::{Context, Result};
+use clap::{Args, Subcommand, ValueEnum};
+use lunar_targeting::astro::EpochTdb;
+use lunar_targeting::target::free_return::ephemeris::{
+    EphemerisModel, EstimatePath, closure_at_eei, ephemeris_free_return,
+};
+use lunar_targeting::target::free_return::flyby::{FreeReturn, FreeReturnModel};
+use lunar_targeting::target::free_return::general::{GeneralSteps, continue_general_to, general_start};
+use lunar_targeting::target::free_return::symmetric::{
+    altitude_family, default_corrector, max_out_of_plane_angle, planar_free_return, symmetric_free_return,
+};
+use lunar_targeting::target::free_return::{CrtbpModel, DAY_S, EntryTarget, FlybyGeometry, FreeReturnType, Passage};
+use serde_json::{Value, json};
+use std::fmt::Write as _;
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+
+#[derive(Args)]
+pub struct FreeReturnArgs {
+    #[command(subcommand)]
+    command: FreeReturnCommand,
+}
+
+#[derive(Subcommand)]
+enum FreeReturnCommand {
+    /// A symmetric free return of a Table 3.1 type in the CRTBP, from the two-body seed (§3.4–3.6).
+    Symmetric(SymmetricArgs),
+    /// A general (asymmetric) free return at (h, φ, θ), in the CRTBP or DE421 (§3.7, §6.1.2).
+    General(GeneralArgs),
+    /// Type 0 (or any symmetric) families over flyby altitude: TLI impulse and round trip,
+    /// CSV + SVG (Figs. 3.11–3.12).
+    Family(FamilyArgs),
+    /// Latitude–azimuth feasibility map of general free returns at one flyby altitude, CSV + SVG
+    /// (Figs. 3.16–3.18).
+    Map(MapArgs),
+    /// The largest out-of-plane angle of type 1 (azimuth) or type 2 (latitude) free returns at
+    /// each altitude (Tables 5.3–5.4).
+    MaxAngle(MaxAngleArgs),
+}
+
+#[derive(Args, Clone, Copy)]
+struct TargetArgs {
+    /// EEI altitude (km); §3.6: 121.
+    #[arg(long, default_value_t = 121.0)]
+    eei_altitude_km: f64,
+    /// EEI flight-path angle (deg); §3.6: −6 (chapter 5's symmetric problem used 0, digest A2).
+    #[arg(long, default_value_t = -6.0, allow_negative_numbers = true)]
+    eei_fpa_deg: f64,
+    /// TLI altitude of general free returns (km); §3.7: 350.
+    #[arg(long, default_value_t = 350.0)]
+    tli_altitude_km: f64,
+    /// TLI flight-path angle of general free returns (deg); §3.7: 0.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    tli_fpa_deg: f64,
+}
+
+impl TargetArgs {
+    fn eei(&self) -> EntryTarget {
+        EntryTarget { altitude_km: self.eei_altitude_km, flight_path_deg: self.eei_fpa_deg }
+    }
+    fn tli(&self) -> EntryTarget {
+        EntryTarget { altitude_km: self.tli_altitude_km, flight_path_deg: self.tli_fpa_deg }
+    }
+}
+
+#[derive(Args)]
+struct SymmetricArgs {
+    /// Table 3.1 label: 0Ai, 0Aii, 0Bi, 0Bii, 1Ai, …, 2Bii.
+    #[arg(long = "type", default_value = "0Ai")]
+    fr_type: String,
+    /// Flyby altitude (km).
+    #[arg(long, default_value_t = 100.0)]
+    altitude_km: f64,
+    /// Out-of-plane angle (deg): the azimuth offset of type 1 (chapter 5's ϕ, north from west),
+    /// the latitude of type 2.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    angle_deg: f64,
+    #[command(flatten)]
+    targets: TargetArgs,
+    /// Write the whole Earth–Moon–Earth path (t from flyby, rotating-frame state) as CSV.
+    #[arg(long)]
+    trajectory: Option<PathBuf>,
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
+enum ModelArg {
+    /// Circular restricted three-body problem, seed-001 §2.1 constants.
+    Crtbp,
+    /// DE421 Earth + Moon + Sun, flyby pinned at --epoch (§6.1.2).
+    De421,
+}
+
+#[derive(Args)]
+struct GeneralArgs {
+    #[arg(long, default_value_t = 15_000.0)]
+    altitude_km: f64,
+    #[arg(long, default_value_t = 50.0, allow_negative_numbers = true)]
+    latitude_deg: f64,
+    /// Flyby velocity azimuth, east of north (270 = due west, the planar posigrade case).
+    #[arg(long, default_value_t = 280.0)]
+    azimuth_deg: f64,
+    #[arg(long, value_enum, default_value_t = ModelArg::Crtbp)]
+    model: ModelArg,
+    /// Free-return epoch of the DE421 model (§6.1.3: 2024-12-31 06:00, read as TDB, digest A10).
+    #[arg(long, default_value = "2024-12-31T06:00:00 TDB")]
+    epoch: String,
+    #[command(flatten)]
+    eph: EphemerisArgs,
+    #[command(flatten)]
+    targets: TargetArgs,
+    #[arg(long)]
+    trajectory: Option<PathBuf>,
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args)]
+struct FamilyArgs {
+    /// Comma-separated Table 3.1 labels.
+    #[arg(long, default_value = "0Ai,0Aii,0Bi,0Bii", value_delimiter = ',')]
+    types: Vec<String>,
+    #[arg(long, default_value_t = 100.0)]
+    from_km: f64,
+    #[arg(long, default_value_t = 20_000.0)]
+    to_km: f64,
+    #[arg(long, default_value_t = 100.0)]
+    step_km: f64,
+    /// Out-of-plane angle for type 1/2 families (deg).
+    #[arg(long, default_value_t = 0.0)]
+    angle_deg: f64,
+    #[command(flatten)]
+    targets: TargetArgs,
+    /// Output stem: STEM.csv, STEM_impulse.svg, STEM_time.svg.
+    #[arg(long, default_value = "docs/figures/free_return_family")]
+    out: PathBuf,
+}
+
+#[derive(Args)]
+struct MapArgs {
+    #[arg(long, default_value_t = 100.0)]
+    altitude_km: f64,
+    #[arg(long, default_value_t = -20.0, allow_negative_numbers = true)]
+    lat_min_deg: f64,
+    #[arg(long, default_value_t = 20.0, allow_negative_numbers = true)]
+    lat_max_deg: f64,
+    #[arg(long, default_value_t = 41)]
+    lat_steps: usize,
+    #[arg(long, default_value_t = 200.0)]
+    az_min_deg: f64,
+    #[arg(long, default_value_t = 340.0)]
+    az_max_deg: f64,
+    #[arg(long, default_value_t = 71)]
+    az_steps: usize,
+    #[command(flatten)]
+    targets: TargetArgs,
+    /// Output stem: STEM.csv, STEM_impulse.svg, STEM_time.svg, STEM_eei_speed.svg.
+    #[arg(long, default_value = "docs/figures/free_return_map")]
+    out: PathBuf,
+}
+
+#[derive(Args)]
+struct MaxAngleArgs {
+    /// 1Ai (Table 5.3, max azimuth) or 2Ai (Table 5.4, max latitude); any type 1/2 label.
+    #[arg(long = "type", default_value = "1Ai")]
+    fr_type: String,
+    /// Comma-separated flyby altitudes (km).
+    #[arg(long, value_delimiter = ',', default_value = "0,100,1000,10000,20000,30000,40000,50000,90000")]
+    altitudes_km: Vec<f64>,
+    /// Resolution of the search (deg); the seed stepped 0.01°.
+    #[arg(long, default_value_t = 0.01)]
+    resolution_deg: f64,
+    /// EEI flight-path angle (deg): Tables 5.3–5.4 reproduce with 0 (digest A2).
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    eei_fpa_deg: f64,
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn run(a: FreeReturnArgs) -> Result<()> {
+    match a.command {
+        FreeReturnCommand::Symmetric(a) => run_symmetric(a),
+        FreeReturnCommand::General(a) => run_general(a),
+        FreeReturnCommand::Family(a) => run_family(a),
+        FreeReturnCommand::Map(a) => run_map(a),
+        FreeReturnCommand::MaxAngle(a) => run_max_angle(a),
+    }
+}
+
+fn parse_type(label: &str) -> Result<FreeReturnType> {
+    Ok(label.parse::<FreeReturnType>()?)
+}
+
+fn run_symmetric(a: SymmetricArgs) -> Result<()> {
+    let m = CrtbpModel::default();
+    let ty = parse_type(&a.fr_type)?;
+    let fr = symmetric_free_return(&m, ty, a.altitude_km, a.angle_deg, &a.targets.eei(), &default_corrector())?;
+    if let Some(path) = &a.trajectory {
+        write_trajectory(path, &m, &fr)?;
+    }
+    let report = report_json(&m, &fr, "crtbp", None);
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        print_report(&m, &fr, &format!("type {ty} free return, CRTBP (barycentric rotating frame)"), None);
+    }
+    Ok(())
+}
+
+fn run_general(a: GeneralArgs) -> Result<()> {
+    let crtbp = CrtbpModel::default();
+    let c = default_corrector();
+    let g = FlybyGeometry {
+        altitude_km: a.altitude_km,
+        latitude_deg: a.latitude_deg,
+        azimuth_deg: a.azimuth_deg,
+        flight_path_deg: 0.0,
+        passage: Passage::Circumlunar,
+    };
+    let (tli, eei) = (a.targets.tli(), a.targets.eei());
+    match a.model {
+        ModelArg::Crtbp => {
+            let start = general_start(&crtbp, &tli, &eei, &c)?;
+            let fr = continue_general_to(&crtbp, &start, &g, &tli, &eei, GeneralSteps::default(), &c)?;
+            if let Some(path) = &a.trajectory {
+                write_trajectory(path, &crtbp, &fr)?;
+            }
+            if a.json {
+                println!("{}", serde_json::to_string_pretty(&report_json(&crtbp, &fr, "crtbp", None))?);
+            } else {
+                print_report(&crtbp, &fr, "general free return, CRTBP (barycentric rotating frame)", None);
+            }
+        }
+        ModelArg::De421 => {
+            let epoch = parse_epoch(&a.epoch)?;
+            let model = EphemerisModel::new(a.eph.load()?, epoch)?;
+            let (fr, est, path) = ephemeris_free_return(&model, &crtbp, &g, &tli, &eei, GeneralSteps::default(), &c)?;
+            let (dr, dv) = closure_at_eei(&model, &fr)?;
+            if let Some(path) = &a.trajectory {
+                write_trajectory(path, &model, &fr)?;
+            }
+            let mut report = report_json(&model, &fr, "de421_earth_moon_sun", Some(epoch));
+            report["dilation"] = json!({
+                "earth_moon_distance_km": model.earth_moon_distance_km(),
+                "ratio": est.dilation,
+                "crtbp_estimate": report_json(&crtbp, &est.crtbp, "crtbp", None),
+                "path": path,
+            });
+            report["closure_from_tli"] = json!({ "position_km": dr, "velocity_km_s": dv });
+            if a.json {
+                println!("{}", serde_json::to_string_pretty(&report)?);
+            } else {
+                print_report(&model, &fr, "general free return, DE421 Earth+Moon+Sun (Earth-centred ICRF)", Some(epoch));
+                println!(
+                    "  initial estimate: CRTBP at h = {:.1} km, dilated by {:.6} (r_EM = {:.1} km); {}",
+                    est.crtbp.geometry.altitude_km,
+                    est.dilation,
+                    model.earth_moon_distance_km(),
+                    match path {
+                        EstimatePath::Dilated => "converged from it",
+                        EstimatePath::ContinuedInEphemerisModel =>
+                            "it did not converge here, so the 100 km planar free return was continued in DE421",
+                    }
+                );
+                println!("  re-propagated from TLI alone: EEI miss {dr:.3e} km, {dv:.3e} km/s");
+            }
+        }
+    }
+    Ok(())
+}
+
+fn endpoint_json(e: &lunar_targeting::target::free_return::flyby::Endpoint, epoch: Option<EpochTdb>) -> Value {
+    let mut v = json!({
+        "time_from_flyby_s": e.time_from_flyby_s,
+        "position_km": vec_json(&e.state.position_km),
+        "velocity_km_s": vec_json(&e.state.velocity_km_s),
+        "altitude_km": e.altitude_km,
+        "flight_path_deg": e.flight_path_deg,
+        "speed_km_s": e.speed_km_s,
+        "inertial_speed_km_s": e.inertial_speed_km_s,
+    });
+    if let Some(t) = epoch.and_then(|t0| EpochTdb::from_tdb_seconds(t0.tdb_seconds() + e.time_from_flyby_s).ok()) {
+        v["epoch"] = epoch_json(t);
+    }
+    v
+}
+
+fn report_json(model: &dyn FreeReturnModel, fr: &FreeReturn, model_name: &str, epoch: Option<EpochTdb>) -> Value {
+    let frame = if epoch.is_some() { "icrf_earth_centred" } else { "crtbp_barycentric_rotating" };
+    let mut flyby = json!({
+        "altitude_km": fr.geometry.altitude_km,
+        "latitude_deg": fr.geometry.latitude_deg,
+        "azimuth_deg": fr.geometry.azimuth_deg,
+        "flight_path_deg": fr.geometry.flight_path_deg,
+        "passage": fr.geometry.passage,
+        "speed_km_s": fr.flyby_speed_km_s,
+        "position_km": vec_json(&fr.flyby_state.position_km),
+        "velocity_km_s": vec_json(&fr.flyby_state.velocity_km_s),
+    });
+    if let Some(t) = epoch {
+        flyby["epoch"] = epoch_json(t);
+    }
+    json!({
+        "model": model_name,
+        "frame": frame,
+        "type": fr.label,
+        "departure": fr.departure(),
+        "flyby": flyby,
+        "tli": endpoint_json(&fr.tli, epoch),
+        "eei": endpoint_json(&fr.eei, epoch),
+        "flight_times": {
+            "tli_to_flyby_s": -fr.tli.time_from_flyby_s,
+            "flyby_to_eei_s": fr.eei.time_from_flyby_s,
+            "round_trip_s": fr.round_trip_s(),
+            "round_trip_days": fr.round_trip_s() / DAY_S,
+        },
+        "tli_impulse_km_s": fr.tli_impulse_km_s(model),
+        "tli_impulse_reading": "TLI speed in the integration frame minus circular speed at the TLI radius",
+        "eei_speed_km_s": fr.eei.inertial_speed_km_s,
+        "iterations": fr.iterations,
+        "function_evaluations": fr.function_evaluations,
+        "jacobian_evaluations": fr.jacobian_evaluations,
+        "residual_norm": fr.residual_norm,
+    })
+}
+
+fn print_report(model: &dyn FreeReturnModel, fr: &FreeReturn, title: &str, epoch: Option<EpochTdb>) {
+    println!("{title}");
+    let g = &fr.geometry;
+    println!(
+        "  flyby    h {:.3} km, φ {:.3}°, θ {:.3}°, γ {:.4}°, v {:.6} km/s{}",
+        g.altitude_km,
+        g.latitude_deg,
+        g.azimuth_deg,
+        g.flight_path_deg,
+        fr.flyby_speed_km_s,
+        epoch.map(|t| format!(", at {}", t.iso_tdb())).unwrap_or_default()
+    );
+    for (name, e) in [("TLI", &fr.tli), ("EEI", &fr.eei)] {
+        println!(
+            "  {name}      t {:+.1} s ({:+.4} d), h {:.4} km, γ {:+.5}°, v {:.6} km/s (inertial {:.6})",
+            e.time_from_flyby_s,
+            e.time_from_flyby_s / DAY_S,
+            e.altitude_km,
+            e.flight_path_deg,
+            e.speed_km_s,
+            e.inertial_speed_km_s
+        );
+    }
+    println!("  round trip {:.4} d; departure {:?}", fr.round_trip_s() / DAY_S, fr.departure());
+    println!("  TLI impulse from a circular orbit at the TLI altitude: {:.4} km/s", fr.tli_impulse_km_s(model));
+    println!(
+        "  converged in {} iterations ({} propagations, {} with STM), ‖c‖ = {:.2e}",
+        fr.iterations, fr.function_evaluations, fr.jacobian_evaluations, fr.residual_norm
+    );
+}
+
+fn write_trajectory(path: &Path, model: &dyn FreeReturnModel, fr: &FreeReturn) -> Result<()> {
+    let mut csv = String::from("t_from_flyby_s,x_km,y_km,z_km,vx_km_s,vy_km_s,vz_km_s\n");
+    for (t, s) in fr.trajectory(model)? {
+        let (r, v) = (s.position_km, s.velocity_km_s);
+        writeln!(csv, "{t},{},{},{},{},{},{}", r.x, r.y, r.z, v.x, v.y, v.z)?;
+    }
+    std::fs::write(path, csv).with_context(|| format!("writing {}", path.display()))
+}
+
+/// A progress bar on a terminal, nothing otherwise.
+struct Progress {
+    total: usize,
+    done: usize,
+    label: String,
+    tty: bool,
+}
+
+impl Progress {
+    fn new(label: &str, total: usize) -> Self {
+        Self { total, done: 0, label: label.to_string(), tty: std::io::stderr().is_terminal() }
+    }
+    fn tick(&mut self, n: usize) {
+        self.done = (self.done + n).min(self.total);
+        if self.tty {
+            let width = 40;
+            let filled = width * self.done / self.total.max(1);
+            eprint!("\r{} [{}{}] {}/{}", self.label, "#".repeat(filled), ".".repeat(width - filled), self.done, self.total);
+        }
+    }
+    fn finish(&self) {
+        if self.tty {
+            eprintln!();
+        }
+    }
+}
+
+fn write_out(stem: &Path, suffix: &str, content: &str) -> Result<PathBuf> {
+    if let Some(parent) = stem.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent)?;
+    }
+    let mut name = stem.as_os_str().to_owned();
+    name.push(suffix);
+    let path = PathBuf::from(name);
+    std::fs::write(&path, content).with_context(|| format!("writing {}", path.display()))?;
+    Ok(path)
+}
+
+fn run_family(a: FamilyArgs) -> Result<()> {
+    anyhow::ensure!(a.step_km > 0.0 && a.to_km >= a.from_km, "need --step-km > 0 and --to-km ≥ --from-km");
+    let m = CrtbpModel::default();
+    let c = default_corrector();
+    let eei = a.targets.eei();
+    let n = ((a.to_km - a.from_km) / a.step_km).floor() as usize + 1;
+    let altitudes: Vec<f64> = (0..n).map(|k| a.from_km + a.step_km * k as f64).collect();
+    let types: Vec<FreeReturnType> = a.types.iter().map(|t| parse_type(t)).collect::<Result<_>>()?;
+    let mut progress = Progress::new("families", n * types.len());
+    let mut csv = String::from(
+        "type,flyby_altitude_km,angle_deg,flyby_speed_km_s,flyby_to_eei_s,round_trip_days,tli_impulse_km_s,eei_inertial_speed_km_s,iterations\n",
+    );
+    let (mut impulse, mut time) = (Vec::new(), Vec::new());
+    for ty in types {
+        let planar = planar_free_return(&m, ty, altitudes[0], &eei, &c, |_| {})?;
+        let first = lunar_targeting::target::free_return::symmetric::continue_out_of_plane(&m, ty, &planar, a.angle_deg, &eei, &c, |_| {})?;
+        let (members, stopped) = if a.angle_deg == 0.0 || ty.symmetry == lunar_targeting::target::free_return::Symmetry::Planar {
+            altitude_family(&m, ty, &first, &altitudes, &eei, &c, |_, _| progress.tick(1))
+        } else {
+            // Out of the plane: each member continued from the planar family at its altitude.
+            let (planars, stopped) = altitude_family(&m, ty.planar(), &planar, &altitudes, &eei, &c, |_, _| {});
+            let mut out = Vec::new();
+            let mut stop = stopped;
+            for p in planars {
+                match lunar_targeting::target::free_return::symmetric::continue_out_of_plane(&m, ty, &p, a.angle_deg, &eei, &c, |_| {}) {
+                    Ok(fr) => out.push(fr),
+                    Err(e) => {
+                        stop = Some(e);
+                        break;
+                    }
+                }
+                progress.tick(1);
+            }
+            (out, stop)
+        };
+        if let Some(e) = &stopped {
+            eprintln!("\n{ty}: family ends: {e}");
+        }
+        for fr in &members {
+            writeln!(
+                csv,
+                "{ty},{},{},{},{},{},{},{},{}",
+                fr.geometry.altitude_km,
+                a.angle_deg,
+                fr.flyby_speed_km_s,
+                fr.eei.time_from_flyby_s,
+                fr.round_trip_s() / DAY_S,
+                fr.tli_impulse_km_s(&m),
+                fr.eei.inertial_speed_km_s,
+                fr.iterations
+            )?;
+        }
+        impulse.push(Series {
+            label: ty.to_string(),
+            points: members.iter().map(|fr| (fr.geometry.altitude_km, fr.tli_impulse_km_s(&m) * 1000.0)).collect(),
+        });
+        time.push(Series { label: ty.to_string(), points: members.iter().map(|fr| (fr.geometry.altitude_km, fr.round_trip_s() / DAY_S)).collect() });
+    }
+    progress.finish();
+    let target = format!("EEI {} km, {}°", eei.altitude_km, eei.flight_path_deg);
+    let files = [
+        write_out(&a.out, ".csv", &csv)?,
+        write_out(
+            &a.out,
+            "_impulse.svg",
+            &line_chart(&format!("TLI impulse from a circular orbit ({target})"), "flyby altitude (km)", "TLI impulse (m/s)", &impulse),
+        )?,
+        write_out(&a.out, "_time.svg", &line_chart(&format!("Round-trip time ({target})"), "flyby altitude (km)", "TLI → EEI (days)", &time))?,
+    ];
+    for f in files {
+        println!("wrote {}", f.display());
+    }
+    Ok(())
+}
+
+fn run_map(a: MapArgs) -> Result<()> {
+    anyhow::ensure!(a.lat_steps >= 2 && a.az_steps >= 2, "need at least 2 steps per axis");
+    let m = CrtbpModel::default();
+    let c = default_corrector();
+    let (tli, eei) = (a.targets.tli(), a.targets.eei());
+    let steps = GeneralSteps::default();
+    let lin = |lo: f64, hi: f64, n: usize| -> Vec<f64> { (0..n).map(|i| lo + (hi - lo) * i as f64 / (n - 1) as f64).collect() };
+    let lats = lin(a.lat_min_deg, a.lat_max_deg, a.lat_steps);
+    let azs = lin(a.az_min_deg, a.az_max_deg, a.az_steps);
+    let at = |lat: f64, az: f64| FlybyGeometry { altitude_km: a.altitude_km, latitude_deg: lat, azimuth_deg: az, flight_path_deg: 0.0, passage: Passage::Circumlunar };
+    let start = general_start(&m, &tli, &eei, &c)?;
+    let centre = continue_general_to(&m, &start, &at(0.0, 270.0), &tli, &eei, steps, &c)?;
+    let mut grid: Vec<Vec<Option<FreeReturn>>> = vec![vec![None; azs.len()]; lats.len()];
+    let mut progress = Progress::new("map", lats.len() * azs.len());
+    // Rows outward from the equator, each row started at θ = 270° (the planar posigrade
+    // azimuth) and swept outward both ways, every cell continued from its neighbour. A cell
+    // that cannot be reached ends its direction: the feasible set is taken to be connected
+    // along rows and columns through θ = 270°, φ = 0 (so islands beyond a gap are not found).
+    let split = lats.iter().position(|&l| l >= 0.0).unwrap_or(lats.len());
+    for rows in [(split..lats.len()).collect::<Vec<_>>(), (0..split).rev().collect()] {
+        let mut row_start = centre.clone();
+        for i in rows {
+            match continue_general_to(&m, &row_start, &at(lats[i], 270.0), &tli, &eei, steps, &c) {
+                Ok(fr) => row_start = fr,
+                Err(_) => {
+                    progress.tick(azs.len());
+                    break;
+                }
+            }
+            let split_az = azs.iter().position(|&z| z >= 270.0).unwrap_or(azs.len());
+            for cols in [(split_az..azs.len()).collect::<Vec<_>>(), (0..split_az).rev().collect()] {
+                let mut from = row_start.clone();
+                for j in cols {
+                    progress.tick(1);
+                    match continue_general_to(&m, &from, &at(lats[i], azs[j]), &tli, &eei, steps, &c) {
+                        Ok(fr) => {
+                            grid[i][j] = Some(fr.clone());
+                            from = fr;
+                        }
+                        Err(_) => break,
+                    }
+                }
+            }
+        }
+    }
+    progress.finish();
+    let mut csv = String::from("latitude_deg,azimuth_deg,feasible,flyby_fpa_deg,flyby_speed_km_s,round_trip_days,tli_impulse_km_s,eei_inertial_speed_km_s\n");
+    for (i, row) in grid.iter().enumerate() {
+        for (j, cell) in row.iter().enumerate() {
+            match cell {
+                Some(fr) => writeln!(
+                    csv,
+                    "{},{},1,{},{},{},{},{}",
+                    lats[i],
+                    azs[j],
+                    fr.geometry.flight_path_deg,
+                    fr.flyby_speed_km_s,
+                    fr.round_trip_s() / DAY_S,
+                    fr.tli_impulse_km_s(&m),
+                    fr.eei.inertial_speed_km_s
+                )?,
+                None => writeln!(csv, "{},{},0,,,,,", lats[i], azs[j])?,
+            }
+        }
+    }
+    let pick = |f: &dyn Fn(&FreeReturn) -> f64| -> Vec<Vec<Option<f64>>> {
+        grid.iter().map(|row| row.iter().map(|c| c.as_ref().map(f)).collect()).collect()
+    };
+    let feasible = grid.iter().flatten().filter(|c| c.is_some()).count();
+    let title = |q: &str| format!("{q}, general free returns at h = {} km (grey: none)", a.altitude_km);
+    let (xl, yl) = ("flyby azimuth θ (deg, east of north)", "flyby latitude φ (deg)");
+    let files = [
+        write_out(&a.out, ".csv", &csv)?,
+        write_out(&a.out, "_impulse.svg", &heat_map(&title("TLI impulse (m/s)"), xl, yl, &azs, &lats, &pick(&|fr| fr.tli_impulse_km_s(&m) * 1000.0), false))?,
+        write_out(&a.out, "_time.svg", &heat_map(&title("round trip (days)"), xl, yl, &azs, &lats, &pick(&|fr| fr.round_trip_s() / DAY_S), false))?,
+        write_out(&a.out, "_eei_speed.svg", &heat_map(&title("EEI speed (km/s)"), xl, yl, &azs, &lats, &pick(&|fr| fr.eei.inertial_speed_km_s), false))?,
+    ];
+    println!("{feasible} of {} cells feasible", lats.len() * azs.len());
+    for f in files {
+        println!("wrote {}", f.display());
+    }
+    Ok(())
+}
+
+fn run_max_angle(a: MaxAngleArgs) -> Result<()> {
+    let m = CrtbpModel::default();
+    let c = default_corrector();
+    let ty = parse_type(&a.fr_type)?;
+    let eei = EntryTarget { altitude_km: 121.0, flight_path_deg: a.eei_fpa_deg };
+    let mut rows = Vec::new();
+    for &h in &a.altitudes_km {
+        let planar = planar_free_return(&m, ty, h, &eei, &c, |_| {})?;
+        let (angle, fr) = max_out_of_plane_angle(&m, ty, &planar, &eei, a.resolution_deg, &c)?;
+        rows.push(json!({ "altitude_km": h, "max_angle_deg": angle, "flyby_speed_km_s": fr.flyby_speed_km_s, "round_trip_days": fr.round_trip_s() / DAY_S }));
+        if !a.json {
+            println!("{ty}  h {h:>8.1} km  max {} {angle:.3}°", if ty.symmetry == lunar_targeting::target::free_return::Symmetry::VerticalPlane { "latitude" } else { "azimuth" });
+        }
+    }
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&json!({ "type": ty.to_string(), "eei_fpa_deg": a.eei_fpa_deg, "rows": rows }))?);
+    }
+    Ok(())
+}
