@@ -30,9 +30,16 @@ fn crtbp(c: &mut Criterion) {
         eprintln!("min-time 0Ai from {label}: {} iterations, {} propagations ({} with STM)", fr.iterations, fr.function_evaluations, fr.jacobian_evaluations);
     }
     let mut grp = c.benchmark_group("free_return_crtbp");
-    let (x0, _, _) = m.flyby_state(&g, v).unwrap();
-    grp.bench_function("baseline: flyby→EEI propagation", |b| b.iter(|| black_box(shoot(&m, &x0, t, false).unwrap())));
-    grp.bench_function("baseline: flyby→EEI propagation with STM", |b| b.iter(|| black_box(shoot(&m, &x0, t, true).unwrap())));
+    let (x0, dx_dv, _) = m.flyby_state(&g, v).unwrap();
+    grp.bench_function("baseline: flyby→EEI propagation", |b| b.iter(|| black_box(shoot(&m, &x0, t, &[]).unwrap())));
+    grp.bench_function("baseline: flyby→EEI propagation with one tangent", |b| {
+        b.iter(|| black_box(shoot(&m, &x0, t, &[dx_dv]).unwrap()))
+    });
+    grp.bench_function("baseline: flyby→EEI propagation with the full STM", |b| {
+        b.iter(|| {
+            black_box(lunar_targeting::propagate::propagate_with_stm(&m.crtbp, 0.0, &x0, t, &m.integrator, &mut []).unwrap())
+        })
+    });
     grp.bench_function("min-time 0Ai from 1% guess", |b| {
         b.iter(|| black_box(solve_symmetric(&m, ty, &g, &eei, v * 1.01, t * 1.01, &corr).unwrap()))
     });
@@ -66,9 +73,9 @@ fn ephemeris(c: &mut Criterion) {
     eprintln!("DE421 free return from the dilated estimate: {} iterations, {} propagations ({} with STM)", fr.iterations, fr.function_evaluations, fr.jacobian_evaluations);
     let mut grp = c.benchmark_group("free_return_de421");
     grp.sample_size(20);
-    let (x0, _, _) = model.flyby_state(&g, fr.flyby_speed_km_s).unwrap();
-    grp.bench_function("baseline: flyby→EEI propagation with STM", |b| {
-        b.iter(|| black_box(shoot(&model, &x0, fr.eei.time_from_flyby_s, true).unwrap()))
+    let (x0, dv, dg) = model.flyby_state(&g, fr.flyby_speed_km_s).unwrap();
+    grp.bench_function("baseline: flyby→EEI propagation with two tangents", |b| {
+        b.iter(|| black_box(shoot(&model, &x0, fr.eei.time_from_flyby_s, &[dv, dg]).unwrap()))
     });
     grp.bench_function("planar 100 km free return from the dilated CRTBP estimate", |b| {
         b.iter(|| black_box(solve_from_estimate(&model, &est, &g, &tli, &eei, &corr).unwrap()))

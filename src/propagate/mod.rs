@@ -10,7 +10,7 @@ pub use integrator::{
     Crossing, DenseStep, EventFunction, EventOccurrence, IntegrationError, IntegrationStats, IntegratorOptions, Method,
     OdeSystem, Solution, integrate,
 };
-pub use ode::{StateOde, StmOde};
+pub use ode::{StateOde, StmOde, TangentOde};
 
 use crate::astro::forces::Dynamics;
 use nalgebra::{Matrix6, SVector};
@@ -72,4 +72,28 @@ pub fn propagate_with_stm(
     let sol = integrate(&mut StmOde { dynamics }, t0_s, &y0, t_final_s, options, events, None)?;
     let (x, phi) = StmOde::unpack(&sol.y);
     Ok((sol, x, phi))
+}
+
+/// Propagates a state with K = N/6 − 1 tangent vectors: returns the final state and Φ(t, t0)·d
+/// for each direction d. With error control on the state only (`error_control_components =
+/// Some(6)`) the steps are those of [`propagate_state`], so the tangents are exact derivatives
+/// of what it computes.
+pub fn propagate_with_tangents<const N: usize>(
+    dynamics: &dyn Dynamics,
+    t0_s: f64,
+    state: &SVector<f64, 6>,
+    directions: &[SVector<f64, 6>],
+    t_final_s: f64,
+    options: &IntegratorOptions,
+) -> Result<(Solution<N>, SVector<f64, 6>, Vec<SVector<f64, 6>>), IntegrationError> {
+    assert!(N % 6 == 0 && directions.len() == N / 6 - 1, "N = 6 (1 + number of directions)");
+    let mut y0 = SVector::<f64, N>::zeros();
+    y0.fixed_rows_mut::<6>(0).copy_from(state);
+    for (k, d) in directions.iter().enumerate() {
+        y0.fixed_rows_mut::<6>(6 * (k + 1)).copy_from(d);
+    }
+    let sol = integrate(&mut TangentOde { dynamics }, t0_s, &y0, t_final_s, options, &mut [], None)?;
+    let x = SVector::<f64, 6>::from_fn(|i, _| sol.y[i]);
+    let tangents = (1..N / 6).map(|k| SVector::<f64, 6>::from_fn(|i, _| sol.y[6 * k + i])).collect();
+    Ok((sol, x, tangents))
 }

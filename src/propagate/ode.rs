@@ -76,3 +76,42 @@ impl OdeSystem<42> for StmOde<'_> {
         Ok(out)
     }
 }
+
+/// The state with K = N/6 − 1 tangent vectors riding along, δx' = F δx: the directional
+/// derivatives Φ·d of the flow, for a corrector that needs Φ times a few directions rather than
+/// all of Φ (a free return needs one or two: 12 or 18 components instead of 42).
+pub struct TangentOde<'a> {
+    pub dynamics: &'a dyn Dynamics,
+}
+
+impl<const N: usize> OdeSystem<N> for TangentOde<'_> {
+    fn derivative(&mut self, t: f64, y: &SVector<f64, N>) -> Result<SVector<f64, N>, DynamicsError> {
+        debug_assert!(N % 6 == 0 && N >= 12);
+        let r = Vector3::new(y[0], y[1], y[2]);
+        let v = Vector3::new(y[3], y[4], y[5]);
+        let j = self.dynamics.acceleration_jacobian(t, &r, &v)?;
+        let mut out = SVector::<f64, N>::zeros();
+        out[0] = v.x;
+        out[1] = v.y;
+        out[2] = v.z;
+        out[3] = j.acceleration_km_s2.x;
+        out[4] = j.acceleration_km_s2.y;
+        out[5] = j.acceleration_km_s2.z;
+        let (g, h) = (&j.d_accel_d_position, &j.d_accel_d_velocity);
+        for base in (6..N).step_by(6) {
+            let c = &y.as_slice()[base..base + 6];
+            out[base] = c[3];
+            out[base + 1] = c[4];
+            out[base + 2] = c[5];
+            for row in 0..3 {
+                out[base + 3 + row] = g[(row, 0)] * c[0]
+                    + g[(row, 1)] * c[1]
+                    + g[(row, 2)] * c[2]
+                    + h[(row, 0)] * c[3]
+                    + h[(row, 1)] * c[4]
+                    + h[(row, 2)] * c[5];
+            }
+        }
+        Ok(out)
+    }
+}

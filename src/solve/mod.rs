@@ -44,6 +44,10 @@ pub enum CorrectorMethod {
     GaussNewton,
     LevenbergMarquardt,
     Dogleg,
+    /// Powell's hybrid method (MINPACK hybrj, the family of HSL's NS11 that seed-001 used):
+    /// dogleg steps on a Jacobian kept current by Broyden rank-1 updates, recomputed only after
+    /// two poor steps in a row.
+    Hybrid,
 }
 
 impl CorrectorMethod {
@@ -59,6 +63,7 @@ impl CorrectorMethod {
             CorrectorMethod::GaussNewton => "gauss-newton",
             CorrectorMethod::LevenbergMarquardt => "levenberg-marquardt",
             CorrectorMethod::Dogleg => "dogleg",
+            CorrectorMethod::Hybrid => "hybrid",
         }
     }
 }
@@ -71,9 +76,10 @@ impl std::str::FromStr for CorrectorMethod {
             "gauss-newton" | "gn" => CorrectorMethod::GaussNewton,
             "levenberg-marquardt" | "lm" => CorrectorMethod::LevenbergMarquardt,
             "dogleg" | "trust-region" | "trust-region-dogleg" => CorrectorMethod::Dogleg,
+            "hybrid" | "powell-hybrid" | "hybrj" => CorrectorMethod::Hybrid,
             other => {
                 return Err(format!(
-                    "unknown corrector {other:?} (broyden, gauss-newton, levenberg-marquardt, dogleg)"
+                    "unknown corrector {other:?} (broyden, gauss-newton, levenberg-marquardt, dogleg, hybrid)"
                 ));
             }
         })
@@ -311,6 +317,7 @@ pub fn solve<P: ResidualProblem + ?Sized>(
         CorrectorMethod::GaussNewton => gauss_newton(&mut run, x0.clone(), f0),
         CorrectorMethod::LevenbergMarquardt => levenberg_marquardt(&mut run, x0.clone(), f0),
         CorrectorMethod::Dogleg => dogleg(&mut run, x0.clone(), f0),
+        CorrectorMethod::Hybrid => hybrid(&mut run, x0.clone(), f0),
     }
 }
 
@@ -486,6 +493,94 @@ fn levenberg_marquardt<P: ResidualProblem + ?Sized>(
     Ok(run.finish(x, f, Termination::IterationLimit, it))
 }
 
+/// The dogleg step in a trust region of radius Δ: the Gauss–Newton step if it fits, else the
+/// Cauchy point, else the dogleg path to the boundary.
+fn dogleg_step(j: &DMatrix<f64>, f: &DVector<f64>, delta: f64) -> DVector<f64> {
+    let g = j.transpose() * f;
+    let jg = j * &g;
+    let p_sd = if jg.norm_squared() > 0.0 { -&g * (g.norm_squared() / jg.norm_squared()) } else { DVector::zeros(g.len()) };
+    let p_gn = newton_step(j, f).unwrap_or_else(|| p_sd.clone());
+    if p_gn.norm() <= delta {
+        p_gn
+    } else if p_sd.norm() >= delta {
+        &p_sd * (delta / p_sd.norm())
+    } else {
+        // p_sd + τ (p_gn − p_sd) with |p| = Δ.
+        let d = &p_gn - &p_sd;
+        let (a, b, c) = (d.norm_squared(), 2.0 * p_sd.dot(&d), p_sd.norm_squared() - delta * delta);
+        let tau = (-b + (b * b - 4.0 * a * c).max(0.0).sqrt()) / (2.0 * a);
+        &p_sd + d * tau
+    }
+}
+
+/// Powell's hybrid method (MINPACK hybrj; Powell 1970): the dogleg of [`dogleg`] on a
+/// Jacobian B updated after every trial by Broyden's rank-1 formula
+/// B ← B + (Δf − B p) pᵀ / pᵀp, and recomputed from the problem only after two consecutive
+/// steps whose actual reduction is under a tenth of the predicted one. A close guess then
+/// costs one Jacobian and one residual per iteration instead of a Jacobian every iteration.
+fn hybrid<P: ResidualProblem + ?Sized>(
+    run: &mut Run<'_, P>,
+    mut x: DVector<f64>,
+    mut f: DVector<f64>,
+) -> Result<CorrectorResult, SolveError> {
+    let mut delta = run.options.initial_trust_radius;
+    let mut j = match run.jacobian(&x, &f)? {
+        Some(j) => j,
+        None => return Ok(run.finish(x, f, Termination::Stalled, 0)),
+    };
+    let mut poor = 0;
+    let mut iteration = 0;
+    while iteration < run.options.max_iterations {
+        iteration += 1;
+        if let Some(t) = run.out_of_budget() {
+            return Ok(run.finish(x, f, t, iteration - 1));
+        }
+        let p = dogleg_step(&j, &f, delta);
+        let predicted = f.norm_squared() - (&f + &j * &p).norm_squared();
+        let trial = run.f(&(&x + &p))?;
+        let (rho, f_new) = match trial {
+            Eval::Value(fv) => ((f.norm_squared() - fv.norm_squared()) / predicted.max(1e-300), Some(fv)),
+            Eval::Infeasible => (-1.0, None),
+        };
+        if rho < 0.25 {
+            delta = 0.25 * p.norm();
+        } else if rho > 0.75 && (p.norm() - delta).abs() <= 1e-9 * delta.max(1e-300) * 1e3 {
+            delta *= 2.0;
+        }
+        poor = if rho < 0.1 { poor + 1 } else { 0 };
+        if let Some(fv) = &f_new {
+            let pp = p.norm_squared();
+            if pp > 0.0 {
+                j += (fv - &f - &j * &p) * p.transpose() / pp;
+            }
+        }
+        if let (true, Some(fv)) = (rho > 1e-4, f_new) {
+            x += &p;
+            f = fv;
+            run.tell(iteration, &f, p.norm());
+            if run.converged(&f) {
+                return Ok(run.finish(x, f, Termination::Converged, iteration));
+            }
+        } else {
+            run.tell(iteration, &f, 0.0);
+            if delta < 1e-14 {
+                return Ok(run.finish(x, f, Termination::Stalled, iteration));
+            }
+        }
+        if poor >= 2 {
+            if let Some(t) = run.out_of_budget() {
+                return Ok(run.finish(x, f, t, iteration));
+            }
+            j = match run.jacobian(&x, &f)? {
+                Some(j) => j,
+                None => return Ok(run.finish(x, f, Termination::Stalled, iteration)),
+            };
+            poor = 0;
+        }
+    }
+    Ok(run.finish(x, f, Termination::IterationLimit, iteration))
+}
+
 /// Powell's dogleg in a trust region (as MATLAB's fsolve 'trust-region-dogleg'): the
 /// Gauss–Newton step if it fits, else the Cauchy point, else the dogleg path to the boundary;
 /// the radius follows the ratio of actual to predicted reduction.
@@ -505,25 +600,7 @@ fn dogleg<P: ResidualProblem + ?Sized>(
         if let Some(t) = run.out_of_budget() {
             return Ok(run.finish(x, f, t, iteration - 1));
         }
-        let g = j.transpose() * &f;
-        let jg = &j * &g;
-        let p_sd = if jg.norm_squared() > 0.0 {
-            -&g * (g.norm_squared() / jg.norm_squared())
-        } else {
-            DVector::zeros(g.len())
-        };
-        let p_gn = newton_step(&j, &f).unwrap_or_else(|| p_sd.clone());
-        let p = if p_gn.norm() <= delta {
-            p_gn.clone()
-        } else if p_sd.norm() >= delta {
-            &p_sd * (delta / p_sd.norm())
-        } else {
-            // p_sd + τ (p_gn − p_sd) with |p| = Δ.
-            let d = &p_gn - &p_sd;
-            let (a, b, c) = (d.norm_squared(), 2.0 * p_sd.dot(&d), p_sd.norm_squared() - delta * delta);
-            let tau = (-b + (b * b - 4.0 * a * c).max(0.0).sqrt()) / (2.0 * a);
-            &p_sd + d * tau
-        };
+        let p = dogleg_step(&j, &f, delta);
         let predicted = f.norm_squared() - (&f + &j * &p).norm_squared();
         let trial = run.f(&(&x + &p))?;
         let (rho, f_new) = match trial {
@@ -600,6 +677,24 @@ mod tests {
             assert!(r.converged(), "{}: {:?}", method.name(), r.termination);
             assert!((r.x[0] - 1.0).abs() < 1e-8 && (r.x[1] - 1.0).abs() < 1e-8, "{}: {:?}", method.name(), r.x);
         }
+    }
+
+    /// Powell's hybrid converges on the square system with fewer Jacobians than the dogleg (the
+    /// point of the Broyden updates), and solves it from far (Rosenbrock's valley).
+    #[test]
+    fn hybrid_solves_with_fewer_jacobians_than_the_dogleg() {
+        let tol = DVector::from_element(2, 1e-10);
+        let run = |method, x0: [f64; 2]| {
+            let opts = CorrectorOptions { method, fd_step: 1e-7, initial_trust_radius: 0.5, ..Default::default() };
+            solve(&mut Square, &DVector::from_vec(x0.to_vec()), &tol, &opts, None, &mut |_| {}).unwrap()
+        };
+        let (h, d) = (run(CorrectorMethod::Hybrid, [0.8, 0.7]), run(CorrectorMethod::Dogleg, [0.8, 0.7]));
+        assert!(h.converged() && d.converged());
+        assert!((h.x[0] - 1.0).abs() < 1e-8 && (h.x[1] - 1.0).abs() < 1e-8, "{:?}", h.x);
+        assert!(h.jacobian_evaluations < d.jacobian_evaluations, "{} vs {}", h.jacobian_evaluations, d.jacobian_evaluations);
+        let far = run(CorrectorMethod::Hybrid, [-1.2, 1.0]);
+        assert!(far.converged(), "{:?}", far.termination);
+        assert_eq!("hybrid".parse::<CorrectorMethod>().unwrap(), CorrectorMethod::Hybrid);
     }
 
     #[test]

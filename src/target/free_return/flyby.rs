@@ -7,8 +7,9 @@ use crate::astro::StateVector;
 use crate::astro::forces::Dynamics;
 use crate::propagate::{
     IntegrationError, IntegrationStats, IntegratorOptions, propagate_state, propagate_state_recorded, propagate_with_stm,
+    propagate_with_tangents,
 };
-use nalgebra::{Matrix3, Matrix6, RowSVector, SVector, Vector3};
+use nalgebra::{Matrix3, RowSVector, SVector, Vector3};
 use serde::{Deserialize, Serialize};
 
 pub type State6 = SVector<f64, 6>;
@@ -229,26 +230,40 @@ pub fn end_conditions(r_ep: &Vector3<f64>, v: &Vector3<f64>, earth_radius_km: f6
 pub struct SegmentEnd {
     pub t_s: f64,
     pub state: State6,
-    /// Φ(t, t_flyby), when asked for.
-    pub stm: Option<Matrix6<f64>>,
+    /// Φ(t, t_flyby)·d for each direction d asked for.
+    pub tangents: Vec<State6>,
     /// ẋ at the end: how the end state moves with the segment's duration.
     pub derivative: State6,
     pub stats: IntegrationStats,
 }
 
-/// Propagates `x0` from the flyby time for `duration_s` (negative: backward).
-pub fn shoot(model: &dyn FreeReturnModel, x0: &State6, duration_s: f64, with_stm: bool) -> Result<SegmentEnd, IntegrationError> {
+/// Propagates `x0` from the flyby time for `duration_s` (negative: backward), carrying the
+/// variational equations along up to two `directions` (the derivatives of x0 with respect to the
+/// unknowns): one or two tangent vectors cost far less than the full 6 × 6 STM.
+pub fn shoot(model: &dyn FreeReturnModel, x0: &State6, duration_s: f64, directions: &[State6]) -> Result<SegmentEnd, IntegrationError> {
     let t0 = model.flyby_time_s();
-    let (t, state, stm, stats) = if with_stm {
-        let (sol, x, phi) = propagate_with_stm(model.dynamics(), t0, x0, t0 + duration_s, model.integrator(), &mut [])?;
-        (sol.t_s, x, Some(phi), sol.stats)
-    } else {
-        let sol = propagate_state(model.dynamics(), t0, x0, t0 + duration_s, model.integrator(), &mut [])?;
-        (sol.t_s, sol.y, None, sol.stats)
+    let (dy, opts, tf) = (model.dynamics(), model.integrator(), t0 + duration_s);
+    let (t, state, tangents, stats) = match directions.len() {
+        0 => {
+            let sol = propagate_state(dy, t0, x0, tf, opts, &mut [])?;
+            (sol.t_s, sol.y, Vec::new(), sol.stats)
+        }
+        1 => {
+            let (sol, x, d) = propagate_with_tangents::<12>(dy, t0, x0, directions, tf, opts)?;
+            (sol.t_s, x, d, sol.stats)
+        }
+        2 => {
+            let (sol, x, d) = propagate_with_tangents::<18>(dy, t0, x0, directions, tf, opts)?;
+            (sol.t_s, x, d, sol.stats)
+        }
+        _ => {
+            let (sol, x, phi) = propagate_with_stm(dy, t0, x0, tf, opts, &mut [])?;
+            (sol.t_s, x, directions.iter().map(|d| phi * d).collect(), sol.stats)
+        }
     };
     let (r, v) = split(&state);
     let a = model.dynamics().acceleration(t, &r, &v)?;
-    Ok(SegmentEnd { t_s: t, state, stm, derivative: stack(&v, &a), stats })
+    Ok(SegmentEnd { t_s: t, state, tangents, derivative: stack(&v, &a), stats })
 }
 
 /// One end of a solved free return (TLI or EEI).

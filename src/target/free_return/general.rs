@@ -37,8 +37,9 @@ impl<M: FreeReturnModel> GeneralProblem<'_, M> {
         }
         let g = FlybyGeometry { flight_path_deg: gamma.to_degrees(), ..self.geometry };
         let (x0, dx_dv, dx_dg) = self.model.flyby_state(&g, v).map_err(|e| EvaluationError::Fatal(e.to_string()))?;
-        let fwd = shoot(self.model, &x0, t_eei * DAY_S, jacobian).map_err(evaluation_error)?;
-        let bwd = shoot(self.model, &x0, t_tli * DAY_S, jacobian).map_err(evaluation_error)?;
+        let directions: &[_] = if jacobian { &[dx_dv, dx_dg] } else { &[] };
+        let fwd = shoot(self.model, &x0, t_eei * DAY_S, directions).map_err(evaluation_error)?;
+        let bwd = shoot(self.model, &x0, t_tli * DAY_S, directions).map_err(evaluation_error)?;
         let mut f = DVector::zeros(4);
         let mut j = jacobian.then(|| DMatrix::zeros(4, 4));
         for (row, end, target, time_col) in [(0, &bwd, &self.tli_target, 2), (2, &fwd, &self.eei_target, 1)] {
@@ -53,8 +54,8 @@ impl<M: FreeReturnModel> GeneralProblem<'_, M> {
             let c = end_conditions(&r_ep, &vel, self.model.earth_radius_km());
             f[row] = (c.altitude_km - target.altitude_km) / ALTITUDE_SCALE_KM;
             f[row + 1] = c.flight_path_rad - target.flight_path_deg.to_radians();
-            if let (Some(j), Some(phi)) = (j.as_mut(), end.stm) {
-                let cols = [(0, phi * dx_dv), (3, phi * dx_dg), (time_col, end.derivative * DAY_S)];
+            if let (Some(j), [d_dv, d_dg]) = (j.as_mut(), end.tangents.as_slice()) {
+                let cols = [(0, *d_dv), (3, *d_dg), (time_col, end.derivative * DAY_S)];
                 for (col, d) in cols {
                     j[(row, col)] = c.d_altitude.dot(&d.transpose()) / ALTITUDE_SCALE_KM;
                     j[(row + 1, col)] = c.d_flight_path.dot(&d.transpose());
@@ -120,8 +121,8 @@ pub fn solve_general<M: FreeReturnModel>(
     let (v, t_eei, t_tli) = (r.x[0], r.x[1] * DAY_S, r.x[2] * DAY_S);
     let g = FlybyGeometry { flight_path_deg: r.x[3].to_degrees(), ..*geometry };
     let (x0, _, _) = model.flyby_state(&g, v)?;
-    let fwd = shoot(model, &x0, t_eei, false)?;
-    let bwd = shoot(model, &x0, t_tli, false)?;
+    let fwd = shoot(model, &x0, t_eei, &[])?;
+    let bwd = shoot(model, &x0, t_tli, &[])?;
     let t0 = model.flyby_time_s();
     Ok(FreeReturn {
         label: None,

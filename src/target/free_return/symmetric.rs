@@ -30,7 +30,8 @@ impl SymmetricProblem<'_> {
             return Err(EvaluationError::Infeasible("flyby speed and flight time must be positive".into()));
         }
         let (x0, dx0_dv, _) = self.model.flyby_state(&self.geometry, v).map_err(|e| EvaluationError::Fatal(e.to_string()))?;
-        let end = shoot(self.model, &x0, t_days * DAY_S, jacobian).map_err(evaluation_error)?;
+        let directions: &[_] = if jacobian { &[dx0_dv] } else { &[] };
+        let end = shoot(self.model, &x0, t_days * DAY_S, directions).map_err(evaluation_error)?;
         let (r, vel) = split(&end.state);
         let r_ep = r - self.model.crtbp.earth_position_km();
         let omega = self.model.crtbp.omega_rad_s();
@@ -43,8 +44,7 @@ impl SymmetricProblem<'_> {
             (c.altitude_km - self.target.altitude_km) / ALTITUDE_SCALE_KM,
             c.flight_path_rad - self.target.flight_path_deg.to_radians(),
         ]);
-        let j = end.stm.map(|phi| {
-            let d_dv = phi * dx0_dv;
+        let j = end.tangents.first().map(|d_dv| {
             let d_dt = end.derivative * DAY_S;
             DMatrix::from_row_slice(
                 2,
@@ -76,8 +76,13 @@ impl ResidualProblem for SymmetricProblem<'_> {
     }
 }
 
-/// How the 2 × 2 (and 4 × 4) systems are solved: Powell's dogleg (the trust-region step of the
-/// hybrid method NS11 stands for) with STM Jacobians by default.
+/// How the 2 × 2 (and 4 × 4) systems are solved: Powell's dogleg with Jacobians from the
+/// variational equations (one or two tangent vectors, not the whole STM).
+///
+/// Powell's hybrid method (`CorrectorMethod::Hybrid`: the same dogleg on a Broyden-updated
+/// Jacobian, the family of the seed's NS11) is selectable but slower here: the EEI altitude
+/// moves by ~4000 km per 5 m/s of flyby speed, so the Broyden updates lag the curvature and a
+/// 1 % guess takes 24 iterations instead of 8 (4.0 vs 3.1 ms, measured).
 pub fn default_corrector() -> CorrectorOptions {
     CorrectorOptions {
         method: CorrectorMethod::Dogleg,
@@ -151,7 +156,7 @@ fn solve_symmetric_with(
     }
     let (v, t_eei) = (r.x[0], r.x[1] * DAY_S);
     let (x0, _, _) = model.flyby_state(geometry, v)?;
-    let end = shoot(model, &x0, t_eei, false)?;
+    let end = shoot(model, &x0, t_eei, &[])?;
     let k = image::map_for(fr_type.symmetry);
     let tli_state = image::apply(k, &end.state);
     let eei = Endpoint::at(model, t_eei, t_eei, &end.state)?;
@@ -335,15 +340,31 @@ pub fn altitude_family(
     for (i, &h) in altitudes_km.iter().enumerate() {
         let from = members.last().unwrap_or(first);
         let g0 = from.geometry;
-        let next = continue_symmetric(
-            model,
-            fr_type,
-            from,
-            |l| (FlybyGeometry { altitude_km: g0.altitude_km + l * (h - g0.altitude_km), ..g0 }, *target),
-            1,
-            corrector,
-            |_| {},
-        );
+        let geometry = FlybyGeometry { altitude_km: h, ..g0 };
+        // The secant through the last two members predicts this one; accept it if the corrector
+        // lands near the prediction, else fall back to a continuation with step halving.
+        let direct = match members.as_slice() {
+            [.., a, b] if (b.geometry.altitude_km - a.geometry.altitude_km).abs() > 0.0 => {
+                let s = (h - b.geometry.altitude_km) / (b.geometry.altitude_km - a.geometry.altitude_km);
+                let guess = unknowns(b) + (unknowns(b) - unknowns(a)) * s;
+                solve_symmetric(model, fr_type, &geometry, target, guess[0], guess[1] * DAY_S, corrector)
+                    .ok()
+                    .filter(|fr| (unknowns(fr) - &guess).abs().iter().zip(jump_bounds().iter()).all(|(j, m)| j <= m))
+            }
+            _ => None,
+        };
+        let next = match direct {
+            Some(fr) => Ok(fr),
+            None => continue_symmetric(
+                model,
+                fr_type,
+                from,
+                |l| (FlybyGeometry { altitude_km: g0.altitude_km + l * (h - g0.altitude_km), ..g0 }, *target),
+                1,
+                corrector,
+                |_| {},
+            ),
+        };
         match next {
             Ok(fr) => {
                 progress(i, &fr);
