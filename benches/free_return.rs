@@ -27,7 +27,7 @@ fn crtbp(c: &mut Criterion) {
     let (v, t) = (exact.flyby_speed_km_s, exact.eei.time_from_flyby_s);
     for (label, gv, gt) in [("1% guess", v * 1.01, t * 1.01), ("crude guess 2.5 km/s 2.8 d", 2.5, 2.8 * DAY_S)] {
         let fr = solve_symmetric(&m, ty, &g, &eei, gv, gt, &corr).unwrap();
-        eprintln!("min-time 0Ai from {label}: {} iterations, {} propagations ({} with STM)", fr.iterations, fr.function_evaluations, fr.jacobian_evaluations);
+        eprintln!("min-time 0Ai from {label}: {} iterations, {} propagations", fr.iterations, fr.propagations);
     }
     let mut grp = c.benchmark_group("free_return_crtbp");
     let (x0, dx_dv, _) = m.flyby_state(&g, v).unwrap();
@@ -70,7 +70,7 @@ fn ephemeris(c: &mut Criterion) {
     let (tli, eei) = (EntryTarget::SEED_TLI, EntryTarget::APOLLO_EEI);
     let est = dilated_estimate(&model, &crtbp, &g, &tli, &eei, GeneralSteps::default(), &corr).unwrap();
     let fr = solve_from_estimate(&model, &est, &g, &tli, &eei, &corr).unwrap();
-    eprintln!("DE421 free return from the dilated estimate: {} iterations, {} propagations ({} with STM)", fr.iterations, fr.function_evaluations, fr.jacobian_evaluations);
+    eprintln!("DE421 free return from the dilated estimate: {} iterations, {} segment propagations", fr.iterations, fr.propagations);
     let mut grp = c.benchmark_group("free_return_de421");
     grp.sample_size(20);
     let (x0, dv, dg) = model.flyby_state(&g, fr.flyby_speed_km_s).unwrap();

@@ -5,9 +5,9 @@
 //!   force models with their Jacobians;
 //! - [`propagate`]: integrators (DOP853, DOPRI5, fixed-step RK), events, state-transition
 //!   matrices;
-//! - [`solve`]: the correctors (Broyden, Gauss–Newton, Levenberg–Marquardt, dogleg) behind one
-//!   residual-problem trait;
-//! - [`target`]: the targeting problems of the seeds (TLI, mid-course);
+//! - [`solve`]: the correctors (Broyden, Gauss–Newton, Levenberg–Marquardt, dogleg, Powell's
+//!   hybrid) behind one residual-problem trait;
+//! - [`target`]: the targeting problems of the seeds (TLI, mid-course, free returns);
 //! - [`service`]: what `lunar-targetd` does with its inputs (intake, workers, clock, shutdown),
 //!   independent of the transport;
 //! - [`bus`] (feature `bus`): the Zenoh transport of the daemon and the request client.

@@ -193,3 +193,72 @@ fn bad_inputs_name_the_field() {
     let t2: FreeReturnType = "2Ai".parse().unwrap();
     assert_eq!(field(symmetric_free_return(&m, t2, 100.0, 91.0, &EntryTarget::APOLLO_EEI, &c)), "latitude_deg");
 }
+
+mod ephemeris_model {
+    use super::*;
+    use lunar_targeting::astro::EpochTdb;
+    use lunar_targeting::astro::ephemeris::{Ephemeris, KernelSet};
+    use lunar_targeting::target::free_return::ephemeris::{
+        DEFAULT_FREE_RETURN_EPOCH_TDB_S, EphemerisModel, closure_at_eei, ephemeris_free_return,
+    };
+    use std::path::Path;
+    use std::sync::Arc;
+
+    /// The full DE421 kernels of ../shared/ephemeris (the same data the embedded subset is cut
+    /// from; tests/ephemeris.rs checks the subset against them bit for bit).
+    fn full_de421() -> Arc<dyn Ephemeris> {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/ephemeris");
+        Arc::new(KernelSet::load(&dir.join("de421.bsp"), None, None).expect("full DE421 kernels in ../shared/ephemeris"))
+    }
+
+    /// The seed's general example (h 15000 km, φ 50°, θ 280°) in the DE421 model at the FRE: the
+    /// dilated CRTBP estimate is too far off for this 9.6-day trajectory, so the planar start is
+    /// continued in DE421; the answer meets its targets and closes from TLI alone to < 1 km.
+    #[test]
+    fn seed_general_example_in_de421() {
+        let model = EphemerisModel::new(full_de421(), EpochTdb::from_tdb_seconds(DEFAULT_FREE_RETURN_EPOCH_TDB_S).unwrap()).unwrap();
+        let g = FlybyGeometry { altitude_km: 15_000.0, latitude_deg: 50.0, azimuth_deg: 280.0, flight_path_deg: 0.0, passage: Passage::Circumlunar };
+        let (fr, est, path) = ephemeris_free_return(
+            &model,
+            &CrtbpModel::default(),
+            &g,
+            &EntryTarget::SEED_TLI,
+            &EntryTarget::APOLLO_EEI,
+            GeneralSteps::default(),
+            &default_corrector(),
+        )
+        .unwrap();
+        let (dr, dv) = closure_at_eei(&model, &fr).unwrap();
+        eprintln!(
+            "DE421 at the FRE: round trip {:.4} d (CRTBP {:.4} d), γ {:.4}°, path {path:?}, closure {dr:.2e} km / {dv:.2e} km/s",
+            fr.round_trip_s() / DAY_S,
+            est.crtbp.round_trip_s() / DAY_S,
+            fr.geometry.flight_path_deg
+        );
+        assert!(dr < 1.0);
+        assert!((fr.tli.altitude_km - 350.0).abs() < 1e-3 && (fr.eei.flight_path_deg + 6.0).abs() < 1e-5);
+        assert_eq!(fr.departure(), Departure::Posigrade);
+        // The Sun moves this long free return by hours, not days.
+        assert!((fr.round_trip_s() - est.crtbp.round_trip_s()).abs() < 0.5 * DAY_S);
+    }
+
+    /// §2.1.1 dilation at an epoch far from the mean distance (2024-12-25, near apogee: Earth–Moon
+    /// distance ≈ 404000 km, k ≈ 1.05): the estimate's times scale by k^{3/2}, and the converged
+    /// free return is again within 1 km of itself when flown from TLI.
+    #[test]
+    fn dilated_estimate_away_from_the_mean_distance() {
+        let epoch = EpochTdb::parse("2024-12-25T00:00:00 TDB").unwrap();
+        let model = EphemerisModel::new(KernelSet::embedded_de421(), epoch).unwrap();
+        let crtbp = CrtbpModel::default();
+        let k = model.dilation(&crtbp);
+        assert!(k > 1.04, "k = {k}");
+        let g = FlybyGeometry::planar(100.0, 270.0, Passage::Circumlunar);
+        let (fr, est, path) = ephemeris_free_return(&model, &crtbp, &g, &EntryTarget::SEED_TLI, &EntryTarget::APOLLO_EEI, GeneralSteps::default(), &default_corrector())
+            .unwrap();
+        eprintln!("path {path:?}");
+        assert!((est.unknowns[1] * DAY_S - est.crtbp.eei.time_from_flyby_s * k.powf(1.5)).abs() < 1e-6);
+        let (dr, _) = closure_at_eei(&model, &fr).unwrap();
+        eprintln!("k = {k:.5}: round trip {:.4} d vs dilated CRTBP {:.4} d; closure {dr:.2e} km", fr.round_trip_s() / DAY_S, est.crtbp.round_trip_s() * k.powf(1.5) / DAY_S);
+        assert!(dr < 1.0);
+    }
+}

@@ -327,6 +327,7 @@ fn report_json(model: &dyn FreeReturnModel, fr: &FreeReturn, model_name: &str, e
         "iterations": fr.iterations,
         "function_evaluations": fr.function_evaluations,
         "jacobian_evaluations": fr.jacobian_evaluations,
+        "propagations": fr.propagations,
         "residual_norm": fr.residual_norm,
     })
 }
@@ -357,8 +358,8 @@ fn print_report(model: &dyn FreeReturnModel, fr: &FreeReturn, title: &str, epoch
     println!("  round trip {:.4} d; departure {:?}", fr.round_trip_s() / DAY_S, fr.departure());
     println!("  TLI impulse from a circular orbit at the TLI altitude: {:.4} km/s", fr.tli_impulse_km_s(model));
     println!(
-        "  converged in {} iterations ({} propagations, {} with STM), ‖c‖ = {:.2e}",
-        fr.iterations, fr.function_evaluations, fr.jacobian_evaluations, fr.residual_norm
+        "  converged in {} iterations, {} segment propagations, ‖c‖ = {:.2e}",
+        fr.iterations, fr.propagations, fr.residual_norm
     );
 }
 

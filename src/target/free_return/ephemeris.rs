@@ -130,6 +130,12 @@ impl FreeReturnModel for EphemerisModel {
 /// See [`EphemerisModel::convergence_norm`].
 pub const EPHEMERIS_CONVERGENCE_NORM: f64 = 1e-7;
 
+/// Eqs. (2.3), (2.6), (2.9): for a length ratio k = DU₂/DU₁, the ratios of the time and velocity
+/// units, (k, k^{3/2}, k^{−1/2}).
+pub fn dilation_ratios(k: f64) -> (f64, f64, f64) {
+    (k, k.powf(1.5), 1.0 / k.sqrt())
+}
+
 /// The CRTBP solution that seeds an ephemeris free return, and the dilated unknowns.
 #[derive(Clone, Debug)]
 pub struct DilatedEstimate {
@@ -158,8 +164,8 @@ pub fn dilated_estimate(
     let g = FlybyGeometry { altitude_km: h_crtbp.max(0.0), ..*geometry };
     let fr = general_free_return(crtbp, &g, tli_target, eei_target, steps, corrector)?;
     let x = unknowns(&fr);
-    let t_scale = k.powf(1.5);
-    let unknowns = DVector::from_vec(vec![x[0] / k.sqrt(), x[1] * t_scale, x[2] * t_scale, x[3]]);
+    let (_, t_scale, v_scale) = dilation_ratios(k);
+    let unknowns = DVector::from_vec(vec![x[0] * v_scale, x[1] * t_scale, x[2] * t_scale, x[3]]);
     Ok(DilatedEstimate { crtbp: fr, dilation: k, unknowns })
 }
 
@@ -239,6 +245,17 @@ mod tests {
     fn model() -> EphemerisModel {
         let eph: Arc<dyn Ephemeris> = KernelSet::embedded_de421();
         EphemerisModel::new(eph, EpochTdb::from_tdb_seconds(DEFAULT_FREE_RETURN_EPOCH_TDB_S).unwrap()).unwrap()
+    }
+
+    /// Digest §9 item 3: r_EM(t2)/r_EM(t1) = 1.05 gives a TU ratio of 1.0759 and a VU ratio of
+    /// 0.97590 (Eqs. 2.3–2.9).
+    #[test]
+    fn item_3_dilation_ratios() {
+        let (du, tu, vu) = dilation_ratios(1.05);
+        assert_eq!(du, 1.05);
+        assert!((tu - 1.0759).abs() < 5e-5 && (vu - 0.97590).abs() < 5e-6, "{tu} {vu}");
+        // DU/TU = VU: the three are consistent.
+        assert!((du / tu - vu).abs() < 1e-15);
     }
 
     /// The rtn axes at the FRE are orthonormal, the Moon sits on r̂, and the flyby state's

@@ -321,6 +321,9 @@ pub struct FreeReturn {
     pub iterations: usize,
     pub function_evaluations: usize,
     pub jacobian_evaluations: usize,
+    /// Segment propagations, the final report's included (each carries the tangents of the
+    /// Jacobian, so an accepted step's Jacobian costs none).
+    pub propagations: usize,
     /// ‖c‖ of Eq. (3.20) at the solution, scaled.
     pub residual_norm: f64,
 }

@@ -21,6 +21,11 @@ pub struct GeneralProblem<'a, M: FreeReturnModel> {
     pub geometry: FlybyGeometry,
     pub tli_target: EntryTarget,
     pub eei_target: EntryTarget,
+    /// The last evaluation with its Jacobian (tangents ride along every evaluation, so the
+    /// Jacobian at an accepted point is free).
+    pub last: Option<(DVector<f64>, DVector<f64>, DMatrix<f64>)>,
+    /// Segment propagations done (each with its two tangents).
+    pub propagations: std::cell::Cell<usize>,
 }
 
 /// What one evaluation produces.
@@ -38,6 +43,7 @@ impl<M: FreeReturnModel> GeneralProblem<'_, M> {
         let g = FlybyGeometry { flight_path_deg: gamma.to_degrees(), ..self.geometry };
         let (x0, dx_dv, dx_dg) = self.model.flyby_state(&g, v).map_err(|e| EvaluationError::Fatal(e.to_string()))?;
         let directions: &[_] = if jacobian { &[dx_dv, dx_dg] } else { &[] };
+        self.propagations.set(self.propagations.get() + 2);
         let fwd = shoot(self.model, &x0, t_eei * DAY_S, directions).map_err(evaluation_error)?;
         let bwd = shoot(self.model, &x0, t_tli * DAY_S, directions).map_err(evaluation_error)?;
         let mut f = DVector::zeros(4);
@@ -74,10 +80,17 @@ impl<M: FreeReturnModel> ResidualProblem for GeneralProblem<'_, M> {
         4
     }
     fn residuals(&mut self, x: &DVector<f64>) -> Result<DVector<f64>, EvaluationError> {
-        Ok(self.evaluate(x, false)?.f)
+        let e = self.evaluate(x, true)?;
+        self.last = e.j.map(|j| (x.clone(), e.f.clone(), j));
+        Ok(e.f)
     }
     fn residuals_and_jacobian(&mut self, x: &DVector<f64>) -> Option<Result<(DVector<f64>, DMatrix<f64>), EvaluationError>> {
-        Some(self.evaluate(x, true).map(|e| (e.f, e.j.expect("asked for the STM"))))
+        if let Some((xl, f, j)) = &self.last
+            && xl == x
+        {
+            return Some(Ok((f.clone(), j.clone())));
+        }
+        Some(self.evaluate(x, true).map(|e| (e.f, e.j.expect("asked for the tangents"))))
     }
 }
 
@@ -107,7 +120,7 @@ pub fn solve_general<M: FreeReturnModel>(
     }
     tli_target.validate("tli_target")?;
     eei_target.validate("eei_target")?;
-    let mut problem = GeneralProblem { model, geometry: *geometry, tli_target: *tli_target, eei_target: *eei_target };
+    let mut problem = GeneralProblem { model, geometry: *geometry, tli_target: *tli_target, eei_target: *eei_target, last: None, propagations: Default::default() };
     let tol = DVector::from_element(4, model.convergence_norm() / 2.0);
     let r = solve(&mut problem, guess, &tol, corrector, None, &mut |_| {})?;
     if !r.converged() {
@@ -135,6 +148,7 @@ pub fn solve_general<M: FreeReturnModel>(
         iterations: r.iterations,
         function_evaluations: r.function_evaluations,
         jacobian_evaluations: r.jacobian_evaluations,
+        propagations: problem.propagations.get() + 2,
         residual_norm: r.residuals.norm(),
     })
 }

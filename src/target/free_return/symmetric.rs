@@ -21,6 +21,11 @@ pub struct SymmetricProblem<'a> {
     /// Earth to ensure the trajectory returns in the proper orientation" (§3.5). `None` follows
     /// a family through the polar TLI orbit where the sense changes.
     pub departure: Option<Departure>,
+    /// The last evaluation with its Jacobian: every residual is computed with the tangent
+    /// riding along, so the Jacobian the corrector asks for at an accepted point costs nothing.
+    pub last: Option<(DVector<f64>, DVector<f64>, DMatrix<f64>)>,
+    /// Propagations done (each with its tangent).
+    pub propagations: std::cell::Cell<usize>,
 }
 
 impl SymmetricProblem<'_> {
@@ -31,6 +36,7 @@ impl SymmetricProblem<'_> {
         }
         let (x0, dx0_dv, _) = self.model.flyby_state(&self.geometry, v).map_err(|e| EvaluationError::Fatal(e.to_string()))?;
         let directions: &[_] = if jacobian { &[dx0_dv] } else { &[] };
+        self.propagations.set(self.propagations.get() + 1);
         let end = shoot(self.model, &x0, t_days * DAY_S, directions).map_err(evaluation_error)?;
         let (r, vel) = split(&end.state);
         let r_ep = r - self.model.crtbp.earth_position_km();
@@ -69,10 +75,17 @@ impl ResidualProblem for SymmetricProblem<'_> {
         2
     }
     fn residuals(&mut self, x: &DVector<f64>) -> Result<DVector<f64>, EvaluationError> {
-        Ok(self.evaluate(x, false)?.0)
+        let (f, j) = self.evaluate(x, true)?;
+        self.last = j.map(|j| (x.clone(), f.clone(), j));
+        Ok(f)
     }
     fn residuals_and_jacobian(&mut self, x: &DVector<f64>) -> Option<Result<(DVector<f64>, DMatrix<f64>), EvaluationError>> {
-        Some(self.evaluate(x, true).map(|(f, j)| (f, j.expect("asked for the STM"))))
+        if let Some((xl, f, j)) = &self.last
+            && xl == x
+        {
+            return Some(Ok((f.clone(), j.clone())));
+        }
+        Some(self.evaluate(x, true).map(|(f, j)| (f, j.expect("asked for the tangent"))))
     }
 }
 
@@ -147,7 +160,7 @@ fn solve_symmetric_with(
 ) -> Result<FreeReturn, FreeReturnError> {
     check_symmetric_geometry(fr_type, geometry)?;
     target.validate("eei_target")?;
-    let mut problem = SymmetricProblem { model, geometry: *geometry, target: *target, departure };
+    let mut problem = SymmetricProblem { model, geometry: *geometry, target: *target, departure, last: None, propagations: Default::default() };
     let x0 = DVector::from_vec(vec![guess_speed_km_s, guess_flight_time_s / DAY_S]);
     let tol = DVector::from_element(2, CONVERGENCE_NORM / 2f64.sqrt());
     let r = solve(&mut problem, &x0, &tol, corrector, None, &mut |_| {})?;
@@ -172,6 +185,7 @@ fn solve_symmetric_with(
         iterations: r.iterations,
         function_evaluations: r.function_evaluations,
         jacobian_evaluations: r.jacobian_evaluations,
+        propagations: problem.propagations.get() + 1,
         residual_norm: r.residuals.norm(),
     })
 }
