@@ -262,3 +262,41 @@ mod ephemeris_model {
         assert!(dr < 1.0);
     }
 }
+
+/// The CLI: `free-return symmetric --json` carries the item-14 answer with every field the issue
+/// names; a bad altitude exits 1 naming the field; `family` writes its CSV and SVGs.
+#[test]
+fn cli_free_return() {
+    use std::process::Command;
+    let bin = env!("CARGO_BIN_EXE_lunar-target");
+    let out = Command::new(bin).args(["free-return", "symmetric", "--json"]).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!((v["flyby"]["speed_km_s"].as_f64().unwrap() - 2.56296).abs() < 0.5e-3);
+    assert!((v["flight_times"]["flyby_to_eei_s"].as_f64().unwrap() - 246_845.0).abs() < 50.0);
+    for key in ["tli", "eei"] {
+        assert_eq!(v[key]["position_km"].as_array().unwrap().len(), 3);
+        assert_eq!(v[key]["velocity_km_s"].as_array().unwrap().len(), 3);
+    }
+    assert!(v["tli_impulse_km_s"].as_f64().unwrap() > 3.0 && v["eei_speed_km_s"].as_f64().unwrap() > 10.9);
+    assert!(v["iterations"].as_u64().is_some() && v["type"] == "0Ai");
+
+    let bad = Command::new(bin).args(["free-return", "symmetric", "--altitude-km", "-5"]).output().unwrap();
+    assert_eq!(bad.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("altitude_km"), "{}", String::from_utf8_lossy(&bad.stderr));
+
+    let dir = std::env::temp_dir().join(format!("fr-family-{}", std::process::id()));
+    let stem = dir.join("fam");
+    let fam = Command::new(bin)
+        .args(["free-return", "family", "--types", "0Ai", "--from-km", "100", "--to-km", "1000", "--step-km", "300", "--out"])
+        .arg(&stem)
+        .output()
+        .unwrap();
+    assert!(fam.status.success(), "{}", String::from_utf8_lossy(&fam.stderr));
+    let csv = std::fs::read_to_string(dir.join("fam.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 4, "{csv}");
+    for svg in ["fam_impulse.svg", "fam_time.svg"] {
+        assert!(std::fs::read_to_string(dir.join(svg)).unwrap().starts_with("<svg"));
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -47,13 +47,13 @@ enum FreeReturnCommand {
 #[derive(Args, Clone, Copy)]
 struct TargetArgs {
     /// EEI altitude (km); §3.6: 121.
-    #[arg(long, default_value_t = 121.0)]
+    #[arg(long, default_value_t = 121.0, allow_negative_numbers = true)]
     eei_altitude_km: f64,
     /// EEI flight-path angle (deg); §3.6: −6 (chapter 5's symmetric problem used 0, digest A2).
     #[arg(long, default_value_t = -6.0, allow_negative_numbers = true)]
     eei_fpa_deg: f64,
     /// TLI altitude of general free returns (km); §3.7: 350.
-    #[arg(long, default_value_t = 350.0)]
+    #[arg(long, default_value_t = 350.0, allow_negative_numbers = true)]
     tli_altitude_km: f64,
     /// TLI flight-path angle of general free returns (deg); §3.7: 0.
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
@@ -75,7 +75,7 @@ struct SymmetricArgs {
     #[arg(long = "type", default_value = "0Ai")]
     fr_type: String,
     /// Flyby altitude (km).
-    #[arg(long, default_value_t = 100.0)]
+    #[arg(long, default_value_t = 100.0, allow_negative_numbers = true)]
     altitude_km: f64,
     /// Out-of-plane angle (deg): the azimuth offset of type 1 (chapter 5's ϕ, north from west),
     /// the latitude of type 2.
@@ -100,12 +100,12 @@ enum ModelArg {
 
 #[derive(Args)]
 struct GeneralArgs {
-    #[arg(long, default_value_t = 15_000.0)]
+    #[arg(long, default_value_t = 15_000.0, allow_negative_numbers = true)]
     altitude_km: f64,
     #[arg(long, default_value_t = 50.0, allow_negative_numbers = true)]
     latitude_deg: f64,
     /// Flyby velocity azimuth, east of north (270 = due west, the planar posigrade case).
-    #[arg(long, default_value_t = 280.0)]
+    #[arg(long, default_value_t = 280.0, allow_negative_numbers = true)]
     azimuth_deg: f64,
     #[arg(long, value_enum, default_value_t = ModelArg::Crtbp)]
     model: ModelArg,
@@ -127,14 +127,14 @@ struct FamilyArgs {
     /// Comma-separated Table 3.1 labels.
     #[arg(long, default_value = "0Ai,0Aii,0Bi,0Bii", value_delimiter = ',')]
     types: Vec<String>,
-    #[arg(long, default_value_t = 100.0)]
+    #[arg(long, default_value_t = 100.0, allow_negative_numbers = true)]
     from_km: f64,
-    #[arg(long, default_value_t = 20_000.0)]
+    #[arg(long, default_value_t = 20_000.0, allow_negative_numbers = true)]
     to_km: f64,
-    #[arg(long, default_value_t = 100.0)]
+    #[arg(long, default_value_t = 100.0, allow_negative_numbers = true)]
     step_km: f64,
     /// Out-of-plane angle for type 1/2 families (deg).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     angle_deg: f64,
     #[command(flatten)]
     targets: TargetArgs,
@@ -145,7 +145,7 @@ struct FamilyArgs {
 
 #[derive(Args)]
 struct MapArgs {
-    #[arg(long, default_value_t = 100.0)]
+    #[arg(long, default_value_t = 100.0, allow_negative_numbers = true)]
     altitude_km: f64,
     #[arg(long, default_value_t = -20.0, allow_negative_numbers = true)]
     lat_min_deg: f64,
@@ -153,9 +153,9 @@ struct MapArgs {
     lat_max_deg: f64,
     #[arg(long, default_value_t = 41)]
     lat_steps: usize,
-    #[arg(long, default_value_t = 200.0)]
+    #[arg(long, default_value_t = 200.0, allow_negative_numbers = true)]
     az_min_deg: f64,
-    #[arg(long, default_value_t = 340.0)]
+    #[arg(long, default_value_t = 340.0, allow_negative_numbers = true)]
     az_max_deg: f64,
     #[arg(long, default_value_t = 71)]
     az_steps: usize,
@@ -175,7 +175,7 @@ struct MaxAngleArgs {
     #[arg(long, value_delimiter = ',', default_value = "0,100,1000,10000,20000,30000,40000,50000,90000")]
     altitudes_km: Vec<f64>,
     /// Resolution of the search (deg); the seed stepped 0.01°.
-    #[arg(long, default_value_t = 0.01)]
+    #[arg(long, default_value_t = 0.01, allow_negative_numbers = true)]
     resolution_deg: f64,
     /// EEI flight-path angle (deg): Tables 5.3–5.4 reproduce with 0 (digest A2).
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
