@@ -132,10 +132,10 @@ pub fn heat_map(title: &str, x_label: &str, y_label: &str, xs: &[f64], ys: &[f64
     for k in 0..=6 {
         let g = xs[0] + (xs[xs.len() - 1] - xs[0]) * k as f64 / 6.0;
         let x = left + (w - left - right) * k as f64 / 6.0;
-        let _ = writeln!(s, "<text x=\"{x}\" y=\"{}\" text-anchor=\"middle\">{g:.0}</text>", h - bottom + 16.0);
+        let _ = writeln!(s, "<text x=\"{x}\" y=\"{}\" text-anchor=\"middle\">{}</text>", h - bottom + 16.0, tick(g, xs[xs.len() - 1] - xs[0]));
         let d = ys[0] + (ys[ys.len() - 1] - ys[0]) * k as f64 / 6.0;
         let y = h - bottom - (h - top - bottom) * k as f64 / 6.0;
-        let _ = writeln!(s, "<text x=\"{}\" y=\"{}\" text-anchor=\"end\">{d:.4}</text>", left - 6.0, y + 4.0);
+        let _ = writeln!(s, "<text x=\"{}\" y=\"{}\" text-anchor=\"end\">{}</text>", left - 6.0, y + 4.0, tick(d, (ys[ys.len() - 1] - ys[0]) / 10.0));
     }
     let _ = writeln!(
         s,
@@ -205,9 +205,8 @@ pub fn line_chart(title: &str, x_label: &str, y_label: &str, series: &[Series]) 
         (left + w - right) / 2.0,
         xml(title)
     );
-    for k in 0..=6 {
-        let (xv, yv) = (x0 + (x1 - x0) * k as f64 / 6.0, y0 + (y1 - y0) * k as f64 / 6.0);
-        let (x, y) = (px(xv), py(yv));
+    for xv in nice_ticks(x0, x1) {
+        let x = px(xv);
         let _ = writeln!(
             s,
             "<line x1=\"{x:.2}\" y1=\"{top}\" x2=\"{x:.2}\" y2=\"{}\" stroke=\"#ddd\"/><text x=\"{x:.2}\" y=\"{}\" text-anchor=\"middle\">{}</text>",
@@ -215,6 +214,9 @@ pub fn line_chart(title: &str, x_label: &str, y_label: &str, series: &[Series]) 
             h - bottom + 18.0,
             tick(xv, x1 - x0)
         );
+    }
+    for yv in nice_ticks(y0, y1) {
+        let y = py(yv);
         let _ = writeln!(
             s,
             "<line x1=\"{left}\" y1=\"{y:.2}\" x2=\"{}\" y2=\"{y:.2}\" stroke=\"#ddd\"/><text x=\"{}\" y=\"{:.2}\" text-anchor=\"end\">{}</text>",
@@ -258,6 +260,16 @@ pub fn line_chart(title: &str, x_label: &str, y_label: &str, series: &[Series]) 
     }
     s += "</svg>\n";
     s
+}
+
+/// Round tick values (1, 2 or 5 × 10ⁿ apart, about six of them) inside [lo, hi].
+fn nice_ticks(lo: f64, hi: f64) -> Vec<f64> {
+    let raw = (hi - lo) / 6.0;
+    let mag = 10f64.powf(raw.log10().floor());
+    let step = [1.0, 2.0, 5.0, 10.0].iter().map(|m| m * mag).find(|s| *s >= raw).unwrap_or(10.0 * mag);
+    let first = (lo / step).ceil() as i64;
+    let last = (hi / step).floor() as i64;
+    (first..=last).map(|k| k as f64 * step).collect()
 }
 
 fn tick(v: f64, span: f64) -> String {
