@@ -300,3 +300,25 @@ fn cli_free_return() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// §3.6 (Figs. 3.9–3.10), at a 100 km flyby: circumlunar free returns "remain within 150000 km
+/// of the Earth–Moon line whereas cislunar free returns diverge from [it] by more than 500000 km",
+/// and the cislunar ones take longer. Measured on the whole exposed trajectory.
+#[test]
+fn section_3_6_circumlunar_stays_near_the_earth_moon_line() {
+    let m = CrtbpModel::default();
+    let c = default_corrector();
+    let reach = |label: &str| {
+        let ty: FreeReturnType = label.parse().unwrap();
+        let fr = symmetric_free_return(&m, ty, 100.0, 0.0, &EntryTarget::APOLLO_EEI, &c).unwrap();
+        let path = fr.trajectory(&m).unwrap();
+        let max_y = path.iter().map(|(_, s)| s.position_km.y.abs()).fold(0.0, f64::max);
+        eprintln!("{label}: max |y| {max_y:.0} km, round trip {:.3} d", fr.round_trip_s() / DAY_S);
+        (max_y, fr.round_trip_s())
+    };
+    let (circum, t_circum) = reach("0Ai");
+    let (cis, t_cis) = reach("0Bi");
+    assert!(circum < 150_000.0, "{circum}");
+    assert!(cis > 500_000.0, "{cis}");
+    assert!(t_cis > t_circum);
+}
