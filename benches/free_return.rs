@@ -11,7 +11,9 @@ use lunar_targeting::target::free_return::ephemeris::{
 };
 use lunar_targeting::target::free_return::flyby::{FreeReturnModel, shoot};
 use lunar_targeting::target::free_return::general::GeneralSteps;
-use lunar_targeting::target::free_return::symmetric::{altitude_family, default_corrector, planar_free_return, solve_symmetric};
+use lunar_targeting::target::free_return::symmetric::{
+    altitude_family, default_corrector, planar_free_return, solve_symmetric,
+};
 use lunar_targeting::target::free_return::{CrtbpModel, DAY_S, EntryTarget, FlybyGeometry, FreeReturnType, Passage};
 use std::hint::black_box;
 use std::sync::Arc;
@@ -37,7 +39,9 @@ fn crtbp(c: &mut Criterion) {
     });
     grp.bench_function("baseline: flyby→EEI propagation with the full STM", |b| {
         b.iter(|| {
-            black_box(lunar_targeting::propagate::propagate_with_stm(&m.crtbp, 0.0, &x0, t, &m.integrator, &mut []).unwrap())
+            black_box(
+                lunar_targeting::propagate::propagate_with_stm(&m.crtbp, 0.0, &x0, t, &m.integrator, &mut []).unwrap(),
+            )
         })
     });
     grp.bench_function("min-time 0Ai from 1% guess", |b| {
@@ -70,7 +74,10 @@ fn ephemeris(c: &mut Criterion) {
     let (tli, eei) = (EntryTarget::SEED_TLI, EntryTarget::APOLLO_EEI);
     let est = dilated_estimate(&model, &crtbp, &g, &tli, &eei, GeneralSteps::default(), &corr).unwrap();
     let fr = solve_from_estimate(&model, &est, &g, &tli, &eei, &corr).unwrap();
-    eprintln!("DE421 free return from the dilated estimate: {} iterations, {} segment propagations", fr.iterations, fr.propagations);
+    eprintln!(
+        "DE421 free return from the dilated estimate: {} iterations, {} segment propagations",
+        fr.iterations, fr.propagations
+    );
     let mut grp = c.benchmark_group("free_return_de421");
     grp.sample_size(20);
     let (x0, dv, dg) = model.flyby_state(&g, fr.flyby_speed_km_s).unwrap();

@@ -3,7 +3,9 @@
 //! 0Ai family and the 2Ai latitude trend (item 22), the whole Table 3.1 set, and the bad inputs.
 //! The CRTBP has the seed's §2.1 constants; tolerances are the digest's.
 
-use lunar_targeting::target::free_return::general::{GeneralSteps, general_free_return, general_start, continue_general_to};
+use lunar_targeting::target::free_return::general::{
+    GeneralSteps, continue_general_to, general_free_return, general_start,
+};
 use lunar_targeting::target::free_return::symmetric::{
     altitude_family, continue_out_of_plane, default_corrector, max_out_of_plane_angle, planar_free_return,
     symmetric_free_return,
@@ -27,8 +29,17 @@ fn max_angle(label: &str, altitude_km: f64) -> f64 {
 /// Table 5.3 "Max Azimuth" for type 1 free returns, every row, ±0.03° (item 20).
 #[test]
 fn table_5_3_max_azimuth_type_1() {
-    let rows =
-        [(0.0, 10.51), (100.0, 10.50), (1000.0, 10.44), (10_000.0, 9.88), (20_000.0, 9.37), (30_000.0, 8.91), (40_000.0, 8.49), (50_000.0, 8.10), (90_000.0, 6.79)];
+    let rows = [
+        (0.0, 10.51),
+        (100.0, 10.50),
+        (1000.0, 10.44),
+        (10_000.0, 9.88),
+        (20_000.0, 9.37),
+        (30_000.0, 8.91),
+        (40_000.0, 8.49),
+        (50_000.0, 8.10),
+        (90_000.0, 6.79),
+    ];
     let mut worst: f64 = 0.0;
     for (h, table) in rows {
         let ours = max_angle("1Ai", h);
@@ -143,8 +154,12 @@ fn every_table_3_1_type() {
         let (r, v) = (fr.flyby_state.position_km, fr.flyby_state.velocity_km_s);
         match ty.symmetry {
             Symmetry::Planar => assert!(r.y.abs() < 1e-9 && r.z.abs() < 1e-9 && v.x.abs() < 1e-12 && v.z.abs() < 1e-12),
-            Symmetry::AxisRotation => assert!(r.y.abs() < 1e-9 && r.z.abs() < 1e-9 && v.x.abs() < 1e-12 && v.z.abs() > 0.05),
-            Symmetry::VerticalPlane => assert!(r.y.abs() < 1e-9 && r.z > 1000.0 && v.x.abs() < 1e-12 && v.z.abs() < 1e-12),
+            Symmetry::AxisRotation => {
+                assert!(r.y.abs() < 1e-9 && r.z.abs() < 1e-9 && v.x.abs() < 1e-12 && v.z.abs() > 0.05)
+            }
+            Symmetry::VerticalPlane => {
+                assert!(r.y.abs() < 1e-9 && r.z > 1000.0 && v.x.abs() < 1e-12 && v.z.abs() < 1e-12)
+            }
         }
     }
 }
@@ -158,7 +173,13 @@ fn item_21_general_feasibility() {
     let c = default_corrector();
     let (tli, eei) = (EntryTarget::SEED_TLI, EntryTarget::APOLLO_EEI);
     let start = general_start(&m, &tli, &eei, &c).unwrap();
-    let at = |h: f64, lat: f64| FlybyGeometry { altitude_km: h, latitude_deg: lat, azimuth_deg: 270.0, flight_path_deg: 0.0, passage: Passage::Circumlunar };
+    let at = |h: f64, lat: f64| FlybyGeometry {
+        altitude_km: h,
+        latitude_deg: lat,
+        azimuth_deg: 270.0,
+        flight_path_deg: 0.0,
+        passage: Passage::Circumlunar,
+    };
     let ok = continue_general_to(&m, &start, &at(100.0, 12.0), &tli, &eei, GeneralSteps::default(), &c).unwrap();
     assert!((ok.geometry.latitude_deg - 12.0).abs() < 1e-12);
     match continue_general_to(&m, &start, &at(100.0, 16.0), &tli, &eei, GeneralSteps::default(), &c) {
@@ -188,8 +209,24 @@ fn bad_inputs_name_the_field() {
     assert_eq!(field(symmetric_free_return(&m, ty, f64::NAN, 0.0, &EntryTarget::APOLLO_EEI, &c)), "altitude_km");
     let bad_eei = EntryTarget { altitude_km: 121.0, flight_path_deg: f64::NAN };
     assert_eq!(field(symmetric_free_return(&m, ty, 100.0, 0.0, &bad_eei, &c)), "eei_target");
-    let lat = FlybyGeometry { altitude_km: 100.0, latitude_deg: 95.0, azimuth_deg: 270.0, flight_path_deg: 0.0, passage: Passage::Circumlunar };
-    assert_eq!(field(general_free_return(&m, &lat, &EntryTarget::SEED_TLI, &EntryTarget::APOLLO_EEI, GeneralSteps::default(), &c)), "latitude_deg");
+    let lat = FlybyGeometry {
+        altitude_km: 100.0,
+        latitude_deg: 95.0,
+        azimuth_deg: 270.0,
+        flight_path_deg: 0.0,
+        passage: Passage::Circumlunar,
+    };
+    assert_eq!(
+        field(general_free_return(
+            &m,
+            &lat,
+            &EntryTarget::SEED_TLI,
+            &EntryTarget::APOLLO_EEI,
+            GeneralSteps::default(),
+            &c
+        )),
+        "latitude_deg"
+    );
     let t2: FreeReturnType = "2Ai".parse().unwrap();
     assert_eq!(field(symmetric_free_return(&m, t2, 100.0, 91.0, &EntryTarget::APOLLO_EEI, &c)), "latitude_deg");
 }
@@ -208,7 +245,9 @@ mod ephemeris_model {
     /// from; tests/ephemeris.rs checks the subset against them bit for bit).
     fn full_de421() -> Arc<dyn Ephemeris> {
         let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/ephemeris");
-        Arc::new(KernelSet::load(&dir.join("de421.bsp"), None, None).expect("full DE421 kernels in ../shared/ephemeris"))
+        Arc::new(
+            KernelSet::load(&dir.join("de421.bsp"), None, None).expect("full DE421 kernels in ../shared/ephemeris"),
+        )
     }
 
     /// The seed's general example (h 15000 km, φ 50°, θ 280°) in the DE421 model at the FRE: the
@@ -216,8 +255,16 @@ mod ephemeris_model {
     /// continued in DE421; the answer meets its targets and closes from TLI alone to < 1 km.
     #[test]
     fn seed_general_example_in_de421() {
-        let model = EphemerisModel::new(full_de421(), EpochTdb::from_tdb_seconds(DEFAULT_FREE_RETURN_EPOCH_TDB_S).unwrap()).unwrap();
-        let g = FlybyGeometry { altitude_km: 15_000.0, latitude_deg: 50.0, azimuth_deg: 280.0, flight_path_deg: 0.0, passage: Passage::Circumlunar };
+        let model =
+            EphemerisModel::new(full_de421(), EpochTdb::from_tdb_seconds(DEFAULT_FREE_RETURN_EPOCH_TDB_S).unwrap())
+                .unwrap();
+        let g = FlybyGeometry {
+            altitude_km: 15_000.0,
+            latitude_deg: 50.0,
+            azimuth_deg: 280.0,
+            flight_path_deg: 0.0,
+            passage: Passage::Circumlunar,
+        };
         let (fr, est, path) = ephemeris_free_return(
             &model,
             &CrtbpModel::default(),
@@ -253,12 +300,24 @@ mod ephemeris_model {
         let k = model.dilation(&crtbp);
         assert!(k > 1.04, "k = {k}");
         let g = FlybyGeometry::planar(100.0, 270.0, Passage::Circumlunar);
-        let (fr, est, path) = ephemeris_free_return(&model, &crtbp, &g, &EntryTarget::SEED_TLI, &EntryTarget::APOLLO_EEI, GeneralSteps::default(), &default_corrector())
-            .unwrap();
+        let (fr, est, path) = ephemeris_free_return(
+            &model,
+            &crtbp,
+            &g,
+            &EntryTarget::SEED_TLI,
+            &EntryTarget::APOLLO_EEI,
+            GeneralSteps::default(),
+            &default_corrector(),
+        )
+        .unwrap();
         eprintln!("path {path:?}");
         assert!((est.unknowns[1] * DAY_S - est.crtbp.eei.time_from_flyby_s * k.powf(1.5)).abs() < 1e-6);
         let (dr, _) = closure_at_eei(&model, &fr).unwrap();
-        eprintln!("k = {k:.5}: round trip {:.4} d vs dilated CRTBP {:.4} d; closure {dr:.2e} km", fr.round_trip_s() / DAY_S, est.crtbp.round_trip_s() * k.powf(1.5) / DAY_S);
+        eprintln!(
+            "k = {k:.5}: round trip {:.4} d vs dilated CRTBP {:.4} d; closure {dr:.2e} km",
+            fr.round_trip_s() / DAY_S,
+            est.crtbp.round_trip_s() * k.powf(1.5) / DAY_S
+        );
         assert!(dr < 1.0);
     }
 }
@@ -288,7 +347,19 @@ fn cli_free_return() {
     let dir = std::env::temp_dir().join(format!("fr-family-{}", std::process::id()));
     let stem = dir.join("fam");
     let fam = Command::new(bin)
-        .args(["free-return", "family", "--types", "0Ai", "--from-km", "100", "--to-km", "1000", "--step-km", "300", "--out"])
+        .args([
+            "free-return",
+            "family",
+            "--types",
+            "0Ai",
+            "--from-km",
+            "100",
+            "--to-km",
+            "1000",
+            "--step-km",
+            "300",
+            "--out",
+        ])
         .arg(&stem)
         .output()
         .unwrap();

@@ -498,7 +498,8 @@ fn levenberg_marquardt<P: ResidualProblem + ?Sized>(
 fn dogleg_step(j: &DMatrix<f64>, f: &DVector<f64>, delta: f64) -> DVector<f64> {
     let g = j.transpose() * f;
     let jg = j * &g;
-    let p_sd = if jg.norm_squared() > 0.0 { -&g * (g.norm_squared() / jg.norm_squared()) } else { DVector::zeros(g.len()) };
+    let p_sd =
+        if jg.norm_squared() > 0.0 { -&g * (g.norm_squared() / jg.norm_squared()) } else { DVector::zeros(g.len()) };
     let p_gn = newton_step(j, f).unwrap_or_else(|| p_sd.clone());
     if p_gn.norm() <= delta {
         p_gn
@@ -691,7 +692,12 @@ mod tests {
         let (h, d) = (run(CorrectorMethod::Hybrid, [0.8, 0.7]), run(CorrectorMethod::Dogleg, [0.8, 0.7]));
         assert!(h.converged() && d.converged());
         assert!((h.x[0] - 1.0).abs() < 1e-8 && (h.x[1] - 1.0).abs() < 1e-8, "{:?}", h.x);
-        assert!(h.jacobian_evaluations < d.jacobian_evaluations, "{} vs {}", h.jacobian_evaluations, d.jacobian_evaluations);
+        assert!(
+            h.jacobian_evaluations < d.jacobian_evaluations,
+            "{} vs {}",
+            h.jacobian_evaluations,
+            d.jacobian_evaluations
+        );
         let far = run(CorrectorMethod::Hybrid, [-1.2, 1.0]);
         assert!(far.converged(), "{:?}", far.termination);
         assert_eq!("hybrid".parse::<CorrectorMethod>().unwrap(), CorrectorMethod::Hybrid);

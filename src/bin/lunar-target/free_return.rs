@@ -257,7 +257,12 @@ fn run_general(a: GeneralArgs) -> Result<()> {
             if a.json {
                 println!("{}", serde_json::to_string_pretty(&report)?);
             } else {
-                print_report(&model, &fr, "general free return, DE421 Earth+Moon+Sun (Earth-centred ICRF)", Some(epoch));
+                print_report(
+                    &model,
+                    &fr,
+                    "general free return, DE421 Earth+Moon+Sun (Earth-centred ICRF)",
+                    Some(epoch),
+                );
                 println!(
                     "  initial estimate: CRTBP at h = {:.1} km, dilated by {:.6} (r_EM = {:.1} km); {}",
                     est.crtbp.geometry.altitude_km,
@@ -389,7 +394,14 @@ impl Progress {
         if self.tty {
             let width = 40;
             let filled = width * self.done / self.total.max(1);
-            eprint!("\r{} [{}{}] {}/{}", self.label, "#".repeat(filled), ".".repeat(width - filled), self.done, self.total);
+            eprint!(
+                "\r{} [{}{}] {}/{}",
+                self.label,
+                "#".repeat(filled),
+                ".".repeat(width - filled),
+                self.done,
+                self.total
+            );
         }
     }
     fn finish(&self) {
@@ -425,26 +437,43 @@ fn run_family(a: FamilyArgs) -> Result<()> {
     let (mut impulse, mut time) = (Vec::new(), Vec::new());
     for ty in types {
         let planar = planar_free_return(&m, ty, altitudes[0], &eei, &c, |_| {})?;
-        let first = lunar_targeting::target::free_return::symmetric::continue_out_of_plane(&m, ty, &planar, a.angle_deg, &eei, &c, |_| {})?;
-        let (members, stopped) = if a.angle_deg == 0.0 || ty.symmetry == lunar_targeting::target::free_return::Symmetry::Planar {
-            altitude_family(&m, ty, &first, &altitudes, &eei, &c, |_, _| progress.tick(1))
-        } else {
-            // Out of the plane: each member continued from the planar family at its altitude.
-            let (planars, stopped) = altitude_family(&m, ty.planar(), &planar, &altitudes, &eei, &c, |_, _| {});
-            let mut out = Vec::new();
-            let mut stop = stopped;
-            for p in planars {
-                match lunar_targeting::target::free_return::symmetric::continue_out_of_plane(&m, ty, &p, a.angle_deg, &eei, &c, |_| {}) {
-                    Ok(fr) => out.push(fr),
-                    Err(e) => {
-                        stop = Some(e);
-                        break;
+        let first = lunar_targeting::target::free_return::symmetric::continue_out_of_plane(
+            &m,
+            ty,
+            &planar,
+            a.angle_deg,
+            &eei,
+            &c,
+            |_| {},
+        )?;
+        let (members, stopped) =
+            if a.angle_deg == 0.0 || ty.symmetry == lunar_targeting::target::free_return::Symmetry::Planar {
+                altitude_family(&m, ty, &first, &altitudes, &eei, &c, |_, _| progress.tick(1))
+            } else {
+                // Out of the plane: each member continued from the planar family at its altitude.
+                let (planars, stopped) = altitude_family(&m, ty.planar(), &planar, &altitudes, &eei, &c, |_, _| {});
+                let mut out = Vec::new();
+                let mut stop = stopped;
+                for p in planars {
+                    match lunar_targeting::target::free_return::symmetric::continue_out_of_plane(
+                        &m,
+                        ty,
+                        &p,
+                        a.angle_deg,
+                        &eei,
+                        &c,
+                        |_| {},
+                    ) {
+                        Ok(fr) => out.push(fr),
+                        Err(e) => {
+                            stop = Some(e);
+                            break;
+                        }
                     }
+                    progress.tick(1);
                 }
-                progress.tick(1);
-            }
-            (out, stop)
-        };
+                (out, stop)
+            };
         if let Some(e) = &stopped {
             eprintln!("\n{ty}: family ends: {e}");
         }
@@ -466,7 +495,10 @@ fn run_family(a: FamilyArgs) -> Result<()> {
             label: ty.to_string(),
             points: members.iter().map(|fr| (fr.geometry.altitude_km, fr.tli_impulse_km_s(&m) * 1000.0)).collect(),
         });
-        time.push(Series { label: ty.to_string(), points: members.iter().map(|fr| (fr.geometry.altitude_km, fr.round_trip_s() / DAY_S)).collect() });
+        time.push(Series {
+            label: ty.to_string(),
+            points: members.iter().map(|fr| (fr.geometry.altitude_km, fr.round_trip_s() / DAY_S)).collect(),
+        });
     }
     progress.finish();
     let target = format!("EEI {} km, {}°", eei.altitude_km, eei.flight_path_deg);
@@ -475,9 +507,18 @@ fn run_family(a: FamilyArgs) -> Result<()> {
         write_out(
             &a.out,
             "_impulse.svg",
-            &line_chart(&format!("TLI impulse from a circular orbit ({target})"), "flyby altitude (km)", "TLI impulse (m/s)", &impulse),
+            &line_chart(
+                &format!("TLI impulse from a circular orbit ({target})"),
+                "flyby altitude (km)",
+                "TLI impulse (m/s)",
+                &impulse,
+            ),
         )?,
-        write_out(&a.out, "_time.svg", &line_chart(&format!("Round-trip time ({target})"), "flyby altitude (km)", "TLI → EEI (days)", &time))?,
+        write_out(
+            &a.out,
+            "_time.svg",
+            &line_chart(&format!("Round-trip time ({target})"), "flyby altitude (km)", "TLI → EEI (days)", &time),
+        )?,
     ];
     for f in files {
         println!("wrote {}", f.display());
@@ -491,10 +532,18 @@ fn run_map(a: MapArgs) -> Result<()> {
     let c = default_corrector();
     let (tli, eei) = (a.targets.tli(), a.targets.eei());
     let steps = GeneralSteps::default();
-    let lin = |lo: f64, hi: f64, n: usize| -> Vec<f64> { (0..n).map(|i| lo + (hi - lo) * i as f64 / (n - 1) as f64).collect() };
+    let lin = |lo: f64, hi: f64, n: usize| -> Vec<f64> {
+        (0..n).map(|i| lo + (hi - lo) * i as f64 / (n - 1) as f64).collect()
+    };
     let lats = lin(a.lat_min_deg, a.lat_max_deg, a.lat_steps);
     let azs = lin(a.az_min_deg, a.az_max_deg, a.az_steps);
-    let at = |lat: f64, az: f64| FlybyGeometry { altitude_km: a.altitude_km, latitude_deg: lat, azimuth_deg: az, flight_path_deg: 0.0, passage: Passage::Circumlunar };
+    let at = |lat: f64, az: f64| FlybyGeometry {
+        altitude_km: a.altitude_km,
+        latitude_deg: lat,
+        azimuth_deg: az,
+        flight_path_deg: 0.0,
+        passage: Passage::Circumlunar,
+    };
     let start = general_start(&m, &tli, &eei, &c)?;
     let centre = continue_general_to(&m, &start, &at(0.0, 270.0), &tli, &eei, steps, &c)?;
     let mut grid: Vec<Vec<Option<FreeReturn>>> = vec![vec![None; azs.len()]; lats.len()];
@@ -531,7 +580,9 @@ fn run_map(a: MapArgs) -> Result<()> {
         }
     }
     progress.finish();
-    let mut csv = String::from("latitude_deg,azimuth_deg,feasible,flyby_fpa_deg,flyby_speed_km_s,round_trip_days,tli_impulse_km_s,eei_inertial_speed_km_s\n");
+    let mut csv = String::from(
+        "latitude_deg,azimuth_deg,feasible,flyby_fpa_deg,flyby_speed_km_s,round_trip_days,tli_impulse_km_s,eei_inertial_speed_km_s\n",
+    );
     for (i, row) in grid.iter().enumerate() {
         for (j, cell) in row.iter().enumerate() {
             match cell {
@@ -558,9 +609,29 @@ fn run_map(a: MapArgs) -> Result<()> {
     let (xl, yl) = ("flyby azimuth θ (deg, east of north)", "flyby latitude φ (deg)");
     let files = [
         write_out(&a.out, ".csv", &csv)?,
-        write_out(&a.out, "_impulse.svg", &heat_map(&title("TLI impulse (m/s)"), xl, yl, &azs, &lats, &pick(&|fr| fr.tli_impulse_km_s(&m) * 1000.0), false))?,
-        write_out(&a.out, "_time.svg", &heat_map(&title("round trip (days)"), xl, yl, &azs, &lats, &pick(&|fr| fr.round_trip_s() / DAY_S), false))?,
-        write_out(&a.out, "_eei_speed.svg", &heat_map(&title("EEI speed (km/s)"), xl, yl, &azs, &lats, &pick(&|fr| fr.eei.inertial_speed_km_s), false))?,
+        write_out(
+            &a.out,
+            "_impulse.svg",
+            &heat_map(
+                &title("TLI impulse (m/s)"),
+                xl,
+                yl,
+                &azs,
+                &lats,
+                &pick(&|fr| fr.tli_impulse_km_s(&m) * 1000.0),
+                false,
+            ),
+        )?,
+        write_out(
+            &a.out,
+            "_time.svg",
+            &heat_map(&title("round trip (days)"), xl, yl, &azs, &lats, &pick(&|fr| fr.round_trip_s() / DAY_S), false),
+        )?,
+        write_out(
+            &a.out,
+            "_eei_speed.svg",
+            &heat_map(&title("EEI speed (km/s)"), xl, yl, &azs, &lats, &pick(&|fr| fr.eei.inertial_speed_km_s), false),
+        )?,
     ];
     println!("{feasible} of {} cells feasible", lats.len() * azs.len());
     for f in files {
@@ -580,11 +651,23 @@ fn run_max_angle(a: MaxAngleArgs) -> Result<()> {
         let (angle, fr) = max_out_of_plane_angle(&m, ty, &planar, &eei, a.resolution_deg, &c)?;
         rows.push(json!({ "altitude_km": h, "max_angle_deg": angle, "flyby_speed_km_s": fr.flyby_speed_km_s, "round_trip_days": fr.round_trip_s() / DAY_S }));
         if !a.json {
-            println!("{ty}  h {h:>8.1} km  max {} {angle:.3}°", if ty.symmetry == lunar_targeting::target::free_return::Symmetry::VerticalPlane { "latitude" } else { "azimuth" });
+            println!(
+                "{ty}  h {h:>8.1} km  max {} {angle:.3}°",
+                if ty.symmetry == lunar_targeting::target::free_return::Symmetry::VerticalPlane {
+                    "latitude"
+                } else {
+                    "azimuth"
+                }
+            );
         }
     }
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&json!({ "type": ty.to_string(), "eei_fpa_deg": a.eei_fpa_deg, "rows": rows }))?);
+        println!(
+            "{}",
+            serde_json::to_string_pretty(
+                &json!({ "type": ty.to_string(), "eei_fpa_deg": a.eei_fpa_deg, "rows": rows })
+            )?
+        );
     }
     Ok(())
 }

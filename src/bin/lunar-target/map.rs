@@ -83,7 +83,15 @@ pub fn run_map(a: MapArgs) -> Result<()> {
     ] {
         let values: Vec<Vec<Option<f64>>> =
             grid.iter().map(|r| r.iter().map(|c| c.map(|c| [c.0, c.1, c.2][pick])).collect()).collect();
-        let svg = crate::svg::heat_map(&title(label), "departure phase angle γ (deg)", "ΔV (km/s)", &gammas, &dvs, &values, log);
+        let svg = crate::svg::heat_map(
+            &title(label),
+            "departure phase angle γ (deg)",
+            "ΔV (km/s)",
+            &gammas,
+            &dvs,
+            &values,
+            log,
+        );
         let path = PathBuf::from(format!("{}_{name}.svg", a.out.display()));
         std::fs::write(&path, svg)?;
     }

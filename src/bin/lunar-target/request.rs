@@ -117,7 +117,9 @@ impl RequestArgs {
             CorrectorMethod::Dogleg => proto::Corrector::Dogleg,
             // Wire v1 carries seed-000's four correctors; the hybrid is an engine-side method
             // of the free-return solvers.
-            CorrectorMethod::Hybrid => anyhow::bail!("--corrector hybrid is not in the wire protocol (v1 has broyden, gauss-newton, levenberg-marquardt, dogleg)"),
+            CorrectorMethod::Hybrid => anyhow::bail!(
+                "--corrector hybrid is not in the wire protocol (v1 has broyden, gauss-newton, levenberg-marquardt, dogleg)"
+            ),
         };
         let branch = self.branch.map(|b| match b {
             BranchArg::Front => proto::FlybyBranch::FrontSide,

@@ -99,7 +99,15 @@ fn xml(t: &str) -> String {
 }
 
 /// A heat map: `v[i][j]` at (xs[j], ys[i]); viridis-like colours, a colour bar; `None` cells grey.
-pub fn heat_map(title: &str, x_label: &str, y_label: &str, xs: &[f64], ys: &[f64], v: &[Vec<Option<f64>>], log: bool) -> String {
+pub fn heat_map(
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    xs: &[f64],
+    ys: &[f64],
+    v: &[Vec<Option<f64>>],
+    log: bool,
+) -> String {
     let (w, h, left, top, right, bottom) = (900.0, 560.0, 80.0, 50.0, 120.0, 60.0);
     let f = |x: f64| if log { x.max(1.0).log10() } else { x };
     let vals: Vec<f64> = v.iter().flatten().flatten().map(|x| f(*x)).collect();
@@ -132,10 +140,21 @@ pub fn heat_map(title: &str, x_label: &str, y_label: &str, xs: &[f64], ys: &[f64
     for k in 0..=6 {
         let g = xs[0] + (xs[xs.len() - 1] - xs[0]) * k as f64 / 6.0;
         let x = left + (w - left - right) * k as f64 / 6.0;
-        let _ = writeln!(s, "<text x=\"{x}\" y=\"{}\" text-anchor=\"middle\">{}</text>", h - bottom + 16.0, tick(g, xs[xs.len() - 1] - xs[0]));
+        let _ = writeln!(
+            s,
+            "<text x=\"{x}\" y=\"{}\" text-anchor=\"middle\">{}</text>",
+            h - bottom + 16.0,
+            tick(g, xs[xs.len() - 1] - xs[0])
+        );
         let d = ys[0] + (ys[ys.len() - 1] - ys[0]) * k as f64 / 6.0;
         let y = h - bottom - (h - top - bottom) * k as f64 / 6.0;
-        let _ = writeln!(s, "<text x=\"{}\" y=\"{}\" text-anchor=\"end\">{}</text>", left - 6.0, y + 4.0, tick(d, (ys[ys.len() - 1] - ys[0]) / 10.0));
+        let _ = writeln!(
+            s,
+            "<text x=\"{}\" y=\"{}\" text-anchor=\"end\">{}</text>",
+            left - 6.0,
+            y + 4.0,
+            tick(d, (ys[ys.len() - 1] - ys[0]) / 10.0)
+        );
     }
     let _ = writeln!(
         s,
@@ -185,15 +204,21 @@ pub fn colour(t: f64) -> String {
     format!("rgb({:.0},{:.0},{:.0})", a.0 + (b.0 - a.0) * u, a.1 + (b.1 - a.1) * u, a.2 + (b.2 - a.2) * u)
 }
 
-
 /// A line chart on linear axes with ~6 ticks per axis.
 pub fn line_chart(title: &str, x_label: &str, y_label: &str, series: &[Series]) -> String {
     let (w, h, left, right, top, bottom) = (900.0, 560.0, 90.0, 200.0, 50.0, 70.0);
-    let pts: Vec<(f64, f64)> = series.iter().flat_map(|s| s.points.iter().copied()).filter(|(x, y)| x.is_finite() && y.is_finite()).collect();
+    let pts: Vec<(f64, f64)> =
+        series.iter().flat_map(|s| s.points.iter().copied()).filter(|(x, y)| x.is_finite() && y.is_finite()).collect();
     let bounds = |f: fn(&(f64, f64)) -> f64| {
         let lo = pts.iter().map(f).fold(f64::INFINITY, f64::min);
         let hi = pts.iter().map(f).fold(f64::NEG_INFINITY, f64::max);
-        if !lo.is_finite() { (0.0, 1.0) } else if hi > lo { (lo, hi) } else { (lo - 0.5, lo + 0.5) }
+        if !lo.is_finite() {
+            (0.0, 1.0)
+        } else if hi > lo {
+            (lo, hi)
+        } else {
+            (lo - 0.5, lo + 0.5)
+        }
     };
     let ((x0, x1), (y0, y1)) = (bounds(|p| p.0), bounds(|p| p.1));
     let pad = 0.05 * (y1 - y0);
@@ -243,9 +268,18 @@ pub fn line_chart(title: &str, x_label: &str, y_label: &str, series: &[Series]) 
     );
     for (i, ser) in series.iter().enumerate() {
         let color = COLORS[i % COLORS.len()];
-        let path: Vec<String> = ser.points.iter().filter(|(x, y)| x.is_finite() && y.is_finite()).map(|(x, y)| format!("{:.2},{:.2}", px(*x), py(*y))).collect();
+        let path: Vec<String> = ser
+            .points
+            .iter()
+            .filter(|(x, y)| x.is_finite() && y.is_finite())
+            .map(|(x, y)| format!("{:.2},{:.2}", px(*x), py(*y)))
+            .collect();
         if !path.is_empty() {
-            let _ = writeln!(s, "<polyline fill=\"none\" stroke=\"{color}\" stroke-width=\"2\" points=\"{}\"/>", path.join(" "));
+            let _ = writeln!(
+                s,
+                "<polyline fill=\"none\" stroke=\"{color}\" stroke-width=\"2\" points=\"{}\"/>",
+                path.join(" ")
+            );
         }
         let ly = top + 20.0 + 20.0 * i as f64;
         let _ = writeln!(
@@ -273,6 +307,14 @@ fn nice_ticks(lo: f64, hi: f64) -> Vec<f64> {
 }
 
 fn tick(v: f64, span: f64) -> String {
-    let decimals = if span >= 60.0 { 0 } else if span >= 6.0 { 1 } else if span >= 0.6 { 2 } else { 4 };
+    let decimals = if span >= 60.0 {
+        0
+    } else if span >= 6.0 {
+        1
+    } else if span >= 0.6 {
+        2
+    } else {
+        4
+    };
     format!("{v:.decimals$}")
 }

@@ -95,16 +95,29 @@ mod tests {
             for _ in 0..60 {
                 x -= (x * x - (1.0 - lam)) / (2.0 * x);
             }
-            if (x * x - (1.0 - lam)).abs() < 1e-12 { Ok((DVector::from_element(1, x), x)) } else { Err("stalled".into()) }
+            if (x * x - (1.0 - lam)).abs() < 1e-12 {
+                Ok((DVector::from_element(1, x), x))
+            } else {
+                Err("stalled".into())
+            }
         };
         let opts = ContinuationOptions { step: 0.1, min_step: 1e-4, max_jump: DVector::from_element(1, 0.5) };
         let mut nodes = 0;
-        let ok = follow(0.0, 0.9, (DVector::from_element(1, 1.0), 1.0), &opts, solve, |_, _| nodes += 1, |_, _, _| "jump".to_string())
-            .unwrap();
+        let ok = follow(
+            0.0,
+            0.9,
+            (DVector::from_element(1, 1.0), 1.0),
+            &opts,
+            solve,
+            |_, _| nodes += 1,
+            |_, _, _| "jump".to_string(),
+        )
+        .unwrap();
         assert!((ok.1 - 0.1f64.sqrt()).abs() < 1e-12);
         assert_eq!(nodes, 9);
-        let stopped = follow(0.0, 1.5, (DVector::from_element(1, 1.0), 1.0), &opts, solve, |_, _| {}, |_, _, _| "jump".into())
-            .unwrap_err();
+        let stopped =
+            follow(0.0, 1.5, (DVector::from_element(1, 1.0), 1.0), &opts, solve, |_, _| {}, |_, _, _| "jump".into())
+                .unwrap_err();
         assert!(stopped.reached <= 1.0 && stopped.reached > 0.99, "{}", stopped.reached);
     }
 }

@@ -265,7 +265,9 @@ mod tests {
         let m = model();
         let r = m.rtn_to_icrf;
         assert!((r.transpose() * r - Matrix3::identity()).norm() < 1e-14);
-        assert!((r.transpose() * m.moon.position_km - Vector3::new(m.earth_moon_distance_km(), 0.0, 0.0)).norm() < 1e-6);
+        assert!(
+            (r.transpose() * m.moon.position_km - Vector3::new(m.earth_moon_distance_km(), 0.0, 0.0)).norm() < 1e-6
+        );
         let g = FlybyGeometry::planar(100.0, 270.0, Passage::Circumlunar);
         let (x, _, _) = m.flyby_state(&g, 2.5).unwrap();
         let r_mp = Vector3::new(x[0], x[1], x[2]) - m.moon.position_km;

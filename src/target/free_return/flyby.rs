@@ -6,8 +6,8 @@ use super::{CrtbpModel, Departure, FreeReturnError, Passage};
 use crate::astro::StateVector;
 use crate::astro::forces::Dynamics;
 use crate::propagate::{
-    IntegrationError, IntegrationStats, IntegratorOptions, propagate_state, propagate_state_recorded, propagate_with_stm,
-    propagate_with_tangents,
+    IntegrationError, IntegrationStats, IntegratorOptions, propagate_state, propagate_state_recorded,
+    propagate_with_stm, propagate_with_tangents,
 };
 use nalgebra::{Matrix3, RowSVector, SVector, Vector3};
 use serde::{Deserialize, Serialize};
@@ -48,7 +48,10 @@ impl FlybyGeometry {
         }
         // Table 5.3 goes to 90000 km; beyond ~100000 km the "flyby" is no longer near the Moon.
         if self.altitude_km > MAX_FLYBY_ALTITUDE_KM {
-            return bad("altitude_km", format!("{} km is above the {MAX_FLYBY_ALTITUDE_KM} km limit of a lunar flyby", self.altitude_km));
+            return bad(
+                "altitude_km",
+                format!("{} km is above the {MAX_FLYBY_ALTITUDE_KM} km limit of a lunar flyby", self.altitude_km),
+            );
         }
         if !self.latitude_deg.is_finite() || self.latitude_deg.abs() > 90.0 {
             return bad("latitude_deg", format!("{} must lie in [−90°, 90°]", self.latitude_deg));
@@ -133,7 +136,11 @@ pub trait FreeReturnModel: Sync {
     fn flyby_time_s(&self) -> f64;
     /// Flyby state in the integration frame for this geometry and speed, with its derivatives
     /// with respect to the speed (per km/s) and the flight-path angle (per radian).
-    fn flyby_state(&self, geometry: &FlybyGeometry, speed_km_s: f64) -> Result<(State6, State6, State6), FreeReturnError>;
+    fn flyby_state(
+        &self,
+        geometry: &FlybyGeometry,
+        speed_km_s: f64,
+    ) -> Result<(State6, State6, State6), FreeReturnError>;
     /// Earth→spacecraft position in the integration frame (the velocity of the frame is used
     /// as is for flight-path angles; its Jacobian with respect to the state is the identity).
     fn earth_offset_km(&self, t_s: f64) -> Result<Vector3<f64>, FreeReturnError>;
@@ -171,7 +178,11 @@ impl FreeReturnModel for CrtbpModel {
     fn flyby_state(&self, g: &FlybyGeometry, speed_km_s: f64) -> Result<(State6, State6, State6), FreeReturnError> {
         let r = self.crtbp.moon_position_km() + g.moon_relative_position_km(self.moon_radius_km);
         let (dir, d_dir) = g.velocity_direction(self.moon_radius_km);
-        Ok((stack(&r, &(dir * speed_km_s)), stack(&Vector3::zeros(), &dir), stack(&Vector3::zeros(), &(d_dir * speed_km_s))))
+        Ok((
+            stack(&r, &(dir * speed_km_s)),
+            stack(&Vector3::zeros(), &dir),
+            stack(&Vector3::zeros(), &(d_dir * speed_km_s)),
+        ))
     }
     fn earth_offset_km(&self, _t_s: f64) -> Result<Vector3<f64>, FreeReturnError> {
         Ok(self.crtbp.earth_position_km())
@@ -240,7 +251,12 @@ pub struct SegmentEnd {
 /// Propagates `x0` from the flyby time for `duration_s` (negative: backward), carrying the
 /// variational equations along up to two `directions` (the derivatives of x0 with respect to the
 /// unknowns): one or two tangent vectors cost far less than the full 6 × 6 STM.
-pub fn shoot(model: &dyn FreeReturnModel, x0: &State6, duration_s: f64, directions: &[State6]) -> Result<SegmentEnd, IntegrationError> {
+pub fn shoot(
+    model: &dyn FreeReturnModel,
+    x0: &State6,
+    duration_s: f64,
+    directions: &[State6],
+) -> Result<SegmentEnd, IntegrationError> {
     let t0 = model.flyby_time_s();
     let (dy, opts, tf) = (model.dynamics(), model.integrator(), t0 + duration_s);
     let (t, state, tangents, stats) = match directions.len() {
@@ -289,7 +305,12 @@ pub struct Endpoint {
 }
 
 impl Endpoint {
-    pub fn at(model: &dyn FreeReturnModel, time_from_flyby_s: f64, time_s: f64, state: &State6) -> Result<Self, FreeReturnError> {
+    pub fn at(
+        model: &dyn FreeReturnModel,
+        time_from_flyby_s: f64,
+        time_s: f64,
+        state: &State6,
+    ) -> Result<Self, FreeReturnError> {
         let (r, v) = split(state);
         let r_ep = r - model.earth_offset_km(time_s)?;
         let c = end_conditions(&r_ep, &v, model.earth_radius_km());
@@ -352,9 +373,13 @@ impl FreeReturn {
         let x0 = self.flyby_state.to_vector6();
         let mut out = Vec::new();
         for (duration, reverse) in [(self.tli.time_from_flyby_s, true), (self.eei.time_from_flyby_s, false)] {
-            let (sol, traj) = propagate_state_recorded(model.dynamics(), t0, &x0, t0 + duration, model.integrator(), &mut [])?;
-            let mut pts: Vec<(f64, StateVector)> =
-                traj.steps.iter().map(|s| (s.t_start_s - t0, StateVector::from_slice(s.at(s.t_start_s).as_slice()))).collect();
+            let (sol, traj) =
+                propagate_state_recorded(model.dynamics(), t0, &x0, t0 + duration, model.integrator(), &mut [])?;
+            let mut pts: Vec<(f64, StateVector)> = traj
+                .steps
+                .iter()
+                .map(|s| (s.t_start_s - t0, StateVector::from_slice(s.at(s.t_start_s).as_slice())))
+                .collect();
             pts.push((sol.t_s - t0, StateVector::from_slice(sol.y.as_slice())));
             if reverse {
                 pts.reverse();
@@ -431,7 +456,11 @@ mod tests {
             let fd_a = (cp.altitude_km - cm.altitude_km) / (2.0 * h);
             let fd_g = (cp.flight_path_rad - cm.flight_path_rad) / (2.0 * h);
             assert!((fd_a - c.d_altitude[k]).abs() < 1e-7, "alt {k}");
-            assert!((fd_g - c.d_flight_path[k]).abs() < 1e-7 * (1.0 + fd_g.abs()), "fpa {k}: {fd_g} vs {}", c.d_flight_path[k]);
+            assert!(
+                (fd_g - c.d_flight_path[k]).abs() < 1e-7 * (1.0 + fd_g.abs()),
+                "fpa {k}: {fd_g} vs {}",
+                c.d_flight_path[k]
+            );
         }
     }
 

@@ -8,10 +8,10 @@
 //! free, so the pre-TLI orbit is the circular orbit in the free return's plane at TLI.
 
 use super::continuation::{ContinuationOptions, Stopped, follow};
+use super::evaluation_error;
 use super::flyby::{Endpoint, EntryTarget, FlybyGeometry, FreeReturn, FreeReturnModel, end_conditions, shoot, split};
 use super::symmetric::planar_free_return;
 use super::{ALTITUDE_SCALE_KM, CrtbpModel, DAY_S, Departure, FreeReturnError, FreeReturnType, Passage};
-use super::evaluation_error;
 use crate::solve::{CorrectorOptions, EvaluationError, ResidualProblem, solve};
 use nalgebra::{DMatrix, DVector};
 
@@ -51,10 +51,15 @@ impl<M: FreeReturnModel> GeneralProblem<'_, M> {
         for (row, end, target, time_col) in [(0, &bwd, &self.tli_target, 2), (2, &fwd, &self.eei_target, 1)] {
             let (r, vel) = split(&end.state);
             let r_ep = r - self.model.earth_offset_km(end.t_s).map_err(|e| EvaluationError::Fatal(e.to_string()))?;
-            let v_in = self.model.inertial_velocity_km_s(end.t_s, &end.state).map_err(|e| EvaluationError::Fatal(e.to_string()))?;
+            let v_in = self
+                .model
+                .inertial_velocity_km_s(end.t_s, &end.state)
+                .map_err(|e| EvaluationError::Fatal(e.to_string()))?;
             // The addendum's guard: a free return that reaches the Earth in the other sense at
             // either end is another family.
-            if Departure::of_angular_momentum_z(r_ep.cross(&v_in).dot(&self.model.orbit_normal())) != Departure::Posigrade {
+            if Departure::of_angular_momentum_z(r_ep.cross(&v_in).dot(&self.model.orbit_normal()))
+                != Departure::Posigrade
+            {
                 return Err(EvaluationError::Infeasible("an end of the free return is retrograde".into()));
             }
             let c = end_conditions(&r_ep, &vel, self.model.earth_radius_km());
@@ -84,7 +89,10 @@ impl<M: FreeReturnModel> ResidualProblem for GeneralProblem<'_, M> {
         self.last = e.j.map(|j| (x.clone(), e.f.clone(), j));
         Ok(e.f)
     }
-    fn residuals_and_jacobian(&mut self, x: &DVector<f64>) -> Option<Result<(DVector<f64>, DMatrix<f64>), EvaluationError>> {
+    fn residuals_and_jacobian(
+        &mut self,
+        x: &DVector<f64>,
+    ) -> Option<Result<(DVector<f64>, DMatrix<f64>), EvaluationError>> {
         if let Some((xl, f, j)) = &self.last
             && xl == x
         {
@@ -116,11 +124,21 @@ pub fn solve_general<M: FreeReturnModel>(
 ) -> Result<FreeReturn, FreeReturnError> {
     geometry.validate()?;
     if geometry.passage != Passage::Circumlunar {
-        return Err(FreeReturnError::InvalidInput { field: "passage", reason: "general free returns are circumlunar (§3.7)".into() });
+        return Err(FreeReturnError::InvalidInput {
+            field: "passage",
+            reason: "general free returns are circumlunar (§3.7)".into(),
+        });
     }
     tli_target.validate("tli_target")?;
     eei_target.validate("eei_target")?;
-    let mut problem = GeneralProblem { model, geometry: *geometry, tli_target: *tli_target, eei_target: *eei_target, last: None, propagations: Default::default() };
+    let mut problem = GeneralProblem {
+        model,
+        geometry: *geometry,
+        tli_target: *tli_target,
+        eei_target: *eei_target,
+        last: None,
+        propagations: Default::default(),
+    };
     let tol = DVector::from_element(4, model.convergence_norm() / 2.0);
     let r = solve(&mut problem, guess, &tol, corrector, None, &mut |_| {})?;
     if !r.converged() {
@@ -170,7 +188,11 @@ pub fn continue_general<M: FreeReturnModel>(
     mut node: impl FnMut(&FreeReturn),
 ) -> Result<FreeReturn, FreeReturnError> {
     let steps = steps.max(1);
-    let options = ContinuationOptions { step: 1.0 / steps as f64, min_step: 1.0 / (steps as f64 * 64.0), max_jump: jump_bounds() };
+    let options = ContinuationOptions {
+        step: 1.0 / steps as f64,
+        min_step: 1.0 / (steps as f64 * 64.0),
+        max_jump: jump_bounds(),
+    };
     let result = follow(
         0.0,
         1.0,
@@ -220,9 +242,15 @@ pub fn general_start(
     eei_target: &EntryTarget,
     corrector: &CorrectorOptions,
 ) -> Result<FreeReturn, FreeReturnError> {
-    let fr_type: FreeReturnType = FreeReturnType::new(super::Symmetry::Planar, Passage::Circumlunar, Departure::Posigrade);
+    let fr_type: FreeReturnType =
+        FreeReturnType::new(super::Symmetry::Planar, Passage::Circumlunar, Departure::Posigrade);
     let sym = planar_free_return(model, fr_type, 100.0, eei_target, corrector, |_| {})?;
-    let guess = DVector::from_vec(vec![sym.flyby_speed_km_s, sym.eei.time_from_flyby_s / DAY_S, -sym.eei.time_from_flyby_s / DAY_S, 0.0]);
+    let guess = DVector::from_vec(vec![
+        sym.flyby_speed_km_s,
+        sym.eei.time_from_flyby_s / DAY_S,
+        -sym.eei.time_from_flyby_s / DAY_S,
+        0.0,
+    ]);
     let g = FlybyGeometry::planar(100.0, PLANAR_AZIMUTH_DEG, Passage::Circumlunar);
     solve_general(model, &g, tli_target, eei_target, &guess, corrector)
 }
@@ -331,9 +359,22 @@ mod tests {
     #[test]
     fn item_18_general_example() {
         let m = CrtbpModel::default();
-        let g = FlybyGeometry { altitude_km: 15_000.0, latitude_deg: 50.0, azimuth_deg: 280.0, flight_path_deg: 0.0, passage: Passage::Circumlunar };
-        let fr = general_free_return(&m, &g, &EntryTarget::SEED_TLI, &EntryTarget::APOLLO_EEI, GeneralSteps::default(), &default_corrector())
-            .unwrap();
+        let g = FlybyGeometry {
+            altitude_km: 15_000.0,
+            latitude_deg: 50.0,
+            azimuth_deg: 280.0,
+            flight_path_deg: 0.0,
+            passage: Passage::Circumlunar,
+        };
+        let fr = general_free_return(
+            &m,
+            &g,
+            &EntryTarget::SEED_TLI,
+            &EntryTarget::APOLLO_EEI,
+            GeneralSteps::default(),
+            &default_corrector(),
+        )
+        .unwrap();
         assert!((fr.round_trip_s() / DAY_S - 9.45).abs() < 0.01, "{}", fr.round_trip_s() / DAY_S);
         assert!((fr.geometry.flight_path_deg + 6.78).abs() < 0.01, "{}", fr.geometry.flight_path_deg);
         assert!((fr.flyby_speed_km_s - 1.29172).abs() < 1e-4, "{}", fr.flyby_speed_km_s);

@@ -36,7 +36,8 @@ mod tests {
     #[test]
     fn item_8_image_maps_reverse_the_flow() {
         let crtbp = Crtbp::default();
-        let opts = IntegratorOptions { absolute_tolerance: 1e-10, ..IntegratorOptions::adaptive(Method::Dop853, 1e-12) };
+        let opts =
+            IntegratorOptions { absolute_tolerance: 1e-10, ..IntegratorOptions::adaptive(Method::Dop853, 1e-12) };
         let x0 = State6::from([150_000.0, 20_000.0, 8_000.0, 0.4, 1.1, 0.2]);
         let t = 3.0 * 86_400.0;
         let x1 = propagate_state(&crtbp, 0.0, &x0, t, &opts, &mut []).unwrap().y;

@@ -39,7 +39,12 @@ impl HohmannSeed {
         let r_a = model.crtbp.distance_km + passage.side() * 2.0 * model.moon_radius_km;
         let v = (2.0 * mu * (1.0 / r_p - 1.0 / (r_p + r_a))).sqrt();
         let a = 0.5 * (r_p + r_a);
-        Self { perigee_radius_km: r_p, apogee_radius_km: r_a, perigee_speed_km_s: v, flight_time_s: std::f64::consts::PI * (a.powi(3) / mu).sqrt() }
+        Self {
+            perigee_radius_km: r_p,
+            apogee_radius_km: r_a,
+            perigee_speed_km_s: v,
+            flight_time_s: std::f64::consts::PI * (a.powi(3) / mu).sqrt(),
+        }
     }
 
     /// The TLI state in the CRTBP rotating frame with inertial perigee speed `speed_km_s` along
@@ -95,7 +100,13 @@ struct CrossingSample {
     obliquity: f64,
 }
 
-fn crossing(model: &CrtbpModel, seed: &HohmannSeed, passage: Passage, departure: Departure, speed: f64) -> Option<CrossingSample> {
+fn crossing(
+    model: &CrtbpModel,
+    seed: &HohmannSeed,
+    passage: Passage,
+    departure: Departure,
+    speed: f64,
+) -> Option<CrossingSample> {
     let x0 = seed.rotating_state(model, departure, speed);
     let mut ev = MoonLineCrossing {
         moon_x_km: model.crtbp.moon_position_km().x,
@@ -107,7 +118,12 @@ fn crossing(model: &CrtbpModel, seed: &HohmannSeed, passage: Passage, departure:
     sol.stopped_by_event?;
     let (r, v) = split(&sol.y);
     let altitude = (r - model.crtbp.moon_position_km()).norm() - model.moon_radius_km;
-    (altitude > 0.0).then_some(CrossingSample { speed_km_s: speed, t_s: sol.t_s, state: sol.y, obliquity: v.x / v.norm() })
+    (altitude > 0.0).then_some(CrossingSample {
+        speed_km_s: speed,
+        t_s: sol.t_s,
+        state: sol.y,
+        obliquity: v.x / v.norm(),
+    })
 }
 
 /// TLI altitude of the seed: the symmetric free return mirrors EEI, so the base departs at the
@@ -128,8 +144,9 @@ pub fn base_free_return(
 ) -> Result<FreeReturn, FreeReturnError> {
     let seed = HohmannSeed::new(model, SEED_TLI_ALTITUDE_KM, passage);
     let n = (SCAN_HALF_WIDTH_KM_S / SCAN_STEP_KM_S).round() as i64;
-    let samples: Vec<Option<CrossingSample>> =
-        (-n..=n).map(|k| crossing(model, &seed, passage, departure, seed.perigee_speed_km_s + k as f64 * SCAN_STEP_KM_S)).collect();
+    let samples: Vec<Option<CrossingSample>> = (-n..=n)
+        .map(|k| crossing(model, &seed, passage, departure, seed.perigee_speed_km_s + k as f64 * SCAN_STEP_KM_S))
+        .collect();
     let mut brackets: Vec<(CrossingSample, CrossingSample)> = Vec::new();
     for w in samples.windows(2) {
         if let [Some(a), Some(b)] = w
@@ -140,11 +157,14 @@ pub fn base_free_return(
         }
     }
     brackets.sort_by(|p, q| {
-        let d = |s: &(CrossingSample, CrossingSample)| (0.5 * (s.0.speed_km_s + s.1.speed_km_s) - seed.perigee_speed_km_s).abs();
+        let d = |s: &(CrossingSample, CrossingSample)| {
+            (0.5 * (s.0.speed_km_s + s.1.speed_km_s) - seed.perigee_speed_km_s).abs()
+        };
         d(p).total_cmp(&d(q))
     });
     let fr_type = FreeReturnType::new(Symmetry::Planar, passage, departure);
-    let mut last_error = String::from("no orthogonal crossing of the Earth–Moon line within ±250 m/s of the seed speed");
+    let mut last_error =
+        String::from("no orthogonal crossing of the Earth–Moon line within ±250 m/s of the seed speed");
     for (a, b) in brackets {
         let root = match refine(model, &seed, passage, departure, a, b) {
             Some(r) => r,

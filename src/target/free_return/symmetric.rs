@@ -7,7 +7,9 @@
 
 use super::continuation::{ContinuationOptions, Stopped, follow};
 use super::flyby::{Endpoint, EntryTarget, FlybyGeometry, FreeReturn, FreeReturnModel, end_conditions, shoot, split};
-use super::{ALTITUDE_SCALE_KM, CONVERGENCE_NORM, CrtbpModel, DAY_S, Departure, FreeReturnError, FreeReturnType, Symmetry};
+use super::{
+    ALTITUDE_SCALE_KM, CONVERGENCE_NORM, CrtbpModel, DAY_S, Departure, FreeReturnError, FreeReturnType, Symmetry,
+};
 use super::{evaluation_error, image, seed};
 use crate::solve::{CorrectorMethod, CorrectorOptions, EvaluationError, JacobianSource, ResidualProblem, solve};
 use nalgebra::{DMatrix, DVector};
@@ -29,12 +31,17 @@ pub struct SymmetricProblem<'a> {
 }
 
 impl SymmetricProblem<'_> {
-    fn evaluate(&self, x: &DVector<f64>, jacobian: bool) -> Result<(DVector<f64>, Option<DMatrix<f64>>), EvaluationError> {
+    fn evaluate(
+        &self,
+        x: &DVector<f64>,
+        jacobian: bool,
+    ) -> Result<(DVector<f64>, Option<DMatrix<f64>>), EvaluationError> {
         let (v, t_days) = (x[0], x[1]);
         if !(v > 0.0) || !(t_days > 0.0) {
             return Err(EvaluationError::Infeasible("flyby speed and flight time must be positive".into()));
         }
-        let (x0, dx0_dv, _) = self.model.flyby_state(&self.geometry, v).map_err(|e| EvaluationError::Fatal(e.to_string()))?;
+        let (x0, dx0_dv, _) =
+            self.model.flyby_state(&self.geometry, v).map_err(|e| EvaluationError::Fatal(e.to_string()))?;
         let directions: &[_] = if jacobian { &[dx0_dv] } else { &[] };
         self.propagations.set(self.propagations.get() + 1);
         let end = shoot(self.model, &x0, t_days * DAY_S, directions).map_err(evaluation_error)?;
@@ -79,7 +86,10 @@ impl ResidualProblem for SymmetricProblem<'_> {
         self.last = j.map(|j| (x.clone(), f.clone(), j));
         Ok(f)
     }
-    fn residuals_and_jacobian(&mut self, x: &DVector<f64>) -> Option<Result<(DVector<f64>, DMatrix<f64>), EvaluationError>> {
+    fn residuals_and_jacobian(
+        &mut self,
+        x: &DVector<f64>,
+    ) -> Option<Result<(DVector<f64>, DMatrix<f64>), EvaluationError>> {
         if let Some((xl, f, j)) = &self.last
             && xl == x
         {
@@ -146,7 +156,15 @@ pub fn solve_symmetric(
     guess_flight_time_s: f64,
     corrector: &CorrectorOptions,
 ) -> Result<FreeReturn, FreeReturnError> {
-    solve_symmetric_with(model, fr_type, geometry, target, (guess_speed_km_s, guess_flight_time_s), Some(fr_type.departure), corrector)
+    solve_symmetric_with(
+        model,
+        fr_type,
+        geometry,
+        target,
+        (guess_speed_km_s, guess_flight_time_s),
+        Some(fr_type.departure),
+        corrector,
+    )
 }
 
 fn solve_symmetric_with(
@@ -160,12 +178,24 @@ fn solve_symmetric_with(
 ) -> Result<FreeReturn, FreeReturnError> {
     check_symmetric_geometry(fr_type, geometry)?;
     target.validate("eei_target")?;
-    let mut problem = SymmetricProblem { model, geometry: *geometry, target: *target, departure, last: None, propagations: Default::default() };
+    let mut problem = SymmetricProblem {
+        model,
+        geometry: *geometry,
+        target: *target,
+        departure,
+        last: None,
+        propagations: Default::default(),
+    };
     let x0 = DVector::from_vec(vec![guess_speed_km_s, guess_flight_time_s / DAY_S]);
     let tol = DVector::from_element(2, CONVERGENCE_NORM / 2f64.sqrt());
     let r = solve(&mut problem, &x0, &tol, corrector, None, &mut |_| {})?;
     if !r.converged() {
-        return Err(FreeReturnError::NotConverged(format!("{:?} after {} iterations, ‖c‖ = {:.3e}", r.termination, r.iterations, r.residuals.norm())));
+        return Err(FreeReturnError::NotConverged(format!(
+            "{:?} after {} iterations, ‖c‖ = {:.3e}",
+            r.termination,
+            r.iterations,
+            r.residuals.norm()
+        )));
     }
     let (v, t_eei) = (r.x[0], r.x[1] * DAY_S);
     let (x0, _, _) = model.flyby_state(geometry, v)?;
@@ -205,11 +235,7 @@ pub const ANGLE_STEP_DEG: f64 = 1.0;
 /// azimuth θ₀: chapter 5's ϕ is "positive north from west", so θ = 270° + α for a westward
 /// flyby and 90° − α for an eastward one.
 pub fn type1_azimuth_deg(planar_azimuth_deg: f64, angle_deg: f64) -> f64 {
-    if (planar_azimuth_deg.rem_euclid(360.0) - 270.0).abs() < 1e-9 {
-        270.0 + angle_deg
-    } else {
-        90.0 - angle_deg
-    }
+    if (planar_azimuth_deg.rem_euclid(360.0) - 270.0).abs() < 1e-9 { 270.0 + angle_deg } else { 90.0 - angle_deg }
 }
 
 /// A solved member and the unknowns the continuation carries.
@@ -246,7 +272,11 @@ pub fn continue_symmetric(
     mut node: impl FnMut(&FreeReturn),
 ) -> Result<FreeReturn, FreeReturnError> {
     let steps = steps.max(1);
-    let options = ContinuationOptions { step: 1.0 / steps as f64, min_step: 1.0 / (steps as f64 * 64.0), max_jump: jump_bounds() };
+    let options = ContinuationOptions {
+        step: 1.0 / steps as f64,
+        min_step: 1.0 / (steps as f64 * 64.0),
+        max_jump: jump_bounds(),
+    };
     let result = follow(
         0.0,
         1.0,
@@ -316,10 +346,13 @@ pub fn planar_free_return(
         planar_type,
         &base,
         |lam| {
-            (g0, EntryTarget {
-                altitude_km: t0.altitude_km + lam * (target.altitude_km - t0.altitude_km),
-                flight_path_deg: t0.flight_path_deg + lam * (target.flight_path_deg - t0.flight_path_deg),
-            })
+            (
+                g0,
+                EntryTarget {
+                    altitude_km: t0.altitude_km + lam * (target.altitude_km - t0.altitude_km),
+                    flight_path_deg: t0.flight_path_deg + lam * (target.flight_path_deg - t0.flight_path_deg),
+                },
+            )
         },
         target_steps,
         corrector,
@@ -394,7 +427,9 @@ pub fn altitude_family(
 pub fn out_of_plane_geometry(fr_type: FreeReturnType, planar: &FlybyGeometry, angle_deg: f64) -> FlybyGeometry {
     match fr_type.symmetry {
         Symmetry::Planar => *planar,
-        Symmetry::AxisRotation => FlybyGeometry { azimuth_deg: type1_azimuth_deg(planar.azimuth_deg, angle_deg), ..*planar },
+        Symmetry::AxisRotation => {
+            FlybyGeometry { azimuth_deg: type1_azimuth_deg(planar.azimuth_deg, angle_deg), ..*planar }
+        }
         Symmetry::VerticalPlane => FlybyGeometry { latitude_deg: angle_deg, ..*planar },
     }
 }
@@ -444,7 +479,10 @@ pub fn max_out_of_plane_angle(
     corrector: &CorrectorOptions,
 ) -> Result<(f64, FreeReturn), FreeReturnError> {
     if fr_type.symmetry == Symmetry::Planar {
-        return Err(FreeReturnError::InvalidInput { field: "type", reason: "a planar free return has no out-of-plane angle".into() });
+        return Err(FreeReturnError::InvalidInput {
+            field: "type",
+            reason: "a planar free return has no out-of-plane angle".into(),
+        });
     }
     let limit = match fr_type.symmetry {
         Symmetry::VerticalPlane => 90.0,
@@ -463,7 +501,9 @@ pub fn max_out_of_plane_angle(
     };
     let try_at = |a: f64, hist: &[(f64, DVector<f64>)]| -> Option<FreeReturn> {
         let guess = predict(hist, a);
-        let fr = solve_symmetric_with(model, fr_type, &geometry(a), target, (guess[0], guess[1] * DAY_S), None, corrector).ok()?;
+        let fr =
+            solve_symmetric_with(model, fr_type, &geometry(a), target, (guess[0], guess[1] * DAY_S), None, corrector)
+                .ok()?;
         let jump = (unknowns(&fr) - &guess).abs();
         jump.iter().zip(jump_bounds().iter()).all(|(j, m)| j <= m).then_some(fr)
     };
@@ -498,7 +538,8 @@ mod tests {
     fn min_time_0ai(target: EntryTarget) -> (CrtbpModel, FreeReturn) {
         let m = CrtbpModel::default();
         let g = FlybyGeometry::planar(100.0, 270.0, super::super::Passage::Circumlunar);
-        let fr = solve_symmetric(&m, "0Ai".parse().unwrap(), &g, &target, 2.5, 2.8 * DAY_S, &default_corrector()).unwrap();
+        let fr =
+            solve_symmetric(&m, "0Ai".parse().unwrap(), &g, &target, 2.5, 2.8 * DAY_S, &default_corrector()).unwrap();
         (m, fr)
     }
 
@@ -536,6 +577,21 @@ mod tests {
         let _ = m;
     }
 
+    /// Every corrector that can reach the item-14 root from a 1 % guess lands on the same one:
+    /// Powell's hybrid (Broyden-updated) and the dogleg, with tangent Jacobians.
+    #[test]
+    fn hybrid_and_dogleg_agree_on_the_minimum_time_0ai() {
+        let (m, exact) = min_time_0ai(EntryTarget::APOLLO_EEI);
+        let g = exact.geometry;
+        let (v, t) = (exact.flyby_speed_km_s * 1.01, exact.eei.time_from_flyby_s * 1.01);
+        for method in [CorrectorMethod::Dogleg, CorrectorMethod::Hybrid] {
+            let c = CorrectorOptions { method, ..default_corrector() };
+            let fr = solve_symmetric(&m, "0Ai".parse().unwrap(), &g, &EntryTarget::APOLLO_EEI, v, t, &c).unwrap();
+            assert!((fr.flyby_speed_km_s - exact.flyby_speed_km_s).abs() < 1e-9, "{method:?}");
+            assert!((fr.eei.time_from_flyby_s - exact.eei.time_from_flyby_s).abs() < 1e-4, "{method:?}");
+        }
+    }
+
     /// Items 15 and 17: TLI→SOI entry 194976 s (Table 5.1's initial t_R, ±30 s) and flyby→SOI
     /// exit 51869 s, each by its own propagation (the first from the image TLI state).
     #[test]
@@ -566,7 +622,11 @@ mod tests {
         let (t_first, first) = path.first().unwrap();
         let (t_last, last) = path.last().unwrap();
         assert!((t_first + fr.eei.time_from_flyby_s).abs() < 1e-6 && (t_last - fr.eei.time_from_flyby_s).abs() < 1e-6);
-        assert!((first.position_km - fr.tli.state.position_km).norm() < 1e-3, "{:?}", first.position_km - fr.tli.state.position_km);
+        assert!(
+            (first.position_km - fr.tli.state.position_km).norm() < 1e-3,
+            "{:?}",
+            first.position_km - fr.tli.state.position_km
+        );
         assert!((last.position_km - fr.eei.state.position_km).norm() < 1e-9);
         assert!(path.windows(2).all(|w| w[1].0 > w[0].0));
     }
