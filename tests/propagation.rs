@@ -347,3 +347,35 @@ fn bad_integrator_input_is_a_named_error() {
         propagate_state(&m, t_late, &y0, t_late + 5.0 * 86400.0, &IntegratorOptions::default(), &mut []).unwrap_err();
     assert!(err.to_string().contains("outside the coverage"), "{err}");
 }
+
+/// With error control on the state only, a propagation carrying tangent vectors (or the STM)
+/// takes the bare propagation's steps — initial step included — so its state is bit-identical
+/// and its tangents are the exact derivatives of what the bare propagation computes; Φ·d from
+/// the tangents equals the STM's Φ times d to round-off.
+#[test]
+fn tangents_ride_on_the_bare_propagations_steps() {
+    use lunar_targeting::propagate::{
+        IntegratorOptions, Method, propagate_state, propagate_with_stm, propagate_with_tangents,
+    };
+    let crtbp = Crtbp::default();
+    let opts = IntegratorOptions {
+        error_control_components: Some(6),
+        absolute_tolerance: 1e-9,
+        ..IntegratorOptions::adaptive(Method::Dop853, 1e-12)
+    };
+    let x0 = SVector::<f64, 6>::from([381_569.9, 0.0, 0.0, 0.0, -2.563, 0.0]);
+    let d = [
+        SVector::<f64, 6>::from([0.0, 0.0, 0.0, 0.0, -1.0, 0.0]),
+        SVector::<f64, 6>::from([1.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+    ];
+    let t = 2.5 * 86_400.0;
+    let bare = propagate_state(&crtbp, 0.0, &x0, t, &opts, &mut []).unwrap();
+    let (sol, x, tangents) = propagate_with_tangents::<18>(&crtbp, 0.0, &x0, &d, t, &opts).unwrap();
+    assert_eq!(x, bare.y);
+    assert_eq!(sol.stats.accepted_steps, bare.stats.accepted_steps);
+    let (_, xs, phi) = propagate_with_stm(&crtbp, 0.0, &x0, t, &opts, &mut []).unwrap();
+    assert_eq!(xs, bare.y);
+    for (tan, dir) in tangents.iter().zip(&d) {
+        assert!((tan - phi * dir).norm() <= 1e-9 * (phi * dir).norm());
+    }
+}

@@ -451,7 +451,9 @@ fn scale<const N: usize>(y: &SVector<f64, N>, y_new: &SVector<f64, N>, i: usize,
     o.absolute_tolerance + o.relative_tolerance * y[i].abs().max(y_new[i].abs())
 }
 
-/// Hairer's starting step (Solving ODEs I, §II.4).
+/// Hairer's starting step (Solving ODEs I, §II.4), over the error-controlled components only:
+/// with `error_control_components = Some(6)` a propagation carrying an STM or tangents then
+/// takes exactly the steps of the bare 6-state one.
 fn initial_step<const N: usize>(
     system: &mut dyn OdeSystem<N>,
     t: f64,
@@ -462,24 +464,25 @@ fn initial_step<const N: usize>(
     stats: &mut IntegrationStats,
 ) -> Result<f64, IntegrationError> {
     let order = if o.method == Method::Dop853 { 8.0 } else { 5.0 };
+    let m = controlled(o, N);
     let (mut d0, mut d1) = (0.0, 0.0);
-    for i in 0..N {
+    for i in 0..m {
         let sk = o.absolute_tolerance + o.relative_tolerance * y[i].abs();
         d0 += (y[i] / sk).powi(2);
         d1 += (f[i] / sk).powi(2);
     }
-    let (d0, d1) = ((d0 / N as f64).sqrt(), (d1 / N as f64).sqrt());
+    let (d0, d1) = ((d0 / m as f64).sqrt(), (d1 / m as f64).sqrt());
     let mut h0 = if d0 < 1e-5 || d1 < 1e-5 { 1e-6 } else { 0.01 * d0 / d1 };
     h0 = h0.min(o.max_step_s);
     let y1 = y + f * (h0 * direction);
     let f1 = system.derivative(t + h0 * direction, &y1)?;
     stats.function_evaluations += 1;
     let mut d2 = 0.0;
-    for i in 0..N {
+    for i in 0..m {
         let sk = o.absolute_tolerance + o.relative_tolerance * y[i].abs();
         d2 += ((f1[i] - f[i]) / sk).powi(2);
     }
-    let d2 = (d2 / N as f64).sqrt() / h0;
+    let d2 = (d2 / m as f64).sqrt() / h0;
     let h1 = if d1.max(d2) <= 1e-15 { (h0 * 1e-3).max(1e-6) } else { (0.01 / d1.max(d2)).powf(1.0 / order) };
     Ok((100.0 * h0).min(h1).min(o.max_step_s) * direction)
 }
