@@ -3,7 +3,7 @@
 //! (seed-001 Eqs. 2.10–2.17).
 
 use super::integrator::OdeSystem;
-use crate::astro::forces::{Dynamics, DynamicsError};
+use crate::astro::forces::{AccelerationJacobian, Dynamics, DynamicsError};
 use nalgebra::{Matrix6, SVector, Vector3};
 
 pub struct StateOde<'a> {
@@ -54,26 +54,29 @@ impl OdeSystem<42> for StmOde<'_> {
         out[3] = j.acceleration_km_s2.x;
         out[4] = j.acceleration_km_s2.y;
         out[5] = j.acceleration_km_s2.z;
-        // Φ' = F Φ column by column: top rows are Φ's velocity rows; bottom rows G Φ_r + H Φ_v.
-        let phi = &y.as_slice()[6..42];
-        let g = &j.d_accel_d_position;
-        let h = &j.d_accel_d_velocity;
-        for col in 0..6 {
-            let c = &phi[col * 6..col * 6 + 6];
-            let base = 6 + col * 6;
-            out[base] = c[3];
-            out[base + 1] = c[4];
-            out[base + 2] = c[5];
-            for row in 0..3 {
-                out[base + 3 + row] = g[(row, 0)] * c[0]
-                    + g[(row, 1)] * c[1]
-                    + g[(row, 2)] * c[2]
-                    + h[(row, 0)] * c[3]
-                    + h[(row, 1)] * c[4]
-                    + h[(row, 2)] * c[5];
-            }
+        // Φ' = F Φ column by column.
+        for base in (6..42).step_by(6) {
+            variational(&j, &y.as_slice()[base..base + 6], &mut out.as_mut_slice()[base..base + 6]);
         }
         Ok(out)
+    }
+}
+
+/// δx' = F δx for one 6-vector δx: the top rows are δx's velocity part, the bottom rows
+/// G δr + H δv.
+#[inline]
+fn variational(j: &AccelerationJacobian, c: &[f64], out: &mut [f64]) {
+    let (g, h) = (&j.d_accel_d_position, &j.d_accel_d_velocity);
+    out[0] = c[3];
+    out[1] = c[4];
+    out[2] = c[5];
+    for row in 0..3 {
+        out[3 + row] = g[(row, 0)] * c[0]
+            + g[(row, 1)] * c[1]
+            + g[(row, 2)] * c[2]
+            + h[(row, 0)] * c[3]
+            + h[(row, 1)] * c[4]
+            + h[(row, 2)] * c[5];
     }
 }
 
@@ -97,20 +100,8 @@ impl<const N: usize> OdeSystem<N> for TangentOde<'_> {
         out[3] = j.acceleration_km_s2.x;
         out[4] = j.acceleration_km_s2.y;
         out[5] = j.acceleration_km_s2.z;
-        let (g, h) = (&j.d_accel_d_position, &j.d_accel_d_velocity);
         for base in (6..N).step_by(6) {
-            let c = &y.as_slice()[base..base + 6];
-            out[base] = c[3];
-            out[base + 1] = c[4];
-            out[base + 2] = c[5];
-            for row in 0..3 {
-                out[base + 3 + row] = g[(row, 0)] * c[0]
-                    + g[(row, 1)] * c[1]
-                    + g[(row, 2)] * c[2]
-                    + h[(row, 0)] * c[3]
-                    + h[(row, 1)] * c[4]
-                    + h[(row, 2)] * c[5];
-            }
+            variational(&j, &y.as_slice()[base..base + 6], &mut out.as_mut_slice()[base..base + 6]);
         }
         Ok(out)
     }

@@ -7,6 +7,8 @@
 //! Otherwise the step is halved, down to `min_step`: then the family has ended (a fold) or the
 //! branch cannot be held, and the last accepted node is reported.
 
+use super::FreeReturnError;
+use super::flyby::{FlybyGeometry, FreeReturn};
 use nalgebra::DVector;
 
 #[derive(Clone, Debug, PartialEq)]
@@ -77,6 +79,46 @@ pub fn follow<S: Clone, E>(
         }
     }
     Ok((x, sol))
+}
+
+/// A free-return family from `start` (λ = 0) to λ = 1 in `steps` equal steps, halved down to
+/// 1/64 of a step; each member is solved by `solve(λ, guess)` from the secant prediction of its
+/// `unknowns`. A family that cannot reach λ = 1 is [`FreeReturnError::Infeasible`] at
+/// `destination`, naming the last member solved; invalid input stays an input error.
+pub fn follow_free_return(
+    start: &FreeReturn,
+    destination: &FlybyGeometry,
+    steps: usize,
+    unknowns: fn(&FreeReturn) -> DVector<f64>,
+    max_jump: DVector<f64>,
+    mut solve: impl FnMut(f64, &DVector<f64>) -> Result<FreeReturn, FreeReturnError>,
+    mut node: impl FnMut(&FreeReturn),
+) -> Result<FreeReturn, FreeReturnError> {
+    let steps = steps.max(1) as f64;
+    let options = ContinuationOptions { step: 1.0 / steps, min_step: 1.0 / (steps * 64.0), max_jump };
+    let result = follow(
+        0.0,
+        1.0,
+        (unknowns(start), start.clone()),
+        &options,
+        |lam, guess| {
+            let fr = solve(lam, guess)?;
+            Ok((unknowns(&fr), fr))
+        },
+        |_, fr| node(fr),
+        |lam, guess, x| {
+            FreeReturnError::NotConverged(format!(
+                "λ = {lam:.4}: the unknowns jumped from the predicted {:?} to {:?} (another branch)",
+                guess.as_slice(),
+                x.as_slice()
+            ))
+        },
+    );
+    match result {
+        Ok((_, fr)) => Ok(fr),
+        Err(Stopped { error: error @ FreeReturnError::InvalidInput { .. }, .. }) => Err(error),
+        Err(Stopped { last, error, .. }) => Err(FreeReturnError::infeasible(destination, &last, error.to_string())),
+    }
 }
 
 #[cfg(test)]

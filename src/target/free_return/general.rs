@@ -7,9 +7,11 @@
 //! circumlunar free returns are targeted, as in the seed. The TLI location and orientation are
 //! free, so the pre-TLI orbit is the circular orbit in the free return's plane at TLI.
 
-use super::continuation::{ContinuationOptions, Stopped, follow};
+use super::continuation::follow_free_return;
 use super::evaluation_error;
-use super::flyby::{Endpoint, EntryTarget, FlybyGeometry, FreeReturn, FreeReturnModel, end_conditions, shoot, split};
+use super::flyby::{
+    Endpoint, EntryTarget, FlybyGeometry, FreeReturn, FreeReturnModel, State6, end_conditions, shoot, split,
+};
 use super::symmetric::planar_free_return;
 use super::{ALTITUDE_SCALE_KM, CrtbpModel, DAY_S, Departure, FreeReturnError, FreeReturnType, Passage};
 use crate::solve::{CorrectorOptions, EvaluationError, ResidualProblem, solve};
@@ -21,33 +23,37 @@ pub struct GeneralProblem<'a, M: FreeReturnModel> {
     pub geometry: FlybyGeometry,
     pub tli_target: EntryTarget,
     pub eei_target: EntryTarget,
-    /// The last evaluation with its Jacobian (tangents ride along every evaluation, so the
-    /// Jacobian at an accepted point is free).
-    pub last: Option<(DVector<f64>, DVector<f64>, DMatrix<f64>)>,
+    /// The last evaluation (tangents ride along every evaluation, so the Jacobian at an
+    /// accepted point, and the end states of the converged point, are free).
+    pub last: Option<Evaluation>,
     /// Segment propagations done (each with its two tangents).
     pub propagations: std::cell::Cell<usize>,
 }
 
-/// What one evaluation produces.
-struct Evaluated {
-    f: DVector<f64>,
-    j: Option<DMatrix<f64>>,
+/// One evaluation of the 4 × 4 problem at x.
+#[derive(Clone, Debug)]
+pub struct Evaluation {
+    pub x: DVector<f64>,
+    pub f: DVector<f64>,
+    pub j: DMatrix<f64>,
+    /// (integration time, state) at TLI and at EEI.
+    pub tli: (f64, State6),
+    pub eei: (f64, State6),
 }
 
 impl<M: FreeReturnModel> GeneralProblem<'_, M> {
-    fn evaluate(&self, x: &DVector<f64>, jacobian: bool) -> Result<Evaluated, EvaluationError> {
+    fn evaluate(&self, x: &DVector<f64>) -> Result<Evaluation, EvaluationError> {
         let (v, t_eei, t_tli, gamma) = (x[0], x[1], x[2], x[3]);
         if !(v > 0.0) || !(t_eei > 0.0) || !(t_tli < 0.0) || !(gamma.abs() < 1.5) {
             return Err(EvaluationError::Infeasible("v > 0, t_EEI > 0, t_TLI < 0 and |γ| < 86° are required".into()));
         }
         let g = FlybyGeometry { flight_path_deg: gamma.to_degrees(), ..self.geometry };
         let (x0, dx_dv, dx_dg) = self.model.flyby_state(&g, v).map_err(|e| EvaluationError::Fatal(e.to_string()))?;
-        let directions: &[_] = if jacobian { &[dx_dv, dx_dg] } else { &[] };
         self.propagations.set(self.propagations.get() + 2);
-        let fwd = shoot(self.model, &x0, t_eei * DAY_S, directions).map_err(evaluation_error)?;
-        let bwd = shoot(self.model, &x0, t_tli * DAY_S, directions).map_err(evaluation_error)?;
+        let fwd = shoot(self.model, &x0, t_eei * DAY_S, &[dx_dv, dx_dg]).map_err(evaluation_error)?;
+        let bwd = shoot(self.model, &x0, t_tli * DAY_S, &[dx_dv, dx_dg]).map_err(evaluation_error)?;
         let mut f = DVector::zeros(4);
-        let mut j = jacobian.then(|| DMatrix::zeros(4, 4));
+        let mut j = DMatrix::zeros(4, 4);
         for (row, end, target, time_col) in [(0, &bwd, &self.tli_target, 2), (2, &fwd, &self.eei_target, 1)] {
             let (r, vel) = split(&end.state);
             let r_ep = r - self.model.earth_offset_km(end.t_s).map_err(|e| EvaluationError::Fatal(e.to_string()))?;
@@ -65,15 +71,21 @@ impl<M: FreeReturnModel> GeneralProblem<'_, M> {
             let c = end_conditions(&r_ep, &vel, self.model.earth_radius_km());
             f[row] = (c.altitude_km - target.altitude_km) / ALTITUDE_SCALE_KM;
             f[row + 1] = c.flight_path_rad - target.flight_path_deg.to_radians();
-            if let (Some(j), [d_dv, d_dg]) = (j.as_mut(), end.tangents.as_slice()) {
-                let cols = [(0, *d_dv), (3, *d_dg), (time_col, end.derivative * DAY_S)];
-                for (col, d) in cols {
-                    j[(row, col)] = c.d_altitude.dot(&d.transpose()) / ALTITUDE_SCALE_KM;
-                    j[(row + 1, col)] = c.d_flight_path.dot(&d.transpose());
-                }
+            let cols = [(0, end.tangents[0]), (3, end.tangents[1]), (time_col, end.derivative * DAY_S)];
+            for (col, d) in cols {
+                j[(row, col)] = c.d_altitude.dot(&d.transpose()) / ALTITUDE_SCALE_KM;
+                j[(row + 1, col)] = c.d_flight_path.dot(&d.transpose());
             }
         }
-        Ok(Evaluated { f, j })
+        Ok(Evaluation { x: x.clone(), f, j, tli: (bwd.t_s, bwd.state), eei: (fwd.t_s, fwd.state) })
+    }
+
+    /// The evaluation at x: the cached one if it is there, else a new one (then cached).
+    fn at(&mut self, x: &DVector<f64>) -> Result<&Evaluation, EvaluationError> {
+        if self.last.as_ref().is_none_or(|e| &e.x != x) {
+            self.last = Some(self.evaluate(x)?);
+        }
+        Ok(self.last.as_ref().expect("just stored"))
     }
 }
 
@@ -85,20 +97,13 @@ impl<M: FreeReturnModel> ResidualProblem for GeneralProblem<'_, M> {
         4
     }
     fn residuals(&mut self, x: &DVector<f64>) -> Result<DVector<f64>, EvaluationError> {
-        let e = self.evaluate(x, true)?;
-        self.last = e.j.map(|j| (x.clone(), e.f.clone(), j));
-        Ok(e.f)
+        Ok(self.at(x)?.f.clone())
     }
     fn residuals_and_jacobian(
         &mut self,
         x: &DVector<f64>,
     ) -> Option<Result<(DVector<f64>, DMatrix<f64>), EvaluationError>> {
-        if let Some((xl, f, j)) = &self.last
-            && xl == x
-        {
-            return Some(Ok((f.clone(), j.clone())));
-        }
-        Some(self.evaluate(x, true).map(|e| (e.f, e.j.expect("asked for the tangents"))))
+        Some(self.at(x).map(|e| (e.f.clone(), e.j.clone())))
     }
 }
 
@@ -152,8 +157,9 @@ pub fn solve_general<M: FreeReturnModel>(
     let (v, t_eei, t_tli) = (r.x[0], r.x[1] * DAY_S, r.x[2] * DAY_S);
     let g = FlybyGeometry { flight_path_deg: r.x[3].to_degrees(), ..*geometry };
     let (x0, _, _) = model.flyby_state(&g, v)?;
-    let fwd = shoot(model, &x0, t_eei, &[])?;
-    let bwd = shoot(model, &x0, t_tli, &[])?;
+    // The corrector's last evaluation is normally the converged point.
+    let last = problem.at(&r.x).map_err(|e| FreeReturnError::NotConverged(e.to_string()))?;
+    let (tli, eei) = (last.tli, last.eei);
     let t0 = model.flyby_time_s();
     Ok(FreeReturn {
         label: None,
@@ -161,12 +167,12 @@ pub fn solve_general<M: FreeReturnModel>(
         flyby_speed_km_s: v,
         flyby_time_s: t0,
         flyby_state: crate::astro::StateVector::from_slice(x0.as_slice()),
-        tli: Endpoint::at(model, t_tli, bwd.t_s, &bwd.state)?,
-        eei: Endpoint::at(model, t_eei, fwd.t_s, &fwd.state)?,
+        tli: Endpoint::at(model, t_tli, tli.0, &tli.1)?,
+        eei: Endpoint::at(model, t_eei, eei.0, &eei.1)?,
         iterations: r.iterations,
         function_evaluations: r.function_evaluations,
         jacobian_evaluations: r.jacobian_evaluations,
-        propagations: problem.propagations.get() + 2,
+        propagations: problem.propagations.get(),
         residual_norm: r.residuals.norm(),
     })
 }
@@ -185,50 +191,17 @@ pub fn continue_general<M: FreeReturnModel>(
     tli_target: &EntryTarget,
     eei_target: &EntryTarget,
     corrector: &CorrectorOptions,
-    mut node: impl FnMut(&FreeReturn),
+    node: impl FnMut(&FreeReturn),
 ) -> Result<FreeReturn, FreeReturnError> {
-    let steps = steps.max(1);
-    let options = ContinuationOptions {
-        step: 1.0 / steps as f64,
-        min_step: 1.0 / (steps as f64 * 64.0),
-        max_jump: jump_bounds(),
-    };
-    let result = follow(
-        0.0,
-        1.0,
-        (unknowns(start), start.clone()),
-        &options,
-        |lam, guess| {
-            let fr = solve_general(model, &path(lam), tli_target, eei_target, guess, corrector)?;
-            Ok((unknowns(&fr), fr))
-        },
-        |_, fr| node(fr),
-        |lam, guess, x| {
-            FreeReturnError::NotConverged(format!(
-                "λ = {lam:.4}: the solution jumped from {:?} to {:?} (another branch)",
-                guess.as_slice(),
-                x.as_slice()
-            ))
-        },
-    );
-    match result {
-        Ok((_, fr)) => Ok(fr),
-        Err(Stopped { last, error, .. }) => {
-            if let FreeReturnError::InvalidInput { .. } = error {
-                return Err(error);
-            }
-            let g = path(1.0);
-            Err(FreeReturnError::Infeasible {
-                altitude_km: g.altitude_km,
-                latitude_deg: g.latitude_deg,
-                azimuth_deg: g.azimuth_deg,
-                reached_altitude_km: last.geometry.altitude_km,
-                reached_latitude_deg: last.geometry.latitude_deg,
-                reached_azimuth_deg: last.geometry.azimuth_deg,
-                reason: error.to_string(),
-            })
-        }
-    }
+    follow_free_return(
+        start,
+        &path(1.0),
+        steps,
+        unknowns,
+        jump_bounds(),
+        |lam, guess| solve_general(model, &path(lam), tli_target, eei_target, guess, corrector),
+        node,
+    )
 }
 
 /// Azimuth of the planar posigrade circumlunar flyby (due west).
@@ -295,43 +268,21 @@ pub fn continue_general_to<M: FreeReturnModel>(
     corrector: &CorrectorOptions,
 ) -> Result<FreeReturn, FreeReturnError> {
     geometry.validate()?;
-    let g0 = start.geometry;
     let n = |d: f64, s: f64| (d.abs() / s).ceil() as usize;
+    let leg = |from: &FreeReturn, path: &dyn Fn(f64) -> FlybyGeometry, steps: usize| {
+        continue_general(model, from, path, steps, tli_target, eei_target, corrector, |_| {})
+    };
+    let g0 = start.geometry;
     let dh = geometry.altitude_km - g0.altitude_km;
-    let at_h = continue_general(
-        model,
-        start,
-        |l| FlybyGeometry { altitude_km: g0.altitude_km + l * dh, ..g0 },
-        n(dh, steps.altitude_km),
-        tli_target,
-        eei_target,
-        corrector,
-        |_| {},
-    )?;
+    let at_h = leg(start, &|l| FlybyGeometry { altitude_km: g0.altitude_km + l * dh, ..g0 }, n(dh, steps.altitude_km))?;
     let g1 = at_h.geometry;
     let dphi = geometry.latitude_deg - g1.latitude_deg;
-    let at_phi = continue_general(
-        model,
-        &at_h,
-        |l| FlybyGeometry { latitude_deg: g1.latitude_deg + l * dphi, ..g1 },
-        n(dphi, steps.angle_deg),
-        tli_target,
-        eei_target,
-        corrector,
-        |_| {},
-    )?;
+    let at_phi =
+        leg(&at_h, &|l| FlybyGeometry { latitude_deg: g1.latitude_deg + l * dphi, ..g1 }, n(dphi, steps.angle_deg))?;
     let g2 = at_phi.geometry;
+    // The shorter way round to θ.
     let dtheta = (geometry.azimuth_deg - g2.azimuth_deg + 180.0).rem_euclid(360.0) - 180.0;
-    continue_general(
-        model,
-        &at_phi,
-        |l| FlybyGeometry { azimuth_deg: g2.azimuth_deg + l * dtheta, ..g2 },
-        n(dtheta, steps.angle_deg),
-        tli_target,
-        eei_target,
-        corrector,
-        |_| {},
-    )
+    leg(&at_phi, &|l| FlybyGeometry { azimuth_deg: g2.azimuth_deg + l * dtheta, ..g2 }, n(dtheta, steps.angle_deg))
 }
 
 #[cfg(test)]

@@ -188,6 +188,21 @@ pub enum FreeReturnError {
     Solve(#[from] SolveError),
 }
 
+impl FreeReturnError {
+    /// No free return at `wanted`; `reached` is the last one a continuation solved.
+    pub fn infeasible(wanted: &FlybyGeometry, reached: &flyby::FreeReturn, reason: String) -> Self {
+        FreeReturnError::Infeasible {
+            altitude_km: wanted.altitude_km,
+            latitude_deg: wanted.latitude_deg,
+            azimuth_deg: wanted.azimuth_deg,
+            reached_altitude_km: reached.geometry.altitude_km,
+            reached_latitude_deg: reached.geometry.latitude_deg,
+            reached_azimuth_deg: reached.geometry.azimuth_deg,
+            reason,
+        }
+    }
+}
+
 impl From<DynamicsError> for FreeReturnError {
     fn from(e: DynamicsError) -> Self {
         FreeReturnError::Integration(IntegrationError::Dynamics(e))

@@ -5,8 +5,10 @@
 //! c = [h_EEI − h_T, γ_EEI − γ_T] (Eq. 3.19), converged at ‖c‖ < 1e-8 scaled (Eq. 3.20). The TLI
 //! half is the image K·x_EEI (Eq. 3.11), so the round trip is 2 t_EEI.
 
-use super::continuation::{ContinuationOptions, Stopped, follow};
-use super::flyby::{Endpoint, EntryTarget, FlybyGeometry, FreeReturn, FreeReturnModel, end_conditions, shoot, split};
+use super::continuation::follow_free_return;
+use super::flyby::{
+    Endpoint, EntryTarget, FlybyGeometry, FreeReturn, FreeReturnModel, State6, end_conditions, shoot, split,
+};
 use super::{
     ALTITUDE_SCALE_KM, CONVERGENCE_NORM, CrtbpModel, DAY_S, Departure, FreeReturnError, FreeReturnType, Symmetry,
 };
@@ -23,28 +25,34 @@ pub struct SymmetricProblem<'a> {
     /// Earth to ensure the trajectory returns in the proper orientation" (§3.5). `None` follows
     /// a family through the polar TLI orbit where the sense changes.
     pub departure: Option<Departure>,
-    /// The last evaluation with its Jacobian: every residual is computed with the tangent
-    /// riding along, so the Jacobian the corrector asks for at an accepted point costs nothing.
-    pub last: Option<(DVector<f64>, DVector<f64>, DMatrix<f64>)>,
+    /// The last evaluation: every residual is computed with the tangent riding along, so the
+    /// Jacobian the corrector asks for at an accepted point, and the EEI state of the converged
+    /// point, cost no further propagation.
+    pub last: Option<Evaluation>,
     /// Propagations done (each with its tangent).
     pub propagations: std::cell::Cell<usize>,
 }
 
+/// One evaluation of the 2 × 2 problem at x.
+#[derive(Clone, Debug)]
+pub struct Evaluation {
+    pub x: DVector<f64>,
+    pub f: DVector<f64>,
+    pub j: DMatrix<f64>,
+    /// The state at EEI.
+    pub end: State6,
+}
+
 impl SymmetricProblem<'_> {
-    fn evaluate(
-        &self,
-        x: &DVector<f64>,
-        jacobian: bool,
-    ) -> Result<(DVector<f64>, Option<DMatrix<f64>>), EvaluationError> {
+    fn evaluate(&self, x: &DVector<f64>) -> Result<Evaluation, EvaluationError> {
         let (v, t_days) = (x[0], x[1]);
         if !(v > 0.0) || !(t_days > 0.0) {
             return Err(EvaluationError::Infeasible("flyby speed and flight time must be positive".into()));
         }
         let (x0, dx0_dv, _) =
             self.model.flyby_state(&self.geometry, v).map_err(|e| EvaluationError::Fatal(e.to_string()))?;
-        let directions: &[_] = if jacobian { &[dx0_dv] } else { &[] };
         self.propagations.set(self.propagations.get() + 1);
-        let end = shoot(self.model, &x0, t_days * DAY_S, directions).map_err(evaluation_error)?;
+        let end = shoot(self.model, &x0, t_days * DAY_S, &[dx0_dv]).map_err(evaluation_error)?;
         let (r, vel) = split(&end.state);
         let r_ep = r - self.model.crtbp.earth_position_km();
         let omega = self.model.crtbp.omega_rad_s();
@@ -57,20 +65,26 @@ impl SymmetricProblem<'_> {
             (c.altitude_km - self.target.altitude_km) / ALTITUDE_SCALE_KM,
             c.flight_path_rad - self.target.flight_path_deg.to_radians(),
         ]);
-        let j = end.tangents.first().map(|d_dv| {
-            let d_dt = end.derivative * DAY_S;
-            DMatrix::from_row_slice(
-                2,
-                2,
-                &[
-                    c.d_altitude.dot(&d_dv.transpose()) / ALTITUDE_SCALE_KM,
-                    c.d_altitude.dot(&d_dt.transpose()) / ALTITUDE_SCALE_KM,
-                    c.d_flight_path.dot(&d_dv.transpose()),
-                    c.d_flight_path.dot(&d_dt.transpose()),
-                ],
-            )
-        });
-        Ok((f, j))
+        let (d_dv, d_dt) = (end.tangents[0], end.derivative * DAY_S);
+        let j = DMatrix::from_row_slice(
+            2,
+            2,
+            &[
+                c.d_altitude.dot(&d_dv.transpose()) / ALTITUDE_SCALE_KM,
+                c.d_altitude.dot(&d_dt.transpose()) / ALTITUDE_SCALE_KM,
+                c.d_flight_path.dot(&d_dv.transpose()),
+                c.d_flight_path.dot(&d_dt.transpose()),
+            ],
+        );
+        Ok(Evaluation { x: x.clone(), f, j, end: end.state })
+    }
+
+    /// The evaluation at x: the cached one if it is there, else a new one (then cached).
+    fn at(&mut self, x: &DVector<f64>) -> Result<&Evaluation, EvaluationError> {
+        if self.last.as_ref().is_none_or(|e| &e.x != x) {
+            self.last = Some(self.evaluate(x)?);
+        }
+        Ok(self.last.as_ref().expect("just stored"))
     }
 }
 
@@ -82,20 +96,13 @@ impl ResidualProblem for SymmetricProblem<'_> {
         2
     }
     fn residuals(&mut self, x: &DVector<f64>) -> Result<DVector<f64>, EvaluationError> {
-        let (f, j) = self.evaluate(x, true)?;
-        self.last = j.map(|j| (x.clone(), f.clone(), j));
-        Ok(f)
+        Ok(self.at(x)?.f.clone())
     }
     fn residuals_and_jacobian(
         &mut self,
         x: &DVector<f64>,
     ) -> Option<Result<(DVector<f64>, DMatrix<f64>), EvaluationError>> {
-        if let Some((xl, f, j)) = &self.last
-            && xl == x
-        {
-            return Some(Ok((f.clone(), j.clone())));
-        }
-        Some(self.evaluate(x, true).map(|(f, j)| (f, j.expect("asked for the tangent"))))
+        Some(self.at(x).map(|e| (e.f.clone(), e.j.clone())))
     }
 }
 
@@ -199,10 +206,11 @@ fn solve_symmetric_with(
     }
     let (v, t_eei) = (r.x[0], r.x[1] * DAY_S);
     let (x0, _, _) = model.flyby_state(geometry, v)?;
-    let end = shoot(model, &x0, t_eei, &[])?;
+    // The corrector's last evaluation is normally the converged point.
+    let eei_state = problem.at(&r.x).map_err(|e| FreeReturnError::NotConverged(e.to_string()))?.end;
     let k = image::map_for(fr_type.symmetry);
-    let tli_state = image::apply(k, &end.state);
-    let eei = Endpoint::at(model, t_eei, t_eei, &end.state)?;
+    let tli_state = image::apply(k, &eei_state);
+    let eei = Endpoint::at(model, t_eei, t_eei, &eei_state)?;
     let tli = Endpoint::at(model, -t_eei, -t_eei, &tli_state)?;
     Ok(FreeReturn {
         label: Some(fr_type.to_string()),
@@ -215,7 +223,7 @@ fn solve_symmetric_with(
         iterations: r.iterations,
         function_evaluations: r.function_evaluations,
         jacobian_evaluations: r.jacobian_evaluations,
-        propagations: problem.propagations.get() + 1,
+        propagations: problem.propagations.get(),
         residual_norm: r.residuals.norm(),
     })
 }
@@ -248,18 +256,6 @@ fn jump_bounds() -> DVector<f64> {
     DVector::from_vec(vec![0.05, 0.3])
 }
 
-fn infeasible(g: &FlybyGeometry, reached: &FreeReturn, reason: String) -> FreeReturnError {
-    FreeReturnError::Infeasible {
-        altitude_km: g.altitude_km,
-        latitude_deg: g.latitude_deg,
-        azimuth_deg: g.azimuth_deg,
-        reached_altitude_km: reached.geometry.altitude_km,
-        reached_latitude_deg: reached.geometry.latitude_deg,
-        reached_azimuth_deg: reached.geometry.azimuth_deg,
-        reason,
-    }
-}
-
 /// Continues a symmetric free return from `start` along λ ↦ (geometry, target), λ from 0 to 1,
 /// in `steps` equal steps; `node` sees every accepted member.
 pub fn continue_symmetric(
@@ -269,41 +265,20 @@ pub fn continue_symmetric(
     path: impl Fn(f64) -> (FlybyGeometry, EntryTarget),
     steps: usize,
     corrector: &CorrectorOptions,
-    mut node: impl FnMut(&FreeReturn),
+    node: impl FnMut(&FreeReturn),
 ) -> Result<FreeReturn, FreeReturnError> {
-    let steps = steps.max(1);
-    let options = ContinuationOptions {
-        step: 1.0 / steps as f64,
-        min_step: 1.0 / (steps as f64 * 64.0),
-        max_jump: jump_bounds(),
-    };
-    let result = follow(
-        0.0,
-        1.0,
-        (unknowns(start), start.clone()),
-        &options,
+    follow_free_return(
+        start,
+        &path(1.0).0,
+        steps,
+        unknowns,
+        jump_bounds(),
         |lam, guess| {
             let (g, t) = path(lam);
-            let fr = solve_symmetric(model, fr_type, &g, &t, guess[0], guess[1] * DAY_S, corrector)?;
-            Ok((unknowns(&fr), fr))
+            solve_symmetric(model, fr_type, &g, &t, guess[0], guess[1] * DAY_S, corrector)
         },
-        |_, fr| node(fr),
-        |lam, guess, x| {
-            FreeReturnError::NotConverged(format!(
-                "λ = {lam:.4}: the solution jumped from v = {:.5} km/s, t = {:.4} d to {:.5} km/s, {:.4} d (another branch)",
-                guess[0], guess[1], x[0], x[1]
-            ))
-        },
-    );
-    match result {
-        Ok((_, fr)) => Ok(fr),
-        Err(Stopped { last, error, .. }) => {
-            if let FreeReturnError::InvalidInput { .. } = error {
-                return Err(error);
-            }
-            Err(infeasible(&path(1.0).0, &last, error.to_string()))
-        }
-    }
+        node,
+    )
 }
 
 /// A symmetric free return of any Table 3.1 type, from nothing but the request (§3.4–3.5.1):
