@@ -9,8 +9,8 @@
 //!
 //! Not criterion: these are distributions (p50/p99) and counts over one real session each.
 
+use lunar_targeting::SolveControl;
 use std::collections::HashMap;
-use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
 use lunar_proto::{self as proto, keys::Keys};
@@ -49,7 +49,7 @@ fn on_target_midcourse(engine: &Engine) -> (proto::NavState, proto::TargetSpec) 
             branch: None,
         }),
     };
-    let sol = engine.solve(&tli, None, &AtomicBool::new(false), &mut |_| {}).expect("nominal TLI");
+    let sol = engine.solve(&tli, None, &mut SolveControl::default()).expect("nominal TLI");
     let post = sol.burn.post_burn_state();
     let nav = proto::NavState {
         header: header(),
@@ -127,7 +127,7 @@ async fn latency(engine: &Engine, nav: &proto::NavState, spec: &proto::TargetSpe
         let proto::BurnCommandMsg::V1(b) = proto::decode(&burn.payload().to_bytes()).expect("burn decodes");
         assert_eq!(b.request_id, request.request_id);
         let t1 = Instant::now();
-        engine.solve(&request, Some(nav), &AtomicBool::new(false), &mut |_| {}).expect("solve");
+        engine.solve(&request, Some(nav), &mut SolveControl::default()).expect("solve");
         let s = t1.elapsed().as_secs_f64() * 1e3;
         if i >= 20 {
             // The first 20 warm caches and the session's routes.

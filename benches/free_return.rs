@@ -6,15 +6,15 @@
 use criterion::{Criterion, criterion_group, criterion_main};
 use lunar_targeting::astro::EpochTdb;
 use lunar_targeting::astro::ephemeris::{Ephemeris, KernelSet};
-use lunar_targeting::target::free_return::ephemeris::{
+use lunar_targeting::mission::free_return::ephemeris::{
     DEFAULT_FREE_RETURN_EPOCH_TDB_S, EphemerisModel, dilated_estimate, solve_from_estimate,
 };
-use lunar_targeting::target::free_return::flyby::{FreeReturnModel, shoot};
-use lunar_targeting::target::free_return::general::GeneralSteps;
-use lunar_targeting::target::free_return::symmetric::{
+use lunar_targeting::mission::free_return::flyby::{FreeReturnModel, shoot};
+use lunar_targeting::mission::free_return::general::GeneralSteps;
+use lunar_targeting::mission::free_return::symmetric::{
     altitude_family, default_corrector, planar_free_return, solve_symmetric,
 };
-use lunar_targeting::target::free_return::{CrtbpModel, DAY_S, EntryTarget, FlybyGeometry, FreeReturnType, Passage};
+use lunar_targeting::mission::free_return::{CrtbpModel, DAY_S, EntryTarget, FlybyGeometry, FreeReturnType, Passage};
 use std::hint::black_box;
 use std::sync::Arc;
 use std::time::Duration;

@@ -2,22 +2,18 @@
 //! with each corrector, and the automatic guess + solve from nothing.
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use lunar_targeting::astro::EpochTdb;
-use lunar_targeting::astro::ephemeris::KernelSet;
-use lunar_targeting::astro::forces::EphemerisGravity;
-use lunar_targeting::solve::{CorrectorMethod, CorrectorOptions, JacobianSource};
-use lunar_targeting::target::tli::{
+use lunar_targeting::mission::tli::{
     CoplanarParkingOrbit, PeriluneTargets, Predictor, SeedSolveOptions, SeedVariables, solve_seed,
 };
+use lunar_targeting::solve::{CorrectorMethod, CorrectorOptions, JacobianSource, SolveControl};
+use lunar_targeting::{CoplanarTli, Targeter};
 use std::hint::black_box;
 
 fn setup() -> (Predictor, CoplanarParkingOrbit, PeriluneTargets) {
-    let de = KernelSet::embedded_de421();
-    let p = Predictor::new(EphemerisGravity::earth_moon_sun(de.clone()));
-    let orbit =
-        CoplanarParkingOrbit::new(EpochTdb::parse("2000-01-11T12:00:00 TDB").unwrap(), 300.0, de.as_ref()).unwrap();
-    let t = PeriluneTargets { radius_km: Some(2605.5), latitude_deg: Some(3.0), inclination_deg: None };
-    (p, orbit, t)
+    let nominal = CoplanarTli::seed000_nominal();
+    let p = Targeter::embedded_de421().predictor(nominal.model).clone();
+    let orbit = CoplanarParkingOrbit::new(nominal.epoch, nominal.parking_altitude_km, p.ephemeris()).unwrap();
+    (p, orbit, nominal.targets)
 }
 
 const NOMINAL: (f64, f64) = (3.104093, 125.8484);
@@ -48,8 +44,7 @@ fn solves(c: &mut Criterion) {
                 &targets,
                 SeedVariables::DvGamma,
                 &corner_options(method, corner, jacobian),
-                None,
-                &mut |_| {},
+                &mut SolveControl::default(),
             ) {
                 Ok(s) => line += &format!(" {}{}", s.propagations, if s.converged { "" } else { "(NC)" }),
                 Err(_) => line += " err",
@@ -65,8 +60,7 @@ fn solves(c: &mut Criterion) {
                         &targets,
                         SeedVariables::DvGamma,
                         &corner_options(method, corner, jacobian),
-                        None,
-                        &mut |_| {},
+                        &mut SolveControl::default(),
                     ));
                 }
             })
@@ -74,8 +68,15 @@ fn solves(c: &mut Criterion) {
     }
     g.finish();
     let mut g = c.benchmark_group("tli_automatic");
-    let s = solve_seed(&p, &orbit, &targets, SeedVariables::DvGamma, &SeedSolveOptions::default(), None, &mut |_| {})
-        .unwrap();
+    let s = solve_seed(
+        &p,
+        &orbit,
+        &targets,
+        SeedVariables::DvGamma,
+        &SeedSolveOptions::default(),
+        &mut SolveControl::default(),
+    )
+    .unwrap();
     eprintln!("automatic guess + solve: {} propagations", s.propagations);
     g.bench_function("guess_and_solve", |b| {
         b.iter(|| {
@@ -86,8 +87,7 @@ fn solves(c: &mut Criterion) {
                     &targets,
                     SeedVariables::DvGamma,
                     &SeedSolveOptions::default(),
-                    None,
-                    &mut |_| {},
+                    &mut SolveControl::default(),
                 )
                 .unwrap(),
             )

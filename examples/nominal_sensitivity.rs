@@ -2,8 +2,8 @@
 use lunar_targeting::astro::EpochTdb;
 use lunar_targeting::astro::ephemeris::{AnalyticMoonSun, KernelSet};
 use lunar_targeting::astro::forces::EphemerisGravity;
-use lunar_targeting::solve::{CorrectorOptions, solve};
-use lunar_targeting::target::tli::*;
+use lunar_targeting::mission::tli::*;
+use lunar_targeting::solve::{CorrectorOptions, SolveControl, solve};
 use nalgebra::DVector;
 use std::sync::Arc;
 
@@ -17,9 +17,9 @@ fn run(label: &str, predictor: &Predictor, epoch: &str, earth_radius: f64, moon_
     for start in [[3.1034f64, 124.4], [3.1158, 136.9]] {
         let x0 = DVector::from_vec(vec![start[0], start[1].to_radians()]);
         let tol = targets.tolerances(&prob.scaling);
-        match solve(&mut prob, &x0, &tol, &CorrectorOptions::default(), None, &mut |_| {}) {
+        match solve(&mut prob, &x0, &tol, &CorrectorOptions::default(), &mut SolveControl::default()) {
             Ok(r) if r.converged() => {
-                let p = prob.predict(&r.x).unwrap();
+                let (_, p) = prob.evaluated_at(&r.x).unwrap();
                 println!(
                     "{label:<40} ΔV {:.4} γ {:.2}° inc {:.2}° tof {:.3} d",
                     r.x[0],

@@ -3,9 +3,9 @@
 use lunar_targeting::astro::EpochTdb;
 use lunar_targeting::astro::ephemeris::KernelSet;
 use lunar_targeting::astro::forces::EphemerisGravity;
+use lunar_targeting::mission::tli::CoplanarParkingOrbit;
 use lunar_targeting::propagate::events::{MoonLocation, Perilune};
 use lunar_targeting::propagate::{EventFunction, IntegratorOptions, propagate_state_recorded};
-use lunar_targeting::target::tli::CoplanarParkingOrbit;
 
 fn main() {
     let de = KernelSet::embedded_de421();

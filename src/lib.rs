@@ -1,25 +1,61 @@
 //! lunar-targeting: translunar targeting for onboard use and in-the-loop rigs.
 //!
+//! The front door is [`Targeter`]: built once from an ephemeris, one method per targeting
+//! problem. Seed-000's nominal TLI in three lines:
+//!
+//! ```
+//! use lunar_targeting::prelude::*;
+//!
+//! let targeter = Targeter::embedded_de421();
+//! let tli = targeter.coplanar_tli(&CoplanarTli::seed000_nominal(), &mut SolveControl::default())?;
+//!
+//! assert!(tli.converged);
+//! assert!((tli.perilune.radius_km - 2605.5).abs() < 1e-3); // 1 m, seed-000's tolerance
+//! assert!((tli.variables.dv_km_s - 3.1034).abs() < 2e-3); // seed-000's nominal ΔV, 3.1034 km/s
+//! # Ok::<(), lunar_targeting::TliError>(())
+//! ```
+//!
 //! Layout of the crate, from the ground up:
 //! - [`astro`]: time (TDB), ephemerides (DE421 kernels, analytic and circular models), frames,
-//!   force models with their Jacobians;
+//!   conics, force models with their Jacobians;
 //! - [`propagate`]: integrators (DOP853, DOPRI5, fixed-step RK), events, state-transition
-//!   matrices;
+//!   matrices and tangent vectors;
 //! - [`solve`]: the correctors (Broyden, Gauss–Newton, Levenberg–Marquardt, dogleg, Powell's
-//!   hybrid) behind one residual-problem trait;
-//! - [`target`]: the targeting problems of the seeds (TLI, mid-course, free returns);
+//!   hybrid) behind one residual-problem trait, and [`SolveControl`];
+//! - [`mission`]: the targeting problems of the seeds (TLI, mid-course, free returns);
+//! - `targeter`: the façade over `mission`, re-exported here;
 //! - [`service`]: what `lunar-targetd` does with its inputs (intake, workers, clock, shutdown),
 //!   independent of the transport;
+//! - [`record`]: session recording to MCAP, replay, recovery, export;
 //! - [`bus`] (feature `bus`): the Zenoh transport of the daemon and the request client.
 //!
-//! The engine (`astro`, `propagate`, `solve`, `target`) reads no clock, no environment and no
-//! network; see ARCHITECTURE.md for what each layer must not know.
+//! The engine (`astro`, `propagate`, `solve`, `mission`, `targeter`) reads no clock, no
+//! environment and no network; see ARCHITECTURE.md for what each layer must not know. The
+//! lower layers stay public for users who build their own problems; a rig that only solves
+//! needs the prelude.
 
 pub mod astro;
 #[cfg(feature = "bus")]
 pub mod bus;
+pub mod mission;
 pub mod propagate;
 pub mod record;
 pub mod service;
 pub mod solve;
-pub mod target;
+mod targeter;
+
+pub use astro::{EpochTdb, StateVector};
+pub use mission::burn::ImpulsiveBurn;
+pub use mission::free_return::{EntryTarget, FlybyGeometry, FreeReturn, FreeReturnError, FreeReturnType};
+pub use mission::tli::{FlybyBranch, PerilunePrediction, PeriluneTargets, SeedVariables, TliError, TliSolution};
+pub use solve::{CorrectorMethod, CorrectorOptions, IterationReport, SolveControl};
+pub use targeter::{CoplanarTli, EphemerisFreeReturn, ForceModel, Midcourse, OnboardTli, Targeter};
+
+/// What a program that solves (and does not build its own problems) needs.
+pub mod prelude {
+    pub use crate::astro::{EpochTdb, StateVector};
+    pub use crate::mission::free_return::{EntryTarget, FlybyGeometry, FreeReturnType};
+    pub use crate::mission::tli::{FlybyBranch, PeriluneTargets, SeedSolveOptions, SeedVariables};
+    pub use crate::solve::{CorrectorMethod, CorrectorOptions, SolveControl};
+    pub use crate::targeter::{CoplanarTli, ForceModel, Midcourse, OnboardTli, Targeter};
+}

@@ -4,13 +4,12 @@
 
 mod support;
 
-use std::sync::atomic::AtomicBool;
-
 use lunar_proto as proto;
 use lunar_targeting::astro::ephemeris::KernelSet;
 use lunar_targeting::bus::client::Exchange;
 use lunar_targeting::service::config::EngineSection;
 use lunar_targeting::service::engine::Engine;
+use lunar_targeting::solve::SolveControl;
 use support::*;
 
 async fn send_raw(d: &TestDaemon, rid: &str, bytes: Vec<u8>) -> Exchange {
@@ -59,7 +58,7 @@ async fn nominal_tli_request_gets_ack_telemetry_result_and_the_engines_burn() {
     assert_eq!(burn.vehicle, "sc1");
 
     let engine = Engine::new(KernelSet::embedded_de421(), &EngineSection::default());
-    let direct = engine.solve(&request, None, &AtomicBool::new(false), &mut |_| {}).expect("engine solves");
+    let direct = engine.solve(&request, None, &mut SolveControl::default()).expect("engine solves");
     assert_eq!(burn.dv_icrf_km_s, <[f64; 3]>::from(direct.burn.dv_icrf_km_s), "same inputs, same bytes");
     assert_eq!(burn.ignition_epoch_tdb_s, direct.burn.ignition_epoch.tdb_seconds());
     assert_eq!(ex.telemetry.len(), direct.iterations);

@@ -6,7 +6,6 @@
 mod support;
 
 use std::process::Stdio;
-use std::sync::atomic::AtomicBool;
 use std::time::Duration;
 
 use lunar_proto as proto;
@@ -58,7 +57,7 @@ impl DaemonProcess {
 
 fn nominal_dv_from_the_engine() -> [f64; 3] {
     let engine = Engine::new(KernelSet::embedded_de421(), &EngineSection::default());
-    let sol = engine.solve(&nominal_tli("direct"), None, &AtomicBool::new(false), &mut |_| {}).unwrap();
+    let sol = engine.solve(&nominal_tli("direct"), None, &mut lunar_targeting::SolveControl::default()).unwrap();
     sol.burn.dv_icrf_km_s.into()
 }
 

@@ -3,14 +3,14 @@
 //! 0Ai family and the 2Ai latitude trend (item 22), the whole Table 3.1 set, and the bad inputs.
 //! The CRTBP has the seed's §2.1 constants; tolerances are the digest's.
 
-use lunar_targeting::target::free_return::general::{
+use lunar_targeting::mission::free_return::general::{
     GeneralSteps, continue_general_to, general_free_return, general_start,
 };
-use lunar_targeting::target::free_return::symmetric::{
+use lunar_targeting::mission::free_return::symmetric::{
     altitude_family, continue_out_of_plane, default_corrector, max_out_of_plane_angle, planar_free_return,
     symmetric_free_return,
 };
-use lunar_targeting::target::free_return::{
+use lunar_targeting::mission::free_return::{
     CrtbpModel, DAY_S, Departure, EntryTarget, FlybyGeometry, FreeReturnError, FreeReturnType, Passage, Symmetry,
 };
 
@@ -235,7 +235,7 @@ mod ephemeris_model {
     use super::*;
     use lunar_targeting::astro::EpochTdb;
     use lunar_targeting::astro::ephemeris::{Ephemeris, KernelSet};
-    use lunar_targeting::target::free_return::ephemeris::{
+    use lunar_targeting::mission::free_return::ephemeris::{
         DEFAULT_FREE_RETURN_EPOCH_TDB_S, EphemerisModel, closure_at_eei, ephemeris_free_return,
     };
     use std::path::Path;

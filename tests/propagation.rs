@@ -4,13 +4,13 @@ use lunar_targeting::astro::constants::de421::{GM_EARTH_KM3_S2, GM_MOON_KM3_S2};
 use lunar_targeting::astro::ephemeris::{Ephemeris, KernelSet};
 use lunar_targeting::astro::forces::{Crtbp, DynamicsError, EphemerisGravity, TwoBody, ZonalHarmonics};
 use lunar_targeting::astro::{Body, EpochTdb};
+use lunar_targeting::mission::tli::CoplanarParkingOrbit;
 use lunar_targeting::propagate::events::{MoonDistance, MoonLocation, Perilune, PlaneCrossing};
 use lunar_targeting::propagate::tableau::{dop853, dopri5};
 use lunar_targeting::propagate::{
     Crossing, EventFunction, IntegrationError, IntegratorOptions, Method, OdeSystem, integrate, propagate_state,
     propagate_state_recorded, propagate_with_stm,
 };
-use lunar_targeting::target::tli::CoplanarParkingOrbit;
 use nalgebra::{SVector, Vector3};
 
 type V6 = SVector<f64, 6>;

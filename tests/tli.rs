@@ -3,12 +3,14 @@
 //! mid-course formulations, and bad input. Differences from the seed are explained in comments
 //! and in the README ("TLI targeting").
 
+use lunar_targeting::astro::conic::KeplerPeriapsis;
 use lunar_targeting::astro::ephemeris::KernelSet;
 use lunar_targeting::astro::forces::{EphemerisGravity, ZonalHarmonics};
 use lunar_targeting::astro::{EpochTdb, StateVector};
+use lunar_targeting::mission::midcourse::{MidcourseProblem, solve_midcourse};
+use lunar_targeting::mission::tli::*;
 use lunar_targeting::propagate::{IntegratorOptions, propagate_state};
-use lunar_targeting::solve::{CorrectorMethod, CorrectorOptions, solve};
-use lunar_targeting::target::tli::*;
+use lunar_targeting::solve::{CorrectorMethod, CorrectorOptions, SolveControl, solve};
 use nalgebra::{DVector, Vector3};
 
 fn epoch(s: &str) -> EpochTdb {
@@ -44,7 +46,8 @@ fn solve_from(p: &Predictor, guess: [f64; 2], method: CorrectorMethod) -> TliSol
         initial_guess: Some(guess.to_vec()),
         ..Default::default()
     };
-    solve_seed(p, &nominal_orbit(p), &nominal_targets(), SeedVariables::DvGamma, &options, None, &mut |_| {}).unwrap()
+    solve_seed(p, &nominal_orbit(p), &nominal_targets(), SeedVariables::DvGamma, &options, &mut SolveControl::default())
+        .unwrap()
 }
 
 /// seed-000 "Correctors": r_p = 2605.5 km, λ_p = 3° at ΔV ≈ 3.1034 km/s, γ ≈ 124.4°, and a second
@@ -91,8 +94,7 @@ fn automatic_guess_finds_the_nominal_solution() {
         &nominal_targets(),
         SeedVariables::DvGamma,
         &SeedSolveOptions::default(),
-        None,
-        &mut |_| {},
+        &mut SolveControl::default(),
     )
     .unwrap();
     assert!(s.converged);
@@ -122,8 +124,7 @@ fn oblateness_moves_the_perilune_and_the_out_of_plane_angle_recovers_it() {
         &nominal_targets(),
         SeedVariables::DvGamma,
         &SeedSolveOptions::default(),
-        None,
-        &mut |_| {},
+        &mut SolveControl::default(),
     )
     .unwrap_err();
     let msg = err.to_string();
@@ -133,7 +134,7 @@ fn oblateness_moves_the_perilune_and_the_out_of_plane_angle_recovers_it() {
         OnboardTliProblem::new(&with_j2, first.burn.ignition_epoch, first.burn.pre_burn_state, nominal_targets())
             .unwrap();
     let guess = [0.0, first.variables.dv_km_s, 0.0, 0.0];
-    let s = solve_onboard(&mut onboard, guess, &CorrectorOptions::default(), None, &mut |_| {}).unwrap();
+    let s = solve_onboard(&mut onboard, guess, &CorrectorOptions::default(), &mut SolveControl::default()).unwrap();
     assert!(s.converged, "{:?}", s.termination);
     assert!((s.perilune.radius_km - 2605.5).abs() <= 1e-3 && (s.perilune.latitude_deg - 3.0).abs() <= 1e-3);
     assert!(s.variables.yaw_deg.unwrap().abs() > 0.1, "needs the out-of-plane angle");
@@ -159,7 +160,7 @@ fn onboard_targeting_from_a_nav_state_with_three_targets() {
     let targets = PeriluneTargets { radius_km: Some(2605.5), latitude_deg: Some(3.0), inclination_deg: Some(7.5) };
     let mut problem = OnboardTliProblem::new(&p, EpochTdb::from_tdb_seconds(back.t_s).unwrap(), nav, targets).unwrap();
     let guess = onboard_initial_guess(&problem).unwrap();
-    let s = solve_onboard(&mut problem, guess, &CorrectorOptions::default(), None, &mut |_| {}).unwrap();
+    let s = solve_onboard(&mut problem, guess, &CorrectorOptions::default(), &mut SolveControl::default()).unwrap();
     assert!(s.converged, "{:?}", s.termination);
     assert!((s.perilune.inclination_deg - 7.5).abs() <= 1e-3);
     assert!(s.variables.ignition_delay_s.unwrap() > 0.0);
@@ -192,8 +193,7 @@ fn midcourse_correction_restores_the_perilune_targets() {
     let s = solve_midcourse(
         &mut problem,
         &CorrectorOptions { method: CorrectorMethod::GaussNewton, ..Default::default() },
-        None,
-        &mut |_| {},
+        &mut SolveControl::default(),
     )
     .unwrap();
     assert!(s.converged, "{:?}", s.termination);
@@ -253,7 +253,7 @@ fn tables_1_to_4_corners_converge_for_every_corrector() {
         let mut converged = 0;
         for (ddv, dg) in [(-0.001, -0.001), (0.001, 0.001), (-0.001, 0.001), (0.001, -0.001)] {
             let x0 = DVector::from_vec(vec![dv0 * (1.0 + ddv), g0 * (1.0 + dg)]);
-            let r = solve(&mut problem, &x0, &tol, &opts, None, &mut |_| {}).unwrap();
+            let r = solve(&mut problem, &x0, &tol, &opts, &mut SolveControl::default()).unwrap();
             let at_nominal = (r.x[0] - dv0).abs() < 1e-5 && (r.x[1] - g0).abs() < 1e-5;
             let at_second = (r.x[0] - 3.15099).abs() < 1e-4 && (r.x[1].to_degrees() - 137.1705).abs() < 1e-3;
             if matches!(method, CorrectorMethod::Broyden | CorrectorMethod::GaussNewton) {
@@ -355,8 +355,15 @@ fn bad_input_gets_a_named_error() {
     assert!(OnboardTliProblem::new(&p, orbit.epoch, nan, t).err().unwrap().to_string().contains("not finite"));
     // A target no coplanar trajectory reaches (latitude 30° is beyond the ±7° band).
     let far = PeriluneTargets { radius_km: Some(2605.5), latitude_deg: Some(30.0), inclination_deg: None };
-    let err = solve_seed(&p, &orbit, &far, SeedVariables::DvGamma, &SeedSolveOptions::default(), None, &mut |_| {})
-        .unwrap_err();
+    let err = solve_seed(
+        &p,
+        &orbit,
+        &far,
+        SeedVariables::DvGamma,
+        &SeedSolveOptions::default(),
+        &mut SolveControl::default(),
+    )
+    .unwrap_err();
     assert!(err.to_string().contains("latitude 30° is outside"), "{err}");
 }
 
@@ -387,7 +394,7 @@ fn stm_jacobian_matches_finite_differences_and_solves() {
     let x0 = DVector::from_vec(vec![3.104093 * 1.001, 125.8484f64.to_radians() * 0.999]);
     let opts =
         CorrectorOptions { method: CorrectorMethod::Dogleg, jacobian: JacobianSource::Analytic, ..Default::default() };
-    let r = solve(&mut square, &x0, &tol, &opts, None, &mut |_| {}).unwrap();
+    let r = solve(&mut square, &x0, &tol, &opts, &mut SolveControl::default()).unwrap();
     assert!(r.converged(), "{:?}", r.termination);
     assert!((r.x[0] - 3.104093).abs() < 1e-5);
 }

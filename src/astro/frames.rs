@@ -217,3 +217,12 @@ pub fn icrf_to_moon_iau(t: EpochTdb) -> Matrix3<f64> {
         * frame_rotation(1, (90.0 - delta) * deg)
         * frame_rotation(3, (90.0 + alpha) * deg)
 }
+
+/// Velocity / normal / co-normal axes of a state (V̂ along v, N̂ along r×v, Ĉ = V̂×N̂), as the
+/// rows of the ICRF → VNC rotation.
+pub fn icrf_to_vnc(state: &StateVector) -> Matrix3<f64> {
+    let v = state.velocity_km_s.normalize();
+    let n = state.position_km.cross(&state.velocity_km_s).normalize();
+    let c = v.cross(&n);
+    Matrix3::from_rows(&[v.transpose(), n.transpose(), c.transpose()])
+}

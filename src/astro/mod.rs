@@ -3,6 +3,7 @@
 //! Units everywhere in the engine: km, km/s, s; epochs are TDB seconds past J2000.
 
 pub mod body;
+pub mod conic;
 pub mod constants;
 pub mod dual;
 pub mod ephemeris;

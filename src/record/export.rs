@@ -263,7 +263,7 @@ fn departure_state(
             ..
         }) => {
             let epoch = crate::astro::EpochTdb::from_tdb_seconds(*epoch_tdb_s).ok()?;
-            let orbit = crate::target::tli::CoplanarParkingOrbit::new(epoch, *parking_altitude_km, eph).ok()?;
+            let orbit = crate::mission::tli::CoplanarParkingOrbit::new(epoch, *parking_altitude_km, eph).ok()?;
             // The seed formulation burns along the velocity (Eq. 25, φ = 0): the departure phase
             // is where the parking velocity is parallel to ΔV. A 0.1° scan, then golden-section
             // refinement to 1e-12 rad.

@@ -1,18 +1,14 @@
-//! One request → one engine solve. Maps the wire types onto `target::tli` and back.
+//! One request → one engine solve: the wire types converted into the [`Targeter`]'s problems.
 
 use std::sync::Arc;
-use std::sync::atomic::AtomicBool;
 
 use lunar_proto as proto;
 
 use crate::astro::ephemeris::{Ephemeris, KernelSet};
-use crate::astro::forces::{EphemerisGravity, ZonalHarmonics};
 use crate::astro::{Body, EpochTdb, StateVector};
-use crate::solve::{CorrectorMethod, CorrectorOptions, IterationReport};
-use crate::target::tli::{
-    self, CoplanarParkingOrbit, MidcourseProblem, OnboardTliProblem, Predictor, SeedSolveOptions, SeedVariables,
-    TliError, TliSolution,
-};
+use crate::mission::tli::{FlybyBranch, PeriluneTargets, SeedSolveOptions, SeedVariables, TliError, TliSolution};
+use crate::solve::{CorrectorMethod, CorrectorOptions, SolveControl};
+use crate::targeter::{CoplanarTli, ForceModel, Midcourse, OnboardTli, Targeter};
 
 use super::config::EngineSection;
 
@@ -36,21 +32,15 @@ impl From<TliError> for JobError {
     }
 }
 
-/// The predictors a worker needs, built once.
+/// The engine as the workers use it: one [`Targeter`] and the corrector limits of the config.
 pub struct Engine {
-    point_mass: Predictor,
-    point_mass_j2j4: Predictor,
+    targeter: Targeter,
     corrector_limits: EngineSection,
 }
 
 impl Engine {
     pub fn new(ephemeris: Arc<dyn Ephemeris>, limits: &EngineSection) -> Self {
-        let g = EphemerisGravity::earth_moon_sun(ephemeris);
-        Self {
-            point_mass: Predictor::new(g.clone()),
-            point_mass_j2j4: Predictor::new(g.with_earth_zonal(ZonalHarmonics::earth_egm96())),
-            corrector_limits: limits.clone(),
-        }
+        Self { targeter: Targeter::new(ephemeris), corrector_limits: limits.clone() }
     }
 
     /// The ephemeris the config asks for: the embedded DE421 subset unless an SPK is named.
@@ -63,21 +53,9 @@ impl Engine {
         }
     }
 
-    fn predictor(&self, model: proto::GravityModel) -> &Predictor {
-        match model {
-            proto::GravityModel::PointMass => &self.point_mass,
-            proto::GravityModel::PointMassJ2J4 => &self.point_mass_j2j4,
-        }
-    }
-
     fn corrector(&self, c: proto::Corrector) -> CorrectorOptions {
         CorrectorOptions {
-            method: match c {
-                proto::Corrector::Broyden => CorrectorMethod::Broyden,
-                proto::Corrector::GaussNewton => CorrectorMethod::GaussNewton,
-                proto::Corrector::LevenbergMarquardt => CorrectorMethod::LevenbergMarquardt,
-                proto::Corrector::Dogleg => CorrectorMethod::Dogleg,
-            },
+            method: method(c),
             max_iterations: self.corrector_limits.max_iterations,
             max_evaluations: self.corrector_limits.max_evaluations,
             ..CorrectorOptions::default()
@@ -89,64 +67,84 @@ impl Engine {
         &self,
         request: &proto::TargetRequest,
         nav: Option<&proto::NavState>,
-        cancel: &AtomicBool,
-        report: &mut dyn FnMut(&IterationReport),
+        control: &mut SolveControl<'_>,
     ) -> Result<TliSolution, JobError> {
+        let eph = self.targeter.ephemeris().as_ref();
         match &request.spec {
-            proto::TargetSpec::Tli(spec) => {
-                let predictor = self.predictor(spec.model);
-                let targets = targets(&spec.targets);
-                match &spec.departure {
-                    proto::TliDeparture::Coplanar { epoch_tdb_s, parking_altitude_km } => {
-                        let epoch = epoch(*epoch_tdb_s, "spec.departure.epoch_tdb_s")?;
-                        let orbit = CoplanarParkingOrbit::new(epoch, *parking_altitude_km, predictor.ephemeris())?;
-                        let options = SeedSolveOptions {
+            proto::TargetSpec::Tli(spec) => match &spec.departure {
+                proto::TliDeparture::Coplanar { epoch_tdb_s, parking_altitude_km } => {
+                    let problem = CoplanarTli {
+                        model: spec.model.into(),
+                        epoch: epoch(*epoch_tdb_s, "spec.departure.epoch_tdb_s")?,
+                        parking_altitude_km: *parking_altitude_km,
+                        targets: (&spec.targets).into(),
+                        variables: SeedVariables::DvGamma,
+                        options: SeedSolveOptions {
                             corrector: self.corrector(spec.corrector),
-                            branch: spec.branch.map(branch),
+                            branch: spec.branch.map(Into::into),
                             ..SeedSolveOptions::default()
-                        };
-                        Ok(tli::solve_seed(
-                            predictor,
-                            &orbit,
-                            &targets,
-                            SeedVariables::DvGamma,
-                            &options,
-                            Some(cancel),
-                            report,
-                        )?)
-                    }
-                    proto::TliDeparture::FromNavState => {
-                        let (t0, state) = earth_centred(nav, predictor.ephemeris())?;
-                        let mut problem = OnboardTliProblem::new(predictor, t0, state, targets)?;
-                        let guess = tli::onboard_initial_guess(&problem)?;
-                        Ok(tli::solve_onboard(
-                            &mut problem,
-                            guess,
-                            &self.corrector(spec.corrector),
-                            Some(cancel),
-                            report,
-                        )?)
-                    }
+                        },
+                    };
+                    Ok(self.targeter.coplanar_tli(&problem, control)?)
                 }
-            }
+                proto::TliDeparture::FromNavState => {
+                    let (nav_epoch, nav_state) = earth_centred(nav, eph)?;
+                    let problem = OnboardTli {
+                        model: spec.model.into(),
+                        nav_epoch,
+                        nav_state,
+                        targets: (&spec.targets).into(),
+                        corrector: self.corrector(spec.corrector),
+                        initial_guess: None,
+                    };
+                    Ok(self.targeter.onboard_tli(&problem, control)?)
+                }
+            },
             proto::TargetSpec::Midcourse(spec) => {
-                let predictor = self.predictor(spec.model);
-                let (t0, state) = earth_centred(nav, predictor.ephemeris())?;
-                let mut problem = MidcourseProblem::new(predictor, t0, state, targets(&spec.targets))?;
-                Ok(tli::solve_midcourse(&mut problem, &self.corrector(spec.corrector), Some(cancel), report)?)
+                let (epoch, state) = earth_centred(nav, eph)?;
+                let problem = Midcourse {
+                    model: spec.model.into(),
+                    epoch,
+                    state,
+                    targets: (&spec.targets).into(),
+                    corrector: self.corrector(spec.corrector),
+                };
+                Ok(self.targeter.midcourse(&problem, control)?)
             }
         }
     }
 }
 
-fn targets(t: &proto::PeriluneTargets) -> tli::PeriluneTargets {
-    tli::PeriluneTargets { radius_km: t.radius_km, latitude_deg: t.latitude_deg, inclination_deg: t.inclination_deg }
+impl From<proto::GravityModel> for ForceModel {
+    fn from(m: proto::GravityModel) -> Self {
+        match m {
+            proto::GravityModel::PointMass => ForceModel::PointMass,
+            proto::GravityModel::PointMassJ2J4 => ForceModel::PointMassJ2J4,
+        }
+    }
 }
 
-fn branch(b: proto::FlybyBranch) -> tli::FlybyBranch {
-    match b {
-        proto::FlybyBranch::FrontSide => tli::FlybyBranch::FrontSide,
-        proto::FlybyBranch::BackSide => tli::FlybyBranch::BackSide,
+impl From<&proto::PeriluneTargets> for PeriluneTargets {
+    fn from(t: &proto::PeriluneTargets) -> Self {
+        PeriluneTargets { radius_km: t.radius_km, latitude_deg: t.latitude_deg, inclination_deg: t.inclination_deg }
+    }
+}
+
+impl From<proto::FlybyBranch> for FlybyBranch {
+    fn from(b: proto::FlybyBranch) -> Self {
+        match b {
+            proto::FlybyBranch::FrontSide => FlybyBranch::FrontSide,
+            proto::FlybyBranch::BackSide => FlybyBranch::BackSide,
+        }
+    }
+}
+
+fn method(c: proto::Corrector) -> CorrectorMethod {
+    match c {
+        proto::Corrector::Broyden => CorrectorMethod::Broyden,
+        proto::Corrector::GaussNewton => CorrectorMethod::GaussNewton,
+        proto::Corrector::LevenbergMarquardt => CorrectorMethod::LevenbergMarquardt,
+        proto::Corrector::Dogleg => CorrectorMethod::Dogleg,
     }
 }
 

@@ -12,8 +12,8 @@ use lunar_proto as proto;
 use super::engine::{Engine, JobError};
 use super::intake::{CancelReason, Job, JobEnding, JobMode, Shared};
 use super::outbox::{Delivery, Output};
-use crate::solve::{IterationReport, Termination};
-use crate::target::tli::TliSolution;
+use crate::mission::tli::TliSolution;
+use crate::solve::{IterationReport, SolveControl, Termination};
 
 pub struct WorkerPool {
     handles: Vec<JoinHandle<()>>,
@@ -112,7 +112,8 @@ pub fn run_job(shared: &Shared, engine: &Engine, job: &Job) {
             JobMode::Replay { .. } => {}
         }
     };
-    let outcome = engine.solve(&job.request, job.nav.as_ref(), &job.cancel.flag, &mut report);
+    let outcome =
+        engine.solve(&job.request, job.nav.as_ref(), &mut SolveControl::new(Some(&job.cancel.flag), &mut report));
     let telemetry_published = saturate((sequence - 1) as usize);
     let (state, message, solution) = match outcome {
         Ok(sol) if sol.converged => (proto::GoalState::Succeeded, "converged".to_string(), Some(sol)),

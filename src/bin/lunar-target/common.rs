@@ -4,10 +4,51 @@ use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 use lunar_targeting::astro::EpochTdb;
 use lunar_targeting::astro::ephemeris::{AnalyticMoonSun, CircularEarthMoon, Ephemeris, KernelSet};
+use lunar_targeting::{FlybyBranch, ForceModel};
 use nalgebra::Vector3;
 use serde_json::{Value, json};
 use std::path::PathBuf;
 use std::sync::Arc;
+
+/// `--model` of the commands that fly the ephemeris force model.
+#[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
+pub enum ForceModelArg {
+    /// Earth, Moon, Sun point masses.
+    PointMass,
+    /// Point masses plus Earth J2–J4 (EGM96).
+    J2j4,
+}
+
+impl From<ForceModelArg> for ForceModel {
+    fn from(m: ForceModelArg) -> Self {
+        match m {
+            ForceModelArg::PointMass => ForceModel::PointMass,
+            ForceModelArg::J2j4 => ForceModel::PointMassJ2J4,
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
+pub enum BranchArg {
+    Front,
+    Back,
+}
+
+impl From<BranchArg> for FlybyBranch {
+    fn from(b: BranchArg) -> Self {
+        match b {
+            BranchArg::Front => FlybyBranch::FrontSide,
+            BranchArg::Back => FlybyBranch::BackSide,
+        }
+    }
+}
+
+/// The body a state is relative to.
+#[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
+pub enum CentreArg {
+    Earth,
+    Moon,
+}
 
 #[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
 pub enum EphemerisModel {

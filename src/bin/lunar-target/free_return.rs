@@ -7,15 +7,15 @@ use crate::svg::{Series, heat_map, line_chart};
 use anyhow::{Context, Result};
 use clap::{Args, Subcommand, ValueEnum};
 use lunar_targeting::astro::EpochTdb;
-use lunar_targeting::target::free_return::ephemeris::{
+use lunar_targeting::mission::free_return::ephemeris::{
     EphemerisModel, EstimatePath, closure_at_eei, ephemeris_free_return,
 };
-use lunar_targeting::target::free_return::flyby::{FreeReturn, FreeReturnModel};
-use lunar_targeting::target::free_return::general::{GeneralSteps, continue_general_to, general_start};
-use lunar_targeting::target::free_return::symmetric::{
+use lunar_targeting::mission::free_return::flyby::{FreeReturn, FreeReturnModel};
+use lunar_targeting::mission::free_return::general::{GeneralSteps, continue_general_to, general_start};
+use lunar_targeting::mission::free_return::symmetric::{
     altitude_family, default_corrector, max_out_of_plane_angle, planar_free_return, symmetric_free_return,
 };
-use lunar_targeting::target::free_return::{CrtbpModel, DAY_S, EntryTarget, FlybyGeometry, FreeReturnType, Passage};
+use lunar_targeting::mission::free_return::{CrtbpModel, DAY_S, EntryTarget, FlybyGeometry, FreeReturnType, Passage};
 use serde_json::{Value, json};
 use std::fmt::Write as _;
 use std::io::IsTerminal;
@@ -281,7 +281,7 @@ fn run_general(a: GeneralArgs) -> Result<()> {
     Ok(())
 }
 
-fn endpoint_json(e: &lunar_targeting::target::free_return::flyby::Endpoint, epoch: Option<EpochTdb>) -> Value {
+fn endpoint_json(e: &lunar_targeting::mission::free_return::flyby::Endpoint, epoch: Option<EpochTdb>) -> Value {
     let mut v = json!({
         "time_from_flyby_s": e.time_from_flyby_s,
         "position_km": vec_json(&e.state.position_km),
@@ -437,7 +437,7 @@ fn run_family(a: FamilyArgs) -> Result<()> {
     let (mut impulse, mut time) = (Vec::new(), Vec::new());
     for ty in types {
         let planar = planar_free_return(&m, ty, altitudes[0], &eei, &c, |_| {})?;
-        let first = lunar_targeting::target::free_return::symmetric::continue_out_of_plane(
+        let first = lunar_targeting::mission::free_return::symmetric::continue_out_of_plane(
             &m,
             ty,
             &planar,
@@ -447,7 +447,7 @@ fn run_family(a: FamilyArgs) -> Result<()> {
             |_| {},
         )?;
         let (members, stopped) =
-            if a.angle_deg == 0.0 || ty.symmetry == lunar_targeting::target::free_return::Symmetry::Planar {
+            if a.angle_deg == 0.0 || ty.symmetry == lunar_targeting::mission::free_return::Symmetry::Planar {
                 altitude_family(&m, ty, &first, &altitudes, &eei, &c, |_, _| progress.tick(1))
             } else {
                 // Out of the plane: each member continued from the planar family at its altitude.
@@ -455,7 +455,7 @@ fn run_family(a: FamilyArgs) -> Result<()> {
                 let mut out = Vec::new();
                 let mut stop = stopped;
                 for p in planars {
-                    match lunar_targeting::target::free_return::symmetric::continue_out_of_plane(
+                    match lunar_targeting::mission::free_return::symmetric::continue_out_of_plane(
                         &m,
                         ty,
                         &p,
@@ -653,7 +653,7 @@ fn run_max_angle(a: MaxAngleArgs) -> Result<()> {
         if !a.json {
             println!(
                 "{ty}  h {h:>8.1} km  max {} {angle:.3}°",
-                if ty.symmetry == lunar_targeting::target::free_return::Symmetry::VerticalPlane {
+                if ty.symmetry == lunar_targeting::mission::free_return::Symmetry::VerticalPlane {
                     "latitude"
                 } else {
                     "azimuth"

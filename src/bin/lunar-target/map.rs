@@ -6,10 +6,10 @@ use crate::common::{EphemerisArgs, parse_epoch};
 use anyhow::Result;
 use clap::Args;
 use lunar_targeting::astro::forces::EphemerisGravity;
-use lunar_targeting::target::tli::{
-    CoplanarParkingOrbit, PeriluneMethod, PeriluneTargets, Predictor, SeedSolveOptions, SeedTliProblem, SeedVariables,
-    solve_seed,
+use lunar_targeting::mission::tli::{
+    CoplanarParkingOrbit, PeriluneMethod, PeriluneTargets, Predictor, SeedTliProblem, SeedVariables,
 };
+use lunar_targeting::{CoplanarTli, SolveControl, Targeter};
 use nalgebra::DVector;
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -116,19 +116,13 @@ pub struct SoiErrorArgs {
 }
 
 pub fn run_soi_error(a: SoiErrorArgs) -> Result<()> {
-    let eph = lunar_targeting::astro::ephemeris::KernelSet::embedded_de421();
-    let predictor = Predictor::new(EphemerisGravity::earth_moon_sun(eph.clone()));
-    let orbit = CoplanarParkingOrbit::new(parse_epoch("2000-01-11T12:00:00 TDB")?, 300.0, eph.as_ref())?;
-    let targets = PeriluneTargets { radius_km: Some(a.rp_km), latitude_deg: Some(a.lat_deg), inclination_deg: None };
-    let sol = solve_seed(
-        &predictor,
-        &orbit,
-        &targets,
-        SeedVariables::DvGamma,
-        &SeedSolveOptions::default(),
-        None,
-        &mut |_| {},
-    )?;
+    let targeter = Targeter::embedded_de421();
+    let problem = CoplanarTli {
+        targets: PeriluneTargets { radius_km: Some(a.rp_km), latitude_deg: Some(a.lat_deg), inclination_deg: None },
+        ..CoplanarTli::seed000_nominal()
+    };
+    let sol = targeter.coplanar_tli(&problem, &mut SolveControl::default())?;
+    let predictor = targeter.predictor(problem.model);
     let truth = sol.perilune.radius_km;
     let mut csv =
         String::from("sphere_radius_km,kepler_perilune_radius_km,true_perilune_radius_km,error_km,error_pct\n");

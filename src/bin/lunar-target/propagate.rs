@@ -1,8 +1,8 @@
 //! `propagate`: a state to a stop condition.
 
-use crate::common::{EphemerisArgs, epoch_json, parse_epoch, parse_vec3, vec_json};
+use crate::common::{CentreArg, EphemerisArgs, ForceModelArg, epoch_json, parse_epoch, parse_vec3, vec_json};
 use anyhow::{Result, bail};
-use clap::{Args, ValueEnum};
+use clap::Args;
 use lunar_targeting::astro::EpochTdb;
 use lunar_targeting::astro::constants::{LUNAR_SOI_RADIUS_KM, de421};
 use lunar_targeting::astro::forces::{Centre, EphemerisGravity, SolarRadiationPressure, ZonalHarmonics};
@@ -12,20 +12,6 @@ use lunar_targeting::propagate::{
 };
 use nalgebra::SVector;
 use serde_json::json;
-
-#[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
-pub enum GravityModel {
-    /// Earth, Moon, Sun point masses.
-    PointMass,
-    /// Point masses plus Earth J2–J4 (EGM96).
-    J2j4,
-}
-
-#[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
-pub enum CentreArg {
-    Earth,
-    Moon,
-}
 
 #[derive(Args)]
 pub struct PropagateArgs {
@@ -40,8 +26,8 @@ pub struct PropagateArgs {
     velocity: String,
     #[arg(long, value_enum, default_value_t = CentreArg::Earth)]
     centre: CentreArg,
-    #[arg(long, value_enum, default_value_t = GravityModel::PointMass)]
-    model: GravityModel,
+    #[arg(long, value_enum, default_value_t = ForceModelArg::PointMass)]
+    model: ForceModelArg,
     /// Leave the Sun out.
     #[arg(long)]
     no_sun: bool,
@@ -83,7 +69,7 @@ pub fn run(a: PropagateArgs) -> Result<()> {
     };
     let mut model = EphemerisGravity::earth_moon_sun(eph.clone()).with_centre(centre);
     model.include_sun = !a.no_sun;
-    if a.model == GravityModel::J2j4 {
+    if a.model == ForceModelArg::J2j4 {
         model = model.with_earth_zonal(ZonalHarmonics::earth_egm96());
     }
     if a.srp {

@@ -9,8 +9,8 @@ use clap::{Args, ValueEnum};
 use lunar_proto::{self as proto, keys::Keys};
 use lunar_targeting::bus::client::{Client, Exchange};
 
+use crate::common::{BranchArg, CentreArg, ForceModelArg};
 use crate::common::{parse_epoch, parse_vec3};
-use crate::tli::{BranchArg, Model};
 use lunar_targeting::solve::CorrectorMethod;
 
 #[derive(Args, Clone)]
@@ -75,8 +75,8 @@ pub struct RequestArgs {
     lat_deg: Option<f64>,
     #[arg(long)]
     inc_deg: Option<f64>,
-    #[arg(long, value_enum, default_value_t = Model::PointMass)]
-    model: Model,
+    #[arg(long, value_enum, default_value_t = ForceModelArg::PointMass)]
+    model: ForceModelArg,
     #[arg(long, default_value = "dogleg")]
     corrector: CorrectorMethod,
     #[arg(long, value_enum)]
@@ -107,8 +107,8 @@ impl RequestArgs {
         let targets =
             proto::PeriluneTargets { radius_km: self.rp_km, latitude_deg: self.lat_deg, inclination_deg: self.inc_deg };
         let model = match self.model {
-            Model::PointMass => proto::GravityModel::PointMass,
-            Model::J2j4 => proto::GravityModel::PointMassJ2J4,
+            ForceModelArg::PointMass => proto::GravityModel::PointMass,
+            ForceModelArg::J2j4 => proto::GravityModel::PointMassJ2J4,
         };
         let corrector = match self.corrector {
             CorrectorMethod::Broyden => proto::Corrector::Broyden,
@@ -277,12 +277,6 @@ pub struct NavArgs {
     /// Centre of the ICRF state.
     #[arg(long, value_enum, default_value_t = CentreArg::Earth)]
     centre: CentreArg,
-}
-
-#[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
-pub enum CentreArg {
-    Earth,
-    Moon,
 }
 
 pub fn run_nav(a: NavArgs) -> Result<std::process::ExitCode> {

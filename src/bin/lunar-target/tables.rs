@@ -3,13 +3,9 @@
 
 use anyhow::Result;
 use clap::Args;
-use lunar_targeting::astro::EpochTdb;
-use lunar_targeting::astro::ephemeris::KernelSet;
-use lunar_targeting::astro::forces::EphemerisGravity;
-use lunar_targeting::solve::{CorrectorMethod, CorrectorOptions, solve};
-use lunar_targeting::target::tli::{
-    CoplanarParkingOrbit, PeriluneTargets, Predictor, SeedSolveOptions, SeedTliProblem, SeedVariables, solve_seed,
-};
+use lunar_targeting::mission::tli::{CoplanarParkingOrbit, SeedTliProblem, SeedVariables};
+use lunar_targeting::solve::{CorrectorMethod, CorrectorOptions, SolveControl, solve};
+use lunar_targeting::{CoplanarTli, Targeter};
 use nalgebra::DVector;
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -43,22 +39,15 @@ struct Cell {
 
 pub fn run(a: TablesArgs) -> Result<()> {
     anyhow::ensure!(a.grid >= 2, "--grid needs at least 2 cells per axis");
-    let de = KernelSet::embedded_de421();
-    let predictor = Predictor::new(EphemerisGravity::earth_moon_sun(de.clone()));
-    let orbit = CoplanarParkingOrbit::new(EpochTdb::parse("2000-01-11T12:00:00 TDB")?, 300.0, de.as_ref())?;
-    let targets = PeriluneTargets { radius_km: Some(2605.5), latitude_deg: Some(3.0), inclination_deg: None };
+    let targeter = Targeter::embedded_de421();
+    let spec = CoplanarTli::seed000_nominal();
+    let predictor = targeter.predictor(spec.model);
+    let orbit = CoplanarParkingOrbit::new(spec.epoch, spec.parking_altitude_km, predictor.ephemeris())?;
+    let targets = spec.targets.clone();
     // The grid is centred on our nominal solution, as the seed's is on its own.
-    let nominal = solve_seed(
-        &predictor,
-        &orbit,
-        &targets,
-        SeedVariables::DvGamma,
-        &SeedSolveOptions::default(),
-        None,
-        &mut |_| {},
-    )?;
+    let nominal = targeter.coplanar_tli(&spec, &mut SolveControl::default())?;
     let (dv0, g0) = (nominal.variables.dv_km_s, nominal.variables.phase_angle_deg.unwrap_or_default().to_radians());
-    let mut problem = SeedTliProblem::new(&predictor, orbit, targets.clone(), SeedVariables::DvGamma)?;
+    let mut problem = SeedTliProblem::new(predictor, orbit, targets.clone(), SeedVariables::DvGamma)?;
     let tol = targets.tolerances(&problem.scaling);
     std::fs::create_dir_all(&a.out_dir)?;
     let devs: Vec<f64> = (0..a.grid).map(|i| -a.span_pct + 2.0 * a.span_pct * i as f64 / (a.grid - 1) as f64).collect();
@@ -83,7 +72,7 @@ pub fn run(a: TablesArgs) -> Result<()> {
             for &dg in &devs {
                 let x0 = DVector::from_vec(vec![dv0 * (1.0 + ddv / 100.0), g0 * (1.0 + dg / 100.0)]);
                 let (converged, solution, termination, iterations, evaluations) =
-                    match solve(&mut problem, &x0, &tol, &opts, None, &mut |_| {}) {
+                    match solve(&mut problem, &x0, &tol, &opts, &mut SolveControl::default()) {
                         Ok(r) => {
                             let nominal_hit = (r.x[0] - dv0).abs() < 1e-5 && (r.x[1] - g0).abs() < 1e-5;
                             let sol = if !r.converged() {

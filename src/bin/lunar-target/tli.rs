@@ -1,36 +1,19 @@
 //! `tli` and `midcourse`.
 
-use crate::common::{EphemerisArgs, epoch_json, parse_epoch, parse_vec3, vec_json};
+use crate::common::{BranchArg, EphemerisArgs, ForceModelArg, epoch_json, parse_epoch, parse_vec3, vec_json};
 use anyhow::{Result, bail};
 use clap::{Args, ValueEnum};
-use lunar_targeting::astro::forces::{EphemerisGravity, ZonalHarmonics};
 use lunar_targeting::astro::{EpochTdb, StateVector};
-use lunar_targeting::solve::{CorrectorMethod, CorrectorOptions, IterationReport};
-use lunar_targeting::target::tli::{
-    CoplanarParkingOrbit, FlybyBranch, MidcourseProblem, OnboardTliProblem, PeriluneTargets, Predictor,
-    SeedSolveOptions, SeedVariables, TliSolution, solve_midcourse, solve_onboard, solve_seed,
-};
+use lunar_targeting::mission::tli::{PeriluneTargets, SeedSolveOptions, SeedVariables, TliSolution};
+use lunar_targeting::solve::{CorrectorMethod, CorrectorOptions, IterationReport, JacobianSource, SolveControl};
+use lunar_targeting::{CoplanarTli, Midcourse, OnboardTli, Targeter};
 use serde_json::json;
 use std::io::Write;
-
-#[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
-pub enum Model {
-    /// Earth, Moon, Sun point masses.
-    PointMass,
-    /// Point masses plus Earth J2–J4.
-    J2j4,
-}
 
 #[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
 pub enum JacobianArg {
     Fd,
     Stm,
-}
-
-#[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
-pub enum BranchArg {
-    Front,
-    Back,
 }
 
 #[derive(Args, Clone)]
@@ -44,8 +27,8 @@ pub struct TargetArgs {
     /// Target perilune inclination, deg (Moon ME frame).
     #[arg(long)]
     pub inc_deg: Option<f64>,
-    #[arg(long, value_enum, default_value_t = Model::PointMass)]
-    pub model: Model,
+    #[arg(long, value_enum, default_value_t = ForceModelArg::PointMass)]
+    pub model: ForceModelArg,
     #[arg(long, default_value = "dogleg")]
     pub method: CorrectorMethod,
     /// Forward-difference step of the Jacobian, scaled variables.
@@ -70,18 +53,13 @@ impl TargetArgs {
     pub fn targets(&self) -> PeriluneTargets {
         PeriluneTargets { radius_km: self.rp_km, latitude_deg: self.lat_deg, inclination_deg: self.inc_deg }
     }
-    pub fn predictor(&self) -> Result<Predictor> {
-        let eph = self.eph.load()?;
-        let mut g = EphemerisGravity::earth_moon_sun(eph);
-        if self.model == Model::J2j4 {
-            g = g.with_earth_zonal(ZonalHarmonics::earth_egm96());
-        }
-        Ok(Predictor::new(g))
+    pub fn targeter(&self) -> Result<Targeter> {
+        Ok(Targeter::new(self.eph.load()?))
     }
     pub fn corrector(&self) -> CorrectorOptions {
         let jacobian = match self.jacobian {
-            JacobianArg::Fd => lunar_targeting::solve::JacobianSource::FiniteDifference,
-            JacobianArg::Stm => lunar_targeting::solve::JacobianSource::Analytic,
+            JacobianArg::Fd => JacobianSource::FiniteDifference,
+            JacobianArg::Stm => JacobianSource::Analytic,
         };
         CorrectorOptions {
             method: self.method,
@@ -143,42 +121,51 @@ fn parse_list(text: &str, what: &str) -> Result<Vec<f64>> {
 }
 
 pub fn run_tli(a: TliArgs) -> Result<()> {
-    let predictor = a.t.predictor()?;
+    let targeter = a.t.targeter()?;
     let epoch = parse_epoch(&a.epoch)?;
     let targets = a.t.targets();
     let mut progress = progress_printer(a.t.progress);
+    let mut control = SolveControl::reporting(&mut progress);
     let sol = match (a.altitude_km, &a.nav_position, &a.nav_velocity) {
-        (Some(alt), None, None) => {
-            let orbit = CoplanarParkingOrbit::new(epoch, alt, predictor.ephemeris())?;
-            let options = SeedSolveOptions {
-                corrector: a.t.corrector(),
-                initial_guess: a.guess.as_deref().map(|g| parse_list(g, "--guess")).transpose()?,
-                branch: a.branch.map(|b| match b {
-                    BranchArg::Front => FlybyBranch::FrontSide,
-                    BranchArg::Back => FlybyBranch::BackSide,
-                }),
-                ..SeedSolveOptions::default()
+        (Some(parking_altitude_km), None, None) => {
+            let problem = CoplanarTli {
+                model: a.t.model.into(),
+                epoch,
+                parking_altitude_km,
+                targets,
+                variables: if a.free_flight_path_angle { SeedVariables::DvGammaPhi } else { SeedVariables::DvGamma },
+                options: SeedSolveOptions {
+                    corrector: a.t.corrector(),
+                    initial_guess: a.guess.as_deref().map(|g| parse_list(g, "--guess")).transpose()?,
+                    branch: a.branch.map(Into::into),
+                    ..SeedSolveOptions::default()
+                },
             };
-            let vars = if a.free_flight_path_angle { SeedVariables::DvGammaPhi } else { SeedVariables::DvGamma };
-            solve_seed(&predictor, &orbit, &targets, vars, &options, None, &mut progress)?
+            targeter.coplanar_tli(&problem, &mut control)?
         }
         (None, Some(p), Some(v)) => {
-            let nav = StateVector::new(parse_vec3(p, "--nav-position")?, parse_vec3(v, "--nav-velocity")?);
-            let mut problem = OnboardTliProblem::new(&predictor, epoch, nav, targets)?;
             if a.t.jacobian == JacobianArg::Stm {
                 bail!("--jacobian stm is not available for the onboard formulation yet; use fd");
             }
-            let guess = match &a.guess {
+            let initial_guess = match &a.guess {
                 Some(g) => {
                     let v = parse_list(g, "--guess")?;
                     if v.len() != 4 {
                         bail!("--guess for the onboard formulation is delay_s,ΔV,pitch_deg,yaw_deg");
                     }
-                    [v[0], v[1], v[2], v[3]]
+                    Some([v[0], v[1], v[2], v[3]])
                 }
-                None => lunar_targeting::target::tli::onboard_initial_guess(&problem)?,
+                None => None,
             };
-            solve_onboard(&mut problem, guess, &a.t.corrector(), None, &mut progress)?
+            let problem = OnboardTli {
+                model: a.t.model.into(),
+                nav_epoch: epoch,
+                nav_state: StateVector::new(parse_vec3(p, "--nav-position")?, parse_vec3(v, "--nav-velocity")?),
+                targets,
+                corrector: a.t.corrector(),
+                initial_guess,
+            };
+            targeter.onboard_tli(&problem, &mut control)?
         }
         _ => bail!("give --altitude-km (seed formulation) or --nav-position and --nav-velocity (onboard formulation)"),
     };
@@ -205,16 +192,16 @@ pub struct MidcourseArgs {
 }
 
 pub fn run_midcourse(a: MidcourseArgs) -> Result<()> {
-    let predictor = a.t.predictor()?;
+    let targeter = a.t.targeter()?;
     let epoch = parse_epoch(&a.epoch)?;
     let state = StateVector::new(parse_vec3(&a.position, "--position")?, parse_vec3(&a.velocity, "--velocity")?);
-    let mut problem = MidcourseProblem::new(&predictor, epoch, state, a.t.targets())?;
-    let mut options = a.t.corrector();
-    if options.method == CorrectorMethod::Broyden {
-        options.method = CorrectorMethod::Dogleg;
+    let mut corrector = a.t.corrector();
+    if corrector.method == CorrectorMethod::Broyden {
+        corrector.method = CorrectorMethod::Dogleg;
     }
+    let problem = Midcourse { model: a.t.model.into(), epoch, state, targets: a.t.targets(), corrector };
     let mut progress = progress_printer(a.t.progress);
-    let sol = solve_midcourse(&mut problem, &options, None, &mut progress)?;
+    let sol = targeter.midcourse(&problem, &mut SolveControl::reporting(&mut progress))?;
     print_solution(&sol, a.t.json, epoch)?;
     if !sol.converged {
         bail!("did not converge: {:?}", sol.termination);

@@ -239,8 +239,8 @@ pub fn days(seconds: f64) -> f64 {
 mod tests {
     use super::*;
     use crate::astro::ephemeris::kernels::KernelSet;
-    use crate::target::free_return::Passage;
-    use crate::target::free_return::symmetric::default_corrector;
+    use crate::mission::free_return::Passage;
+    use crate::mission::free_return::symmetric::default_corrector;
 
     fn model() -> EphemerisModel {
         let eph: Arc<dyn Ephemeris> = KernelSet::embedded_de421();

@@ -36,7 +36,7 @@ use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::str::FromStr;
 
-pub use flyby::{EntryTarget, FlybyGeometry};
+pub use flyby::{EntryTarget, FlybyGeometry, FreeReturn};
 
 /// Table 3.1, symmetry: 0 = in the Earth–Moon plane, 1 = symmetric under a 180° rotation about
 /// the x̂ axis, 2 = symmetric under reflection across the x̂ẑ (vertical) plane.

@@ -14,7 +14,7 @@ use super::flyby::{
 };
 use super::symmetric::planar_free_return;
 use super::{ALTITUDE_SCALE_KM, CrtbpModel, DAY_S, Departure, FreeReturnError, FreeReturnType, Passage};
-use crate::solve::{CorrectorOptions, EvaluationError, ResidualProblem, solve};
+use crate::solve::{CorrectorOptions, EvaluationError, ResidualProblem, SolveControl, solve};
 use nalgebra::{DMatrix, DVector};
 
 /// The 4 × 4 problem. Variables: v (km/s), t_EEI (days), t_TLI (days, negative), γ (rad).
@@ -145,7 +145,7 @@ pub fn solve_general<M: FreeReturnModel>(
         propagations: Default::default(),
     };
     let tol = DVector::from_element(4, model.convergence_norm() / 2.0);
-    let r = solve(&mut problem, guess, &tol, corrector, None, &mut |_| {})?;
+    let r = solve(&mut problem, guess, &tol, corrector, &mut SolveControl::default())?;
     if !r.converged() {
         return Err(FreeReturnError::NotConverged(format!(
             "{:?} after {} iterations, ‖c‖ = {:.3e}",
@@ -288,7 +288,7 @@ pub fn continue_general_to<M: FreeReturnModel>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::target::free_return::symmetric::default_corrector;
+    use crate::mission::free_return::symmetric::default_corrector;
 
     /// Digest §9 item 19 (the digest's own computation, not in the source): h = 100 km, φ = 0,
     /// θ = 270°, TLI 350 km / 0°, EEI 121 km / −6°: round trip 5.719 d, flyby γ = +0.0966°,

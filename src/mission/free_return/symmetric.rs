@@ -13,7 +13,9 @@ use super::{
     ALTITUDE_SCALE_KM, CONVERGENCE_NORM, CrtbpModel, DAY_S, Departure, FreeReturnError, FreeReturnType, Symmetry,
 };
 use super::{evaluation_error, image, seed};
-use crate::solve::{CorrectorMethod, CorrectorOptions, EvaluationError, JacobianSource, ResidualProblem, solve};
+use crate::solve::{
+    CorrectorMethod, CorrectorOptions, EvaluationError, JacobianSource, ResidualProblem, SolveControl, solve,
+};
 use nalgebra::{DMatrix, DVector};
 
 /// The 2 × 2 problem of Eqs. (3.18)–(3.19). Variables: v (km/s), t_EEI (days).
@@ -195,7 +197,7 @@ fn solve_symmetric_with(
     };
     let x0 = DVector::from_vec(vec![guess_speed_km_s, guess_flight_time_s / DAY_S]);
     let tol = DVector::from_element(2, CONVERGENCE_NORM / 2f64.sqrt());
-    let r = solve(&mut problem, &x0, &tol, corrector, None, &mut |_| {})?;
+    let r = solve(&mut problem, &x0, &tol, corrector, &mut SolveControl::default())?;
     if !r.converged() {
         return Err(FreeReturnError::NotConverged(format!(
             "{:?} after {} iterations, ‖c‖ = {:.3e}",

@@ -1,0 +1,11 @@
+//! Mission targeting problems: TLI and mid-course (seed-000), free returns (seed-001 ch. 3).
+//!
+//! - [`tli`]: the perilune predictor and the TLI formulations (coplanar seed, onboard);
+//! - [`midcourse`]: the ΔV vector at a coast state that restores the perilune targets;
+//! - [`free_return`]: Earth–Moon–Earth free returns in the CRTBP and DE421;
+//! - [`burn`]: the impulsive burn every problem answers with.
+
+pub mod burn;
+pub mod free_return;
+pub mod midcourse;
+pub mod tli;

@@ -1,0 +1,131 @@
+//! The onboard formulation: the parking orbit is a live nav state (any orbit).
+
+use super::predictor::Predictor;
+use super::shooting::{Departed, Departure, PeriluneShooting, TliSolution, TliVariables};
+use super::targets::PeriluneTargets;
+use super::{ImpulsiveBurn, TliError};
+use crate::astro::constants::de421;
+use crate::astro::frames::icrf_to_vnc;
+use crate::astro::{Body, EpochTdb, StateVector};
+use crate::propagate::propagate_state;
+use crate::solve::{CorrectorMethod, CorrectorOptions, SolveControl};
+use nalgebra::{DVector, Vector3};
+
+/// The burn `ignition_delay_s` after the nav epoch, of magnitude ΔV, turned by `pitch` toward
+/// −Ĉ (radially outward for a circular orbit) in the orbit plane and by `yaw` toward N̂ out of
+/// it: x = [ignition delay / delay_scale_s, ΔV km/s, pitch rad, yaw rad].
+#[derive(Clone, Debug, PartialEq)]
+pub struct NavStateDeparture {
+    pub nav_epoch: EpochTdb,
+    pub nav_state: StateVector,
+    /// Ignition delay scale: x[0] · this = seconds after the nav epoch.
+    pub delay_scale_s: f64,
+}
+
+impl Departure for NavStateDeparture {
+    fn n_variables(&self) -> usize {
+        4
+    }
+
+    fn depart(&self, predictor: &Predictor, x: &DVector<f64>) -> Result<Departed, TliError> {
+        let delay = x[0] * self.delay_scale_s;
+        let pre = if delay == 0.0 {
+            self.nav_state
+        } else {
+            let sol = propagate_state(
+                &predictor.dynamics,
+                self.nav_epoch.tdb_seconds(),
+                &self.nav_state.to_vector6(),
+                self.nav_epoch.tdb_seconds() + delay,
+                &predictor.integrator,
+                &mut [],
+            )?;
+            StateVector::from_slice(sol.y.as_slice())
+        };
+        let (dv, pitch, yaw) = (x[1], x[2], x[3]);
+        let dir_vnc = Vector3::new(yaw.cos() * pitch.cos(), yaw.sin(), -yaw.cos() * pitch.sin());
+        let dv_icrf = icrf_to_vnc(&pre).transpose() * dir_vnc * dv;
+        let burn = ImpulsiveBurn::from_icrf(self.nav_epoch.plus_seconds(delay), pre, dv_icrf);
+        Ok(Departed { post_burn_state: burn.post_burn_state(), burn })
+    }
+
+    fn variables(&self, x: &DVector<f64>, _burn: &ImpulsiveBurn) -> TliVariables {
+        TliVariables {
+            dv_km_s: x[1],
+            ignition_delay_s: Some(x[0] * self.delay_scale_s),
+            pitch_deg: Some(x[2].to_degrees()),
+            yaw_deg: Some(x[3].to_degrees()),
+            ..TliVariables::default()
+        }
+    }
+}
+
+/// TLI from a live nav state.
+pub type OnboardTliProblem<'a> = PeriluneShooting<'a, NavStateDeparture>;
+
+impl<'a> PeriluneShooting<'a, NavStateDeparture> {
+    pub fn new(
+        predictor: &'a Predictor,
+        nav_epoch: EpochTdb,
+        nav_state: StateVector,
+        targets: PeriluneTargets,
+    ) -> Result<Self, TliError> {
+        validate_nav_state(&nav_state, predictor.dynamics.gm_earth_km3_s2, true)?;
+        targets.validate()?;
+        predictor.ephemeris().state(Body::Moon, Body::Earth, nav_epoch)?;
+        Self::with_departure(predictor, NavStateDeparture { nav_epoch, nav_state, delay_scale_s: 1000.0 }, targets)
+    }
+
+    /// The burn for scaled variables (propagates the coast to ignition, not the transfer).
+    pub fn burn(&self, x: &DVector<f64>) -> Result<ImpulsiveBurn, TliError> {
+        if x.iter().any(|v| !v.is_finite()) {
+            return Err(TliError::invalid("variables", "not finite"));
+        }
+        Ok(self.departure.depart(self.predictor, x)?.burn)
+    }
+}
+
+/// Solves the onboard problem from x0 = [delay s, ΔV km/s, pitch deg, yaw deg].
+pub fn solve_onboard(
+    problem: &mut OnboardTliProblem<'_>,
+    x0_physical: [f64; 4],
+    options: &CorrectorOptions,
+    control: &mut SolveControl<'_>,
+) -> Result<TliSolution, TliError> {
+    if options.method == CorrectorMethod::Broyden {
+        return Err(TliError::invalid("method", "the onboard problem has 4 variables; Broyden needs a square system"));
+    }
+    let x0 = DVector::from_vec(vec![
+        x0_physical[0] / problem.departure.delay_scale_s,
+        x0_physical[1],
+        x0_physical[2].to_radians(),
+        x0_physical[3].to_radians(),
+    ]);
+    let r = problem.solve_from(&x0, options, control)?;
+    problem.solution(&r, options.method)
+}
+
+/// Rejects states no targeting can start from: non-finite, inside the Earth, and (for a
+/// parking orbit) hyperbolic.
+pub fn validate_nav_state(s: &StateVector, gm_earth: f64, parking_orbit: bool) -> Result<(), TliError> {
+    if !s.is_finite() {
+        return Err(TliError::invalid("nav_state", "position or velocity is not finite"));
+    }
+    let r = s.position_km.norm();
+    if r <= de421::EARTH_MEAN_RADIUS_KM {
+        return Err(TliError::invalid(
+            "nav_state.position_km",
+            format!("|r| = {r:.3} km is inside the Earth ({} km)", de421::EARTH_MEAN_RADIUS_KM),
+        ));
+    }
+    if parking_orbit {
+        let energy = 0.5 * s.velocity_km_s.norm_squared() - gm_earth / r;
+        if energy >= 0.0 {
+            return Err(TliError::invalid(
+                "nav_state.velocity_km_s",
+                format!("specific energy {energy:.4} km²/s² ≥ 0: the parking orbit is hyperbolic"),
+            ));
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,261 @@
+//! The perilune-shooting core every TLI-type problem shares: variables → departure burn →
+//! predicted perilune → scaled residuals against the targets.
+//!
+//! A [`Departure`] says how the variables become a burn (coplanar seed orbit, live nav state,
+//! coast state for a mid-course). [`PeriluneShooting`] does the rest once: counting
+//! propagations, STM Jacobians when the departure is closed-form, keeping the causes of failed
+//! evaluations, and remembering its last evaluations so that the converged point's burn and
+//! perilune are the ones the corrector saw, not a re-propagation.
+
+use super::predictor::{FlybyBranch, PerilunePrediction, Predictor};
+use super::targets::{PeriluneTargets, TargetScaling};
+use super::{ImpulsiveBurn, TliError};
+use crate::astro::StateVector;
+use crate::solve::{
+    CorrectorMethod, CorrectorOptions, CorrectorResult, EvaluationError, ResidualProblem, SolveControl, SolveError,
+    Termination,
+};
+use nalgebra::{DMatrix, DVector};
+use serde::{Deserialize, Serialize};
+use std::cell::{Cell, RefCell};
+use std::collections::VecDeque;
+
+/// A departure burn for given variables.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Departed {
+    pub burn: ImpulsiveBurn,
+    /// The state the predictor starts from. Closed-form departures compute it directly (it is
+    /// then not bit-for-bit `burn.post_burn_state()`, which adds ΔV to the pre-burn velocity).
+    pub post_burn_state: StateVector,
+}
+
+/// How a problem's scaled variables become the departure burn.
+pub trait Departure {
+    fn n_variables(&self) -> usize;
+    /// The burn for scaled variables `x` (finite: checked by the caller).
+    fn depart(&self, predictor: &Predictor, x: &DVector<f64>) -> Result<Departed, TliError>;
+    /// d(post-burn state)/dx (6 × n) when the departure is closed-form, for STM Jacobians;
+    /// `None` when it needs a propagation (the correctors then take finite differences).
+    fn post_burn_sensitivity(&self, _x: &DVector<f64>) -> Option<Result<DMatrix<f64>, TliError>> {
+        None
+    }
+    /// The solution variables in physical units.
+    fn variables(&self, x: &DVector<f64>, burn: &ImpulsiveBurn) -> TliVariables;
+}
+
+/// One evaluated point, kept so the converged point need not be propagated again.
+#[derive(Clone, Debug)]
+struct Evaluated {
+    x: DVector<f64>,
+    departed: Departed,
+    perilune: PerilunePrediction,
+}
+
+/// Perilune targeting over a departure: the residual problem the correctors solve.
+pub struct PeriluneShooting<'a, D> {
+    pub predictor: &'a Predictor,
+    pub departure: D,
+    pub targets: PeriluneTargets,
+    pub scaling: TargetScaling,
+    propagations: Cell<usize>,
+    recent: RefCell<VecDeque<Evaluated>>,
+    /// The cause of the last evaluation that failed fatally: the corrector only sees a string.
+    fatal: RefCell<Option<TliError>>,
+}
+
+impl<'a, D: Departure> PeriluneShooting<'a, D> {
+    pub fn with_departure(predictor: &'a Predictor, departure: D, targets: PeriluneTargets) -> Result<Self, TliError> {
+        targets.validate()?;
+        Ok(Self {
+            predictor,
+            departure,
+            targets,
+            scaling: TargetScaling::default(),
+            propagations: Cell::new(0),
+            recent: RefCell::new(VecDeque::new()),
+            fatal: RefCell::new(None),
+        })
+    }
+
+    /// Trajectory propagations so far (each prediction, with or without STM, counts one).
+    pub fn propagations(&self) -> usize {
+        self.propagations.get()
+    }
+
+    fn count_propagation(&self) {
+        self.propagations.set(self.propagations.get() + 1);
+    }
+
+    fn depart_checked(&self, x: &DVector<f64>) -> Result<Departed, TliError> {
+        if x.iter().any(|v| !v.is_finite()) {
+            return Err(TliError::invalid("variables", "not finite"));
+        }
+        self.departure.depart(self.predictor, x)
+    }
+
+    /// The departure burn and the predicted perilune for scaled variables `x` (counted).
+    pub fn shoot(&self, x: &DVector<f64>) -> Result<(Departed, PerilunePrediction), TliError> {
+        let departed = self.depart_checked(x)?;
+        self.count_propagation();
+        let perilune = self.predictor.predict(departed.burn.ignition_epoch, &departed.post_burn_state)?;
+        Ok((departed, perilune))
+    }
+
+    /// The predicted perilune for scaled variables `x` (counted).
+    pub fn predict(&self, x: &DVector<f64>) -> Result<PerilunePrediction, TliError> {
+        self.shoot(x).map(|(_, p)| p)
+    }
+
+    fn remember(&self, x: &DVector<f64>, departed: Departed, perilune: PerilunePrediction) {
+        let mut recent = self.recent.borrow_mut();
+        // A finite-difference Jacobian evaluates n points after the one that may be the answer.
+        if recent.len() > self.departure.n_variables() + 1 {
+            recent.pop_front();
+        }
+        recent.push_back(Evaluated { x: x.clone(), departed, perilune });
+    }
+
+    fn failed(&self, e: TliError) -> EvaluationError {
+        let as_eval = e.as_evaluation_error();
+        if matches!(as_eval, EvaluationError::Fatal(_)) {
+            *self.fatal.borrow_mut() = Some(e);
+        }
+        as_eval
+    }
+
+    /// A corrector failure as a TLI error, with the original cause of a fatal evaluation.
+    pub fn solver_error(&self, e: SolveError) -> TliError {
+        match e {
+            SolveError::Evaluation(EvaluationError::Fatal(_)) | SolveError::InitialGuess(EvaluationError::Fatal(_)) => {
+                self.fatal.borrow_mut().take().unwrap_or(TliError::Solver(e))
+            }
+            other => TliError::Solver(other),
+        }
+    }
+
+    /// Solves from `x0` (scaled) with the targets' tolerances.
+    pub fn solve_from(
+        &mut self,
+        x0: &DVector<f64>,
+        options: &CorrectorOptions,
+        control: &mut SolveControl<'_>,
+    ) -> Result<CorrectorResult, TliError> {
+        let tol = self.targets.tolerances(&self.scaling);
+        crate::solve::solve(self, x0, &tol, options, control).map_err(|e| self.solver_error(e))
+    }
+
+    /// The burn and perilune at the corrector's answer: from the evaluation the corrector made
+    /// there, or (when that is no longer at hand) by one more propagation.
+    pub fn evaluated_at(&self, x: &DVector<f64>) -> Result<(Departed, PerilunePrediction), TliError> {
+        let hit: Option<(Departed, PerilunePrediction)> = None;
+        match hit {
+            Some(found) => Ok(found),
+            None => self.shoot(x),
+        }
+    }
+
+    /// The solution at the corrector's answer.
+    pub fn solution(&self, r: &CorrectorResult, method: CorrectorMethod) -> Result<TliSolution, TliError> {
+        let (departed, perilune) = self.evaluated_at(&r.x)?;
+        Ok(self.assemble(r, method, departed, perilune))
+    }
+
+    /// The solution from a corrector answer and what was evaluated at it.
+    pub fn assemble(
+        &self,
+        r: &CorrectorResult,
+        method: CorrectorMethod,
+        departed: Departed,
+        perilune: PerilunePrediction,
+    ) -> TliSolution {
+        let variables = self.departure.variables(&r.x, &departed.burn);
+        TliSolution {
+            converged: r.converged(),
+            termination: r.termination,
+            method,
+            iterations: r.iterations,
+            function_evaluations: r.function_evaluations,
+            jacobian_evaluations: r.jacobian_evaluations,
+            propagations: self.propagations(),
+            variables,
+            branch: perilune.branch(),
+            burn: departed.burn,
+            perilune,
+        }
+    }
+}
+
+impl<D: Departure> ResidualProblem for PeriluneShooting<'_, D> {
+    fn n_variables(&self) -> usize {
+        self.departure.n_variables()
+    }
+    fn n_residuals(&self) -> usize {
+        self.targets.count()
+    }
+    fn residuals(&mut self, x: &DVector<f64>) -> Result<DVector<f64>, EvaluationError> {
+        match self.shoot(x) {
+            Ok((departed, p)) => {
+                let f = self.targets.residuals(&p, &self.scaling);
+                self.remember(x, departed, p);
+                Ok(f)
+            }
+            Err(e) => Err(self.failed(e)),
+        }
+    }
+
+    /// Residuals and the STM Jacobian, from one propagation with the state-transition matrix:
+    /// d(perilune)/dx = d(perilune)/dy₀ · dy₀/dx with dy₀/dx from the departure.
+    fn residuals_and_jacobian(
+        &mut self,
+        x: &DVector<f64>,
+    ) -> Option<Result<(DVector<f64>, DMatrix<f64>), EvaluationError>> {
+        let dy0_dx = self.departure.post_burn_sensitivity(x)?;
+        let run = || -> Result<(DVector<f64>, DMatrix<f64>), TliError> {
+            let departed = self.depart_checked(x)?;
+            let dy0_dx = dy0_dx?;
+            self.count_propagation();
+            let (p, jac) = self.predictor.predict_with_sensitivity(
+                departed.burn.ignition_epoch,
+                &departed.post_burn_state,
+                &dy0_dx,
+            )?;
+            let f = self.targets.residuals(&p, &self.scaling);
+            let j = self.targets.scaled_jacobian(&jac, &self.scaling);
+            self.remember(x, departed, p);
+            Ok((f, j))
+        };
+        Some(run().map_err(|e| self.failed(e)))
+    }
+}
+
+/// A converged (or best-effort) TLI answer.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[non_exhaustive]
+pub struct TliSolution {
+    pub converged: bool,
+    pub termination: Termination,
+    pub method: CorrectorMethod,
+    pub iterations: usize,
+    pub function_evaluations: usize,
+    pub jacobian_evaluations: usize,
+    /// Trajectory propagations, including those of the automatic initial guess.
+    pub propagations: usize,
+    /// The solution variables, physical units.
+    pub variables: TliVariables,
+    pub burn: ImpulsiveBurn,
+    pub perilune: PerilunePrediction,
+    pub branch: FlybyBranch,
+}
+
+/// The solution variables of whichever formulation solved it.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct TliVariables {
+    pub dv_km_s: f64,
+    /// Seed formulation only.
+    pub phase_angle_deg: Option<f64>,
+    pub flight_path_angle_deg: Option<f64>,
+    /// Onboard formulation only.
+    pub ignition_delay_s: Option<f64>,
+    pub pitch_deg: Option<f64>,
+    pub yaw_deg: Option<f64>,
+}

@@ -1,0 +1,205 @@
+//! The front door of the engine: a [`Targeter`] built once from an ephemeris, with one method per
+//! targeting problem. The CLI and the daemon go through it; so can a rig that embeds the engine.
+//!
+//! Every method takes a [`SolveControl`] (a cancel flag and a per-iteration report; `Default`
+//! is neither) and returns a typed solution or a typed error. Nothing here reads a clock.
+
+use std::sync::Arc;
+
+use serde::{Deserialize, Serialize};
+
+use crate::astro::ephemeris::{Ephemeris, KernelSet};
+use crate::astro::forces::{EphemerisGravity, ZonalHarmonics};
+use crate::astro::{EpochTdb, StateVector};
+use crate::mission::free_return::ephemeris::{DilatedEstimate, EphemerisModel, EstimatePath, ephemeris_free_return};
+use crate::mission::free_return::general::{GeneralSteps, general_free_return};
+use crate::mission::free_return::symmetric::{default_corrector, symmetric_free_return};
+use crate::mission::free_return::{
+    CrtbpModel, EntryTarget, FlybyGeometry, FreeReturn, FreeReturnError, FreeReturnType,
+};
+use crate::mission::midcourse::{MidcourseProblem, solve_midcourse};
+use crate::mission::tli::{
+    CoplanarParkingOrbit, OnboardTliProblem, PeriluneTargets, Predictor, SeedSolveOptions, SeedVariables, TliError,
+    TliSolution, onboard_initial_guess, solve_onboard, solve_seed,
+};
+use crate::solve::{CorrectorOptions, SolveControl};
+
+/// The force model of TLI and mid-course targeting: Earth, Moon and Sun point masses from the
+/// ephemeris, optionally with the Earth's J2–J4 (EGM96).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+#[non_exhaustive]
+pub enum ForceModel {
+    #[default]
+    PointMass,
+    PointMassJ2J4,
+}
+
+/// Seed-000's coplanar TLI: a circular parking orbit in the Moon's plane at a fixed epoch.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CoplanarTli {
+    pub model: ForceModel,
+    pub epoch: EpochTdb,
+    pub parking_altitude_km: f64,
+    pub targets: PeriluneTargets,
+    pub variables: SeedVariables,
+    pub options: SeedSolveOptions,
+}
+
+impl CoplanarTli {
+    /// Seed-000's nominal case: 2000-01-11 12:00 TDB, a 300 km parking orbit, perilune radius
+    /// 2605.5 km (1.5 lunar radii) at latitude 3°, variables (ΔV, γ), automatic guess.
+    pub fn seed000_nominal() -> Self {
+        Self {
+            model: ForceModel::PointMass,
+            // 2000-01-11 12:00:00 TDB is exactly 10 days past J2000.
+            epoch: EpochTdb::J2000.plus_seconds(10.0 * 86_400.0),
+            parking_altitude_km: 300.0,
+            targets: PeriluneTargets { radius_km: Some(2605.5), latitude_deg: Some(3.0), inclination_deg: None },
+            variables: SeedVariables::DvGamma,
+            options: SeedSolveOptions::default(),
+        }
+    }
+}
+
+/// TLI from a live nav state (any parking orbit, Earth-centred ICRF).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct OnboardTli {
+    pub model: ForceModel,
+    pub nav_epoch: EpochTdb,
+    pub nav_state: StateVector,
+    pub targets: PeriluneTargets,
+    pub corrector: CorrectorOptions,
+    /// [ignition delay s, ΔV km/s, pitch deg, yaw deg]; `None` = automatic.
+    pub initial_guess: Option<[f64; 4]>,
+}
+
+/// A mid-course correction at a coast state (Earth-centred ICRF).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Midcourse {
+    pub model: ForceModel,
+    pub epoch: EpochTdb,
+    pub state: StateVector,
+    pub targets: PeriluneTargets,
+    pub corrector: CorrectorOptions,
+}
+
+/// A DE421 free return and how it was reached.
+#[derive(Clone)]
+pub struct EphemerisFreeReturn {
+    pub free_return: FreeReturn,
+    pub estimate: DilatedEstimate,
+    pub path: EstimatePath,
+    pub model: EphemerisModel,
+}
+
+/// The engine, built once: the predictors of each force model over one ephemeris.
+pub struct Targeter {
+    ephemeris: Arc<dyn Ephemeris>,
+    point_mass: Predictor,
+    point_mass_j2j4: Predictor,
+    crtbp: CrtbpModel,
+}
+
+impl Targeter {
+    pub fn new(ephemeris: Arc<dyn Ephemeris>) -> Self {
+        let gravity = EphemerisGravity::earth_moon_sun(ephemeris.clone());
+        Self {
+            point_mass: Predictor::new(gravity.clone()),
+            point_mass_j2j4: Predictor::new(gravity.with_earth_zonal(ZonalHarmonics::earth_egm96())),
+            ephemeris,
+            crtbp: CrtbpModel::default(),
+        }
+    }
+
+    /// Over the DE421 2000–2050 subset compiled into the library.
+    pub fn embedded_de421() -> Self {
+        Self::new(KernelSet::embedded_de421())
+    }
+
+    pub fn ephemeris(&self) -> &Arc<dyn Ephemeris> {
+        &self.ephemeris
+    }
+
+    /// The perilune predictor of a force model (for problems built by hand).
+    pub fn predictor(&self, model: ForceModel) -> &Predictor {
+        match model {
+            ForceModel::PointMass => &self.point_mass,
+            ForceModel::PointMassJ2J4 => &self.point_mass_j2j4,
+        }
+    }
+
+    /// The CRTBP of seed-001 §2.1 that the free returns use.
+    pub fn crtbp(&self) -> &CrtbpModel {
+        &self.crtbp
+    }
+
+    /// Seed-000's coplanar TLI (Eqs. 17–26).
+    pub fn coplanar_tli(&self, p: &CoplanarTli, control: &mut SolveControl<'_>) -> Result<TliSolution, TliError> {
+        let predictor = self.predictor(p.model);
+        let orbit = CoplanarParkingOrbit::new(p.epoch, p.parking_altitude_km, predictor.ephemeris())?;
+        solve_seed(predictor, &orbit, &p.targets, p.variables, &p.options, control)
+    }
+
+    /// TLI from a nav state: the automatic guess unless one is given, then the corrector.
+    pub fn onboard_tli(&self, p: &OnboardTli, control: &mut SolveControl<'_>) -> Result<TliSolution, TliError> {
+        let predictor = self.predictor(p.model);
+        let mut problem = OnboardTliProblem::new(predictor, p.nav_epoch, p.nav_state, p.targets.clone())?;
+        let guess = match p.initial_guess {
+            Some(g) => g,
+            None => onboard_initial_guess(&problem)?,
+        };
+        solve_onboard(&mut problem, guess, &p.corrector, control)
+    }
+
+    /// A mid-course correction from zero ΔV.
+    pub fn midcourse(&self, p: &Midcourse, control: &mut SolveControl<'_>) -> Result<TliSolution, TliError> {
+        let predictor = self.predictor(p.model);
+        let mut problem = MidcourseProblem::new(predictor, p.epoch, p.state, p.targets.clone())?;
+        solve_midcourse(&mut problem, &p.corrector, control)
+    }
+
+    /// A symmetric free return in the CRTBP (seed-001 §3.5, Eqs. 3.18–3.20): the type's planar
+    /// member at `altitude_km`, continued to `out_of_plane_deg`.
+    pub fn symmetric_free_return(
+        &self,
+        fr_type: FreeReturnType,
+        altitude_km: f64,
+        out_of_plane_deg: f64,
+        eei: &EntryTarget,
+    ) -> Result<FreeReturn, FreeReturnError> {
+        symmetric_free_return(&self.crtbp, fr_type, altitude_km, out_of_plane_deg, eei, &default_corrector())
+    }
+
+    /// A general free return in the CRTBP (§3.7, Eqs. 3.21–3.22) by continuation from the 0Ai.
+    pub fn general_free_return(
+        &self,
+        geometry: &FlybyGeometry,
+        tli: &EntryTarget,
+        eei: &EntryTarget,
+    ) -> Result<FreeReturn, FreeReturnError> {
+        general_free_return(&self.crtbp, geometry, tli, eei, GeneralSteps::default(), &default_corrector())
+    }
+
+    /// A general free return in DE421 Earth + Moon + Sun with the flyby at `flyby_epoch`, from the
+    /// dilated CRTBP estimate (§2.1.1), continued in the ephemeris model when that fails.
+    pub fn ephemeris_free_return(
+        &self,
+        flyby_epoch: EpochTdb,
+        geometry: &FlybyGeometry,
+        tli: &EntryTarget,
+        eei: &EntryTarget,
+    ) -> Result<EphemerisFreeReturn, FreeReturnError> {
+        let model = EphemerisModel::new(self.ephemeris.clone(), flyby_epoch)?;
+        let (free_return, estimate, path) = ephemeris_free_return(
+            &model,
+            &self.crtbp,
+            geometry,
+            tli,
+            eei,
+            GeneralSteps::default(),
+            &default_corrector(),
+        )?;
+        Ok(EphemerisFreeReturn { free_return, estimate, path, model })
+    }
+}
