@@ -147,7 +147,8 @@ impl<'a, D: Departure> PeriluneShooting<'a, D> {
     /// The burn and perilune at the corrector's answer: from the evaluation the corrector made
     /// there, or (when that is no longer at hand) by one more propagation.
     pub fn evaluated_at(&self, x: &DVector<f64>) -> Result<(Departed, PerilunePrediction), TliError> {
-        let hit: Option<(Departed, PerilunePrediction)> = None;
+        let hit =
+            self.recent.borrow().iter().rev().find(|e| &e.x == x).map(|e| (e.departed.clone(), e.perilune.clone()));
         match hit {
             Some(found) => Ok(found),
             None => self.shoot(x),
