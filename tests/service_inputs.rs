@@ -16,12 +16,8 @@ use lunar_targeting::service::{ActiveClock, ClockMode, DaemonConfig, Input, Inpu
 fn service(queue_capacity: usize) -> (Service, Arc<CollectingOutbox>) {
     let config = DaemonConfig { queue_capacity, result_cache: 64, ..DaemonConfig::default() };
     let outbox = Arc::new(CollectingOutbox::default());
-    let shared = lunar_targeting::service::intake::Shared::new(
-        config,
-        Arc::new(ActiveClock::new(ClockMode::Sim)),
-        outbox.clone(),
-        None,
-    );
+    let shared =
+        lunar_targeting::service::Shared::new(config, Arc::new(ActiveClock::new(ClockMode::Sim)), outbox.clone(), None);
     shared.mark_running();
     outbox.take();
     (Service::new(shared), outbox)

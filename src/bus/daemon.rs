@@ -16,10 +16,10 @@ use super::publisher::ZenohOutbox;
 use super::zconfig::zenoh_config;
 use crate::record::{Recorder, RecorderOptions, SessionInfo};
 use crate::service::engine::Engine;
-use crate::service::intake::Shared;
 use crate::service::shutdown::{ShutdownReport, drain_or_cancel};
 use crate::service::workers::WorkerPool;
 use crate::service::{ActiveClock, DaemonConfig, Input, InputChannel, Service};
+use crate::service::{SessionLog, Shared};
 
 /// Outputs waiting for the publisher thread.
 const OUTBOX_CAPACITY: usize = 4096;
@@ -57,7 +57,7 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> Re
     } else {
         None
     };
-    let shared = Shared::new(config, clock, outbox.clone(), recorder.clone());
+    let shared = Shared::new(config, clock, outbox.clone(), recorder.clone().map(|r| r as Arc<dyn SessionLog>));
     let keys = shared.keys.clone();
 
     let workers = WorkerPool::start(shared.clone(), engine).map_err(|e| BusError::Setup(e.to_string()))?;

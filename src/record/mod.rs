@@ -10,8 +10,9 @@
 //! - [`summary`]: requests, results and burns as a table;
 //! - [`export`]: the session in Foxglove's well-known schemas (3D scene, plots, logs).
 //!
-//! What replay needs beyond the raw inputs is recorded too, as [`Observation`]s on their own
-//! channel: the active-clock reading, queue length and lifecycle each input met at intake, and
+//! `record` depends on `service`'s public types only: the [`Recorder`] implements
+//! `service::SessionLog`. What replay needs beyond the raw inputs is recorded too, as
+//! [`Observation`]s on their own channel: the active-clock reading, queue length and lifecycle each input met at intake, and
 //! when each job finished and whether (and after which telemetry message) it was canceled. With
 //! them, decisions that depend on timing (BUSY, DUPLICATE of a running job, a cancel or
 //! deadline mid-solve) replay exactly.
@@ -23,8 +24,7 @@ pub mod recover;
 pub mod replay;
 pub mod summary;
 
-use serde::{Deserialize, Serialize};
-
+pub use crate::service::Observation;
 pub use recorder::{Recorder, RecorderOptions, SessionInfo};
 
 /// Topic of the observation channel (not a Zenoh key).
@@ -53,63 +53,6 @@ impl RecordError {
 impl From<mcap::McapError> for RecordError {
     fn from(e: mcap::McapError) -> Self {
         RecordError::Mcap(e.to_string())
-    }
-}
-
-/// Facts intake and the workers saw that are not in the input bytes.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub enum Observation {
-    /// What the input with MCAP sequence `input_sequence` met at intake.
-    Intake {
-        input_sequence: u64,
-        /// The active clock's reading (`None`: a sim clock before its first tick).
-        clock_ns: Option<i64>,
-        queue_len: u32,
-        lifecycle: proto_lifecycle::Code,
-    },
-    /// A job reached its final state.
-    JobFinished {
-        request_id: String,
-        /// Whether it reached a solver (false: canceled or expired while queued).
-        started: bool,
-        /// Raised cancel flag: reason code (1 request, 2 deadline, 3 shutdown) and how many
-        /// telemetry messages had been published when the solver stopped.
-        canceled: Option<(u8, u32)>,
-    },
-}
-
-/// The lifecycle as the observation stores it.
-pub mod proto_lifecycle {
-    use serde::{Deserialize, Serialize};
-
-    #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-    pub enum Code {
-        Starting,
-        Running,
-        Draining,
-        Stopped,
-    }
-
-    impl From<lunar_proto::Lifecycle> for Code {
-        fn from(l: lunar_proto::Lifecycle) -> Self {
-            match l {
-                lunar_proto::Lifecycle::Starting => Code::Starting,
-                lunar_proto::Lifecycle::Running => Code::Running,
-                lunar_proto::Lifecycle::Draining => Code::Draining,
-                lunar_proto::Lifecycle::Stopped => Code::Stopped,
-            }
-        }
-    }
-
-    impl From<Code> for lunar_proto::Lifecycle {
-        fn from(c: Code) -> Self {
-            match c {
-                Code::Starting => lunar_proto::Lifecycle::Starting,
-                Code::Running => lunar_proto::Lifecycle::Running,
-                Code::Draining => lunar_proto::Lifecycle::Draining,
-                Code::Stopped => lunar_proto::Lifecycle::Stopped,
-            }
-        }
     }
 }
 

@@ -17,7 +17,8 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use super::channels::{self, MESSAGE_ENCODING, SCHEMA_ENCODING};
-use super::{CONFIG_ATTACHMENT, METADATA_NAME, RecordError, fnv1a64};
+use super::{CONFIG_ATTACHMENT, METADATA_NAME, OBSERVATION_TOPIC, RecordError, fnv1a64};
+use crate::service::{Observation, SessionLog};
 
 #[derive(Clone, Debug)]
 pub struct RecorderOptions {
@@ -213,4 +214,28 @@ fn write_loop(
     let final_path = part_path.with_extension("");
     std::fs::rename(part_path, &final_path).map_err(|e| RecordError::io(part_path, e))?;
     Ok(final_path)
+}
+
+impl SessionLog for Recorder {
+    fn input(&self, key: &str, clock_ns: Option<i64>, payload: &[u8]) -> u64 {
+        self.record(key, clock_ns, payload)
+    }
+
+    fn output(&self, key: &str, clock_ns: Option<i64>, payload: &[u8]) {
+        self.record(key, clock_ns, payload);
+    }
+
+    /// On the observation channel, postcard-encoded.
+    fn observation(&self, observation: &Observation, clock_ns: Option<i64>) {
+        match postcard::to_stdvec(observation) {
+            Ok(bytes) => {
+                self.record(OBSERVATION_TOPIC, clock_ns, &bytes);
+            }
+            Err(e) => tracing::error!("cannot encode an observation: {e}"),
+        }
+    }
+
+    fn dropped(&self) -> u64 {
+        Recorder::dropped(self)
+    }
 }

@@ -14,9 +14,10 @@ use serde_json::Value;
 
 use super::{CONFIG_ATTACHMENT, OBSERVATION_TOPIC, Observation, RecordError, channels};
 use crate::service::engine::Engine;
-use crate::service::intake::{CancelReason, IntakeContext, Job, JobMode, Shared};
 use crate::service::outbox::CollectingOutbox;
-use crate::service::{ActiveClock, DaemonConfig, Input, InputChannel, Service};
+use crate::service::{
+    ActiveClock, CancelReason, DaemonConfig, Input, InputChannel, IntakeContext, Job, JobMode, Service, Shared,
+};
 
 /// One message as recorded.
 #[derive(Clone, Debug)]
@@ -231,7 +232,7 @@ pub fn replay(recording: &Recording) -> Result<ReplayReport, RecordError> {
                 let Some(channel) = input_channel(&keys, &input.topic) else {
                     return Err(RecordError::Invalid(format!("input on unknown topic {}", input.topic)));
                 };
-                let context = IntakeContext { clock_ns, queue_len, lifecycle: lifecycle.into() };
+                let context = IntakeContext { clock_ns, queue_len, lifecycle };
                 service.handle_observed(
                     &Input { channel, key: input.topic.clone(), payload: input.data.clone() },
                     &context,

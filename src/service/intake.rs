@@ -6,19 +6,18 @@
 //! that id's ack key. Outputs that answer an input carry the active-clock reading taken when
 //! that input arrived, so the same inputs at the same clock readings give the same bytes.
 
-use std::collections::{HashMap, VecDeque};
-use std::sync::atomic::{AtomicBool, AtomicU8, AtomicU64, Ordering};
-use std::sync::{Arc, Condvar, Mutex};
-use std::time::{Duration, Instant};
+use std::collections::HashMap;
+use std::sync::Arc;
+use std::sync::atomic::Ordering;
 
-use lunar_proto::{self as proto, Validate, keys::Keys};
+use lunar_proto::{self as proto, Validate};
 use serde::Deserialize;
 
-use super::clock::{ActiveClock, ClockMode};
-use super::config::DaemonConfig;
-use super::outbox::{Delivery, Outbox, Output};
-use super::queue::JobQueue;
-use crate::record::{OBSERVATION_TOPIC, Observation, Recorder};
+use super::clock::ClockMode;
+use super::job::{CancelFlag, CancelReason, Job, JobEnding, JobMode};
+use super::observation::Observation;
+use super::outbox::Delivery;
+use super::shared::{JobEntry, Shared, truncate};
 
 /// Which subscription an input came from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -34,385 +33,6 @@ pub struct Input {
     pub channel: InputChannel,
     pub key: String,
     pub payload: Vec<u8>,
-}
-
-/// Housekeeping counters (design §5).
-#[derive(Debug, Default)]
-pub struct ServiceStats {
-    pub commands_accepted: AtomicU64,
-    pub commands_rejected: AtomicU64,
-    pub jobs_active: AtomicU64,
-    pub jobs_done: AtomicU64,
-    pub jobs_failed: AtomicU64,
-    pub recorder_drops: AtomicU64,
-    pub nav_states_accepted: AtomicU64,
-    pub clock_ticks_accepted: AtomicU64,
-}
-
-impl ServiceStats {
-    /// Inputs intake has dealt with: every input lands in exactly one of these counters.
-    pub fn inputs_accounted(&self) -> u64 {
-        [&self.commands_accepted, &self.commands_rejected, &self.nav_states_accepted, &self.clock_ticks_accepted]
-            .iter()
-            .map(|c| c.load(Ordering::Acquire))
-            .sum()
-    }
-}
-
-/// Why a job's cancel flag was raised.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-#[repr(u8)]
-pub enum CancelReason {
-    None = 0,
-    Requested = 1,
-    Deadline = 2,
-    Shutdown = 3,
-}
-
-#[derive(Debug, Default)]
-pub struct CancelFlag {
-    pub flag: AtomicBool,
-    reason: AtomicU8,
-}
-
-impl CancelFlag {
-    /// The first reason wins.
-    pub fn raise(&self, reason: CancelReason) {
-        let _ = self.reason.compare_exchange(0, reason as u8, Ordering::AcqRel, Ordering::Acquire);
-        self.flag.store(true, Ordering::Release);
-    }
-    pub fn reason(&self) -> CancelReason {
-        match self.reason.load(Ordering::Acquire) {
-            1 => CancelReason::Requested,
-            2 => CancelReason::Deadline,
-            3 => CancelReason::Shutdown,
-            _ => CancelReason::None,
-        }
-    }
-    pub fn is_raised(&self) -> bool {
-        self.flag.load(Ordering::Acquire)
-    }
-}
-
-/// An accepted request on its way to a worker.
-#[derive(Debug)]
-pub struct Job {
-    pub request: proto::TargetRequest,
-    pub nav: Option<proto::NavState>,
-    pub cancel: Arc<CancelFlag>,
-    /// Active-clock reading when the request arrived: the stamp of every output it causes.
-    pub stamp_ns: i64,
-    pub mode: JobMode,
-}
-
-/// Live jobs watch the clock and their cancel flag; replayed jobs are canceled where the
-/// recording says they were, and never read the clock.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum JobMode {
-    Live,
-    /// `canceled`: (reason, telemetry messages published before the solver stopped).
-    Replay {
-        started: bool,
-        canceled: Option<(CancelReason, u32)>,
-    },
-}
-
-/// How a job ended, as the recording keeps it.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct JobEnding {
-    pub started: bool,
-    pub canceled: Option<(u8, u32)>,
-}
-
-impl CancelReason {
-    pub fn from_code(code: u8) -> Self {
-        match code {
-            1 => CancelReason::Requested,
-            2 => CancelReason::Deadline,
-            3 => CancelReason::Shutdown,
-            _ => CancelReason::None,
-        }
-    }
-}
-
-#[derive(Debug)]
-struct JobEntry {
-    cancel: Arc<CancelFlag>,
-    /// The result and burns as published, once finished.
-    finished: Option<Vec<Output>>,
-}
-
-#[derive(Debug, Default)]
-struct JobTable {
-    entries: HashMap<String, JobEntry>,
-    finished_order: VecDeque<String>,
-}
-
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-#[repr(u8)]
-enum LifecycleCode {
-    Starting = 0,
-    Running = 1,
-    Draining = 2,
-    Stopped = 3,
-}
-
-/// What intake, the workers, housekeeping and shutdown share.
-pub struct Shared {
-    pub config: DaemonConfig,
-    pub keys: Keys,
-    pub clock: Arc<ActiveClock>,
-    outbox: Arc<dyn Outbox>,
-    /// The session recording, if any: every input, output and observation goes through here.
-    recorder: Option<Arc<Recorder>>,
-    /// Held by intake for a whole input and by a worker while it marks a job finished: the
-    /// recorded order of inputs and job completions is the order intake saw them in.
-    order: Mutex<()>,
-    reported_drops: AtomicU64,
-    pub queue: JobQueue<Job>,
-    pub stats: ServiceStats,
-    jobs: Mutex<JobTable>,
-    lifecycle: AtomicU8,
-    hk_sequence: AtomicU64,
-    event_sequence: AtomicU64,
-    idle: Condvar,
-    idle_lock: Mutex<()>,
-}
-
-impl Shared {
-    pub fn new(
-        config: DaemonConfig,
-        clock: Arc<ActiveClock>,
-        outbox: Arc<dyn Outbox>,
-        recorder: Option<Arc<Recorder>>,
-    ) -> Arc<Self> {
-        Arc::new(Self {
-            keys: config.keys(),
-            queue: JobQueue::new(config.queue_capacity),
-            config,
-            clock,
-            outbox,
-            recorder,
-            order: Mutex::new(()),
-            reported_drops: AtomicU64::new(0),
-            stats: ServiceStats::default(),
-            jobs: Mutex::new(JobTable::default()),
-            lifecycle: AtomicU8::new(LifecycleCode::Starting as u8),
-            hk_sequence: AtomicU64::new(0),
-            event_sequence: AtomicU64::new(0),
-            idle: Condvar::new(),
-            idle_lock: Mutex::new(()),
-        })
-    }
-
-    fn order(&self) -> std::sync::MutexGuard<'_, ()> {
-        self.order.lock().unwrap_or_else(|p| p.into_inner())
-    }
-
-    pub fn recorder(&self) -> Option<&Arc<Recorder>> {
-        self.recorder.as_ref()
-    }
-
-    /// Records (if recording) and publishes one output.
-    pub fn emit(&self, output: Output) {
-        if let Some(r) = &self.recorder {
-            r.record(&output.key, self.clock.now_ns(), &output.payload);
-        }
-        self.outbox.publish(output);
-    }
-
-    fn observe(&self, observation: &Observation, clock_ns: Option<i64>) {
-        if let Some(r) = &self.recorder {
-            match postcard::to_stdvec(observation) {
-                Ok(bytes) => {
-                    r.record(OBSERVATION_TOPIC, clock_ns, &bytes);
-                }
-                Err(e) => tracing::error!("cannot encode an observation: {e}"),
-            }
-        }
-    }
-
-    fn jobs(&self) -> std::sync::MutexGuard<'_, JobTable> {
-        self.jobs.lock().unwrap_or_else(|p| p.into_inner())
-    }
-
-    pub fn header(&self, sequence: u64, stamp_ns: i64) -> proto::Header {
-        proto::Header { proto_version: proto::PROTO_VERSION, sequence, stamp_ns, source: self.config.instance.clone() }
-    }
-
-    pub fn now_or_zero(&self) -> i64 {
-        self.clock.now_ns().unwrap_or(0)
-    }
-
-    pub fn lifecycle(&self) -> proto::Lifecycle {
-        match self.lifecycle.load(Ordering::Acquire) {
-            0 => proto::Lifecycle::Starting,
-            1 => proto::Lifecycle::Running,
-            2 => proto::Lifecycle::Draining,
-            _ => proto::Lifecycle::Stopped,
-        }
-    }
-
-    fn set_lifecycle(&self, l: LifecycleCode) {
-        self.lifecycle.store(l as u8, Ordering::Release);
-    }
-
-    pub fn mark_running(&self) {
-        self.set_lifecycle(LifecycleCode::Running);
-        self.event(proto::Severity::Info, "STARTED", format!("{} accepting requests", self.config.instance));
-    }
-
-    /// Stop accepting: new requests are answered BUSY from now on.
-    pub fn begin_drain(&self) {
-        self.set_lifecycle(LifecycleCode::Draining);
-        self.event(proto::Severity::Info, "DRAINING", "shutdown requested: no new requests".into());
-    }
-
-    pub fn mark_stopped(&self) {
-        self.set_lifecycle(LifecycleCode::Stopped);
-        self.event(proto::Severity::Info, "STOPPED", format!("{} stopped", self.config.instance));
-    }
-
-    /// Publishes an event (and logs it).
-    pub fn event(&self, severity: proto::Severity, code: &str, message: String) {
-        match severity {
-            proto::Severity::Info => tracing::info!(code, "{message}"),
-            proto::Severity::Warning => tracing::warn!(code, "{message}"),
-            proto::Severity::Error => tracing::error!(code, "{message}"),
-        }
-        let sequence = self.event_sequence.fetch_add(1, Ordering::AcqRel);
-        let msg = proto::EventMsg::V1(proto::Event {
-            header: self.header(sequence, self.now_or_zero()),
-            severity,
-            code: code.to_string(),
-            message: truncate(message, 1024),
-        });
-        self.publish_encoded(self.keys.event(&self.config.instance), &msg, Delivery::Reliable);
-    }
-
-    pub fn housekeeping(&self) -> proto::Housekeeping {
-        let load = |c: &AtomicU64| c.load(Ordering::Acquire);
-        proto::Housekeeping {
-            header: self.header(self.hk_sequence.fetch_add(1, Ordering::AcqRel), self.now_or_zero()),
-            lifecycle: self.lifecycle(),
-            commands_accepted: load(&self.stats.commands_accepted),
-            commands_rejected: load(&self.stats.commands_rejected),
-            jobs_queued: u32::try_from(self.queue.len()).unwrap_or(u32::MAX),
-            jobs_active: u32::try_from(load(&self.stats.jobs_active)).unwrap_or(u32::MAX),
-            jobs_done: load(&self.stats.jobs_done),
-            jobs_failed: load(&self.stats.jobs_failed),
-            recorder_drops: self.recorder.as_ref().map_or(0, |r| r.dropped()),
-        }
-    }
-
-    /// Housekeeping, and an event when the recorder has dropped records since the last one.
-    pub fn publish_housekeeping(&self) {
-        if let Some(r) = &self.recorder {
-            let dropped = r.dropped();
-            let before = self.reported_drops.swap(dropped, Ordering::AcqRel);
-            if dropped > before {
-                let message = format!("the recorder dropped {} records ({dropped} in this session)", dropped - before);
-                self.event(proto::Severity::Warning, "RECORDER_DROPS", message);
-            }
-        }
-        let hk = proto::HousekeepingMsg::V1(self.housekeeping());
-        self.publish_encoded(self.keys.housekeeping(&self.config.instance), &hk, Delivery::Droppable);
-    }
-
-    /// Encodes and publishes. Our own messages are bounded well below the size limit; should
-    /// one ever fail to encode, that is a bug worth an event, not a panic.
-    pub fn publish_encoded<T: serde::Serialize>(&self, key: String, msg: &T, delivery: Delivery) -> Option<Output> {
-        match proto::encode(msg) {
-            Ok(payload) => {
-                let out = Output { key, payload, delivery };
-                self.emit(out.clone());
-                Some(out)
-            }
-            Err(e) => {
-                tracing::error!("cannot encode an output for {key}: {e}");
-                None
-            }
-        }
-    }
-
-    /// Worker side: a job has reached its final state; `published` are its result and burns.
-    pub fn finish_job(&self, request_id: &str, published: Vec<Output>, ending: JobEnding) {
-        let _order = self.order();
-        self.finish_job_ordered(request_id, published, ending);
-    }
-
-    /// `finish_job` for a caller that already holds the order lock (intake).
-    fn finish_job_ordered(&self, request_id: &str, published: Vec<Output>, ending: JobEnding) {
-        self.observe(
-            &Observation::JobFinished {
-                request_id: request_id.to_string(),
-                started: ending.started,
-                canceled: ending.canceled,
-            },
-            self.clock.now_ns(),
-        );
-        let mut t = self.jobs();
-        if let Some(e) = t.entries.get_mut(request_id) {
-            e.finished = Some(published);
-        }
-        t.finished_order.push_back(request_id.to_string());
-        while t.finished_order.len() > self.config.result_cache {
-            if let Some(old) = t.finished_order.pop_front() {
-                t.entries.remove(&old);
-            }
-        }
-        drop(t);
-        self.notify_if_idle();
-    }
-
-    pub fn notify_if_idle(&self) {
-        let _g = self.idle_lock.lock().unwrap_or_else(|p| p.into_inner());
-        self.idle.notify_all();
-    }
-
-    pub fn is_idle(&self) -> bool {
-        self.queue.is_empty() && self.stats.jobs_active.load(Ordering::Acquire) == 0
-    }
-
-    /// Waits until no job is queued or running, at most `timeout`. True when idle.
-    pub fn wait_idle(&self, timeout: Duration) -> bool {
-        let end = Instant::now() + timeout;
-        let mut g = self.idle_lock.lock().unwrap_or_else(|p| p.into_inner());
-        loop {
-            if self.is_idle() {
-                return true;
-            }
-            let now = Instant::now();
-            if now >= end {
-                return false;
-            }
-            // Bounded waits: a notification between the check and the wait is caught next round.
-            let step = (end - now).min(Duration::from_millis(50));
-            g = self.idle.wait_timeout(g, step).unwrap_or_else(|p| p.into_inner()).0;
-        }
-    }
-
-    /// Raises the cancel flag of every unfinished job; returns how many.
-    pub fn cancel_all(&self, reason: CancelReason) -> usize {
-        let t = self.jobs();
-        let mut n = 0;
-        for e in t.entries.values().filter(|e| e.finished.is_none()) {
-            e.cancel.raise(reason);
-            n += 1;
-        }
-        n
-    }
-}
-
-fn truncate(mut s: String, max: usize) -> String {
-    if s.len() > max {
-        let mut cut = max;
-        while !s.is_char_boundary(cut) {
-            cut -= 1;
-        }
-        s.truncate(cut);
-    }
-    s
 }
 
 /// The front of a request or cancel: envelope tag, header, request id. postcard writes fields
@@ -431,7 +51,7 @@ fn peek_request_id(payload: &[u8]) -> Option<(u32, String)> {
     Some((front.version, front.request_id))
 }
 
-/// Rejection codes of design §5 as the ack carries them.
+/// Rejection codes as the ack carries them (proto/README.md, `RequestAck`).
 fn code_name(status: proto::AckStatus) -> &'static str {
     match status {
         proto::AckStatus::Accepted => "ACCEPTED",
@@ -477,14 +97,14 @@ impl Service {
             queue_len: u32::try_from(shared.queue.len()).unwrap_or(u32::MAX),
             lifecycle: shared.lifecycle(),
         };
-        if let Some(r) = &shared.recorder {
-            let input_sequence = r.record(&input.key, clock_ns, &input.payload);
+        if let Some(log) = shared.session_log() {
+            let input_sequence = log.input(&input.key, clock_ns, &input.payload);
             shared.observe(
                 &Observation::Intake {
                     input_sequence,
                     clock_ns,
                     queue_len: context.queue_len,
-                    lifecycle: context.lifecycle.into(),
+                    lifecycle: context.lifecycle,
                 },
                 clock_ns,
             );
@@ -633,7 +253,7 @@ impl Service {
             self.shared.finish_job_ordered(
                 &job.request.request_id,
                 published,
-                JobEnding { started: false, canceled: Some((CancelReason::Shutdown as u8, 0)) },
+                JobEnding { started: false, canceled: Some((CancelReason::Shutdown, 0)) },
             );
         }
     }

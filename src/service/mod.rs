@@ -7,23 +7,38 @@
 //! - [`outbox`]: where outputs go (Zenoh in the daemon, a vector in tests and replay);
 //! - [`queue`]: the bounded job queue between intake and the workers;
 //! - [`engine`]: one request → one engine solve (TLI, onboard TLI, mid-course);
+//! - [`observation`]: the [`SessionLog`] trait a recorder implements, and the [`Observation`]s
+//!   that make replay exact;
+//! - [`job`]: a job's life — the request, its cancel flag and reason, live or replayed, how it
+//!   ended;
+//! - [`shared`]: what intake, workers, housekeeping and shutdown share (queue, job table,
+//!   counters, lifecycle, events, idle waiting);
 //! - [`intake`]: decoding, validation, rejection codes, duplicates, cancel, nav-state table;
-//! - [`workers`]: the pool of solver threads and what they publish;
+//! - [`workers`]: the pool of solver threads, their telemetry and stop rule, what they publish;
 //! - [`shutdown`]: the drain-or-cancel sequence.
 //!
-//! This module must not know Zenoh: it sees inputs as `(channel, key, bytes)` and publishes
-//! through [`outbox::Outbox`]. That is what lets `replay` run the same logic from a recording.
+//! Imports go one way: `config, clock, outbox, observation, queue, job` ← `shared` ← `workers`
+//! ← `intake`, and `shutdown` on `shared` and `workers`. This module must not know Zenoh or
+//! MCAP: it sees inputs as `(channel, key, bytes)`, publishes through [`Outbox`] and logs
+//! through [`SessionLog`]. That is what lets `record::replay` run the same logic from a
+//! recording.
 
 pub mod clock;
 pub mod config;
 pub mod engine;
 pub mod intake;
+pub mod job;
+pub mod observation;
 pub mod outbox;
 pub mod queue;
+pub mod shared;
 pub mod shutdown;
 pub mod workers;
 
 pub use clock::{ActiveClock, ClockMode};
 pub use config::{ConfigError, DaemonConfig};
-pub use intake::{Input, InputChannel, Service, ServiceStats};
+pub use intake::{Input, InputChannel, IntakeContext, Service};
+pub use job::{CancelFlag, CancelReason, Job, JobEnding, JobMode};
+pub use observation::{Observation, SessionLog};
 pub use outbox::{Delivery, Outbox, Output};
+pub use shared::{ServiceStats, Shared};

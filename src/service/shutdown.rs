@@ -7,7 +7,8 @@
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use super::intake::{CancelReason, Shared};
+use super::job::CancelReason;
+use super::shared::Shared;
 use super::workers::WorkerPool;
 
 #[derive(Clone, Debug, PartialEq)]

@@ -1,7 +1,8 @@
 //! The solver threads. Each takes a job, publishes one telemetry message per corrector
 //! iteration (droppable: a slow link never slows a solver), then the result and, on success,
-//! the burn command. Cancel and deadline are checked at every iteration through the engine's
-//! cancel flag.
+//! the burn command. After every iteration the worker's `StopRule` decides whether to raise
+//! the job's cancel flag (a passed deadline live, the recorded cancel point in replay); the
+//! engine polls that flag.
 
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
@@ -10,8 +11,9 @@ use std::thread::JoinHandle;
 use lunar_proto as proto;
 
 use super::engine::{Engine, JobError};
-use super::intake::{CancelReason, Job, JobEnding, JobMode, Shared};
+use super::job::{CancelReason, Job, JobEnding, JobMode};
 use super::outbox::{Delivery, Output};
+use super::shared::Shared;
 use crate::mission::tli::TliSolution;
 use crate::solve::{IterationReport, SolveControl, Termination};
 
@@ -75,45 +77,19 @@ pub fn run_job(shared: &Shared, engine: &Engine, job: &Job) {
     };
     if never_started {
         let published = publish_unrun(shared, job);
-        let canceled = Some((job.cancel.reason() as u8, 0));
+        let canceled = Some((job.cancel.reason(), 0));
         return shared.finish_job(&job.request.request_id, published, JobEnding { started: false, canceled });
     }
     let rid = &job.request.request_id;
-    let feedback_key = shared.keys.feedback(rid);
-    // Sequence 0 was the ack; this exchange's outputs count on from there.
-    let mut sequence = 1u64;
-    let mut last_iteration = 0usize;
+    let mut telemetry = Telemetry { shared, job, key: shared.keys.feedback(rid), next_sequence: 1, last_iteration: 0 };
+    let stop = StopRule::of(job);
     let mut report = |it: &IterationReport| {
-        last_iteration = it.iteration;
-        let msg = proto::ConvergenceTelemetryMsg::V1(proto::ConvergenceTelemetry {
-            header: shared.header(sequence, job.stamp_ns),
-            request_id: rid.clone(),
-            iteration: saturate(it.iteration),
-            residual_norm: it.residual_norm,
-            tolerance_ratio: it.tolerance_ratio,
-            step_norm: it.step_norm,
-            function_evaluations: saturate(it.function_evaluations),
-            jacobian_evaluations: saturate(it.jacobian_evaluations),
-        });
-        shared.publish_encoded(feedback_key.clone(), &msg, Delivery::Droppable);
-        let published = sequence;
-        sequence += 1;
-        match job.mode {
-            JobMode::Live => {
-                if let Some(deadline) = job.request.deadline_ns
-                    && shared.clock.passed(deadline)
-                {
-                    job.cancel.raise(CancelReason::Deadline);
-                }
-            }
-            JobMode::Replay { canceled: Some((reason, after)), .. } if u64::from(after) == published => {
-                job.cancel.raise(reason);
-            }
-            JobMode::Replay { .. } => {}
-        }
+        let published = telemetry.publish(it);
+        stop.after_telemetry(shared, job, published);
     };
     let outcome =
         engine.solve(&job.request, job.nav.as_ref(), &mut SolveControl::new(Some(&job.cancel.flag), &mut report));
+    let (sequence, last_iteration) = (telemetry.next_sequence, telemetry.last_iteration);
     let telemetry_published = saturate((sequence - 1) as usize);
     let (state, message, solution) = match outcome {
         Ok(sol) if sol.converged => (proto::GoalState::Succeeded, "converged".to_string(), Some(sol)),
@@ -136,8 +112,66 @@ pub fn run_job(shared: &Shared, engine: &Engine, job: &Job) {
         Err(JobError::Execution(m)) => (proto::GoalState::Aborted, format!("EXECUTION_ERROR: {m}"), None),
     };
     let published = publish_final(shared, job, sequence, state, message, solution.as_ref());
-    let canceled = job.cancel.is_raised().then(|| (job.cancel.reason() as u8, telemetry_published));
+    let canceled = job.cancel.is_raised().then(|| (job.cancel.reason(), telemetry_published));
     shared.finish_job(rid, published, JobEnding { started: true, canceled });
+}
+
+/// One telemetry message per corrector iteration, numbered on from the ack (sequence 0).
+struct Telemetry<'a> {
+    shared: &'a Shared,
+    job: &'a Job,
+    key: String,
+    next_sequence: u64,
+    last_iteration: usize,
+}
+
+impl Telemetry<'_> {
+    /// Publishes one iteration (droppable); returns its sequence number.
+    fn publish(&mut self, it: &IterationReport) -> u64 {
+        self.last_iteration = it.iteration;
+        let msg = proto::ConvergenceTelemetryMsg::V1(proto::ConvergenceTelemetry {
+            header: self.shared.header(self.next_sequence, self.job.stamp_ns),
+            request_id: self.job.request.request_id.clone(),
+            iteration: saturate(it.iteration),
+            residual_norm: it.residual_norm,
+            tolerance_ratio: it.tolerance_ratio,
+            step_norm: it.step_norm,
+            function_evaluations: saturate(it.function_evaluations),
+            jacobian_evaluations: saturate(it.jacobian_evaluations),
+        });
+        self.shared.publish_encoded(self.key.clone(), &msg, Delivery::Droppable);
+        self.next_sequence += 1;
+        self.next_sequence - 1
+    }
+}
+
+/// When a running job is stopped from outside the engine.
+enum StopRule {
+    /// Live: at the first iteration after the request's deadline on the active clock.
+    Deadline(Option<i64>),
+    /// Replay: after the telemetry message the recording says the solver stopped at.
+    Recorded(Option<(CancelReason, u32)>),
+}
+
+impl StopRule {
+    fn of(job: &Job) -> Self {
+        match job.mode {
+            JobMode::Live => StopRule::Deadline(job.request.deadline_ns),
+            JobMode::Replay { canceled, .. } => StopRule::Recorded(canceled),
+        }
+    }
+
+    fn after_telemetry(&self, shared: &Shared, job: &Job, published_sequence: u64) {
+        match *self {
+            StopRule::Deadline(Some(deadline)) if shared.clock.passed(deadline) => {
+                job.cancel.raise(CancelReason::Deadline);
+            }
+            StopRule::Recorded(Some((reason, after))) if u64::from(after) == published_sequence => {
+                job.cancel.raise(reason);
+            }
+            StopRule::Deadline(_) | StopRule::Recorded(_) => {}
+        }
+    }
 }
 
 fn canceled_state(reason: CancelReason, iteration: usize) -> (proto::GoalState, String) {
