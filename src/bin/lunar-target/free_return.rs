@@ -7,15 +7,12 @@ use crate::svg::{Series, heat_map, line_chart};
 use anyhow::{Context, Result};
 use clap::{Args, Subcommand, ValueEnum};
 use lunar_targeting::astro::EpochTdb;
-use lunar_targeting::mission::free_return::ephemeris::{
-    EphemerisModel, EstimatePath, closure_at_eei, ephemeris_free_return,
-};
+use lunar_targeting::mission::free_return::ephemeris::{EstimatePath, closure_at_eei};
 use lunar_targeting::mission::free_return::flyby::{FreeReturn, FreeReturnModel};
-use lunar_targeting::mission::free_return::general::{GeneralSteps, continue_general_to, general_start};
-use lunar_targeting::mission::free_return::symmetric::{
-    altitude_family, default_corrector, max_out_of_plane_angle, planar_free_return, symmetric_free_return,
-};
+use lunar_targeting::mission::free_return::scan::{Family, feasibility_map, out_of_plane_family};
+use lunar_targeting::mission::free_return::symmetric::{default_corrector, max_out_of_plane_angle, planar_free_return};
 use lunar_targeting::mission::free_return::{CrtbpModel, DAY_S, EntryTarget, FlybyGeometry, FreeReturnType, Passage};
+use lunar_targeting::{EphemerisFreeReturn, Targeter};
 use serde_json::{Value, json};
 use std::fmt::Write as _;
 use std::io::IsTerminal;
@@ -45,7 +42,7 @@ enum FreeReturnCommand {
 }
 
 #[derive(Args, Clone, Copy)]
-struct TargetArgs {
+struct EntryArgs {
     /// EEI altitude (km); §3.6: 121.
     #[arg(long, default_value_t = 121.0, allow_negative_numbers = true)]
     eei_altitude_km: f64,
@@ -60,7 +57,7 @@ struct TargetArgs {
     tli_fpa_deg: f64,
 }
 
-impl TargetArgs {
+impl EntryArgs {
     fn eei(&self) -> EntryTarget {
         EntryTarget { altitude_km: self.eei_altitude_km, flight_path_deg: self.eei_fpa_deg }
     }
@@ -82,7 +79,7 @@ struct SymmetricArgs {
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     angle_deg: f64,
     #[command(flatten)]
-    targets: TargetArgs,
+    targets: EntryArgs,
     /// Write the whole Earth–Moon–Earth path (t from flyby, rotating-frame state) as CSV.
     #[arg(long)]
     trajectory: Option<PathBuf>,
@@ -115,7 +112,7 @@ struct GeneralArgs {
     #[command(flatten)]
     eph: EphemerisArgs,
     #[command(flatten)]
-    targets: TargetArgs,
+    targets: EntryArgs,
     #[arg(long)]
     trajectory: Option<PathBuf>,
     #[arg(long)]
@@ -137,7 +134,7 @@ struct FamilyArgs {
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     angle_deg: f64,
     #[command(flatten)]
-    targets: TargetArgs,
+    targets: EntryArgs,
     /// Output stem: STEM.csv, STEM_impulse.svg, STEM_time.svg.
     #[arg(long, default_value = "docs/figures/free_return_family")]
     out: PathBuf,
@@ -160,7 +157,7 @@ struct MapArgs {
     #[arg(long, default_value_t = 71)]
     az_steps: usize,
     #[command(flatten)]
-    targets: TargetArgs,
+    targets: EntryArgs,
     /// Output stem: STEM.csv, STEM_impulse.svg, STEM_time.svg, STEM_eei_speed.svg.
     #[arg(long, default_value = "docs/figures/free_return_map")]
     out: PathBuf,
@@ -199,24 +196,25 @@ fn parse_type(label: &str) -> Result<FreeReturnType> {
 }
 
 fn run_symmetric(a: SymmetricArgs) -> Result<()> {
-    let m = CrtbpModel::default();
+    let targeter = Targeter::embedded_de421();
+    let m = targeter.crtbp();
     let ty = parse_type(&a.fr_type)?;
-    let fr = symmetric_free_return(&m, ty, a.altitude_km, a.angle_deg, &a.targets.eei(), &default_corrector())?;
+    let fr = targeter.symmetric_free_return(ty, a.altitude_km, a.angle_deg, &a.targets.eei())?;
     if let Some(path) = &a.trajectory {
-        write_trajectory(path, &m, &fr)?;
+        write_trajectory(path, m, &fr)?;
     }
-    let report = report_json(&m, &fr, "crtbp", None);
+    let report = report_json(m, &fr, "crtbp", None);
     if a.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
-        print_report(&m, &fr, &format!("type {ty} free return, CRTBP (barycentric rotating frame)"), None);
+        print_report(m, &fr, &format!("type {ty} free return, CRTBP (barycentric rotating frame)"), None);
     }
     Ok(())
 }
 
 fn run_general(a: GeneralArgs) -> Result<()> {
-    let crtbp = CrtbpModel::default();
-    let c = default_corrector();
+    let targeter = Targeter::new(a.eph.load()?);
+    let crtbp = targeter.crtbp();
     let g = FlybyGeometry {
         altitude_km: a.altitude_km,
         latitude_deg: a.latitude_deg,
@@ -227,21 +225,20 @@ fn run_general(a: GeneralArgs) -> Result<()> {
     let (tli, eei) = (a.targets.tli(), a.targets.eei());
     match a.model {
         ModelArg::Crtbp => {
-            let start = general_start(&crtbp, &tli, &eei, &c)?;
-            let fr = continue_general_to(&crtbp, &start, &g, &tli, &eei, GeneralSteps::default(), &c)?;
+            let fr = targeter.general_free_return(&g, &tli, &eei)?;
             if let Some(path) = &a.trajectory {
-                write_trajectory(path, &crtbp, &fr)?;
+                write_trajectory(path, crtbp, &fr)?;
             }
             if a.json {
-                println!("{}", serde_json::to_string_pretty(&report_json(&crtbp, &fr, "crtbp", None))?);
+                println!("{}", serde_json::to_string_pretty(&report_json(crtbp, &fr, "crtbp", None))?);
             } else {
-                print_report(&crtbp, &fr, "general free return, CRTBP (barycentric rotating frame)", None);
+                print_report(crtbp, &fr, "general free return, CRTBP (barycentric rotating frame)", None);
             }
         }
         ModelArg::De421 => {
             let epoch = parse_epoch(&a.epoch)?;
-            let model = EphemerisModel::new(a.eph.load()?, epoch)?;
-            let (fr, est, path) = ephemeris_free_return(&model, &crtbp, &g, &tli, &eei, GeneralSteps::default(), &c)?;
+            let EphemerisFreeReturn { free_return: fr, estimate: est, path, model } =
+                targeter.ephemeris_free_return(epoch, &g, &tli, &eei)?;
             let (dr, dv) = closure_at_eei(&model, &fr)?;
             if let Some(path) = &a.trajectory {
                 write_trajectory(path, &model, &fr)?;
@@ -250,7 +247,7 @@ fn run_general(a: GeneralArgs) -> Result<()> {
             report["dilation"] = json!({
                 "earth_moon_distance_km": model.earth_moon_distance_km(),
                 "ratio": est.dilation,
-                "crtbp_estimate": report_json(&crtbp, &est.crtbp, "crtbp", None),
+                "crtbp_estimate": report_json(crtbp, &est.crtbp, "crtbp", None),
                 "path": path,
             });
             report["closure_from_tli"] = json!({ "position_km": dr, "velocity_km_s": dv });
@@ -436,44 +433,8 @@ fn run_family(a: FamilyArgs) -> Result<()> {
     );
     let (mut impulse, mut time) = (Vec::new(), Vec::new());
     for ty in types {
-        let planar = planar_free_return(&m, ty, altitudes[0], &eei, &c, |_| {})?;
-        let first = lunar_targeting::mission::free_return::symmetric::continue_out_of_plane(
-            &m,
-            ty,
-            &planar,
-            a.angle_deg,
-            &eei,
-            &c,
-            |_| {},
-        )?;
-        let (members, stopped) =
-            if a.angle_deg == 0.0 || ty.symmetry == lunar_targeting::mission::free_return::Symmetry::Planar {
-                altitude_family(&m, ty, &first, &altitudes, &eei, &c, |_, _| progress.tick(1))
-            } else {
-                // Out of the plane: each member continued from the planar family at its altitude.
-                let (planars, stopped) = altitude_family(&m, ty.planar(), &planar, &altitudes, &eei, &c, |_, _| {});
-                let mut out = Vec::new();
-                let mut stop = stopped;
-                for p in planars {
-                    match lunar_targeting::mission::free_return::symmetric::continue_out_of_plane(
-                        &m,
-                        ty,
-                        &p,
-                        a.angle_deg,
-                        &eei,
-                        &c,
-                        |_| {},
-                    ) {
-                        Ok(fr) => out.push(fr),
-                        Err(e) => {
-                            stop = Some(e);
-                            break;
-                        }
-                    }
-                    progress.tick(1);
-                }
-                (out, stop)
-            };
+        let Family { members, stopped } =
+            out_of_plane_family(&m, ty, &altitudes, a.angle_deg, &eei, &c, |_| progress.tick(1))?;
         if let Some(e) = &stopped {
             eprintln!("\n{ty}: family ends: {e}");
         }
@@ -531,59 +492,18 @@ fn run_map(a: MapArgs) -> Result<()> {
     let m = CrtbpModel::default();
     let c = default_corrector();
     let (tli, eei) = (a.targets.tli(), a.targets.eei());
-    let steps = GeneralSteps::default();
     let lin = |lo: f64, hi: f64, n: usize| -> Vec<f64> {
         (0..n).map(|i| lo + (hi - lo) * i as f64 / (n - 1) as f64).collect()
     };
     let lats = lin(a.lat_min_deg, a.lat_max_deg, a.lat_steps);
     let azs = lin(a.az_min_deg, a.az_max_deg, a.az_steps);
-    let at = |lat: f64, az: f64| FlybyGeometry {
-        altitude_km: a.altitude_km,
-        latitude_deg: lat,
-        azimuth_deg: az,
-        flight_path_deg: 0.0,
-        passage: Passage::Circumlunar,
-    };
-    let start = general_start(&m, &tli, &eei, &c)?;
-    let centre = continue_general_to(&m, &start, &at(0.0, 270.0), &tli, &eei, steps, &c)?;
-    let mut grid: Vec<Vec<Option<FreeReturn>>> = vec![vec![None; azs.len()]; lats.len()];
     let mut progress = Progress::new("map", lats.len() * azs.len());
-    // Rows outward from the equator, each row started at θ = 270° (the planar posigrade
-    // azimuth) and swept outward both ways, every cell continued from its neighbour. A cell
-    // that cannot be reached ends its direction: the feasible set is taken to be connected
-    // along rows and columns through θ = 270°, φ = 0 (so islands beyond a gap are not found).
-    let split = lats.iter().position(|&l| l >= 0.0).unwrap_or(lats.len());
-    for rows in [(split..lats.len()).collect::<Vec<_>>(), (0..split).rev().collect()] {
-        let mut row_start = centre.clone();
-        for i in rows {
-            match continue_general_to(&m, &row_start, &at(lats[i], 270.0), &tli, &eei, steps, &c) {
-                Ok(fr) => row_start = fr,
-                Err(_) => {
-                    progress.tick(azs.len());
-                    break;
-                }
-            }
-            let split_az = azs.iter().position(|&z| z >= 270.0).unwrap_or(azs.len());
-            for cols in [(split_az..azs.len()).collect::<Vec<_>>(), (0..split_az).rev().collect()] {
-                let mut from = row_start.clone();
-                for j in cols {
-                    progress.tick(1);
-                    match continue_general_to(&m, &from, &at(lats[i], azs[j]), &tli, &eei, steps, &c) {
-                        Ok(fr) => {
-                            grid[i][j] = Some(fr.clone());
-                            from = fr;
-                        }
-                        Err(_) => break,
-                    }
-                }
-            }
-        }
-    }
+    let map = feasibility_map(&m, a.altitude_km, &lats, &azs, &tli, &eei, &c, |n| progress.tick(n))?;
     progress.finish();
     let mut csv = String::from(
         "latitude_deg,azimuth_deg,feasible,flyby_fpa_deg,flyby_speed_km_s,round_trip_days,tli_impulse_km_s,eei_inertial_speed_km_s\n",
     );
-    for (i, row) in grid.iter().enumerate() {
+    for (i, row) in map.cells.iter().enumerate() {
         for (j, cell) in row.iter().enumerate() {
             match cell {
                 Some(fr) => writeln!(
@@ -601,10 +521,8 @@ fn run_map(a: MapArgs) -> Result<()> {
             }
         }
     }
-    let pick = |f: &dyn Fn(&FreeReturn) -> f64| -> Vec<Vec<Option<f64>>> {
-        grid.iter().map(|row| row.iter().map(|c| c.as_ref().map(f)).collect()).collect()
-    };
-    let feasible = grid.iter().flatten().filter(|c| c.is_some()).count();
+    let pick = |f: &dyn Fn(&FreeReturn) -> f64| map.map(f);
+    let feasible = map.feasible_count();
     let title = |q: &str| format!("{q}, general free returns at h = {} km (grey: none)", a.altitude_km);
     let (xl, yl) = ("flyby azimuth θ (deg, east of north)", "flyby latitude φ (deg)");
     let files = [

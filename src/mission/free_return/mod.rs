@@ -24,6 +24,7 @@ pub mod ephemeris;
 pub mod flyby;
 pub mod general;
 pub mod image;
+pub mod scan;
 pub mod seed;
 pub mod symmetric;
 
