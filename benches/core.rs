@@ -1,4 +1,4 @@
-//! Core benchmarks (issue 2): ephemeris queries (ours against ANISE on the same kernels, in the
+//! Core benchmarks: ephemeris queries (ours against ANISE on the same kernels, in the
 //! same group) and a translunar propagation to perilune with and without the STM.
 
 use anise::constants::frames::{EARTH_J2000, MOON_J2000, SUN_J2000};

@@ -1,4 +1,4 @@
-//! Free-return benchmarks (issue 4): the minimum-time 0Ai free return in the CRTBP (target
+//! Free-return benchmarks: the minimum-time 0Ai free return in the CRTBP (target
 //! ≤ 2 ms), a 200-member 0Ai family by continuation (≤ 0.5 s), and the DE421 free return from
 //! its dilated CRTBP estimate (≤ 50 ms). Baselines in the same run: one flyby→EEI propagation,
 //! without and with the STM, which is what every corrector iteration costs.

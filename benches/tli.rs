@@ -1,4 +1,4 @@
-//! TLI benchmarks (issue 6): the nominal seed-000 solve from the four ±0.1 % corner guesses
+//! TLI benchmarks: the nominal seed-000 solve from the four ±0.1 % corner guesses
 //! with each corrector, and the automatic guess + solve from nothing.
 
 use criterion::{Criterion, criterion_group, criterion_main};

@@ -1,17 +1,17 @@
-//! Ephemerides and lunar frames against authoritative values: SPICE numbers quoted in issue 2
+//! Ephemerides and lunar frames against authoritative values: SPICE reference values (spkezr, pxform)
 //! and ANISE (an independent SPICE-compatible reader) reading the full DE421 kernels in
 //! `../shared/ephemeris`. Tolerances are stated per test.
 
-#[path = "common_rng.rs"]
-mod common_rng;
+#[path = "support/rng.rs"]
+mod rng;
 
 use anise::prelude::{Almanac, Frame as AniseFrame};
-use common_rng::SplitMix64;
 use lunar_targeting::astro::ephemeris::daf::Daf;
 use lunar_targeting::astro::ephemeris::{AnalyticMoonSun, Ephemeris, EphemerisError, KernelSet};
 use lunar_targeting::astro::frames::{self, Frame};
 use lunar_targeting::astro::{Body, EpochTdb};
 use nalgebra::{Matrix3, Vector3};
+use rng::SplitMix64;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
@@ -47,7 +47,7 @@ fn epoch(s: &str) -> EpochTdb {
     EpochTdb::parse(s).unwrap()
 }
 
-/// Issue 2 oracle (SPICE): geocentric Moon at 2000-01-11 12:00:00 TDB, ICRF; agree to < 1 mm
+/// SPICE reference (spkezr): geocentric Moon at 2000-01-11 12:00:00 TDB, ICRF; agree to < 1 mm
 /// in position and < 1e-9 km/s (1 µm/s) in velocity.
 #[test]
 fn geocentric_moon_2000_01_11_matches_spice_to_a_millimetre() {
@@ -66,7 +66,7 @@ fn geocentric_moon_2000_01_11_matches_spice_to_a_millimetre() {
     }
 }
 
-/// Issue 2 oracle (SPICE pxform): J2000 → MOON_ME_DE421 at 2000-01-11 12:00 TDB, first row to 1e-10.
+/// SPICE reference (pxform): J2000 → MOON_ME_DE421 at 2000-01-11 12:00 TDB, first row to 1e-10.
 #[test]
 fn icrf_to_moon_me_first_row_matches_spice() {
     let expected = [-0.984899681094, 0.165410077107, 0.051108948066];

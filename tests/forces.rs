@@ -1,5 +1,5 @@
 //! Force models: every Jacobian equals central differences of its acceleration (relative error
-//! < 1e-7, issue 2 / digest §9 item 5), the zonal field agrees with seed-000 Eqs. (3)–(4), and
+//! < 1e-7, oracle 5 (docs/seed-notes.md)), the zonal field agrees with seed-000 Eqs. (3)–(4), and
 //! the SRP magnitude matches seed-001 Table 6.1.
 
 use lunar_targeting::astro::EpochTdb;
@@ -148,16 +148,16 @@ fn srp_magnitude_matches_seed001_table_6_1() {
     assert!((a - 1.62e-11).abs() < 0.005e-11, "{a:e}");
 }
 
-/// digest §9 item 1: CRTBP constants.
+/// oracle 1 (docs/seed-notes.md): CRTBP constants.
 #[test]
-fn crtbp_constants_match_digest_item_1() {
+fn crtbp_constants_match_oracle_1() {
     let c = Crtbp::default();
     assert!((c.mass_ratio() - 0.01214374).abs() < 1e-8);
     assert!((c.omega_rad_s() - 2.6653037e-6).abs() / 2.6653037e-6 < 1e-7);
     assert!((1.0 / c.omega_rad_s() - 375191.77).abs() < 0.01);
     assert!((c.moon_position_km().x - 379731.945).abs() < 1e-3);
     assert!((c.earth_position_km().x + 4668.055).abs() < 1e-3);
-    // digest §9 item 2: lunar sphere of influence.
+    // oracle 2 (docs/seed-notes.md): lunar sphere of influence.
     let soi = c.distance_km * (c.gm_moon_km3_s2 / c.gm_earth_km3_s2).powf(0.4);
     assert!((soi - 66167.8).abs() < 0.5, "{soi}");
 }

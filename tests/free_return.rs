@@ -1,7 +1,7 @@
 //! Seed-001 chapter 3 and its tables, reproduced: the largest out-of-plane flyby angles
-//! (Tables 5.3 and 5.4, digest §9 item 20), the general free return's feasibility (item 21), the
+//! (Tables 5.3 and 5.4, oracle 20 (docs/seed-notes.md)), the general free return's feasibility (item 21), the
 //! 0Ai family and the 2Ai latitude trend (item 22), the whole Table 3.1 set, and the bad inputs.
-//! The CRTBP has the seed's §2.1 constants; tolerances are the digest's.
+//! The CRTBP has the seed's §2.1 constants; tolerances are those of docs/seed-notes.md.
 
 use lunar_targeting::mission::free_return::general::{
     GeneralSteps, continue_general_to, general_free_return, general_start,
@@ -14,7 +14,7 @@ use lunar_targeting::mission::free_return::{
     CrtbpModel, DAY_S, Departure, EntryTarget, FlybyGeometry, FreeReturnError, FreeReturnType, Passage, Symmetry,
 };
 
-/// Tables 5.3–5.4 come from chapter 5's symmetric problem, which targets γ_EEI = 0 (digest A2);
+/// Tables 5.3–5.4 come from chapter 5's symmetric problem, which targets γ_EEI = 0 (reading A2 in docs/seed-notes.md);
 /// with −6° every entry moves (type 2 at 10000 km: 38.95° instead of 39.35°).
 const EEI_ZERO: EntryTarget = EntryTarget { altitude_km: 121.0, flight_path_deg: 0.0 };
 
@@ -105,7 +105,7 @@ fn item_22_0ai_family_minimum_impulse() {
 }
 
 /// Item 22: type 2Ai at 20000 km, latitude 0° → 90°: the TLI impulse rises by ≈ 10 m/s (±20%),
-/// with the rotating-speed reading (the inertial readings fall by ≈ 7 m/s; digest addendum).
+/// with the rotating-speed reading (the inertial readings fall by ≈ 7 m/s; docs/seed-notes.md, pitfalls).
 #[test]
 fn item_22_type_2ai_latitude_raises_the_impulse() {
     let m = CrtbpModel::default();
@@ -322,7 +322,7 @@ mod ephemeris_model {
     }
 }
 
-/// The CLI: `free-return symmetric --json` carries the item-14 answer with every field the issue
+/// The CLI: `free-return symmetric --json` carries the item-14 answer with every field a consumer
 /// names; a bad altitude exits 1 naming the field; `family` writes its CSV and SVGs.
 #[test]
 fn cli_free_return() {

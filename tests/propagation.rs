@@ -174,7 +174,7 @@ fn crtbp_jacobi_constant_is_conserved() {
     assert!(((c1 - c0) / c0).abs() < 1e-10, "ΔC/C = {:e}", (c1 - c0) / c0);
 }
 
-/// digest §9 item 8 (seed-001 §3.2): for any x0 with x1 = φ_T(x0), φ_T(K x1) = K x0 for
+/// oracle 8 (docs/seed-notes.md) (seed-001 §3.2): for any x0 with x1 = φ_T(x0), φ_T(K x1) = K x0 for
 /// K₁ = diag(1,−1,−1,−1,1,1) and K₂ = diag(1,−1,1,−1,1,−1). Tolerance 1e-6 km over 3 days.
 #[test]
 fn image_trajectory_theorem_holds_in_the_crtbp() {

@@ -4,14 +4,15 @@
 //! on each of the four inbound channels.
 
 #[allow(dead_code)]
-mod common_rng;
+#[path = "support/rng.rs"]
+mod rng;
 
 use std::sync::Arc;
 
-use common_rng::SplitMix64;
 use lunar_proto as proto;
 use lunar_targeting::service::outbox::CollectingOutbox;
 use lunar_targeting::service::{ActiveClock, ClockMode, DaemonConfig, Input, InputChannel, Service};
+use rng::SplitMix64;
 
 fn service(queue_capacity: usize) -> (Service, Arc<CollectingOutbox>) {
     let config = DaemonConfig { queue_capacity, result_cache: 64, ..DaemonConfig::default() };

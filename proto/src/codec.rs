@@ -6,6 +6,7 @@ use serde::{Serialize, de::DeserializeOwned};
 pub const MAX_MESSAGE_BYTES: usize = 16 * 1024;
 
 #[derive(Debug, Clone, PartialEq, Eq)]
+#[non_exhaustive]
 pub enum DecodeError {
     /// More bytes than [`MAX_MESSAGE_BYTES`].
     TooLarge { bytes: usize },

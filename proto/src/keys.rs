@@ -1,4 +1,4 @@
-//! Key expressions (design §5): `<namespace>/<root>/v1/...`. A plain `v1` chunk, not `@v1`:
+//! Key expressions (proto/README.md): `<namespace>/<root>/v1/...`. A plain `v1` chunk, not `@v1`:
 //! `@` chunks are invisible to `**` subscribers.
 
 use crate::validate::{ValidationError, identifier};

@@ -1,4 +1,4 @@
-//! The message set (design §5). Units are in field names; frames are explicit enums; epochs
+//! The message set (proto/README.md). Units are in field names; frames are explicit enums; epochs
 //! are TDB seconds past J2000 (the engine's time), stamps are nanoseconds of the active clock.
 //!
 //! Every message travels inside its envelope enum (`NavStateMsg::V1(NavState)`): postcard

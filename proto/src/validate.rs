@@ -21,8 +21,10 @@ pub trait Validate {
     fn validate(&self) -> Result<(), ValidationError>;
 }
 
-/// DE421's mean lunar radius.
-pub const MOON_MEAN_RADIUS_KM: f64 = 1737.4;
+/// The smallest perilune radius the protocol accepts: DE421's mean lunar radius. The engine
+/// holds the physical constant (`astro::constants::de421`); `proto` must not depend on the
+/// engine, so this protocol limit is stated here and a test in the main crate keeps the two equal.
+pub const MIN_PERILUNE_RADIUS_KM: f64 = 1737.4;
 /// The lunar sphere of influence of seed-000 (Eq. 42).
 pub const MAX_PERILUNE_RADIUS_KM: f64 = 66_000.0;
 
@@ -87,11 +89,11 @@ impl Validate for PeriluneTargets {
             finite("spec.targets.radius_km", r)?;
             // A perilune inside the Moon is an impact, not a flyby; beyond the lunar sphere of
             // influence (≈ 66,000 km) the Moon no longer shapes the arc.
-            if !(MOON_MEAN_RADIUS_KM..=MAX_PERILUNE_RADIUS_KM).contains(&r) {
+            if !(MIN_PERILUNE_RADIUS_KM..=MAX_PERILUNE_RADIUS_KM).contains(&r) {
                 return err(
                     "spec.targets.radius_km",
                     format!(
-                        "{r} km is not in [{MOON_MEAN_RADIUS_KM}, {MAX_PERILUNE_RADIUS_KM}] (Moon surface to its sphere of influence)"
+                        "{r} km is not in [{MIN_PERILUNE_RADIUS_KM}, {MAX_PERILUNE_RADIUS_KM}] (Moon surface to its sphere of influence)"
                     ),
                 );
             }

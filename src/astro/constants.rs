@@ -34,7 +34,7 @@ pub mod egm96 {
 }
 
 /// seed-001 §2.3.1: J2 from Tapley, Schutz & Born. The seed does not say which radius it used
-/// with it (see digest §1.5); we pair it with the EGM96 reference radius.
+/// with it (seed-001 §2.3.1); we pair it with the EGM96 reference radius.
 pub const SEED001_J2: f64 = 0.001_082_636;
 
 /// Earth equatorial radius used for parking-orbit radii (seed-000 Eq. 17: R_e + A), km.

@@ -12,6 +12,7 @@ use nalgebra::{Matrix3, Vector3};
 use std::sync::Arc;
 
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum DynamicsError {
     #[error(transparent)]
     Ephemeris(#[from] EphemerisError),

@@ -10,6 +10,7 @@ use std::str::FromStr;
 pub const SECONDS_PER_DAY: f64 = 86_400.0;
 
 #[derive(Debug, thiserror::Error, PartialEq)]
+#[non_exhaustive]
 pub enum TimeError {
     #[error("cannot parse epoch {text:?}: {reason}")]
     Parse { text: String, reason: String },
@@ -98,8 +99,8 @@ mod tests {
         assert_eq!(EpochTdb::parse("2000-01-01T12:00:00 TDB").unwrap(), EpochTdb::J2000);
     }
 
-    /// Issue 2's example: at 2000-01-19T23:00:00 UTC, TT−UTC = 64.184 s (32 leap seconds plus
-    /// 32.184 s). For TDB−TT the issue quotes ≈ 0.000402 s; we do not reproduce that number.
+    /// Leap-second example: at 2000-01-19T23:00:00 UTC, TT−UTC = 64.184 s (32 leap seconds plus
+    /// 32.184 s). A value of ≈ 0.000402 s is sometimes quoted for TDB−TT there; we do not reproduce it.
     /// SPICE's ET model (naif0012.tls: K = 1.657e-3 s, EB = 1.671e-2, M0 = 6.239996 rad,
     /// M1 = 1.99096871e-7 rad/s; TDB−TT = K sin(M + EB sin M)) gives 0.000456 s, and so does
     /// hifitime; the six-term Fairhead–Bretagnon series gives 0.000431 s. We follow SPICE,

@@ -17,6 +17,7 @@ pub mod publisher;
 pub mod zconfig;
 
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum BusError {
     #[error("zenoh config: {0}")]
     Config(String),

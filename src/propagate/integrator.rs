@@ -117,6 +117,7 @@ impl IntegratorOptions {
 }
 
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum IntegrationError {
     #[error(transparent)]
     Dynamics(#[from] DynamicsError),

@@ -35,6 +35,7 @@ pub const CONFIG_ATTACHMENT: &str = "config.toml";
 pub const METADATA_NAME: &str = "lunar-targetd";
 
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum RecordError {
     #[error("{path}: {source}")]
     Io { path: String, source: std::io::Error },

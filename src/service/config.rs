@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use super::clock::ClockMode;
 
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum ConfigError {
     #[error("cannot read {path}: {source}")]
     Read { path: PathBuf, source: std::io::Error },

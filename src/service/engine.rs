@@ -168,3 +168,14 @@ fn earth_centred(nav: Option<&proto::NavState>, eph: &dyn Ephemeris) -> Result<(
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use crate::astro::constants::de421;
+
+    /// The wire's perilune-radius floor is the engine's lunar radius: one number, two crates.
+    #[test]
+    fn protocol_perilune_floor_is_the_engine_lunar_radius() {
+        assert_eq!(lunar_proto::validate::MIN_PERILUNE_RADIUS_KM, de421::MOON_MEAN_RADIUS_KM);
+    }
+}

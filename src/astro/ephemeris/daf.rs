@@ -11,6 +11,7 @@ pub const RECORD_BYTES: usize = 1024;
 const WORD_BYTES: usize = 8;
 
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum DafError {
     #[error("cannot read kernel {path}: {source}")]
     Io { path: String, source: std::io::Error },

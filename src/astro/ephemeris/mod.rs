@@ -19,6 +19,7 @@ pub use circular::CircularEarthMoon;
 pub use kernels::KernelSet;
 
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum EphemerisError {
     #[error(
         "epoch {epoch} (TDB s {tdb_s}) is outside the coverage of {body} in {model}: {start_s} .. {end_s} TDB s past J2000"

@@ -5,6 +5,7 @@ use nalgebra::Matrix3;
 use std::collections::BTreeMap;
 
 #[derive(Debug, thiserror::Error, PartialEq)]
+#[non_exhaustive]
 pub enum TextKernelError {
     #[error("text kernel: {0}")]
     Malformed(String),

@@ -46,7 +46,7 @@ struct EntryArgs {
     /// EEI altitude (km); §3.6: 121.
     #[arg(long, default_value_t = 121.0, allow_negative_numbers = true)]
     eei_altitude_km: f64,
-    /// EEI flight-path angle (deg); §3.6: −6 (chapter 5's symmetric problem used 0, digest A2).
+    /// EEI flight-path angle (deg); §3.6: −6 (chapter 5's symmetric problem used 0, reading A2 in docs/seed-notes.md).
     #[arg(long, default_value_t = -6.0, allow_negative_numbers = true)]
     eei_fpa_deg: f64,
     /// TLI altitude of general free returns (km); §3.7: 350.
@@ -106,7 +106,7 @@ struct GeneralArgs {
     azimuth_deg: f64,
     #[arg(long, value_enum, default_value_t = ModelArg::Crtbp)]
     model: ModelArg,
-    /// Free-return epoch of the DE421 model (§6.1.3: 2024-12-31 06:00, read as TDB, digest A10).
+    /// Free-return epoch of the DE421 model (§6.1.3: 2024-12-31 06:00, read as TDB, reading A10 in docs/seed-notes.md).
     #[arg(long, default_value = "2024-12-31T06:00:00 TDB")]
     epoch: String,
     #[command(flatten)]
@@ -174,7 +174,7 @@ struct MaxAngleArgs {
     /// Resolution of the search (deg); the seed stepped 0.01°.
     #[arg(long, default_value_t = 0.01, allow_negative_numbers = true)]
     resolution_deg: f64,
-    /// EEI flight-path angle (deg): Tables 5.3–5.4 reproduce with 0 (digest A2).
+    /// EEI flight-path angle (deg): Tables 5.3–5.4 reproduce with 0 (reading A2 in docs/seed-notes.md).
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     eei_fpa_deg: f64,
     #[arg(long)]

@@ -1,5 +1,5 @@
 //! Natural-parameter continuation with a secant predictor and step halving (seed-001 §3.5.1;
-//! the digest addendum's guards against branch jumps).
+//! the branch-jump guard of docs/seed-notes.md).
 //!
 //! A family is followed in a scalar λ from `from` to `to`. Each node is solved from the
 //! secant extrapolation of the previous two; a node is accepted only if the corrector converged

@@ -1,4 +1,4 @@
-//! Free returns in the DE421 Earth+Moon+Sun model (seed-001 §6.1.2–6.1.3; digest §5.1).
+//! Free returns in the DE421 Earth+Moon+Sun model (seed-001 §6.1.2–6.1.3; seed-001 §6.1).
 //!
 //! The flyby is pinned at the free-return epoch (FRE) on the vertical plane span(r̂, n̂) of the
 //! rtn axes (Eqs. 2.31–2.34; 6.5): Moon-relative position (R_M + h)(±cos φ, 0, sin φ) in rtn
@@ -6,7 +6,7 @@
 //! the EEI segment forward in the Earth-centred ICRF ("J2000") frame, and the 4 × 4 system of
 //! [`super::general`] is solved there.
 //!
-//! Choices the seed leaves open (digest §8):
+//! Choices the seed leaves open (readings in docs/seed-notes.md):
 //! - A10: the FRE is read in TDB (2024-12-31 06:00 TDB = 788896800 s past J2000).
 //! - A11: altitudes use the Table 2.1 mean radii (Earth 6371.01 km, Moon 1737.4 km).
 //! - A16: the flyby velocity is the velocity seen in the rotating rtn axes (their angular
@@ -29,7 +29,7 @@ use crate::solve::CorrectorOptions;
 use nalgebra::{DVector, Matrix3, Vector3};
 use std::sync::Arc;
 
-/// Seed-001 §6.1.3: "6:00 AM, Dec. 31, 2024", read as TDB (digest A10).
+/// Seed-001 §6.1.3: "6:00 AM, Dec. 31, 2024", read as TDB (reading A10 in docs/seed-notes.md).
 pub const DEFAULT_FREE_RETURN_EPOCH_TDB_S: f64 = 788_896_800.0;
 
 /// Half-width of the central difference that gives the Moon's acceleration (the seed
@@ -247,7 +247,7 @@ mod tests {
         EphemerisModel::new(eph, EpochTdb::from_tdb_seconds(DEFAULT_FREE_RETURN_EPOCH_TDB_S).unwrap()).unwrap()
     }
 
-    /// Digest §9 item 3: r_EM(t2)/r_EM(t1) = 1.05 gives a TU ratio of 1.0759 and a VU ratio of
+    /// oracle 3 (docs/seed-notes.md): r_EM(t2)/r_EM(t1) = 1.05 gives a TU ratio of 1.0759 and a VU ratio of
     /// 0.97590 (Eqs. 2.3–2.9).
     #[test]
     fn item_3_dilation_ratios() {
@@ -277,7 +277,7 @@ mod tests {
         assert!((r.transpose() * v_rel - Vector3::new(0.0, -2.5, 0.0)).norm() < 1e-12);
     }
 
-    /// Issue 4's ephemeris oracle: the converged free return, re-propagated forward from its TLI
+    /// The ephemeris closure check: the converged free return, re-propagated forward from its TLI
     /// state alone in the same model, reaches its EEI state within 1 km, and meets both targets.
     #[test]
     fn ephemeris_free_return_closes_from_tli() {

@@ -216,7 +216,7 @@ pub struct EndConditions {
 }
 
 /// Altitude |r_EP| − R_E and γ (seed-001 Eqs. 5.119–5.120) with ∂h/∂x = [r̂ᵀ 0] and
-/// ∂γ/∂r = v̂ᵀ(I − r̂r̂ᵀ)/(r cosγ), ∂γ/∂v = r̂ᵀ(I − v̂v̂ᵀ)/(v cosγ) (digest §4.4).
+/// ∂γ/∂r = v̂ᵀ(I − r̂r̂ᵀ)/(r cosγ), ∂γ/∂v = r̂ᵀ(I − v̂v̂ᵀ)/(v cosγ) (from Eqs. 3.12–3.14).
 pub fn end_conditions(r_ep: &Vector3<f64>, v: &Vector3<f64>, earth_radius_km: f64) -> EndConditions {
     let (r, s) = (r_ep.norm(), v.norm());
     let (rh, vh) = (r_ep / r, v / s);
@@ -395,7 +395,7 @@ impl FreeReturn {
 mod tests {
     use super::*;
 
-    /// Digest §9 item 7: φ = γ = 0, θ = 270° gives v = (0, −v, 0), with ê = +ŷ and n̂ = +ẑ at a
+    /// oracle 7 (docs/seed-notes.md): φ = γ = 0, θ = 270° gives v = (0, −v, 0), with ê = +ŷ and n̂ = +ẑ at a
     /// far-side point (Eq. 3.12).
     #[test]
     fn item_7_flyby_velocity_basis() {

@@ -208,7 +208,7 @@ pub fn continue_general<M: FreeReturnModel>(
 pub const PLANAR_AZIMUTH_DEG: f64 = 270.0;
 
 /// The general free return at h = 100 km, φ = 0, θ = 270° from the minimum-time 0Ai (§3.7's
-/// start; digest item 19).
+/// start; oracle 19, docs/seed-notes.md).
 pub fn general_start(
     model: &CrtbpModel,
     tli_target: &EntryTarget,
@@ -290,7 +290,7 @@ mod tests {
     use super::*;
     use crate::mission::free_return::symmetric::default_corrector;
 
-    /// Digest §9 item 19 (the digest's own computation, not in the source): h = 100 km, φ = 0,
+    /// oracle 19 (docs/seed-notes.md) (computed, not printed in the seed): h = 100 km, φ = 0,
     /// θ = 270°, TLI 350 km / 0°, EEI 121 km / −6°: round trip 5.719 d, flyby γ = +0.0966°,
     /// v = 2.56213 km/s.
     #[test]
@@ -305,7 +305,7 @@ mod tests {
     }
 
     /// Item 18 (Sec. 3.7, Fig. 3.15): h = 15000 km, φ = 50°, θ = 280° gives a round trip of
-    /// 9.45 d (±0.01 d) and flyby γ = −6.78° (±0.01°); the digest's solve has v = 1.29172 km/s,
+    /// 9.45 d (±0.01 d) and flyby γ = −6.78° (±0.01°); an independent solve has v = 1.29172 km/s,
     /// t_EEI = 3.8198 d, t_TLI = −5.6282 d.
     #[test]
     fn item_18_general_example() {

@@ -31,7 +31,7 @@ mod tests {
     use crate::astro::forces::Crtbp;
     use crate::propagate::{IntegratorOptions, Method, propagate_state};
 
-    /// Digest §9 item 8: for any x₀, φ_T(K x₁) = K x₀ with x₁ = φ_T(x₀), over 3 days. The digest
+    /// oracle 8 (docs/seed-notes.md): for any x₀, φ_T(K x₁) = K x₀ with x₁ = φ_T(x₀), over 3 days. An independent
     /// reproduced 1.5e-7 km at rtol 1e-12; we require 1e-6 km.
     #[test]
     fn item_8_image_maps_reverse_the_flow() {

@@ -1,4 +1,4 @@
-//! Earth–Moon–Earth free returns (seed-001 chapter 3; digest §2, and §5.1 for the ephemeris
+//! Earth–Moon–Earth free returns (seed-001 chapter 3; seed-001 chapter 3, and §6.1 for the ephemeris
 //! model).
 //!
 //! - [`flyby`]: the lunar flyby parameterisation (h, φ, θ, γ), Eqs. (3.12)–(3.14), and the
@@ -13,11 +13,11 @@
 //! - [`ephemeris`]: the DE421 Earth+Moon+Sun model with the flyby pinned at a free-return epoch
 //!   (§6.1.2–6.1.3) and the dilated CRTBP initial estimate (§2.1.1).
 //!
-//! Conventions (digest §8 resolves the seed's ambiguities; each choice is stated where made):
+//! Conventions (docs/seed-notes.md lists the readings of the seed's ambiguities; each choice is stated where made):
 //! EEI and TLI flight-path angles use the velocity of the integration frame (rotating in the
 //! CRTBP, Earth-centred inertial in the ephemeris model; A3: ≈ 0.01°); the "TLI impulse from a
 //! circular orbit at the same altitude" is the speed difference in that same frame (the reading
-//! that reproduces chapter 3's trends, digest addendum).
+//! that reproduces chapter 3's trends, docs/seed-notes.md, pitfalls).
 
 pub mod continuation;
 pub mod ephemeris;
@@ -161,6 +161,7 @@ impl FromStr for FreeReturnType {
 }
 
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum FreeReturnError {
     #[error("invalid input: {field}: {reason}")]
     InvalidInput { field: &'static str, reason: String },
@@ -223,7 +224,7 @@ pub(crate) fn evaluation_error(e: IntegrationError) -> EvaluationError {
 #[derive(Clone, Debug, PartialEq)]
 pub struct CrtbpModel {
     pub crtbp: Crtbp,
-    /// R_E = 6378 km (§2.1; digest A11: the value that reproduces the tables).
+    /// R_E = 6378 km (§2.1; reading A11 in docs/seed-notes.md: the value that reproduces the tables).
     pub earth_radius_km: f64,
     /// R_M = 1738 km.
     pub moon_radius_km: f64,
@@ -242,7 +243,7 @@ impl Default for CrtbpModel {
 }
 
 /// DOP853 at 1e-12 relative, 1e-9 absolute (km, km/s), error control on the state only (the
-/// STM rides along): the digest's reproduction used DOP853 at 1e-11–1e-12.
+/// STM rides along): independent reproductions used DOP853 at 1e-11–1e-12.
 pub fn free_return_integrator() -> IntegratorOptions {
     IntegratorOptions {
         method: Method::Dop853,

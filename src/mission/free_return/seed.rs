@@ -8,7 +8,7 @@
 //! position and velocity direction, the TLI speed is then solved so that the crossing is
 //! orthogonal; by the image theorem that is a symmetric free return (§3.4, step 7).
 //!
-//! Flown literally, the seed passes ~316 km from the Moon's centre (digest addendum) and a 2 × 2
+//! Flown literally, the seed passes ~316 km from the Moon's centre (docs/seed-notes.md, pitfalls) and a 2 × 2
 //! Broyden solve from there fails deep in the lunar potential, so the speed is bracketed first
 //! (a scan on the required side of the Moon) and refined with a scalar root finder; the crossing
 //! time comes from the event, not from a second unknown.
@@ -127,7 +127,7 @@ fn crossing(
 }
 
 /// TLI altitude of the seed: the symmetric free return mirrors EEI, so the base departs at the
-/// EEI altitude of §3.6 (digest A14: not stated; inferred).
+/// EEI altitude of §3.6 (reading A14 in docs/seed-notes.md: not stated; inferred).
 pub const SEED_TLI_ALTITUDE_KM: f64 = 121.0;
 
 /// Half-width and step (km/s) of the TLI-speed scan around the seed.
@@ -225,7 +225,7 @@ fn refine(
 mod tests {
     use super::*;
 
-    /// Digest §9 item 9 (derived from Eqs. 3.15–3.17): h_TLI = 121 km gives |v_TLI| = 10.983788
+    /// oracle 9 (docs/seed-notes.md) (derived from Eqs. 3.15–3.17): h_TLI = 121 km gives |v_TLI| = 10.983788
     /// km/s and t_f = 435712.8 s; 350 km gives 10.792110 km/s and 436092.3 s.
     #[test]
     fn item_9_hohmann_seed_values() {
