@@ -1,4 +1,4 @@
-//! Free returns in the DE421 Earth+Moon+Sun model (seed-001 §6.1.2–6.1.3; seed-001 §6.1).
+//! Free returns in the DE421 Earth+Moon+Sun model (seed-001 §2.2, §6.1.2–6.1.3).
 //!
 //! The flyby is pinned at the free-return epoch (FRE) on the vertical plane span(r̂, n̂) of the
 //! rtn axes (Eqs. 2.31–2.34; 6.5): Moon-relative position (R_M + h)(±cos φ, 0, sin φ) in rtn
