@@ -2,11 +2,10 @@
 //! the perilune targets. x = ΔV in ICRF, m/s (a step of 1 is 1 m/s). With fewer targets than
 //! three the least-squares correctors take the minimum-norm step, i.e. the smallest correction.
 
-use crate::astro::{Body, EpochTdb, StateVector};
+use crate::astro::{EpochTdb, StateVector};
 use crate::mission::burn::ImpulsiveBurn;
 use crate::mission::tli::{
-    Departed, Departure, PeriluneShooting, PeriluneTargets, Predictor, TliError, TliSolution, TliVariables,
-    validate_nav_state,
+    Departed, Departure, PeriluneShooting, PeriluneTargets, Predictor, TliError, TliSolution, TliVariables, check_start,
 };
 use crate::solve::{CorrectorMethod, CorrectorOptions, SolveControl};
 use nalgebra::{DMatrix, DVector, Vector3};
@@ -59,9 +58,7 @@ impl<'a> PeriluneShooting<'a, MidcourseDeparture> {
         state: StateVector,
         targets: PeriluneTargets,
     ) -> Result<Self, TliError> {
-        validate_nav_state(&state, predictor.dynamics.gm_earth_km3_s2, false)?;
-        targets.validate()?;
-        predictor.ephemeris().state(Body::Moon, Body::Earth, epoch)?;
+        check_start(predictor, epoch, &state, false, &targets)?;
         Self::with_departure(predictor, MidcourseDeparture { epoch, state }, targets)
     }
 }

@@ -12,9 +12,10 @@ use super::evaluation_error;
 use super::flyby::{
     Endpoint, EntryTarget, FlybyGeometry, FreeReturn, FreeReturnModel, State6, end_conditions, shoot, split,
 };
+use super::residual::{Evaluated, TangentProblem};
 use super::symmetric::planar_free_return;
 use super::{ALTITUDE_SCALE_KM, CrtbpModel, DAY_S, Departure, FreeReturnError, FreeReturnType, Passage};
-use crate::solve::{CorrectorOptions, EvaluationError, ResidualProblem, SolveControl, solve};
+use crate::solve::{CorrectorOptions, EvaluationError, SolveControl, solve};
 use nalgebra::{DMatrix, DVector};
 
 /// The 4 × 4 problem. Variables: v (km/s), t_EEI (days), t_TLI (days, negative), γ (rad).
@@ -23,26 +24,31 @@ pub struct GeneralProblem<'a, M: FreeReturnModel> {
     pub geometry: FlybyGeometry,
     pub tli_target: EntryTarget,
     pub eei_target: EntryTarget,
-    /// The last evaluation (tangents ride along every evaluation, so the Jacobian at an
-    /// accepted point, and the end states of the converged point, are free).
-    pub last: Option<Evaluation>,
+    /// The last evaluation (see [`super::residual`]).
+    pub last: Option<Evaluated<GeneralEnds>>,
     /// Segment propagations done (each with its two tangents).
     pub propagations: std::cell::Cell<usize>,
 }
 
-/// One evaluation of the 4 × 4 problem at x.
+/// What an evaluation of the 4 × 4 problem keeps: (integration time, state) at TLI and at EEI.
 #[derive(Clone, Debug)]
-pub struct Evaluation {
-    pub x: DVector<f64>,
-    pub f: DVector<f64>,
-    pub j: DMatrix<f64>,
-    /// (integration time, state) at TLI and at EEI.
+pub struct GeneralEnds {
     pub tli: (f64, State6),
     pub eei: (f64, State6),
 }
 
-impl<M: FreeReturnModel> GeneralProblem<'_, M> {
-    fn evaluate(&self, x: &DVector<f64>) -> Result<Evaluation, EvaluationError> {
+impl<M: FreeReturnModel> TangentProblem for GeneralProblem<'_, M> {
+    type Ends = GeneralEnds;
+
+    fn size(&self) -> usize {
+        4
+    }
+
+    fn last(&mut self) -> &mut Option<Evaluated<GeneralEnds>> {
+        &mut self.last
+    }
+
+    fn evaluate(&self, x: &DVector<f64>) -> Result<Evaluated<GeneralEnds>, EvaluationError> {
         let (v, t_eei, t_tli, gamma) = (x[0], x[1], x[2], x[3]);
         if !(v > 0.0) || !(t_eei > 0.0) || !(t_tli < 0.0) || !(gamma.abs() < 1.5) {
             return Err(EvaluationError::Infeasible("v > 0, t_EEI > 0, t_TLI < 0 and |γ| < 86° are required".into()));
@@ -77,33 +83,7 @@ impl<M: FreeReturnModel> GeneralProblem<'_, M> {
                 j[(row + 1, col)] = c.d_flight_path.dot(&d.transpose());
             }
         }
-        Ok(Evaluation { x: x.clone(), f, j, tli: (bwd.t_s, bwd.state), eei: (fwd.t_s, fwd.state) })
-    }
-
-    /// The evaluation at x: the cached one if it is there, else a new one (then cached).
-    fn at(&mut self, x: &DVector<f64>) -> Result<&Evaluation, EvaluationError> {
-        if self.last.as_ref().is_none_or(|e| &e.x != x) {
-            self.last = Some(self.evaluate(x)?);
-        }
-        Ok(self.last.as_ref().expect("just stored"))
-    }
-}
-
-impl<M: FreeReturnModel> ResidualProblem for GeneralProblem<'_, M> {
-    fn n_variables(&self) -> usize {
-        4
-    }
-    fn n_residuals(&self) -> usize {
-        4
-    }
-    fn residuals(&mut self, x: &DVector<f64>) -> Result<DVector<f64>, EvaluationError> {
-        Ok(self.at(x)?.f.clone())
-    }
-    fn residuals_and_jacobian(
-        &mut self,
-        x: &DVector<f64>,
-    ) -> Option<Result<(DVector<f64>, DMatrix<f64>), EvaluationError>> {
-        Some(self.at(x).map(|e| (e.f.clone(), e.j.clone())))
+        Ok(Evaluated { x: x.clone(), f, j, ends: GeneralEnds { tli: (bwd.t_s, bwd.state), eei: (fwd.t_s, fwd.state) } })
     }
 }
 
@@ -147,19 +127,14 @@ pub fn solve_general<M: FreeReturnModel>(
     let tol = DVector::from_element(4, model.convergence_norm() / 2.0);
     let r = solve(&mut problem, guess, &tol, corrector, &mut SolveControl::default())?;
     if !r.converged() {
-        return Err(FreeReturnError::NotConverged(format!(
-            "{:?} after {} iterations, ‖c‖ = {:.3e}",
-            r.termination,
-            r.iterations,
-            r.residuals.norm()
-        )));
+        return Err(FreeReturnError::not_converged(&r));
     }
     let (v, t_eei, t_tli) = (r.x[0], r.x[1] * DAY_S, r.x[2] * DAY_S);
     let g = FlybyGeometry { flight_path_deg: r.x[3].to_degrees(), ..*geometry };
     let (x0, _, _) = model.flyby_state(&g, v)?;
     // The corrector's last evaluation is normally the converged point.
     let last = problem.at(&r.x).map_err(|e| FreeReturnError::NotConverged(e.to_string()))?;
-    let (tli, eei) = (last.tli, last.eei);
+    let (tli, eei) = (last.ends.tli, last.ends.eei);
     let t0 = model.flyby_time_s();
     Ok(FreeReturn {
         label: None,

@@ -24,6 +24,7 @@ pub mod ephemeris;
 pub mod flyby;
 pub mod general;
 pub mod image;
+pub mod residual;
 pub mod scan;
 pub mod seed;
 pub mod symmetric;
@@ -192,6 +193,16 @@ pub enum FreeReturnError {
 
 impl FreeReturnError {
     /// No free return at `wanted`; `reached` is the last one a continuation solved.
+    /// A corrector that stopped short of ‖c‖'s tolerance.
+    pub fn not_converged(r: &crate::solve::CorrectorResult) -> Self {
+        FreeReturnError::NotConverged(format!(
+            "{:?} after {} iterations, ‖c‖ = {:.3e}",
+            r.termination,
+            r.iterations,
+            r.residuals.norm()
+        ))
+    }
+
     pub fn infeasible(wanted: &FlybyGeometry, reached: &flyby::FreeReturn, reason: String) -> Self {
         FreeReturnError::Infeasible {
             altitude_km: wanted.altitude_km,

@@ -9,13 +9,12 @@ use super::continuation::follow_free_return;
 use super::flyby::{
     Endpoint, EntryTarget, FlybyGeometry, FreeReturn, FreeReturnModel, State6, end_conditions, shoot, split,
 };
+use super::residual::{Evaluated, TangentProblem};
 use super::{
     ALTITUDE_SCALE_KM, CONVERGENCE_NORM, CrtbpModel, DAY_S, Departure, FreeReturnError, FreeReturnType, Symmetry,
 };
 use super::{evaluation_error, image, seed};
-use crate::solve::{
-    CorrectorMethod, CorrectorOptions, EvaluationError, JacobianSource, ResidualProblem, SolveControl, solve,
-};
+use crate::solve::{CorrectorMethod, CorrectorOptions, EvaluationError, JacobianSource, SolveControl, solve};
 use nalgebra::{DMatrix, DVector};
 
 /// The 2 × 2 problem of Eqs. (3.18)–(3.19). Variables: v (km/s), t_EEI (days).
@@ -27,26 +26,24 @@ pub struct SymmetricProblem<'a> {
     /// Earth to ensure the trajectory returns in the proper orientation" (§3.5). `None` follows
     /// a family through the polar TLI orbit where the sense changes.
     pub departure: Option<Departure>,
-    /// The last evaluation: every residual is computed with the tangent riding along, so the
-    /// Jacobian the corrector asks for at an accepted point, and the EEI state of the converged
-    /// point, cost no further propagation.
-    pub last: Option<Evaluation>,
+    /// The last evaluation (see [`super::residual`]); its ends are the state at EEI.
+    pub last: Option<Evaluated<State6>>,
     /// Propagations done (each with its tangent).
     pub propagations: std::cell::Cell<usize>,
 }
 
-/// One evaluation of the 2 × 2 problem at x.
-#[derive(Clone, Debug)]
-pub struct Evaluation {
-    pub x: DVector<f64>,
-    pub f: DVector<f64>,
-    pub j: DMatrix<f64>,
-    /// The state at EEI.
-    pub end: State6,
-}
+impl TangentProblem for SymmetricProblem<'_> {
+    type Ends = State6;
 
-impl SymmetricProblem<'_> {
-    fn evaluate(&self, x: &DVector<f64>) -> Result<Evaluation, EvaluationError> {
+    fn size(&self) -> usize {
+        2
+    }
+
+    fn last(&mut self) -> &mut Option<Evaluated<State6>> {
+        &mut self.last
+    }
+
+    fn evaluate(&self, x: &DVector<f64>) -> Result<Evaluated<State6>, EvaluationError> {
         let (v, t_days) = (x[0], x[1]);
         if !(v > 0.0) || !(t_days > 0.0) {
             return Err(EvaluationError::Infeasible("flyby speed and flight time must be positive".into()));
@@ -78,33 +75,7 @@ impl SymmetricProblem<'_> {
                 c.d_flight_path.dot(&d_dt.transpose()),
             ],
         );
-        Ok(Evaluation { x: x.clone(), f, j, end: end.state })
-    }
-
-    /// The evaluation at x: the cached one if it is there, else a new one (then cached).
-    fn at(&mut self, x: &DVector<f64>) -> Result<&Evaluation, EvaluationError> {
-        if self.last.as_ref().is_none_or(|e| &e.x != x) {
-            self.last = Some(self.evaluate(x)?);
-        }
-        Ok(self.last.as_ref().expect("just stored"))
-    }
-}
-
-impl ResidualProblem for SymmetricProblem<'_> {
-    fn n_variables(&self) -> usize {
-        2
-    }
-    fn n_residuals(&self) -> usize {
-        2
-    }
-    fn residuals(&mut self, x: &DVector<f64>) -> Result<DVector<f64>, EvaluationError> {
-        Ok(self.at(x)?.f.clone())
-    }
-    fn residuals_and_jacobian(
-        &mut self,
-        x: &DVector<f64>,
-    ) -> Option<Result<(DVector<f64>, DMatrix<f64>), EvaluationError>> {
-        Some(self.at(x).map(|e| (e.f.clone(), e.j.clone())))
+        Ok(Evaluated { x: x.clone(), f, j, ends: end.state })
     }
 }
 
@@ -199,17 +170,12 @@ fn solve_symmetric_with(
     let tol = DVector::from_element(2, CONVERGENCE_NORM / 2f64.sqrt());
     let r = solve(&mut problem, &x0, &tol, corrector, &mut SolveControl::default())?;
     if !r.converged() {
-        return Err(FreeReturnError::NotConverged(format!(
-            "{:?} after {} iterations, ‖c‖ = {:.3e}",
-            r.termination,
-            r.iterations,
-            r.residuals.norm()
-        )));
+        return Err(FreeReturnError::not_converged(&r));
     }
     let (v, t_eei) = (r.x[0], r.x[1] * DAY_S);
     let (x0, _, _) = model.flyby_state(geometry, v)?;
     // The corrector's last evaluation is normally the converged point.
-    let eei_state = problem.at(&r.x).map_err(|e| FreeReturnError::NotConverged(e.to_string()))?.end;
+    let eei_state = problem.at(&r.x).map_err(|e| FreeReturnError::NotConverged(e.to_string()))?.ends;
     let k = image::map_for(fr_type.symmetry);
     let tli_state = image::apply(k, &eei_state);
     let eei = Endpoint::at(model, t_eei, t_eei, &eei_state)?;

@@ -30,6 +30,7 @@ pub use coplanar::{
     CoplanarDeparture, CoplanarParkingOrbit, SeedSolveOptions, SeedTliProblem, SeedVariables, solve_seed,
 };
 pub use guess::onboard_initial_guess;
+pub(crate) use onboard::check_start;
 pub use onboard::{NavStateDeparture, OnboardTliProblem, solve_onboard, validate_nav_state};
 pub use predictor::{FlybyBranch, PeriluneMethod, PerilunePrediction, Predictor};
 pub use shooting::{Departed, Departure, PeriluneShooting, TliSolution, TliVariables};

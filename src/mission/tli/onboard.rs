@@ -70,9 +70,7 @@ impl<'a> PeriluneShooting<'a, NavStateDeparture> {
         nav_state: StateVector,
         targets: PeriluneTargets,
     ) -> Result<Self, TliError> {
-        validate_nav_state(&nav_state, predictor.dynamics.gm_earth_km3_s2, true)?;
-        targets.validate()?;
-        predictor.ephemeris().state(Body::Moon, Body::Earth, nav_epoch)?;
+        check_start(predictor, nav_epoch, &nav_state, true, &targets)?;
         Self::with_departure(predictor, NavStateDeparture { nav_epoch, nav_state, delay_scale_s: 1000.0 }, targets)
     }
 
@@ -103,6 +101,21 @@ pub fn solve_onboard(
     ]);
     let r = problem.solve_from(&x0, options, control)?;
     problem.solution(&r, options.method)
+}
+
+/// The checks every problem that starts from a state makes, in this order: the state, the
+/// targets, the epoch inside the ephemeris.
+pub(crate) fn check_start(
+    predictor: &Predictor,
+    epoch: EpochTdb,
+    state: &StateVector,
+    parking_orbit: bool,
+    targets: &PeriluneTargets,
+) -> Result<(), TliError> {
+    validate_nav_state(state, predictor.dynamics.gm_earth_km3_s2, parking_orbit)?;
+    targets.validate()?;
+    predictor.ephemeris().state(Body::Moon, Body::Earth, epoch)?;
+    Ok(())
 }
 
 /// Rejects states no targeting can start from: non-finite, inside the Earth, and (for a
