@@ -4,6 +4,7 @@
 pub mod events;
 pub mod integrator;
 pub mod ode;
+mod step;
 pub mod tableau;
 
 pub use integrator::{
