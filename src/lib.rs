@@ -24,10 +24,9 @@
 //!   hybrid) behind one residual-problem trait, and [`SolveControl`];
 //! - [`mission`]: the targeting problems of the seeds (TLI, mid-course, free returns);
 //! - `targeter`: the façade over `mission`, re-exported here;
-//! - [`service`]: what `lunar-targetd` does with its inputs (intake, workers, clock, shutdown),
-//!   independent of the transport;
-//! - [`record`]: session recording to MCAP, replay, recovery, export;
-//! - [`bus`] (feature `bus`): the Zenoh transport of the daemon and the request client.
+//! - `service`, `record`, `bus` (the last with feature `bus`): the daemon — its transport-free
+//!   decisions, its MCAP session recording and replay, its Zenoh transport and client. Public
+//!   for the binaries and the tests, hidden from these docs.
 //!
 //! The engine (`astro`, `propagate`, `solve`, `mission`, `targeter`) reads no clock, no
 //! environment and no network; see ARCHITECTURE.md for what each layer must not know. The
@@ -35,14 +34,20 @@
 //! needs the prelude.
 
 pub mod astro;
-#[cfg(feature = "bus")]
-pub mod bus;
 pub mod mission;
 pub mod propagate;
-pub mod record;
-pub mod service;
 pub mod solve;
 mod targeter;
+
+// The daemon's layers are public for the two binaries and the tests, which are separate crates;
+// they are not a library surface, so rustdoc leaves them out (ARCHITECTURE.md maps them).
+#[cfg(feature = "bus")]
+#[doc(hidden)]
+pub mod bus;
+#[doc(hidden)]
+pub mod record;
+#[doc(hidden)]
+pub mod service;
 
 pub use astro::{EpochTdb, StateVector};
 pub use mission::burn::ImpulsiveBurn;

@@ -95,7 +95,7 @@ pub mod dop853 {
         0.777777777777777777777777777778e+00,
     ];
 
-    /// A[i][j], stage i (0-based) from stage j < i. Rows 12 (the FSAL stage) is implicit.
+    /// `A[i][j]`, stage i (0-based) from stage j < i. Rows 12 (the FSAL stage) is implicit.
     pub const A: [[f64; 15]; 16] = {
         let mut a = [[0.0; 15]; 16];
         a[1][0] = 5.26001519587677318785587544488e-2;

@@ -88,8 +88,8 @@ impl TextKernel {
     /// RELATIVE frame's name.
     ///
     /// SPICE (Frames Required Reading, "TK frames"): for ANGLES = (a1, a2, a3), AXES = (x1, x2,
-    /// x3), the matrix from the TK frame to its RELATIVE frame is [a1]x1 [a2]x2 [a3]x3, where
-    /// [θ]i is the frame rotation by θ about axis i. We return its transpose.
+    /// x3), the matrix from the TK frame to its RELATIVE frame is `[a1]x1 [a2]x2 [a3]x3`, where
+    /// `[θ]i` is the frame rotation by θ about axis i. We return its transpose.
     pub fn tk_frame_rotation(&self, frame_name: &str) -> Result<(Matrix3<f64>, String), TextKernelError> {
         let id = self.numbers(&format!("FRAME_{frame_name}"))?;
         let id = *id.first().ok_or_else(|| TextKernelError::Missing(format!("FRAME_{frame_name}")))? as i64;
@@ -178,7 +178,7 @@ fn parse_values(text: &str) -> Result<Vec<KernelValue>, TextKernelError> {
     Ok(out)
 }
 
-/// [θ]i of SPICE: the matrix that re-expresses a vector in axes rotated by θ about axis i.
+/// `[θ]i` of SPICE: the matrix that re-expresses a vector in axes rotated by θ about axis i.
 pub fn frame_rotation(axis: usize, angle_rad: f64) -> Matrix3<f64> {
     let (s, c) = angle_rad.sin_cos();
     match axis {

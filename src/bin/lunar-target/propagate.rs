@@ -34,7 +34,7 @@ pub struct PropagateArgs {
     /// Add solar radiation pressure (seed-001 §6.1.6.2 example: 80 m², c_R 0.9, 20000 kg).
     #[arg(long)]
     srp: bool,
-    /// Stop condition: perilune | duration | moon-altitude:KM | earth-altitude:KM | soi[:KM]
+    /// Stop condition: perilune | duration | moon-altitude:KM | earth-altitude:KM | soi or soi:KM
     #[arg(long, default_value = "perilune")]
     stop: String,
     /// Longest propagation (s); negative propagates backward.

@@ -98,7 +98,7 @@ fn xml(t: &str) -> String {
     t.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
 }
 
-/// A heat map: `v[i][j]` at (xs[j], ys[i]); viridis-like colours, a colour bar; `None` cells grey.
+/// A heat map: `v[i][j]` at (`xs[j]`, `ys[i]`); viridis-like colours, a colour bar; `None` cells grey.
 pub fn heat_map(
     title: &str,
     x_label: &str,

@@ -82,7 +82,7 @@ pub struct TliArgs {
     /// Seed formulation: also free the flight-path angle φ.
     #[arg(long)]
     free_flight_path_angle: bool,
-    /// Initial guess: seed "ΔV,γ[,φ]" (km/s, deg) or onboard "delay_s,ΔV,pitch_deg,yaw_deg".
+    /// Initial guess: seed "ΔV,γ" or "ΔV,γ,φ" (km/s, deg) or onboard "delay_s,ΔV,pitch_deg,yaw_deg".
     #[arg(long, allow_hyphen_values = true)]
     guess: Option<String>,
     /// Preferred flyby branch for the automatic guess.

@@ -85,7 +85,7 @@ pub fn follow<S: Clone, E>(
 /// 1/64 of a step; each member is solved by `solve(λ, guess)` from the secant prediction of its
 /// `unknowns`. A family that cannot reach λ = 1 is [`FreeReturnError::Infeasible`] at
 /// `destination`, naming the last member solved; invalid input stays an input error.
-pub fn follow_free_return(
+pub(crate) fn follow_free_return(
     start: &FreeReturn,
     destination: &FlybyGeometry,
     steps: usize,

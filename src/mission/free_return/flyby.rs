@@ -85,7 +85,7 @@ impl FlybyGeometry {
 
 /// Eq. (3.12): local up, east ê = ẑ×r/|ẑ×r| and north n̂ = r×ê/|r×ê| at a Moon-relative
 /// position. At the poles of the flyby meridian ê is the limit along the meridian (±ŷ).
-pub fn local_axes(r_mp: &Vector3<f64>, passage: Passage) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
+pub(crate) fn local_axes(r_mp: &Vector3<f64>, passage: Passage) -> (Vector3<f64>, Vector3<f64>, Vector3<f64>) {
     let up = r_mp.normalize();
     let z = Vector3::z();
     let e = z.cross(r_mp);
@@ -197,7 +197,7 @@ impl FreeReturnModel for CrtbpModel {
     }
 }
 
-pub fn stack(r: &Vector3<f64>, v: &Vector3<f64>) -> State6 {
+pub(crate) fn stack(r: &Vector3<f64>, v: &Vector3<f64>) -> State6 {
     State6::from([r.x, r.y, r.z, v.x, v.y, v.z])
 }
 
@@ -217,7 +217,7 @@ pub struct EndConditions {
 
 /// Altitude |r_EP| − R_E and γ (seed-001 Eqs. 5.119–5.120) with ∂h/∂x = [r̂ᵀ 0] and
 /// ∂γ/∂r = v̂ᵀ(I − r̂r̂ᵀ)/(r cosγ), ∂γ/∂v = r̂ᵀ(I − v̂v̂ᵀ)/(v cosγ) (from Eqs. 3.12–3.14).
-pub fn end_conditions(r_ep: &Vector3<f64>, v: &Vector3<f64>, earth_radius_km: f64) -> EndConditions {
+pub(crate) fn end_conditions(r_ep: &Vector3<f64>, v: &Vector3<f64>, earth_radius_km: f64) -> EndConditions {
     let (r, s) = (r_ep.norm(), v.norm());
     let (rh, vh) = (r_ep / r, v / s);
     let sin_g = rh.dot(&vh).clamp(-1.0, 1.0);

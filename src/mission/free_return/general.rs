@@ -19,7 +19,7 @@ use crate::solve::{CorrectorOptions, EvaluationError, SolveControl, solve};
 use nalgebra::{DMatrix, DVector};
 
 /// The 4 × 4 problem. Variables: v (km/s), t_EEI (days), t_TLI (days, negative), γ (rad).
-pub struct GeneralProblem<'a, M: FreeReturnModel> {
+pub(crate) struct GeneralProblem<'a, M: FreeReturnModel> {
     pub model: &'a M,
     pub geometry: FlybyGeometry,
     pub tli_target: EntryTarget,
@@ -32,7 +32,7 @@ pub struct GeneralProblem<'a, M: FreeReturnModel> {
 
 /// What an evaluation of the 4 × 4 problem keeps: (integration time, state) at TLI and at EEI.
 #[derive(Clone, Debug)]
-pub struct GeneralEnds {
+pub(crate) struct GeneralEnds {
     pub tli: (f64, State6),
     pub eei: (f64, State6),
 }
@@ -99,7 +99,7 @@ pub fn unknowns(fr: &FreeReturn) -> DVector<f64> {
 
 /// Solves Eqs. (3.21)–(3.22) at one flyby (h, φ, θ) from a guess in the problem's units
 /// ([`unknowns`]).
-pub fn solve_general<M: FreeReturnModel>(
+pub(crate) fn solve_general<M: FreeReturnModel>(
     model: &M,
     geometry: &FlybyGeometry,
     tli_target: &EntryTarget,
@@ -158,7 +158,7 @@ fn jump_bounds() -> DVector<f64> {
 }
 
 /// Continues a general free return along λ ↦ geometry (λ from 0 to 1 in `steps` steps).
-pub fn continue_general<M: FreeReturnModel>(
+pub(crate) fn continue_general<M: FreeReturnModel>(
     model: &M,
     start: &FreeReturn,
     path: impl Fn(f64) -> FlybyGeometry,

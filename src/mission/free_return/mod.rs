@@ -24,7 +24,7 @@ pub mod ephemeris;
 pub mod flyby;
 pub mod general;
 pub mod image;
-pub mod residual;
+pub(crate) mod residual;
 pub mod scan;
 pub mod seed;
 pub mod symmetric;
@@ -255,7 +255,7 @@ impl Default for CrtbpModel {
 
 /// DOP853 at 1e-12 relative, 1e-9 absolute (km, km/s), error control on the state only (the
 /// STM rides along): independent reproductions used DOP853 at 1e-11–1e-12.
-pub fn free_return_integrator() -> IntegratorOptions {
+pub(crate) fn free_return_integrator() -> IntegratorOptions {
     IntegratorOptions {
         method: Method::Dop853,
         relative_tolerance: 1e-12,

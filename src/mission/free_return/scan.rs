@@ -63,7 +63,7 @@ pub struct FeasibilityMap {
     pub altitude_km: f64,
     pub latitudes_deg: Vec<f64>,
     pub azimuths_deg: Vec<f64>,
-    /// `cells[i][j]` at (latitudes_deg[i], azimuths_deg[j]); `None` where none was reached.
+    /// `cells[i][j]` at (`latitudes_deg[i]`, `azimuths_deg[j]`); `None` where none was reached.
     pub cells: Vec<Vec<Option<FreeReturn>>>,
 }
 

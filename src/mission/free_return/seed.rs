@@ -136,7 +136,7 @@ const SCAN_STEP_KM_S: f64 = 0.005;
 
 /// The type 0 free return the two-body seed leads to: at whatever flyby altitude the orthogonal
 /// crossing falls, returning to the seed's perigee (121 km, γ = 0).
-pub fn base_free_return(
+pub(crate) fn base_free_return(
     model: &CrtbpModel,
     passage: Passage,
     departure: Departure,

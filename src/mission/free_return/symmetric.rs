@@ -18,7 +18,7 @@ use crate::solve::{CorrectorMethod, CorrectorOptions, EvaluationError, JacobianS
 use nalgebra::{DMatrix, DVector};
 
 /// The 2 × 2 problem of Eqs. (3.18)–(3.19). Variables: v (km/s), t_EEI (days).
-pub struct SymmetricProblem<'a> {
+pub(crate) struct SymmetricProblem<'a> {
     pub model: &'a CrtbpModel,
     pub geometry: FlybyGeometry,
     pub target: EntryTarget,
@@ -99,7 +99,7 @@ pub fn default_corrector() -> CorrectorOptions {
 
 /// Checks that a flyby geometry has the symmetry of the type (§3.5.1: symmetric free returns
 /// vary only the azimuth (type 1) or only the latitude (type 2); γ = 0 always).
-pub fn check_symmetric_geometry(fr_type: FreeReturnType, g: &FlybyGeometry) -> Result<(), FreeReturnError> {
+pub(crate) fn check_symmetric_geometry(fr_type: FreeReturnType, g: &FlybyGeometry) -> Result<(), FreeReturnError> {
     g.validate()?;
     let planar_azimuth = {
         let a = g.azimuth_deg.rem_euclid(360.0);
@@ -198,7 +198,7 @@ fn solve_symmetric_with(
 
 /// Continuation steps of §3.5.1: Δh = 25 km for retrograde cislunar free returns, 100 km for
 /// the others; angles in 1° steps.
-pub fn altitude_step_km(fr_type: FreeReturnType) -> f64 {
+pub(crate) fn altitude_step_km(fr_type: FreeReturnType) -> f64 {
     match (fr_type.passage, fr_type.departure) {
         (super::Passage::Cislunar, Departure::Retrograde) => 25.0,
         _ => 100.0,
@@ -210,7 +210,7 @@ pub const ANGLE_STEP_DEG: f64 = 1.0;
 /// The flyby azimuth for an out-of-plane angle α of a type 1 free return whose planar member has
 /// azimuth θ₀: chapter 5's ϕ is "positive north from west", so θ = 270° + α for a westward
 /// flyby and 90° − α for an eastward one.
-pub fn type1_azimuth_deg(planar_azimuth_deg: f64, angle_deg: f64) -> f64 {
+pub(crate) fn type1_azimuth_deg(planar_azimuth_deg: f64, angle_deg: f64) -> f64 {
     if (planar_azimuth_deg.rem_euclid(360.0) - 270.0).abs() < 1e-9 { 270.0 + angle_deg } else { 90.0 - angle_deg }
 }
 
@@ -226,7 +226,7 @@ fn jump_bounds() -> DVector<f64> {
 
 /// Continues a symmetric free return from `start` along λ ↦ (geometry, target), λ from 0 to 1,
 /// in `steps` equal steps; `node` sees every accepted member.
-pub fn continue_symmetric(
+pub(crate) fn continue_symmetric(
     model: &CrtbpModel,
     fr_type: FreeReturnType,
     start: &FreeReturn,
@@ -367,7 +367,7 @@ pub fn altitude_family(
 }
 
 /// The geometry of a symmetric member at out-of-plane angle α from its planar member.
-pub fn out_of_plane_geometry(fr_type: FreeReturnType, planar: &FlybyGeometry, angle_deg: f64) -> FlybyGeometry {
+pub(crate) fn out_of_plane_geometry(fr_type: FreeReturnType, planar: &FlybyGeometry, angle_deg: f64) -> FlybyGeometry {
     match fr_type.symmetry {
         Symmetry::Planar => *planar,
         Symmetry::AxisRotation => {

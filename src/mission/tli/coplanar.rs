@@ -70,7 +70,7 @@ impl CoplanarParkingOrbit {
         (rc, vc)
     }
 
-    /// Eq. (23): R = (R₂R₁)ᵀ R₃ᵀ R₂R₁, with R₁ = [Ω]₃ (Eq. 20), R₂ = [i]₁ (Eq. 21) for the Moon's
+    /// Eq. (23): R = (R₂R₁)ᵀ R₃ᵀ R₂R₁, with R₁ = `[Ω]₃` (Eq. 20), R₂ = `[i]₁` (Eq. 21) for the Moon's
     /// orbit plane and R₃ = [−angle]₃ (Eq. 22). It turns a vector by −angle about the orbit normal.
     pub fn phase_rotation(&self, angle_rad: f64) -> Matrix3<f64> {
         let h = self.moon.position_km.cross(&self.moon.velocity_km_s);

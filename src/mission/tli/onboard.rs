@@ -18,7 +18,7 @@ use nalgebra::{DVector, Vector3};
 pub struct NavStateDeparture {
     pub nav_epoch: EpochTdb,
     pub nav_state: StateVector,
-    /// Ignition delay scale: x[0] · this = seconds after the nav epoch.
+    /// Ignition delay scale: `x[0]` · this = seconds after the nav epoch.
     pub delay_scale_s: f64,
 }
 
