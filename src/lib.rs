@@ -52,6 +52,7 @@ pub mod service;
 pub use astro::{EpochTdb, StateVector};
 pub use mission::burn::ImpulsiveBurn;
 pub use mission::free_return::{EntryTarget, FlybyGeometry, FreeReturn, FreeReturnError, FreeReturnType};
+pub use mission::loi::{LoiError, LunarOrbit, TwoBodyEstimate};
 pub use mission::tli::{FlybyBranch, PerilunePrediction, PeriluneTargets, SeedVariables, TliError, TliSolution};
 pub use solve::{CorrectorMethod, CorrectorOptions, IterationReport, SolveControl};
 pub use targeter::{CoplanarTli, EphemerisFreeReturn, ForceModel, Midcourse, OnboardTli, Targeter};
@@ -60,6 +61,7 @@ pub use targeter::{CoplanarTli, EphemerisFreeReturn, ForceModel, Midcourse, Onbo
 pub mod prelude {
     pub use crate::astro::{EpochTdb, StateVector};
     pub use crate::mission::free_return::{EntryTarget, FlybyGeometry, FreeReturnType};
+    pub use crate::mission::loi::LunarOrbit;
     pub use crate::mission::tli::{FlybyBranch, PeriluneTargets, SeedSolveOptions, SeedVariables};
     pub use crate::solve::{CorrectorMethod, CorrectorOptions, SolveControl};
     pub use crate::targeter::{CoplanarTli, ForceModel, Midcourse, OnboardTli, Targeter};

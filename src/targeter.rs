@@ -17,6 +17,7 @@ use crate::mission::free_return::symmetric::{default_corrector, symmetric_free_r
 use crate::mission::free_return::{
     CrtbpModel, EntryTarget, FlybyGeometry, FreeReturn, FreeReturnError, FreeReturnType,
 };
+use crate::mission::loi::{LoiError, LunarOrbit, TwoBodyEstimate, two_body_estimate};
 use crate::mission::midcourse::{MidcourseProblem, solve_midcourse};
 use crate::mission::tli::{
     CoplanarParkingOrbit, OnboardTliProblem, PeriluneTargets, Predictor, SeedSolveOptions, SeedVariables, TliError,
@@ -201,5 +202,24 @@ impl Targeter {
             &default_corrector(),
         )?;
         Ok(EphemerisFreeReturn { free_return, estimate, path, model })
+    }
+
+    /// The fixed free return of seed-001 §5.2: the minimum-time type 0Ai, flyby 100 km, EEI
+    /// 121 km at −6° (round trip 5.714 d; reading A1).
+    pub fn fixed_free_return(&self) -> Result<FreeReturn, FreeReturnError> {
+        let fr_type: FreeReturnType = "0Ai".parse()?;
+        self.symmetric_free_return(fr_type, 100.0, 0.0, &EntryTarget::APOLLO_EEI)
+    }
+
+    /// The two-body three-burn LOI estimate of seed-001 §5.1 (Eqs. 5.1–5.64) from a CRTBP free
+    /// return into `llo`, capturing into an ellipse of apolune radius `capture_apolune_radius_km`
+    /// (the seed: 10000 km).
+    pub fn loi_two_body_estimate(
+        &self,
+        free_return: &FreeReturn,
+        llo: &LunarOrbit,
+        capture_apolune_radius_km: f64,
+    ) -> Result<TwoBodyEstimate, LoiError> {
+        two_body_estimate(&self.crtbp, free_return, llo, capture_apolune_radius_km)
     }
 }

@@ -7,5 +7,6 @@
 
 pub mod burn;
 pub mod free_return;
+pub mod loi;
 pub mod midcourse;
 pub mod tli;

@@ -7,6 +7,7 @@ mod common;
 mod ephem;
 mod free_return;
 mod integrators;
+mod loi;
 mod map;
 mod propagate;
 #[cfg(feature = "bus")]
@@ -52,6 +53,8 @@ enum Command {
     /// Earth–Moon–Earth free returns (seed-001 ch. 3): symmetric, general, DE421; families,
     /// feasibility maps, largest out-of-plane angles.
     FreeReturn(free_return::FreeReturnArgs),
+    /// Lunar-orbit insertion from a free return (seed-001 chapter 5): the two-body estimate.
+    Loi(loi::LoiArgs),
     /// Send a targeting request to lunar-targetd and follow it: ack, convergence, result, burn.
     /// Exit status 0 = succeeded, 1 = failed or timed out, 2 = rejected.
     #[cfg(feature = "bus")]
@@ -92,6 +95,7 @@ fn main() -> std::process::ExitCode {
         Command::TliMap(a) => map::run_map(a),
         Command::TliSoiError(a) => map::run_soi_error(a),
         Command::FreeReturn(a) => free_return::run(a),
+        Command::Loi(a) => loi::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

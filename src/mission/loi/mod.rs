@@ -1,0 +1,40 @@
+//! Lunar-orbit insertion from a free return (seed-001 chapter 5): TLI → free return → LOI-0
+//! (retargeting, cislunar) → LOI-1 (capture into an ellipse) → LOI-2 (plane change at apolune)
+//! → LOI-3 (circularisation into the low lunar orbit, LLO).
+//!
+//! Built so far: the target orbit ([`LunarOrbit`]), the two-body three-burn initial estimate of
+//! §5.1 (Eqs. 5.1–5.64, [`two_body_estimate`]) and its patch mismatch when flown in the CRTBP
+//! ([`patch_mismatch`], Table 5.2's initial column). The optimisation of §5.2–5.4 stands on
+//! these and is not built yet.
+//!
+//! Frames and times (seed-001 §5.1–5.2): vectors are in the CRTBP's rotating axes; positions and
+//! velocities of the LOI arcs are Moon-centred and *inertial* (v_rot + ω × r_MP, reading A3 in
+//! docs/seed-notes.md). Maneuver times t_i are measured from the LLO epoch, the spacecraft's
+//! passage through the LLO's ascending node on the Earth–Moon plane (negative before it); t_R is
+//! the time from TLI to LOI-0.
+
+mod estimate;
+mod orbit;
+
+pub use estimate::{
+    LoiBurn, PatchMismatch, TwoBodyEstimate, patch_mismatch, sphere_of_influence_km, two_body_estimate,
+};
+pub use orbit::LunarOrbit;
+
+use crate::propagate::IntegrationError;
+
+/// Why an LOI problem has no answer.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum LoiError {
+    #[error("invalid input: {field}: {reason}")]
+    InvalidInput { field: &'static str, reason: String },
+    /// The geometry has no two-body LOI sequence (e.g. the incoming arc never meets the LLO
+    /// plane before periapsis-side ±90°, or the capture ellipse would not close).
+    #[error("no two-body LOI sequence: {0}")]
+    Geometry(String),
+    #[error("the free return does not reach the lunar sphere of influence ({radius_km:.1} km)")]
+    NoSphereOfInfluence { radius_km: f64 },
+    #[error(transparent)]
+    Integration(#[from] IntegrationError),
+}

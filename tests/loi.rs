@@ -1,0 +1,54 @@
+//! Lunar-orbit insertion from a free return (seed-001 chapter 5) through the façade and the CLI.
+//! The oracles themselves (Tables 5.1 and 5.2, oracles 2, 10, 23, 24 in docs/seed-notes.md) are
+//! unit tests in `src/mission/loi/estimate.rs`; here: the library's front door reaches the
+//! same numbers, and the `loi estimate` command carries them and refuses bad input by name.
+
+use lunar_targeting::{LoiError, LunarOrbit, Targeter};
+use std::process::Command;
+
+/// Through the façade, from the free return solved from the two-body seed alone: Table 5.1's
+/// initial total 1735 m/s (oracle 23, ±3 m/s) and every burn time within 10 s.
+#[test]
+fn facade_estimate_reproduces_table_5_1() {
+    let targeter = Targeter::embedded_de421();
+    let fr = targeter.fixed_free_return().unwrap();
+    let e = targeter.loi_two_body_estimate(&fr, &LunarOrbit::SEED_EXAMPLE, 10_000.0).unwrap();
+    assert!((e.total_dv_km_s * 1e3 - 1735.29).abs() < 3.0, "{}", e.total_dv_km_s * 1e3);
+    for (b, t) in e.burns.iter().zip([-101_715.0, -50_314.0, -27_510.0, -7_072.0]) {
+        assert!((b.time_from_llo_epoch_s - t).abs() < 10.0, "{}: {}", b.label, b.time_from_llo_epoch_s);
+    }
+    // A posigrade or a retrograde LLO elsewhere on the grid still has an estimate, with LOI-3
+    // the circularisation of oracle 10 (489.5 m/s) whatever the orientation.
+    for (node, inclination) in [(0.0, 90.0), (90.0, 135.0), (180.0, 180.0), (315.0, 95.0)] {
+        let llo = LunarOrbit { node_longitude_deg: node, inclination_deg: inclination, ..LunarOrbit::SEED_EXAMPLE };
+        let e = targeter.loi_two_body_estimate(&fr, &llo, 10_000.0).unwrap();
+        assert!((e.burns[3].dv_km_s.norm() - 0.4895).abs() < 1e-4, "({node}, {inclination})");
+        assert!(e.burns.windows(2).all(|w| w[0].time_from_llo_epoch_s < w[1].time_from_llo_epoch_s));
+    }
+    let low = LunarOrbit { altitude_km: 20.0, ..LunarOrbit::SEED_EXAMPLE };
+    assert!(matches!(
+        targeter.loi_two_body_estimate(&fr, &low, 10_000.0),
+        Err(LoiError::InvalidInput { field: "llo.altitude_km", .. })
+    ));
+}
+
+/// `loi estimate --json` gives the burn plan with its frame named; a bad inclination exits 1
+/// and names the field.
+#[test]
+fn cli_loi_estimate() {
+    let bin = env!("CARGO_BIN_EXE_lunar-target");
+    let out = Command::new(bin).args(["loi", "estimate", "--json"]).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!((v["total_dv_km_s"].as_f64().unwrap() - 1.73529).abs() < 1e-4);
+    assert_eq!(v["burns"].as_array().unwrap().len(), 4);
+    assert_eq!(v["burns"][1]["label"], "LOI-1");
+    assert_eq!(v["burns"][1]["dv_rotating_km_s"].as_array().unwrap().len(), 3);
+    assert!(v["frame"].as_str().unwrap().contains("rotating"));
+    let miss = &v["patch_mismatch"]["position_km"];
+    assert!((miss[0].as_f64().unwrap() - 7603.826).abs() < 1.0, "{miss}");
+
+    let bad = Command::new(bin).args(["loi", "estimate", "--inclination-deg", "200"]).output().unwrap();
+    assert_eq!(bad.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("llo.inclination_deg"));
+}
