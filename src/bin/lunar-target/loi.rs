@@ -5,7 +5,8 @@
 use crate::common::vec_json;
 use anyhow::Result;
 use clap::{Args, Subcommand};
-use lunar_targeting::mission::loi::patch_mismatch;
+use lunar_targeting::SolveControl;
+use lunar_targeting::mission::loi::{LoiBurn, LoiPlan, feasible_patch, fly};
 use lunar_targeting::{LunarOrbit, Targeter};
 use serde_json::json;
 
@@ -36,6 +37,9 @@ struct EstimateArgs {
     /// Apolune radius of the capture ellipse (km from the Moon's centre; §5.1: 10000).
     #[arg(long, default_value_t = 10_000.0, allow_negative_numbers = true)]
     apolune_radius_km: f64,
+    /// Also solve the continuity at LOI-0 (Eq. 5.67) for the first feasible sequence (§5.1).
+    #[arg(long)]
+    feasible: bool,
     #[arg(long)]
     json: bool,
 }
@@ -53,21 +57,14 @@ fn run_estimate(a: EstimateArgs) -> Result<()> {
     llo.validate()?;
     let free_return = targeter.fixed_free_return()?;
     let e = targeter.loi_two_body_estimate(&free_return, &llo, a.apolune_radius_km)?;
-    let d = patch_mismatch(targeter.crtbp(), &e)?;
+    let d = fly(targeter.crtbp(), &free_return, &LoiPlan::from_estimate(&e))?;
+    let feasible = if a.feasible {
+        Some(feasible_patch(targeter.crtbp(), &free_return, &e, &mut SolveControl::default())?)
+    } else {
+        None
+    };
     if a.json {
-        let burns: Vec<_> = e
-            .burns
-            .iter()
-            .map(|b| {
-                json!({
-                    "label": b.label,
-                    "time_from_llo_epoch_s": b.time_from_llo_epoch_s,
-                    "position_moon_km": vec_json(&b.position_km),
-                    "dv_rotating_km_s": vec_json(&b.dv_km_s),
-                    "dv_magnitude_km_s": b.dv_km_s.norm(),
-                })
-            })
-            .collect();
+        let burns: Vec<_> = e.burns.iter().map(burn_json).collect();
         let out = json!({
             "model": "crtbp",
             "frame": "earth_moon_rotating_axes_moon_centred",
@@ -78,7 +75,19 @@ fn run_estimate(a: EstimateArgs) -> Result<()> {
             "loi1_true_anomaly_deg": e.loi1_true_anomaly_deg,
             "burns": burns,
             "total_dv_km_s": e.total_dv_km_s,
-            "patch_mismatch": { "position_km": vec_json(&d.position_km), "velocity_km_s": vec_json(&d.velocity_km_s) },
+            "patch_mismatch": { "position_km": vec_json(&d.mismatch_position_km), "velocity_km_s": vec_json(&d.mismatch_velocity_km_s) },
+            "flown_loi1_altitude_km": d.loi1_altitude_km,
+            "flown_incoming_perilune_altitude_km": d.incoming_perilune_altitude_km,
+            "feasible": feasible.as_ref().map(|f| json!({
+                "tli_to_loi0_s": f.plan.tli_to_loi0_s,
+                "burns": f.plan.burns.iter().map(burn_json).collect::<Vec<_>>(),
+                "total_dv_km_s": f.total_dv_km_s,
+                "mismatch": { "position_km": vec_json(&f.flown.mismatch_position_km), "velocity_km_s": vec_json(&f.flown.mismatch_velocity_km_s) },
+                "loi1_altitude_km": f.flown.loi1_altitude_km,
+                "incoming_perilune_altitude_km": f.flown.incoming_perilune_altitude_km,
+                "iterations": f.iterations,
+                "function_evaluations": f.function_evaluations,
+            })),
         });
         println!("{}", serde_json::to_string_pretty(&out)?);
         return Ok(());
@@ -91,8 +100,46 @@ fn run_estimate(a: EstimateArgs) -> Result<()> {
         "  t_R (TLI → LOI-0 at the sphere of influence) {:.1} s; incoming e {:.4}, LOI-1 at true anomaly {:.3}°",
         e.tli_to_loi0_s, e.incoming_eccentricity, e.loi1_true_anomaly_deg
     );
+    print_burns(&e.burns);
+    println!("  total {:.2} m/s", e.total_dv_km_s * 1e3);
+    println!(
+        "  flown in the CRTBP, the LOI arcs miss the free return at LOI-0 by |Δr| {:.1} km ({:.3}, {:.3}, {:.3}), |Δv| {:.4} km/s",
+        d.mismatch_position_km.norm(),
+        d.mismatch_position_km.x,
+        d.mismatch_position_km.y,
+        d.mismatch_position_km.z,
+        d.mismatch_velocity_km_s.norm()
+    );
+    println!("  perilune of the flown incoming arc (h_P) {:.3} km", d.incoming_perilune_altitude_km);
+    if let Some(f) = feasible {
+        println!(
+            "feasible sequence (continuity at LOI-0 solved, {} iterations, {} evaluations): t_R {:.1} s, h_P {:.1} km",
+            f.iterations, f.function_evaluations, f.plan.tli_to_loi0_s, f.flown.incoming_perilune_altitude_km
+        );
+        print_burns(&f.plan.burns);
+        println!(
+            "  total {:.2} m/s; mismatch {:.1e} km, {:.1e} km/s",
+            f.total_dv_km_s * 1e3,
+            f.flown.mismatch_position_km.amax(),
+            f.flown.mismatch_velocity_km_s.amax()
+        );
+    }
+    Ok(())
+}
+
+fn burn_json(b: &LoiBurn) -> serde_json::Value {
+    json!({
+        "label": b.label,
+        "time_from_llo_epoch_s": b.time_from_llo_epoch_s,
+        "position_moon_km": vec_json(&b.position_km),
+        "dv_rotating_km_s": vec_json(&b.dv_km_s),
+        "dv_magnitude_km_s": b.dv_km_s.norm(),
+    })
+}
+
+fn print_burns(burns: &[LoiBurn]) {
     println!("  burn   t from LLO epoch s   ΔV rotating axes km/s               |ΔV| m/s");
-    for b in &e.burns {
+    for b in burns {
         println!(
             "  {}  {:>14.1}   {:>9.6} {:>9.6} {:>9.6}   {:>9.2}",
             b.label,
@@ -103,14 +150,4 @@ fn run_estimate(a: EstimateArgs) -> Result<()> {
             b.dv_km_s.norm() * 1e3
         );
     }
-    println!("  total {:.2} m/s", e.total_dv_km_s * 1e3);
-    println!(
-        "  flown in the CRTBP, the LOI arcs miss the free return at LOI-0 by |Δr| {:.1} km ({:.3}, {:.3}, {:.3}), |Δv| {:.4} km/s",
-        d.position_km.norm(),
-        d.position_km.x,
-        d.position_km.y,
-        d.position_km.z,
-        d.velocity_km_s.norm()
-    );
-    Ok(())
 }

@@ -204,41 +204,6 @@ pub fn two_body_estimate(
     })
 }
 
-/// The state mismatch at LOI-0 when the estimate is flown in the CRTBP.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
-pub struct PatchMismatch {
-    /// Free return at t_R minus the LOI sequence at t₀⁻, rotating frame (Eq. 5.67).
-    pub position_km: Vector3<f64>,
-    pub velocity_km_s: Vector3<f64>,
-}
-
-/// Flies the estimate's LOI sequence backward in the CRTBP from the LLO epoch (the LLO at its
-/// ascending node, circular speed in the Moon-relative inertial sense, reading A12) through
-/// LOI-3, LOI-2, LOI-1 to LOI-0, and compares with the free return at t_R (Eq. 5.67; Table
-/// 5.2's initial column).
-pub fn patch_mismatch(model: &CrtbpModel, estimate: &TwoBodyEstimate) -> Result<PatchMismatch, LoiError> {
-    let llo = &estimate.llo;
-    let mu = model.crtbp.gm_moon_km3_s2;
-    let omega = Vector3::new(0.0, 0.0, model.crtbp.omega_rad_s());
-    let r_mp = llo.radius_km(model.moon_radius_km) * llo.ascending_node();
-    let v_inertial = (mu / r_mp.norm()).sqrt() * llo.normal().cross(&llo.ascending_node());
-    let mut t = 0.0;
-    let mut y = StateVector::new(model.crtbp.moon_position_km() + r_mp, v_inertial - omega.cross(&r_mp)).to_vector6();
-    for b in estimate.burns.iter().rev() {
-        let sol = propagate_state(&model.crtbp, t, &y, b.time_from_llo_epoch_s, &model.integrator, &mut [])?;
-        t = sol.t_s;
-        y = sol.y;
-        for k in 0..3 {
-            y[3 + k] -= b.dv_km_s[k]; // the state before the burn
-        }
-    }
-    let fr = &estimate.soi_entry_rotating;
-    Ok(PatchMismatch {
-        position_km: fr.position_km - Vector3::new(y[0], y[1], y[2]),
-        velocity_km_s: fr.velocity_km_s - Vector3::new(y[3], y[4], y[5]),
-    })
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -315,24 +280,6 @@ mod tests {
         for (b, want) in e.burns.iter().zip(table) {
             assert!((b.dv_km_s - Vector3::from(want)).amax() <= 0.0005, "{}: {:?}", b.label, b.dv_km_s);
         }
-    }
-
-    /// Oracle 24, Table 5.2's initial column: the estimate flown backward in the CRTBP misses
-    /// the free return at the SOI by (7603.826, 4050.006, 97.596) km and (−0.151, −0.095,
-    /// −0.002) km/s, |Δr| ≈ 8600 km; ±5 % (the figure is sensitive to reading A12).
-    #[test]
-    fn oracle_24_patch_mismatch_matches_table_5_2() {
-        let (m, fr) = fixed_free_return();
-        let e = two_body_estimate(&m, &fr, &LunarOrbit::SEED_EXAMPLE, 10_000.0).unwrap();
-        let d = patch_mismatch(&m, &e).unwrap();
-        let want_r = Vector3::new(7603.826, 4050.006, 97.596);
-        let want_v = Vector3::new(-0.151, -0.095, -0.002);
-        assert!((d.position_km - want_r).norm() < 0.05 * want_r.norm(), "Δr {:?}", d.position_km);
-        assert!((d.velocity_km_s - want_v).norm() < 0.05 * want_v.norm(), "Δv {:?}", d.velocity_km_s);
-        // Tighter than the oracle: within 0.1 km of every printed position component and half
-        // a printed digit of every velocity component (we are 0.04 km and 4e-4 km/s away).
-        assert!((d.position_km - want_r).amax() < 0.1, "Δr {:?}", d.position_km);
-        assert!((d.velocity_km_s - want_v).amax() < 0.0005, "Δv {:?}", d.velocity_km_s);
     }
 
     /// Bad orbits name their field; a capture apolune inside the LLO is refused.

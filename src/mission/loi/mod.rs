@@ -3,9 +3,9 @@
 //! → LOI-3 (circularisation into the low lunar orbit, LLO).
 //!
 //! Built so far: the target orbit ([`LunarOrbit`]), the two-body three-burn initial estimate of
-//! §5.1 (Eqs. 5.1–5.64, [`two_body_estimate`]) and its patch mismatch when flown in the CRTBP
-//! ([`patch_mismatch`], Table 5.2's initial column). The optimisation of §5.2–5.4 stands on
-//! these and is not built yet.
+//! §5.1 (Eqs. 5.1–5.64, [`two_body_estimate`]), a sequence flown in the CRTBP as §5.2 shoots it
+//! ([`fly`]: Table 5.2's mismatch), and the first feasible sequence from the estimate
+//! ([`feasible_patch`]). The optimisation of §5.2–5.4 stands on these and is not built yet.
 //!
 //! Frames and times (seed-001 §5.1–5.2): vectors are in the CRTBP's rotating axes; positions and
 //! velocities of the LOI arcs are Moon-centred and *inertial* (v_rot + ω × r_MP, reading A3 in
@@ -15,11 +15,11 @@
 
 mod estimate;
 mod orbit;
+mod sequence;
 
-pub use estimate::{
-    LoiBurn, PatchMismatch, TwoBodyEstimate, patch_mismatch, sphere_of_influence_km, two_body_estimate,
-};
+pub use estimate::{LoiBurn, TwoBodyEstimate, sphere_of_influence_km, two_body_estimate};
 pub use orbit::LunarOrbit;
+pub use sequence::{FeasibleLoi, Flown, LoiPlan, feasible_patch, fly};
 
 use crate::propagate::IntegrationError;
 
