@@ -1,0 +1,42 @@
+//! LOI benchmarks (seed-001 §5.1): the two-body three-burn estimate from a solved free return,
+//! one flight of the LOI sequence in the CRTBP (free return forward, LOI arcs backward), and the
+//! first feasible sequence from the estimate. Baseline in the same run: the free return's TLI →
+//! SOI propagation, which every flight repeats.
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use lunar_targeting::mission::loi::{LoiPlan, feasible_patch, fly};
+use lunar_targeting::propagate::propagate_state;
+use lunar_targeting::{LunarOrbit, SolveControl, Targeter};
+use std::hint::black_box;
+
+fn loi(c: &mut Criterion) {
+    let targeter = Targeter::embedded_de421();
+    let m = targeter.crtbp();
+    let fr = targeter.fixed_free_return().unwrap();
+    let llo = LunarOrbit::SEED_EXAMPLE;
+    let e = targeter.loi_two_body_estimate(&fr, &llo, 10_000.0).unwrap();
+    let plan = LoiPlan::from_estimate(&e);
+    let f = feasible_patch(m, &fr, &e, &mut SolveControl::default()).unwrap();
+    eprintln!(
+        "feasible patch: {} iterations, {} evaluations, {:.2} m/s",
+        f.iterations,
+        f.function_evaluations,
+        f.total_dv_km_s * 1e3
+    );
+    let mut g = c.benchmark_group("loi_crtbp");
+    let (t0, y0) = (fr.tli.time_s, fr.tli.state.to_vector6());
+    g.bench_function("baseline: TLI → SOI propagation", |b| {
+        b.iter(|| black_box(propagate_state(&m.crtbp, t0, &y0, t0 + e.tli_to_loi0_s, &m.integrator, &mut []).unwrap()))
+    });
+    g.bench_function("two-body estimate (Eqs. 5.1–5.64, with its TLI → SOI event)", |b| {
+        b.iter(|| black_box(targeter.loi_two_body_estimate(&fr, &llo, 10_000.0).unwrap()))
+    });
+    g.bench_function("fly the sequence (Eq. 5.67 mismatch)", |b| b.iter(|| black_box(fly(m, &fr, &plan).unwrap())));
+    g.bench_function("feasible patch from the estimate", |b| {
+        b.iter(|| black_box(feasible_patch(m, &fr, &e, &mut SolveControl::default()).unwrap()))
+    });
+    g.finish();
+}
+
+criterion_group!(benches, loi);
+criterion_main!(benches);
