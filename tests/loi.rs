@@ -52,3 +52,21 @@ fn cli_loi_estimate() {
     assert_eq!(bad.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&bad.stderr).contains("llo.inclination_deg"));
 }
+
+/// `loi map` writes the Fig. 5.4 grid as CSV and SVG, every cell solved, its extremes printed.
+#[test]
+fn cli_loi_map() {
+    let bin = env!("CARGO_BIN_EXE_lunar-target");
+    let dir = std::env::temp_dir().join(format!("loi-map-{}", std::process::id()));
+    let stem = dir.join("map");
+    let out = Command::new(bin).args(["loi", "map", "--step-deg", "30", "--out"]).arg(&stem).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let csv = std::fs::read_to_string(dir.join("map.csv")).unwrap();
+    // Ω 0..330 (12) × i 90..180 (4), plus the header.
+    assert_eq!(csv.lines().count(), 1 + 12 * 4, "{csv}");
+    assert!(csv.lines().skip(1).all(|l| l.split(',').nth(2).is_some_and(|v| v.parse::<f64>().is_ok())));
+    let svg = std::fs::read_to_string(dir.join("map.svg")).unwrap();
+    assert!(svg.starts_with("<svg") || svg.starts_with("<?xml"), "{}", &svg[..40.min(svg.len())]);
+    assert!(String::from_utf8_lossy(&out.stdout).contains("48 of 48 orientations"));
+    let _ = std::fs::remove_dir_all(dir);
+}

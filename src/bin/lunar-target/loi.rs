@@ -3,10 +3,11 @@
 //! §5.2–5.4 is not built yet.
 
 use crate::common::vec_json;
+use crate::svg::heat_map;
 use anyhow::Result;
 use clap::{Args, Subcommand};
 use lunar_targeting::SolveControl;
-use lunar_targeting::mission::loi::{LoiBurn, LoiPlan, feasible_patch, fly};
+use lunar_targeting::mission::loi::{LoiBurn, LoiPlan, estimate_map, feasible_patch, fly};
 use lunar_targeting::{LunarOrbit, Targeter};
 use serde_json::json;
 
@@ -21,6 +22,26 @@ enum LoiCommand {
     /// The two-body three-burn LOI estimate (§5.1, Eqs. 5.1–5.64) from the fixed free return
     /// (the minimum-time 0Ai) in the CRTBP, and its patch mismatch when flown (Table 5.2).
     Estimate(EstimateArgs),
+    /// The two-body estimate's cost over a grid of LLO orientations (Ω, i), CSV + SVG heat map
+    /// (Fig. 5.4).
+    Map(MapArgs),
+}
+
+#[derive(Args)]
+struct MapArgs {
+    /// Grid step in Ω and i (deg).
+    #[arg(long, default_value_t = 5.0)]
+    step_deg: f64,
+    /// Lowest inclination (deg); the seed's grid is 90–180 (retrograde LLOs).
+    #[arg(long, default_value_t = 90.0)]
+    inclination_min_deg: f64,
+    #[arg(long, default_value_t = 100.0, allow_negative_numbers = true)]
+    altitude_km: f64,
+    #[arg(long, default_value_t = 10_000.0, allow_negative_numbers = true)]
+    apolune_radius_km: f64,
+    /// Output stem: STEM.csv and STEM.svg.
+    #[arg(long, default_value = "loi_estimate_map")]
+    out: std::path::PathBuf,
 }
 
 #[derive(Args)]
@@ -47,7 +68,61 @@ struct EstimateArgs {
 pub fn run(a: LoiArgs) -> Result<()> {
     match a.command {
         LoiCommand::Estimate(a) => run_estimate(a),
+        LoiCommand::Map(a) => run_map(a),
     }
+}
+
+fn run_map(a: MapArgs) -> Result<()> {
+    anyhow::ensure!(a.step_deg > 0.0 && a.step_deg <= 90.0, "--step-deg must be in (0, 90]");
+    anyhow::ensure!((0.0..=180.0).contains(&a.inclination_min_deg), "--inclination-min-deg must be in [0, 180]");
+    let targeter = Targeter::embedded_de421();
+    let free_return = targeter.fixed_free_return()?;
+    let nodes: Vec<f64> = (0..).map(|k| k as f64 * a.step_deg).take_while(|o| *o < 360.0).collect();
+    let inclinations: Vec<f64> =
+        (0..).map(|k| a.inclination_min_deg + k as f64 * a.step_deg).take_while(|i| *i <= 180.0 + 1e-9).collect();
+    let map = estimate_map(targeter.crtbp(), &free_return, a.altitude_km, &nodes, &inclinations, a.apolune_radius_km);
+    let mut csv = String::from("node_longitude_deg,inclination_deg,total_dv_m_s\n");
+    for (i, row) in inclinations.iter().zip(&map.total_dv_km_s) {
+        for (o, c) in nodes.iter().zip(row) {
+            csv += &format!("{o},{i},{}\n", c.map_or(String::new(), |dv| format!("{:.3}", dv * 1e3)));
+        }
+    }
+    let m_s: Vec<Vec<Option<f64>>> =
+        map.total_dv_km_s.iter().map(|row| row.iter().map(|c| c.map(|dv| dv * 1e3)).collect()).collect();
+    let svg = heat_map(
+        &format!("two-body LOI estimate ΔV (m/s), fixed free return, LLO {} km", a.altitude_km),
+        "LLO node longitude Ω (deg)",
+        "LLO inclination i (deg)",
+        &nodes,
+        &inclinations,
+        &m_s,
+        false,
+    );
+    let mut stem = a.out.into_os_string();
+    let csv_path = {
+        let mut p = stem.clone();
+        p.push(".csv");
+        std::path::PathBuf::from(p)
+    };
+    stem.push(".svg");
+    let svg_path = std::path::PathBuf::from(stem);
+    if let Some(dir) = csv_path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)?;
+    }
+    std::fs::write(&csv_path, csv)?;
+    std::fs::write(&svg_path, svg)?;
+    let cells = nodes.len() * inclinations.len();
+    let solved = map.total_dv_km_s.iter().flatten().filter(|c| c.is_some()).count();
+    println!("{solved} of {cells} orientations have an estimate");
+    if let Some(((o_max, i_max, max), (o_min, i_min, min))) = map.extremes() {
+        println!(
+            "  max {:.1} m/s at (Ω, i) = ({o_max}°, {i_max}°); min {:.1} m/s at ({o_min}°, {i_min}°)",
+            max * 1e3,
+            min * 1e3
+        );
+    }
+    println!("wrote {}\nwrote {}", csv_path.display(), svg_path.display());
+    Ok(())
 }
 
 fn run_estimate(a: EstimateArgs) -> Result<()> {

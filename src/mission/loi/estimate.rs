@@ -204,6 +204,59 @@ pub fn two_body_estimate(
     })
 }
 
+/// The two-body estimate's cost over a grid of LLO orientations (Fig. 5.4): `cost[i][j]` at
+/// (`inclinations_deg[i]`, `nodes_deg[j]`), `None` where the geometry has no estimate.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct EstimateMap {
+    pub altitude_km: f64,
+    pub nodes_deg: Vec<f64>,
+    pub inclinations_deg: Vec<f64>,
+    pub total_dv_km_s: Vec<Vec<Option<f64>>>,
+}
+
+impl EstimateMap {
+    /// The largest and smallest costs with their (Ω, i).
+    pub fn extremes(&self) -> Option<((f64, f64, f64), (f64, f64, f64))> {
+        let cells = self
+            .inclinations_deg
+            .iter()
+            .zip(&self.total_dv_km_s)
+            .flat_map(|(&i, row)| self.nodes_deg.iter().zip(row).filter_map(move |(&o, c)| c.map(|dv| (o, i, dv))));
+        let max = cells.clone().max_by(|a, b| a.2.total_cmp(&b.2))?;
+        let min = cells.min_by(|a, b| a.2.total_cmp(&b.2))?;
+        Some((max, min))
+    }
+}
+
+/// The estimate over every (Ω, i) of the grid, from one free return.
+pub fn estimate_map(
+    model: &CrtbpModel,
+    free_return: &FreeReturn,
+    altitude_km: f64,
+    nodes_deg: &[f64],
+    inclinations_deg: &[f64],
+    capture_apolune_radius_km: f64,
+) -> EstimateMap {
+    let total_dv_km_s = inclinations_deg
+        .iter()
+        .map(|&i| {
+            nodes_deg
+                .iter()
+                .map(|&o| {
+                    let llo = LunarOrbit { altitude_km, node_longitude_deg: o, inclination_deg: i };
+                    two_body_estimate(model, free_return, &llo, capture_apolune_radius_km).ok().map(|e| e.total_dv_km_s)
+                })
+                .collect()
+        })
+        .collect();
+    EstimateMap {
+        altitude_km,
+        nodes_deg: nodes_deg.to_vec(),
+        inclinations_deg: inclinations_deg.to_vec(),
+        total_dv_km_s,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -296,5 +349,28 @@ mod tests {
         assert_eq!(field(LunarOrbit { node_longitude_deg: 360.0, ..ok }, 10_000.0), "llo.node_longitude_deg");
         assert_eq!(field(LunarOrbit { inclination_deg: 181.0, ..ok }, 10_000.0), "llo.inclination_deg");
         assert_eq!(field(ok, 1_000.0), "capture_apolune_radius_km");
+    }
+
+    /// Oracle 34, Fig. 5.4: the Keplerian estimate on a 5° grid of retrograde LLOs (Ω 0–355°,
+    /// i 90–180°) converges everywhere, with a maximum of 2630 m/s and minima near Ω = 10° and
+    /// 190°, where LOI-1 is at perilune.
+    #[test]
+    fn oracle_34_estimate_map() {
+        let (m, fr) = fixed_free_return();
+        let nodes: Vec<f64> = (0..72).map(|k| 5.0 * k as f64).collect();
+        let inclinations: Vec<f64> = (0..19).map(|k| 90.0 + 5.0 * k as f64).collect();
+        let map = estimate_map(&m, &fr, 100.0, &nodes, &inclinations, 10_000.0);
+        assert!(map.total_dv_km_s.iter().flatten().all(|c| c.is_some()), "every cell has an estimate");
+        let ((o_max, i_max, max), _) = map.extremes().unwrap();
+        eprintln!("max {:.1} m/s at ({o_max}, {i_max})", max * 1e3);
+        assert!((max * 1e3 - 2630.0).abs() < 10.0, "max {:.1} m/s at ({o_max}, {i_max})", max * 1e3);
+        // Along i = 90°, the cheapest nodes lie near 10° and 190°.
+        let row = &map.total_dv_km_s[0];
+        let cost = |o: usize| row[o].unwrap();
+        let best_in =
+            |lo: usize, hi: usize| (lo..hi).min_by(|&a, &b| cost(a).total_cmp(&cost(b))).unwrap() as f64 * 5.0;
+        let (first, second) = (best_in(0, 36), best_in(36, 72));
+        eprintln!("i = 90° minima at Ω = {first}°, {second}°");
+        assert!((first - 10.0).abs() <= 10.0 && (second - 190.0).abs() <= 10.0, "minima at {first}°, {second}°");
     }
 }

@@ -17,7 +17,7 @@ mod estimate;
 mod orbit;
 mod sequence;
 
-pub use estimate::{LoiBurn, TwoBodyEstimate, sphere_of_influence_km, two_body_estimate};
+pub use estimate::{EstimateMap, LoiBurn, TwoBodyEstimate, estimate_map, sphere_of_influence_km, two_body_estimate};
 pub use orbit::LunarOrbit;
 pub use sequence::{FeasibleLoi, Flown, LoiPlan, feasible_patch, fly};
 
