@@ -260,26 +260,7 @@ pub fn estimate_map(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::mission::free_return::symmetric::{default_corrector, solve_symmetric};
-    use crate::mission::free_return::{DAY_S, EntryTarget, FlybyGeometry, Passage};
-
-    /// The fixed free return of §5.2: the minimum-time 0Ai, flyby 100 km, EEI 121 km at −6°
-    /// (oracle 14; reading A2: Table 5.1's start is this free return).
-    fn fixed_free_return() -> (CrtbpModel, FreeReturn) {
-        let m = CrtbpModel::default();
-        let g = FlybyGeometry::planar(100.0, 270.0, Passage::Circumlunar);
-        let fr = solve_symmetric(
-            &m,
-            "0Ai".parse().unwrap(),
-            &g,
-            &EntryTarget::APOLLO_EEI,
-            2.5,
-            2.8 * DAY_S,
-            &default_corrector(),
-        )
-        .unwrap();
-        (m, fr)
-    }
+    use crate::mission::loi::fixed_free_return;
 
     /// Oracle 2: the sphere of influence of §5.1, 66167.8 km (±5 km).
     #[test]

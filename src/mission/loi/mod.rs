@@ -38,3 +38,24 @@ pub enum LoiError {
     #[error(transparent)]
     Integration(#[from] IntegrationError),
 }
+
+/// The fixed free return of §5.2 for the tests: the minimum-time 0Ai, flyby 100 km, EEI 121 km
+/// at −6° (oracle 14; reading A2: Table 5.1's start is this free return).
+#[cfg(test)]
+fn fixed_free_return() -> (crate::mission::free_return::CrtbpModel, crate::mission::free_return::FreeReturn) {
+    use crate::mission::free_return::symmetric::{default_corrector, solve_symmetric};
+    use crate::mission::free_return::{CrtbpModel, DAY_S, EntryTarget, FlybyGeometry, Passage};
+    let m = CrtbpModel::default();
+    let g = FlybyGeometry::planar(100.0, 270.0, Passage::Circumlunar);
+    let fr = solve_symmetric(
+        &m,
+        "0Ai".parse().unwrap(),
+        &g,
+        &EntryTarget::APOLLO_EEI,
+        2.5,
+        2.8 * DAY_S,
+        &default_corrector(),
+    )
+    .unwrap();
+    (m, fr)
+}

@@ -227,25 +227,8 @@ pub fn feasible_patch(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::mission::free_return::symmetric::{default_corrector, solve_symmetric};
-    use crate::mission::free_return::{DAY_S, EntryTarget, FlybyGeometry, Passage};
+    use crate::mission::loi::fixed_free_return;
     use crate::mission::loi::two_body_estimate;
-
-    fn fixed_free_return() -> (CrtbpModel, FreeReturn) {
-        let m = CrtbpModel::default();
-        let g = FlybyGeometry::planar(100.0, 270.0, Passage::Circumlunar);
-        let fr = solve_symmetric(
-            &m,
-            "0Ai".parse().unwrap(),
-            &g,
-            &EntryTarget::APOLLO_EEI,
-            2.5,
-            2.8 * DAY_S,
-            &default_corrector(),
-        )
-        .unwrap();
-        (m, fr)
-    }
 
     /// Oracle 24, Table 5.2's initial column: the estimate flown backward in the CRTBP misses
     /// the free return at the SOI by (7603.826, 4050.006, 97.596) km and (−0.151, −0.095,
