@@ -22,7 +22,7 @@
 //!   matrices and tangent vectors;
 //! - [`solve`]: the correctors (Broyden, Gauss–Newton, Levenberg–Marquardt, dogleg, Powell's
 //!   hybrid) behind one residual-problem trait, and [`SolveControl`];
-//! - [`mission`]: the targeting problems of the seeds (TLI, mid-course, free returns);
+//! - [`mission`]: the targeting problems of the seeds (TLI, mid-course, free returns, LOI);
 //! - `targeter`: the façade over `mission`, re-exported here;
 //! - `service`, `record`, `bus` (the last with feature `bus`): the daemon — its transport-free
 //!   decisions, its MCAP session recording and replay, its Zenoh transport and client. Public

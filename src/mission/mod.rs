@@ -1,8 +1,10 @@
-//! Mission targeting problems: TLI and mid-course (seed-000), free returns (seed-001 ch. 3).
+//! Mission targeting problems: TLI and mid-course (seed-000), free returns (seed-001 ch. 3),
+//! lunar-orbit insertion (seed-001 ch. 5, so far the initial estimate and its feasible patch).
 //!
 //! - [`tli`]: the perilune predictor and the TLI formulations (coplanar seed, onboard);
 //! - [`midcourse`]: the ΔV vector at a coast state that restores the perilune targets;
 //! - [`free_return`]: Earth–Moon–Earth free returns in the CRTBP and DE421;
+//! - [`loi`]: lunar-orbit insertion from a free return;
 //! - [`burn`]: the impulsive burn every problem answers with.
 
 pub mod burn;
