@@ -398,3 +398,34 @@ fn stm_jacobian_matches_finite_differences_and_solves() {
     assert!(r.converged(), "{:?}", r.termination);
     assert!((r.x[0] - 3.104093).abs() < 1e-5);
 }
+
+/// A targeter working from a live nav state never commands a burn in the past (issue seen on
+/// the README's J2–J4 example: the least-change solution ignited 8.3 s before the nav epoch).
+/// The ignition is pinned at the earliest allowed time and the rest re-solved, with a note;
+/// with a lead time of 120 s the burn is at least 120 s out.
+#[test]
+fn onboard_ignition_is_never_before_the_nav_epoch() {
+    let p = j2j4();
+    let nav = StateVector::new(
+        Vector3::new(-5251.455741, -3987.131257, -1059.481657),
+        Vector3::new(4.735773159, -5.579852126, -2.474889780),
+    );
+    let epoch = epoch("2000-01-11T12:00:00 TDB");
+    for lead in [0.0, 120.0] {
+        let mut problem = OnboardTliProblem::new(&p, epoch, nav, nominal_targets()).unwrap();
+        problem.departure.min_lead_s = lead;
+        let guess = onboard_initial_guess(&problem).unwrap();
+        let s = solve_onboard(&mut problem, guess, &CorrectorOptions::default(), &mut SolveControl::default()).unwrap();
+        assert!(s.converged, "{:?}", s.termination);
+        let delay = s.variables.ignition_delay_s.unwrap();
+        assert!(delay >= lead, "ignition {delay} s after the nav epoch, lead {lead} s");
+        assert!(s.burn.ignition_epoch.tdb_seconds() >= epoch.tdb_seconds() + lead);
+        assert!((s.perilune.radius_km - 2605.5).abs() <= 1e-3 && (s.perilune.latitude_deg - 3.0).abs() <= 1e-3);
+        // Without a lead the least-change solution is 8.3 s early: the move is reported.
+        assert!(lead > 0.0 || s.notes.iter().any(|n| n.contains("pinned")), "{:?}", s.notes);
+    }
+    let mut problem = OnboardTliProblem::new(&p, epoch, nav, nominal_targets()).unwrap();
+    problem.departure.min_lead_s = -1.0;
+    let err = solve_onboard(&mut problem, [0.0, 3.1, 0.0, 0.0], &CorrectorOptions::default(), &mut SolveControl::default());
+    assert!(matches!(err, Err(TliError::InvalidInput { field: "min_lead_s", .. })));
+}

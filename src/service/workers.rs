@@ -92,7 +92,13 @@ pub fn run_job(shared: &Shared, engine: &Engine, job: &Job) {
     let (sequence, last_iteration) = (telemetry.next_sequence, telemetry.last_iteration);
     let telemetry_published = saturate((sequence - 1) as usize);
     let (state, message, solution) = match outcome {
-        Ok(sol) if sol.converged => (proto::GoalState::Succeeded, "converged".to_string(), Some(sol)),
+        Ok(sol) if sol.converged => {
+            let message = std::iter::once("converged".to_string())
+                .chain(sol.notes.iter().cloned())
+                .collect::<Vec<_>>()
+                .join("; ");
+            (proto::GoalState::Succeeded, message, Some(sol))
+        }
         Ok(sol) if sol.termination == Termination::Canceled => {
             let (state, message) = canceled_state(job.cancel.reason(), last_iteration);
             (state, message, Some(sol))

@@ -221,6 +221,7 @@ fn print_solution(s: &TliSolution, as_json: bool, _epoch: EpochTdb) -> Result<()
             "function_evaluations": s.function_evaluations,
             "propagations": s.propagations,
             "variables": s.variables,
+            "notes": s.notes,
             "burn": {
                 "ignition_epoch": epoch_json(s.burn.ignition_epoch),
                 "dv_icrf_km_s": vec_json(&s.burn.dv_icrf_km_s),
@@ -271,6 +272,9 @@ fn print_solution(s: &TliSolution, as_json: bool, _epoch: EpochTdb) -> Result<()
         vars += &format!(", pitch {pi:.4}°, yaw {y:.4}°");
     }
     println!("{vars}");
+    for note in &s.notes {
+        println!("  note: {note}");
+    }
     println!("  ignition      {}  (TDB s {:.3})", s.burn.ignition_epoch.iso_tdb(), s.burn.ignition_epoch.tdb_seconds());
     let d = &s.burn.dv_icrf_km_s;
     let n = &s.burn.dv_vnc_km_s;

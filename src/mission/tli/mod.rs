@@ -31,7 +31,7 @@ pub use coplanar::{
 };
 pub use guess::onboard_initial_guess;
 pub(crate) use onboard::check_start;
-pub use onboard::{NavStateDeparture, OnboardTliProblem, solve_onboard, validate_nav_state};
+pub use onboard::{NavStateDeparture, OnboardTliProblem, PinnedIgnition, solve_onboard, validate_nav_state};
 pub use predictor::{FlybyBranch, PeriluneMethod, PerilunePrediction, Predictor};
 pub use shooting::{Departed, Departure, PeriluneShooting, TliSolution, TliVariables};
 pub use targets::{PeriluneTargets, TargetScaling};

@@ -20,6 +20,9 @@ pub struct NavStateDeparture {
     pub nav_state: StateVector,
     /// Ignition delay scale: `x[0]` · this = seconds after the nav epoch.
     pub delay_scale_s: f64,
+    /// The earliest ignition, seconds after the nav epoch: a targeter working from a live nav
+    /// state must not command a burn in the past (default 0).
+    pub min_lead_s: f64,
 }
 
 impl Departure for NavStateDeparture {
@@ -71,7 +74,11 @@ impl<'a> PeriluneShooting<'a, NavStateDeparture> {
         targets: PeriluneTargets,
     ) -> Result<Self, TliError> {
         check_start(predictor, nav_epoch, &nav_state, true, &targets)?;
-        Self::with_departure(predictor, NavStateDeparture { nav_epoch, nav_state, delay_scale_s: 1000.0 }, targets)
+        Self::with_departure(
+            predictor,
+            NavStateDeparture { nav_epoch, nav_state, delay_scale_s: 1000.0, min_lead_s: 0.0 },
+            targets,
+        )
     }
 
     /// The burn for scaled variables (propagates the coast to ignition, not the transfer).
@@ -83,7 +90,40 @@ impl<'a> PeriluneShooting<'a, NavStateDeparture> {
     }
 }
 
-/// Solves the onboard problem from x0 = [delay s, ΔV km/s, pitch deg, yaw deg].
+/// The nav-state departure with the ignition pinned at `delay_s`: x = [ΔV km/s, pitch rad,
+/// yaw rad].
+#[derive(Clone, Debug, PartialEq)]
+pub struct PinnedIgnition {
+    pub nav: NavStateDeparture,
+    pub delay_s: f64,
+}
+
+impl PinnedIgnition {
+    fn full(&self, x: &DVector<f64>) -> DVector<f64> {
+        DVector::from_vec(vec![self.delay_s / self.nav.delay_scale_s, x[0], x[1], x[2]])
+    }
+}
+
+impl Departure for PinnedIgnition {
+    fn n_variables(&self) -> usize {
+        3
+    }
+    fn depart(&self, predictor: &Predictor, x: &DVector<f64>) -> Result<Departed, TliError> {
+        self.nav.depart(predictor, &self.full(x))
+    }
+    fn variables(&self, x: &DVector<f64>, burn: &ImpulsiveBurn) -> TliVariables {
+        self.nav.variables(&self.full(x), burn)
+    }
+}
+
+/// Solves the onboard problem from x0 = [delay s, ΔV km/s, pitch deg, yaw deg], with the
+/// ignition never before `min_lead_s` after the nav epoch.
+///
+/// With fewer targets than variables the corrector takes the least-change solution, and that
+/// can lie a few seconds before the nav epoch (a burn in the past). Then the ignition is pinned
+/// at the earliest allowed time and the other three variables solved again; if no solution is
+/// found there, the next opportunity (one parking-orbit period later) is solved. Either way the
+/// solution's `notes` say so.
 pub fn solve_onboard(
     problem: &mut OnboardTliProblem<'_>,
     x0_physical: [f64; 4],
@@ -93,14 +133,59 @@ pub fn solve_onboard(
     if options.method == CorrectorMethod::Broyden {
         return Err(TliError::invalid("method", "the onboard problem has 4 variables; Broyden needs a square system"));
     }
-    let x0 = DVector::from_vec(vec![
-        x0_physical[0] / problem.departure.delay_scale_s,
-        x0_physical[1],
-        x0_physical[2].to_radians(),
-        x0_physical[3].to_radians(),
-    ]);
-    let r = problem.solve_from(&x0, options, control)?;
-    problem.solution(&r, options.method)
+    let lead = problem.departure.min_lead_s;
+    if !(lead.is_finite() && lead >= 0.0) {
+        return Err(TliError::invalid("min_lead_s", format!("{lead} s: must be finite and not negative")));
+    }
+    let scale = problem.departure.delay_scale_s;
+    let to_x = |p: [f64; 4]| DVector::from_vec(vec![p[0] / scale, p[1], p[2].to_radians(), p[3].to_radians()]);
+    let r = problem.solve_from(
+        &to_x([x0_physical[0].max(lead), x0_physical[1], x0_physical[2], x0_physical[3]]),
+        options,
+        control,
+    )?;
+    let first = problem.solution(&r, options.method)?;
+    let delay = first.variables.ignition_delay_s.unwrap_or(lead);
+    if !first.converged || delay >= lead {
+        return Ok(first);
+    }
+    // Pinned at the earliest ignition.
+    let mut pinned = PeriluneShooting::with_departure(
+        problem.predictor,
+        PinnedIgnition { nav: problem.departure.clone(), delay_s: lead },
+        problem.targets.clone(),
+    )?;
+    let x_pinned = DVector::from_vec(vec![r.x[1], r.x[2], r.x[3]]);
+    let early = format!(
+        "the least-change solution ignites {:.3} s after the nav epoch, before the earliest allowed {lead} s",
+        delay
+    );
+    if let Ok(rp) = pinned.solve_from(&x_pinned, options, control)
+        && rp.converged()
+    {
+        let mut s = pinned.solution(&rp, options.method)?;
+        s.propagations += first.propagations;
+        s.notes.push(format!("{early}; ignition pinned at {lead} s and re-solved"));
+        return Ok(s);
+    }
+    // The next opportunity, one parking-orbit period later.
+    let mu = problem.predictor.dynamics.gm_earth_km3_s2;
+    let nav = &problem.departure.nav_state;
+    let energy = 0.5 * nav.velocity_km_s.norm_squared() - mu / nav.position_km.norm();
+    let period = 2.0 * std::f64::consts::PI * ((-mu / (2.0 * energy)).powi(3) / mu).sqrt();
+    let next = [delay + period, r.x[1], r.x[2].to_degrees(), r.x[3].to_degrees()];
+    let rn = problem.solve_from(&to_x(next), options, control)?;
+    let mut s = problem.solution(&rn, options.method)?;
+    s.propagations += pinned.propagations();
+    let d = s.variables.ignition_delay_s.unwrap_or(f64::NAN);
+    if s.converged && d >= lead {
+        s.notes.push(format!("{early}, and none was found with the ignition there; next opportunity taken, {d:.3} s"));
+        Ok(s)
+    } else {
+        Err(TliError::Unreachable {
+            reason: format!("{early}; no solution with the ignition at {lead} s or one parking orbit later"),
+        })
+    }
 }
 
 /// The checks every problem that starts from a state makes, in this order: the state, the

@@ -182,6 +182,7 @@ impl<'a, D: Departure> PeriluneShooting<'a, D> {
             branch: perilune.branch(),
             burn: departed.burn,
             perilune,
+            notes: Vec::new(),
         }
     }
 }
@@ -246,6 +247,8 @@ pub struct TliSolution {
     pub burn: ImpulsiveBurn,
     pub perilune: PerilunePrediction,
     pub branch: FlybyBranch,
+    /// What the solver decided that a user should know (e.g. an ignition moved later).
+    pub notes: Vec<String>,
 }
 
 /// The solution variables of whichever formulation solved it.
