@@ -426,6 +426,31 @@ fn onboard_ignition_is_never_before_the_nav_epoch() {
     }
     let mut problem = OnboardTliProblem::new(&p, epoch, nav, nominal_targets()).unwrap();
     problem.departure.min_lead_s = -1.0;
-    let err = solve_onboard(&mut problem, [0.0, 3.1, 0.0, 0.0], &CorrectorOptions::default(), &mut SolveControl::default());
+    let err =
+        solve_onboard(&mut problem, [0.0, 3.1, 0.0, 0.0], &CorrectorOptions::default(), &mut SolveControl::default());
     assert!(matches!(err, Err(TliError::InvalidInput { field: "min_lead_s", .. })));
+}
+
+/// `branch: FrontSide` never returns a back-side flyby in its place. For the nominal targets
+/// no coplanar front-side direct transfer exists (the front-side band along the r_p contour is
+/// −6.7° .. −5.8°), so the answer is a named error that says so; at latitude −6° the front
+/// side is reached.
+#[test]
+fn the_requested_branch_or_a_named_error() {
+    let p = point_mass();
+    let orbit = nominal_orbit(&p);
+    let front = SeedSolveOptions { branch: Some(FlybyBranch::FrontSide), ..SeedSolveOptions::default() };
+    let err = solve_seed(&p, &orbit, &nominal_targets(), SeedVariables::DvGamma, &front, &mut SolveControl::default())
+        .unwrap_err();
+    match &err {
+        TliError::BranchNotFound { requested: FlybyBranch::FrontSide, found, reason } => {
+            assert!(found.contains(&FlybyBranch::BackSide), "{found:?}");
+            assert!(reason.contains("front-side") && reason.contains("outside"), "{reason}");
+        }
+        other => panic!("{other}"),
+    }
+    let south = PeriluneTargets { radius_km: Some(2605.5), latitude_deg: Some(-6.0), inclination_deg: None };
+    let s = solve_seed(&p, &orbit, &south, SeedVariables::DvGamma, &front, &mut SolveControl::default()).unwrap();
+    assert!(s.converged && s.branch == FlybyBranch::FrontSide, "{:?} {:?}", s.termination, s.branch);
+    assert!((s.perilune.latitude_deg + 6.0).abs() <= 1e-3);
 }

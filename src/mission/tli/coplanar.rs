@@ -1,7 +1,7 @@
 //! Seed-000's formulation: a circular parking orbit coplanar with the Moon's orbit at a fixed
 //! epoch (Eqs. 17–26), the burn in its plane, and `solve_seed` with its automatic guess.
 
-use super::guess::{automatic_starts, contour_starts, radius_contour, unreachable_reason};
+use super::guess::{automatic_starts, contour_starts, radius_contour, unreachable_on, unreachable_reason};
 use super::predictor::{FlybyBranch, PerilunePrediction, Predictor};
 use super::shooting::{Departed, Departure, PeriluneShooting, TliSolution, TliVariables};
 use super::targets::PeriluneTargets;
@@ -293,13 +293,15 @@ pub fn solve_seed(
         let phase_starts = if phase == 0 {
             starts.clone()
         } else {
-            // Phase 2 of the automatic guess: follow the r_p contour to the target latitude.
-            if !multi || !found.is_empty() || is_canceled(&best) {
+            // Phase 2 of the automatic guess: follow the r_p contour to the target latitude, when
+            // nothing (or nothing on the asked-for branch) was found.
+            let on_branch = |p: &PerilunePrediction| options.branch.is_none_or(|b| p.branch() == b);
+            if !multi || found.iter().any(|(.., p)| on_branch(p)) || is_canceled(&best) {
                 break;
             }
             let (Some(rp), Some(lat)) = (targets.radius_km, targets.latitude_deg) else { break };
             let c = radius_contour(&problem, rp, options.max_direct_time_of_flight_s);
-            let s = contour_starts(&problem, &c, lat);
+            let s = contour_starts(&problem, &c, lat, options.branch);
             contour = Some(c);
             s
         };
@@ -361,8 +363,27 @@ pub fn solve_seed(
         }
     } else {
         found.sort_by(|a, b| a.0.x[0].total_cmp(&b.0.x[0]));
-        let pick = options.branch.and_then(|br| found.iter().position(|(.., p)| p.branch() == br)).unwrap_or(0);
-        found.swap_remove(pick)
+        match options.branch {
+            None => found.swap_remove(0),
+            Some(br) => match found.iter().position(|(.., p)| p.branch() == br) {
+                Some(pick) => found.swap_remove(pick),
+                // Never the other branch in its place: a front-side flyby is not a back-side one.
+                None => {
+                    let contour = match contour {
+                        Some(c) => c,
+                        None => targets
+                            .radius_km
+                            .map(|rp| radius_contour(&problem, rp, options.max_direct_time_of_flight_s))
+                            .unwrap_or_default(),
+                    };
+                    return Err(TliError::BranchNotFound {
+                        requested: br,
+                        found: found.iter().map(|(.., p)| p.branch()).collect(),
+                        reason: unreachable_on(&contour, targets, Some(br)),
+                    });
+                }
+            },
+        }
     };
     let method = if multi { CorrectorMethod::Dogleg } else { options.corrector.method };
     Ok(problem.assemble(&r, method, departed, perilune))

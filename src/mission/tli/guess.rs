@@ -3,6 +3,7 @@
 use super::TliError;
 use super::coplanar::SeedTliProblem;
 use super::onboard::OnboardTliProblem;
+use super::predictor::FlybyBranch;
 use super::targets::PeriluneTargets;
 use crate::astro::Body;
 use crate::solve::ResidualProblem;
@@ -97,14 +98,18 @@ pub(super) fn radius_contour(
 }
 
 /// Starts where the latitude along the r_p contour crosses the target latitude.
+/// With `branch`, only on that side of the impact line (front-side flybys are retrograde,
+/// inclination > 90°).
 pub(super) fn contour_starts(
     problem: &SeedTliProblem<'_>,
     contour: &[(f64, f64, f64, f64)],
     lat_target: f64,
+    branch: Option<FlybyBranch>,
 ) -> Vec<DVector<f64>> {
     let n = problem.n_variables();
     let mut out = Vec::new();
-    for (i, a) in contour.iter().enumerate() {
+    let on_branch = |c: &(f64, f64, f64, f64)| branch.is_none_or(|b| (c.3 > 90.0) == (b == FlybyBranch::FrontSide));
+    for (i, a) in contour.iter().enumerate().filter(|(_, a)| on_branch(a)) {
         // The neighbour one degree on, on the same side of the impact line (closest ΔV).
         let Some(b) = contour[i + 1..]
             .iter()
@@ -126,6 +131,15 @@ pub(super) fn contour_starts(
 
 /// Why no coplanar trajectory meets the targets, from the latitude band along the contour.
 pub(super) fn unreachable_reason(contour: &[(f64, f64, f64, f64)], targets: &PeriluneTargets) -> String {
+    unreachable_on(contour, targets, None)
+}
+
+/// As [`unreachable_reason`], for one flyby branch (or both).
+pub(super) fn unreachable_on(
+    contour: &[(f64, f64, f64, f64)],
+    targets: &PeriluneTargets,
+    branch: Option<FlybyBranch>,
+) -> String {
     let advice = "free the out-of-plane angle (onboard formulation)";
     let (Some(rp_target), Some(lat_target)) = (targets.radius_km, targets.latitude_deg) else {
         return format!("the correctors found no coplanar (ΔV, γ) meeting the targets; {advice}");
@@ -143,6 +157,23 @@ pub(super) fn unreachable_reason(contour: &[(f64, f64, f64, f64)], targets: &Per
         |(lo, hi): (f64, f64)| if lo.is_finite() { format!("{lo:.3}° .. {hi:.3}°") } else { "none".to_string() };
     let (back, front) = (band(false), band(true));
     let inside = |(lo, hi): (f64, f64)| lat_target >= lo && lat_target <= hi;
+    if let Some(b) = branch {
+        let (name, b) = match b {
+            FlybyBranch::FrontSide => ("front-side", front),
+            FlybyBranch::BackSide => ("back-side", back),
+        };
+        return if inside(b) {
+            format!(
+                "the r_p = {rp_target} km contour reaches latitude {lat_target}° on {name} flybys ({}), but no coplanar (ΔV, γ) started from there converged; {advice}",
+                describe(b)
+            )
+        } else {
+            format!(
+                "latitude {lat_target}° is outside the band coplanar {name} flybys reach along the r_p = {rp_target} km contour ({}); {advice}",
+                describe(b)
+            )
+        };
+    }
     if !inside(back) && !inside(front) {
         format!(
             "latitude {lat_target}° is outside the bands a coplanar departure reaches along the r_p = {rp_target} km contour (back-side flybys {}, front-side {}); {advice}",

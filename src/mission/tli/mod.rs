@@ -61,6 +61,9 @@ pub enum TliError {
     /// The search ran and no trajectory meets the targets.
     #[error("no trajectory reaches the targets: {reason}")]
     Unreachable { reason: String },
+    /// Solutions were found, none on the asked-for flyby branch.
+    #[error("no {requested:?} solution found (found: {found:?}): {reason}")]
+    BranchNotFound { requested: FlybyBranch, found: Vec<FlybyBranch>, reason: String },
 }
 
 impl From<DynamicsError> for TliError {
