@@ -454,3 +454,26 @@ fn the_requested_branch_or_a_named_error() {
     assert!(s.converged && s.branch == FlybyBranch::FrontSide, "{:?} {:?}", s.termination, s.branch);
     assert!((s.perilune.latitude_deg + 6.0).abs() <= 1e-3);
 }
+
+/// CLI friction: a negative altitude reaches the typed validation (not clap's "unexpected
+/// argument"); `--method` lists its values in `--help`; an epoch may be TDB seconds; a guess of
+/// 30 km/s is refused at once instead of being flown.
+#[test]
+fn cli_negative_numbers_methods_epochs_and_bounded_guesses() {
+    use std::process::Command;
+    let bin = env!("CARGO_BIN_EXE_lunar-target");
+    let run = |args: &[&str]| Command::new(bin).args(args).output().unwrap();
+    let base = ["tli", "--epoch", "864000", "--rp-km", "2605.5", "--lat-deg", "3"];
+    let neg = run(&[&base[..], &["--altitude-km", "-100"]].concat());
+    assert_eq!(neg.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&neg.stderr).contains("parking_altitude_km"), "{}", String::from_utf8_lossy(&neg.stderr));
+    let help = run(&["tli", "--help"]);
+    assert!(String::from_utf8_lossy(&help.stdout).contains("broyden, gauss-newton, levenberg-marquardt, dogleg, hybrid"));
+    let ok = run(&[&base[..], &["--altitude-km", "300", "--json"]].concat());
+    assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&ok.stdout).unwrap();
+    assert!((v["burn"]["ignition_epoch"]["tdb_s_past_j2000"].as_f64().unwrap() - 864_000.0).abs() < 1e-9);
+    let wild = run(&[&base[..], &["--altitude-km", "300", "--guess", "30,125"]].concat());
+    assert_eq!(wild.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&wild.stderr).contains("initial_guess"));
+}

@@ -91,7 +91,11 @@ impl EphemerisArgs {
     }
 }
 
+/// A date with its time scale, or a plain number: TDB seconds past J2000.
 pub fn parse_epoch(text: &str) -> Result<EpochTdb> {
+    if let Ok(seconds) = text.trim().parse::<f64>() {
+        return EpochTdb::from_tdb_seconds(seconds).with_context(|| format!("epoch {text:?} (TDB seconds past J2000)"));
+    }
     EpochTdb::parse(text).with_context(|| format!("epoch {text:?}"))
 }
 

@@ -19,20 +19,21 @@ pub enum JacobianArg {
 #[derive(Args, Clone)]
 pub struct TargetArgs {
     /// Target perilune radius, km (seed-000 nominal: 2605.5 = 1.5 lunar radii).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub rp_km: Option<f64>,
     /// Target perilune latitude, deg (Moon ME frame).
     #[arg(long, allow_hyphen_values = true)]
     pub lat_deg: Option<f64>,
     /// Target perilune inclination, deg (Moon ME frame).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub inc_deg: Option<f64>,
     #[arg(long, value_enum, default_value_t = ForceModelArg::PointMass)]
     pub model: ForceModelArg,
-    #[arg(long, default_value = "dogleg")]
+    /// The corrector (seed-000's four, and Powell's hybrid).
+    #[arg(long, default_value = "dogleg", value_parser = method_parser())]
     pub method: CorrectorMethod,
     /// Forward-difference step of the Jacobian, scaled variables.
-    #[arg(long, default_value_t = 1e-6)]
+    #[arg(long, default_value_t = 1e-6, allow_negative_numbers = true)]
     pub fd_step: f64,
     /// Jacobians from finite differences or the state-transition matrix (seed formulation and
     /// mid-course; the onboard formulation uses differences).
@@ -73,11 +74,12 @@ impl TargetArgs {
 
 #[derive(Args)]
 pub struct TliArgs {
-    /// Departure epoch (seed formulation) or nav-state epoch (onboard formulation).
+    /// Departure epoch (seed formulation) or nav-state epoch (onboard formulation): a date with
+    /// its time scale ("2000-01-11T12:00:00 TDB") or TDB seconds past J2000 ("864000").
     #[arg(long)]
     epoch: String,
     /// Seed formulation: circular parking-orbit altitude, km.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     altitude_km: Option<f64>,
     /// Seed formulation: also free the flight-path angle φ.
     #[arg(long)]
@@ -96,6 +98,15 @@ pub struct TliArgs {
     nav_velocity: Option<String>,
     #[command(flatten)]
     t: TargetArgs,
+}
+
+/// `--method` with its values listed in `--help`.
+fn method_parser() -> impl clap::builder::TypedValueParser<Value = CorrectorMethod> {
+    use clap::builder::TypedValueParser;
+    let names: Vec<&'static str> =
+        CorrectorMethod::ALL.iter().chain([&CorrectorMethod::Hybrid]).map(|m| m.name()).collect();
+    clap::builder::PossibleValuesParser::new(names)
+        .map(|s: String| s.parse::<CorrectorMethod>().expect("a listed corrector name parses"))
 }
 
 fn progress_printer(enabled: bool) -> impl FnMut(&IterationReport) {

@@ -165,7 +165,12 @@ impl Departure for CoplanarDeparture {
     }
 
     fn depart(&self, _predictor: &Predictor, x: &DVector<f64>) -> Result<Departed, TliError> {
-        let (_, gamma, _) = self.unpack(x);
+        let (dv, gamma, _) = self.unpack(x);
+        if !(dv > 0.0 && dv <= MAX_TLI_DV_KM_S) {
+            return Err(TliError::OutsideSearch {
+                reason: format!("ΔV {dv} km/s is outside (0, {MAX_TLI_DV_KM_S}] km/s"),
+            });
+        }
         let post_burn_state = self.post_burn_state(x)?;
         let pre = self.orbit.parking_state(gamma);
         let dv = post_burn_state.velocity_km_s - pre.velocity_km_s;
@@ -202,6 +207,10 @@ impl Departure for CoplanarDeparture {
         }
     }
 }
+
+/// The largest ΔV the coplanar search considers (escape from LEO takes ≈ 3.2 km/s): beyond it a
+/// corrector is wandering, and the evaluation says so instead of flying a 60 km/s departure.
+pub const MAX_TLI_DV_KM_S: f64 = 10.0;
 
 /// Seed-000's TLI problem as a residual function of the scaled variables.
 pub type SeedTliProblem<'a> = PeriluneShooting<'a, CoplanarDeparture>;
@@ -273,6 +282,12 @@ pub fn solve_seed(
             return Err(TliError::invalid(
                 "initial_guess",
                 format!("need {n} finite values [ΔV km/s, γ deg(, φ deg)]"),
+            ));
+        }
+        if !(g[0] > 0.0 && g[0] <= MAX_TLI_DV_KM_S) {
+            return Err(TliError::invalid(
+                "initial_guess",
+                format!("ΔV {} km/s is not a TLI from a parking orbit (0 < ΔV ≤ {MAX_TLI_DV_KM_S} km/s)", g[0]),
             ));
         }
         let mut x = DVector::from_column_slice(g);
@@ -386,7 +401,14 @@ pub fn solve_seed(
         }
     };
     let method = if multi { CorrectorMethod::Dogleg } else { options.corrector.method };
-    Ok(problem.assemble(&r, method, departed, perilune))
+    let mut solution = problem.assemble(&r, method, departed, perilune);
+    if method != options.corrector.method {
+        solution.notes.push(format!(
+            "the automatic guess solves its starts with the dogleg; the {} corrector asked for runs from an explicit guess",
+            options.corrector.method.name()
+        ));
+    }
+    Ok(solution)
 }
 
 fn is_canceled(best: &Option<Attempt>) -> bool {

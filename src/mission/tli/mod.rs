@@ -61,6 +61,10 @@ pub enum TliError {
     /// The search ran and no trajectory meets the targets.
     #[error("no trajectory reaches the targets: {reason}")]
     Unreachable { reason: String },
+    /// A corrector stepped outside the region the problem searches (e.g. a ΔV no TLI needs):
+    /// the step is refused and shortened.
+    #[error("outside the search region: {reason}")]
+    OutsideSearch { reason: String },
     /// Solutions were found, none on the asked-for flyby branch.
     #[error("no {requested:?} solution found (found: {found:?}): {reason}")]
     BranchNotFound { requested: FlybyBranch, found: Vec<FlybyBranch>, reason: String },
@@ -76,7 +80,9 @@ impl TliError {
     /// How a corrector should treat a failed evaluation.
     pub fn as_evaluation_error(&self) -> EvaluationError {
         match self {
-            TliError::NoPerilune { .. } => EvaluationError::Infeasible(self.to_string()),
+            TliError::NoPerilune { .. } | TliError::OutsideSearch { .. } => {
+                EvaluationError::Infeasible(self.to_string())
+            }
             TliError::Integration(IntegrationError::StepSizeUnderflow { .. }) => {
                 EvaluationError::Infeasible(self.to_string())
             }
