@@ -21,7 +21,7 @@ use crate::mission::loi::{LoiError, LunarOrbit, TwoBodyEstimate, two_body_estima
 use crate::mission::midcourse::{MidcourseProblem, solve_midcourse};
 use crate::mission::tli::{
     CoplanarParkingOrbit, OnboardTliProblem, PeriluneTargets, Predictor, SeedSolveOptions, SeedVariables, TliError,
-    TliSolution, onboard_initial_guess, solve_onboard, solve_seed,
+    TliSolution, solve_onboard, solve_onboard_automatic, solve_seed,
 };
 use crate::solve::{CorrectorOptions, SolveControl};
 
@@ -146,11 +146,10 @@ impl Targeter {
     pub fn onboard_tli(&self, p: &OnboardTli, control: &mut SolveControl<'_>) -> Result<TliSolution, TliError> {
         let predictor = self.predictor(p.model);
         let mut problem = OnboardTliProblem::new(predictor, p.nav_epoch, p.nav_state, p.targets.clone())?;
-        let guess = match p.initial_guess {
-            Some(g) => g,
-            None => onboard_initial_guess(&problem)?,
-        };
-        solve_onboard(&mut problem, guess, &p.corrector, control)
+        match p.initial_guess {
+            Some(guess) => solve_onboard(&mut problem, guess, &p.corrector, control),
+            None => solve_onboard_automatic(&mut problem, &p.corrector, control),
+        }
     }
 
     /// A mid-course correction from zero ΔV.

@@ -159,10 +159,19 @@ fn onboard_targeting_from_a_nav_state_with_three_targets() {
     let nav = StateVector::from_slice(back.y.as_slice());
     let targets = PeriluneTargets { radius_km: Some(2605.5), latitude_deg: Some(3.0), inclination_deg: Some(7.5) };
     let mut problem = OnboardTliProblem::new(&p, EpochTdb::from_tdb_seconds(back.t_s).unwrap(), nav, targets).unwrap();
-    let guess = onboard_initial_guess(&problem).unwrap();
-    let s = solve_onboard(&mut problem, guess, &CorrectorOptions::default(), &mut SolveControl::default()).unwrap();
+    // No guess: the automatic one's starts, direct transfers only (`solve_onboard_automatic`).
+    // Three targets converge slowly from there (96 dogleg iterations; with 50 the direct
+    // transfer is not reached, and the old unfiltered guess converged on a loop past apogee
+    // instead): a known weak spot of the three-target onboard problem, hence the budget.
+    let opts = CorrectorOptions { max_iterations: 300, max_evaluations: 3000, ..CorrectorOptions::default() };
+    let s = solve_onboard_automatic(&mut problem, &opts, &mut SolveControl::default()).unwrap();
     assert!(s.converged, "{:?}", s.termination);
     assert!((s.perilune.inclination_deg - 7.5).abs() <= 1e-3);
+    assert!(
+        s.perilune.time_of_flight_s <= 6.0 * 86_400.0,
+        "a direct transfer, {} d",
+        s.perilune.time_of_flight_s / 86_400.0
+    );
     assert!(s.variables.ignition_delay_s.unwrap() > 0.0);
 }
 
@@ -466,9 +475,15 @@ fn cli_negative_numbers_methods_epochs_and_bounded_guesses() {
     let base = ["tli", "--epoch", "864000", "--rp-km", "2605.5", "--lat-deg", "3"];
     let neg = run(&[&base[..], &["--altitude-km", "-100"]].concat());
     assert_eq!(neg.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&neg.stderr).contains("parking_altitude_km"), "{}", String::from_utf8_lossy(&neg.stderr));
+    assert!(
+        String::from_utf8_lossy(&neg.stderr).contains("parking_altitude_km"),
+        "{}",
+        String::from_utf8_lossy(&neg.stderr)
+    );
     let help = run(&["tli", "--help"]);
-    assert!(String::from_utf8_lossy(&help.stdout).contains("broyden, gauss-newton, levenberg-marquardt, dogleg, hybrid"));
+    assert!(
+        String::from_utf8_lossy(&help.stdout).contains("broyden, gauss-newton, levenberg-marquardt, dogleg, hybrid")
+    );
     let ok = run(&[&base[..], &["--altitude-km", "300", "--json"]].concat());
     assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
     let v: serde_json::Value = serde_json::from_slice(&ok.stdout).unwrap();
@@ -476,4 +491,31 @@ fn cli_negative_numbers_methods_epochs_and_bounded_guesses() {
     let wild = run(&[&base[..], &["--altitude-km", "300", "--guess", "30,125"]].concat());
     assert_eq!(wild.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&wild.stderr).contains("initial_guess"));
+}
+
+/// From the README's nav state (point masses) with no guess, the direct transfer: earliest
+/// ignition (within a minute of the nav epoch), a flight within the 6-day window (it was a
+/// 9.56-day loop at +1131 s), the targets met; alternatives, if any, ignite no earlier.
+#[test]
+fn onboard_automatic_guess_takes_the_direct_transfer() {
+    use lunar_targeting::{OnboardTli, Targeter};
+    let targeter = Targeter::embedded_de421();
+    let problem = OnboardTli {
+        model: lunar_targeting::ForceModel::PointMass,
+        nav_epoch: epoch("2000-01-11T12:00:00 TDB"),
+        nav_state: StateVector::new(
+            Vector3::new(-5251.455741, -3987.131257, -1059.481657),
+            Vector3::new(4.735773159, -5.579852126, -2.474889780),
+        ),
+        targets: nominal_targets(),
+        corrector: CorrectorOptions::default(),
+        initial_guess: None,
+    };
+    let s = targeter.onboard_tli(&problem, &mut SolveControl::default()).unwrap();
+    assert!(s.converged);
+    let delay = s.variables.ignition_delay_s.unwrap();
+    assert!((0.0..60.0).contains(&delay), "ignition +{delay} s");
+    assert!(s.perilune.time_of_flight_s < 4.0 * 86_400.0, "{} d", s.perilune.time_of_flight_s / 86_400.0);
+    assert!((s.perilune.radius_km - 2605.5).abs() <= 1e-3 && (s.perilune.latitude_deg - 3.0).abs() <= 1e-3);
+    assert!(s.alternatives.iter().all(|a| a.ignition_delay_s >= delay && a.time_of_flight_s <= 6.0 * 86_400.0));
 }

@@ -233,6 +233,7 @@ fn print_solution(s: &TliSolution, as_json: bool, _epoch: EpochTdb) -> Result<()
             "propagations": s.propagations,
             "variables": s.variables,
             "notes": s.notes,
+            "alternatives": s.alternatives,
             "burn": {
                 "ignition_epoch": epoch_json(s.burn.ignition_epoch),
                 "dv_icrf_km_s": vec_json(&s.burn.dv_icrf_km_s),

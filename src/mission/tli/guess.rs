@@ -193,6 +193,20 @@ pub(super) fn unreachable_on(
 /// distance from the current radius, and the ignition delay (over one parking-orbit period, in
 /// 24 steps) with the smallest scaled residual.
 pub fn onboard_initial_guess(problem: &OnboardTliProblem<'_>) -> Result<[f64; 4], TliError> {
+    let starts = onboard_starts(problem)?;
+    let best = starts.iter().min_by(|a, b| a.0.total_cmp(&b.0)).map(|s| s.1);
+    best.ok_or_else(|| TliError::Unreachable {
+        reason:
+            "no ignition time in one parking-orbit period reaches a lunar perilune within the time-of-flight window"
+                .into(),
+    })
+}
+
+/// Starts for the onboard problem, (scaled residual, [delay s, ΔV km/s, pitch, yaw]): over one
+/// parking-orbit period in 24 ignition delays and two ΔV, the local minima of the residual along
+/// the delay whose first perilune comes within the time-of-flight window (direct transfers,
+/// not loops past apogee), best first, at most four.
+pub(super) fn onboard_starts(problem: &OnboardTliProblem<'_>) -> Result<Vec<(f64, [f64; 4])>, TliError> {
     let mu = problem.predictor.dynamics.gm_earth_km3_s2;
     let s = &problem.departure.nav_state;
     let r = s.position_km.norm();
@@ -202,23 +216,30 @@ pub fn onboard_initial_guess(problem: &OnboardTliProblem<'_>) -> Result<[f64; 4]
     let r_moon =
         problem.predictor.ephemeris().state(Body::Moon, Body::Earth, problem.departure.nav_epoch)?.position_km.norm();
     let dv = (2.0 * mu * (1.0 / r - 1.0 / (r + r_moon))).sqrt() - s.velocity_km_s.norm();
-    let mut best = (f64::INFINITY, [0.0, dv, 0.0, 0.0]);
-    for k in 0..24 {
-        let delay = period * k as f64 / 24.0;
-        for ddv in [0.0, 0.01] {
-            let x = DVector::from_vec(vec![delay / problem.departure.delay_scale_s, dv + ddv, 0.0, 0.0]);
-            if let Ok(p) = problem.predict(&x) {
-                let f = problem.targets.residuals(&p, &problem.scaling).norm();
-                if f < best.0 {
-                    best = (f, [delay, dv + ddv, 0.0, 0.0]);
-                }
+    let lead = problem.departure.min_lead_s.max(0.0);
+    let max_tof = problem.departure.max_time_of_flight_s;
+    let mut minima = Vec::new();
+    for ddv in [0.0, 0.01] {
+        let scan: Vec<(f64, f64)> = (0..24)
+            .map(|k| {
+                let delay = lead + period * k as f64 / 24.0;
+                let x = DVector::from_vec(vec![delay / problem.departure.delay_scale_s, dv + ddv, 0.0, 0.0]);
+                let f = match problem.predict(&x) {
+                    Ok(p) if p.time_of_flight_s <= max_tof => problem.targets.residuals(&p, &problem.scaling).norm(),
+                    _ => f64::INFINITY,
+                };
+                (delay, f)
+            })
+            .collect();
+        // Local minima around the period (the scan is periodic in the delay).
+        for i in 0..scan.len() {
+            let (prev, next) = (scan[(i + scan.len() - 1) % scan.len()].1, scan[(i + 1) % scan.len()].1);
+            if scan[i].1.is_finite() && scan[i].1 <= prev && scan[i].1 <= next {
+                minima.push((scan[i].1, [scan[i].0, dv + ddv, 0.0, 0.0]));
             }
         }
     }
-    if !best.0.is_finite() {
-        return Err(TliError::Unreachable {
-            reason: "no ignition time in one parking-orbit period reaches a lunar perilune".into(),
-        });
-    }
-    Ok(best.1)
+    minima.sort_by(|a, b| a.0.total_cmp(&b.0));
+    minima.truncate(4);
+    Ok(minima)
 }

@@ -31,9 +31,11 @@ pub use coplanar::{
 };
 pub use guess::onboard_initial_guess;
 pub(crate) use onboard::check_start;
-pub use onboard::{NavStateDeparture, OnboardTliProblem, PinnedIgnition, solve_onboard, validate_nav_state};
+pub use onboard::{
+    NavStateDeparture, OnboardTliProblem, PinnedIgnition, solve_onboard, solve_onboard_automatic, validate_nav_state,
+};
 pub use predictor::{FlybyBranch, PeriluneMethod, PerilunePrediction, Predictor};
-pub use shooting::{Departed, Departure, PeriluneShooting, TliSolution, TliVariables};
+pub use shooting::{Departed, Departure, PeriluneShooting, TliAlternative, TliSolution, TliVariables};
 pub use targets::{PeriluneTargets, TargetScaling};
 
 use crate::astro::ephemeris::EphemerisError;

@@ -1,7 +1,7 @@
 //! The onboard formulation: the parking orbit is a live nav state (any orbit).
 
 use super::predictor::Predictor;
-use super::shooting::{Departed, Departure, PeriluneShooting, TliSolution, TliVariables};
+use super::shooting::{Departed, Departure, PeriluneShooting, TliAlternative, TliSolution, TliVariables};
 use super::targets::PeriluneTargets;
 use super::{ImpulsiveBurn, TliError};
 use crate::astro::constants::de421;
@@ -23,6 +23,9 @@ pub struct NavStateDeparture {
     /// The earliest ignition, seconds after the nav epoch: a targeter working from a live nav
     /// state must not command a burn in the past (default 0).
     pub min_lead_s: f64,
+    /// The longest flight from ignition to perilune the automatic guess keeps (default 6 days,
+    /// as the seed formulation's direct transfers): longer ones loop past apogee.
+    pub max_time_of_flight_s: f64,
 }
 
 impl Departure for NavStateDeparture {
@@ -76,7 +79,13 @@ impl<'a> PeriluneShooting<'a, NavStateDeparture> {
         check_start(predictor, nav_epoch, &nav_state, true, &targets)?;
         Self::with_departure(
             predictor,
-            NavStateDeparture { nav_epoch, nav_state, delay_scale_s: 1000.0, min_lead_s: 0.0 },
+            NavStateDeparture {
+                nav_epoch,
+                nav_state,
+                delay_scale_s: 1000.0,
+                min_lead_s: 0.0,
+                max_time_of_flight_s: 6.0 * 86_400.0,
+            },
             targets,
         )
     }
@@ -201,6 +210,61 @@ pub(crate) fn check_start(
     targets.validate()?;
     predictor.ephemeris().state(Body::Moon, Body::Earth, epoch)?;
     Ok(())
+}
+
+/// Solves the onboard problem with no guess: from each start of the automatic guess (local
+/// minima of the residual over one parking orbit, direct transfers only), and of the converged
+/// solutions within the time-of-flight window, takes the earliest ignition, then the shortest
+/// flight; the others are the solution's `alternatives`.
+pub fn solve_onboard_automatic(
+    problem: &mut OnboardTliProblem<'_>,
+    options: &CorrectorOptions,
+    control: &mut SolveControl<'_>,
+) -> Result<TliSolution, TliError> {
+    let starts = super::guess::onboard_starts(problem)?;
+    let max_tof = problem.departure.max_time_of_flight_s;
+    let mut solutions: Vec<TliSolution> = Vec::new();
+    let mut last_error = None;
+    for (_, start) in &starts {
+        match solve_onboard(problem, *start, options, control) {
+            Ok(s) if s.converged && s.perilune.time_of_flight_s <= max_tof => {
+                // Members of one family of solutions (fewer targets than variables) a few
+                // seconds apart are one transfer, not alternatives.
+                let same = |o: &TliSolution| {
+                    (o.burn.ignition_epoch.tdb_seconds() - s.burn.ignition_epoch.tdb_seconds()).abs() < 120.0
+                        && (o.perilune.time_of_flight_s - s.perilune.time_of_flight_s).abs() < 3600.0
+                };
+                if !solutions.iter().any(same) {
+                    solutions.push(s);
+                }
+            }
+            Ok(s) if s.termination == crate::solve::Termination::Canceled => return Ok(s),
+            Ok(_) => {}
+            Err(e) => last_error = Some(e),
+        }
+    }
+    let key = |s: &TliSolution| (s.burn.ignition_epoch.tdb_seconds(), s.perilune.time_of_flight_s);
+    solutions.sort_by(|a, b| key(a).partial_cmp(&key(b)).unwrap_or(std::cmp::Ordering::Equal));
+    if solutions.is_empty() {
+        return Err(last_error.unwrap_or(TliError::Unreachable {
+            reason: format!(
+                "no start of the automatic guess converged to a transfer within {:.1} days",
+                max_tof / 86_400.0
+            ),
+        }));
+    }
+    let mut chosen = solutions.remove(0);
+    chosen.propagations = problem.propagations();
+    chosen.alternatives = solutions
+        .iter()
+        .map(|s| TliAlternative {
+            ignition_delay_s: s.variables.ignition_delay_s.unwrap_or(f64::NAN),
+            time_of_flight_s: s.perilune.time_of_flight_s,
+            dv_km_s: s.variables.dv_km_s,
+            branch: s.branch,
+        })
+        .collect();
+    Ok(chosen)
 }
 
 /// Rejects states no targeting can start from: non-finite, inside the Earth, and (for a

@@ -183,6 +183,7 @@ impl<'a, D: Departure> PeriluneShooting<'a, D> {
             burn: departed.burn,
             perilune,
             notes: Vec::new(),
+            alternatives: Vec::new(),
         }
     }
 }
@@ -249,6 +250,17 @@ pub struct TliSolution {
     pub branch: FlybyBranch,
     /// What the solver decided that a user should know (e.g. an ignition moved later).
     pub notes: Vec<String>,
+    /// Other solutions the automatic guess found and did not choose.
+    pub alternatives: Vec<TliAlternative>,
+}
+
+/// A solution found and not chosen.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TliAlternative {
+    pub ignition_delay_s: f64,
+    pub time_of_flight_s: f64,
+    pub dv_km_s: f64,
+    pub branch: FlybyBranch,
 }
 
 /// The solution variables of whichever formulation solved it.
