@@ -234,8 +234,13 @@ pub fn solve_onboard_automatic(
                     (o.burn.ignition_epoch.tdb_seconds() - s.burn.ignition_epoch.tdb_seconds()).abs() < 120.0
                         && (o.perilune.time_of_flight_s - s.perilune.time_of_flight_s).abs() < 3600.0
                 };
-                if !solutions.iter().any(same) {
-                    solutions.push(s);
+                match solutions.iter().position(same) {
+                    // Of one transfer found twice, keep the earlier ignition.
+                    Some(i) if s.burn.ignition_epoch.tdb_seconds() < solutions[i].burn.ignition_epoch.tdb_seconds() => {
+                        solutions[i] = s;
+                    }
+                    Some(_) => {}
+                    None => solutions.push(s),
                 }
             }
             Ok(s) if s.termination == crate::solve::Termination::Canceled => return Ok(s),
