@@ -393,3 +393,25 @@ fn section_3_6_circumlunar_stays_near_the_earth_moon_line() {
     assert!(cis > 500_000.0, "{cis}");
     assert!(t_cis > t_circum);
 }
+
+/// Flags a command cannot honour are refused by name, never silently ignored: a TLI target for
+/// a symmetric free return (its TLI is the EEI's image), an out-of-plane angle for type 0, an
+/// epoch for the CRTBP. Each exits 1; the honoured form still works.
+#[test]
+fn cli_free_return_refuses_flags_it_cannot_honour() {
+    use std::process::Command;
+    let bin = env!("CARGO_BIN_EXE_lunar-target");
+    let refused = |args: &[&str], flag: &str| {
+        let out = Command::new(bin).args(args).output().unwrap();
+        assert_eq!(out.status.code(), Some(1), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(flag), "{args:?}: {err}");
+    };
+    refused(&["free-return", "symmetric", "--tli-altitude-km", "300"], "--tli-altitude-km");
+    refused(&["free-return", "family", "--tli-fpa-deg", "1", "--out", "/nonexistent/x"], "--tli-fpa-deg");
+    refused(&["free-return", "symmetric", "--angle-deg", "5"], "--angle-deg");
+    refused(&["free-return", "family", "--types", "0Ai", "--angle-deg", "5", "--out", "/nonexistent/x"], "--angle-deg");
+    refused(&["free-return", "general", "--epoch", "2024-12-31T06:00:00 TDB"], "--epoch");
+    let ok = Command::new(bin).args(["free-return", "symmetric", "--type", "1Ai", "--angle-deg", "5"]).output().unwrap();
+    assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
+}

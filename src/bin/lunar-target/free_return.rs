@@ -11,7 +11,9 @@ use lunar_targeting::mission::free_return::ephemeris::{EstimatePath, closure_at_
 use lunar_targeting::mission::free_return::flyby::{FreeReturn, FreeReturnModel};
 use lunar_targeting::mission::free_return::scan::{Family, feasibility_map, out_of_plane_family};
 use lunar_targeting::mission::free_return::symmetric::{default_corrector, max_out_of_plane_angle, planar_free_return};
-use lunar_targeting::mission::free_return::{CrtbpModel, DAY_S, EntryTarget, FlybyGeometry, FreeReturnType, Passage};
+use lunar_targeting::mission::free_return::{
+    CrtbpModel, DAY_S, EntryTarget, FlybyGeometry, FreeReturnType, Passage, Symmetry,
+};
 use lunar_targeting::{EphemerisFreeReturn, Targeter};
 use serde_json::{Value, json};
 use std::fmt::Write as _;
@@ -49,12 +51,14 @@ struct EntryArgs {
     /// EEI flight-path angle (deg); §3.6: −6 (chapter 5's symmetric problem used 0, reading A2 in docs/seed-notes.md).
     #[arg(long, default_value_t = -6.0, allow_negative_numbers = true)]
     eei_fpa_deg: f64,
-    /// TLI altitude of general free returns (km); §3.7: 350.
-    #[arg(long, default_value_t = 350.0, allow_negative_numbers = true)]
-    tli_altitude_km: f64,
-    /// TLI flight-path angle of general free returns (deg); §3.7: 0.
-    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
-    tli_fpa_deg: f64,
+    /// TLI altitude of general free returns and maps (km; default 350, §3.7). Refused by
+    /// `symmetric` and `family`, whose TLI is the image of the EEI.
+    #[arg(long, allow_negative_numbers = true)]
+    tli_altitude_km: Option<f64>,
+    /// TLI flight-path angle of general free returns and maps (deg; default 0, §3.7). Refused by
+    /// `symmetric` and `family`.
+    #[arg(long, allow_negative_numbers = true)]
+    tli_fpa_deg: Option<f64>,
 }
 
 impl EntryArgs {
@@ -62,8 +66,31 @@ impl EntryArgs {
         EntryTarget { altitude_km: self.eei_altitude_km, flight_path_deg: self.eei_fpa_deg }
     }
     fn tli(&self) -> EntryTarget {
-        EntryTarget { altitude_km: self.tli_altitude_km, flight_path_deg: self.tli_fpa_deg }
+        EntryTarget {
+            altitude_km: self.tli_altitude_km.unwrap_or(EntryTarget::SEED_TLI.altitude_km),
+            flight_path_deg: self.tli_fpa_deg.unwrap_or(EntryTarget::SEED_TLI.flight_path_deg),
+        }
     }
+
+    /// Symmetric free returns have no TLI target of their own: their TLI is the EEI's image.
+    fn refuse_tli(&self, command: &str) -> Result<()> {
+        if self.tli_altitude_km.is_some() || self.tli_fpa_deg.is_some() {
+            anyhow::bail!(
+                "--tli-altitude-km/--tli-fpa-deg: `{command}` solves symmetric free returns, whose TLI is the image of the EEI (it mirrors --eei-altitude-km and --eei-fpa-deg); they apply to `general` and `map`"
+            );
+        }
+        Ok(())
+    }
+}
+
+/// An out-of-plane angle means nothing to a planar (type 0) free return.
+fn refuse_planar_angle(fr_type: FreeReturnType, angle_deg: f64) -> Result<()> {
+    if angle_deg != 0.0 && fr_type.symmetry == Symmetry::Planar {
+        anyhow::bail!(
+            "--angle-deg {angle_deg}: type {fr_type} free returns lie in the Earth–Moon plane; the angle applies to types 1 and 2"
+        );
+    }
+    Ok(())
 }
 
 #[derive(Args)]
@@ -106,9 +133,10 @@ struct GeneralArgs {
     azimuth_deg: f64,
     #[arg(long, value_enum, default_value_t = ModelArg::Crtbp)]
     model: ModelArg,
-    /// Free-return epoch of the DE421 model (§6.1.3: 2024-12-31 06:00, read as TDB, reading A10 in docs/seed-notes.md).
-    #[arg(long, default_value = "2024-12-31T06:00:00 TDB")]
-    epoch: String,
+    /// Free-return epoch of the DE421 model (default 2024-12-31 06:00 TDB, §6.1.3 read as TDB,
+    /// reading A10 in docs/seed-notes.md). Refused with --model crtbp (the CRTBP has no epoch).
+    #[arg(long)]
+    epoch: Option<String>,
     #[command(flatten)]
     eph: EphemerisArgs,
     #[command(flatten)]
@@ -135,8 +163,9 @@ struct FamilyArgs {
     angle_deg: f64,
     #[command(flatten)]
     targets: EntryArgs,
-    /// Output stem: STEM.csv, STEM_impulse.svg, STEM_time.svg.
-    #[arg(long, default_value = "docs/figures/free_return_family")]
+    /// Output stem: STEM.csv, STEM_impulse.svg, STEM_time.svg (in the working directory unless
+    /// a path is given; the committed figures are docs/figures/free_return_family*).
+    #[arg(long, default_value = "free_return_family")]
     out: PathBuf,
 }
 
@@ -158,8 +187,9 @@ struct MapArgs {
     az_steps: usize,
     #[command(flatten)]
     targets: EntryArgs,
-    /// Output stem: STEM.csv, STEM_impulse.svg, STEM_time.svg, STEM_eei_speed.svg.
-    #[arg(long, default_value = "docs/figures/free_return_map")]
+    /// Output stem: STEM.csv, STEM_impulse.svg, STEM_time.svg, STEM_eei_speed.svg (in the
+    /// working directory unless a path is given).
+    #[arg(long, default_value = "free_return_map")]
     out: PathBuf,
 }
 
@@ -199,6 +229,8 @@ fn run_symmetric(a: SymmetricArgs) -> Result<()> {
     let targeter = Targeter::embedded_de421();
     let m = targeter.crtbp();
     let ty = parse_type(&a.fr_type)?;
+    a.targets.refuse_tli("symmetric")?;
+    refuse_planar_angle(ty, a.angle_deg)?;
     let fr = targeter.symmetric_free_return(ty, a.altitude_km, a.angle_deg, &a.targets.eei())?;
     if let Some(path) = &a.trajectory {
         write_trajectory(path, m, &fr)?;
@@ -224,6 +256,9 @@ fn run_general(a: GeneralArgs) -> Result<()> {
     };
     let (tli, eei) = (a.targets.tli(), a.targets.eei());
     match a.model {
+        ModelArg::Crtbp if a.epoch.is_some() => {
+            anyhow::bail!("--epoch: the CRTBP has no epoch (its Moon is on a circle); use --model de421 for an epoch")
+        }
         ModelArg::Crtbp => {
             let fr = targeter.general_free_return(&g, &tli, &eei)?;
             if let Some(path) = &a.trajectory {
@@ -236,7 +271,7 @@ fn run_general(a: GeneralArgs) -> Result<()> {
             }
         }
         ModelArg::De421 => {
-            let epoch = parse_epoch(&a.epoch)?;
+            let epoch = parse_epoch(a.epoch.as_deref().unwrap_or("2024-12-31T06:00:00 TDB"))?;
             let EphemerisFreeReturn { free_return: fr, estimate: est, path, model } =
                 targeter.ephemeris_free_return(epoch, &g, &tli, &eei)?;
             let (dr, dv) = closure_at_eei(&model, &fr)?;
@@ -424,9 +459,13 @@ fn run_family(a: FamilyArgs) -> Result<()> {
     let m = CrtbpModel::default();
     let c = default_corrector();
     let eei = a.targets.eei();
+    a.targets.refuse_tli("family")?;
     let n = ((a.to_km - a.from_km) / a.step_km).floor() as usize + 1;
     let altitudes: Vec<f64> = (0..n).map(|k| a.from_km + a.step_km * k as f64).collect();
     let types: Vec<FreeReturnType> = a.types.iter().map(|t| parse_type(t)).collect::<Result<_>>()?;
+    for &ty in &types {
+        refuse_planar_angle(ty, a.angle_deg)?;
+    }
     let mut progress = Progress::new("families", n * types.len());
     let mut csv = String::from(
         "type,flyby_altitude_km,angle_deg,flyby_speed_km_s,flyby_to_eei_s,round_trip_days,tli_impulse_km_s,eei_inertial_speed_km_s,iterations\n",
