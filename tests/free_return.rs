@@ -412,6 +412,7 @@ fn cli_free_return_refuses_flags_it_cannot_honour() {
     refused(&["free-return", "symmetric", "--angle-deg", "5"], "--angle-deg");
     refused(&["free-return", "family", "--types", "0Ai", "--angle-deg", "5", "--out", "/nonexistent/x"], "--angle-deg");
     refused(&["free-return", "general", "--epoch", "2024-12-31T06:00:00 TDB"], "--epoch");
-    let ok = Command::new(bin).args(["free-return", "symmetric", "--type", "1Ai", "--angle-deg", "5"]).output().unwrap();
+    let ok =
+        Command::new(bin).args(["free-return", "symmetric", "--type", "1Ai", "--angle-deg", "5"]).output().unwrap();
     assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
 }

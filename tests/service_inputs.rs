@@ -103,3 +103,58 @@ fn seeded_random_payloads_on_every_inbound_channel_are_accounted_for() {
     }
     assert_eq!(service.shared().stats.inputs_accounted(), 40_000);
 }
+
+/// What intake can know before a request runs is checked there, with the engine's own checks:
+/// a "parking orbit" of 1e9 km or a departure epoch in 1900 (outside DE421) is rejected with
+/// VALIDATION_ERROR naming the field, not accepted and then aborted; so is a departure whose
+/// 6-day transfer window runs past the end of the ephemeris. A good request is still accepted.
+#[test]
+fn requests_the_engine_would_refuse_are_refused_at_intake() {
+    use lunar_targeting::astro::ephemeris::KernelSet;
+    use lunar_targeting::service::config::EngineSection;
+    use lunar_targeting::service::engine::Engine;
+    let config = DaemonConfig { result_cache: 64, ..DaemonConfig::default() };
+    let keys = config.keys();
+    let outbox = Arc::new(CollectingOutbox::default());
+    let shared =
+        lunar_targeting::service::Shared::new(config, Arc::new(ActiveClock::new(ClockMode::Sim)), outbox.clone(), None);
+    shared.mark_running();
+    let engine = Arc::new(Engine::new(KernelSet::embedded_de421(), &EngineSection::default()));
+    let mut service = Service::with_engine(shared, engine);
+    let request = |id: &str, epoch_tdb_s: f64, parking_altitude_km: f64| {
+        let msg = proto::TargetRequestMsg::V1(proto::TargetRequest {
+            header: proto::Header { proto_version: 1, sequence: 1, stamp_ns: 0, source: "rig".into() },
+            request_id: id.into(),
+            vehicle: "sc1".into(),
+            deadline_ns: None,
+            spec: proto::TargetSpec::Tli(proto::TliSpec {
+                departure: proto::TliDeparture::Coplanar { epoch_tdb_s, parking_altitude_km },
+                targets: proto::PeriluneTargets { radius_km: Some(2605.5), latitude_deg: Some(3.0), inclination_deg: None },
+                model: proto::GravityModel::PointMass,
+                corrector: proto::Corrector::Dogleg,
+                branch: None,
+            }),
+        });
+        Input { channel: InputChannel::Request, key: keys.request(), payload: proto::encode(&msg).unwrap() }
+    };
+    let mut ack_of = |input: &Input, id: &str| -> proto::RequestAck {
+        outbox.take();
+        service.handle(input);
+        let ack = outbox.take().into_iter().find(|o| o.key == keys.ack(id)).expect("an ack");
+        let proto::RequestAckMsg::V1(a) = proto::decode(&ack.payload).unwrap();
+        a
+    };
+    let year_1900 = -3_155_716_800.0;
+    let end_of_2049 = 1_577_534_400.0; // 2049-12-27 12:00 TDB: 6 days later is past the subset's end
+    for (id, epoch, altitude, field) in [
+        ("high", 864_000.0, 1e9, "spec.departure.parking_altitude_km"),
+        ("old", year_1900, 300.0, "spec.departure.epoch_tdb_s"),
+        ("late", end_of_2049, 300.0, "spec.departure.epoch_tdb_s"),
+    ] {
+        let a = ack_of(&request(id, epoch, altitude), id);
+        assert_eq!(a.status, proto::AckStatus::ValidationError, "{id}: {a:?}");
+        assert_eq!(a.field.as_deref(), Some(field), "{id}: {}", a.message);
+    }
+    let good = ack_of(&request("good", 864_000.0, 300.0), "good");
+    assert_eq!(good.status, proto::AckStatus::Accepted, "{}", good.message);
+}

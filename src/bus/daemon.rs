@@ -60,10 +60,10 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> Re
     let shared = Shared::new(config, clock, outbox.clone(), recorder.clone().map(|r| r as Arc<dyn SessionLog>));
     let keys = shared.keys.clone();
 
-    let workers = WorkerPool::start(shared.clone(), engine).map_err(|e| BusError::Setup(e.to_string()))?;
+    let workers = WorkerPool::start(shared.clone(), engine.clone()).map_err(|e| BusError::Setup(e.to_string()))?;
     let (input_tx, input_rx) = mpsc::channel::<Input>();
     let intake = {
-        let mut service = Service::new(shared.clone());
+        let mut service = Service::with_engine(shared.clone(), engine);
         std::thread::Builder::new()
             .name("intake".into())
             .spawn(move || {

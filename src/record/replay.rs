@@ -209,12 +209,12 @@ pub fn replay(recording: &Recording) -> Result<ReplayReport, RecordError> {
         .ok_or_else(|| RecordError::Invalid(format!("no {CONFIG_ATTACHMENT} attachment")))?;
     let config = DaemonConfig::from_toml(config_toml).map_err(|e| RecordError::Invalid(e.to_string()))?;
     let ephemeris = Engine::load_ephemeris(&config.engine).map_err(RecordError::Invalid)?;
-    let engine = Engine::new(ephemeris, &config.engine);
+    let engine = Arc::new(Engine::new(ephemeris, &config.engine));
     let keys = config.keys();
     let outbox = Arc::new(CollectingOutbox::default());
     let clock = Arc::new(ActiveClock::pinned(config.clock));
     let shared = Shared::new(config, clock, outbox.clone(), None);
-    let mut service = Service::new(shared.clone());
+    let mut service = Service::with_engine(shared.clone(), engine.clone());
 
     let by_sequence: HashMap<u64, &RecordedMessage> =
         recording.messages.iter().map(|m| (u64::from(m.sequence), m)).collect();

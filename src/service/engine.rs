@@ -6,7 +6,9 @@ use lunar_proto as proto;
 
 use crate::astro::ephemeris::{Ephemeris, KernelSet};
 use crate::astro::{Body, EpochTdb, StateVector};
-use crate::mission::tli::{FlybyBranch, PeriluneTargets, SeedSolveOptions, SeedVariables, TliError, TliSolution};
+use crate::mission::tli::{
+    CoplanarParkingOrbit, FlybyBranch, PeriluneTargets, SeedSolveOptions, SeedVariables, TliError, TliSolution,
+};
 use crate::solve::{CorrectorMethod, CorrectorOptions, SolveControl};
 use crate::targeter::{CoplanarTli, ForceModel, Midcourse, OnboardTli, Targeter};
 
@@ -59,6 +61,39 @@ impl Engine {
             max_iterations: self.corrector_limits.max_iterations,
             max_evaluations: self.corrector_limits.max_evaluations,
             ..CorrectorOptions::default()
+        }
+    }
+
+    /// The checks a request's solve would make at its start and that need nothing but the
+    /// request: a parking orbit that is one, a departure epoch whose whole direct-transfer window
+    /// lies inside the ephemeris. Intake runs them, so such a request is rejected with
+    /// VALIDATION_ERROR naming the field instead of being accepted and then aborted.
+    pub fn check(&self, request: &proto::TargetRequest) -> Result<(), JobError> {
+        let proto::TargetSpec::Tli(spec) = &request.spec else { return Ok(()) };
+        let proto::TliDeparture::Coplanar { epoch_tdb_s, parking_altitude_km } = &spec.departure else {
+            return Ok(());
+        };
+        const EPOCH_FIELD: &str = "spec.departure.epoch_tdb_s";
+        let departure = epoch(*epoch_tdb_s, EPOCH_FIELD)?;
+        let eph = self.targeter.ephemeris().as_ref();
+        let window_s = SeedSolveOptions::default().max_direct_time_of_flight_s;
+        for t in [departure, departure.plus_seconds(window_s)] {
+            if let Err(e) = eph.state(Body::Moon, Body::Earth, t) {
+                return Err(JobError::Invalid {
+                    field: EPOCH_FIELD.into(),
+                    reason: format!(
+                        "the ephemeris must cover the departure and its {:.0}-day transfer window: {e}",
+                        window_s / 86_400.0
+                    ),
+                });
+            }
+        }
+        match CoplanarParkingOrbit::new(departure, *parking_altitude_km, eph) {
+            Ok(_) => Ok(()),
+            Err(TliError::InvalidInput { field, reason }) => {
+                Err(JobError::Invalid { field: format!("spec.departure.{field}"), reason })
+            }
+            Err(e) => Err(JobError::Invalid { field: EPOCH_FIELD.into(), reason: e.to_string() }),
         }
     }
 

@@ -14,6 +14,7 @@ use lunar_proto::{self as proto, Validate};
 use serde::Deserialize;
 
 use super::clock::ClockMode;
+use super::engine::{Engine, JobError};
 use super::job::{CancelFlag, CancelReason, Job, JobEnding, JobMode};
 use super::observation::Observation;
 use super::outbox::Delivery;
@@ -75,11 +76,20 @@ pub struct IntakeContext {
 pub struct Service {
     shared: Arc<Shared>,
     nav: HashMap<String, proto::NavState>,
+    /// The engine's start-of-solve checks, run at intake (none in transport-only tests).
+    engine: Option<Arc<Engine>>,
 }
 
 impl Service {
+    /// Intake without the engine's checks (transport and accounting tests).
     pub fn new(shared: Arc<Shared>) -> Self {
-        Self { shared, nav: HashMap::new() }
+        Self { shared, nav: HashMap::new(), engine: None }
+    }
+
+    /// Intake that also runs the engine's start-of-solve checks ([`Engine::check`]), as the
+    /// daemon and replay do.
+    pub fn with_engine(shared: Arc<Shared>, engine: Arc<Engine>) -> Self {
+        Self { shared, nav: HashMap::new(), engine: Some(engine) }
     }
 
     pub fn shared(&self) -> &Arc<Shared> {
@@ -197,6 +207,12 @@ impl Service {
             return;
         }
         let rid = request.request_id.as_str();
+        if let Some(engine) = &self.engine
+            && let Err(JobError::Invalid { field, reason }) = engine.check(&request)
+        {
+            self.reject_request(Some(rid), proto::AckStatus::ValidationError, Some(field), reason, now);
+            return;
+        }
         if self.answer_duplicate(rid, now) {
             return;
         }
