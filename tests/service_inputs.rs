@@ -129,7 +129,11 @@ fn requests_the_engine_would_refuse_are_refused_at_intake() {
             deadline_ns: None,
             spec: proto::TargetSpec::Tli(proto::TliSpec {
                 departure: proto::TliDeparture::Coplanar { epoch_tdb_s, parking_altitude_km },
-                targets: proto::PeriluneTargets { radius_km: Some(2605.5), latitude_deg: Some(3.0), inclination_deg: None },
+                targets: proto::PeriluneTargets {
+                    radius_km: Some(2605.5),
+                    latitude_deg: Some(3.0),
+                    inclination_deg: None,
+                },
                 model: proto::GravityModel::PointMass,
                 corrector: proto::Corrector::Dogleg,
                 branch: None,
@@ -157,4 +161,100 @@ fn requests_the_engine_would_refuse_are_refused_at_intake() {
     }
     let good = ack_of(&request("good", 864_000.0, 300.0), "good");
     assert_eq!(good.status, proto::AckStatus::Accepted, "{}", good.message);
+}
+
+/// An outbox that, when a job's result is published, lets the test's intake handle a DUPLICATE
+/// of that id before the worker goes on (waiting at most `GAP`): the exact window in which a
+/// duplicate used to be told "its result will follow" after the result had already gone out.
+struct ResultGate {
+    inner: CollectingOutbox,
+    result_prefix: String,
+    at_result: std::sync::Mutex<Option<std::sync::mpsc::Sender<()>>>,
+    duplicate_done: std::sync::Mutex<Option<std::sync::mpsc::Receiver<()>>>,
+}
+
+const GAP: std::time::Duration = std::time::Duration::from_millis(2);
+
+impl lunar_targeting::service::Outbox for ResultGate {
+    fn publish(&self, output: lunar_targeting::service::Output) {
+        let is_result = output.key.starts_with(&self.result_prefix);
+        self.inner.publish(output);
+        if is_result {
+            if let Some(tx) = self.at_result.lock().unwrap().take() {
+                let _ = tx.send(());
+            }
+            if let Some(rx) = self.duplicate_done.lock().unwrap().take() {
+                // Before the fix intake handled the duplicate here; now it waits for the order
+                // lock this worker holds, and this wait runs out.
+                let _ = rx.recv_timeout(GAP);
+            }
+        }
+    }
+}
+
+/// Defect: a DUPLICATE that arrives as a job finishes must not lose its answer. 1000 tries, each
+/// with the duplicate forced into the window between the result's publication and the job's
+/// finish: every DUPLICATE that says the result will follow is followed by that result.
+#[test]
+fn a_duplicate_at_the_finish_never_loses_its_answer() {
+    use lunar_targeting::astro::ephemeris::KernelSet;
+    use lunar_targeting::service::config::EngineSection;
+    use lunar_targeting::service::engine::Engine;
+    use lunar_targeting::service::{CancelReason, workers::run_job};
+    let config = DaemonConfig { result_cache: 2048, queue_capacity: 4, ..DaemonConfig::default() };
+    let keys = config.keys();
+    let gate = Arc::new(ResultGate {
+        inner: CollectingOutbox::default(),
+        result_prefix: keys.result(""),
+        at_result: Default::default(),
+        duplicate_done: Default::default(),
+    });
+    let shared =
+        lunar_targeting::service::Shared::new(config, Arc::new(ActiveClock::new(ClockMode::Sim)), gate.clone(), None);
+    shared.mark_running();
+    let engine = Arc::new(Engine::new(KernelSet::embedded_de421(), &EngineSection::default()));
+    let mut service = Service::new(shared.clone());
+    let mut lost = Vec::new();
+    for i in 0..1000 {
+        // The same request under this try's id, of the same length (8 bytes) so that postcard's
+        // layout holds.
+        let rid = format!("r{i:07}");
+        let mut bytes = request_bytes();
+        let at = bytes.windows(8).position(|w| w == b"req-0001").unwrap();
+        bytes[at..at + 8].copy_from_slice(rid.as_bytes());
+        let input = Input { channel: InputChannel::Request, key: keys.request(), payload: bytes };
+        service.handle(&input);
+        let job = shared.queue.try_pop().expect("accepted and queued");
+        // A job canceled before it starts finishes at once (no solve), through the same
+        // publish-then-finish step as a solved one.
+        job.cancel.raise(CancelReason::Requested);
+        let (at_tx, at_rx) = std::sync::mpsc::channel();
+        let (done_tx, done_rx) = std::sync::mpsc::channel();
+        *gate.at_result.lock().unwrap() = Some(at_tx);
+        *gate.duplicate_done.lock().unwrap() = Some(done_rx);
+        let worker = {
+            let (shared, engine) = (shared.clone(), engine.clone());
+            std::thread::spawn(move || run_job(&shared, &engine, &job))
+        };
+        at_rx.recv_timeout(std::time::Duration::from_secs(10)).expect("the result is published");
+        service.handle(&input); // the DUPLICATE, right at the finish
+        let _ = done_tx.send(());
+        worker.join().unwrap();
+        let outputs = gate.inner.take();
+        let acks: Vec<(usize, proto::RequestAck)> = outputs
+            .iter()
+            .enumerate()
+            .filter(|(_, o)| o.key == keys.ack(&rid))
+            .map(|(k, o)| {
+                let proto::RequestAckMsg::V1(a) = proto::decode(&o.payload).unwrap();
+                (k, a)
+            })
+            .collect();
+        let (dup_at, dup) = acks.iter().find(|(_, a)| a.status == proto::AckStatus::Duplicate).expect("a DUPLICATE");
+        let result_after = outputs[dup_at + 1..].iter().any(|o| o.key == keys.result(&rid));
+        if !result_after {
+            lost.push(format!("{rid}: {}", dup.message));
+        }
+    }
+    assert!(lost.is_empty(), "{} of 1000 duplicates lost their answer, e.g. {:?}", lost.len(), lost.first());
 }

@@ -117,10 +117,12 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> Re
             .map_err(|e| BusError::Setup(e.to_string()))?
     };
 
-    // Readiness: the token appears only once every subscriber is declared.
+    // Readiness: the token appears only once every subscriber is declared and intake accepts
+    // requests (running first: a client that sees the token and sends at once must not meet a
+    // daemon still "starting", which answers BUSY).
+    shared.mark_running();
     let token =
         session.liveliness().declare_token(keys.alive(&shared.config.instance)).await.map_err(BusError::zenoh)?;
-    shared.mark_running();
 
     shutdown.await;
     tracing::info!("shutdown: draining");

@@ -222,9 +222,15 @@ impl Shared {
         }
     }
 
-    /// Worker side: a job has reached its final state; `published` are its result and burns.
-    pub fn finish_job(&self, request_id: &str, published: Vec<Output>, ending: JobEnding) {
+    /// Worker side: a job has reached its final state. `publish` puts out its result and burns
+    /// and returns them; publishing and marking the job finished are one step under the order
+    /// lock, so an input handled meanwhile (a DUPLICATE of this id) finds the job either still
+    /// running with its result to come, or finished with the stored result to send again, and
+    /// never in between (result out, job not yet finished: the duplicate was told the result
+    /// would follow, and nothing followed).
+    pub fn finish_job(&self, request_id: &str, ending: JobEnding, publish: impl FnOnce() -> Vec<Output>) {
         let _order = self.order();
+        let published = publish();
         self.finish_job_ordered(request_id, published, ending);
     }
 

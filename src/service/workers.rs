@@ -76,9 +76,9 @@ pub fn run_job(shared: &Shared, engine: &Engine, job: &Job) {
         JobMode::Replay { .. } => false,
     };
     if never_started {
-        let published = publish_unrun(shared, job);
         let canceled = Some((job.cancel.reason(), 0));
-        return shared.finish_job(&job.request.request_id, published, JobEnding { started: false, canceled });
+        let ending = JobEnding { started: false, canceled };
+        return shared.finish_job(&job.request.request_id, ending, || publish_unrun(shared, job));
     }
     let rid = &job.request.request_id;
     let mut telemetry = Telemetry { shared, job, key: shared.keys.feedback(rid), next_sequence: 1, last_iteration: 0 };
@@ -117,9 +117,9 @@ pub fn run_job(shared: &Shared, engine: &Engine, job: &Job) {
         }
         Err(JobError::Execution(m)) => (proto::GoalState::Aborted, format!("EXECUTION_ERROR: {m}"), None),
     };
-    let published = publish_final(shared, job, sequence, state, message, solution.as_ref());
     let canceled = job.cancel.is_raised().then(|| (job.cancel.reason(), telemetry_published));
-    shared.finish_job(rid, published, JobEnding { started: true, canceled });
+    let ending = JobEnding { started: true, canceled };
+    shared.finish_job(rid, ending, || publish_final(shared, job, sequence, state, message, solution.as_ref()));
 }
 
 /// One telemetry message per corrector iteration, numbered on from the ack (sequence 0).
