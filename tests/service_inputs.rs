@@ -258,3 +258,31 @@ fn a_duplicate_at_the_finish_never_loses_its_answer() {
     }
     assert!(lost.is_empty(), "{} of 1000 duplicates lost their answer, e.g. {:?}", lost.len(), lost.first());
 }
+
+/// Defect: a DUPLICATE must not re-publish the BurnCommand on the vehicle's burn key (a guidance
+/// consumer there would take it for a second burn). The stored result goes again to the
+/// requester's result key, byte for byte; the burn went out once.
+#[test]
+fn a_duplicate_gets_the_stored_result_and_never_a_second_burn() {
+    use lunar_targeting::astro::ephemeris::KernelSet;
+    use lunar_targeting::service::config::EngineSection;
+    use lunar_targeting::service::engine::Engine;
+    use lunar_targeting::service::workers::run_job;
+    let (mut service, outbox) = service(4);
+    let shared = service.shared().clone();
+    let keys = shared.keys.clone();
+    let engine = Engine::new(KernelSet::embedded_de421(), &EngineSection::default());
+    let input = Input { channel: InputChannel::Request, key: keys.request(), payload: request_bytes() };
+    service.handle(&input);
+    let job = shared.queue.try_pop().expect("accepted");
+    run_job(&shared, &engine, &job);
+    let first = outbox.take();
+    let burn_key = keys.burn("orion");
+    let burns = |outputs: &[lunar_targeting::service::Output]| outputs.iter().filter(|o| o.key == burn_key).count();
+    assert_eq!(burns(&first), 1, "the solve's burn");
+    let result = first.iter().find(|o| o.key == keys.result("req-0001")).expect("a result").clone();
+    service.handle(&input);
+    let again = outbox.take();
+    assert_eq!(burns(&again), 0, "no second burn: {again:?}");
+    assert!(again.contains(&result), "the stored result, byte for byte");
+}

@@ -177,7 +177,12 @@ impl Follower {
         loop {
             let done = match (&ex.ack, &ex.result) {
                 (Some(a), _) if !matches!(a.status, proto::AckStatus::Accepted | proto::AckStatus::Duplicate) => true,
-                (_, Some(r)) => r.state != proto::GoalState::Succeeded || ex.burn.is_some(),
+                // A DUPLICATE gets the stored result only: its burn went out once, to the first.
+                (a, Some(r)) => {
+                    r.state != proto::GoalState::Succeeded
+                        || ex.burn.is_some()
+                        || a.as_ref().is_some_and(|a| a.status == proto::AckStatus::Duplicate)
+                }
                 _ => false,
             };
             if done {

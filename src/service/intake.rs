@@ -274,8 +274,10 @@ impl Service {
         }
     }
 
-    /// True when `rid` is known: the sender gets DUPLICATE and, if finished, the stored
-    /// result and burns again (byte for byte); nothing is re-run.
+    /// True when `rid` is known: the sender gets DUPLICATE and, if finished, the stored result
+    /// again on its result key (byte for byte); nothing is re-run. The burn command is never
+    /// published again: a guidance consumer on the vehicle's burn key would take a second copy
+    /// for a second burn. A burn goes out once per request id.
     fn answer_duplicate(&self, rid: &str, now: i64) -> bool {
         let stored = {
             let t = self.shared.jobs();
@@ -285,11 +287,12 @@ impl Service {
             }
         };
         let message = match &stored {
-            Some(_) => "request id already answered: the stored result follows",
+            Some(_) => "request id already answered: the stored result follows (its burn command went out once)",
             None => "request id already accepted and still running: its result will follow",
         };
         self.reject_request(Some(rid), proto::AckStatus::Duplicate, Some("request_id".into()), message.into(), now);
-        for out in stored.into_iter().flatten() {
+        let result_key = self.shared.keys.result(rid);
+        for out in stored.into_iter().flatten().filter(|o| o.key == result_key) {
             self.shared.emit(out);
         }
         true

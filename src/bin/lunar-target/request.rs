@@ -241,6 +241,10 @@ fn print_exchange(request: &proto::TargetRequest, ex: &Exchange, json: bool) -> 
             )?;
         }
     }
+    let duplicate = ex.ack.as_ref().is_some_and(|a| a.status == proto::AckStatus::Duplicate);
+    if ex.burn.is_none() && duplicate && ex.succeeded() {
+        writeln!(out, "burn    (published once, for the first request with this id; a DUPLICATE never repeats it)")?;
+    }
     if let Some(b) = &ex.burn {
         let norm = b.dv_icrf_km_s.iter().map(|x| x * x).sum::<f64>().sqrt();
         writeln!(
