@@ -62,7 +62,7 @@ async fn nominal_tli_request_gets_ack_telemetry_result_and_the_engines_burn() {
     assert_eq!(burn.dv_icrf_km_s, <[f64; 3]>::from(direct.burn.dv_icrf_km_s), "same inputs, same bytes");
     assert_eq!(burn.ignition_epoch_tdb_s, direct.burn.ignition_epoch.tdb_seconds());
     assert_eq!(ex.telemetry.len(), direct.iterations);
-    // seed-000 nominal: ΔV ≈ 3.1 km/s (ours 3.104093 km/s, README).
+    // seed-000 nominal: ΔV ≈ 3.1 km/s (ours 3.104093 km/s, docs/tli.md).
     let dv = burn.dv_icrf_km_s.iter().map(|x| x * x).sum::<f64>().sqrt();
     assert!((dv - 3.104093).abs() < 1e-5, "|ΔV| = {dv}");
 

@@ -146,7 +146,7 @@ fn moon_pa_and_me_rotations_agree_with_anise() {
 }
 
 /// The IAU fallback approximates the DE421 ME frame: measured worst case over 2000–2050 is
-/// stated in the README; measured 8.5e-5 rad (17.5″, ≈ 150 m on the surface); the bound here is 1.2e-4 rad.
+/// stated in docs/engine.md; measured 8.5e-5 rad (17.5″, ≈ 150 m on the surface); the bound here is 1.2e-4 rad.
 #[test]
 fn iau_moon_model_approximates_moon_me() {
     let k = KernelSet::embedded_de421();
@@ -160,7 +160,7 @@ fn iau_moon_model_approximates_moon_me() {
     assert!(worst < 1.2e-4, "IAU model differs from ME by {worst:e} rad");
 }
 
-/// The analytic series against DE421 over 2000–2050 (README "Ephemerides"): Moon within
+/// The analytic series against DE421 over 2000–2050 (docs/engine.md, "Ephemerides"): Moon within
 /// 0.1° in direction and 600 km in position (measured: 0.075°, 470 km); Sun within 0.02° (measured 0.009°).
 #[test]
 fn analytic_moon_sun_error_against_de421_is_bounded() {

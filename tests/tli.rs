@@ -1,7 +1,7 @@
 //! TLI targeting against seed-000 (Reed 2011): the nominal case and its second solution, the
 //! J2–J4 sensitivity, the Figure 10–14 trends, a small Tables 1–4 grid, the onboard and
 //! mid-course formulations, and bad input. Differences from the seed are explained in comments
-//! and in the README ("TLI targeting").
+//! and in docs/tli.md.
 
 use lunar_targeting::astro::conic::KeplerPeriapsis;
 use lunar_targeting::astro::ephemeris::KernelSet;
@@ -409,7 +409,7 @@ fn stm_jacobian_matches_finite_differences_and_solves() {
 }
 
 /// A targeter working from a live nav state never commands a burn in the past (issue seen on
-/// the README's J2–J4 example: the least-change solution ignited 8.3 s before the nav epoch).
+/// the J2–J4 onboard example of docs/tli.md: the least-change solution ignited 8.3 s before the nav epoch).
 /// The ignition is pinned at the earliest allowed time and the rest re-solved, with a note;
 /// with a lead time of 120 s the burn is at least 120 s out.
 #[test]
@@ -493,7 +493,7 @@ fn cli_negative_numbers_methods_epochs_and_bounded_guesses() {
     assert!(String::from_utf8_lossy(&wild.stderr).contains("initial_guess"));
 }
 
-/// From the README's nav state (point masses) with no guess, the direct transfer: earliest
+/// From docs/tli.md's nav state (point masses) with no guess, the direct transfer: earliest
 /// ignition (within a minute of the nav epoch), a flight within the 6-day window (it was a
 /// 9.56-day loop at +1131 s), the targets met; alternatives, if any, ignite no earlier.
 #[test]
