@@ -362,17 +362,18 @@ pub fn solve_seed(
             }
         }
     }
+    // The r_p contour the answer's reason describes: the search's own when it ran phase 2.
+    let contour_now = || {
+        targets
+            .radius_km
+            .map(|rp| radius_contour(&problem, rp, options.max_direct_time_of_flight_s))
+            .unwrap_or_default()
+    };
     let (r, departed, perilune) = if found.is_empty() {
         match best {
             Some(b) if options.initial_guess.is_some() => b,
             _ => {
-                let contour = match contour {
-                    Some(c) => c,
-                    None => targets
-                        .radius_km
-                        .map(|rp| radius_contour(&problem, rp, options.max_direct_time_of_flight_s))
-                        .unwrap_or_default(),
-                };
+                let contour = contour.unwrap_or_else(contour_now);
                 return Err(TliError::Unreachable { reason: unreachable_reason(&contour, targets) });
             }
         }
@@ -384,13 +385,7 @@ pub fn solve_seed(
                 Some(pick) => found.swap_remove(pick),
                 // Never the other branch in its place: a front-side flyby is not a back-side one.
                 None => {
-                    let contour = match contour {
-                        Some(c) => c,
-                        None => targets
-                            .radius_km
-                            .map(|rp| radius_contour(&problem, rp, options.max_direct_time_of_flight_s))
-                            .unwrap_or_default(),
-                    };
+                    let contour = contour.unwrap_or_else(contour_now);
                     return Err(TliError::BranchNotFound {
                         requested: br,
                         found: found.iter().map(|(.., p)| p.branch()).collect(),
