@@ -210,9 +210,7 @@ pub(super) fn onboard_starts(problem: &OnboardTliProblem<'_>) -> Result<Vec<(f64
     let mu = problem.predictor.dynamics.gm_earth_km3_s2;
     let s = &problem.departure.nav_state;
     let r = s.position_km.norm();
-    let energy = 0.5 * s.velocity_km_s.norm_squared() - mu / r;
-    let a = -mu / (2.0 * energy);
-    let period = 2.0 * std::f64::consts::PI * (a.powi(3) / mu).sqrt();
+    let period = problem.departure.parking_period_s(mu);
     let r_moon =
         problem.predictor.ephemeris().state(Body::Moon, Body::Earth, problem.departure.nav_epoch)?.position_km.norm();
     let dv = (2.0 * mu * (1.0 / r - 1.0 / (r + r_moon))).sqrt() - s.velocity_km_s.norm();

@@ -28,6 +28,17 @@ pub struct NavStateDeparture {
     pub max_time_of_flight_s: f64,
 }
 
+impl NavStateDeparture {
+    /// The osculating period of the nav state's orbit about the Earth (an elliptic parking
+    /// orbit: `validate_nav_state` refuses hyperbolic ones).
+    pub fn parking_period_s(&self, gm_earth_km3_s2: f64) -> f64 {
+        let s = &self.nav_state;
+        let energy = 0.5 * s.velocity_km_s.norm_squared() - gm_earth_km3_s2 / s.position_km.norm();
+        let a = -gm_earth_km3_s2 / (2.0 * energy);
+        2.0 * std::f64::consts::PI * (a.powi(3) / gm_earth_km3_s2).sqrt()
+    }
+}
+
 impl Departure for NavStateDeparture {
     fn n_variables(&self) -> usize {
         4
@@ -178,10 +189,7 @@ pub fn solve_onboard(
         return Ok(s);
     }
     // The next opportunity, one parking-orbit period later.
-    let mu = problem.predictor.dynamics.gm_earth_km3_s2;
-    let nav = &problem.departure.nav_state;
-    let energy = 0.5 * nav.velocity_km_s.norm_squared() - mu / nav.position_km.norm();
-    let period = 2.0 * std::f64::consts::PI * ((-mu / (2.0 * energy)).powi(3) / mu).sqrt();
+    let period = problem.departure.parking_period_s(problem.predictor.dynamics.gm_earth_km3_s2);
     let next = [delay + period, r.x[1], r.x[2].to_degrees(), r.x[3].to_degrees()];
     let rn = problem.solve_from(&to_x(next), options, control)?;
     let mut s = problem.solution(&rn, options.method)?;
