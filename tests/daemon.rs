@@ -35,8 +35,9 @@ fn ack_of(ex: &Exchange) -> &proto::RequestAck {
 // seed-000 nominal case through the bus: the burn equals the engine's own answer bit for bit.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn nominal_tli_request_gets_ack_telemetry_result_and_the_engines_burn() {
-    let d = TestDaemon::start("nominal", |_| {}).await;
-    let request = nominal_tli("nominal-1");
+    // seed-000's own epoch is in the wall clock's past: a sim clock (unset) lets it burn.
+    let d = TestDaemon::start("nominal", |c| c.clock = lunar_targeting::service::ClockMode::Sim).await;
+    let request = seed_nominal_tli("nominal-1");
     let ex = send(&d, &request).await;
     let ack = ack_of(&ex);
     assert_eq!(ack.status, proto::AckStatus::Accepted);

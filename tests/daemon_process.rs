@@ -31,6 +31,8 @@ impl DaemonProcess {
             .args(["--listen", &endpoint, "--namespace", &namespace, "--instance", "tdp"])
             .arg("--record-dir")
             .arg(std::env::temp_dir().join(format!("lt-rec-{namespace}")))
+            .arg("--answers-journal")
+            .arg(std::env::temp_dir().join(format!("lt-state-{namespace}/answers.journal")))
             .args(extra)
             .env("RUST_LOG", "info,zenoh=warn")
             .stdin(Stdio::null())
@@ -99,7 +101,9 @@ async fn python_client_encodes_a_tli_request_by_hand_and_decodes_ack_telemetry_a
 // exit 2 with the field named on a rejection.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn lunar_target_request_cli_prints_the_burn_and_exits_2_on_rejection() {
-    let d = DaemonProcess::start("cli", &[]).await;
+    // The README's seed-000 epoch is in the wall clock's past: the daemon runs on a sim clock
+    // (unset: no ignition guard yet), as a rig replaying history would.
+    let d = DaemonProcess::start("cli", &["--clock", "sim"]).await;
     let run = |args: Vec<String>| async move {
         tokio::time::timeout(STEP, Command::new(env!("CARGO_BIN_EXE_lunar-target")).args(args).output())
             .await

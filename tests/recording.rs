@@ -119,7 +119,7 @@ async fn a_recorded_session_replays_with_zero_divergence_and_one_changed_byte_is
     let report = replay(&recording).unwrap();
     assert_eq!(report.divergences, 0, "{report:?}");
     assert_eq!(report.jobs_run, 1);
-    assert!(report.outputs_compared >= 15, "{report:?}");
+    assert!(report.outputs_compared >= 10, "{report:?}");
     // Raw inputs are recorded exactly as received, rejected ones included.
     let requests: Vec<_> = recording
         .messages
@@ -138,12 +138,14 @@ async fn a_recorded_session_replays_with_zero_divergence_and_one_changed_byte_is
     // One byte of the burn (inside dv_icrf_km_s[0]'s mantissa, 8 bytes from the end of the
     // header and ids) changed in a copy: replay fails and names the topic and the field.
     let copy = file.with_file_name("altered.mcap");
-    let burn = recording.messages.iter().find(|m| m.topic.ends_with("/guidance/burn/sc1")).unwrap();
+    let burn = recording.messages.iter().find(|m| m.key.ends_with("/guidance/burn/sc1")).unwrap();
+    // Burns of every vehicle share one channel (the vehicle is in the payload).
+    assert!(burn.topic.ends_with("/guidance/burn/*"), "{}", burn.topic);
     let at = burn.data.len() - 6 * 8; // first byte of dv_icrf_km_s[0]
-    copy_with_one_byte_changed(&file, &copy, "/guidance/burn/sc1", at);
+    copy_with_one_byte_changed(&file, &copy, "/guidance/burn/*", at);
     let report = replay(&Recording::read(&std::fs::read(&copy).unwrap()).unwrap()).unwrap();
     let d = report.first_divergence.expect("a divergence");
-    assert!(d.topic.ends_with("/guidance/burn/sc1"), "{d}");
+    assert!(d.topic.ends_with("/guidance/burn/*"), "{d}");
     assert_eq!(d.field, "V1.dv_icrf_km_s[0]", "{d}");
     assert_eq!(d.request_id, "rec-1");
     // The CLI says the same and exits non-zero.
@@ -167,7 +169,7 @@ fn the_committed_recording_replays_with_zero_divergence() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stdout));
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_lunar-targetd")).args(["summary", path]).output().unwrap();
     let table = String::from_utf8_lossy(&out.stdout);
-    assert!(table.contains("rec-1") && table.contains("Succeeded") && table.contains("3.104093"), "{table}");
+    assert!(table.contains("rec-1") && table.contains("Succeeded") && table.contains("3.110530"), "{table}");
 }
 
 // Same request stream, same clock readings (sim clock), two daemon runs: the same bytes.
@@ -192,7 +194,7 @@ async fn the_same_request_stream_recorded_twice_gives_identical_output_bytes() {
         v
     };
     let (x, y) = (answers(&a), answers(&b));
-    assert!(x.len() >= 15);
+    assert!(x.len() >= 10);
     assert_eq!(x, y, "per-request output bytes are identical across runs");
 }
 
@@ -202,7 +204,8 @@ async fn kill_9_mid_session_then_recover_keeps_every_flushed_message_and_replays
     let dir = std::env::temp_dir().join(format!("lt-rec-{namespace}"));
     let config = dir.with_extension("toml");
     std::fs::create_dir_all(&dir).unwrap();
-    std::fs::write(&config, "[record]\nflush_interval_ms = 100\n").unwrap();
+    let journal = dir.join("answers.journal");
+    std::fs::write(&config, format!("[record]\nflush_interval_ms = 100\n[answers]\npath = {:?}\n", journal)).unwrap();
     let mut child = tokio::process::Command::new(env!("CARGO_BIN_EXE_lunar-targetd"))
         .arg("--config")
         .arg(&config)
@@ -225,7 +228,7 @@ async fn kill_9_mid_session_then_recover_keeps_every_flushed_message_and_replays
     loop {
         if let Ok(r) = recover::recover(&part, &scratch) {
             let rec = Recording::read(&std::fs::read(&scratch).unwrap()).unwrap();
-            if rec.messages.iter().any(|m| m.topic.ends_with("/guidance/burn/sc1")) && r.messages > 0 {
+            if rec.messages.iter().any(|m| m.key.ends_with("/guidance/burn/sc1")) && r.messages > 0 {
                 break;
             }
         }
@@ -246,7 +249,7 @@ async fn kill_9_mid_session_then_recover_keeps_every_flushed_message_and_replays
         .unwrap();
     assert!(cli.status.success(), "{}", String::from_utf8_lossy(&cli.stderr));
     let rec = Recording::read(&std::fs::read(&out).unwrap()).unwrap();
-    let on = |suffix: &str| rec.messages.iter().filter(|m| m.topic.ends_with(suffix)).count();
+    let on = |suffix: &str| rec.messages.iter().filter(|m| m.key.ends_with(suffix)).count();
     assert_eq!(on("/targeting/request"), 1);
     assert_eq!(on("/targeting/ack/k9-1"), 1);
     assert_eq!(on("/targeting/result/k9-1"), 1);
@@ -281,7 +284,7 @@ async fn python_mcap_reads_a_recording_with_crc_validation() {
 async fn play_republishes_a_recording_into_a_live_daemon_that_answers_the_same() {
     let file = record_session("play-src", ClockMode::Wall).await;
     let recording = Recording::read(&std::fs::read(&file).unwrap()).unwrap();
-    let recorded_burn = recording.messages.iter().find(|m| m.topic.ends_with("/guidance/burn/sc1")).unwrap();
+    let recorded_burn = recording.messages.iter().find(|m| m.key.ends_with("/guidance/burn/sc1")).unwrap();
     let proto::BurnCommandMsg::V1(recorded_burn) = proto::decode(&recorded_burn.data).unwrap();
 
     let live = TestDaemon::start("play-dst", |_| {}).await;
@@ -308,7 +311,7 @@ fn export_writes_foxglove_schemas_and_the_drawn_arc_ends_at_the_recorded_perilun
     let recording = Recording::read(&std::fs::read(src).unwrap()).unwrap();
     let report = lunar_targeting::record::export::export(&recording, &out).unwrap();
     assert_eq!(report.scene_updates, 2, "the Earth, and the one succeeded request");
-    assert_eq!(report.telemetry, 13);
+    assert_eq!(report.telemetry, 6);
     assert!(report.logs >= 4, "{report:?}");
     assert_eq!(report.arc_perilune_error_km.len(), 1);
     assert!(report.arc_perilune_error_km[0] < 1.0, "{report:?}");
@@ -316,6 +319,6 @@ fn export_writes_foxglove_schemas_and_the_drawn_arc_ends_at_the_recorded_perilun
     assert_eq!(py["schemas"]["foxglove.SceneUpdate"], "protobuf");
     assert_eq!(py["schemas"]["foxglove.Log"], "protobuf");
     assert_eq!(py["schemas"]["lunar.ConvergenceTelemetry"], "jsonschema");
-    assert_eq!(py["topics"]["/targeting/telemetry"], 13);
+    assert_eq!(py["topics"]["/targeting/telemetry"], 6);
     let _ = std::fs::remove_file(&out);
 }

@@ -15,7 +15,9 @@ use lunar_targeting::service::{ActiveClock, ClockMode, DaemonConfig, Input, Inpu
 use rng::SplitMix64;
 
 fn service(queue_capacity: usize) -> (Service, Arc<CollectingOutbox>) {
-    let config = DaemonConfig { queue_capacity, result_cache: 64, ..DaemonConfig::default() };
+    let mut config = DaemonConfig { queue_capacity, result_cache: 64, ..DaemonConfig::default() };
+    // Every rejection's event is checked here: no flood limit (its own test below).
+    config.record.rejected_burst = u32::MAX;
     let outbox = Arc::new(CollectingOutbox::default());
     let shared =
         lunar_targeting::service::Shared::new(config, Arc::new(ActiveClock::new(ClockMode::Sim)), outbox.clone(), None);

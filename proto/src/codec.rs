@@ -43,6 +43,14 @@ impl std::fmt::Display for EncodeError {
 
 impl std::error::Error for EncodeError {}
 
+/// FNV-1a, 64 bits: the digest by which the daemon names a payload it could not read (an
+/// event for a request without a readable id quotes it, so its sender can recognise its own
+/// bytes), and by which recordings name schemas, configs and truncated inputs. Identity, not
+/// security: anyone can forge a collision.
+pub fn fnv1a64(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ u64::from(*b)).wrapping_mul(0x0000_0100_0000_01b3))
+}
+
 pub fn encode<T: Serialize>(message: &T) -> Result<Vec<u8>, EncodeError> {
     let bytes = postcard::to_stdvec(message).map_err(|e| EncodeError(e.to_string()))?;
     if bytes.len() > MAX_MESSAGE_BYTES {
@@ -67,5 +75,16 @@ pub fn decode<T: Serialize + DeserializeOwned>(bytes: &[u8]) -> Result<T, Decode
     match postcard::to_stdvec(&value) {
         Ok(again) if again == bytes => Ok(value),
         _ => Err(DecodeError::NonCanonical),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    /// The published FNV-1a 64 test vectors (Fowler–Noll–Vo reference `test_fnv.c`).
+    #[test]
+    fn fnv1a64_matches_the_reference_vectors() {
+        assert_eq!(super::fnv1a64(b""), 0xcbf2_9ce4_8422_2325);
+        assert_eq!(super::fnv1a64(b"a"), 0xaf63_dc4c_8601_ec8c);
+        assert_eq!(super::fnv1a64(b"foobar"), 0x8594_4171_f739_67e8);
     }
 }

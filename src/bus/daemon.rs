@@ -15,6 +15,7 @@ use super::BusError;
 use super::publisher::ZenohOutbox;
 use super::zconfig::zenoh_config;
 use crate::record::{Recorder, RecorderOptions, SessionInfo};
+use crate::service::answers::AnswerJournal;
 use crate::service::engine::Engine;
 use crate::service::shutdown::{ShutdownReport, drain_or_cancel};
 use crate::service::workers::WorkerPool;
@@ -59,6 +60,13 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> Re
     };
     let shared = Shared::new(config, clock, outbox.clone(), recorder.clone().map(|r| r as Arc<dyn SessionLog>));
     let keys = shared.keys.clone();
+    if shared.config.answers.journal {
+        let path = &shared.config.answers.path;
+        let (journal, restored) =
+            AnswerJournal::open(path, shared.config.result_cache).map_err(|e| BusError::Setup(e.to_string()))?;
+        tracing::info!(path = %path.display(), restored = restored.len(), "answered-request journal");
+        shared.restore(Some(journal), restored);
+    }
 
     let workers = WorkerPool::start(shared.clone(), engine.clone()).map_err(|e| BusError::Setup(e.to_string()))?;
     let (input_tx, input_rx) = mpsc::channel::<Input>();

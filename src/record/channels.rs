@@ -60,7 +60,7 @@ pub const EVENT: SchemaInfo = schema!(
 );
 pub const OBSERVATION: SchemaInfo = SchemaInfo {
     name: "lunar_targeting::record::Observation",
-    description: "postcard: enum Observation { 0 Intake { input_sequence: u64, clock_ns: Option<i64>, queue_len: u32, lifecycle: varint (0 Starting, 1 Running, 2 Draining, 3 Stopped) }, 1 JobFinished { request_id: String, started: bool, canceled: Option<(u8 reason: 1 request, 2 deadline, 3 shutdown; u32 telemetry messages published)> } }",
+    description: "postcard: enum Observation { 0 Intake { input_sequence: u64, clock_ns: Option<i64>, queue_len: u32, lifecycle: varint (0 Starting, 1 Running, 2 Draining, 3 Stopped), key: Option<String> (the nav-state key it arrived on), truncated: Option<{ len: u64, fnv1a64: u64 }> (an oversize input: only its first 256 bytes are recorded) }, 1 JobFinished { request_id: String, started: bool, canceled: Option<(u8 reason: 1 request, 2 deadline, 3 shutdown; u32 telemetry messages published)>, solve_clock_ns: Option<(i64 start, i64 end)> (active-clock readings around the solve) }, 2 Restored { answers: Vec<{ request_id: String, outputs: Vec<(String key, bytes payload)> }> } (answers remembered from earlier sessions at start-up) }",
 };
 
 pub const ALL: [SchemaInfo; 11] = [
@@ -76,6 +76,45 @@ pub const ALL: [SchemaInfo; 11] = [
     EVENT,
     OBSERVATION,
 ];
+
+/// The MCAP channel a key is recorded on. Keys that end in a request id or a vehicle
+/// (`…/nav/state/<v>`, `…/targeting/{ack,feedback,result}/<rid>`, `…/guidance/burn/<v>`) share
+/// one channel per kind, named with `*` in place of that chunk: the id is in every payload on
+/// those keys, and a channel per id would grow the file's channel table (and the writer's
+/// memory) with every request. Other keys are their own channel.
+pub fn channel_topic(key: &str) -> std::borrow::Cow<'_, str> {
+    let schema = schema_for_topic(key);
+    let per_id = [NAV_STATE, REQUEST_ACK, TELEMETRY, RESULT, BURN].contains(&schema);
+    match key.rsplit_once('/') {
+        Some((prefix, last)) if per_id && last != "*" => format!("{prefix}/*").into(),
+        _ => key.into(),
+    }
+}
+
+/// The concrete key a message on `topic` was published on: the topic itself, or for a shared
+/// per-id channel (`…/*`) the id read from the payload (request id, or vehicle for nav states
+/// and burns). `None` when the payload does not decode.
+pub fn concrete_key(topic: &str, data: &[u8]) -> Option<String> {
+    let Some(prefix) = topic.strip_suffix("/*") else {
+        return Some(topic.to_string());
+    };
+    use lunar_proto as proto;
+    let s = schema_for_topic(topic);
+    let id = if s == NAV_STATE {
+        proto::decode::<proto::NavStateMsg>(data).ok().map(|proto::NavStateMsg::V1(m)| m.vehicle)
+    } else if s == REQUEST_ACK {
+        proto::decode::<proto::RequestAckMsg>(data).ok().map(|proto::RequestAckMsg::V1(m)| m.request_id)
+    } else if s == TELEMETRY {
+        proto::decode::<proto::ConvergenceTelemetryMsg>(data).ok().map(|proto::ConvergenceTelemetryMsg::V1(m)| m.request_id)
+    } else if s == RESULT {
+        proto::decode::<proto::TargetingResultMsg>(data).ok().map(|proto::TargetingResultMsg::V1(m)| m.request_id)
+    } else if s == BURN {
+        proto::decode::<proto::BurnCommandMsg>(data).ok().map(|proto::BurnCommandMsg::V1(m)| m.vehicle)
+    } else {
+        None
+    }?;
+    Some(format!("{prefix}/{id}"))
+}
 
 /// The schema of a topic, from the key's shape (`…/nav/state/<v>`, `…/targeting/ack/<rid>`, …).
 pub fn schema_for_topic(topic: &str) -> SchemaInfo {
@@ -127,5 +166,18 @@ mod tests {
         assert_eq!(schema_for_topic(&k.housekeeping("td")), HOUSEKEEPING);
         assert_eq!(schema_for_topic(&k.event("td")), EVENT);
         assert_eq!(schema_for_topic(crate::record::OBSERVATION_TOPIC), OBSERVATION);
+    }
+
+    #[test]
+    fn per_id_keys_share_one_channel_per_kind() {
+        let k = lunar_proto::keys::Keys::new("lunar", Some("rig")).unwrap();
+        assert_eq!(channel_topic(&k.ack("r1")), channel_topic(&k.ack("r2")));
+        assert_eq!(channel_topic(&k.ack("r1")), "rig/lunar/v1/targeting/ack/*");
+        assert_eq!(channel_topic(&k.nav_state("sc1")), k.nav_state_all());
+        assert_eq!(channel_topic(&k.burn("sc1")), "rig/lunar/v1/guidance/burn/*");
+        assert_eq!(schema_for_topic(&channel_topic(&k.result("r"))), RESULT);
+        for fixed in [k.request(), k.cancel(), k.clock(), k.event("td"), k.housekeeping("td")] {
+            assert_eq!(channel_topic(&fixed), fixed);
+        }
     }
 }

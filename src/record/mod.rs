@@ -57,7 +57,5 @@ impl From<mcap::McapError> for RecordError {
     }
 }
 
-/// FNV-1a, 64 bits: schema and config hashes in the metadata (identity, not security).
-pub fn fnv1a64(bytes: &[u8]) -> u64 {
-    bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ u64::from(*b)).wrapping_mul(0x0000_0100_0000_01b3))
-}
+/// Schema and config hashes in the metadata use the wire's payload digest.
+pub use lunar_proto::codec::fnv1a64;

@@ -3,7 +3,9 @@
 //! Callers hand raw bytes to a bounded channel and never wait: when the channel is full the
 //! record is dropped and counted (housekeeping's `recorder_drops`, and an event). A writer
 //! thread owns the file: `<dir>/<UTC stamp>_<session>.mcap.part`, zstd chunks, one channel per
-//! topic created on first use, a chunk closed and flushed to disk every `flush_interval` so a
+//! kind of key created on first use
+//! ([`channels::channel_topic`]: the request id or vehicle is in the payload, so the channel
+//! table stays bounded however many requests a session sees), a chunk closed and flushed to disk every `flush_interval` so a
 //! crash loses at most that much; `finish` writes the summary and renames to `.mcap`.
 
 use std::collections::{BTreeMap, HashMap};
@@ -159,12 +161,13 @@ impl Channels {
     fn id<W: std::io::Write + std::io::Seek>(
         &mut self,
         writer: &mut mcap::Writer<W>,
-        topic: &str,
+        key: &str,
     ) -> Result<u16, RecordError> {
-        if let Some(id) = self.channel_ids.get(topic) {
+        let topic = channels::channel_topic(key);
+        if let Some(id) = self.channel_ids.get(topic.as_ref()) {
             return Ok(*id);
         }
-        let schema = channels::schema_for_topic(topic);
+        let schema = channels::schema_for_topic(&topic);
         let schema_id = match self.schema_ids.get(schema.name) {
             Some(id) => *id,
             None => {
@@ -173,8 +176,8 @@ impl Channels {
                 id
             }
         };
-        let id = writer.add_channel(schema_id, topic, MESSAGE_ENCODING, &BTreeMap::new())?;
-        self.channel_ids.insert(topic.to_string(), id);
+        let id = writer.add_channel(schema_id, &topic, MESSAGE_ENCODING, &BTreeMap::new())?;
+        self.channel_ids.insert(topic.into_owned(), id);
         Ok(id)
     }
 }

@@ -22,7 +22,11 @@ use crate::service::{
 /// One message as recorded.
 #[derive(Clone, Debug)]
 pub struct RecordedMessage {
+    /// The MCAP channel's topic: a key, or a kind of key with `*` for its id.
     pub topic: String,
+    /// The key it was published on, as far as the payload tells ([`channels::concrete_key`]);
+    /// the topic itself when it does not decode.
+    pub key: String,
     pub sequence: u32,
     pub log_time: u64,
     pub data: Vec<u8>,
@@ -40,11 +44,13 @@ impl Recording {
         let mut messages = Vec::new();
         for m in mcap::MessageStream::new(bytes)? {
             let m = m?;
+            let data = m.data.into_owned();
             messages.push(RecordedMessage {
+                key: channels::concrete_key(&m.channel.topic, &data).unwrap_or_else(|| m.channel.topic.clone()),
                 topic: m.channel.topic.clone(),
                 sequence: m.sequence,
                 log_time: m.log_time,
-                data: m.data.into_owned(),
+                data,
             });
         }
         messages.sort_by_key(|m| m.sequence);
@@ -224,7 +230,7 @@ pub fn replay(recording: &Recording) -> Result<ReplayReport, RecordError> {
         let observation: Observation = postcard::from_bytes(&m.data)
             .map_err(|e| RecordError::Invalid(format!("observation {}: {e}", m.sequence)))?;
         match observation {
-            Observation::Intake { input_sequence, clock_ns, queue_len, lifecycle } => {
+            Observation::Intake { input_sequence, clock_ns, queue_len, lifecycle, key, truncated } => {
                 let Some(input) = by_sequence.get(&input_sequence) else {
                     // A recovered file may end between an input and its observation's partner.
                     continue;
@@ -232,22 +238,25 @@ pub fn replay(recording: &Recording) -> Result<ReplayReport, RecordError> {
                 let Some(channel) = input_channel(&keys, &input.topic) else {
                     return Err(RecordError::Invalid(format!("input on unknown topic {}", input.topic)));
                 };
-                let context = IntakeContext { clock_ns, queue_len, lifecycle };
-                service.handle_observed(
-                    &Input { channel, key: input.topic.clone(), payload: input.data.clone() },
-                    &context,
-                );
+                let (payload_len, payload_fnv1a64) = match truncated {
+                    Some(t) => (t.len, t.fnv1a64),
+                    None => (input.data.len() as u64, proto::codec::fnv1a64(&input.data)),
+                };
+                let context = IntakeContext { clock_ns, queue_len, lifecycle, payload_len, payload_fnv1a64 };
+                let key = key.unwrap_or_else(|| input.topic.clone());
+                service.handle_observed(&Input { channel, key, payload: input.data.clone() }, &context);
                 inputs += 1;
                 while let Some(job) = shared.queue.try_pop() {
                     pending.insert(job.request.request_id.clone(), job);
                 }
             }
-            Observation::JobFinished { request_id, started, canceled } => {
+            Observation::Restored { answers } => shared.restore(None, answers),
+            Observation::JobFinished { request_id, started, canceled, solve_clock_ns } => {
                 let Some(mut job) = pending.remove(&request_id) else {
                     return Err(RecordError::Invalid(format!("job {request_id} finished but was never accepted")));
                 };
-                job.mode =
-                    JobMode::Replay { started, canceled: canceled.map(|(r, n)| (CancelReason::from_code(r), n)) };
+                let canceled = canceled.map(|(r, n)| (CancelReason::from_code(r), n));
+                job.mode = JobMode::Replay { started, canceled, solve_clock_ns };
                 crate::service::workers::run_job(&shared, &engine, &job);
                 jobs_run += 1;
             }
@@ -262,7 +271,8 @@ pub fn replay(recording: &Recording) -> Result<ReplayReport, RecordError> {
     for m in recording.messages.iter().filter(|m| !input_topics(&m.topic)) {
         if is_compared(&m.topic) {
             let rid = request_id_of(&m.topic, &m.data);
-            recorded.entry((m.topic.clone(), rid)).or_default().push((Some(m.sequence), m.data.clone()));
+            // Files from before per-kind channels have a channel per concrete key.
+            recorded.entry((channels::channel_topic(&m.topic).into_owned(), rid)).or_default().push((Some(m.sequence), m.data.clone()));
         } else {
             outputs_not_compared += 1;
         }
@@ -270,7 +280,9 @@ pub fn replay(recording: &Recording) -> Result<ReplayReport, RecordError> {
     let mut replayed: Groups = BTreeMap::new();
     for o in outbox.take().into_iter().filter(|o| is_compared(&o.key)) {
         let rid = request_id_of(&o.key, &o.payload);
-        replayed.entry((o.key, rid)).or_default().push((None, o.payload));
+        // Grouped by channel, as the recording is (one channel per kind of per-id key).
+        let topic = channels::channel_topic(&o.key).into_owned();
+        replayed.entry((topic, rid)).or_default().push((None, o.payload));
     }
     let unfinished: std::collections::HashSet<&String> = pending.keys().collect();
     let (mut compared, mut divergences, mut first) = (0usize, 0usize, None);

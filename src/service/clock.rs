@@ -14,6 +14,18 @@ pub enum ClockMode {
     Sim,
 }
 
+impl ClockMode {
+    /// An active-clock reading on the epochs' scale, TDB seconds past J2000: sim time is TDB
+    /// already; wall time is Unix UTC, taken through hifitime's leap seconds and SPICE's ET
+    /// model (as `EpochTdb::parse` takes a UTC epoch).
+    pub fn reading_tdb_s(self, reading_ns: i64) -> f64 {
+        match self {
+            ClockMode::Sim => reading_ns as f64 * 1e-9,
+            ClockMode::Wall => hifitime::Epoch::from_unix_seconds(reading_ns as f64 * 1e-9).to_et_seconds(),
+        }
+    }
+}
+
 /// Shared by intake (which advances sim time) and workers (which check deadlines).
 #[derive(Debug)]
 pub struct ActiveClock {
@@ -94,6 +106,16 @@ mod tests {
         assert_eq!(c.now_ns(), Some(100));
         assert!(c.passed(100));
         assert!(!c.passed(101));
+    }
+
+    /// ET − UTC on 2000-01-01 is 32 leap seconds + 32.184 s (TT − TAI), to within the
+    /// 1.7 ms periodic TDB − TT term; sim readings are TDB already.
+    #[test]
+    fn clock_readings_convert_to_tdb_seconds_past_j2000() {
+        let j2000_utc_unix_ns = 946_728_000_000_000_000;
+        let t = ClockMode::Wall.reading_tdb_s(j2000_utc_unix_ns);
+        assert!((t - 64.184).abs() < 2e-3, "{t}");
+        assert_eq!(ClockMode::Sim.reading_tdb_s(1_500_000_000), 1.5);
     }
 
     #[test]

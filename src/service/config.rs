@@ -40,6 +40,8 @@ pub struct DaemonConfig {
     /// Finished requests remembered for DUPLICATE answers (oldest forgotten first).
     pub result_cache: usize,
     pub log_format: LogFormat,
+    pub nav: NavSection,
+    pub answers: AnswersSection,
     pub zenoh: ZenohSection,
     pub engine: EngineSection,
     pub record: RecordSection,
@@ -57,6 +59,17 @@ pub struct RecordSection {
     /// Records waiting for the writer thread; beyond this they are dropped and counted.
     pub channel_capacity: usize,
     pub chunk_size_bytes: u64,
+    /// Payload bytes one session may write; beyond this records are dropped and counted
+    /// (housekeeping `recorder_drops`), so a recording can never fill the disk by itself.
+    pub max_session_bytes: u64,
+    /// Rejected inputs logged, published as events and recorded per second (token bucket);
+    /// beyond this they are still answered, but only counted (`recorder_drops`).
+    pub rejected_per_s: f64,
+    /// The bucket's size: how many rejections in a burst are logged and recorded in full.
+    pub rejected_burst: u32,
+    /// Bytes of rejected inputs one session records at most (oversize inputs count as
+    /// their recorded prefix).
+    pub rejected_budget_bytes: u64,
 }
 
 impl Default for RecordSection {
@@ -67,7 +80,47 @@ impl Default for RecordSection {
             flush_interval_ms: 1000,
             channel_capacity: 65_536,
             chunk_size_bytes: 1 << 20,
+            max_session_bytes: 4 << 30,
+            rejected_per_s: 20.0,
+            rejected_burst: 200,
+            rejected_budget_bytes: 64 << 20,
         }
+    }
+}
+
+/// The answered-request journal (`service::answers`): final answers synced to disk before
+/// they are published, read back at start-up, so that a restart answers a resent id DUPLICATE.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AnswersSection {
+    pub journal: bool,
+    /// Relative to the TOML file's directory. The newest `result_cache` answers are kept.
+    pub path: PathBuf,
+}
+
+impl Default for AnswersSection {
+    fn default() -> Self {
+        Self { journal: true, path: PathBuf::from("state/answers.journal") }
+    }
+}
+
+/// What the daemon trusts a nav state for, against the active clock.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct NavSection {
+    /// A request that solves from a nav state older than this on the active clock ends with
+    /// EXECUTION_ERROR (field `vehicle`).
+    pub max_age_s: f64,
+    /// No burn is commanded with an ignition earlier than the active clock's now plus this:
+    /// such a solve ends with EXECUTION_ERROR (field `ignition_epoch_tdb_s`) and no burn.
+    pub min_ignition_lead_s: f64,
+    /// Vehicles whose nav state is kept; a nav state for one more is rejected.
+    pub max_vehicles: usize,
+}
+
+impl Default for NavSection {
+    fn default() -> Self {
+        Self { max_age_s: 3600.0, min_ignition_lead_s: 0.0, max_vehicles: 64 }
     }
 }
 
@@ -119,6 +172,8 @@ impl Default for DaemonConfig {
             close_timeout_ms: 3_000,
             result_cache: 1024,
             log_format: LogFormat::Text,
+            nav: NavSection::default(),
+            answers: AnswersSection::default(),
             zenoh: ZenohSection::default(),
             engine: EngineSection::default(),
             record: RecordSection::default(),
@@ -157,8 +212,10 @@ impl DaemonConfig {
         rebase(&mut config.engine.spk);
         rebase(&mut config.engine.pck);
         rebase(&mut config.engine.frame_kernel);
-        if config.record.dir.is_relative() {
-            config.record.dir = base.join(&config.record.dir);
+        for dir in [&mut config.record.dir, &mut config.answers.path] {
+            if dir.is_relative() {
+                *dir = base.join(&*dir);
+            }
         }
         Ok(config)
     }
@@ -199,6 +256,18 @@ impl DaemonConfig {
         }
         if self.record.flush_interval_ms == 0 || self.record.channel_capacity == 0 {
             return invalid("record", "flush_interval_ms and channel_capacity must be at least 1".into());
+        }
+        if !(self.record.rejected_per_s.is_finite() && self.record.rejected_per_s >= 0.0) {
+            return invalid("record.rejected_per_s", format!("{} is not a finite rate >= 0", self.record.rejected_per_s));
+        }
+        if !(self.nav.max_age_s.is_finite() && self.nav.max_age_s > 0.0) {
+            return invalid("nav.max_age_s", format!("{} is not a finite age > 0", self.nav.max_age_s));
+        }
+        if !(self.nav.min_ignition_lead_s.is_finite() && self.nav.min_ignition_lead_s >= 0.0) {
+            return invalid("nav.min_ignition_lead_s", format!("{} is not finite and >= 0", self.nav.min_ignition_lead_s));
+        }
+        if self.nav.max_vehicles == 0 {
+            return invalid("nav.max_vehicles", "must be at least 1".into());
         }
         if self.engine.max_iterations == 0 {
             return invalid("engine.max_iterations", "must be at least 1".into());

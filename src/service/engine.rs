@@ -97,6 +97,18 @@ impl Engine {
         }
     }
 
+    /// A nav state the engine could start from: its epoch inside the ephemeris, with the
+    /// Moon's state there (a Moon-centred state needs it, every solve from it propagates
+    /// on from it).
+    pub fn check_nav_state(&self, nav: &proto::NavState) -> Result<(), JobError> {
+        const FIELD: &str = "epoch_tdb_s";
+        let t = epoch(nav.epoch_tdb_s, FIELD)?;
+        self.targeter.ephemeris().state(Body::Moon, Body::Earth, t).map(|_| ()).map_err(|e| JobError::Invalid {
+            field: FIELD.into(),
+            reason: format!("outside the ephemeris: {e}"),
+        })
+    }
+
     /// Solves one request. `nav` is the vehicle's latest nav state when the spec needs one.
     pub fn solve(
         &self,

@@ -16,9 +16,17 @@ use serde::Deserialize;
 use super::clock::ClockMode;
 use super::engine::{Engine, JobError};
 use super::job::{CancelFlag, CancelReason, Job, JobEnding, JobMode};
-use super::observation::Observation;
+use super::observation::{Observation, TruncatedInput};
 use super::outbox::Delivery;
+use super::rejections::{Admission, Episode, RejectionLimiter};
 use super::shared::{JobEntry, Shared, truncate};
+
+/// Farther than this from its centre body, a nav state is not of a lunar mission (Earth's Hill
+/// sphere is about 1.5e6 km): a rig's unit or frame error, not a state to solve from.
+pub const MAX_NAV_RADIUS_KM: f64 = 2.0e6;
+/// Faster than this relative to its centre body (escape speed at the Earth's surface is
+/// 11.2 km/s), likewise.
+pub const MAX_NAV_SPEED_KM_S: f64 = 30.0;
 
 /// Which subscription an input came from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -70,6 +78,10 @@ pub struct IntakeContext {
     pub clock_ns: Option<i64>,
     pub queue_len: u32,
     pub lifecycle: proto::Lifecycle,
+    /// The payload's full length and digest (a replayed oversize input has only its
+    /// recorded prefix).
+    pub payload_len: u64,
+    pub payload_fnv1a64: u64,
 }
 
 /// Intake's own state: lives on the intake thread only.
@@ -78,26 +90,49 @@ pub struct Service {
     nav: HashMap<String, proto::NavState>,
     /// The engine's start-of-solve checks, run at intake (none in transport-only tests).
     engine: Option<Arc<Engine>>,
+    /// Live only: which rejections are logged and recorded (replay re-derives none of that).
+    limiter: Option<RejectionLimiter>,
+    /// The input being handled: its record's size, and the limiter's word if it was rejected.
+    record_bytes: u64,
+    input_len: u64,
+    input_fnv1a64: u64,
+    admission: Option<(Admission, Option<Episode>)>,
 }
 
 impl Service {
     /// Intake without the engine's checks (transport and accounting tests).
     pub fn new(shared: Arc<Shared>) -> Self {
-        Self { shared, nav: HashMap::new(), engine: None }
+        Self::build(shared, None)
     }
 
     /// Intake that also runs the engine's start-of-solve checks ([`Engine::check`]), as the
     /// daemon and replay do.
     pub fn with_engine(shared: Arc<Shared>, engine: Arc<Engine>) -> Self {
-        Self { shared, nav: HashMap::new(), engine: Some(engine) }
+        Self::build(shared, Some(engine))
+    }
+
+    fn build(shared: Arc<Shared>, engine: Option<Arc<Engine>>) -> Self {
+        let limiter = Some(RejectionLimiter::new(&shared.config.record, std::time::Instant::now()));
+        Self {
+            shared,
+            nav: HashMap::new(),
+            engine,
+            limiter,
+            record_bytes: 0,
+            input_len: 0,
+            input_fnv1a64: 0,
+            admission: None,
+        }
     }
 
     pub fn shared(&self) -> &Arc<Shared> {
         &self.shared
     }
 
-    /// Handles one input completely (decode, validate, answer, enqueue), recording it with
-    /// what it met at intake.
+    /// Handles one input completely (decode, validate, answer, enqueue), then records it with
+    /// what it met at intake and the answers it got. A rejection beyond the limiter's rate or
+    /// budget is answered but neither logged nor recorded (only counted); an oversize input
+    /// is recorded as its first bytes, its length and digest.
     pub fn handle(&mut self, input: &Input) {
         let shared = self.shared.clone();
         let _order = shared.order();
@@ -106,20 +141,64 @@ impl Service {
             clock_ns,
             queue_len: u32::try_from(shared.queue.len()).unwrap_or(u32::MAX),
             lifecycle: shared.lifecycle(),
+            payload_len: input.payload.len() as u64,
+            payload_fnv1a64: proto::codec::fnv1a64(&input.payload),
         };
-        if let Some(log) = shared.session_log() {
-            let input_sequence = log.input(&input.key, clock_ns, &input.payload);
+        let (recorded, truncated) = if input.payload.len() > proto::MAX_MESSAGE_BYTES {
+            let truncated = TruncatedInput { len: context.payload_len, fnv1a64: context.payload_fnv1a64 };
+            (&input.payload[..TruncatedInput::PREFIX_BYTES], Some(truncated))
+        } else {
+            (&input.payload[..], None)
+        };
+        self.record_bytes = recorded.len() as u64;
+        self.admission = None;
+        let ((), held) = shared.holding_log_writes(|| self.dispatch(input, &context));
+        let (admission, episode) = self.admission.take().unwrap_or((Admission::Logged, None));
+        if admission == Admission::Suppressed {
+            if shared.session_log().is_some() {
+                let withheld = 1 + held.len() as u64;
+                shared.stats.records_withheld.fetch_add(withheld, Ordering::AcqRel);
+            }
+        } else if let Some(log) = shared.session_log() {
+            let input_sequence = log.input(&input.key, clock_ns, recorded);
             shared.observe(
                 &Observation::Intake {
                     input_sequence,
                     clock_ns,
                     queue_len: context.queue_len,
                     lifecycle: context.lifecycle,
+                    key: (input.channel == InputChannel::NavState).then(|| input.key.clone()),
+                    truncated,
                 },
                 clock_ns,
             );
+            shared.log_held(held);
         }
-        self.dispatch(input, &context);
+        match episode {
+            Some(Episode::Began { budget_spent }) => {
+                let why = if budget_spent {
+                    format!(
+                        "the session's budget of {} bytes for rejected inputs is spent",
+                        shared.config.record.rejected_budget_bytes
+                    )
+                } else {
+                    format!(
+                        "more than {} rejected inputs per second (burst {})",
+                        shared.config.record.rejected_per_s, shared.config.record.rejected_burst
+                    )
+                };
+                let message = format!(
+                    "{why}: further rejections are answered but not logged, published as events or recorded \
+                     (counted in housekeeping recorder_drops)"
+                );
+                shared.event(proto::Severity::Warning, "REJECTIONS_SUPPRESSED", message);
+            }
+            Some(Episode::Ended { suppressed }) => {
+                let message = format!("{suppressed} rejected inputs were answered without a log line, event or record");
+                shared.event(proto::Severity::Info, "REJECTIONS_RESUMED", message);
+            }
+            None => {}
+        }
     }
 
     /// Replay: handles a recorded input with the clock, queue length and lifecycle it met.
@@ -127,22 +206,48 @@ impl Service {
         if let Some(t) = context.clock_ns {
             self.shared.clock.set_ns(t);
         }
+        self.limiter = None;
         self.dispatch(input, context);
     }
 
+    /// Decodes an input, or says why not; an oversize input is refused by its full length
+    /// (so its recorded prefix gives the same answer in replay).
+    fn decode<T: serde::Serialize + serde::de::DeserializeOwned>(
+        payload: &[u8],
+        context: &IntakeContext,
+    ) -> Result<T, proto::DecodeError> {
+        if context.payload_len > proto::MAX_MESSAGE_BYTES as u64 {
+            return Err(proto::DecodeError::TooLarge { bytes: usize::try_from(context.payload_len).unwrap_or(usize::MAX) });
+        }
+        proto::decode::<T>(payload)
+    }
+
     fn dispatch(&mut self, input: &Input, context: &IntakeContext) {
+        (self.input_len, self.input_fnv1a64) = (context.payload_len, context.payload_fnv1a64);
         let now = context.clock_ns.unwrap_or(0);
         match input.channel {
             InputChannel::Request => self.on_request(&input.payload, now, context),
-            InputChannel::Cancel => self.on_cancel(&input.payload, now),
-            InputChannel::NavState => self.on_nav_state(&input.key, &input.payload),
-            InputChannel::Clock => self.on_clock(&input.payload),
+            InputChannel::Cancel => self.on_cancel(&input.payload, now, context),
+            InputChannel::NavState => self.on_nav_state(&input.key, &input.payload, context),
+            InputChannel::Clock => self.on_clock(&input.payload, context),
         }
     }
 
-    fn reject_input(&self, code: &str, what: &str, message: String) {
+    /// Counts a rejected input and, unless the limiter says the flood is too heavy, logs it
+    /// and publishes its event. The sender's ack (if any) goes out regardless.
+    fn reject_input(&mut self, code: &str, what: &str, message: String) {
         self.shared.stats.commands_rejected.fetch_add(1, Ordering::AcqRel);
-        self.shared.event(proto::Severity::Warning, code, format!("{what} rejected: {message}"));
+        let verdict = match self.limiter.as_mut() {
+            Some(l) => l.admit(self.record_bytes, std::time::Instant::now()),
+            None => (Admission::Logged, None),
+        };
+        self.admission = Some(verdict.clone());
+        match verdict.0 {
+            Admission::Logged => self.shared.event(proto::Severity::Warning, code, format!("{what} rejected: {message}")),
+            Admission::Suppressed => {
+                self.shared.stats.rejections_suppressed.fetch_add(1, Ordering::AcqRel);
+            }
+        }
     }
 
     /// Answers a request id on its ack key (sequence 0 of that id's exchange).
@@ -158,7 +263,7 @@ impl Service {
     }
 
     fn reject_request(
-        &self,
+        &mut self,
         request_id: Option<&str>,
         status: proto::AckStatus,
         field: Option<String>,
@@ -175,12 +280,20 @@ impl Service {
                 self.reject_input(code, &format!("request {rid}"), described);
                 self.ack(rid, status, field, message, now);
             }
-            None => self.reject_input(code, "request (no readable request_id)", described),
+            // Nobody can be answered by id: the event names the bytes, so that their sender
+            // (which knows its own payload) can tell the rejection is its own.
+            None => {
+                let what = format!(
+                    "request (no readable request_id; payload {} bytes, fnv1a64 {:016x})",
+                    self.input_len, self.input_fnv1a64
+                );
+                self.reject_input(code, &what, described)
+            }
         }
     }
 
     fn on_request(&mut self, payload: &[u8], now: i64, context: &IntakeContext) {
-        let request = match proto::decode::<proto::TargetRequestMsg>(payload) {
+        let request = match Self::decode::<proto::TargetRequestMsg>(payload, context) {
             Ok(proto::TargetRequestMsg::V1(r)) => r,
             Err(e) => {
                 let front = peek_request_id(payload);
@@ -250,6 +363,19 @@ impl Service {
         } else {
             None
         };
+        if let (Some(n), Some(now_ns)) = (&nav, context.clock_ns) {
+            let age_s = self.shared.clock.mode().reading_tdb_s(now_ns) - n.epoch_tdb_s;
+            let max_age_s = self.shared.config.nav.max_age_s;
+            if age_s > max_age_s {
+                let message = format!(
+                    "the nav state of {:?} (epoch {} s TDB) is {age_s:.3} s old on the active clock: more than \
+                     nav.max_age_s = {max_age_s} s",
+                    request.vehicle, n.epoch_tdb_s
+                );
+                self.reject_request(Some(rid), proto::AckStatus::ExecutionError, Some("vehicle".into()), message, now);
+                return;
+            }
+        }
         if context.queue_len as usize >= self.shared.queue.capacity() {
             let message = format!("the job queue is full ({} waiting)", self.shared.queue.capacity());
             self.reject_request(Some(rid), proto::AckStatus::Busy, None, message, now);
@@ -265,11 +391,11 @@ impl Service {
             // Only intake pushes and it checked for room: the queue was closed by a shutdown
             // that overtook this input. The job still gets its final result.
             job.cancel.raise(CancelReason::Shutdown);
-            let published = super::workers::publish_unrun(&self.shared, &job);
+            let answers = super::workers::unrun_answers(&self.shared, &job);
             self.shared.finish_job_ordered(
                 &job.request.request_id,
-                published,
-                JobEnding { started: false, canceled: Some((CancelReason::Shutdown, 0)) },
+                answers,
+                JobEnding { started: false, canceled: Some((CancelReason::Shutdown, 0)), solve_clock_ns: None },
             );
         }
     }
@@ -278,7 +404,7 @@ impl Service {
     /// again on its result key (byte for byte); nothing is re-run. The burn command is never
     /// published again: a guidance consumer on the vehicle's burn key would take a second copy
     /// for a second burn. A burn goes out once per request id.
-    fn answer_duplicate(&self, rid: &str, now: i64) -> bool {
+    fn answer_duplicate(&mut self, rid: &str, now: i64) -> bool {
         let stored = {
             let t = self.shared.jobs();
             match t.entries.get(rid) {
@@ -298,8 +424,8 @@ impl Service {
         true
     }
 
-    fn on_cancel(&mut self, payload: &[u8], now: i64) {
-        let cancel = match proto::decode::<proto::CancelRequestMsg>(payload) {
+    fn on_cancel(&mut self, payload: &[u8], now: i64, context: &IntakeContext) {
+        let cancel = match Self::decode::<proto::CancelRequestMsg>(payload, context) {
             Ok(proto::CancelRequestMsg::V1(c)) => c,
             Err(e) => {
                 let rid = peek_request_id(payload).map(|f| f.1);
@@ -340,33 +466,52 @@ impl Service {
         }
     }
 
-    fn on_nav_state(&mut self, key: &str, payload: &[u8]) {
-        let nav = match proto::decode::<proto::NavStateMsg>(payload) {
+    /// Keeps the newest good nav state per vehicle. Rejected with a named event: undecodable,
+    /// invalid, on another vehicle's key, inside or far beyond its centre body, too fast,
+    /// outside the ephemeris, older than (or as old as) the one held, or one vehicle too many.
+    fn on_nav_state(&mut self, key: &str, payload: &[u8], context: &IntakeContext) {
+        let nav = match Self::decode::<proto::NavStateMsg>(payload, context) {
             Ok(proto::NavStateMsg::V1(n)) => n,
             Err(e) => return self.reject_input("FORMAT_ERROR", &format!("nav state on {key}"), e.to_string()),
         };
+        let what = format!("nav state of {:?}", nav.vehicle);
         if let Err(v) = nav.validate() {
-            return self.reject_input("VALIDATION_ERROR", &format!("nav state of {:?}", nav.vehicle), v.to_string());
+            return self.reject_input("VALIDATION_ERROR", &what, v.to_string());
         }
         if key != self.shared.keys.nav_state(&nav.vehicle) {
             let message = format!("vehicle: {:?} does not match the key {key}", nav.vehicle);
             return self.reject_input("VALIDATION_ERROR", "nav state", message);
         }
-        let (body, radius_km) = match nav.frame {
-            proto::StateFrame::IcrfEarth => ("Earth", crate::astro::constants::de421::EARTH_MEAN_RADIUS_KM),
-            proto::StateFrame::IcrfMoon => ("Moon", crate::astro::constants::de421::MOON_MEAN_RADIUS_KM),
-        };
-        let r = nav.position_km.iter().map(|x| x * x).sum::<f64>().sqrt();
-        if r < radius_km {
-            let message = format!("position_km: |r| = {r:.3} km is inside the {body} ({radius_km} km)");
-            return self.reject_input("VALIDATION_ERROR", &format!("nav state of {:?}", nav.vehicle), message);
+        if let Err(message) = plausible_nav_state(&nav) {
+            return self.reject_input("VALIDATION_ERROR", &what, message);
+        }
+        if let Some(engine) = &self.engine
+            && let Err(JobError::Invalid { field, reason }) = engine.check_nav_state(&nav)
+        {
+            return self.reject_input("VALIDATION_ERROR", &what, format!("{field}: {reason}"));
+        }
+        match self.nav.get(&nav.vehicle) {
+            Some(held) if held.epoch_tdb_s >= nav.epoch_tdb_s => {
+                self.shared.stats.nav_states_stale.fetch_add(1, Ordering::AcqRel);
+                let message = format!(
+                    "epoch_tdb_s: {} is not after the held nav state's {}: the newest is kept",
+                    nav.epoch_tdb_s, held.epoch_tdb_s
+                );
+                return self.reject_input("NAV_STATE_STALE", &what, message);
+            }
+            None if self.nav.len() >= self.shared.config.nav.max_vehicles => {
+                let message =
+                    format!("vehicle: nav states of {} vehicles are held already (nav.max_vehicles)", self.nav.len());
+                return self.reject_input("VALIDATION_ERROR", &what, message);
+            }
+            _ => {}
         }
         self.shared.stats.nav_states_accepted.fetch_add(1, Ordering::AcqRel);
         self.nav.insert(nav.vehicle.clone(), nav);
     }
 
-    fn on_clock(&mut self, payload: &[u8]) {
-        let tick = match proto::decode::<proto::ClockTickMsg>(payload) {
+    fn on_clock(&mut self, payload: &[u8], context: &IntakeContext) {
+        let tick = match Self::decode::<proto::ClockTickMsg>(payload, context) {
             Ok(proto::ClockTickMsg::V1(t)) => t,
             Err(e) => return self.reject_input("FORMAT_ERROR", "clock tick", e.to_string()),
         };
@@ -378,4 +523,25 @@ impl Service {
             tracing::debug!("clock tick {} ns is older than the clock; ignored", tick.sim_time_ns);
         }
     }
+}
+
+/// A state a lunar mission can be in: outside its centre body, within
+/// [`MAX_NAV_RADIUS_KM`] of it, slower than [`MAX_NAV_SPEED_KM_S`]. The reason names the field.
+fn plausible_nav_state(nav: &proto::NavState) -> Result<(), String> {
+    let (body, radius_km) = match nav.frame {
+        proto::StateFrame::IcrfEarth => ("Earth", crate::astro::constants::de421::EARTH_MEAN_RADIUS_KM),
+        proto::StateFrame::IcrfMoon => ("Moon", crate::astro::constants::de421::MOON_MEAN_RADIUS_KM),
+    };
+    let norm = |v: &[f64; 3]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+    let (r, v) = (norm(&nav.position_km), norm(&nav.velocity_km_s));
+    if r < radius_km {
+        return Err(format!("position_km: |r| = {r:.3} km is inside the {body} ({radius_km} km)"));
+    }
+    if r > MAX_NAV_RADIUS_KM {
+        return Err(format!("position_km: |r| = {r:.6e} km is beyond {MAX_NAV_RADIUS_KM:.1e} km of the {body}"));
+    }
+    if v > MAX_NAV_SPEED_KM_S {
+        return Err(format!("velocity_km_s: |v| = {v:.3} km/s is above {MAX_NAV_SPEED_KM_S} km/s"));
+    }
+    Ok(())
 }

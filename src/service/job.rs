@@ -73,6 +73,8 @@ pub enum JobMode {
     Replay {
         started: bool,
         canceled: Option<(CancelReason, u32)>,
+        /// The recorded active-clock readings around the solve.
+        solve_clock_ns: Option<(i64, i64)>,
     },
 }
 
@@ -83,4 +85,6 @@ pub struct JobEnding {
     pub started: bool,
     /// The raised cancel flag and how many telemetry messages had been published then.
     pub canceled: Option<(CancelReason, u32)>,
+    /// Active-clock readings when the solve started and ended.
+    pub solve_clock_ns: Option<(i64, i64)>,
 }

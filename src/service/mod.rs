@@ -23,6 +23,7 @@
 //! through [`SessionLog`]. That is what lets `record::replay` run the same logic from a
 //! recording.
 
+pub mod answers;
 pub mod clock;
 pub mod config;
 pub mod engine;
@@ -31,14 +32,15 @@ pub mod job;
 pub mod observation;
 pub mod outbox;
 pub mod queue;
+pub mod rejections;
 pub mod shared;
 pub mod shutdown;
 pub mod workers;
 
 pub use clock::{ActiveClock, ClockMode};
-pub use config::{ConfigError, DaemonConfig};
+pub use config::{AnswersSection, ConfigError, DaemonConfig, NavSection, RecordSection};
 pub use intake::{Input, InputChannel, IntakeContext, Service};
 pub use job::{CancelFlag, CancelReason, Job, JobEnding, JobMode};
-pub use observation::{Observation, SessionLog};
+pub use observation::{Observation, SessionLog, TruncatedInput};
 pub use outbox::{Delivery, Outbox, Output};
 pub use shared::{ServiceStats, Shared};

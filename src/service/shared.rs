@@ -8,6 +8,7 @@ use std::time::{Duration, Instant};
 
 use lunar_proto::{self as proto, keys::Keys};
 
+use super::answers::{AnswerJournal, StoredAnswer};
 use super::clock::ActiveClock;
 use super::config::DaemonConfig;
 use super::job::{CancelFlag, CancelReason, Job, JobEnding};
@@ -29,6 +30,14 @@ pub struct ServiceStats {
     pub recorder_drops: AtomicU64,
     pub nav_states_accepted: AtomicU64,
     pub clock_ticks_accepted: AtomicU64,
+    /// Records the service chose not to hand to the session log (rejections beyond the rate
+    /// or budget, and their answers): reported with the recorder's own drops.
+    pub records_withheld: AtomicU64,
+    /// Rejections answered but not logged or published as events (the limiter's flood
+    /// regime, `service::rejections`).
+    pub rejections_suppressed: AtomicU64,
+    /// Nav states older than (or as old as) the one held for their vehicle.
+    pub nav_states_stale: AtomicU64,
 }
 
 impl ServiceStats {
@@ -54,6 +63,29 @@ pub(super) struct JobTable {
     finished_order: VecDeque<String>,
 }
 
+/// A log write intake holds back until it knows whether its input is recorded.
+pub(super) enum HeldRecord {
+    Output { key: String, clock_ns: Option<i64>, payload: Vec<u8> },
+    Observation { observation: Observation, clock_ns: Option<i64> },
+}
+
+thread_local! {
+    /// Intake's log writes while it handles one input (this thread only: workers publishing
+    /// meanwhile log as usual).
+    static HELD: std::cell::RefCell<Option<Vec<HeldRecord>>> = const { std::cell::RefCell::new(None) };
+}
+
+/// Holds `record` if this thread is holding its log writes; gives it back otherwise.
+fn hold(record: HeldRecord) -> Option<HeldRecord> {
+    HELD.with(|h| match h.borrow_mut().as_mut() {
+        Some(held) => {
+            held.push(record);
+            None
+        }
+        None => Some(record),
+    })
+}
+
 /// What intake, the workers, housekeeping and shutdown share.
 pub struct Shared {
     pub config: DaemonConfig,
@@ -69,6 +101,8 @@ pub struct Shared {
     pub queue: JobQueue<Job>,
     pub stats: ServiceStats,
     jobs: Mutex<JobTable>,
+    /// Final answers are written here before they are published (none in tests and replay).
+    journal: Mutex<Option<AnswerJournal>>,
     lifecycle: AtomicU8,
     hk_sequence: AtomicU64,
     event_sequence: AtomicU64,
@@ -94,6 +128,7 @@ impl Shared {
             reported_drops: AtomicU64::new(0),
             stats: ServiceStats::default(),
             jobs: Mutex::new(JobTable::default()),
+            journal: Mutex::new(None),
             lifecycle: AtomicU8::new(lifecycle_code(proto::Lifecycle::Starting)),
             hk_sequence: AtomicU64::new(0),
             event_sequence: AtomicU64::new(0),
@@ -113,15 +148,50 @@ impl Shared {
     /// Logs (if logging) and publishes one output.
     pub fn emit(&self, output: Output) {
         if let Some(log) = &self.log {
-            log.output(&output.key, self.clock.now_ns(), &output.payload);
+            let clock_ns = self.clock.now_ns();
+            let record = HeldRecord::Output { key: output.key.clone(), clock_ns, payload: output.payload.clone() };
+            if let Some(HeldRecord::Output { key, clock_ns, payload }) = hold(record) {
+                log.output(&key, clock_ns, &payload);
+            }
         }
         self.outbox.publish(output);
     }
 
     pub(super) fn observe(&self, observation: &Observation, clock_ns: Option<i64>) {
-        if let Some(log) = &self.log {
-            log.observation(observation, clock_ns);
+        if let Some(log) = &self.log
+            && let Some(HeldRecord::Observation { observation, clock_ns }) =
+                hold(HeldRecord::Observation { observation: observation.clone(), clock_ns })
+        {
+            log.observation(&observation, clock_ns);
         }
+    }
+
+    /// Runs `f` with this thread's log writes held back instead of logged, and returns them in
+    /// order: intake decides after handling an input whether it and its answers are recorded.
+    pub(super) fn holding_log_writes<R>(&self, f: impl FnOnce() -> R) -> (R, Vec<HeldRecord>) {
+        if self.log.is_none() {
+            return (f(), Vec::new());
+        }
+        HELD.with(|h| *h.borrow_mut() = Some(Vec::new()));
+        let r = f();
+        let held = HELD.with(|h| h.borrow_mut().take()).unwrap_or_default();
+        (r, held)
+    }
+
+    /// Logs held writes (intake: the input is recorded, its answers follow it).
+    pub(super) fn log_held(&self, held: Vec<HeldRecord>) {
+        let Some(log) = &self.log else { return };
+        for record in held {
+            match record {
+                HeldRecord::Output { key, clock_ns, payload } => log.output(&key, clock_ns, &payload),
+                HeldRecord::Observation { observation, clock_ns } => log.observation(&observation, clock_ns),
+            }
+        }
+    }
+
+    /// Records the log never got, whichever side left them out.
+    pub fn recorder_drops(&self) -> u64 {
+        self.log.as_ref().map_or(0, |r| r.dropped()) + self.stats.records_withheld.load(Ordering::Acquire)
     }
 
     pub(super) fn jobs(&self) -> std::sync::MutexGuard<'_, JobTable> {
@@ -188,17 +258,21 @@ impl Shared {
             jobs_active: u32::try_from(load(&self.stats.jobs_active)).unwrap_or(u32::MAX),
             jobs_done: load(&self.stats.jobs_done),
             jobs_failed: load(&self.stats.jobs_failed),
-            recorder_drops: self.log.as_ref().map_or(0, |r| r.dropped()),
+            recorder_drops: self.recorder_drops(),
         }
     }
 
     /// Housekeeping, and an event when the recorder has dropped records since the last one.
     pub fn publish_housekeeping(&self) {
-        if let Some(r) = &self.log {
-            let dropped = r.dropped();
+        if self.log.is_some() {
+            let dropped = self.recorder_drops();
             let before = self.reported_drops.swap(dropped, Ordering::AcqRel);
             if dropped > before {
-                let message = format!("the recorder dropped {} records ({dropped} in this session)", dropped - before);
+                let message = format!(
+                    "{} records were not recorded ({dropped} in this session: recorder backlog, byte budget, or \
+                     rejected inputs beyond the rate limit)",
+                    dropped - before
+                );
                 self.event(proto::Severity::Warning, "RECORDER_DROPS", message);
             }
         }
@@ -206,15 +280,10 @@ impl Shared {
         self.publish_encoded(self.keys.housekeeping(&self.config.instance), &hk, Delivery::Droppable);
     }
 
-    /// Encodes and publishes. Our own messages are bounded well below the size limit; should
-    /// one ever fail to encode, that is a bug worth an event, not a panic.
-    pub fn publish_encoded<T: serde::Serialize>(&self, key: String, msg: &T, delivery: Delivery) -> Option<Output> {
+    /// Encodes one output without publishing it (a final answer, published by `finish_job`).
+    pub fn encode_output<T: serde::Serialize>(&self, key: String, msg: &T, delivery: Delivery) -> Option<Output> {
         match proto::encode(msg) {
-            Ok(payload) => {
-                let out = Output { key, payload, delivery };
-                self.emit(out.clone());
-                Some(out)
-            }
+            Ok(payload) => Some(Output { key, payload, delivery }),
             Err(e) => {
                 tracing::error!("cannot encode an output for {key}: {e}");
                 None
@@ -222,40 +291,95 @@ impl Shared {
         }
     }
 
-    /// Worker side: a job has reached its final state. `publish` puts out its result and burns
-    /// and returns them; publishing and marking the job finished are one step under the order
-    /// lock, so an input handled meanwhile (a DUPLICATE of this id) finds the job either still
-    /// running with its result to come, or finished with the stored result to send again, and
-    /// never in between (result out, job not yet finished: the duplicate was told the result
-    /// would follow, and nothing followed).
-    pub fn finish_job(&self, request_id: &str, ending: JobEnding, publish: impl FnOnce() -> Vec<Output>) {
+    /// Encodes and publishes. Our own messages are bounded well below the size limit; should
+    /// one ever fail to encode, that is a bug worth an event, not a panic.
+    pub fn publish_encoded<T: serde::Serialize>(&self, key: String, msg: &T, delivery: Delivery) -> Option<Output> {
+        let out = self.encode_output(key, msg, delivery)?;
+        self.emit(out.clone());
+        Some(out)
+    }
+
+    /// Start-up: remembers answers of earlier sessions (as finished jobs, for DUPLICATE
+    /// answers) and, live, keeps the journal they came from for this session's answers. The
+    /// restored answers are recorded, so replay starts from the same table.
+    /// Answers journalled under other keys (another namespace or root: another bus) are not
+    /// this daemon's to repeat, and are left out.
+    pub fn restore(&self, journal: Option<AnswerJournal>, answers: Vec<StoredAnswer>) {
+        let answers: Vec<StoredAnswer> = answers
+            .into_iter()
+            .filter(|a| a.outputs.iter().any(|(key, _)| *key == self.keys.result(&a.request_id)))
+            .collect();
+        if !answers.is_empty() {
+            self.observe(&Observation::Restored { answers: answers.clone() }, self.clock.now_ns());
+        }
+        {
+            let mut t = self.jobs();
+            for a in answers {
+                let outputs = a
+                    .outputs
+                    .into_iter()
+                    .map(|(key, payload)| Output { key, payload, delivery: Delivery::Reliable })
+                    .collect();
+                let entry = JobEntry { cancel: Arc::new(CancelFlag::default()), finished: Some(outputs) };
+                if t.entries.insert(a.request_id.clone(), entry).is_none() {
+                    t.finished_order.push_back(a.request_id);
+                }
+            }
+            self.forget_oldest(&mut t);
+        }
+        *self.journal.lock().unwrap_or_else(|p| p.into_inner()) = journal;
+    }
+
+    /// Worker side: a job has reached its final state with these answers (result, burns),
+    /// not yet published. Under the order lock, as one step: the answers are journalled (synced
+    /// to disk), published, and the job marked finished. An input handled meanwhile (a
+    /// DUPLICATE of this id) finds the job either still running with its result to come, or
+    /// finished with the stored result to send again, never in between.
+    pub fn finish_job(&self, request_id: &str, ending: JobEnding, answers: Vec<Output>) {
         let _order = self.order();
-        let published = publish();
-        self.finish_job_ordered(request_id, published, ending);
+        self.finish_job_ordered(request_id, answers, ending);
     }
 
     /// `finish_job` for a caller that already holds the order lock (intake).
-    pub(super) fn finish_job_ordered(&self, request_id: &str, published: Vec<Output>, ending: JobEnding) {
+    pub(super) fn finish_job_ordered(&self, request_id: &str, answers: Vec<Output>, ending: JobEnding) {
+        if let Some(journal) = self.journal.lock().unwrap_or_else(|p| p.into_inner()).as_mut() {
+            let stored = StoredAnswer {
+                request_id: request_id.to_string(),
+                outputs: answers.iter().map(|o| (o.key.clone(), o.payload.clone())).collect(),
+            };
+            if let Err(e) = journal.append(stored) {
+                // The answer still goes out: a restart may then solve this id again.
+                self.event(proto::Severity::Error, "JOURNAL_ERROR", format!("request {request_id}: {e}"));
+            }
+        }
+        for out in &answers {
+            self.emit(out.clone());
+        }
         self.observe(
             &Observation::JobFinished {
                 request_id: request_id.to_string(),
                 started: ending.started,
                 canceled: ending.canceled.map(|(reason, n)| (reason.code(), n)),
+                solve_clock_ns: ending.solve_clock_ns,
             },
             self.clock.now_ns(),
         );
         let mut t = self.jobs();
         if let Some(e) = t.entries.get_mut(request_id) {
-            e.finished = Some(published);
+            e.finished = Some(answers);
         }
         t.finished_order.push_back(request_id.to_string());
+        self.forget_oldest(&mut t);
+        drop(t);
+        self.notify_if_idle();
+    }
+
+    fn forget_oldest(&self, t: &mut JobTable) {
         while t.finished_order.len() > self.config.result_cache {
             if let Some(old) = t.finished_order.pop_front() {
                 t.entries.remove(&old);
             }
         }
-        drop(t);
-        self.notify_if_idle();
     }
 
     pub fn notify_if_idle(&self) {

@@ -65,11 +65,11 @@ pub fn run_job(shared: &Shared, engine: &Engine, job: &Job) {
             }
             job.cancel.is_raised()
         }
-        JobMode::Replay { started: false, canceled } => {
+        JobMode::Replay { started: false, canceled, .. } => {
             job.cancel.raise(canceled.map_or(CancelReason::Requested, |c| c.0));
             true
         }
-        JobMode::Replay { started: true, canceled: Some((reason, 0)) } => {
+        JobMode::Replay { started: true, canceled: Some((reason, 0)), .. } => {
             job.cancel.raise(reason);
             false
         }
@@ -77,9 +77,13 @@ pub fn run_job(shared: &Shared, engine: &Engine, job: &Job) {
     };
     if never_started {
         let canceled = Some((job.cancel.reason(), 0));
-        let ending = JobEnding { started: false, canceled };
-        return shared.finish_job(&job.request.request_id, ending, || publish_unrun(shared, job));
+        let ending = JobEnding { started: false, canceled, solve_clock_ns: None };
+        return shared.finish_job(&job.request.request_id, ending, unrun_answers(shared, job));
     }
+    let solve_started_ns = match job.mode {
+        JobMode::Live => shared.clock.now_ns(),
+        JobMode::Replay { solve_clock_ns, .. } => solve_clock_ns.map(|(start, _)| start),
+    };
     let rid = &job.request.request_id;
     let mut telemetry = Telemetry { shared, job, key: shared.keys.feedback(rid), next_sequence: 1, last_iteration: 0 };
     let stop = StopRule::of(job);
@@ -91,7 +95,16 @@ pub fn run_job(shared: &Shared, engine: &Engine, job: &Job) {
         engine.solve(&job.request, job.nav.as_ref(), &mut SolveControl::new(Some(&job.cancel.flag), &mut report));
     let (sequence, last_iteration) = (telemetry.next_sequence, telemetry.last_iteration);
     let telemetry_published = saturate((sequence - 1) as usize);
+    let solve_clock_ns = match job.mode {
+        JobMode::Live => solve_started_ns.zip(shared.clock.now_ns()),
+        JobMode::Replay { solve_clock_ns, .. } => solve_clock_ns,
+    };
+    let ignition_refused =
+        outcome.as_ref().ok().filter(|s| s.converged).and_then(|s| ignition_allowed(shared, s, solve_clock_ns).err());
     let (state, message, solution) = match outcome {
+        Ok(sol) if ignition_refused.is_some() => {
+            (proto::GoalState::Aborted, ignition_refused.unwrap_or_default(), Some(sol))
+        }
         Ok(sol) if sol.converged => {
             let message = std::iter::once("converged".to_string())
                 .chain(sol.notes.iter().cloned())
@@ -118,8 +131,26 @@ pub fn run_job(shared: &Shared, engine: &Engine, job: &Job) {
         Err(JobError::Execution(m)) => (proto::GoalState::Aborted, format!("EXECUTION_ERROR: {m}"), None),
     };
     let canceled = job.cancel.is_raised().then(|| (job.cancel.reason(), telemetry_published));
-    let ending = JobEnding { started: true, canceled };
-    shared.finish_job(rid, ending, || publish_final(shared, job, sequence, state, message, solution.as_ref()));
+    let ending = JobEnding { started: true, canceled, solve_clock_ns };
+    shared.finish_job(rid, ending, final_answers(shared, job, sequence, state, message, solution.as_ref()));
+}
+
+/// No burn is commanded for an ignition before the active clock's reading at the end of the
+/// solve plus `nav.min_ignition_lead_s` (the reading is recorded, so replay decides alike).
+/// An unset clock (sim, before its first tick) gives nothing to check against.
+fn ignition_allowed(shared: &Shared, solution: &TliSolution, solve_clock_ns: Option<(i64, i64)>) -> Result<(), String> {
+    let Some((_, end_ns)) = solve_clock_ns else { return Ok(()) };
+    let now_tdb_s = shared.clock.mode().reading_tdb_s(end_ns);
+    let lead_s = shared.config.nav.min_ignition_lead_s;
+    let ignition_tdb_s = solution.burn.ignition_epoch.tdb_seconds();
+    if ignition_tdb_s >= now_tdb_s + lead_s {
+        return Ok(());
+    }
+    Err(format!(
+        "EXECUTION_ERROR: ignition_epoch_tdb_s: the solved ignition {ignition_tdb_s:.3} s TDB is {:.3} s before the \
+         active clock's now ({now_tdb_s:.3} s TDB) plus nav.min_ignition_lead_s = {lead_s} s: no burn is commanded",
+        now_tdb_s + lead_s - ignition_tdb_s
+    ))
 }
 
 /// One telemetry message per corrector iteration, numbered on from the ack (sequence 0).
@@ -196,8 +227,8 @@ fn canceled_state(reason: CancelReason, iteration: usize) -> (proto::GoalState, 
 }
 
 /// Final answer of a job that never reached the engine (canceled or expired while queued, or
-/// caught by shutdown); the caller marks it finished.
-pub fn publish_unrun(shared: &Shared, job: &Job) -> Vec<Output> {
+/// caught by shutdown), for `finish_job` to publish.
+pub fn unrun_answers(shared: &Shared, job: &Job) -> Vec<Output> {
     let (state, message) = match job.cancel.reason() {
         CancelReason::Deadline => {
             (proto::GoalState::Aborted, "EXECUTION_ERROR: deadline passed while the request was queued".to_string())
@@ -207,10 +238,11 @@ pub fn publish_unrun(shared: &Shared, job: &Job) -> Vec<Output> {
             (proto::GoalState::Canceled, "canceled on request before it started".to_string())
         }
     };
-    publish_final(shared, job, 1, state, message, None)
+    final_answers(shared, job, 1, state, message, None)
 }
 
-fn publish_final(
+/// The result and, on success, the burn command, encoded; `finish_job` publishes them.
+fn final_answers(
     shared: &Shared,
     job: &Job,
     sequence: u64,
@@ -236,7 +268,7 @@ fn publish_final(
         }),
     });
     let mut published: Vec<Output> = Vec::with_capacity(2);
-    published.extend(shared.publish_encoded(shared.keys.result(rid), &result, Delivery::Reliable));
+    published.extend(shared.encode_output(shared.keys.result(rid), &result, Delivery::Reliable));
     if let Some(s) = solution.filter(|_| succeeded) {
         let burn = proto::BurnCommandMsg::V1(proto::BurnCommand {
             header: shared.header(sequence + 1, job.stamp_ns),
@@ -246,7 +278,7 @@ fn publish_final(
             dv_icrf_km_s: s.burn.dv_icrf_km_s.into(),
             dv_vnc_km_s: s.burn.dv_vnc_km_s.into(),
         });
-        published.extend(shared.publish_encoded(shared.keys.burn(&job.request.vehicle), &burn, Delivery::Reliable));
+        published.extend(shared.encode_output(shared.keys.burn(&job.request.vehicle), &burn, Delivery::Reliable));
     }
     if state == proto::GoalState::Aborted {
         shared.stats.jobs_failed.fetch_add(1, Ordering::AcqRel);

@@ -48,6 +48,11 @@ impl TestDaemon {
         config.drain_timeout_ms = 30_000;
         config.zenoh.listen = Some(vec![endpoint.clone()]);
         config.record.dir = std::env::temp_dir().join(format!("lt-rec-{namespace_for_dir}"));
+        let state_dir = std::env::temp_dir().join(format!("lt-state-{namespace_for_dir}"));
+        // A fresh namespace starts with no remembered answers (a recycled pid must not inherit
+        // an old run's); a restart test points `answers.path` elsewhere in `tweak`.
+        let _ = std::fs::remove_dir_all(&state_dir);
+        config.answers.path = state_dir.join("answers.journal");
         tweak(&mut config);
         config.validate().expect("test config is valid");
         let (stop_tx, stop_rx) = oneshot::channel::<()>();
@@ -123,6 +128,15 @@ pub fn header() -> proto::Header {
 
 /// seed-000's nominal case: 2000-01-11 12:00 TDB, 300 km parking orbit, r_p = 2605.5 km
 /// (1.5 lunar radii), latitude 3°, point masses, dogleg.
+/// 2030-01-13T12:00:00 TDB: the departure epoch of the bus tests' TLI. After today's wall clock,
+/// so that the daemon's ignition guard (no burn before the active clock's now) lets its burn
+/// out; seed-000's own nominal epoch (2000-01-11) is 26 years in the wall clock's past. The
+/// Moon's declination there lets a coplanar departure reach latitude 3° at r_p = 2605.5 km
+/// (6 dogleg iterations).
+pub const BUS_TLI_EPOCH_TDB_S: f64 = 947_764_800.0;
+
+/// A TLI request like seed-000's nominal case (r_p = 2605.5 km, latitude 3°, 300 km parking
+/// orbit), departing at [`BUS_TLI_EPOCH_TDB_S`].
 pub fn nominal_tli(request_id: &str) -> proto::TargetRequest {
     proto::TargetRequest {
         header: header(),
@@ -130,13 +144,23 @@ pub fn nominal_tli(request_id: &str) -> proto::TargetRequest {
         vehicle: "sc1".into(),
         deadline_ns: None,
         spec: proto::TargetSpec::Tli(proto::TliSpec {
-            departure: proto::TliDeparture::Coplanar { epoch_tdb_s: 10.0 * 86_400.0, parking_altitude_km: 300.0 },
+            departure: proto::TliDeparture::Coplanar { epoch_tdb_s: BUS_TLI_EPOCH_TDB_S, parking_altitude_km: 300.0 },
             targets: proto::PeriluneTargets { radius_km: Some(2605.5), latitude_deg: Some(3.0), inclination_deg: None },
             model: proto::GravityModel::PointMass,
             corrector: proto::Corrector::Dogleg,
             branch: None,
         }),
     }
+}
+
+/// seed-000's nominal case itself (departure 2000-01-11T12:00:00 TDB): for a daemon on a sim
+/// clock, where the ignition guard compares with sim time, not the wall clock.
+pub fn seed_nominal_tli(request_id: &str) -> proto::TargetRequest {
+    let mut r = nominal_tli(request_id);
+    if let proto::TargetSpec::Tli(t) = &mut r.spec {
+        t.departure = proto::TliDeparture::Coplanar { epoch_tdb_s: 10.0 * 86_400.0, parking_altitude_km: 300.0 };
+    }
+    r
 }
 
 pub fn encode_request(r: &proto::TargetRequest) -> Vec<u8> {

@@ -43,6 +43,9 @@ struct Cli {
     /// Do not record this session.
     #[arg(long)]
     no_record: bool,
+    /// The answered-request journal (replaces `[answers] path`): what a restart remembers.
+    #[arg(long)]
+    answers_journal: Option<PathBuf>,
     /// JSON log lines instead of text.
     #[arg(long)]
     log_json: bool,
@@ -210,6 +213,9 @@ fn effective_config(cli: &Cli) -> Result<DaemonConfig> {
     }
     if cli.no_record {
         c.record.enabled = false;
+    }
+    if let Some(p) = &cli.answers_journal {
+        c.answers.path = p.clone();
     }
     if cli.log_json {
         c.log_format = LogFormat::Json;
