@@ -37,6 +37,7 @@ fn recorder(c: &mut Criterion) {
                     flush_interval: Duration::from_secs(1),
                     channel_capacity: N + 16,
                     chunk_size_bytes: 1 << 20,
+                    max_session_bytes: u64::MAX,
                 };
                 let info = SessionInfo {
                     session_id: "bench".into(),

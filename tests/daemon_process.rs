@@ -27,12 +27,23 @@ struct DaemonProcess {
 impl DaemonProcess {
     async fn start(tag: &str, extra: &[&str]) -> Self {
         let (endpoint, namespace) = unique(tag);
+        let _ = std::fs::remove_dir_all(state_dir(&namespace));
+        Self::spawn(endpoint, namespace, extra).await
+    }
+
+    /// Starts the daemon on `endpoint` and `namespace`, with that namespace's recording and
+    /// answered-request journal directories (kept across a restart).
+    async fn spawn(endpoint: String, namespace: String, extra: &[&str]) -> Self {
+        if let Some(socket) = endpoint.strip_prefix("unixsock-stream/") {
+            // A killed daemon leaves its socket file behind.
+            let _ = std::fs::remove_file(socket);
+        }
         let child = Command::new(env!("CARGO_BIN_EXE_lunar-targetd"))
             .args(["--listen", &endpoint, "--namespace", &namespace, "--instance", "tdp"])
             .arg("--record-dir")
             .arg(std::env::temp_dir().join(format!("lt-rec-{namespace}")))
             .arg("--answers-journal")
-            .arg(std::env::temp_dir().join(format!("lt-state-{namespace}/answers.journal")))
+            .arg(state_dir(&namespace).join("answers.journal"))
             .args(extra)
             .env("RUST_LOG", "info,zenoh=warn")
             .stdin(Stdio::null())
@@ -55,6 +66,52 @@ impl DaemonProcess {
         assert_eq!(unsafe { libc::kill(pid, libc::SIGTERM) }, 0);
         tokio::time::timeout(STEP, self.child.wait()).await.expect("exits after SIGTERM").expect("status")
     }
+}
+
+fn state_dir(namespace: &str) -> std::path::PathBuf {
+    std::env::temp_dir().join(format!("lt-state-{namespace}"))
+}
+
+// Defect 3: a restart forgot which ids were answered. Three requests answered (with burns),
+// kill -9, restart on the same journal, the same three resent: each gets DUPLICATE and its
+// original result, byte for byte, and no burn goes out; a new id after them still solves and
+// burns, so the burn subscription was live all along.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn after_kill_9_a_restarted_daemon_answers_resent_ids_duplicate_with_no_new_burn() {
+    let (endpoint, namespace) = unique("restart");
+    let _ = std::fs::remove_dir_all(state_dir(&namespace));
+    let mut first = DaemonProcess::spawn(endpoint.clone(), namespace.clone(), &[]).await;
+    let mut originals = Vec::new();
+    for i in 0..3 {
+        let ex = first.client.request(&nominal_tli(&format!("rs-{i}")), STEP, &mut |_| {}).await.unwrap();
+        assert!(ex.succeeded() && ex.burn.is_some(), "{ex:?}");
+        originals.push(ex.result.unwrap());
+    }
+    first.child.start_kill().unwrap(); // SIGKILL: no drain, no orderly close
+    let status = tokio::time::timeout(STEP, first.child.wait()).await.unwrap().unwrap();
+    assert!(!status.success());
+
+    let second = DaemonProcess::spawn(endpoint, namespace, &[]).await;
+    let burns = second.client.session.declare_subscriber(second.client.keys.burn("sc1")).await.unwrap();
+    for (i, original) in originals.iter().enumerate() {
+        let ex = second.client.request(&nominal_tli(&format!("rs-{i}")), STEP, &mut |_| {}).await.unwrap();
+        assert_eq!(ex.ack.as_ref().unwrap().status, proto::AckStatus::Duplicate, "{ex:?}");
+        assert_eq!(ex.result.as_ref(), Some(original), "the original answer, restored from the journal");
+        assert!(ex.telemetry.is_empty(), "nothing was solved again");
+    }
+    let fresh = second.client.request(&nominal_tli("rs-new"), STEP, &mut |_| {}).await.unwrap();
+    assert!(fresh.succeeded());
+    let mut seen = Vec::new();
+    loop {
+        let sample = tokio::time::timeout(STEP, burns.recv_async()).await.expect("the new id's burn").unwrap();
+        let proto::BurnCommandMsg::V1(b) = proto::decode(&sample.payload().to_bytes()).unwrap();
+        seen.push(b.request_id.clone());
+        if b.request_id == "rs-new" {
+            break;
+        }
+    }
+    assert_eq!(seen, ["rs-new"], "0 burns for the resent ids");
+    assert!(second.terminate().await.success());
 }
 
 fn nominal_dv_from_the_engine() -> [f64; 3] {

@@ -288,3 +288,222 @@ fn a_duplicate_gets_the_stored_result_and_never_a_second_burn() {
     assert_eq!(burns(&again), 0, "no second burn: {again:?}");
     assert!(again.contains(&result), "the stored result, byte for byte");
 }
+
+fn engine_service(config: DaemonConfig, clock: Arc<ActiveClock>) -> (Service, Arc<CollectingOutbox>) {
+    use lunar_targeting::astro::ephemeris::KernelSet;
+    use lunar_targeting::service::config::EngineSection;
+    use lunar_targeting::service::engine::Engine;
+    let outbox = Arc::new(CollectingOutbox::default());
+    let shared = lunar_targeting::service::Shared::new(config, clock, outbox.clone(), None);
+    shared.mark_running();
+    outbox.take();
+    let engine = Arc::new(Engine::new(KernelSet::embedded_de421(), &EngineSection::default()));
+    (Service::with_engine(shared, engine), outbox)
+}
+
+fn nav_input(keys: &proto::keys::Keys, vehicle: &str, epoch_tdb_s: f64, position_km: [f64; 3]) -> Input {
+    let msg = proto::NavStateMsg::V1(proto::NavState {
+        header: proto::Header { proto_version: 1, sequence: 1, stamp_ns: 0, source: "rig".into() },
+        vehicle: vehicle.into(),
+        epoch_tdb_s,
+        frame: proto::StateFrame::IcrfEarth,
+        position_km,
+        velocity_km_s: [0.0, 7.7, 0.0],
+    });
+    Input { channel: InputChannel::NavState, key: keys.nav_state(vehicle), payload: proto::encode(&msg).unwrap() }
+}
+
+fn events(outputs: &[lunar_targeting::service::Output]) -> Vec<proto::Event> {
+    outputs
+        .iter()
+        .filter(|o| o.key.ends_with("/event"))
+        .map(|o| {
+            let proto::EventMsg::V1(e) = proto::decode(&o.payload).unwrap();
+            e
+        })
+        .collect()
+}
+
+/// Defect 7: nav states taken on trust. A state at 1e9 km or at an epoch outside DE421 is
+/// rejected with a named event and does not overwrite the good one; an older state does not
+/// replace a newer one (and is counted); the table holds at most `nav.max_vehicles` vehicles.
+#[test]
+fn nav_states_are_checked_and_the_newest_by_epoch_is_kept() {
+    let mut config = DaemonConfig::default();
+    config.nav.max_vehicles = 2;
+    let keys = config.keys();
+    let (mut service, outbox) = engine_service(config, Arc::new(ActiveClock::new(ClockMode::Sim)));
+    let leo = [6678.0, 0.0, 0.0];
+    let mut feed = |input: Input| -> Vec<proto::Event> {
+        service.handle(&input);
+        events(&outbox.take())
+    };
+    assert!(feed(nav_input(&keys, "sc1", 864_000.0, leo)).is_empty(), "a good nav state is taken silently");
+    assert!(feed(nav_input(&keys, "sc2", 864_000.0, leo)).is_empty(), "a second vehicle fits");
+    let year_1900 = -3_155_716_800.0;
+    for (input, needle) in [
+        (nav_input(&keys, "sc1", 864_000.0 + 60.0, [1e9, 0.0, 0.0]), "position_km"),
+        (nav_input(&keys, "sc1", year_1900, leo), "epoch_tdb_s"),
+        (nav_input(&keys, "sc1", 864_000.0 - 60.0, leo), "not after the held nav state"),
+        (nav_input(&keys, "sc1", 864_000.0, leo), "not after the held nav state"),
+        (nav_input(&keys, "sc3", 864_000.0, leo), "nav.max_vehicles"),
+    ] {
+        let e = feed(input);
+        assert_eq!(e.len(), 1, "{needle}: {e:?}");
+        assert!(e[0].message.contains(needle), "{needle}: {}", e[0].message);
+        assert!(matches!(e[0].code.as_str(), "VALIDATION_ERROR" | "NAV_STATE_STALE"), "{}", e[0].code);
+    }
+    assert!(feed(nav_input(&keys, "sc1", 864_060.0, leo)).is_empty(), "a newer state replaces the held one");
+    let stats = &service.shared().stats;
+    assert_eq!(stats.nav_states_stale.load(std::sync::atomic::Ordering::Acquire), 2);
+    assert_eq!(stats.nav_states_accepted.load(std::sync::atomic::Ordering::Acquire), 3);
+}
+
+/// Defect 7: no staleness check. With the sim clock 30 days after the nav epoch, a request that
+/// solves from that nav state ends with EXECUTION_ERROR naming `vehicle`, and nothing is queued.
+#[test]
+fn a_request_from_a_nav_state_older_than_max_age_is_an_execution_error() {
+    let config = DaemonConfig::default();
+    let keys = config.keys();
+    let clock = Arc::new(ActiveClock::new(ClockMode::Sim));
+    let (mut service, outbox) = engine_service(config, clock.clone());
+    let nav_epoch_s = 864_000.0;
+    service.handle(&nav_input(&keys, "sc1", nav_epoch_s, [6678.0, 0.0, 0.0]));
+    let request = |id: &str| {
+        let msg = proto::TargetRequestMsg::V1(proto::TargetRequest {
+            header: proto::Header { proto_version: 1, sequence: 1, stamp_ns: 0, source: "rig".into() },
+            request_id: id.into(),
+            vehicle: "sc1".into(),
+            deadline_ns: None,
+            spec: proto::TargetSpec::Midcourse(proto::MidcourseSpec {
+                targets: proto::PeriluneTargets { radius_km: Some(2605.5), latitude_deg: Some(3.0), inclination_deg: None },
+                model: proto::GravityModel::PointMass,
+                corrector: proto::Corrector::Dogleg,
+            }),
+        });
+        Input { channel: InputChannel::Request, key: keys.request(), payload: proto::encode(&msg).unwrap() }
+    };
+    let ack = |outputs: Vec<lunar_targeting::service::Output>, id: &str| {
+        let o = outputs.into_iter().find(|o| o.key == keys.ack(id)).expect("an ack");
+        let proto::RequestAckMsg::V1(a) = proto::decode(&o.payload).unwrap();
+        a
+    };
+    outbox.take();
+    // Ten minutes after the nav epoch: fresh enough (max_age_s = 3600 by default).
+    assert!(clock.set_ns(((nav_epoch_s + 600.0) * 1e9) as i64));
+    service.handle(&request("fresh"));
+    assert_eq!(ack(outbox.take(), "fresh").status, proto::AckStatus::Accepted);
+    assert!(clock.set_ns(((nav_epoch_s + 30.0 * 86_400.0) * 1e9) as i64));
+    service.handle(&request("stale"));
+    let a = ack(outbox.take(), "stale");
+    assert_eq!(a.status, proto::AckStatus::ExecutionError, "{a:?}");
+    assert_eq!(a.field.as_deref(), Some("vehicle"));
+    assert!(a.message.contains("nav.max_age_s"), "{}", a.message);
+    assert_eq!(service.shared().queue.len(), 1, "only the fresh request was queued");
+}
+
+/// Defect 7: a burn in the past. The sim clock stands a day after seed-000's nominal departure:
+/// the solve converges, but its ignition is before the clock's now, so the result is an
+/// EXECUTION_ERROR naming `ignition_epoch_tdb_s` and no burn command goes out. With the clock
+/// before the departure the same request burns.
+#[test]
+fn no_burn_is_commanded_for_an_ignition_before_the_active_clocks_now() {
+    use lunar_targeting::astro::ephemeris::KernelSet;
+    use lunar_targeting::service::config::EngineSection;
+    use lunar_targeting::service::engine::Engine;
+    use lunar_targeting::service::workers::run_job;
+    let engine = Engine::new(KernelSet::embedded_de421(), &EngineSection::default());
+    for (clock_tdb_s, burns) in [(864_000.0 + 86_400.0, false), (864_000.0 - 60.0, true)] {
+        let config = DaemonConfig::default();
+        let keys = config.keys();
+        let clock = Arc::new(ActiveClock::new(ClockMode::Sim));
+        let (mut service, outbox) = engine_service(config, clock.clone());
+        assert!(clock.set_ns((clock_tdb_s * 1e9) as i64));
+        // request_bytes() without its deadline (5 s past J2000: long gone on this clock).
+        let proto::TargetRequestMsg::V1(mut request) = proto::decode(&request_bytes()).unwrap();
+        request.deadline_ns = None;
+        let bytes = proto::encode(&proto::TargetRequestMsg::V1(request)).unwrap();
+        service.handle(&Input { channel: InputChannel::Request, key: keys.request(), payload: bytes });
+        let job = service.shared().queue.try_pop().expect("accepted");
+        run_job(service.shared(), &engine, &job);
+        let outputs = outbox.take();
+        let result = outputs.iter().find(|o| o.key == keys.result("req-0001")).expect("a result");
+        let proto::TargetingResultMsg::V1(r) = proto::decode(&result.payload).unwrap();
+        let burn = outputs.iter().any(|o| o.key == keys.burn("orion"));
+        assert_eq!(burn, burns, "{}", r.message);
+        if !burns {
+            assert_eq!(r.state, proto::GoalState::Aborted);
+            assert!(r.message.starts_with("EXECUTION_ERROR: ignition_epoch_tdb_s"), "{}", r.message);
+        } else {
+            assert_eq!(r.state, proto::GoalState::Succeeded, "{}", r.message);
+        }
+    }
+}
+
+/// Defects 4 and 5: memory and disk. 100 oversize (4 MiB) payloads and 1000 requests under
+/// distinct ids, recorded by the real recorder: the file holds the first `rejected_burst`
+/// oversize inputs as 256-byte prefixes (length and digest in their observation), the rest are
+/// answered and counted but not recorded; 1000 request ids make no more channels than one;
+/// and the file replays with zero divergence.
+#[test]
+fn an_oversize_flood_is_recorded_within_its_budget_on_a_bounded_set_of_channels() {
+    use lunar_targeting::record::replay::{Recording, replay};
+    use lunar_targeting::record::{Recorder, RecorderOptions, SessionInfo};
+    let dir = std::env::temp_dir().join(format!("lt-flood-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let mut config = DaemonConfig { queue_capacity: 2000, result_cache: 2000, ..DaemonConfig::default() };
+    config.record.rejected_per_s = 0.0;
+    config.record.rejected_burst = 50;
+    let keys = config.keys();
+    let options = RecorderOptions {
+        dir: dir.clone(),
+        flush_interval: std::time::Duration::from_millis(100),
+        channel_capacity: 1 << 16,
+        chunk_size_bytes: 1 << 20,
+        max_session_bytes: 1 << 30,
+    };
+    let info =
+        SessionInfo { session_id: "flood".into(), clock_mode: "sim".into(), config_toml: config.to_toml(), started_unix_ns: 0 };
+    let recorder = Recorder::start(&options, &info).unwrap();
+    let outbox = Arc::new(CollectingOutbox::default());
+    let log: Arc<dyn lunar_targeting::service::SessionLog> = recorder.clone();
+    let shared = lunar_targeting::service::Shared::new(config, Arc::new(ActiveClock::new(ClockMode::Sim)), outbox.clone(), Some(log));
+    shared.mark_running();
+    let mut service = Service::new(shared.clone());
+
+    let mut rng = SplitMix64(0x0F10_0D00);
+    let mut big: Vec<u8> = (0..4 << 20).map(|_| rng.next_u64() as u8).collect();
+    for i in 0..100u8 {
+        big[0] = i; // 100 different payloads, each 4 MiB
+        service.handle(&Input { channel: InputChannel::Request, key: keys.request(), payload: big.clone() });
+    }
+    let template = request_bytes();
+    let at = template.windows(8).position(|w| w == b"req-0001").unwrap();
+    for i in 0..1000 {
+        let mut bytes = template.clone();
+        bytes[at..at + 8].copy_from_slice(format!("q{i:07}").as_bytes());
+        service.handle(&Input { channel: InputChannel::Request, key: keys.request(), payload: bytes });
+    }
+    let stats = &shared.stats;
+    assert_eq!(stats.commands_accepted.load(std::sync::atomic::Ordering::Acquire), 1000);
+    assert_eq!(stats.rejections_suppressed.load(std::sync::atomic::Ordering::Acquire), 50);
+    assert!(shared.housekeeping().recorder_drops >= 50, "withheld records are reported");
+    let path = recorder.finish().unwrap();
+
+    let bytes = std::fs::read(&path).unwrap();
+    // 50 prefixes of 256 bytes + 1000 requests and acks: far below one 4 MiB payload.
+    assert!(bytes.len() < 1 << 20, "recording is {} bytes", bytes.len());
+    let recording = Recording::read(&bytes).unwrap();
+    let oversize: Vec<_> = recording
+        .messages
+        .iter()
+        .filter(|m| m.topic == keys.request() && m.data.len() == 256)
+        .collect();
+    assert_eq!(oversize.len(), 50, "the burst's oversize inputs, as prefixes");
+    let summary = mcap::Summary::read(&bytes).unwrap().expect("a summary");
+    assert!(summary.channels.len() <= 12, "{} channels for 1000 request ids", summary.channels.len());
+    let report = replay(&recording).unwrap();
+    assert_eq!(report.divergences, 0, "{:?}", report.first_divergence);
+    assert_eq!(report.inputs, 1050);
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -45,6 +45,7 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> Re
             flush_interval: Duration::from_millis(config.record.flush_interval_ms),
             channel_capacity: config.record.channel_capacity,
             chunk_size_bytes: config.record.chunk_size_bytes,
+            max_session_bytes: config.record.max_session_bytes,
         };
         let info = SessionInfo {
             session_id: format!("{}-{}", config.instance, std::process::id()),

@@ -29,6 +29,8 @@ pub struct RecorderOptions {
     /// Records waiting for the writer before new ones are dropped.
     pub channel_capacity: usize,
     pub chunk_size_bytes: u64,
+    /// Payload bytes this session may record; later records are dropped and counted.
+    pub max_session_bytes: u64,
 }
 
 /// What the metadata record and the attachment say about the session.
@@ -50,6 +52,9 @@ pub struct Recorder {
     tx: SyncSender<Command>,
     sequence: AtomicU64,
     dropped: AtomicU64,
+    /// Payload bytes handed to the writer so far, against `max_session_bytes`.
+    bytes_recorded: AtomicU64,
+    max_session_bytes: u64,
     part_path: PathBuf,
     thread: Mutex<Option<JoinHandle<Result<PathBuf, RecordError>>>>,
 }
@@ -95,14 +100,24 @@ impl Recorder {
             tx,
             sequence: AtomicU64::new(0),
             dropped: AtomicU64::new(0),
+            bytes_recorded: AtomicU64::new(0),
+            max_session_bytes: options.max_session_bytes,
             part_path,
             thread: Mutex::new(Some(thread)),
         }))
     }
 
     /// Records one message; returns its sequence (the global arrival counter). Never blocks.
+    /// Beyond the session's byte budget, or with the writer's channel full, the record is
+    /// dropped and counted (its sequence number is still spent, so replay sees the gap).
     pub fn record(&self, topic: &str, log_time_ns: Option<i64>, payload: &[u8]) -> u64 {
         let sequence = self.sequence.fetch_add(1, Ordering::AcqRel);
+        let len = payload.len() as u64;
+        if self.bytes_recorded.fetch_add(len, Ordering::AcqRel).saturating_add(len) > self.max_session_bytes {
+            self.bytes_recorded.fetch_sub(len, Ordering::AcqRel);
+            self.dropped.fetch_add(1, Ordering::AcqRel);
+            return sequence;
+        }
         let cmd = Command::Message {
             topic: topic.to_string(),
             // MCAP's sequence is 32 bits: it wraps after 4.29e9 records.
