@@ -383,3 +383,38 @@ async fn in_sim_time_a_deadline_is_judged_by_the_latest_clock_tick() {
     assert_eq!(ack_of(&send(&d, &again).await).status, proto::AckStatus::ExecutionError);
     d.stop().await;
 }
+
+// Defect 9: late subscribers missed instant answers (the client used to resend after 10 s).
+// (1) A result query sent before the request is held by the daemon and replied when the result
+// is published. (2) After the fact, with nobody having subscribed, a query still gets the result,
+// byte for byte the published one. (3) 200 resends of an answered id, each followed by the
+// client's normal flow (subscriptions declared just before, ack held by query): every one gets
+// DUPLICATE and the stored result, none waits for a timeout.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn answers_are_served_by_query_to_a_client_that_subscribed_late_or_not_at_all() {
+    let d = TestDaemon::start("late", |_| {}).await;
+    let keys = d.client.keys.clone();
+    let held = d.client.session.get(keys.result("late-1")).timeout(STEP).await.unwrap();
+    d.client.put_when_matched(&keys.request(), encode_request(&nominal_tli("late-1")), STEP).await.unwrap();
+    let reply = tokio::time::timeout(STEP, held.recv_async()).await.expect("held query replied").unwrap();
+    let first = reply.into_result().expect("a result sample").payload().to_bytes().into_owned();
+    let proto::TargetingResultMsg::V1(r) = proto::decode(&first).unwrap();
+    assert_eq!(r.state, proto::GoalState::Succeeded, "{}", r.message);
+
+    let late = d.client.session.get(keys.result("late-1")).timeout(STEP).await.unwrap();
+    let reply = tokio::time::timeout(STEP, late.recv_async()).await.expect("replied at once").unwrap();
+    assert_eq!(reply.into_result().unwrap().payload().to_bytes().into_owned(), first);
+
+    for i in 0..200 {
+        let ex = tokio::time::timeout(STEP, d.client.request(&nominal_tli("late-1"), STEP, &mut |_| {}))
+            .await
+            .unwrap_or_else(|_| panic!("try {i}: no answer in time"))
+            .unwrap();
+        assert_eq!(ex.ack.as_ref().map(|a| a.status), Some(proto::AckStatus::Duplicate), "try {i}: {ex:?}");
+        assert_eq!(ex.result.as_ref(), Some(&r), "try {i}");
+    }
+    let hk = d.housekeeping_until(|hk| hk.commands_rejected >= 200).await;
+    assert_eq!(hk.commands_rejected, 200, "one DUPLICATE per resend: nothing was sent twice");
+    assert_eq!(hk.jobs_done, 1);
+    d.stop().await;
+}

@@ -7,14 +7,11 @@ use lunar_proto::{self as proto, keys::Keys};
 use tokio::time::{Instant, timeout_at};
 use zenoh::handlers::FifoChannelHandler;
 use zenoh::pubsub::Subscriber;
+use zenoh::query::Reply;
 use zenoh::sample::Sample;
 
 use super::BusError;
 use super::zconfig::connect_only;
-
-/// How long an instant answer may take before the request is sent again (see `request`):
-/// long enough that a loaded machine does not resend (a resend is a second, visible DUPLICATE).
-const RESEND_AFTER: Duration = Duration::from_secs(10);
 
 pub struct Client {
     pub session: zenoh::Session,
@@ -101,20 +98,27 @@ impl Client {
         self.put_when_matched(&self.keys.cancel(), bytes, within).await
     }
 
-    /// Subscribes to the exchange of `request_id` (before anything is sent).
+    /// Subscribes to the exchange of `request_id` and asks the daemon for the ack of the next
+    /// send of it (before anything is sent: see `bus::lookup`).
     pub async fn follow(&self, request_id: &str, vehicle: &str) -> Result<Follower, BusError> {
         let sub = |key: String| async move { self.session.declare_subscriber(key).await.map_err(BusError::zenoh) };
+        let ack_query =
+            self.session.get(self.keys.ack(request_id)).timeout(ANSWER_QUERY_TIMEOUT).await.map_err(BusError::zenoh)?;
         Ok(Follower {
             request_id: request_id.to_string(),
+            session: self.session.clone(),
+            result_key: self.keys.result(request_id),
             ack: sub(self.keys.ack(request_id)).await?,
             feedback: sub(self.keys.feedback(request_id)).await?,
             result: sub(self.keys.result(request_id)).await?,
             burn: sub(self.keys.burn(vehicle)).await?,
+            ack_query,
         })
     }
 
     /// Sends a request and follows it to its end (or until `within` runs out). `progress` sees
-    /// each telemetry message as it arrives.
+    /// each telemetry message as it arrives. Sent once: the ack and the result also come by
+    /// query, so an answer published before a subscription reached the daemon is not lost.
     pub async fn request(
         &self,
         request: &proto::TargetRequest,
@@ -125,59 +129,62 @@ impl Client {
         let bytes =
             proto::encode(&proto::TargetRequestMsg::V1(request.clone())).map_err(|e| BusError::Setup(e.to_string()))?;
         let deadline = Instant::now() + within;
-        self.put_when_matched(&self.keys.request(), bytes.clone(), within).await?;
-        // A subscription declared just before the request may not have reached the daemon when
-        // an instant answer (a rejection, or a DUPLICATE's stored result) is published. Requests
-        // are idempotent by id, so a stalled exchange is simply asked again.
-        let mut ex = Exchange::default();
-        for _ in 0..3 {
-            let left = deadline.saturating_duration_since(Instant::now());
-            let (got, stalled) = follower.collect_inner(left, progress, Some(RESEND_AFTER), ex).await?;
-            ex = got;
-            if !stalled {
-                return Ok(ex);
-            }
-            self.put_when_matched(&self.keys.request(), bytes.clone(), left).await?;
-        }
-        let left = deadline.saturating_duration_since(Instant::now());
-        Ok(follower.collect_inner(left, progress, None, ex).await?.0)
+        self.put_when_matched(&self.keys.request(), bytes, within).await?;
+        follower.collect(deadline.saturating_duration_since(Instant::now()), progress).await
     }
 }
 
-/// Subscriptions to one request's keys.
+/// How long the daemon may hold an ack or result query (it is replied as soon as the answer
+/// is published; the exchange's own deadline ends the wait sooner).
+const ANSWER_QUERY_TIMEOUT: Duration = Duration::from_secs(600);
+/// After a result query ends without a reply (evicted, or no daemon), the next one goes after
+/// this pause.
+const REQUERY_AFTER: Duration = Duration::from_millis(200);
+
+/// Subscriptions to one request's keys, and its ack query.
 pub struct Follower {
     request_id: String,
+    session: zenoh::Session,
+    result_key: String,
     ack: Subscriber<FifoChannelHandler<Sample>>,
     feedback: Subscriber<FifoChannelHandler<Sample>>,
     result: Subscriber<FifoChannelHandler<Sample>>,
     burn: Subscriber<FifoChannelHandler<Sample>>,
+    ack_query: FifoChannelHandler<Reply>,
+}
+
+/// The next sample a query replies with; `None` once it has ended (an error reply counts as
+/// no reply).
+async fn next_reply(query: Option<&FifoChannelHandler<Reply>>) -> Option<Sample> {
+    let Some(q) = query else { return std::future::pending().await };
+    loop {
+        match q.recv_async().await {
+            Ok(reply) => match reply.into_result() {
+                Ok(sample) => return Some(sample),
+                Err(e) => tracing::debug!("query error reply: {:?}", e.payload().try_to_string()),
+            },
+            Err(_) => return None,
+        }
+    }
 }
 
 impl Follower {
     /// Gathers ack, telemetry, result and burn until the exchange is complete: a rejection
-    /// ends it at the ack; a success ends it at the burn; any other result ends it there.
+    /// ends it at the ack; a success ends it at the burn; any other result ends it there. A
+    /// DUPLICATE ends at the stored result (its burn went out once, to the first send).
     pub async fn collect(
         &self,
         within: Duration,
         progress: &mut dyn FnMut(&proto::ConvergenceTelemetry),
     ) -> Result<Exchange, BusError> {
-        Ok(self.collect_inner(within, progress, None, Exchange::default()).await?.0)
-    }
-
-    /// As `collect`, continuing `ex`; with `stall`, returns `(ex, true)` when nothing has arrived
-    /// for that long while the ack is missing or is a DUPLICATE still waiting for its result.
-    async fn collect_inner(
-        &self,
-        within: Duration,
-        progress: &mut dyn FnMut(&proto::ConvergenceTelemetry),
-        stall: Option<Duration>,
-        mut ex: Exchange,
-    ) -> Result<(Exchange, bool), BusError> {
         let deadline = Instant::now() + within;
+        let mut ex = Exchange::default();
+        let mut ack_query = Some(&self.ack_query);
+        let mut result_query = None;
+        let mut requery_at = Instant::now();
         loop {
             let done = match (&ex.ack, &ex.result) {
                 (Some(a), _) if !matches!(a.status, proto::AckStatus::Accepted | proto::AckStatus::Duplicate) => true,
-                // A DUPLICATE gets the stored result only: its burn went out once, to the first.
                 (a, Some(r)) => {
                     r.state != proto::GoalState::Succeeded
                         || ex.burn.is_some()
@@ -192,57 +199,79 @@ impl Follower {
                     progress(&t);
                     ex.telemetry.push(t);
                 }
-                return Ok((ex, false));
+                return Ok(ex);
+            }
+            if ex.result.is_none() && result_query.is_none() && Instant::now() >= requery_at {
+                let left = deadline.saturating_duration_since(Instant::now()).max(Duration::from_millis(1));
+                result_query = Some(self.session.get(&self.result_key).timeout(left).await.map_err(BusError::zenoh)?);
             }
             let what = if ex.ack.is_none() { "the ack" } else { "the result" };
+            let waiting_for_result = ex.result.is_none();
             // Biased, in publication order: when several are already queued (a late reader),
             // the ack is taken before the telemetry, the telemetry before the result.
             let step = async {
-                tokio::select! {
+                let z = BusError::zenoh;
+                Ok::<Got, BusError>(tokio::select! {
                     biased;
-                    s = self.ack.recv_async() => Ok::<_, BusError>((0, s.map_err(BusError::zenoh)?)),
-                    s = self.feedback.recv_async() => Ok((1, s.map_err(BusError::zenoh)?)),
-                    s = self.result.recv_async() => Ok((2, s.map_err(BusError::zenoh)?)),
-                    s = self.burn.recv_async() => Ok((3, s.map_err(BusError::zenoh)?)),
-                }
+                    s = self.ack.recv_async() => Got::Ack(s.map_err(z)?),
+                    s = next_reply(ack_query), if ack_query.is_some() => s.map_or(Got::AckQueryEnded, Got::Ack),
+                    s = self.feedback.recv_async() => Got::Telemetry(s.map_err(z)?),
+                    s = self.result.recv_async() => Got::Result(s.map_err(z)?),
+                    s = next_reply(result_query.as_ref()), if result_query.is_some() => {
+                        s.map_or(Got::ResultQueryEnded, Got::Result)
+                    }
+                    s = self.burn.recv_async() => Got::Burn(s.map_err(z)?),
+                    _ = tokio::time::sleep_until(requery_at), if result_query.is_none() && waiting_for_result => {
+                        Got::Requery
+                    }
+                })
             };
-            let waiting_on_instant_answer = match &ex.ack {
-                None => true,
-                Some(a) => a.status == proto::AckStatus::Duplicate && ex.result.is_none(),
-            };
-            let step_deadline = match stall {
-                Some(s) if waiting_on_instant_answer => deadline.min(Instant::now() + s),
-                _ => deadline,
-            };
-            let (which, sample) = match timeout_at(step_deadline, step).await {
+            let got = match timeout_at(deadline, step).await {
                 Ok(r) => r?,
-                Err(_) if step_deadline < deadline => return Ok((ex, true)),
                 Err(_) => return Err(timeout_error(what, within)),
             };
-            match which {
-                0 => {
+            match got {
+                Got::Ack(sample) => {
                     let proto::RequestAckMsg::V1(a) = decode_sample(&sample, "ack")?;
                     // A cancel's rejection also lands on this key; the request's ack comes first.
                     if ex.ack.is_none() {
                         ex.ack = Some(a);
                     }
                 }
-                1 => {
+                Got::Telemetry(sample) => {
                     let proto::ConvergenceTelemetryMsg::V1(t) = decode_sample(&sample, "telemetry")?;
                     progress(&t);
                     ex.telemetry.push(t);
                 }
-                2 => {
+                Got::Result(sample) => {
                     let proto::TargetingResultMsg::V1(r) = decode_sample(&sample, "result")?;
                     ex.result = Some(r);
                 }
-                _ => {
+                Got::Burn(sample) => {
                     let proto::BurnCommandMsg::V1(b) = decode_sample(&sample, "burn")?;
                     if b.request_id == self.request_id {
                         ex.burn = Some(b);
                     }
                 }
+                // The subscription still carries the ack.
+                Got::AckQueryEnded => ack_query = None,
+                Got::ResultQueryEnded => {
+                    result_query = None;
+                    requery_at = Instant::now() + REQUERY_AFTER;
+                }
+                Got::Requery => {}
             }
         }
     }
+}
+
+/// What one wait of `collect` brought.
+enum Got {
+    Ack(Sample),
+    Telemetry(Sample),
+    Result(Sample),
+    Burn(Sample),
+    AckQueryEnded,
+    ResultQueryEnded,
+    Requery,
 }

@@ -12,6 +12,7 @@ use std::sync::mpsc;
 use std::time::Duration;
 
 use super::BusError;
+use super::lookup::AnswerLookup;
 use super::publisher::ZenohOutbox;
 use super::zconfig::zenoh_config;
 use crate::record::{Recorder, RecorderOptions, SessionInfo};
@@ -24,6 +25,8 @@ use crate::service::{SessionLog, Shared};
 
 /// Outputs waiting for the publisher thread.
 const OUTBOX_CAPACITY: usize = 4096;
+/// Unanswered ack/result queries held for their answer (`lookup`).
+const HELD_QUERIES: usize = 4096;
 
 /// Runs the daemon until `shutdown` resolves, then drains or cancels, publishes the final
 /// results and closes the session. Returns what the shutdown did.
@@ -34,7 +37,9 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> Re
     let session = zenoh::open(zconf).await.map_err(BusError::zenoh)?;
     tracing::info!(zid = %session.zid(), instance = %config.instance, "zenoh session open");
 
-    let outbox = ZenohOutbox::start(session.clone(), OUTBOX_CAPACITY).map_err(|e| BusError::Setup(e.to_string()))?;
+    let lookup = Arc::new(AnswerLookup::new(&config.keys(), config.result_cache, HELD_QUERIES));
+    let outbox = ZenohOutbox::start(session.clone(), OUTBOX_CAPACITY, Some(lookup.clone()))
+        .map_err(|e| BusError::Setup(e.to_string()))?;
     let clock = Arc::new(ActiveClock::new(config.clock));
     let drain_timeout = Duration::from_millis(config.drain_timeout_ms);
     let close_timeout = Duration::from_millis(config.close_timeout_ms);
@@ -107,6 +112,16 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> Re
         subscribers.push(sub);
     }
     drop(input_tx);
+    let mut queryables = Vec::new();
+    for key in lookup.key_exprs() {
+        let lookup = lookup.clone();
+        let q = session
+            .declare_queryable(&key)
+            .callback(move |query| lookup.on_query(query))
+            .await
+            .map_err(BusError::zenoh)?;
+        queryables.push(q);
+    }
 
     let (hk_stop_tx, hk_stop_rx) = mpsc::channel::<()>();
     let housekeeping = {
@@ -146,6 +161,11 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> Re
     for sub in subscribers {
         if let Err(e) = sub.undeclare().await {
             tracing::warn!("undeclaring a subscriber: {e}");
+        }
+    }
+    for q in queryables {
+        if let Err(e) = q.undeclare().await {
+            tracing::warn!("undeclaring a queryable: {e}");
         }
     }
     let _ = hk_stop_tx.send(());

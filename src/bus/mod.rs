@@ -2,6 +2,8 @@
 //!
 //! - [`zconfig`]: a `zenoh::Config` from the daemon's `[zenoh]` section (loopback, no scouting);
 //! - [`publisher`]: the outbox thread that puts outputs on Zenoh in publication order;
+//! - [`lookup`]: the queryables that serve each request's latest ack and result (a long poll:
+//!   no answer is lost to a subscription that reached the daemon late);
 //! - [`daemon`]: subscribers → intake thread → workers → publisher; housekeeping; liveliness;
 //!   the shutdown sequence;
 //! - [`client`]: `lunar-target request` and `lunar-target nav`;
@@ -12,6 +14,7 @@
 
 pub mod client;
 pub mod daemon;
+pub mod lookup;
 pub mod play;
 pub mod publisher;
 pub mod zconfig;

@@ -10,6 +10,7 @@ use std::thread::JoinHandle;
 use zenoh::Wait;
 use zenoh::qos::CongestionControl;
 
+use super::lookup::AnswerLookup;
 use crate::service::{Delivery, Outbox, Output};
 
 enum Item {
@@ -24,9 +25,17 @@ pub struct ZenohOutbox {
 }
 
 impl ZenohOutbox {
-    pub fn start(session: zenoh::Session, capacity: usize) -> std::io::Result<Arc<Self>> {
+    /// `lookup`, if given, learns every answer as it goes out (and replies to queries held
+    /// for it).
+    pub fn start(
+        session: zenoh::Session,
+        capacity: usize,
+        lookup: Option<Arc<AnswerLookup>>,
+    ) -> std::io::Result<Arc<Self>> {
         let (tx, rx) = sync_channel(capacity);
-        let thread = std::thread::Builder::new().name("publisher".into()).spawn(move || publish_loop(&session, &rx))?;
+        let thread = std::thread::Builder::new()
+            .name("publisher".into())
+            .spawn(move || publish_loop(&session, &rx, lookup.as_deref()))?;
         Ok(Arc::new(Self { tx, dropped: Arc::new(AtomicU64::new(0)), thread: Mutex::new(Some(thread)) }))
     }
 
@@ -65,8 +74,11 @@ impl Outbox for ZenohOutbox {
     }
 }
 
-fn publish_loop(session: &zenoh::Session, rx: &Receiver<Item>) {
+fn publish_loop(session: &zenoh::Session, rx: &Receiver<Item>, lookup: Option<&AnswerLookup>) {
     while let Ok(Item::Out(out)) = rx.recv() {
+        if let Some(l) = lookup {
+            l.on_published(&out.key, &out.payload);
+        }
         let congestion = match out.delivery {
             Delivery::Reliable => CongestionControl::Block,
             Delivery::Droppable => CongestionControl::Drop,
