@@ -150,6 +150,23 @@ async fn python_client_encodes_a_tli_request_by_hand_and_decodes_ack_telemetry_a
     let dv: Vec<f64> = v["burn"]["dv_icrf_km_s"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
     // JSON carries f64 exactly (shortest round-trip representation).
     assert_eq!(dv, nominal_dv_from_the_engine().to_vec());
+
+    // Defect 8, for the independent client: an unreadable id is recognised on the event
+    // stream by the digest of the bytes sent (exit status 2), not by a timeout.
+    let out = tokio::time::timeout(
+        STEP,
+        Command::new("python3")
+            .args([script, "--connect", &d.endpoint, "--namespace", &d.namespace, "--request-id", "not/an/id"])
+            .args(["--timeout-s", "50"])
+            .output(),
+    )
+    .await
+    .expect("python client in time")
+    .expect("python3 runs");
+    assert_eq!(out.status.code(), Some(2), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON from the python client");
+    assert_eq!(v["rejected_unread"]["code"], "VALIDATION_ERROR", "{v}");
+    assert!(v["ack"].is_null());
     let status = d.terminate().await;
     assert!(status.success(), "exit status after SIGTERM: {status}");
 }
@@ -203,6 +220,13 @@ async fn lunar_target_request_cli_prints_the_burn_and_exits_2_on_rejection() {
     let stdout = String::from_utf8_lossy(&rejected.stdout);
     assert_eq!(rejected.status.code(), Some(2), "{stdout}");
     assert!(stdout.contains("ValidationError [spec.targets.radius_km]"), "{stdout}");
+
+    // Defect 8: an id the daemon cannot use as a key chunk gets no ack; the CLI recognises its
+    // own bytes in the rejection event and says so, instead of waiting for its timeout.
+    let unread = run(base("not/an/id", "2605.5")).await;
+    let stdout = String::from_utf8_lossy(&unread.stdout);
+    assert_eq!(unread.status.code(), Some(2), "{stdout}\n{}", String::from_utf8_lossy(&unread.stderr));
+    assert!(stdout.contains("rejected before an id could be read: VALIDATION_ERROR"), "{stdout}");
     assert!(d.terminate().await.success());
 }
 

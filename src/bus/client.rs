@@ -25,6 +25,9 @@ pub struct Exchange {
     pub telemetry: Vec<proto::ConvergenceTelemetry>,
     pub result: Option<proto::TargetingResult>,
     pub burn: Option<proto::BurnCommand>,
+    /// The daemon's event for these bytes when it could not read a request id from them
+    /// (nothing else answers such a request): matched by the payload's FNV-1a digest.
+    pub unread_rejection: Option<proto::Event>,
 }
 
 impl Exchange {
@@ -112,6 +115,8 @@ impl Client {
             feedback: sub(self.keys.feedback(request_id)).await?,
             result: sub(self.keys.result(request_id)).await?,
             burn: sub(self.keys.burn(vehicle)).await?,
+            events: sub(self.keys.event("*")).await?,
+            payload_digest: None,
             ack_query,
         })
     }
@@ -125,9 +130,10 @@ impl Client {
         within: Duration,
         progress: &mut dyn FnMut(&proto::ConvergenceTelemetry),
     ) -> Result<Exchange, BusError> {
-        let follower = self.follow(&request.request_id, &request.vehicle).await?;
+        let mut follower = self.follow(&request.request_id, &request.vehicle).await?;
         let bytes =
             proto::encode(&proto::TargetRequestMsg::V1(request.clone())).map_err(|e| BusError::Setup(e.to_string()))?;
+        follower.expect_payload(&bytes);
         let deadline = Instant::now() + within;
         self.put_when_matched(&self.keys.request(), bytes, within).await?;
         follower.collect(deadline.saturating_duration_since(Instant::now()), progress).await
@@ -150,6 +156,10 @@ pub struct Follower {
     feedback: Subscriber<FifoChannelHandler<Sample>>,
     result: Subscriber<FifoChannelHandler<Sample>>,
     burn: Subscriber<FifoChannelHandler<Sample>>,
+    /// The daemons' events, for a rejection of bytes without a readable id.
+    events: Subscriber<FifoChannelHandler<Sample>>,
+    /// How the daemon names the request's bytes in such an event (`fnv1a64 <16 hex>`).
+    payload_digest: Option<String>,
     ack_query: FifoChannelHandler<Reply>,
 }
 
@@ -169,6 +179,11 @@ async fn next_reply(query: Option<&FifoChannelHandler<Reply>>) -> Option<Sample>
 }
 
 impl Follower {
+    /// The bytes about to be sent: a rejection event that names them ends the exchange.
+    pub fn expect_payload(&mut self, payload: &[u8]) {
+        self.payload_digest = Some(format!("fnv1a64 {:016x}", proto::codec::fnv1a64(payload)));
+    }
+
     /// Gathers ack, telemetry, result and burn until the exchange is complete: a rejection
     /// ends it at the ack; a success ends it at the burn; any other result ends it there. A
     /// DUPLICATE ends at the stored result (its burn went out once, to the first send).
@@ -184,6 +199,7 @@ impl Follower {
         let mut requery_at = Instant::now();
         loop {
             let done = match (&ex.ack, &ex.result) {
+                _ if ex.unread_rejection.is_some() => true,
                 (Some(a), _) if !matches!(a.status, proto::AckStatus::Accepted | proto::AckStatus::Duplicate) => true,
                 (a, Some(r)) => {
                     r.state != proto::GoalState::Succeeded
@@ -221,6 +237,7 @@ impl Follower {
                         s.map_or(Got::ResultQueryEnded, Got::Result)
                     }
                     s = self.burn.recv_async() => Got::Burn(s.map_err(z)?),
+                    s = self.events.recv_async(), if self.payload_digest.is_some() => Got::Event(s.map_err(z)?),
                     _ = tokio::time::sleep_until(requery_at), if result_query.is_none() && waiting_for_result => {
                         Got::Requery
                     }
@@ -253,6 +270,12 @@ impl Follower {
                         ex.burn = Some(b);
                     }
                 }
+                Got::Event(sample) => {
+                    let proto::EventMsg::V1(e) = decode_sample(&sample, "event")?;
+                    if self.payload_digest.as_ref().is_some_and(|d| e.message.contains(d.as_str())) {
+                        ex.unread_rejection = Some(e);
+                    }
+                }
                 // The subscription still carries the ack.
                 Got::AckQueryEnded => ack_query = None,
                 Got::ResultQueryEnded => {
@@ -271,6 +294,7 @@ enum Got {
     Telemetry(Sample),
     Result(Sample),
     Burn(Sample),
+    Event(Sample),
     AckQueryEnded,
     ResultQueryEnded,
     Requery,

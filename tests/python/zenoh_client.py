@@ -2,10 +2,15 @@
 """An independent client of lunar-targetd: the Python `eclipse-zenoh` package and a postcard
 encoder/decoder written by hand from proto/README.md (no Rust code, no generated bindings).
 
-It waits for the daemon's liveliness token, sends the seed-000 nominal TLI request, and decodes
-the ack, every telemetry message, the result and the burn. It prints what it decoded as one JSON
-object on stdout; the Rust test compares that with the engine's own answer. Exit status 0 when
-the request succeeded and a burn arrived, 1 otherwise.
+It waits for the daemon's liveliness token, sends a TLI request like seed-000's nominal case,
+and decodes the ack, every telemetry message, the result and the burn, as proto/README.md's
+client protocol says: the ack is asked for by query before the request goes out (the daemon
+holds it for the next ack), the result by query after (replied when published), so an answer
+published before a subscription reached the daemon is not lost; a request the daemon cannot read
+an id from is recognised on the event stream by the FNV-1a digest of its bytes. It prints what
+it decoded as one JSON object on stdout; the Rust test compares that with the engine's own
+answer. Exit status 0 when the request succeeded and a burn arrived, 2 when it was rejected
+before an id could be read, 1 otherwise.
 """
 
 import argparse
@@ -142,6 +147,21 @@ ACK_STATUS = ["Accepted", "FormatError", "ValidationError", "Busy", "Duplicate",
 GOAL_STATE = ["Succeeded", "Canceled", "Aborted"]
 
 
+def fnv1a64(b: bytes) -> int:
+    h = 0xCBF29CE484222325
+    for x in b:
+        h = ((h ^ x) * 0x100000001B3) & 0xFFFFFFFFFFFFFFFF
+    return h
+
+
+def decode_event(b: bytes) -> dict:
+    r = Reader(b)
+    r.envelope()
+    m = {"header": r.header(), "severity": r.varint(), "code": r.string(), "message": r.string()}
+    r.end()
+    return m
+
+
 def decode_ack(b: bytes) -> dict:
     r = Reader(b)
     r.envelope()
@@ -211,6 +231,12 @@ def main() -> int:
     def on(kind):
         return lambda sample: inbox.put((kind, bytes(sample.payload.to_bytes())))
 
+    def on_reply(kind):
+        def handle(reply):
+            if reply.ok is not None:
+                inbox.put((kind, bytes(reply.ok.payload.to_bytes())))
+        return handle
+
     alive = threading.Event()
 
     def on_alive(sample):
@@ -224,6 +250,7 @@ def main() -> int:
         session.declare_subscriber(f"{prefix}/targeting/feedback/{rid}", on("telemetry")),
         session.declare_subscriber(f"{prefix}/targeting/result/{rid}", on("result")),
         session.declare_subscriber(f"{prefix}/guidance/burn/{a.vehicle}", on("burn")),
+        session.declare_subscriber(f"{prefix}/targeting/*/event", on("event")),
     ]
     if not alive.wait(a.timeout_s):
         print("no daemon liveliness token", file=sys.stderr)
@@ -237,14 +264,22 @@ def main() -> int:
     if not matched.wait(a.timeout_s):
         print("no subscriber on the request key", file=sys.stderr)
         return 1
-    publisher.put(tli_request(rid, a.vehicle))
+    payload = tli_request(rid, a.vehicle)
+    digest = f"fnv1a64 {fnv1a64(payload):016x}"
+    # Held by the daemon for the next ack on this id: sent before the request.
+    session.get(f"{prefix}/targeting/ack/{rid}", on_reply("ack"), timeout=a.timeout_s)
+    publisher.put(payload)
+    # Replied with the result as soon as it is published (or at once if it already is).
+    session.get(f"{prefix}/targeting/result/{rid}", on_reply("result"), timeout=a.timeout_s)
 
-    out = {"ack": None, "telemetry": [], "result": None, "burn": None}
+    out = {"ack": None, "telemetry": [], "result": None, "burn": None, "rejected_unread": None}
 
     def complete() -> bool:
         # Callbacks of different subscribers may run on different threads: the burn can be
         # queued before the result it follows on the wire, so wait for both, in any order.
         ack, result = out["ack"], out["result"]
+        if out["rejected_unread"] is not None:
+            return True
         if ack is not None and ack["status"] != "Accepted":
             return True
         return result is not None and (result["state"] != "Succeeded" or out["burn"] is not None)
@@ -253,7 +288,12 @@ def main() -> int:
         while not complete():
             kind, payload = inbox.get(timeout=a.timeout_s)
             if kind == "ack":
-                out["ack"] = decode_ack(payload)
+                if out["ack"] is None:
+                    out["ack"] = decode_ack(payload)
+            elif kind == "event":
+                event = decode_event(payload)
+                if digest in event["message"]:
+                    out["rejected_unread"] = event
             elif kind == "telemetry":
                 out["telemetry"].append(decode_telemetry(payload))
             elif kind == "result":
@@ -279,6 +319,8 @@ def main() -> int:
     if burn is not None:
         out["dv_km_s"] = math.sqrt(sum(x * x for x in burn["dv_icrf_km_s"]))
     print(json.dumps(out))
+    if out["rejected_unread"] is not None:
+        return 2
     ok = out["result"] is not None and out["result"]["state"] == "Succeeded" and burn is not None
     return 0 if ok else 1
 

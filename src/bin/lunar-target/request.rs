@@ -215,9 +215,13 @@ fn print_exchange(request: &proto::TargetRequest, ex: &Exchange, json: bool) -> 
             "telemetry": ex.telemetry,
             "result": ex.result,
             "burn": ex.burn,
+            "rejected_before_an_id_could_be_read": ex.unread_rejection,
         });
         writeln!(out, "{}", serde_json::to_string_pretty(&v)?)?;
         return Ok(());
+    }
+    if let Some(e) = &ex.unread_rejection {
+        writeln!(out, "rejected before an id could be read: {} {}", e.code, e.message)?;
     }
     if let Some(ack) = &ex.ack {
         let field = ack.field.as_deref().map(|f| format!(" [{f}]")).unwrap_or_default();
