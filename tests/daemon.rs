@@ -418,3 +418,25 @@ async fn answers_are_served_by_query_to_a_client_that_subscribed_late_or_not_at_
     assert_eq!(hk.jobs_done, 1);
     d.stop().await;
 }
+
+// Defect 10: no solve time on the wire. The ack is stamped at arrival, the result and burn at
+// the end of the solve (both active-clock readings, recorded, so replay stays exact), and the
+// result says how long the solve and the queue took.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_result_carries_the_solve_time_on_the_active_clock() {
+    let d = TestDaemon::start("solve-time", |_| {}).await;
+    let ex = send(&d, &nominal_tli("timed-1")).await;
+    let (ack, result, burn) = (ack_of(&ex), ex.result.as_ref().unwrap(), ex.burn.as_ref().unwrap());
+    assert!(result.header.stamp_ns > ack.header.stamp_ns, "a solve takes time on the wall clock");
+    assert_eq!(burn.header.stamp_ns, result.header.stamp_ns);
+    let solve_ms: f64 = result
+        .message
+        .split("solve ")
+        .nth(1)
+        .and_then(|t| t.split(" ms").next())
+        .and_then(|t| t.parse().ok())
+        .unwrap_or_else(|| panic!("no solve time in {:?}", result.message));
+    let stamps_ms = (result.header.stamp_ns - ack.header.stamp_ns) as f64 * 1e-6;
+    assert!(solve_ms > 0.0 && solve_ms <= stamps_ms, "solve {solve_ms} ms within arrival→end {stamps_ms} ms");
+    d.stop().await;
+}

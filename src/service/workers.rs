@@ -132,7 +132,27 @@ pub fn run_job(shared: &Shared, engine: &Engine, job: &Job) {
     };
     let canceled = job.cancel.is_raised().then(|| (job.cancel.reason(), telemetry_published));
     let ending = JobEnding { started: true, canceled, solve_clock_ns };
-    shared.finish_job(rid, ending, final_answers(shared, job, sequence, state, message, solution.as_ref()));
+    let timed = Timed { message: with_solve_time(message, job, solve_clock_ns), solve_clock_ns };
+    shared.finish_job(rid, ending, final_answers(shared, job, sequence, state, timed, solution.as_ref()));
+}
+
+/// A final answer's text and the active-clock readings around its solve.
+struct Timed {
+    message: String,
+    solve_clock_ns: Option<(i64, i64)>,
+}
+
+/// Where a request's latency went, on the active clock: the queue (arrival to solve start) and
+/// the solve. The result's and burn's `stamp_ns` are the solve's end, the ack's the arrival.
+fn with_solve_time(message: String, job: &Job, solve_clock_ns: Option<(i64, i64)>) -> String {
+    match solve_clock_ns {
+        Some((start, end)) => format!(
+            "{message}; solve {:.3} ms after {:.3} ms queued (active clock)",
+            (end - start) as f64 * 1e-6,
+            (start - job.stamp_ns) as f64 * 1e-6
+        ),
+        None => message,
+    }
 }
 
 /// No burn is commanded for an ignition before the active clock's reading at the end of the
@@ -238,7 +258,7 @@ pub fn unrun_answers(shared: &Shared, job: &Job) -> Vec<Output> {
             (proto::GoalState::Canceled, "canceled on request before it started".to_string())
         }
     };
-    final_answers(shared, job, 1, state, message, None)
+    final_answers(shared, job, 1, state, Timed { message, solve_clock_ns: None }, None)
 }
 
 /// The result and, on success, the burn command, encoded; `finish_job` publishes them.
@@ -247,13 +267,15 @@ fn final_answers(
     job: &Job,
     sequence: u64,
     state: proto::GoalState,
-    message: String,
+    timed: Timed,
     solution: Option<&TliSolution>,
 ) -> Vec<Output> {
     let rid = &job.request.request_id;
     let succeeded = state == proto::GoalState::Succeeded;
+    let stamp_ns = timed.solve_clock_ns.map_or(job.stamp_ns, |(_, end)| end);
+    let message = timed.message;
     let result = proto::TargetingResultMsg::V1(proto::TargetingResult {
-        header: shared.header(sequence, job.stamp_ns),
+        header: shared.header(sequence, stamp_ns),
         request_id: rid.clone(),
         state,
         message,
@@ -271,7 +293,7 @@ fn final_answers(
     published.extend(shared.encode_output(shared.keys.result(rid), &result, Delivery::Reliable));
     if let Some(s) = solution.filter(|_| succeeded) {
         let burn = proto::BurnCommandMsg::V1(proto::BurnCommand {
-            header: shared.header(sequence + 1, job.stamp_ns),
+            header: shared.header(sequence + 1, stamp_ns),
             request_id: rid.clone(),
             vehicle: job.request.vehicle.clone(),
             ignition_epoch_tdb_s: s.burn.ignition_epoch.tdb_seconds(),
