@@ -95,6 +95,10 @@ async fn latency(engine: &Engine, nav: &proto::NavState, spec: &proto::TargetSpe
     let mut config = DaemonConfig::default();
     config.record.enabled = record;
     config.record.dir = std::env::temp_dir().join(format!("lt-bench-latency-{}", std::process::id()));
+    config.answers.path = std::env::temp_dir().join(format!("lt-bench-latency-{}/answers.journal", std::process::id()));
+    // The nav state is at seed-000's 2000 epoch: a sim clock (never ticked) leaves the age and
+    // ignition guards nothing to compare with, as a rig replaying history would run it.
+    config.clock = lunar_targeting::service::ClockMode::Sim;
     config.namespace = Some(format!("bench-{}", std::process::id()));
     config.zenoh.listen = Some(vec![endpoint.clone()]);
     config.workers = 1;
@@ -165,8 +169,11 @@ async fn burst(nav: &proto::NavState, spec: &proto::TargetSpec) {
     let namespace = format!("burst-{}", std::process::id());
     let mut child = tokio::process::Command::new(env!("CARGO_BIN_EXE_lunar-targetd"))
         .args(["--listen", &endpoint, "--namespace", &namespace, "--workers", "2", "--queue-capacity", "32"])
+        .args(["--clock", "sim"])
         .arg("--record-dir")
         .arg(std::env::temp_dir().join(format!("lt-bench-{namespace}")))
+        .arg("--answers-journal")
+        .arg(std::env::temp_dir().join(format!("lt-bench-{namespace}/answers.journal")))
         .env("RUST_LOG", "error")
         .kill_on_drop(true)
         .spawn()
