@@ -40,6 +40,8 @@ fn config_lunar_targetd_toml_documents_exactly_the_built_in_defaults() {
     // Relative paths are taken from the file's directory.
     assert_eq!(c.record.dir, repo("config/recordings"));
     c.record.dir = DaemonConfig::default().record.dir;
+    assert_eq!(c.answers.path, repo("config/state/answers.journal"));
+    c.answers.path = DaemonConfig::default().answers.path;
     assert_eq!(c, DaemonConfig::default());
     // The commented zenoh.json5 beside it is the built-in Zenoh default written out.
     let from_file = zenoh::Config::from_file(repo("config/zenoh.json5")).unwrap();
@@ -91,6 +93,8 @@ async fn the_router_topology_of_deploy_carries_a_request_end_to_end() {
     daemon_conf.namespace = Some(namespace.clone());
     assert_eq!(daemon_conf.record.dir, Path::new("/var/lib/lunar-targetd"), "systemd's StateDirectory");
     daemon_conf.record.dir = std::env::temp_dir().join(format!("lt-rec-{namespace}"));
+    assert_eq!(daemon_conf.answers.path, Path::new("/var/lib/lunar-targetd/answers.journal"));
+    daemon_conf.answers.path = std::env::temp_dir().join(format!("lt-state-{namespace}/answers.journal"));
     let (stop_tx, stop_rx) = oneshot::channel::<()>();
     let daemon = tokio::spawn(lunar_targetd_run(daemon_conf.clone(), stop_rx));
 

@@ -198,13 +198,12 @@ impl Follower {
         let mut result_query = None;
         let mut requery_at = Instant::now();
         loop {
+            // The ack is always awaited: a known id's stored result can come (by query) first.
             let done = match (&ex.ack, &ex.result) {
                 _ if ex.unread_rejection.is_some() => true,
                 (Some(a), _) if !matches!(a.status, proto::AckStatus::Accepted | proto::AckStatus::Duplicate) => true,
-                (a, Some(r)) => {
-                    r.state != proto::GoalState::Succeeded
-                        || ex.burn.is_some()
-                        || a.as_ref().is_some_and(|a| a.status == proto::AckStatus::Duplicate)
+                (Some(a), Some(r)) => {
+                    r.state != proto::GoalState::Succeeded || ex.burn.is_some() || a.status == proto::AckStatus::Duplicate
                 }
                 _ => false,
             };

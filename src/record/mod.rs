@@ -1,7 +1,7 @@
 //! Session recording to MCAP, and what reads it back: replay, recovery, summary.
 //!
-//! - [`channels`]: one MCAP channel per concrete key; schemas named by type path, described in
-//!   text a reader can use;
+//! - [`channels`]: one MCAP channel per kind of key (the request id or vehicle is in the
+//!   payload); schemas named by type path, described in text a reader can use;
 //! - [`recorder`]: the writer thread behind a bounded channel (drops counted, never silent),
 //!   `.part` renamed on finish, periodic flush;
 //! - [`replay`]: recorded inputs through the same service logic without Zenoh, every output

@@ -14,11 +14,13 @@
 //! - [`shared`]: what intake, workers, housekeeping and shutdown share (queue, job table,
 //!   counters, lifecycle, events, idle waiting);
 //! - [`intake`]: decoding, validation, rejection codes, duplicates, cancel, nav-state table;
+//! - [`rejections`]: which rejections are logged, published and recorded in a flood;
+//! - [`answers`]: the answered-request journal a restart reads back;
 //! - [`workers`]: the pool of solver threads, their telemetry and stop rule, what they publish;
 //! - [`shutdown`]: the drain-or-cancel sequence.
 //!
-//! Imports go one way: `config, clock, outbox, observation, queue, job` ← `shared` ← `workers`
-//! ← `intake`, and `shutdown` on `shared` and `workers`. This module must not know Zenoh or
+//! Imports go one way: `config, clock, outbox, observation, queue, job, answers, rejections` ←
+//! `shared` ← `workers` ← `intake`, and `shutdown` on `shared` and `workers`. This module must not know Zenoh or
 //! MCAP: it sees inputs as `(channel, key, bytes)`, publishes through [`Outbox`] and logs
 //! through [`SessionLog`]. That is what lets `record::replay` run the same logic from a
 //! recording.

@@ -69,7 +69,7 @@ def tli_request(request_id: str, vehicle: str) -> bytes:
         + option(None, None)  # deadline_ns
         + varint(0)  # TargetSpec::Tli
         + varint(0)  # TliDeparture::Coplanar
-        + f64(947764800.0)  # epoch_tdb_s: 2030-01-13T12:00:00 TDB (after the wall clock: the daemon never burns in the past)
+        + f64(947764800.0)  # epoch_tdb_s: 2030-01-13T00:00:00 TDB (after the wall clock: the daemon never burns in the past)
         + f64(300.0)  # parking_altitude_km
         + option(2605.5, f64)  # targets.radius_km
         + option(3.0, f64)  # targets.latitude_deg

@@ -128,7 +128,7 @@ pub fn header() -> proto::Header {
 
 /// seed-000's nominal case: 2000-01-11 12:00 TDB, 300 km parking orbit, r_p = 2605.5 km
 /// (1.5 lunar radii), latitude 3°, point masses, dogleg.
-/// 2030-01-13T12:00:00 TDB: the departure epoch of the bus tests' TLI. After today's wall clock,
+/// 2030-01-13T00:00:00 TDB: the departure epoch of the bus tests' TLI. After today's wall clock,
 /// so that the daemon's ignition guard (no burn before the active clock's now) lets its burn
 /// out; seed-000's own nominal epoch (2000-01-11) is 26 years in the wall clock's past. The
 /// Moon's declination there lets a coplanar departure reach latitude 3° at r_p = 2605.5 km
