@@ -16,7 +16,6 @@ use std::collections::HashSet;
 use std::time::{Duration, Instant};
 
 use lunar_proto::{self as proto, keys::Keys};
-use lunar_targeting::SolveControl;
 use lunar_targeting::astro::ephemeris::KernelSet;
 use lunar_targeting::bus::client::Client;
 use lunar_targeting::service::config::EngineSection;
@@ -25,9 +24,9 @@ use lunar_targeting::service::engine::Engine;
 const STEP: Duration = Duration::from_secs(120);
 const IN_FLIGHT: usize = 16;
 
-fn header() -> proto::Header {
-    proto::Header { proto_version: 1, sequence: 0, stamp_ns: 0, source: "soak".into() }
-}
+#[path = "common/mod.rs"]
+mod common;
+use common::{header, on_target_midcourse};
 
 fn rss_kib(pid: u32) -> u64 {
     std::fs::read_to_string(format!("/proc/{pid}/status"))
@@ -36,45 +35,6 @@ fn rss_kib(pid: u32) -> u64 {
             s.lines().find_map(|l| l.strip_prefix("VmRSS:")).and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
         })
         .unwrap_or(0)
-}
-
-/// seed-000's nominal TLI flown: its post-burn state, and a mid-course request to the same
-/// perilune (on target: one propagation per solve).
-fn on_target_midcourse() -> (proto::NavState, proto::TargetSpec) {
-    let engine = Engine::new(KernelSet::embedded_de421(), &EngineSection::default());
-    let tli = proto::TargetRequest {
-        header: header(),
-        request_id: "setup".into(),
-        vehicle: "sc1".into(),
-        deadline_ns: None,
-        spec: proto::TargetSpec::Tli(proto::TliSpec {
-            departure: proto::TliDeparture::Coplanar { epoch_tdb_s: 864_000.0, parking_altitude_km: 300.0 },
-            targets: proto::PeriluneTargets { radius_km: Some(2605.5), latitude_deg: Some(3.0), inclination_deg: None },
-            model: proto::GravityModel::PointMass,
-            corrector: proto::Corrector::Dogleg,
-            branch: None,
-        }),
-    };
-    let sol = engine.solve(&tli, None, &mut SolveControl::default()).expect("nominal TLI");
-    let post = sol.burn.post_burn_state();
-    let nav = proto::NavState {
-        header: header(),
-        vehicle: "sc1".into(),
-        epoch_tdb_s: sol.burn.ignition_epoch.tdb_seconds(),
-        frame: proto::StateFrame::IcrfEarth,
-        position_km: post.position_km.into(),
-        velocity_km_s: post.velocity_km_s.into(),
-    };
-    let spec = proto::TargetSpec::Midcourse(proto::MidcourseSpec {
-        targets: proto::PeriluneTargets {
-            radius_km: Some(sol.perilune.radius_km),
-            latitude_deg: Some(sol.perilune.latitude_deg),
-            inclination_deg: None,
-        },
-        model: proto::GravityModel::PointMass,
-        corrector: proto::Corrector::Dogleg,
-    });
-    (nav, spec)
 }
 
 struct Args {
@@ -99,7 +59,8 @@ fn args() -> Option<Args> {
 }
 
 async fn soak(a: Args) {
-    let (nav, spec) = on_target_midcourse();
+    let engine = Engine::new(KernelSet::embedded_de421(), &EngineSection::default());
+    let (nav, spec) = on_target_midcourse(&engine);
     let l = std::net::TcpListener::bind("127.0.0.1:0").expect("bind");
     let endpoint = format!("tcp/127.0.0.1:{}", l.local_addr().expect("addr").port());
     drop(l);
