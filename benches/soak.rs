@@ -3,6 +3,7 @@
 //!
 //!     cargo bench --bench soak -- --minutes 10 --rate 20      # the 10-minute soak
 //!     cargo bench --bench soak -- --requests 100000 --rate 0  # as fast as the daemon answers
+//!     cargo bench --bench soak -- --requests 100000 --rate 0 --no-journal
 //!
 //! Each request is a mid-course correction from a state already on target (one propagation),
 //! so the daemon's own bookkeeping — job table, answer journal, answer lookup, recording —
@@ -32,7 +33,9 @@ fn rss_kib(pid: u32) -> u64 {
     std::fs::read_to_string(format!("/proc/{pid}/status"))
         .ok()
         .and_then(|s| {
-            s.lines().find_map(|l| l.strip_prefix("VmRSS:")).and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
+            s.lines()
+                .find_map(|l| l.strip_prefix("VmRSS:"))
+                .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
         })
         .unwrap_or(0)
 }
@@ -40,6 +43,9 @@ fn rss_kib(pid: u32) -> u64 {
 struct Args {
     requests: usize,
     rate_per_s: f64,
+    /// `--no-journal`: the daemon without its answered-request journal (what the journal's
+    /// synced appends cost).
+    journal: bool,
 }
 
 fn args() -> Option<Args> {
@@ -55,7 +61,7 @@ fn args() -> Option<Args> {
         (None, Some(m)) => (m.parse::<f64>().expect("--minutes") * 60.0 * rate_per_s) as usize,
         (None, None) => (10.0 * 60.0 * rate_per_s) as usize,
     };
-    Some(Args { requests, rate_per_s })
+    Some(Args { requests, rate_per_s, journal: !argv.iter().any(|a| a == "--no-journal") })
 }
 
 async fn soak(a: Args) {
@@ -76,6 +82,7 @@ async fn soak(a: Args) {
         .arg(dir.join("recordings"))
         .arg("--answers-journal")
         .arg(dir.join("answers.journal"))
+        .args(if a.journal { &[][..] } else { &["--no-answers-journal"][..] })
         .env("RUST_LOG", "error")
         .kill_on_drop(true)
         .spawn()
@@ -93,8 +100,9 @@ async fn soak(a: Args) {
     }
 
     println!(
-        "soak: {} requests at {}, recording on, 2 workers, daemon pid {pid}",
+        "soak: {} requests at {}, recording on, journal {}, 2 workers, daemon pid {pid}",
         a.requests,
+        if a.journal { "on" } else { "off" },
         if a.rate_per_s > 0.0 { format!("{} /s", a.rate_per_s) } else { "full speed".into() }
     );
     println!("{:>10} {:>10} {:>12}", "answered", "elapsed s", "VmRSS KiB");
@@ -104,7 +112,8 @@ async fn soak(a: Args) {
     let mut samples: Vec<(usize, f64, u64)> = vec![(0, 0.0, rss_kib(pid))];
     let tenth = (a.requests / 10).max(1);
     while answered < a.requests {
-        let due = if a.rate_per_s > 0.0 { (t0.elapsed().as_secs_f64() * a.rate_per_s) as usize + 1 } else { usize::MAX };
+        let due =
+            if a.rate_per_s > 0.0 { (t0.elapsed().as_secs_f64() * a.rate_per_s) as usize + 1 } else { usize::MAX };
         while sent < a.requests && sent < due && outstanding.len() < IN_FLIGHT {
             let id = format!("soak-{sent:07}");
             let bytes = proto::encode(&proto::TargetRequestMsg::V1(proto::TargetRequest {

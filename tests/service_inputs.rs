@@ -376,7 +376,11 @@ fn a_request_from_a_nav_state_older_than_max_age_is_an_execution_error() {
             vehicle: "sc1".into(),
             deadline_ns: None,
             spec: proto::TargetSpec::Midcourse(proto::MidcourseSpec {
-                targets: proto::PeriluneTargets { radius_km: Some(2605.5), latitude_deg: Some(3.0), inclination_deg: None },
+                targets: proto::PeriluneTargets {
+                    radius_km: Some(2605.5),
+                    latitude_deg: Some(3.0),
+                    inclination_deg: None,
+                },
                 model: proto::GravityModel::PointMass,
                 corrector: proto::Corrector::Dogleg,
             }),
@@ -462,12 +466,21 @@ fn an_oversize_flood_is_recorded_within_its_budget_on_a_bounded_set_of_channels(
         chunk_size_bytes: 1 << 20,
         max_session_bytes: 1 << 30,
     };
-    let info =
-        SessionInfo { session_id: "flood".into(), clock_mode: "sim".into(), config_toml: config.to_toml(), started_unix_ns: 0 };
+    let info = SessionInfo {
+        session_id: "flood".into(),
+        clock_mode: "sim".into(),
+        config_toml: config.to_toml(),
+        started_unix_ns: 0,
+    };
     let recorder = Recorder::start(&options, &info).unwrap();
     let outbox = Arc::new(CollectingOutbox::default());
     let log: Arc<dyn lunar_targeting::service::SessionLog> = recorder.clone();
-    let shared = lunar_targeting::service::Shared::new(config, Arc::new(ActiveClock::new(ClockMode::Sim)), outbox.clone(), Some(log));
+    let shared = lunar_targeting::service::Shared::new(
+        config,
+        Arc::new(ActiveClock::new(ClockMode::Sim)),
+        outbox.clone(),
+        Some(log),
+    );
     shared.mark_running();
     let mut service = Service::new(shared.clone());
 
@@ -494,11 +507,8 @@ fn an_oversize_flood_is_recorded_within_its_budget_on_a_bounded_set_of_channels(
     // 50 prefixes of 256 bytes + 1000 requests and acks: far below one 4 MiB payload.
     assert!(bytes.len() < 1 << 20, "recording is {} bytes", bytes.len());
     let recording = Recording::read(&bytes).unwrap();
-    let oversize: Vec<_> = recording
-        .messages
-        .iter()
-        .filter(|m| m.topic == keys.request() && m.data.len() == 256)
-        .collect();
+    let oversize: Vec<_> =
+        recording.messages.iter().filter(|m| m.topic == keys.request() && m.data.len() == 256).collect();
     assert_eq!(oversize.len(), 50, "the burst's oversize inputs, as prefixes");
     let summary = mcap::Summary::read(&bytes).unwrap().expect("a summary");
     assert!(summary.channels.len() <= 12, "{} channels for 1000 request ids", summary.channels.len());

@@ -44,4 +44,3 @@ pub fn on_target_midcourse(engine: &Engine) -> (proto::NavState, proto::TargetSp
     });
     (nav, spec)
 }
-

@@ -203,7 +203,9 @@ impl Follower {
                 _ if ex.unread_rejection.is_some() => true,
                 (Some(a), _) if !matches!(a.status, proto::AckStatus::Accepted | proto::AckStatus::Duplicate) => true,
                 (Some(a), Some(r)) => {
-                    r.state != proto::GoalState::Succeeded || ex.burn.is_some() || a.status == proto::AckStatus::Duplicate
+                    r.state != proto::GoalState::Succeeded
+                        || ex.burn.is_some()
+                        || a.status == proto::AckStatus::Duplicate
                 }
                 _ => false,
             };

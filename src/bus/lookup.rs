@@ -63,7 +63,8 @@ impl AnswerLookup {
     }
 
     fn serves(&self, key: &str) -> bool {
-        let id_of = |prefix: &str| key.strip_prefix(prefix).is_some_and(|id| !id.is_empty() && !id.contains(['/', '*', '$']));
+        let id_of =
+            |prefix: &str| key.strip_prefix(prefix).is_some_and(|id| !id.is_empty() && !id.contains(['/', '*', '$']));
         id_of(&self.ack_prefix) || id_of(&self.result_prefix)
     }
 

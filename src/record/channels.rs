@@ -105,7 +105,9 @@ pub fn concrete_key(topic: &str, data: &[u8]) -> Option<String> {
     } else if s == REQUEST_ACK {
         proto::decode::<proto::RequestAckMsg>(data).ok().map(|proto::RequestAckMsg::V1(m)| m.request_id)
     } else if s == TELEMETRY {
-        proto::decode::<proto::ConvergenceTelemetryMsg>(data).ok().map(|proto::ConvergenceTelemetryMsg::V1(m)| m.request_id)
+        proto::decode::<proto::ConvergenceTelemetryMsg>(data)
+            .ok()
+            .map(|proto::ConvergenceTelemetryMsg::V1(m)| m.request_id)
     } else if s == RESULT {
         proto::decode::<proto::TargetingResultMsg>(data).ok().map(|proto::TargetingResultMsg::V1(m)| m.request_id)
     } else if s == BURN {

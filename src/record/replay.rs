@@ -272,7 +272,10 @@ pub fn replay(recording: &Recording) -> Result<ReplayReport, RecordError> {
         if is_compared(&m.topic) {
             let rid = request_id_of(&m.topic, &m.data);
             // Files from before per-kind channels have a channel per concrete key.
-            recorded.entry((channels::channel_topic(&m.topic).into_owned(), rid)).or_default().push((Some(m.sequence), m.data.clone()));
+            recorded
+                .entry((channels::channel_topic(&m.topic).into_owned(), rid))
+                .or_default()
+                .push((Some(m.sequence), m.data.clone()));
         } else {
             outputs_not_compared += 1;
         }

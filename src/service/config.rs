@@ -258,13 +258,19 @@ impl DaemonConfig {
             return invalid("record", "flush_interval_ms and channel_capacity must be at least 1".into());
         }
         if !(self.record.rejected_per_s.is_finite() && self.record.rejected_per_s >= 0.0) {
-            return invalid("record.rejected_per_s", format!("{} is not a finite rate >= 0", self.record.rejected_per_s));
+            return invalid(
+                "record.rejected_per_s",
+                format!("{} is not a finite rate >= 0", self.record.rejected_per_s),
+            );
         }
         if !(self.nav.max_age_s.is_finite() && self.nav.max_age_s > 0.0) {
             return invalid("nav.max_age_s", format!("{} is not a finite age > 0", self.nav.max_age_s));
         }
         if !(self.nav.min_ignition_lead_s.is_finite() && self.nav.min_ignition_lead_s >= 0.0) {
-            return invalid("nav.min_ignition_lead_s", format!("{} is not finite and >= 0", self.nav.min_ignition_lead_s));
+            return invalid(
+                "nav.min_ignition_lead_s",
+                format!("{} is not finite and >= 0", self.nav.min_ignition_lead_s),
+            );
         }
         if self.nav.max_vehicles == 0 {
             return invalid("nav.max_vehicles", "must be at least 1".into());

@@ -103,10 +103,11 @@ impl Engine {
     pub fn check_nav_state(&self, nav: &proto::NavState) -> Result<(), JobError> {
         const FIELD: &str = "epoch_tdb_s";
         let t = epoch(nav.epoch_tdb_s, FIELD)?;
-        self.targeter.ephemeris().state(Body::Moon, Body::Earth, t).map(|_| ()).map_err(|e| JobError::Invalid {
-            field: FIELD.into(),
-            reason: format!("outside the ephemeris: {e}"),
-        })
+        self.targeter
+            .ephemeris()
+            .state(Body::Moon, Body::Earth, t)
+            .map(|_| ())
+            .map_err(|e| JobError::Invalid { field: FIELD.into(), reason: format!("outside the ephemeris: {e}") })
     }
 
     /// Solves one request. `nav` is the vehicle's latest nav state when the spec needs one.

@@ -174,30 +174,8 @@ impl Service {
             );
             shared.log_held(held);
         }
-        match episode {
-            Some(Episode::Began { budget_spent }) => {
-                let why = if budget_spent {
-                    format!(
-                        "the session's budget of {} bytes for rejected inputs is spent",
-                        shared.config.record.rejected_budget_bytes
-                    )
-                } else {
-                    format!(
-                        "more than {} rejected inputs per second (burst {})",
-                        shared.config.record.rejected_per_s, shared.config.record.rejected_burst
-                    )
-                };
-                let message = format!(
-                    "{why}: further rejections are answered but not logged, published as events or recorded \
-                     (counted in housekeeping recorder_drops)"
-                );
-                shared.event(proto::Severity::Warning, "REJECTIONS_SUPPRESSED", message);
-            }
-            Some(Episode::Ended { suppressed }) => {
-                let message = format!("{suppressed} rejected inputs were answered without a log line, event or record");
-                shared.event(proto::Severity::Info, "REJECTIONS_RESUMED", message);
-            }
-            None => {}
+        if let Some(e) = episode {
+            announce(&shared, e);
         }
     }
 
@@ -217,7 +195,9 @@ impl Service {
         context: &IntakeContext,
     ) -> Result<T, proto::DecodeError> {
         if context.payload_len > proto::MAX_MESSAGE_BYTES as u64 {
-            return Err(proto::DecodeError::TooLarge { bytes: usize::try_from(context.payload_len).unwrap_or(usize::MAX) });
+            return Err(proto::DecodeError::TooLarge {
+                bytes: usize::try_from(context.payload_len).unwrap_or(usize::MAX),
+            });
         }
         proto::decode::<T>(payload)
     }
@@ -243,7 +223,9 @@ impl Service {
         };
         self.admission = Some(verdict.clone());
         match verdict.0 {
-            Admission::Logged => self.shared.event(proto::Severity::Warning, code, format!("{what} rejected: {message}")),
+            Admission::Logged => {
+                self.shared.event(proto::Severity::Warning, code, format!("{what} rejected: {message}"))
+            }
             Admission::Suppressed => {
                 self.shared.stats.rejections_suppressed.fetch_add(1, Ordering::AcqRel);
             }
@@ -521,6 +503,32 @@ impl Service {
         self.shared.stats.clock_ticks_accepted.fetch_add(1, Ordering::AcqRel);
         if self.shared.clock.mode() == ClockMode::Sim && !self.shared.clock.set_ns(tick.sim_time_ns) {
             tracing::debug!("clock tick {} ns is older than the clock; ignored", tick.sim_time_ns);
+        }
+    }
+}
+
+/// One event when flood suppression begins, and one (with the count) when it ends.
+fn announce(shared: &Shared, episode: Episode) {
+    let record = &shared.config.record;
+    match episode {
+        Episode::Began { budget_spent } => {
+            let why = if budget_spent {
+                format!("the session's budget of {} bytes for rejected inputs is spent", record.rejected_budget_bytes)
+            } else {
+                format!(
+                    "more than {} rejected inputs per second (burst {})",
+                    record.rejected_per_s, record.rejected_burst
+                )
+            };
+            let message = format!(
+                "{why}: further rejections are answered but not logged, published as events or recorded (counted in \
+                 housekeeping recorder_drops)"
+            );
+            shared.event(proto::Severity::Warning, "REJECTIONS_SUPPRESSED", message);
+        }
+        Episode::Ended { suppressed } => {
+            let message = format!("{suppressed} rejected inputs were answered without a log line, event or record");
+            shared.event(proto::Severity::Info, "REJECTIONS_RESUMED", message);
         }
     }
 }

@@ -82,7 +82,12 @@ mod tests {
     use std::time::Duration;
 
     fn config(per_s: f64, burst: u32, budget: u64) -> RecordSection {
-        RecordSection { rejected_per_s: per_s, rejected_burst: burst, rejected_budget_bytes: budget, ..Default::default() }
+        RecordSection {
+            rejected_per_s: per_s,
+            rejected_burst: burst,
+            rejected_budget_bytes: budget,
+            ..Default::default()
+        }
     }
 
     #[test]

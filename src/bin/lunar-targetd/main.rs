@@ -46,6 +46,10 @@ struct Cli {
     /// The answered-request journal (replaces `[answers] path`): what a restart remembers.
     #[arg(long)]
     answers_journal: Option<PathBuf>,
+    /// No answered-request journal: a restart forgets which ids were answered (and may burn a
+    /// resent one again).
+    #[arg(long)]
+    no_answers_journal: bool,
     /// JSON log lines instead of text.
     #[arg(long)]
     log_json: bool,
@@ -216,6 +220,9 @@ fn effective_config(cli: &Cli) -> Result<DaemonConfig> {
     }
     if let Some(p) = &cli.answers_journal {
         c.answers.path = p.clone();
+    }
+    if cli.no_answers_journal {
+        c.answers.journal = false;
     }
     if cli.log_json {
         c.log_format = LogFormat::Json;
