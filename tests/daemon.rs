@@ -440,3 +440,57 @@ async fn the_result_carries_the_solve_time_on_the_active_clock() {
     assert!(solve_ms > 0.0 && solve_ms <= stamps_ms, "solve {solve_ms} ms within arrival→end {stamps_ms} ms");
     d.stop().await;
 }
+
+// Issue 15, first slice: a DE421 free return over the bus. Ack, result and a TLI burn that is
+// the engine's own, bit for bit: ignition at the free return's TLI epoch, the ΔV from the
+// circular parking orbit, Earth-centred ICRF. Flown forward from the burn in the same model, the
+// TLI state reaches the EEI the engine solved for. An epoch the ephemeris cannot cover with the
+// free return's window is refused at intake, naming the field.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_de421_free_return_request_is_answered_with_its_tli_burn() {
+    use lunar_targeting::mission::free_return::ephemeris::{EphemerisModel, tli_burn};
+    use lunar_targeting::mission::free_return::{EntryTarget, FlybyGeometry, Passage};
+    let d = TestDaemon::start("free-return", |_| {}).await;
+    let ex = send(&d, &free_return_request("fr-1")).await;
+    assert_eq!(ack_of(&ex).status, proto::AckStatus::Accepted);
+    let result = ex.result.as_ref().expect("result");
+    assert_eq!(result.state, proto::GoalState::Succeeded, "{}", result.message);
+    assert!(result.message.contains("not the closest approach"), "{}", result.message);
+    assert!(result.perilune.is_none(), "the flyby point is not a perilune");
+    let burn = ex.burn.as_ref().expect("the TLI burn");
+
+    let targeter = lunar_targeting::Targeter::embedded_de421();
+    let epoch = lunar_targeting::astro::EpochTdb::from_tdb_seconds(BUS_FREE_RETURN_FLYBY_TDB_S).unwrap();
+    let g = FlybyGeometry::planar(100.0, 270.0, Passage::Circumlunar);
+    let (tli, eei) = (EntryTarget::SEED_TLI, EntryTarget::APOLLO_EEI);
+    let direct = targeter.ephemeris_free_return(epoch, &g, &tli, &eei).unwrap();
+    let expected = tli_burn(&direct.model, &direct.free_return).unwrap();
+    assert_eq!(burn.ignition_epoch_tdb_s, expected.ignition_epoch.tdb_seconds());
+    assert_eq!(burn.dv_icrf_km_s, <[f64; 3]>::from(expected.dv_icrf_km_s), "same inputs, same bytes");
+    let dv = burn.dv_icrf_km_s.iter().map(|x| x * x).sum::<f64>().sqrt();
+    assert!((dv - direct.free_return.tli_impulse_km_s(&direct.model)).abs() < 1e-9, "|ΔV| {dv}");
+    let model: &EphemerisModel = &direct.model;
+    let (miss_km, _) =
+        lunar_targeting::mission::free_return::ephemeris::closure_at_eei(model, &direct.free_return).unwrap();
+    assert!(miss_km < 1.0, "flown from the TLI state, EEI missed by {miss_km} km");
+
+    let mut late = free_return_request("fr-late");
+    if let proto::TargetSpec::FreeReturn(f) = &mut late.spec {
+        f.flyby_epoch_tdb_s = 1_577_880_000.0; // 2050-01-01: its +10-day window leaves the subset
+    }
+    let a = ack_of(&send(&d, &late).await).clone();
+    assert_eq!(a.status, proto::AckStatus::ValidationError, "{a:?}");
+    assert_eq!(a.field.as_deref(), Some("spec.flyby_epoch_tdb_s"));
+    let dir = d.config.record.dir.clone();
+    d.stop().await;
+    // The session replays with zero divergence: the free return is as deterministic as a TLI.
+    let file = std::fs::read_dir(&dir)
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .find(|p| p.extension().is_some_and(|x| x == "mcap"))
+        .expect("the session's recording");
+    let recording = lunar_targeting::record::replay::Recording::read(&std::fs::read(&file).unwrap()).unwrap();
+    let report = lunar_targeting::record::replay::replay(&recording).unwrap();
+    assert_eq!((report.jobs_run, report.divergences), (1, 0), "{report:?}");
+}

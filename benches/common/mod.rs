@@ -24,6 +24,7 @@ pub fn on_target_midcourse(engine: &Engine) -> (proto::NavState, proto::TargetSp
         }),
     };
     let sol = engine.solve(&tli, None, &mut SolveControl::default()).expect("nominal TLI");
+    let perilune = sol.perilune.expect("a TLI answer has a perilune");
     let post = sol.burn.post_burn_state();
     let nav = proto::NavState {
         header: header(),
@@ -35,8 +36,8 @@ pub fn on_target_midcourse(engine: &Engine) -> (proto::NavState, proto::TargetSp
     };
     let spec = proto::TargetSpec::Midcourse(proto::MidcourseSpec {
         targets: proto::PeriluneTargets {
-            radius_km: Some(sol.perilune.radius_km),
-            latitude_deg: Some(sol.perilune.latitude_deg),
+            radius_km: Some(perilune.radius_km),
+            latitude_deg: Some(perilune.latitude_deg),
             inclination_deg: None,
         },
         model: proto::GravityModel::PointMass,

@@ -95,11 +95,40 @@ pub struct MidcourseSpec {
     pub corrector: Corrector,
 }
 
-/// What to target. Free-return and LOI variants join when those engines land.
+/// A general free return in DE421 Earth + Moon + Sun (seed-001 §3.7, §6.1.2): the flyby at
+/// `flyby_epoch_tdb_s` with altitude, latitude and azimuth given (its flight-path angle is
+/// solved), leaving the Earth at `tli` and returning to `eei`. Answered with the TLI burn from a
+/// circular parking orbit at the TLI altitude, in Earth-centred ICRF at the TLI epoch.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FreeReturnSpec {
+    pub flyby_epoch_tdb_s: f64,
+    pub flyby: FlybySpec,
+    pub tli: EntrySpec,
+    pub eei: EntrySpec,
+}
+
+/// The flyby of a free return, in the Earth–Moon frame at the Moon (seed-001 Eqs. 3.12–3.14).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FlybySpec {
+    pub altitude_km: f64,
+    pub latitude_deg: f64,
+    /// Velocity azimuth, east of north (270 = due west: the planar posigrade case).
+    pub azimuth_deg: f64,
+}
+
+/// An Earth end of a free return: altitude and flight-path angle.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EntrySpec {
+    pub altitude_km: f64,
+    pub flight_path_angle_deg: f64,
+}
+
+/// What to target. New kinds are new variants at the end, so earlier payloads keep decoding.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub enum TargetSpec {
     Tli(TliSpec),
     Midcourse(MidcourseSpec),
+    FreeReturn(FreeReturnSpec),
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

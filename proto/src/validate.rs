@@ -134,7 +134,42 @@ impl Validate for TargetRequest {
                 t.targets.validate()
             }
             TargetSpec::Midcourse(m) => m.targets.validate(),
+            TargetSpec::FreeReturn(f) => f.validate(),
         }
+    }
+}
+
+/// Free-return flybys below the surface or beyond this altitude are no lunar flybys (the
+/// engine's own limit, `mission::free_return`).
+pub const MAX_FLYBY_ALTITUDE_KM: f64 = 100_000.0;
+
+impl Validate for FreeReturnSpec {
+    fn validate(&self) -> Result<(), ValidationError> {
+        finite("spec.flyby_epoch_tdb_s", self.flyby_epoch_tdb_s)?;
+        let f = &self.flyby;
+        finite("spec.flyby.altitude_km", f.altitude_km)?;
+        if !(0.0..=MAX_FLYBY_ALTITUDE_KM).contains(&f.altitude_km) {
+            return err("spec.flyby.altitude_km", format!("{} is not in [0, {MAX_FLYBY_ALTITUDE_KM}]", f.altitude_km));
+        }
+        finite("spec.flyby.latitude_deg", f.latitude_deg)?;
+        if f.latitude_deg.abs() > 90.0 {
+            return err("spec.flyby.latitude_deg", format!("{} is not in [-90, 90]", f.latitude_deg));
+        }
+        finite("spec.flyby.azimuth_deg", f.azimuth_deg)?;
+        for (name, e) in [("tli", &self.tli), ("eei", &self.eei)] {
+            finite(&format!("spec.{name}.altitude_km"), e.altitude_km)?;
+            if !(0.0..=100_000.0).contains(&e.altitude_km) {
+                return err(&format!("spec.{name}.altitude_km"), format!("{} is not in [0, 100000]", e.altitude_km));
+            }
+            finite(&format!("spec.{name}.flight_path_angle_deg"), e.flight_path_angle_deg)?;
+            if e.flight_path_angle_deg.abs() >= 90.0 {
+                return err(
+                    &format!("spec.{name}.flight_path_angle_deg"),
+                    format!("{} is not in (-90, 90)", e.flight_path_angle_deg),
+                );
+            }
+        }
+        Ok(())
     }
 }
 

@@ -65,6 +65,22 @@ fn canonical() -> Vec<(&'static str, Vec<u8>)> {
             .unwrap(),
         ),
         (
+            "target_request_free_return",
+            encode(&TargetRequestMsg::V1(TargetRequest {
+                header: h.clone(),
+                request_id: "req-0003".into(),
+                vehicle: "orion".into(),
+                deadline_ns: None,
+                spec: TargetSpec::FreeReturn(FreeReturnSpec {
+                    flyby_epoch_tdb_s: 788_932_800.0,
+                    flyby: FlybySpec { altitude_km: 15000.0, latitude_deg: 50.0, azimuth_deg: 280.0 },
+                    tli: EntrySpec { altitude_km: 350.0, flight_path_angle_deg: 0.0 },
+                    eei: EntrySpec { altitude_km: 121.0, flight_path_angle_deg: -6.0 },
+                }),
+            }))
+            .unwrap(),
+        ),
+        (
             "cancel_request",
             encode(&CancelRequestMsg::V1(CancelRequest { header: h.clone(), request_id: "req-0001".into() })).unwrap(),
         ),

@@ -28,6 +28,7 @@ fn spec_kind(spec: &proto::TargetSpec) -> &'static str {
             proto::TliDeparture::FromNavState => "tli-from-nav",
         },
         proto::TargetSpec::Midcourse(_) => "midcourse",
+        proto::TargetSpec::FreeReturn(_) => "free-return",
     }
 }
 

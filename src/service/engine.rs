@@ -6,10 +6,14 @@ use lunar_proto as proto;
 
 use crate::astro::ephemeris::{Ephemeris, KernelSet};
 use crate::astro::{Body, EpochTdb, StateVector};
+use crate::mission::burn::ImpulsiveBurn;
+use crate::mission::free_return::ephemeris::tli_burn;
+use crate::mission::free_return::{EntryTarget, FlybyGeometry, FreeReturnError, Passage};
+use crate::mission::tli::PerilunePrediction;
 use crate::mission::tli::{
     CoplanarParkingOrbit, FlybyBranch, PeriluneTargets, SeedSolveOptions, SeedVariables, TliError, TliSolution,
 };
-use crate::solve::{CorrectorMethod, CorrectorOptions, SolveControl};
+use crate::solve::{CorrectorMethod, CorrectorOptions, SolveControl, Termination};
 use crate::targeter::{CoplanarTli, ForceModel, Midcourse, OnboardTli, Targeter};
 
 use super::config::EngineSection;
@@ -29,6 +33,45 @@ impl From<TliError> for JobError {
     fn from(e: TliError) -> Self {
         match e {
             TliError::InvalidInput { field, reason } => JobError::Invalid { field: field.to_string(), reason },
+            other => JobError::Execution(other.to_string()),
+        }
+    }
+}
+
+/// What a solve answers with, whatever its kind: the worker publishes it as a result and a burn.
+#[derive(Clone, Debug)]
+pub struct Answer {
+    pub converged: bool,
+    pub termination: Termination,
+    pub iterations: usize,
+    pub propagations: usize,
+    /// What the solver decided that a user should know.
+    pub notes: Vec<String>,
+    /// The predicted perilune, when the solve targeted one (TLI, mid-course).
+    pub perilune: Option<PerilunePrediction>,
+    pub burn: ImpulsiveBurn,
+}
+
+impl From<TliSolution> for Answer {
+    fn from(s: TliSolution) -> Self {
+        Self {
+            converged: s.converged,
+            termination: s.termination,
+            iterations: s.iterations,
+            propagations: s.propagations,
+            notes: s.notes,
+            perilune: Some(s.perilune),
+            burn: s.burn,
+        }
+    }
+}
+
+impl From<FreeReturnError> for JobError {
+    fn from(e: FreeReturnError) -> Self {
+        match e {
+            FreeReturnError::InvalidInput { field, reason } => {
+                JobError::Invalid { field: format!("spec.{field}"), reason }
+            }
             other => JobError::Execution(other.to_string()),
         }
     }
@@ -69,6 +112,9 @@ impl Engine {
     /// lies inside the ephemeris. Intake runs them, so such a request is rejected with
     /// VALIDATION_ERROR naming the field instead of being accepted and then aborted.
     pub fn check(&self, request: &proto::TargetRequest) -> Result<(), JobError> {
+        if let proto::TargetSpec::FreeReturn(f) = &request.spec {
+            return self.check_free_return(f);
+        }
         let proto::TargetSpec::Tli(spec) = &request.spec else { return Ok(()) };
         let proto::TliDeparture::Coplanar { epoch_tdb_s, parking_altitude_km } = &spec.departure else {
             return Ok(());
@@ -97,6 +143,22 @@ impl Engine {
         }
     }
 
+    /// A free return's flyby epoch with its whole TLI-to-EEI window (±10 days, seed-001's
+    /// longest round trips) inside the ephemeris.
+    fn check_free_return(&self, spec: &proto::FreeReturnSpec) -> Result<(), JobError> {
+        const FIELD: &str = "spec.flyby_epoch_tdb_s";
+        const WINDOW_S: f64 = 10.0 * 86_400.0;
+        let flyby = epoch(spec.flyby_epoch_tdb_s, FIELD)?;
+        let eph = self.targeter.ephemeris().as_ref();
+        for t in [flyby.plus_seconds(-WINDOW_S), flyby.plus_seconds(WINDOW_S)] {
+            if let Err(e) = eph.state(Body::Moon, Body::Earth, t) {
+                let reason = format!("the ephemeris must cover the flyby and 10 days either side: {e}");
+                return Err(JobError::Invalid { field: FIELD.into(), reason });
+            }
+        }
+        Ok(())
+    }
+
     /// A nav state the engine could start from: its epoch inside the ephemeris, with the
     /// Moon's state there (a Moon-centred state needs it, every solve from it propagates
     /// on from it).
@@ -116,9 +178,10 @@ impl Engine {
         request: &proto::TargetRequest,
         nav: Option<&proto::NavState>,
         control: &mut SolveControl<'_>,
-    ) -> Result<TliSolution, JobError> {
+    ) -> Result<Answer, JobError> {
         let eph = self.targeter.ephemeris().as_ref();
-        match &request.spec {
+        let tli = match &request.spec {
+            proto::TargetSpec::FreeReturn(spec) => return self.free_return(spec),
             proto::TargetSpec::Tli(spec) => match &spec.departure {
                 proto::TliDeparture::Coplanar { epoch_tdb_s, parking_altitude_km } => {
                     let problem = CoplanarTli {
@@ -159,7 +222,51 @@ impl Engine {
                 };
                 Ok(self.targeter.midcourse(&problem, control)?)
             }
-        }
+        };
+        tli.map(Answer::from)
+    }
+
+    /// A DE421 general free return and its TLI burn. The flyby point is where the geometry is
+    /// imposed, not the closest approach: the answer carries no perilune, and says so.
+    fn free_return(&self, spec: &proto::FreeReturnSpec) -> Result<Answer, JobError> {
+        let flyby_epoch = epoch(spec.flyby_epoch_tdb_s, "spec.flyby_epoch_tdb_s")?;
+        let geometry = FlybyGeometry {
+            altitude_km: spec.flyby.altitude_km,
+            latitude_deg: spec.flyby.latitude_deg,
+            azimuth_deg: spec.flyby.azimuth_deg,
+            flight_path_deg: 0.0,
+            passage: Passage::Circumlunar,
+        };
+        let entry =
+            |e: &proto::EntrySpec| EntryTarget { altitude_km: e.altitude_km, flight_path_deg: e.flight_path_angle_deg };
+        let (tli, eei) = (entry(&spec.tli), entry(&spec.eei));
+        let solved = self.targeter.ephemeris_free_return(flyby_epoch, &geometry, &tli, &eei)?;
+        let fr = &solved.free_return;
+        let burn = tli_burn(&solved.model, fr)?;
+        let note = format!(
+            "DE421 free return: flyby h {:.3} km, latitude {:.4}°, azimuth {:.4}°, flight-path angle {:.4}° (solved) at \
+             {:.3} s TDB (the flyby point, not the closest approach); TLI {:.3} km at {:.3} s TDB, EEI {:.3} km at {:.3} s TDB, \
+             round trip {:.4} d",
+            fr.geometry.altitude_km,
+            fr.geometry.latitude_deg,
+            fr.geometry.azimuth_deg,
+            fr.geometry.flight_path_deg,
+            spec.flyby_epoch_tdb_s,
+            fr.tli.altitude_km,
+            fr.tli.time_s,
+            fr.eei.altitude_km,
+            fr.eei.time_s,
+            fr.round_trip_s() / 86_400.0
+        );
+        Ok(Answer {
+            converged: true,
+            termination: Termination::Converged,
+            iterations: fr.iterations,
+            propagations: fr.propagations,
+            notes: vec![note],
+            perilune: None,
+            burn,
+        })
     }
 }
 

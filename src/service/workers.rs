@@ -10,11 +10,10 @@ use std::thread::JoinHandle;
 
 use lunar_proto as proto;
 
-use super::engine::{Engine, JobError};
+use super::engine::{Answer, Engine, JobError};
 use super::job::{CancelReason, Job, JobEnding, JobMode};
 use super::outbox::{Delivery, Output};
 use super::shared::Shared;
-use crate::mission::tli::TliSolution;
 use crate::solve::{IterationReport, SolveControl, Termination};
 
 pub struct WorkerPool {
@@ -158,7 +157,7 @@ fn with_solve_time(message: String, job: &Job, solve_clock_ns: Option<(i64, i64)
 /// No burn is commanded for an ignition before the active clock's reading at the end of the
 /// solve plus `nav.min_ignition_lead_s` (the reading is recorded, so replay decides alike).
 /// An unset clock (sim, before its first tick) gives nothing to check against.
-fn ignition_allowed(shared: &Shared, solution: &TliSolution, solve_clock_ns: Option<(i64, i64)>) -> Result<(), String> {
+fn ignition_allowed(shared: &Shared, solution: &Answer, solve_clock_ns: Option<(i64, i64)>) -> Result<(), String> {
     let Some((_, end_ns)) = solve_clock_ns else { return Ok(()) };
     let now_tdb_s = shared.clock.mode().reading_tdb_s(end_ns);
     let lead_s = shared.config.nav.min_ignition_lead_s;
@@ -268,7 +267,7 @@ fn final_answers(
     sequence: u64,
     state: proto::GoalState,
     timed: Timed,
-    solution: Option<&TliSolution>,
+    solution: Option<&Answer>,
 ) -> Vec<Output> {
     let rid = &job.request.request_id;
     let succeeded = state == proto::GoalState::Succeeded;
@@ -281,12 +280,12 @@ fn final_answers(
         message,
         iterations: solution.map_or(0, |s| saturate(s.iterations)),
         propagations: solution.map_or(0, |s| saturate(s.propagations)),
-        perilune: solution.filter(|_| succeeded).map(|s| proto::Perilune {
-            epoch_tdb_s: s.perilune.epoch.tdb_seconds(),
-            radius_km: s.perilune.radius_km,
-            latitude_deg: s.perilune.latitude_deg,
-            inclination_deg: s.perilune.inclination_deg,
-            position_me_km: s.perilune.position_me_km.into(),
+        perilune: solution.filter(|_| succeeded).and_then(|s| s.perilune.as_ref()).map(|p| proto::Perilune {
+            epoch_tdb_s: p.epoch.tdb_seconds(),
+            radius_km: p.radius_km,
+            latitude_deg: p.latitude_deg,
+            inclination_deg: p.inclination_deg,
+            position_me_km: p.position_me_km.into(),
         }),
     });
     let mut published: Vec<Output> = Vec::with_capacity(2);

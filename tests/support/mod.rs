@@ -153,6 +153,27 @@ pub fn nominal_tli(request_id: &str) -> proto::TargetRequest {
     }
 }
 
+/// 2030-01-20T00:00:00 TDB: the flyby epoch of the bus tests' free return (its TLI, about 3
+/// days earlier, is still after the wall clock).
+pub const BUS_FREE_RETURN_FLYBY_TDB_S: f64 = 948_369_600.0;
+
+/// A DE421 free return through the bus: a planar 100 km circumlunar flyby (seed-001's 0Ai-like
+/// case), TLI at 350 km and 0°, EEI at 121 km and −6° (§3.6–3.7).
+pub fn free_return_request(request_id: &str) -> proto::TargetRequest {
+    proto::TargetRequest {
+        header: header(),
+        request_id: request_id.into(),
+        vehicle: "sc1".into(),
+        deadline_ns: None,
+        spec: proto::TargetSpec::FreeReturn(proto::FreeReturnSpec {
+            flyby_epoch_tdb_s: BUS_FREE_RETURN_FLYBY_TDB_S,
+            flyby: proto::FlybySpec { altitude_km: 100.0, latitude_deg: 0.0, azimuth_deg: 270.0 },
+            tli: proto::EntrySpec { altitude_km: 350.0, flight_path_angle_deg: 0.0 },
+            eei: proto::EntrySpec { altitude_km: 121.0, flight_path_angle_deg: -6.0 },
+        }),
+    }
+}
+
 /// seed-000's nominal case itself (departure 2000-01-11T12:00:00 TDB): for a daemon on a sim
 /// clock, where the ignition guard compares with sim time, not the wall clock.
 pub fn seed_nominal_tli(request_id: &str) -> proto::TargetRequest {

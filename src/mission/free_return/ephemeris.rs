@@ -230,6 +230,27 @@ pub fn closure_at_eei(model: &EphemerisModel, fr: &FreeReturn) -> Result<(f64, f
     Ok(((end.position_km - fr.eei.state.position_km).norm(), (end.velocity_km_s - fr.eei.state.velocity_km_s).norm()))
 }
 
+/// The TLI of an ephemeris free return as a burn: from the circular parking orbit at the TLI
+/// altitude through the TLI point (same position; circular speed along the local horizontal in
+/// the plane of the TLI state, the "impulse from a circular Earth orbit at the same altitude" of
+/// §3.6) to the TLI state, at the TLI epoch, Earth-centred ICRF. With the seed's 0° TLI
+/// flight-path angle the ΔV is purely along the velocity and its size is
+/// [`FreeReturn::tli_impulse_km_s`].
+pub fn tli_burn(
+    model: &EphemerisModel,
+    fr: &FreeReturn,
+) -> Result<crate::mission::burn::ImpulsiveBurn, FreeReturnError> {
+    let post = fr.tli.state;
+    let r = post.position_km;
+    let h = r.cross(&post.velocity_km_s);
+    let horizontal = h.cross(&r).normalize();
+    let circular_km_s = (model.earth_gm_km3_s2() / r.norm()).sqrt();
+    let pre = StateVector::new(r, horizontal * circular_km_s);
+    let epoch = EpochTdb::from_tdb_seconds(fr.tli.time_s)
+        .map_err(|e| FreeReturnError::InvalidInput { field: "tli.time_s", reason: e.to_string() })?;
+    Ok(crate::mission::burn::ImpulsiveBurn::from_icrf(epoch, pre, post.velocity_km_s - pre.velocity_km_s))
+}
+
 /// Days, for reports.
 pub fn days(seconds: f64) -> f64 {
     seconds / DAY_S
@@ -294,5 +315,19 @@ mod tests {
         assert!(dr < 1.0, "closure {dr} km, {dv} km/s");
         // Near the mean distance (§6.1.3), the ephemeris answer stays near the dilated CRTBP one.
         assert!((days(fr.round_trip_s()) - days(est.crtbp.round_trip_s()) * est.dilation.powf(1.5)).abs() < 0.5);
+
+        // Its TLI as a burn: from the circular orbit through the TLI point to the TLI state,
+        // at the TLI epoch; with the 0° TLI the ΔV is along the velocity, of §3.6's size.
+        let burn = tli_burn(&m, &fr).unwrap();
+        assert_eq!(burn.ignition_epoch.tdb_seconds(), fr.tli.time_s);
+        let post = burn.post_burn_state();
+        assert!((post.position_km - fr.tli.state.position_km).norm() == 0.0);
+        assert!((post.velocity_km_s - fr.tli.state.velocity_km_s).norm() < 1e-12);
+        let pre = burn.pre_burn_state;
+        let circular = (m.earth_gm_km3_s2() / pre.position_km.norm()).sqrt();
+        assert!((pre.velocity_km_s.norm() - circular).abs() < 1e-12);
+        assert!(pre.position_km.dot(&pre.velocity_km_s).abs() < 1e-9 * pre.position_km.norm(), "circular: r ⊥ v");
+        assert!((burn.dv_icrf_km_s.norm() - fr.tli_impulse_km_s(&m)).abs() < 1e-9, "{burn:?}");
+        assert!((burn.dv_vnc_km_s.x - burn.dv_icrf_km_s.norm()).abs() < 1e-9, "along V: {:?}", burn.dv_vnc_km_s);
     }
 }
