@@ -455,8 +455,11 @@ async fn a_de421_free_return_request_is_answered_with_its_tli_burn() {
     assert_eq!(ack_of(&ex).status, proto::AckStatus::Accepted);
     let result = ex.result.as_ref().expect("result");
     assert_eq!(result.state, proto::GoalState::Succeeded, "{}", result.message);
-    assert!(result.message.contains("not the closest approach"), "{}", result.message);
-    assert!(result.perilune.is_none(), "the flyby point is not a perilune");
+    assert!(result.message.contains("the closest approach is the perilune"), "{}", result.message);
+    // The flyby point (h = 100 km, γ solved ≈ 0.02°) is within a few hundred metres of the
+    // closest approach, flown from the burn in the TLI targeter's model: r_p ≈ 1737.4 + 100 km.
+    let p = result.perilune.as_ref().expect("the closest approach");
+    assert!((p.radius_km - 1837.4).abs() < 1.0, "r_p {}", p.radius_km);
     let burn = ex.burn.as_ref().expect("the TLI burn");
 
     let targeter = lunar_targeting::Targeter::embedded_de421();

@@ -416,3 +416,56 @@ fn cli_free_return_refuses_flags_it_cannot_honour() {
         Command::new(bin).args(["free-return", "symmetric", "--type", "1Ai", "--angle-deg", "5"]).output().unwrap();
     assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
 }
+
+/// Issue 15 item 3: from a free return to a TLI. A DE421 free return's answer — the TLI burn from
+/// the circular parking orbit, and the closest approach flown from it in the TLI targeter's
+/// model (as the daemon's result carries it) — given to the onboard TLI targeter as a nav state
+/// (the pre-burn parking state at the TLI epoch), targets (that perilune's radius, Moon-ME
+/// latitude and inclination) and a guess read off the answer to 1 m/s and 0.01°, gives back the
+/// same burn (2 iterations, 3.5e-8 km/s apart). The perilune targets come from the same
+/// predictor, so this checks that the answer is complete and consistent for the TLI targeter,
+/// not the free-return model against the TLI one (`closure_at_eei` does that).
+#[test]
+fn a_de421_free_return_answer_fed_to_the_onboard_tli_gives_the_same_burn() {
+    use lunar_targeting::mission::free_return::ephemeris::tli_burn;
+    use lunar_targeting::mission::free_return::{EntryTarget, FlybyGeometry, Passage};
+    use lunar_targeting::mission::tli::PeriluneTargets;
+    use lunar_targeting::{ForceModel, OnboardTli, SolveControl, Targeter};
+    let targeter = Targeter::embedded_de421();
+    let epoch = lunar_targeting::astro::EpochTdb::parse("2030-01-20T00:00:00 TDB").unwrap();
+    let g = FlybyGeometry::planar(100.0, 270.0, Passage::Circumlunar);
+    let fr = targeter.ephemeris_free_return(epoch, &g, &EntryTarget::SEED_TLI, &EntryTarget::APOLLO_EEI).unwrap();
+    let burn = tli_burn(&fr.model, &fr.free_return).unwrap();
+    let perilune =
+        targeter.predictor(ForceModel::PointMass).predict(burn.ignition_epoch, &burn.post_burn_state()).unwrap();
+    let problem = OnboardTli {
+        model: ForceModel::PointMass,
+        nav_epoch: burn.ignition_epoch,
+        nav_state: burn.pre_burn_state,
+        targets: PeriluneTargets {
+            radius_km: Some(perilune.radius_km),
+            latitude_deg: Some(perilune.latitude_deg),
+            inclination_deg: Some(perilune.inclination_deg),
+        },
+        corrector: Default::default(),
+        // The answer's own burn, in the onboard variables: no delay, |ΔV|, and the direction's
+        // pitch toward −Ĉ and yaw toward N̂ from its VNC components. (Three targets leave a
+        // family of solutions over four variables: from the automatic guess the corrector finds
+        // another member, 42 s later and 7.7 m/s dearer, meeting the same perilune.)
+        initial_guess: Some({
+            let v = burn.dv_vnc_km_s;
+            let dv = v.norm();
+            // Read off the wire to a metre per second and a hundredth of a degree, as a
+            // consumer's display would give it: the corrector has work to do.
+            [0.0, dv + 1e-3, (-v.z).atan2(v.x).to_degrees() + 0.01, (v.y / dv).asin().to_degrees() - 0.01]
+        }),
+    };
+    let tli = targeter.onboard_tli(&problem, &mut SolveControl::default()).unwrap();
+    assert!(tli.converged, "{:?}", tli.termination);
+    let dt = tli.burn.ignition_epoch.tdb_seconds() - burn.ignition_epoch.tdb_seconds();
+    let ddv = (tli.burn.dv_icrf_km_s - burn.dv_icrf_km_s).norm();
+    eprintln!("ignition {dt:.3e} s apart, ΔV {ddv:.3e} km/s apart, {} iterations", tli.iterations);
+    // The two models are one (DE421 Earth + Moon + Sun point masses) with different integrator
+    // settings: the free return's perilune is met again within the corrector's tolerance.
+    assert!(dt.abs() < 1e-3 && ddv < 1e-6, "ignition {dt} s, ΔV {ddv} km/s apart");
+}

@@ -184,8 +184,8 @@ pub fn export(recording: &Recording, out: &Path) -> Result<ExportReport, RecordE
         let model = match &request.spec {
             proto::TargetSpec::Tli(t) => t.model,
             proto::TargetSpec::Midcourse(m) => m.model,
-            // Its result carries no perilune (the flyby point is not the closest approach).
-            proto::TargetSpec::FreeReturn(_) => continue,
+            // The TLI targeter's point-mass model, in which the perilune was flown.
+            proto::TargetSpec::FreeReturn(_) => proto::GravityModel::PointMass,
         };
         if model == proto::GravityModel::PointMassJ2J4 {
             g = g.with_earth_zonal(ZonalHarmonics::earth_egm96());

@@ -227,7 +227,8 @@ impl Engine {
     }
 
     /// A DE421 general free return and its TLI burn. The flyby point is where the geometry is
-    /// imposed, not the closest approach: the answer carries no perilune, and says so.
+    /// imposed, not the closest approach: the answer's perilune is the closest approach flown
+    /// from the burn, and its note gives both.
     fn free_return(&self, spec: &proto::FreeReturnSpec) -> Result<Answer, JobError> {
         let flyby_epoch = epoch(spec.flyby_epoch_tdb_s, "spec.flyby_epoch_tdb_s")?;
         let geometry = FlybyGeometry {
@@ -243,15 +244,21 @@ impl Engine {
         let solved = self.targeter.ephemeris_free_return(flyby_epoch, &geometry, &tli, &eei)?;
         let fr = &solved.free_return;
         let burn = tli_burn(&solved.model, fr)?;
+        // The closest approach, flown from the burn in the TLI targeter's own DE421 Earth + Moon
+        // + Sun model: what a TLI solve from the parking orbit would target.
+        let perilune =
+            self.targeter.predictor(ForceModel::PointMass).predict(burn.ignition_epoch, &burn.post_burn_state())?;
         let note = format!(
-            "DE421 free return: flyby h {:.3} km, latitude {:.4}°, azimuth {:.4}°, flight-path angle {:.4}° (solved) at \
-             {:.3} s TDB (the flyby point, not the closest approach); TLI {:.3} km at {:.3} s TDB, EEI {:.3} km at {:.3} s TDB, \
-             round trip {:.4} d",
+            "DE421 free return: flyby point h {:.3} km, latitude {:.4}°, azimuth {:.4}°, flight-path angle {:.4}° (solved) at \
+             {:.3} s TDB (Earth–Moon frame; the closest approach is the perilune: r_p {:.3} km, Moon-ME latitude {:.4}°); \
+             TLI {:.3} km at {:.3} s TDB, EEI {:.3} km at {:.3} s TDB, round trip {:.4} d",
             fr.geometry.altitude_km,
             fr.geometry.latitude_deg,
             fr.geometry.azimuth_deg,
             fr.geometry.flight_path_deg,
             spec.flyby_epoch_tdb_s,
+            perilune.radius_km,
+            perilune.latitude_deg,
             fr.tli.altitude_km,
             fr.tli.time_s,
             fr.eei.altitude_km,
@@ -264,7 +271,7 @@ impl Engine {
             iterations: fr.iterations,
             propagations: fr.propagations,
             notes: vec![note],
-            perilune: None,
+            perilune: Some(perilune),
             burn,
         })
     }
