@@ -151,6 +151,27 @@ async fn python_client_encodes_a_tli_request_by_hand_and_decodes_ack_telemetry_a
     // JSON carries f64 exactly (shortest round-trip representation).
     assert_eq!(dv, nominal_dv_from_the_engine().to_vec());
 
+    // A DE421 free return, encoded by hand from proto/README.md's FreeReturnSpec: the TLI burn
+    // it decodes is the engine's own, bit for bit.
+    let out = tokio::time::timeout(
+        STEP,
+        Command::new("python3")
+            .args([script, "--connect", &d.endpoint, "--namespace", &d.namespace, "--request-id", "py-fr-1"])
+            .args(["--kind", "free-return", "--timeout-s", "50"])
+            .output(),
+    )
+    .await
+    .expect("python client in time")
+    .expect("python3 runs");
+    assert!(out.status.success(), "{}\n{}", String::from_utf8_lossy(&out.stderr), String::from_utf8_lossy(&out.stdout));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON from the python client");
+    assert_eq!(v["result"]["state"], "Succeeded", "{v}");
+    let dv: Vec<f64> = v["burn"]["dv_icrf_km_s"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+    let engine = Engine::new(KernelSet::embedded_de421(), &EngineSection::default());
+    let direct =
+        engine.solve(&free_return_request("direct"), None, &mut lunar_targeting::SolveControl::default()).unwrap();
+    assert_eq!(dv, <[f64; 3]>::from(direct.burn.dv_icrf_km_s).to_vec());
+
     // Defect 8, for the independent client: an unreadable id is recognised on the event
     // stream by the digest of the bytes sent (exit status 2), not by a timeout.
     let out = tokio::time::timeout(

@@ -205,6 +205,23 @@ def decode_burn(b: bytes) -> dict:
     return m
 
 
+def free_return_request(request_id: str, vehicle: str) -> bytes:
+    """TargetRequestMsg::V1 for a DE421 free return (proto/README.md, FreeReturnSpec): a planar
+    100 km circumlunar flyby on 2030-01-20T00:00:00 TDB, TLI 350 km at 0°, EEI 121 km at -6°."""
+    return (
+        varint(0)  # TargetRequestMsg::V1
+        + header(0, 0, "py-client")
+        + string(request_id)
+        + string(vehicle)
+        + option(None, None)  # deadline_ns
+        + varint(2)  # TargetSpec::FreeReturn
+        + f64(948369600.0)  # flyby_epoch_tdb_s
+        + f64(100.0) + f64(0.0) + f64(270.0)  # flyby: altitude_km, latitude_deg, azimuth_deg
+        + f64(350.0) + f64(0.0)  # tli: altitude_km, flight_path_angle_deg
+        + f64(121.0) + f64(-6.0)  # eei: altitude_km, flight_path_angle_deg
+    )
+
+
 # ---- the exchange ------------------------------------------------------------------------
 
 def main() -> int:
@@ -215,6 +232,7 @@ def main() -> int:
     ap.add_argument("--request-id", default="py-0001")
     ap.add_argument("--vehicle", default="sc1")
     ap.add_argument("--timeout-s", type=float, default=120.0)
+    ap.add_argument("--kind", choices=["tli", "free-return"], default="tli")
     a = ap.parse_args()
     prefix = (a.namespace + "/" if a.namespace else "") + a.root + "/v1"
 
@@ -264,7 +282,7 @@ def main() -> int:
     if not matched.wait(a.timeout_s):
         print("no subscriber on the request key", file=sys.stderr)
         return 1
-    payload = tli_request(rid, a.vehicle)
+    payload = (free_return_request if a.kind == "free-return" else tli_request)(rid, a.vehicle)
     digest = f"fnv1a64 {fnv1a64(payload):016x}"
     # Held by the daemon for the next ack on this id: sent before the request.
     session.get(f"{prefix}/targeting/ack/{rid}", on_reply("ack"), timeout=a.timeout_s)

@@ -47,6 +47,9 @@ pub enum Kind {
     TliFromNav,
     /// Mid-course correction from the vehicle's latest nav state.
     Midcourse,
+    /// A DE421 general free return with the flyby at --epoch (--flyby-*, --tli-*, --eei-*),
+    /// answered with its TLI burn from the circular parking orbit.
+    FreeReturn,
 }
 
 #[derive(Args)]
@@ -64,7 +67,7 @@ pub struct RequestArgs {
     spec: Option<PathBuf>,
     #[arg(long, value_enum, default_value_t = Kind::TliCoplanar)]
     kind: Kind,
-    /// Departure epoch of the coplanar formulation.
+    /// Departure epoch of the coplanar formulation; the flyby epoch of a free return.
     #[arg(long)]
     epoch: Option<String>,
     #[arg(long)]
@@ -81,6 +84,25 @@ pub struct RequestArgs {
     corrector: CorrectorMethod,
     #[arg(long, value_enum)]
     branch: Option<BranchArg>,
+    /// Free return: flyby altitude above the Moon's surface, km.
+    #[arg(long, default_value_t = 100.0)]
+    flyby_altitude_km: f64,
+    /// Free return: flyby latitude in the Earth–Moon frame, deg.
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    flyby_latitude_deg: f64,
+    /// Free return: flyby velocity azimuth east of north, deg (270 = due west, planar posigrade).
+    #[arg(long, default_value_t = 270.0)]
+    flyby_azimuth_deg: f64,
+    /// Free return: TLI altitude, km, and flight-path angle, deg (seed-001 §3.7: 350 km, 0°).
+    #[arg(long, default_value_t = 350.0)]
+    tli_altitude_km: f64,
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    tli_fpa_deg: f64,
+    /// Free return: EEI altitude, km, and flight-path angle, deg (§3.6: 121 km, −6°).
+    #[arg(long, default_value_t = 121.0)]
+    eei_altitude_km: f64,
+    #[arg(long, default_value_t = -6.0, allow_hyphen_values = true)]
+    eei_fpa_deg: f64,
     /// Deadline, nanoseconds of the daemon's active clock.
     #[arg(long)]
     deadline_ns: Option<i64>,
@@ -144,6 +166,33 @@ impl RequestArgs {
                 branch,
             }),
             Kind::Midcourse => proto::TargetSpec::Midcourse(proto::MidcourseSpec { targets, model, corrector }),
+            Kind::FreeReturn => {
+                let Some(epoch) = &self.epoch else {
+                    bail!("--kind free-return needs --epoch (the flyby's, in DE421)");
+                };
+                if self.rp_km.is_some() || self.lat_deg.is_some() || self.inc_deg.is_some() || self.branch.is_some() {
+                    bail!("--rp-km, --lat-deg, --inc-deg and --branch are TLI targets: a free return takes --flyby-*");
+                }
+                if self.altitude_km.is_some() {
+                    bail!("--altitude-km is the TLI parking orbit's: a free return takes --tli-altitude-km");
+                }
+                proto::TargetSpec::FreeReturn(proto::FreeReturnSpec {
+                    flyby_epoch_tdb_s: parse_epoch(epoch)?.tdb_seconds(),
+                    flyby: proto::FlybySpec {
+                        altitude_km: self.flyby_altitude_km,
+                        latitude_deg: self.flyby_latitude_deg,
+                        azimuth_deg: self.flyby_azimuth_deg,
+                    },
+                    tli: proto::EntrySpec {
+                        altitude_km: self.tli_altitude_km,
+                        flight_path_angle_deg: self.tli_fpa_deg,
+                    },
+                    eei: proto::EntrySpec {
+                        altitude_km: self.eei_altitude_km,
+                        flight_path_angle_deg: self.eei_fpa_deg,
+                    },
+                })
+            }
         })
     }
 }
