@@ -469,4 +469,3 @@ fn a_de421_free_return_answer_fed_to_the_onboard_tli_gives_the_same_burn() {
     // settings: the free return's perilune is met again within the corrector's tolerance.
     assert!(dt.abs() < 1e-3 && ddv < 1e-6, "ignition {dt} s, ΔV {ddv} km/s apart");
 }
-
