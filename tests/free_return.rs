@@ -469,3 +469,48 @@ fn a_de421_free_return_answer_fed_to_the_onboard_tli_gives_the_same_burn() {
     // settings: the free return's perilune is met again within the corrector's tolerance.
     assert!(dt.abs() < 1e-3 && ddv < 1e-6, "ignition {dt} s, ΔV {ddv} km/s apart");
 }
+
+/// Issue 15 item 3, the CLI side: `free-return general --model de421 --json` gives what the TLI
+/// targeter and a guidance consumer need (`tli_burn`: epoch, pre-burn parking state, ΔV in ICRF
+/// and VNC, the closest approach's radius and Moon-ME latitude), and it is the daemon's answer
+/// to the same free return, bit for bit.
+#[test]
+fn cli_de421_free_return_json_carries_the_tli_burn_the_daemon_answers_with() {
+    use lunar_targeting::astro::ephemeris::KernelSet;
+    use lunar_targeting::service::config::EngineSection;
+    use lunar_targeting::service::engine::Engine;
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_lunar-target"))
+        .args(["free-return", "general", "--model", "de421", "--epoch", "2030-01-20T00:00:00 TDB"])
+        .args(["--altitude-km", "100", "--latitude-deg", "0", "--azimuth-deg", "270", "--json"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let b = &v["tli_burn"];
+    let f3 = |x: &serde_json::Value| -> [f64; 3] {
+        let a = x.as_array().unwrap();
+        [a[0].as_f64().unwrap(), a[1].as_f64().unwrap(), a[2].as_f64().unwrap()]
+    };
+    let request = lunar_proto::TargetRequest {
+        header: lunar_proto::Header { proto_version: 1, sequence: 0, stamp_ns: 0, source: "t".into() },
+        request_id: "fr".into(),
+        vehicle: "sc1".into(),
+        deadline_ns: None,
+        spec: lunar_proto::TargetSpec::FreeReturn(lunar_proto::FreeReturnSpec {
+            flyby_epoch_tdb_s: 948_369_600.0,
+            flyby: lunar_proto::FlybySpec { altitude_km: 100.0, latitude_deg: 0.0, azimuth_deg: 270.0 },
+            tli: lunar_proto::EntrySpec { altitude_km: 350.0, flight_path_angle_deg: 0.0 },
+            eei: lunar_proto::EntrySpec { altitude_km: 121.0, flight_path_angle_deg: -6.0 },
+        }),
+    };
+    let engine = Engine::new(KernelSet::embedded_de421(), &EngineSection::default());
+    let answer = engine.solve(&request, None, &mut Default::default()).unwrap();
+    assert_eq!(f3(&b["dv_icrf_km_s"]), <[f64; 3]>::from(answer.burn.dv_icrf_km_s));
+    assert_eq!(f3(&b["dv_vnc_km_s"]), <[f64; 3]>::from(answer.burn.dv_vnc_km_s));
+    assert_eq!(f3(&b["pre_burn_state"]["position_km"]), <[f64; 3]>::from(answer.burn.pre_burn_state.position_km));
+    assert_eq!(b["epoch"]["tdb_s_past_j2000"].as_f64().unwrap(), answer.burn.ignition_epoch.tdb_seconds());
+    let p = answer.perilune.unwrap();
+    assert_eq!(b["closest_approach"]["radius_km"].as_f64().unwrap(), p.radius_km);
+    assert_eq!(b["closest_approach"]["latitude_me_deg"].as_f64().unwrap(), p.latitude_deg);
+    assert_eq!(b["frame"], "icrf_earth_centred");
+}

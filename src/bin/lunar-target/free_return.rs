@@ -7,14 +7,16 @@ use crate::svg::{Series, heat_map, line_chart};
 use anyhow::{Context, Result};
 use clap::{Args, Subcommand, ValueEnum};
 use lunar_targeting::astro::EpochTdb;
-use lunar_targeting::mission::free_return::ephemeris::{EstimatePath, closure_at_eei};
+use lunar_targeting::mission::burn::ImpulsiveBurn;
+use lunar_targeting::mission::free_return::ephemeris::{EphemerisModel, EstimatePath, closure_at_eei, tli_burn};
 use lunar_targeting::mission::free_return::flyby::{FreeReturn, FreeReturnModel};
 use lunar_targeting::mission::free_return::scan::{Family, feasibility_map, out_of_plane_family};
 use lunar_targeting::mission::free_return::symmetric::{default_corrector, max_out_of_plane_angle, planar_free_return};
 use lunar_targeting::mission::free_return::{
     CrtbpModel, DAY_S, EntryTarget, FlybyGeometry, FreeReturnType, Passage, Symmetry,
 };
-use lunar_targeting::{EphemerisFreeReturn, Targeter};
+use lunar_targeting::mission::tli::PerilunePrediction;
+use lunar_targeting::{EphemerisFreeReturn, ForceModel, Targeter};
 use serde_json::{Value, json};
 use std::fmt::Write as _;
 use std::io::IsTerminal;
@@ -286,6 +288,8 @@ fn run_general(a: GeneralArgs) -> Result<()> {
                 "path": path,
             });
             report["closure_from_tli"] = json!({ "position_km": dr, "velocity_km_s": dv });
+            let (burn, perilune) = tli_burn_and_perilune(&targeter, &model, &fr)?;
+            report["tli_burn"] = tli_burn_json(&burn, &perilune);
             if a.json {
                 println!("{}", serde_json::to_string_pretty(&report)?);
             } else {
@@ -294,6 +298,19 @@ fn run_general(a: GeneralArgs) -> Result<()> {
                     &fr,
                     "general free return, DE421 Earth+Moon+Sun (Earth-centred ICRF)",
                     Some(epoch),
+                );
+                let d = burn.dv_icrf_km_s;
+                println!(
+                    "  TLI burn from the circular parking orbit: ignition {}, ΔV ICRF [{:.9}, {:.9}, {:.9}] km/s \
+                     (|ΔV| {:.6}); closest approach r_p {:.3} km at Moon-ME latitude {:.4}° (the flyby point above is \
+                     where h, φ, θ are imposed)",
+                    burn.ignition_epoch.iso_tdb(),
+                    d.x,
+                    d.y,
+                    d.z,
+                    d.norm(),
+                    perilune.radius_km,
+                    perilune.latitude_deg
                 );
                 println!(
                     "  initial estimate: CRTBP at h = {:.1} km, dilated by {:.6} (r_EM = {:.1} km); {}",
@@ -327,6 +344,40 @@ fn endpoint_json(e: &lunar_targeting::mission::free_return::flyby::Endpoint, epo
         v["epoch"] = epoch_json(t);
     }
     v
+}
+
+/// What the TLI targeter and a guidance consumer need from a DE421 free return: its TLI as a burn
+/// from the circular parking orbit, and the closest approach flown from it in the TLI
+/// targeter's model (as the daemon answers a free-return request).
+fn tli_burn_and_perilune(
+    targeter: &Targeter,
+    model: &EphemerisModel,
+    fr: &FreeReturn,
+) -> Result<(ImpulsiveBurn, PerilunePrediction)> {
+    let burn = tli_burn(model, fr)?;
+    let perilune = targeter.predictor(ForceModel::PointMass).predict(burn.ignition_epoch, &burn.post_burn_state())?;
+    Ok((burn, perilune))
+}
+
+fn tli_burn_json(burn: &ImpulsiveBurn, perilune: &PerilunePrediction) -> Value {
+    json!({
+        "frame": "icrf_earth_centred",
+        "epoch": epoch_json(burn.ignition_epoch),
+        "pre_burn_state": {
+            "position_km": vec_json(&burn.pre_burn_state.position_km),
+            "velocity_km_s": vec_json(&burn.pre_burn_state.velocity_km_s),
+        },
+        "dv_icrf_km_s": vec_json(&burn.dv_icrf_km_s),
+        "dv_vnc_km_s": vec_json(&burn.dv_vnc_km_s),
+        "dv_km_s": burn.dv_icrf_km_s.norm(),
+        "closest_approach": {
+            "epoch": epoch_json(perilune.epoch),
+            "radius_km": perilune.radius_km,
+            "latitude_me_deg": perilune.latitude_deg,
+            "inclination_me_deg": perilune.inclination_deg,
+        },
+        "reading": "the TLI from a circular parking orbit at the TLI altitude (same position, circular speed along the local horizontal); the closest approach flown from it in the TLI targeter's DE421 point-mass model, which `tli` from `pre_burn_state` can target; the flyby point is where h, φ, θ are imposed, not the closest approach",
+    })
 }
 
 fn report_json(model: &dyn FreeReturnModel, fr: &FreeReturn, model_name: &str, epoch: Option<EpochTdb>) -> Value {
