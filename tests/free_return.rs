@@ -337,7 +337,18 @@ fn cli_free_return() {
         assert_eq!(v[key]["position_km"].as_array().unwrap().len(), 3);
         assert_eq!(v[key]["velocity_km_s"].as_array().unwrap().len(), 3);
     }
-    assert!(v["tli_impulse_km_s"].as_f64().unwrap() > 3.0 && v["eei_speed_km_s"].as_f64().unwrap() > 10.9);
+    // Every speed key names its frame (issue 15 item 4): in the CRTBP the rotating-frame and the
+    // Earth-inertial readings differ.
+    let (rot, inertial) = (
+        v["tli_impulse_integration_frame_km_s"].as_f64().unwrap(),
+        v["tli_impulse_earth_inertial_km_s"].as_f64().unwrap(),
+    );
+    assert!(rot > 3.0 && inertial > 3.0 && (rot - inertial).abs() > 1e-3, "{rot} {inertial}");
+    assert!(v["eei_speed_earth_inertial_km_s"].as_f64().unwrap() > 10.9);
+    assert!(
+        v["eei"]["speed_integration_frame_km_s"].as_f64().is_some()
+            && v["eei"]["speed_earth_inertial_km_s"].as_f64().is_some()
+    );
     assert!(v["iterations"].as_u64().is_some() && v["type"] == "0Ai");
 
     let bad = Command::new(bin).args(["free-return", "symmetric", "--altitude-km", "-5"]).output().unwrap();

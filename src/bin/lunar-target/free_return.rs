@@ -330,6 +330,13 @@ fn run_general(a: GeneralArgs) -> Result<()> {
     Ok(())
 }
 
+/// The TLI impulse from the Earth-inertial TLI speed (equal to the integration-frame reading in
+/// DE421, whose integration frame is Earth-centred ICRF; different in the rotating CRTBP).
+fn tli_impulse_inertial_km_s(model: &dyn FreeReturnModel, fr: &FreeReturn) -> f64 {
+    let r = model.earth_radius_km() + fr.tli.altitude_km;
+    fr.tli.inertial_speed_km_s - (model.earth_gm_km3_s2() / r).sqrt()
+}
+
 fn endpoint_json(e: &lunar_targeting::mission::free_return::flyby::Endpoint, epoch: Option<EpochTdb>) -> Value {
     let mut v = json!({
         "time_from_flyby_s": e.time_from_flyby_s,
@@ -337,8 +344,8 @@ fn endpoint_json(e: &lunar_targeting::mission::free_return::flyby::Endpoint, epo
         "velocity_km_s": vec_json(&e.state.velocity_km_s),
         "altitude_km": e.altitude_km,
         "flight_path_deg": e.flight_path_deg,
-        "speed_km_s": e.speed_km_s,
-        "inertial_speed_km_s": e.inertial_speed_km_s,
+        "speed_integration_frame_km_s": e.speed_km_s,
+        "speed_earth_inertial_km_s": e.inertial_speed_km_s,
     });
     if let Some(t) = epoch.and_then(|t0| EpochTdb::from_tdb_seconds(t0.tdb_seconds() + e.time_from_flyby_s).ok()) {
         v["epoch"] = epoch_json(t);
@@ -409,9 +416,10 @@ fn report_json(model: &dyn FreeReturnModel, fr: &FreeReturn, model_name: &str, e
             "round_trip_s": fr.round_trip_s(),
             "round_trip_days": fr.round_trip_s() / DAY_S,
         },
-        "tli_impulse_km_s": fr.tli_impulse_km_s(model),
-        "tli_impulse_reading": "TLI speed in the integration frame minus circular speed at the TLI radius",
-        "eei_speed_km_s": fr.eei.inertial_speed_km_s,
+        "tli_impulse_integration_frame_km_s": fr.tli_impulse_km_s(model),
+        "tli_impulse_earth_inertial_km_s": tli_impulse_inertial_km_s(model, fr),
+        "tli_impulse_reading": "TLI speed minus the circular speed at the TLI radius: in the integration frame (the seed's §3.6 reading: rotating in the CRTBP, Earth-centred ICRF in DE421, where the two agree) and Earth-inertial",
+        "eei_speed_earth_inertial_km_s": fr.eei.inertial_speed_km_s,
         "iterations": fr.iterations,
         "function_evaluations": fr.function_evaluations,
         "jacobian_evaluations": fr.jacobian_evaluations,
@@ -444,7 +452,12 @@ fn print_report(model: &dyn FreeReturnModel, fr: &FreeReturn, title: &str, epoch
         );
     }
     println!("  round trip {:.4} d; departure {:?}", fr.round_trip_s() / DAY_S, fr.departure());
-    println!("  TLI impulse from a circular orbit at the TLI altitude: {:.4} km/s", fr.tli_impulse_km_s(model));
+    println!(
+        "  TLI impulse from a circular orbit at the TLI altitude: {:.4} km/s in the integration frame (§3.6), {:.4} km/s \
+         Earth-inertial",
+        fr.tli_impulse_km_s(model),
+        tli_impulse_inertial_km_s(model, fr)
+    );
     println!(
         "  converged in {} iterations, {} segment propagations, ‖c‖ = {:.2e}",
         fr.iterations, fr.propagations, fr.residual_norm
