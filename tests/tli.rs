@@ -488,6 +488,8 @@ fn cli_negative_numbers_methods_epochs_and_bounded_guesses() {
     assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
     let v: serde_json::Value = serde_json::from_slice(&ok.stdout).unwrap();
     assert!((v["burn"]["ignition_epoch"]["tdb_s_past_j2000"].as_f64().unwrap() - 864_000.0).abs() < 1e-9);
+    // Issue 17: the solve's own time in --json (the CLI's wall clock; never asserted as a speed).
+    assert!(v["solve_time_s"].as_f64().is_some_and(|t| t > 0.0), "{v}");
     let wild = run(&[&base[..], &["--altitude-km", "300", "--guess", "30,125"]].concat());
     assert_eq!(wild.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&wild.stderr).contains("initial_guess"));

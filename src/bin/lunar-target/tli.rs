@@ -3,7 +3,7 @@
 use crate::common::{BranchArg, EphemerisArgs, ForceModelArg, epoch_json, parse_epoch, parse_vec3, vec_json};
 use anyhow::{Result, bail};
 use clap::{Args, ValueEnum};
-use lunar_targeting::astro::{EpochTdb, StateVector};
+use lunar_targeting::astro::StateVector;
 use lunar_targeting::mission::tli::{PeriluneTargets, SeedSolveOptions, SeedVariables, TliSolution};
 use lunar_targeting::solve::{CorrectorMethod, CorrectorOptions, IterationReport, JacobianSource, SolveControl};
 use lunar_targeting::{CoplanarTli, Midcourse, OnboardTli, Targeter};
@@ -137,6 +137,9 @@ pub fn run_tli(a: TliArgs) -> Result<()> {
     let targets = a.t.targets();
     let mut progress = progress_printer(a.t.progress);
     let mut control = SolveControl::reporting(&mut progress);
+    // The solve alone, wall time of this process (the CLI's measure, not the engine's: the
+    // engine never reads a clock), progress printing included.
+    let started = std::time::Instant::now();
     let sol = match (a.altitude_km, &a.nav_position, &a.nav_velocity) {
         (Some(parking_altitude_km), None, None) => {
             let problem = CoplanarTli {
@@ -180,7 +183,7 @@ pub fn run_tli(a: TliArgs) -> Result<()> {
         }
         _ => bail!("give --altitude-km (seed formulation) or --nav-position and --nav-velocity (onboard formulation)"),
     };
-    print_solution(&sol, a.t.json, epoch)?;
+    print_solution(&sol, a.t.json, started.elapsed().as_secs_f64())?;
     if !sol.converged {
         bail!("did not converge: {:?}", sol.termination);
     }
@@ -212,21 +215,23 @@ pub fn run_midcourse(a: MidcourseArgs) -> Result<()> {
     }
     let problem = Midcourse { model: a.t.model.into(), epoch, state, targets: a.t.targets(), corrector };
     let mut progress = progress_printer(a.t.progress);
+    let started = std::time::Instant::now();
     let sol = targeter.midcourse(&problem, &mut SolveControl::reporting(&mut progress))?;
-    print_solution(&sol, a.t.json, epoch)?;
+    print_solution(&sol, a.t.json, started.elapsed().as_secs_f64())?;
     if !sol.converged {
         bail!("did not converge: {:?}", sol.termination);
     }
     Ok(())
 }
 
-fn print_solution(s: &TliSolution, as_json: bool, _epoch: EpochTdb) -> Result<()> {
+fn print_solution(s: &TliSolution, as_json: bool, solve_time_s: f64) -> Result<()> {
     let post = s.burn.post_burn_state();
     let p = &s.perilune;
     if as_json {
         let out = json!({
             "converged": s.converged,
             "termination": s.termination,
+            "solve_time_s": solve_time_s,
             "method": s.method.name(),
             "iterations": s.iterations,
             "function_evaluations": s.function_evaluations,
