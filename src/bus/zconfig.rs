@@ -39,7 +39,64 @@ pub fn zenoh_config(section: &ZenohSection) -> Result<zenoh::Config, BusError> {
     if let Some(connect) = &section.connect {
         insert(&mut c, "connect/endpoints", &endpoints_json(connect))?;
     }
+    refuse_unenforceable(&c)?;
     Ok(c)
+}
+
+/// The link protocols this build of Zenoh carries (`Cargo.toml`: `transport_tcp`,
+/// `transport_unixsock-stream`).
+const BUILT_PROTOCOLS: [&str; 2] = ["tcp", "unixsock-stream"];
+
+/// A config that asks for protection this build cannot give is an error at start-up, never
+/// ignored: Zenoh accepts a `transport.auth.usrpwd` section without the `auth_usrpwd` feature and
+/// then authenticates nobody, and a `tls/` endpoint fails only when it is opened.
+fn refuse_unenforceable(c: &zenoh::Config) -> Result<(), BusError> {
+    let set = |key: &str| {
+        c.get_json(key).ok().and_then(|v| serde_json::from_str::<serde_json::Value>(&v).ok()).filter(|v| !v.is_null())
+    };
+    for (key, feature) in [
+        ("transport/auth/usrpwd/user", "auth_usrpwd"),
+        ("transport/auth/usrpwd/password", "auth_usrpwd"),
+        ("transport/auth/usrpwd/dictionary_file", "auth_usrpwd"),
+        ("transport/auth/pubkey/public_key_pem", "auth_pubkey"),
+        ("transport/auth/pubkey/private_key_file", "auth_pubkey"),
+        ("transport/link/tls/root_ca_certificate", "transport_tls"),
+        ("transport/link/tls/listen_certificate", "transport_tls"),
+        ("transport/link/tls/connect_certificate", "transport_tls"),
+    ] {
+        if set(key).is_some() {
+            return Err(BusError::Config(format!(
+                "{key} is set, but this build of Zenoh has no `{feature}`: refusing to start rather than run without the \
+                 protection the config asks for"
+            )));
+        }
+    }
+    for key in ["listen/endpoints", "connect/endpoints"] {
+        let mut endpoints = Vec::new();
+        if let Some(v) = set(key) {
+            collect_strings(&v, &mut endpoints);
+        }
+        for e in endpoints {
+            let protocol = e.split('/').next().unwrap_or_default();
+            if !BUILT_PROTOCOLS.contains(&protocol) {
+                return Err(BusError::Config(format!(
+                    "{key}: {e}: this build of Zenoh carries only {} links (no `{protocol}`)",
+                    BUILT_PROTOCOLS.join(" and ")
+                )));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Endpoint lists may be per mode (`{ router: [...], peer: [...] }`): every string in a value.
+fn collect_strings(v: &serde_json::Value, out: &mut Vec<String>) {
+    match v {
+        serde_json::Value::String(s) => out.push(s.clone()),
+        serde_json::Value::Array(a) => a.iter().for_each(|x| collect_strings(x, out)),
+        serde_json::Value::Object(o) => o.values().for_each(|x| collect_strings(x, out)),
+        _ => {}
+    }
 }
 
 /// A client-side config: peer mode, no listener, no scouting, connect to `endpoints`.
@@ -51,4 +108,33 @@ pub fn connect_only(endpoints: &[String]) -> Result<zenoh::Config, BusError> {
     insert(&mut c, "scouting/multicast/enabled", "false")?;
     insert(&mut c, "scouting/gossip/enabled", "false")?;
     Ok(c)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn from_json5(text: &str) -> Result<zenoh::Config, BusError> {
+        let dir = std::env::temp_dir().join(format!("lt-zconf-{}-{}", std::process::id(), text.len()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("z.json5");
+        std::fs::write(&path, text).unwrap();
+        zenoh_config(&ZenohSection { config_file: Some(path), mode: None, listen: None, connect: None })
+    }
+
+    /// Issue 16: authentication the build cannot enforce fails at start-up, naming the key.
+    #[test]
+    fn a_config_asking_for_protection_this_build_lacks_is_refused() {
+        let e = from_json5(r#"{ transport: { auth: { usrpwd: { user: "targetd", password: "x" } } } }"#).unwrap_err();
+        assert!(e.to_string().contains("transport/auth/usrpwd/user") && e.to_string().contains("auth_usrpwd"), "{e}");
+        let e = from_json5(r#"{ listen: { endpoints: ["tls/127.0.0.1:7447"] } }"#).unwrap_err();
+        assert!(e.to_string().contains("tls/127.0.0.1:7447") && e.to_string().contains("no `tls`"), "{e}");
+        let e =
+            from_json5(r#"{ mode: "peer", connect: { endpoints: { peer: ["quic/10.0.0.1:7447"] } } }"#).unwrap_err();
+        assert!(e.to_string().contains("quic"), "{e}");
+        assert!(
+            from_json5(r#"{ listen: { endpoints: ["tcp/127.0.0.1:7447", "unixsock-stream//tmp/x.sock"] } }"#).is_ok()
+        );
+        assert!(zenoh_config(&ZenohSection::default()).is_ok());
+    }
 }
