@@ -228,8 +228,8 @@ async fn duplicate_request_id_is_answered_from_the_stored_result_without_rerunni
     assert!(again.telemetry.is_empty(), "not re-run");
     assert_eq!(again.result, first.result, "the stored result, byte for byte");
     assert!(again.burn.is_none(), "a burn command goes out once per request id: {:?}", again.burn);
-    // >= 1: the client resends a duplicate whose stored answer stalls; it is never re-run.
     let hk = d.housekeeping_until(|hk| hk.commands_rejected >= 1).await;
+    assert_eq!(hk.commands_rejected, 1, "one DUPLICATE: the client asks by query, it never resends");
     assert_eq!(hk.jobs_done, 1);
     d.stop().await;
 }

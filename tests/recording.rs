@@ -46,8 +46,10 @@ async fn record_session(tag: &str, clock: ClockMode) -> PathBuf {
     let follower = d.client.follow("ghost", "sc1").await.unwrap();
     d.client.publish_cancel(proto::CancelRequest { header: header(), request_id: "ghost".into() }, STEP).await.unwrap();
     follower.collect(STEP, &mut |_| {}).await.unwrap();
-    // >=: the client resends a request whose instant answer stalls (a second DUPLICATE).
-    d.housekeeping_until(|hk| hk.commands_rejected >= 4).await;
+    // The duplicate, the NaN target, the undecodable bytes, the unknown cancel: the client
+    // never resends, so exactly these four.
+    let hk = d.housekeeping_until(|hk| hk.commands_rejected >= 4).await;
+    assert_eq!(hk.commands_rejected, 4);
     d.stop().await;
     let files = mcap_files(&dir, ".mcap");
     assert_eq!(files.len(), 1, "one file per session, renamed from .part: {files:?}");
@@ -189,7 +191,7 @@ async fn the_same_request_stream_recorded_twice_gives_identical_output_bytes() {
             .map(|m| (m.topic.split("/lunar/").nth(1).unwrap_or(&m.topic).to_string(), m.data.clone()))
             .collect();
         v.sort();
-        // A resent duplicate is answered with the same bytes again.
+        // The DUPLICATE is answered with the stored result: the same bytes again.
         v.dedup();
         v
     };
