@@ -4,6 +4,7 @@
 //! without and with the STM, which is what every corrector iteration costs.
 
 use criterion::{Criterion, criterion_group, criterion_main};
+use lunar_targeting::SolveControl;
 use lunar_targeting::astro::EpochTdb;
 use lunar_targeting::astro::ephemeris::{Ephemeris, KernelSet};
 use lunar_targeting::mission::free_return::ephemeris::{
@@ -72,8 +73,10 @@ fn ephemeris(c: &mut Criterion) {
     let corr = default_corrector();
     let g = FlybyGeometry::planar(100.0, 270.0, Passage::Circumlunar);
     let (tli, eei) = (EntryTarget::SEED_TLI, EntryTarget::APOLLO_EEI);
-    let est = dilated_estimate(&model, &crtbp, &g, &tli, &eei, GeneralSteps::default(), &corr).unwrap();
-    let fr = solve_from_estimate(&model, &est, &g, &tli, &eei, &corr).unwrap();
+    let est =
+        dilated_estimate(&model, &crtbp, &g, &tli, &eei, GeneralSteps::default(), &corr, &mut SolveControl::default())
+            .unwrap();
+    let fr = solve_from_estimate(&model, &est, &g, &tli, &eei, &corr, &mut SolveControl::default()).unwrap();
     eprintln!(
         "DE421 free return from the dilated estimate: {} iterations, {} segment propagations",
         fr.iterations, fr.propagations
@@ -85,7 +88,9 @@ fn ephemeris(c: &mut Criterion) {
         b.iter(|| black_box(shoot(&model, &x0, fr.eei.time_from_flyby_s, &[dv, dg]).unwrap()))
     });
     grp.bench_function("planar 100 km free return from the dilated CRTBP estimate", |b| {
-        b.iter(|| black_box(solve_from_estimate(&model, &est, &g, &tli, &eei, &corr).unwrap()))
+        b.iter(|| {
+            black_box(solve_from_estimate(&model, &est, &g, &tli, &eei, &corr, &mut SolveControl::default()).unwrap())
+        })
     });
     grp.finish();
 }

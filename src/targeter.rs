@@ -177,18 +177,22 @@ impl Targeter {
         geometry: &FlybyGeometry,
         tli: &EntryTarget,
         eei: &EntryTarget,
+        control: &mut SolveControl<'_>,
     ) -> Result<FreeReturn, FreeReturnError> {
-        general_free_return(&self.crtbp, geometry, tli, eei, GeneralSteps::default(), &default_corrector())
+        general_free_return(&self.crtbp, geometry, tli, eei, GeneralSteps::default(), &default_corrector(), control)
     }
 
     /// A general free return in DE421 Earth + Moon + Sun with the flyby at `flyby_epoch`, from the
-    /// dilated CRTBP estimate (§2.1.1), continued in the ephemeris model when that fails.
+    /// dilated CRTBP estimate (§2.1.1), continued in the ephemeris model when that fails. Every
+    /// corrector call reports through `control` and stops at its cancel flag (a canceled
+    /// continuation ends as infeasible: the caller knows why from its flag).
     pub fn ephemeris_free_return(
         &self,
         flyby_epoch: EpochTdb,
         geometry: &FlybyGeometry,
         tli: &EntryTarget,
         eei: &EntryTarget,
+        control: &mut SolveControl<'_>,
     ) -> Result<EphemerisFreeReturn, FreeReturnError> {
         let model = EphemerisModel::new(self.ephemeris.clone(), flyby_epoch)?;
         let (free_return, estimate, path) = ephemeris_free_return(
@@ -199,6 +203,7 @@ impl Targeter {
             eei,
             GeneralSteps::default(),
             &default_corrector(),
+            control,
         )?;
         Ok(EphemerisFreeReturn { free_return, estimate, path, model })
     }

@@ -317,7 +317,27 @@ async fn cancel_of_a_running_request_ends_it_canceled() {
     let ex = follower.collect(STEP, &mut |_| {}).await.unwrap();
     let result = ex.result.expect("result");
     assert_eq!(result.state, proto::GoalState::Canceled, "{}", result.message);
+    let dir = d.config.record.dir.clone();
     d.stop().await;
+    // Replay meets the recorded cancel input before the job (it runs jobs at their finish): the
+    // replayed solve must still stop where the live one did, not at once.
+    assert_eq!(replay_session(&dir), (1, 0));
+}
+
+/// (jobs run, divergences) of the one session recorded in `dir`.
+fn replay_session(dir: &std::path::Path) -> (usize, usize) {
+    let file = std::fs::read_dir(dir)
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .find(|p| p.extension().is_some_and(|x| x == "mcap"))
+        .expect("the session's recording");
+    let recording = lunar_targeting::record::replay::Recording::read(&std::fs::read(&file).unwrap()).unwrap();
+    let report = lunar_targeting::record::replay::replay(&recording).unwrap();
+    if let Some(d) = &report.first_divergence {
+        eprintln!("first divergence: {d}");
+    }
+    (report.jobs_run, report.divergences)
 }
 
 // Shutdown while jobs run and wait: every accepted request still gets a final result.
@@ -466,7 +486,7 @@ async fn a_de421_free_return_request_is_answered_with_its_tli_burn() {
     let epoch = lunar_targeting::astro::EpochTdb::from_tdb_seconds(BUS_FREE_RETURN_FLYBY_TDB_S).unwrap();
     let g = FlybyGeometry::planar(100.0, 270.0, Passage::Circumlunar);
     let (tli, eei) = (EntryTarget::SEED_TLI, EntryTarget::APOLLO_EEI);
-    let direct = targeter.ephemeris_free_return(epoch, &g, &tli, &eei).unwrap();
+    let direct = targeter.ephemeris_free_return(epoch, &g, &tli, &eei, &mut Default::default()).unwrap();
     let expected = tli_burn(&direct.model, &direct.free_return).unwrap();
     assert_eq!(burn.ignition_epoch_tdb_s, expected.ignition_epoch.tdb_seconds());
     assert_eq!(burn.dv_icrf_km_s, <[f64; 3]>::from(expected.dv_icrf_km_s), "same inputs, same bytes");
@@ -487,13 +507,34 @@ async fn a_de421_free_return_request_is_answered_with_its_tli_burn() {
     let dir = d.config.record.dir.clone();
     d.stop().await;
     // The session replays with zero divergence: the free return is as deterministic as a TLI.
-    let file = std::fs::read_dir(&dir)
-        .unwrap()
-        .flatten()
-        .map(|e| e.path())
-        .find(|p| p.extension().is_some_and(|x| x == "mcap"))
-        .expect("the session's recording");
-    let recording = lunar_targeting::record::replay::Recording::read(&std::fs::read(&file).unwrap()).unwrap();
-    let report = lunar_targeting::record::replay::replay(&recording).unwrap();
-    assert_eq!((report.jobs_run, report.divergences), (1, 0), "{report:?}");
+    assert_eq!(replay_session(&dir), (1, 0));
+}
+
+// A free return keeps the TLI path's guarantees: one telemetry message per corrector iteration
+// of its estimate and continuation, and a cancel mid-solve ends it CANCELED with no burn. The
+// session, canceled mid-continuation, replays with zero divergence.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_free_return_streams_telemetry_and_stops_at_a_cancel() {
+    let d = TestDaemon::start("fr-cancel", |_| {}).await;
+    let follower = d.client.follow("fr-long", "sc1").await.unwrap();
+    // §3.7's flyby (15000 km, 50°, 280°): in DE421 reached only by continuation, long enough.
+    let mut r = free_return_request("fr-long");
+    if let proto::TargetSpec::FreeReturn(f) = &mut r.spec {
+        f.flyby = proto::FlybySpec { altitude_km: 15_000.0, latitude_deg: 50.0, azimuth_deg: 280.0 };
+    }
+    d.client.put_when_matched(&d.client.keys.request(), encode_request(&r), STEP).await.unwrap();
+    let feedback = d.client.session.declare_subscriber(d.client.keys.feedback("fr-long")).await.unwrap();
+    tokio::time::timeout(STEP, feedback.recv_async()).await.expect("telemetry").unwrap();
+    d.client
+        .publish_cancel(proto::CancelRequest { header: header(), request_id: "fr-long".into() }, STEP)
+        .await
+        .unwrap();
+    let ex = follower.collect(STEP, &mut |_| {}).await.unwrap();
+    let result = ex.result.expect("result");
+    assert_eq!(result.state, proto::GoalState::Canceled, "{}", result.message);
+    assert!(ex.burn.is_none());
+    assert!(!ex.telemetry.is_empty());
+    let dir = d.config.record.dir.clone();
+    d.stop().await;
+    assert_eq!(replay_session(&dir), (1, 0));
 }

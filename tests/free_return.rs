@@ -18,6 +18,11 @@ use lunar_targeting::mission::free_return::{
 /// with −6° every entry moves (type 2 at 10000 km: 38.95° instead of 39.35°).
 const EEI_ZERO: EntryTarget = EntryTarget { altitude_km: 121.0, flight_path_deg: 0.0 };
 
+/// No cancel flag, no telemetry.
+fn ctl() -> lunar_targeting::SolveControl<'static> {
+    lunar_targeting::SolveControl::default()
+}
+
 fn max_angle(label: &str, altitude_km: f64) -> f64 {
     let m = CrtbpModel::default();
     let c = default_corrector();
@@ -180,9 +185,10 @@ fn item_21_general_feasibility() {
         flight_path_deg: 0.0,
         passage: Passage::Circumlunar,
     };
-    let ok = continue_general_to(&m, &start, &at(100.0, 12.0), &tli, &eei, GeneralSteps::default(), &c).unwrap();
+    let ok =
+        continue_general_to(&m, &start, &at(100.0, 12.0), &tli, &eei, GeneralSteps::default(), &c, &mut ctl()).unwrap();
     assert!((ok.geometry.latitude_deg - 12.0).abs() < 1e-12);
-    match continue_general_to(&m, &start, &at(100.0, 16.0), &tli, &eei, GeneralSteps::default(), &c) {
+    match continue_general_to(&m, &start, &at(100.0, 16.0), &tli, &eei, GeneralSteps::default(), &c, &mut ctl()) {
         Err(FreeReturnError::Infeasible { latitude_deg, reached_latitude_deg, .. }) => {
             assert_eq!(latitude_deg, 16.0);
             eprintln!("h = 100 km: general free returns end at latitude {reached_latitude_deg:.3}°");
@@ -190,7 +196,8 @@ fn item_21_general_feasibility() {
         }
         other => panic!("expected infeasible, got {other:?}"),
     }
-    let high = general_free_return(&m, &at(20_000.0, 89.0), &tli, &eei, GeneralSteps::default(), &c).unwrap();
+    let high =
+        general_free_return(&m, &at(20_000.0, 89.0), &tli, &eei, GeneralSteps::default(), &c, &mut ctl()).unwrap();
     assert!((high.tli.altitude_km - 350.0).abs() < 1e-4);
     assert!((high.eei.flight_path_deg + 6.0).abs() < 1e-6);
 }
@@ -223,7 +230,8 @@ fn bad_inputs_name_the_field() {
             &EntryTarget::SEED_TLI,
             &EntryTarget::APOLLO_EEI,
             GeneralSteps::default(),
-            &c
+            &c,
+            &mut ctl()
         )),
         "latitude_deg"
     );
@@ -273,6 +281,7 @@ mod ephemeris_model {
             &EntryTarget::APOLLO_EEI,
             GeneralSteps::default(),
             &default_corrector(),
+            &mut ctl(),
         )
         .unwrap();
         let (dr, dv) = closure_at_eei(&model, &fr).unwrap();
@@ -308,6 +317,7 @@ mod ephemeris_model {
             &EntryTarget::APOLLO_EEI,
             GeneralSteps::default(),
             &default_corrector(),
+            &mut ctl(),
         )
         .unwrap();
         eprintln!("path {path:?}");
@@ -445,7 +455,15 @@ fn a_de421_free_return_answer_fed_to_the_onboard_tli_gives_the_same_burn() {
     let targeter = Targeter::embedded_de421();
     let epoch = lunar_targeting::astro::EpochTdb::parse("2030-01-20T00:00:00 TDB").unwrap();
     let g = FlybyGeometry::planar(100.0, 270.0, Passage::Circumlunar);
-    let fr = targeter.ephemeris_free_return(epoch, &g, &EntryTarget::SEED_TLI, &EntryTarget::APOLLO_EEI).unwrap();
+    let fr = targeter
+        .ephemeris_free_return(
+            epoch,
+            &g,
+            &EntryTarget::SEED_TLI,
+            &EntryTarget::APOLLO_EEI,
+            &mut SolveControl::default(),
+        )
+        .unwrap();
     let burn = tli_burn(&fr.model, &fr.free_return).unwrap();
     let perilune =
         targeter.predictor(ForceModel::PointMass).predict(burn.ignition_epoch, &burn.post_burn_state()).unwrap();

@@ -181,7 +181,7 @@ impl Engine {
     ) -> Result<Answer, JobError> {
         let eph = self.targeter.ephemeris().as_ref();
         let tli = match &request.spec {
-            proto::TargetSpec::FreeReturn(spec) => return self.free_return(spec),
+            proto::TargetSpec::FreeReturn(spec) => return self.free_return(spec, control),
             proto::TargetSpec::Tli(spec) => match &spec.departure {
                 proto::TliDeparture::Coplanar { epoch_tdb_s, parking_altitude_km } => {
                     let problem = CoplanarTli {
@@ -228,8 +228,9 @@ impl Engine {
 
     /// A DE421 general free return and its TLI burn. The flyby point is where the geometry is
     /// imposed, not the closest approach: the answer's perilune is the closest approach flown
-    /// from the burn, and its note gives both.
-    fn free_return(&self, spec: &proto::FreeReturnSpec) -> Result<Answer, JobError> {
+    /// from the burn, and its note gives both. Every corrector call of its estimate and
+    /// continuation reports (telemetry) and honours the cancel flag (cancel, deadline).
+    fn free_return(&self, spec: &proto::FreeReturnSpec, control: &mut SolveControl<'_>) -> Result<Answer, JobError> {
         let flyby_epoch = epoch(spec.flyby_epoch_tdb_s, "spec.flyby_epoch_tdb_s")?;
         let geometry = FlybyGeometry {
             altitude_km: spec.flyby.altitude_km,
@@ -241,7 +242,7 @@ impl Engine {
         let entry =
             |e: &proto::EntrySpec| EntryTarget { altitude_km: e.altitude_km, flight_path_deg: e.flight_path_angle_deg };
         let (tli, eei) = (entry(&spec.tli), entry(&spec.eei));
-        let solved = self.targeter.ephemeris_free_return(flyby_epoch, &geometry, &tli, &eei)?;
+        let solved = self.targeter.ephemeris_free_return(flyby_epoch, &geometry, &tli, &eei, control)?;
         let fr = &solved.free_return;
         let burn = tli_burn(&solved.model, fr)?;
         // The closest approach, flown from the burn in the TLI targeter's own DE421 Earth + Moon

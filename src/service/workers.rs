@@ -54,6 +54,15 @@ fn worker_loop(shared: &Shared, engine: &Engine) {
 
 /// Runs one job to its final state and publishes what it produced.
 pub fn run_job(shared: &Shared, engine: &Engine, job: &Job) {
+    // What the engine polls. Live, the job's own flag (a cancel input, a deadline, a shutdown).
+    // In replay, a flag only the recorded stop point raises: replay handles a recorded cancel
+    // input before it runs the job (at the job's finish), and that input's raise of the job's
+    // flag must not stop the replayed solve before the point the live one reached.
+    let replay_stop = std::sync::atomic::AtomicBool::new(false);
+    let engine_flag = match job.mode {
+        JobMode::Live => &job.cancel.flag,
+        JobMode::Replay { .. } => &replay_stop,
+    };
     let never_started = match job.mode {
         JobMode::Live => {
             if !job.cancel.is_raised()
@@ -70,6 +79,7 @@ pub fn run_job(shared: &Shared, engine: &Engine, job: &Job) {
         }
         JobMode::Replay { started: true, canceled: Some((reason, 0)), .. } => {
             job.cancel.raise(reason);
+            replay_stop.store(true, std::sync::atomic::Ordering::Release);
             false
         }
         JobMode::Replay { .. } => false,
@@ -88,10 +98,12 @@ pub fn run_job(shared: &Shared, engine: &Engine, job: &Job) {
     let stop = StopRule::of(job);
     let mut report = |it: &IterationReport| {
         let published = telemetry.publish(it);
-        stop.after_telemetry(shared, job, published);
+        if let Some(reason) = stop.after_telemetry(shared, published) {
+            job.cancel.raise(reason);
+            replay_stop.store(true, std::sync::atomic::Ordering::Release);
+        }
     };
-    let outcome =
-        engine.solve(&job.request, job.nav.as_ref(), &mut SolveControl::new(Some(&job.cancel.flag), &mut report));
+    let outcome = engine.solve(&job.request, job.nav.as_ref(), &mut SolveControl::new(Some(engine_flag), &mut report));
     let (sequence, last_iteration) = (telemetry.next_sequence, telemetry.last_iteration);
     let telemetry_published = saturate((sequence - 1) as usize);
     let solve_clock_ns = match job.mode {
@@ -217,15 +229,12 @@ impl StopRule {
         }
     }
 
-    fn after_telemetry(&self, shared: &Shared, job: &Job, published_sequence: u64) {
+    /// Whether (and why) to stop after the telemetry message `published_sequence`.
+    fn after_telemetry(&self, shared: &Shared, published_sequence: u64) -> Option<CancelReason> {
         match *self {
-            StopRule::Deadline(Some(deadline)) if shared.clock.passed(deadline) => {
-                job.cancel.raise(CancelReason::Deadline);
-            }
-            StopRule::Recorded(Some((reason, after))) if u64::from(after) == published_sequence => {
-                job.cancel.raise(reason);
-            }
-            StopRule::Deadline(_) | StopRule::Recorded(_) => {}
+            StopRule::Deadline(Some(deadline)) if shared.clock.passed(deadline) => Some(CancelReason::Deadline),
+            StopRule::Recorded(Some((reason, after))) if u64::from(after) == published_sequence => Some(reason),
+            StopRule::Deadline(_) | StopRule::Recorded(_) => None,
         }
     }
 }

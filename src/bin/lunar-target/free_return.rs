@@ -16,7 +16,7 @@ use lunar_targeting::mission::free_return::{
     CrtbpModel, DAY_S, EntryTarget, FlybyGeometry, FreeReturnType, Passage, Symmetry,
 };
 use lunar_targeting::mission::tli::PerilunePrediction;
-use lunar_targeting::{EphemerisFreeReturn, ForceModel, Targeter};
+use lunar_targeting::{EphemerisFreeReturn, ForceModel, SolveControl, Targeter};
 use serde_json::{Value, json};
 use std::fmt::Write as _;
 use std::io::IsTerminal;
@@ -262,7 +262,7 @@ fn run_general(a: GeneralArgs) -> Result<()> {
             anyhow::bail!("--epoch: the CRTBP has no epoch (its Moon is on a circle); use --model de421 for an epoch")
         }
         ModelArg::Crtbp => {
-            let fr = targeter.general_free_return(&g, &tli, &eei)?;
+            let fr = targeter.general_free_return(&g, &tli, &eei, &mut SolveControl::default())?;
             if let Some(path) = &a.trajectory {
                 write_trajectory(path, crtbp, &fr)?;
             }
@@ -275,7 +275,7 @@ fn run_general(a: GeneralArgs) -> Result<()> {
         ModelArg::De421 => {
             let epoch = parse_epoch(a.epoch.as_deref().unwrap_or("2024-12-31T06:00:00 TDB"))?;
             let EphemerisFreeReturn { free_return: fr, estimate: est, path, model } =
-                targeter.ephemeris_free_return(epoch, &g, &tli, &eei)?;
+                targeter.ephemeris_free_return(epoch, &g, &tli, &eei, &mut SolveControl::default())?;
             let (dr, dv) = closure_at_eei(&model, &fr)?;
             if let Some(path) = &a.trajectory {
                 write_trajectory(path, &model, &fr)?;

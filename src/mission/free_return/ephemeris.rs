@@ -25,7 +25,7 @@ use crate::astro::forces::{Dynamics, EphemerisGravity};
 use crate::astro::frames::{rtn_angular_velocity, rtn_to_icrf};
 use crate::astro::{EpochTdb, StateVector};
 use crate::propagate::IntegratorOptions;
-use crate::solve::CorrectorOptions;
+use crate::solve::{CorrectorOptions, SolveControl};
 use nalgebra::{DVector, Matrix3, Vector3};
 use std::sync::Arc;
 
@@ -157,12 +157,13 @@ pub fn dilated_estimate(
     eei_target: &EntryTarget,
     steps: GeneralSteps,
     corrector: &CorrectorOptions,
+    control: &mut SolveControl<'_>,
 ) -> Result<DilatedEstimate, FreeReturnError> {
     geometry.validate()?;
     let k = model.dilation(crtbp);
     let h_crtbp = (model.moon_radius_km + geometry.altitude_km) / k - crtbp.moon_radius_km;
     let g = FlybyGeometry { altitude_km: h_crtbp.max(0.0), ..*geometry };
-    let fr = general_free_return(crtbp, &g, tli_target, eei_target, steps, corrector)?;
+    let fr = general_free_return(crtbp, &g, tli_target, eei_target, steps, corrector, control)?;
     let x = unknowns(&fr);
     let (_, t_scale, v_scale) = dilation_ratios(k);
     let unknowns = DVector::from_vec(vec![x[0] * v_scale, x[1] * t_scale, x[2] * t_scale, x[3]]);
@@ -177,8 +178,9 @@ pub fn solve_from_estimate(
     tli_target: &EntryTarget,
     eei_target: &EntryTarget,
     corrector: &CorrectorOptions,
+    control: &mut SolveControl<'_>,
 ) -> Result<FreeReturn, FreeReturnError> {
-    solve_general(model, geometry, tli_target, eei_target, &estimate.unknowns, corrector)
+    solve_general(model, geometry, tli_target, eei_target, &estimate.unknowns, corrector, control)
 }
 
 /// How an ephemeris free return was reached.
@@ -203,15 +205,18 @@ pub fn ephemeris_free_return(
     eei_target: &EntryTarget,
     steps: GeneralSteps,
     corrector: &CorrectorOptions,
+    control: &mut SolveControl<'_>,
 ) -> Result<(FreeReturn, DilatedEstimate, EstimatePath), FreeReturnError> {
-    let estimate = dilated_estimate(model, crtbp, geometry, tli_target, eei_target, steps, corrector)?;
-    if let Ok(fr) = solve_from_estimate(model, &estimate, geometry, tli_target, eei_target, corrector) {
+    let estimate = dilated_estimate(model, crtbp, geometry, tli_target, eei_target, steps, corrector, control)?;
+    if let Ok(fr) = solve_from_estimate(model, &estimate, geometry, tli_target, eei_target, corrector, control) {
         return Ok((fr, estimate, EstimatePath::Dilated));
     }
     let planar = FlybyGeometry::planar(100.0, super::general::PLANAR_AZIMUTH_DEG, super::Passage::Circumlunar);
-    let start_estimate = dilated_estimate(model, crtbp, &planar, tli_target, eei_target, steps, corrector)?;
-    let start = solve_from_estimate(model, &start_estimate, &planar, tli_target, eei_target, corrector)?;
-    let fr = super::general::continue_general_to(model, &start, geometry, tli_target, eei_target, steps, corrector)?;
+    let start_estimate = dilated_estimate(model, crtbp, &planar, tli_target, eei_target, steps, corrector, control)?;
+    let start = solve_from_estimate(model, &start_estimate, &planar, tli_target, eei_target, corrector, control)?;
+    let fr = super::general::continue_general_to(
+        model, &start, geometry, tli_target, eei_target, steps, corrector, control,
+    )?;
     Ok((fr, estimate, EstimatePath::ContinuedInEphemerisModel))
 }
 
@@ -307,7 +312,17 @@ mod tests {
         let c = default_corrector();
         let g = FlybyGeometry::planar(100.0, 270.0, Passage::Circumlunar);
         let (tli, eei) = (EntryTarget::SEED_TLI, EntryTarget::APOLLO_EEI);
-        let (fr, est, path) = ephemeris_free_return(&m, &crtbp, &g, &tli, &eei, GeneralSteps::default(), &c).unwrap();
+        let (fr, est, path) = ephemeris_free_return(
+            &m,
+            &crtbp,
+            &g,
+            &tli,
+            &eei,
+            GeneralSteps::default(),
+            &c,
+            &mut SolveControl::default(),
+        )
+        .unwrap();
         assert_eq!(path, EstimatePath::Dilated);
         assert!((fr.tli.altitude_km - 350.0).abs() < 1e-3 && fr.tli.flight_path_deg.abs() < 1e-5);
         assert!((fr.eei.altitude_km - 121.0).abs() < 1e-3 && (fr.eei.flight_path_deg + 6.0).abs() < 1e-5);

@@ -106,6 +106,7 @@ pub(crate) fn solve_general<M: FreeReturnModel>(
     eei_target: &EntryTarget,
     guess: &DVector<f64>,
     corrector: &CorrectorOptions,
+    control: &mut SolveControl<'_>,
 ) -> Result<FreeReturn, FreeReturnError> {
     geometry.validate()?;
     if geometry.passage != Passage::Circumlunar {
@@ -125,7 +126,7 @@ pub(crate) fn solve_general<M: FreeReturnModel>(
         propagations: Default::default(),
     };
     let tol = DVector::from_element(4, model.convergence_norm() / 2.0);
-    let r = solve(&mut problem, guess, &tol, corrector, &mut SolveControl::default())?;
+    let r = solve(&mut problem, guess, &tol, corrector, control)?;
     if !r.converged() {
         return Err(FreeReturnError::not_converged(&r));
     }
@@ -166,6 +167,7 @@ pub(crate) fn continue_general<M: FreeReturnModel>(
     tli_target: &EntryTarget,
     eei_target: &EntryTarget,
     corrector: &CorrectorOptions,
+    control: &mut SolveControl<'_>,
     node: impl FnMut(&FreeReturn),
 ) -> Result<FreeReturn, FreeReturnError> {
     follow_free_return(
@@ -174,7 +176,7 @@ pub(crate) fn continue_general<M: FreeReturnModel>(
         steps,
         unknowns,
         jump_bounds(),
-        |lam, guess| solve_general(model, &path(lam), tli_target, eei_target, guess, corrector),
+        |lam, guess| solve_general(model, &path(lam), tli_target, eei_target, guess, corrector, control),
         node,
     )
 }
@@ -200,7 +202,7 @@ pub fn general_start(
         0.0,
     ]);
     let g = FlybyGeometry::planar(100.0, PLANAR_AZIMUTH_DEG, Passage::Circumlunar);
-    solve_general(model, &g, tli_target, eei_target, &guess, corrector)
+    solve_general(model, &g, tli_target, eei_target, &guess, corrector, &mut SolveControl::default())
 }
 
 /// Steps of the general continuation: altitude, then latitude, then azimuth (§3.5.1, §3.7).
@@ -226,10 +228,11 @@ pub fn general_free_return(
     eei_target: &EntryTarget,
     steps: GeneralSteps,
     corrector: &CorrectorOptions,
+    control: &mut SolveControl<'_>,
 ) -> Result<FreeReturn, FreeReturnError> {
     geometry.validate()?;
     let start = general_start(model, tli_target, eei_target, corrector)?;
-    continue_general_to(model, &start, geometry, tli_target, eei_target, steps, corrector)
+    continue_general_to(model, &start, geometry, tli_target, eei_target, steps, corrector, control)
 }
 
 /// From a solved general free return to another flyby (h, φ, θ): altitude, latitude, azimuth.
@@ -241,11 +244,12 @@ pub fn continue_general_to<M: FreeReturnModel>(
     eei_target: &EntryTarget,
     steps: GeneralSteps,
     corrector: &CorrectorOptions,
+    control: &mut SolveControl<'_>,
 ) -> Result<FreeReturn, FreeReturnError> {
     geometry.validate()?;
     let n = |d: f64, s: f64| (d.abs() / s).ceil() as usize;
-    let leg = |from: &FreeReturn, path: &dyn Fn(f64) -> FlybyGeometry, steps: usize| {
-        continue_general(model, from, path, steps, tli_target, eei_target, corrector, |_| {})
+    let mut leg = |from: &FreeReturn, path: &dyn Fn(f64) -> FlybyGeometry, steps: usize| {
+        continue_general(model, from, path, steps, tli_target, eei_target, corrector, &mut *control, |_| {})
     };
     let g0 = start.geometry;
     let dh = geometry.altitude_km - g0.altitude_km;
@@ -299,6 +303,7 @@ mod tests {
             &EntryTarget::APOLLO_EEI,
             GeneralSteps::default(),
             &default_corrector(),
+            &mut SolveControl::default(),
         )
         .unwrap();
         assert!((fr.round_trip_s() / DAY_S - 9.45).abs() < 0.01, "{}", fr.round_trip_s() / DAY_S);

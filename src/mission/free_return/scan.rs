@@ -6,7 +6,7 @@
 use super::general::{GeneralSteps, continue_general_to, general_start};
 use super::symmetric::{altitude_family, continue_out_of_plane, planar_free_return};
 use super::{CrtbpModel, EntryTarget, FlybyGeometry, FreeReturn, FreeReturnError, FreeReturnType, Passage, Symmetry};
-use crate::solve::CorrectorOptions;
+use crate::solve::{CorrectorOptions, SolveControl};
 
 /// A family over flyby altitude and where it ended early, if it did.
 #[derive(Debug)]
@@ -104,14 +104,24 @@ pub fn feasibility_map(
         passage: Passage::Circumlunar,
     };
     let start = general_start(model, tli, eei, corrector)?;
-    let centre = continue_general_to(model, &start, &at(0.0, 270.0), tli, eei, steps, corrector)?;
+    let centre =
+        continue_general_to(model, &start, &at(0.0, 270.0), tli, eei, steps, corrector, &mut SolveControl::default())?;
     let (lats, azs) = (latitudes_deg, azimuths_deg);
     let mut cells: Vec<Vec<Option<FreeReturn>>> = vec![vec![None; azs.len()]; lats.len()];
     let split = lats.iter().position(|&l| l >= 0.0).unwrap_or(lats.len());
     for rows in [(split..lats.len()).collect::<Vec<_>>(), (0..split).rev().collect()] {
         let mut row_start = centre.clone();
         for i in rows {
-            match continue_general_to(model, &row_start, &at(lats[i], 270.0), tli, eei, steps, corrector) {
+            match continue_general_to(
+                model,
+                &row_start,
+                &at(lats[i], 270.0),
+                tli,
+                eei,
+                steps,
+                corrector,
+                &mut SolveControl::default(),
+            ) {
                 Ok(fr) => row_start = fr,
                 Err(_) => {
                     cells_done(azs.len());
@@ -123,7 +133,16 @@ pub fn feasibility_map(
                 let mut from = row_start.clone();
                 for j in cols {
                     cells_done(1);
-                    match continue_general_to(model, &from, &at(lats[i], azs[j]), tli, eei, steps, corrector) {
+                    match continue_general_to(
+                        model,
+                        &from,
+                        &at(lats[i], azs[j]),
+                        tli,
+                        eei,
+                        steps,
+                        corrector,
+                        &mut SolveControl::default(),
+                    ) {
                         Ok(fr) => {
                             cells[i][j] = Some(fr.clone());
                             from = fr;
