@@ -361,6 +361,22 @@ fn cli_free_return() {
     );
     assert!(v["iterations"].as_u64().is_some() && v["type"] == "0Ai");
 
+    // --trajectory: the frame on every row, a sample every minute of the dense output.
+    let csv_path = std::env::temp_dir().join(format!("lt-fr-traj-{}.csv", std::process::id()));
+    let out = Command::new(bin).args(["free-return", "symmetric", "--trajectory"]).arg(&csv_path).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let csv = std::fs::read_to_string(&csv_path).unwrap();
+    let mut lines = csv.lines();
+    assert_eq!(lines.next(), Some("t_from_flyby_s,frame,x_km,y_km,z_km,vx_km_s,vy_km_s,vz_km_s"));
+    let times: Vec<f64> = lines
+        .map(|l| {
+            assert!(l.split(',').nth(1) == Some("crtbp_barycentric_rotating"), "{l}");
+            l.split(',').next().unwrap().parse().unwrap()
+        })
+        .collect();
+    assert!(times.windows(2).all(|w| w[1] > w[0] && w[1] - w[0] <= 60.0 + 1e-9), "60 s sampling");
+    let _ = std::fs::remove_file(&csv_path);
+
     let bad = Command::new(bin).args(["free-return", "symmetric", "--altitude-km", "-5"]).output().unwrap();
     assert_eq!(bad.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&bad.stderr).contains("altitude_km"), "{}", String::from_utf8_lossy(&bad.stderr));
@@ -403,7 +419,9 @@ fn section_3_6_circumlunar_stays_near_the_earth_moon_line() {
     let reach = |label: &str| {
         let ty: FreeReturnType = label.parse().unwrap();
         let fr = symmetric_free_return(&m, ty, 100.0, 0.0, &EntryTarget::APOLLO_EEI, &c).unwrap();
-        let path = fr.trajectory(&m).unwrap();
+        // Every minute of the dense output: the integration steps alone (hours long far out)
+        // missed the 0Bi's farthest point by 1571 km (528304 km at the steps, 529875 km here).
+        let path = fr.sampled_trajectory(&m, 60.0).unwrap();
         let max_y = path.iter().map(|(_, s)| s.position_km.y.abs()).fold(0.0, f64::max);
         eprintln!("{label}: max |y| {max_y:.0} km, round trip {:.3} d", fr.round_trip_s() / DAY_S);
         (max_y, fr.round_trip_s())

@@ -235,7 +235,7 @@ fn run_symmetric(a: SymmetricArgs) -> Result<()> {
     refuse_planar_angle(ty, a.angle_deg)?;
     let fr = targeter.symmetric_free_return(ty, a.altitude_km, a.angle_deg, &a.targets.eei())?;
     if let Some(path) = &a.trajectory {
-        write_trajectory(path, m, &fr)?;
+        write_trajectory(path, m, &fr, "crtbp_barycentric_rotating")?;
     }
     let report = report_json(m, &fr, "crtbp", None);
     if a.json {
@@ -264,7 +264,7 @@ fn run_general(a: GeneralArgs) -> Result<()> {
         ModelArg::Crtbp => {
             let fr = targeter.general_free_return(&g, &tli, &eei, &mut SolveControl::default())?;
             if let Some(path) = &a.trajectory {
-                write_trajectory(path, crtbp, &fr)?;
+                write_trajectory(path, crtbp, &fr, "crtbp_barycentric_rotating")?;
             }
             if a.json {
                 println!("{}", serde_json::to_string_pretty(&report_json(crtbp, &fr, "crtbp", None))?);
@@ -278,7 +278,7 @@ fn run_general(a: GeneralArgs) -> Result<()> {
                 targeter.ephemeris_free_return(epoch, &g, &tli, &eei, &mut SolveControl::default())?;
             let (dr, dv) = closure_at_eei(&model, &fr)?;
             if let Some(path) = &a.trajectory {
-                write_trajectory(path, &model, &fr)?;
+                write_trajectory(path, &model, &fr, "icrf_earth_centred")?;
             }
             let mut report = report_json(&model, &fr, "de421_earth_moon_sun", Some(epoch));
             report["dilation"] = json!({
@@ -464,14 +464,19 @@ fn print_report(model: &dyn FreeReturnModel, fr: &FreeReturn, title: &str, epoch
     );
 }
 
-fn write_trajectory(path: &Path, model: &dyn FreeReturnModel, fr: &FreeReturn) -> Result<()> {
-    let mut csv = String::from("t_from_flyby_s,x_km,y_km,z_km,vx_km_s,vy_km_s,vz_km_s\n");
-    for (t, s) in fr.trajectory(model)? {
+/// Every 60 s of the dense output, the frame named on every row (the CRTBP's barycentric
+/// rotating frame, or Earth-centred ICRF in DE421).
+fn write_trajectory(path: &Path, model: &dyn FreeReturnModel, fr: &FreeReturn, frame: &str) -> Result<()> {
+    let mut csv = String::from("t_from_flyby_s,frame,x_km,y_km,z_km,vx_km_s,vy_km_s,vz_km_s\n");
+    for (t, s) in fr.sampled_trajectory(model, TRAJECTORY_INTERVAL_S)? {
         let (r, v) = (s.position_km, s.velocity_km_s);
-        writeln!(csv, "{t},{},{},{},{},{},{}", r.x, r.y, r.z, v.x, v.y, v.z)?;
+        writeln!(csv, "{t},{frame},{},{},{},{},{},{}", r.x, r.y, r.z, v.x, v.y, v.z)?;
     }
     std::fs::write(path, csv).with_context(|| format!("writing {}", path.display()))
 }
+
+/// Sampling of `--trajectory`: a minute, from the integrator's dense output.
+const TRAJECTORY_INTERVAL_S: f64 = 60.0;
 
 /// A progress bar on a terminal, nothing otherwise.
 struct Progress {

@@ -366,6 +366,44 @@ impl FreeReturn {
         self.tli.speed_km_s - (model.earth_gm_km3_s2() / r).sqrt()
     }
 
+    /// The whole Earth–Moon–Earth path, TLI to EEI, sampled every `interval_s` from the
+    /// integrator's dense output (and at the TLI, the flyby and the EEI), in the model's
+    /// integration frame: (time from flyby, state). Steps near the Earth are minutes, far out
+    /// hours: sampling at the steps alone misses the extremes between them.
+    pub fn sampled_trajectory(
+        &self,
+        model: &dyn FreeReturnModel,
+        interval_s: f64,
+    ) -> Result<Vec<(f64, StateVector)>, FreeReturnError> {
+        if !(interval_s.is_finite() && interval_s > 0.0) {
+            return Err(FreeReturnError::InvalidInput {
+                field: "interval_s",
+                reason: format!("{interval_s} is not a positive number of seconds"),
+            });
+        }
+        let t0 = model.flyby_time_s();
+        let x0 = self.flyby_state.to_vector6();
+        let mut out = Vec::new();
+        for (duration, reverse) in [(self.tli.time_from_flyby_s, true), (self.eei.time_from_flyby_s, false)] {
+            let (sol, traj) =
+                propagate_state_recorded(model.dynamics(), t0, &x0, t0 + duration, model.integrator(), &mut [])?;
+            let n = (duration.abs() / interval_s).ceil() as usize;
+            let mut pts: Vec<(f64, StateVector)> = (0..n)
+                .filter_map(|i| {
+                    let dt = (i as f64 * interval_s).copysign(duration);
+                    traj.at(t0 + dt).map(|y| (dt, StateVector::from_slice(y.as_slice())))
+                })
+                .collect();
+            pts.push((sol.t_s - t0, StateVector::from_slice(sol.y.as_slice())));
+            if reverse {
+                pts.reverse();
+                pts.pop(); // the flyby comes again at the start of the EEI leg
+            }
+            out.extend(pts);
+        }
+        Ok(out)
+    }
+
     /// The whole Earth–Moon–Earth path, TLI to EEI, sampled at every integration step (and the
     /// flyby), in the model's integration frame: (time from flyby, state).
     pub fn trajectory(&self, model: &dyn FreeReturnModel) -> Result<Vec<(f64, StateVector)>, FreeReturnError> {

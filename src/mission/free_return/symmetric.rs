@@ -572,6 +572,19 @@ mod tests {
         );
         assert!((last.position_km - fr.eei.state.position_km).norm() < 1e-9);
         assert!(path.windows(2).all(|w| w[1].0 > w[0].0));
+
+        // Sampled every 10 minutes from the dense output: the same ends, steps of 600 s (but
+        // the last ones), and each sample on the step-sampled path's own curve.
+        let sampled = fr.sampled_trajectory(&m, 600.0).unwrap();
+        assert!((sampled[0].1.position_km - first.position_km).norm() < 1e-9);
+        assert!((sampled.last().unwrap().1.position_km - last.position_km).norm() < 1e-9);
+        assert!(sampled.windows(2).all(|w| w[1].0 > w[0].0 && w[1].0 - w[0].0 <= 600.0 + 1e-9));
+        let n = (2.0 * fr.eei.time_from_flyby_s / 600.0).ceil() as usize;
+        assert!(sampled.len() == n + 1 || sampled.len() == n + 2, "{} samples for {n} intervals", sampled.len());
+        assert!(matches!(
+            fr.sampled_trajectory(&m, 0.0),
+            Err(FreeReturnError::InvalidInput { field: "interval_s", .. })
+        ));
     }
 
     /// §3.4–3.5.1 end to end: from the two-body seed alone, the base free return continued to
