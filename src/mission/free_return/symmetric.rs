@@ -453,8 +453,17 @@ pub fn max_out_of_plane_angle(
     // Step-halving, not bisection: a step can fail because it is too long for the corrector
     // (at 90000 km a 1° step from 4° does) as well as because it crosses the fold, so after a
     // success the search goes on from there.
-    let mut step = ANGLE_STEP_DEG;
-    while step >= resolution_deg {
+    // Halved down to `resolution_deg` itself (not to the power-of-two fraction of a degree
+    // above it): the answer is the largest angle solved, and one `resolution_deg` beyond it
+    // failed.
+    if !(resolution_deg.is_finite() && resolution_deg > 0.0) {
+        return Err(FreeReturnError::InvalidInput {
+            field: "resolution_deg",
+            reason: format!("{resolution_deg} is not a positive angle"),
+        });
+    }
+    let mut step = ANGLE_STEP_DEG.max(resolution_deg);
+    loop {
         let a = (good + step).min(limit);
         match try_at(a, &history) {
             Some(fr) => {
@@ -464,7 +473,8 @@ pub fn max_out_of_plane_angle(
                     break;
                 }
             }
-            None => step /= 2.0,
+            None if step <= resolution_deg => break,
+            None => step = (step / 2.0).max(resolution_deg),
         }
     }
     Ok((good, good_fr))
