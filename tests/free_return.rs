@@ -360,6 +360,12 @@ fn cli_free_return() {
             && v["eei"]["speed_earth_inertial_km_s"].as_f64().is_some()
     );
     assert!(v["iterations"].as_u64().is_some() && v["type"] == "0Ai");
+    // Issue 15 item 4: the last call's counts, and the totals of the continuation that led
+    // there (the 0Ai from the two-body seed is hundreds of members).
+    let t = &v["totals"];
+    assert!(t["corrector_calls"].as_u64().unwrap() > 100, "{t}");
+    assert!(t["iterations"].as_u64().unwrap() > v["iterations"].as_u64().unwrap());
+    assert!(t["propagations"].as_u64().unwrap() > v["propagations"].as_u64().unwrap());
 
     // --trajectory: the frame on every row, a sample every minute of the dense output.
     let csv_path = std::env::temp_dir().join(format!("lt-fr-traj-{}.csv", std::process::id()));

@@ -425,6 +425,8 @@ fn report_json(model: &dyn FreeReturnModel, fr: &FreeReturn, model_name: &str, e
         "jacobian_evaluations": fr.jacobian_evaluations,
         "propagations": fr.propagations,
         "residual_norm": fr.residual_norm,
+        "totals": fr.totals,
+        "totals_reading": "iterations and propagations above are the last corrector call's; totals cover every call that led here (accepted continuation members; failed trial steps not counted)",
     })
 }
 
@@ -458,8 +460,17 @@ fn print_report(model: &dyn FreeReturnModel, fr: &FreeReturn, title: &str, epoch
         fr.tli_impulse_km_s(model),
         tli_impulse_inertial_km_s(model, fr)
     );
+    let t = fr.totals;
+    let totals = if t.corrector_calls > 1 {
+        format!(
+            "; in all {} corrector calls (continuation members), {} iterations, {} segment propagations",
+            t.corrector_calls, t.iterations, t.propagations
+        )
+    } else {
+        String::new()
+    };
     println!(
-        "  converged in {} iterations, {} segment propagations, ‖c‖ = {:.2e}",
+        "  converged in {} iterations, {} segment propagations, ‖c‖ = {:.2e}{totals}",
         fr.iterations, fr.propagations, fr.residual_norm
     );
 }

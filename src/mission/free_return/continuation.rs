@@ -8,7 +8,7 @@
 //! branch cannot be held, and the last accepted node is reported.
 
 use super::FreeReturnError;
-use super::flyby::{FlybyGeometry, FreeReturn};
+use super::flyby::{FlybyGeometry, FreeReturn, SolveTotals};
 use nalgebra::DVector;
 
 #[derive(Clone, Debug, PartialEq)]
@@ -96,6 +96,7 @@ pub(crate) fn follow_free_return(
 ) -> Result<FreeReturn, FreeReturnError> {
     let steps = steps.max(1) as f64;
     let options = ContinuationOptions { step: 1.0 / steps, min_step: 1.0 / (steps * 64.0), max_jump };
+    let mut totals = start.totals;
     let result = follow(
         0.0,
         1.0,
@@ -105,7 +106,10 @@ pub(crate) fn follow_free_return(
             let fr = solve(lam, guess)?;
             Ok((unknowns(&fr), fr))
         },
-        |_, fr| node(fr),
+        |_, fr: &FreeReturn| {
+            totals = totals + SolveTotals::one(fr.iterations, fr.propagations);
+            node(fr)
+        },
         |lam, guess, x| {
             FreeReturnError::NotConverged(format!(
                 "λ = {lam:.4}: the unknowns jumped from the predicted {:?} to {:?} (another branch)",
@@ -115,7 +119,7 @@ pub(crate) fn follow_free_return(
         },
     );
     match result {
-        Ok((_, fr)) => Ok(fr),
+        Ok((_, fr)) => Ok(FreeReturn { totals, ..fr }),
         Err(Stopped { error: error @ FreeReturnError::InvalidInput { .. }, .. }) => Err(error),
         Err(Stopped { last, error, .. }) => Err(FreeReturnError::infeasible(destination, &last, error.to_string())),
     }

@@ -347,6 +347,35 @@ pub struct FreeReturn {
     pub propagations: usize,
     /// ‖c‖ of Eq. (3.20) at the solution, scaled.
     pub residual_norm: f64,
+    /// The work of every corrector call that led here (the counts above are the last call's).
+    pub totals: SolveTotals,
+}
+
+/// Work over the corrector calls that led to a free return: its own, and those of the accepted
+/// members of the continuations it was reached by (failed trial steps are not counted).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct SolveTotals {
+    pub corrector_calls: usize,
+    pub iterations: usize,
+    pub propagations: usize,
+}
+
+impl SolveTotals {
+    /// One corrector call.
+    pub fn one(iterations: usize, propagations: usize) -> Self {
+        Self { corrector_calls: 1, iterations, propagations }
+    }
+}
+
+impl std::ops::Add for SolveTotals {
+    type Output = Self;
+    fn add(self, o: Self) -> Self {
+        Self {
+            corrector_calls: self.corrector_calls + o.corrector_calls,
+            iterations: self.iterations + o.iterations,
+            propagations: self.propagations + o.propagations,
+        }
+    }
 }
 
 impl FreeReturn {

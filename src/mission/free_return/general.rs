@@ -150,6 +150,7 @@ pub(crate) fn solve_general<M: FreeReturnModel>(
         jacobian_evaluations: r.jacobian_evaluations,
         propagations: problem.propagations.get(),
         residual_norm: r.residuals.norm(),
+        totals: super::flyby::SolveTotals::one(r.iterations, problem.propagations.get()),
     })
 }
 

@@ -193,6 +193,7 @@ fn solve_symmetric_with(
         jacobian_evaluations: r.jacobian_evaluations,
         propagations: problem.propagations.get(),
         residual_norm: r.residuals.norm(),
+        totals: super::flyby::SolveTotals::one(r.iterations, problem.propagations.get()),
     })
 }
 
