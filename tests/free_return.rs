@@ -567,3 +567,39 @@ fn cli_de421_free_return_json_carries_the_tli_burn_the_daemon_answers_with() {
     assert_eq!(b["closest_approach"]["latitude_me_deg"].as_f64().unwrap(), p.latitude_deg);
     assert_eq!(b["frame"], "icrf_earth_centred");
 }
+
+/// Issue 15 item 4: an unreachable general free return is reported at the flyby asked for (not at
+/// the end of the continuation leg that stopped, whose other angles are still at their start),
+/// naming the leg, with the last member solved.
+#[test]
+fn an_unreachable_general_free_return_names_the_flyby_asked_for_and_the_leg() {
+    let m = CrtbpModel::default();
+    let g = FlybyGeometry {
+        altitude_km: 5000.0,
+        latitude_deg: 50.0,
+        azimuth_deg: 280.0,
+        flight_path_deg: 0.0,
+        passage: Passage::Circumlunar,
+    };
+    let e = general_free_return(
+        &m,
+        &g,
+        &EntryTarget::SEED_TLI,
+        &EntryTarget::APOLLO_EEI,
+        GeneralSteps::default(),
+        &default_corrector(),
+        &mut ctl(),
+    )
+    .unwrap_err();
+    let text = e.to_string();
+    assert!(
+        text.starts_with("infeasible at h = 5000 km, φ = 50°, θ = 280°: the latitude continuation stopped"),
+        "{text}"
+    );
+    match e {
+        FreeReturnError::Infeasible { reached_latitude_deg, reached_azimuth_deg, .. } => {
+            assert!((20.0..50.0).contains(&reached_latitude_deg) && reached_azimuth_deg == 270.0, "{text}");
+        }
+        other => panic!("{other:?}"),
+    }
+}

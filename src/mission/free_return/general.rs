@@ -252,17 +252,36 @@ pub fn continue_general_to<M: FreeReturnModel>(
     let mut leg = |from: &FreeReturn, path: &dyn Fn(f64) -> FlybyGeometry, steps: usize| {
         continue_general(model, from, path, steps, tli_target, eei_target, corrector, &mut *control, |_| {})
     };
+    // A leg that stops is reported at the flyby asked for, not at its own end (which has the
+    // other angles still at their start), with the leg named.
+    let named = |what: &str, e: FreeReturnError| match e {
+        FreeReturnError::Infeasible {
+            reached_altitude_km, reached_latitude_deg, reached_azimuth_deg, reason, ..
+        } => FreeReturnError::Infeasible {
+            altitude_km: geometry.altitude_km,
+            latitude_deg: geometry.latitude_deg,
+            azimuth_deg: geometry.azimuth_deg,
+            reached_altitude_km,
+            reached_latitude_deg,
+            reached_azimuth_deg,
+            reason: format!("the {what} continuation stopped: {reason}"),
+        },
+        other => other,
+    };
     let g0 = start.geometry;
     let dh = geometry.altitude_km - g0.altitude_km;
-    let at_h = leg(start, &|l| FlybyGeometry { altitude_km: g0.altitude_km + l * dh, ..g0 }, n(dh, steps.altitude_km))?;
+    let at_h = leg(start, &|l| FlybyGeometry { altitude_km: g0.altitude_km + l * dh, ..g0 }, n(dh, steps.altitude_km))
+        .map_err(|e| named("altitude", e))?;
     let g1 = at_h.geometry;
     let dphi = geometry.latitude_deg - g1.latitude_deg;
     let at_phi =
-        leg(&at_h, &|l| FlybyGeometry { latitude_deg: g1.latitude_deg + l * dphi, ..g1 }, n(dphi, steps.angle_deg))?;
+        leg(&at_h, &|l| FlybyGeometry { latitude_deg: g1.latitude_deg + l * dphi, ..g1 }, n(dphi, steps.angle_deg))
+            .map_err(|e| named("latitude", e))?;
     let g2 = at_phi.geometry;
     // The shorter way round to θ.
     let dtheta = (geometry.azimuth_deg - g2.azimuth_deg + 180.0).rem_euclid(360.0) - 180.0;
     leg(&at_phi, &|l| FlybyGeometry { azimuth_deg: g2.azimuth_deg + l * dtheta, ..g2 }, n(dtheta, steps.angle_deg))
+        .map_err(|e| named("azimuth", e))
 }
 
 #[cfg(test)]

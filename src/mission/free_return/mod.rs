@@ -168,7 +168,7 @@ pub enum FreeReturnError {
     InvalidInput { field: &'static str, reason: String },
     /// No free return of this kind exists at the flyby (or none was reachable by continuation).
     #[error(
-        "infeasible at h = {altitude_km} km, φ = {latitude_deg}°, θ = {azimuth_deg}°: {reason} (last solved: h = {reached_altitude_km} km, φ = {reached_latitude_deg}°, θ = {reached_azimuth_deg}°)"
+        "infeasible at h = {altitude_km} km, φ = {latitude_deg}°, θ = {azimuth_deg}°: {reason} (last solved: h = {reached_altitude_km:.3} km, φ = {reached_latitude_deg:.4}°, θ = {reached_azimuth_deg:.4}°)"
     )]
     Infeasible {
         altitude_km: f64,
