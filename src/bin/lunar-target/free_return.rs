@@ -237,11 +237,14 @@ fn run_symmetric(a: SymmetricArgs) -> Result<()> {
     if let Some(path) = &a.trajectory {
         write_trajectory(path, m, &fr, "crtbp_barycentric_rotating")?;
     }
-    let report = report_json(m, &fr, "crtbp", None);
+    let mut report = report_json(m, &fr, "crtbp", None);
+    let (dr, dv) = closure_at_eei(m, &fr)?;
+    report["closure_from_tli"] = json!({ "position_km": dr, "velocity_km_s": dv });
     if a.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
         print_report(m, &fr, &format!("type {ty} free return, CRTBP (barycentric rotating frame)"), None);
+        println!("  re-propagated from TLI alone: EEI miss {dr:.3e} km, {dv:.3e} km/s");
     }
     Ok(())
 }
@@ -266,10 +269,14 @@ fn run_general(a: GeneralArgs) -> Result<()> {
             if let Some(path) = &a.trajectory {
                 write_trajectory(path, crtbp, &fr, "crtbp_barycentric_rotating")?;
             }
+            let mut report = report_json(crtbp, &fr, "crtbp", None);
+            let (dr, dv) = closure_at_eei(crtbp, &fr)?;
+            report["closure_from_tli"] = json!({ "position_km": dr, "velocity_km_s": dv });
             if a.json {
-                println!("{}", serde_json::to_string_pretty(&report_json(crtbp, &fr, "crtbp", None))?);
+                println!("{}", serde_json::to_string_pretty(&report)?);
             } else {
                 print_report(crtbp, &fr, "general free return, CRTBP (barycentric rotating frame)", None);
+                println!("  re-propagated from TLI alone: EEI miss {dr:.3e} km, {dv:.3e} km/s");
             }
         }
         ModelArg::De421 => {

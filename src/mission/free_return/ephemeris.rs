@@ -220,15 +220,16 @@ pub fn ephemeris_free_return(
     Ok((fr, estimate, EstimatePath::ContinuedInEphemerisModel))
 }
 
-/// Re-propagates a solved ephemeris free return from its TLI state alone, forward to the EEI
-/// epoch, and returns the position and velocity miss there (km, km/s).
-pub fn closure_at_eei(model: &EphemerisModel, fr: &FreeReturn) -> Result<(f64, f64), FreeReturnError> {
+/// Re-propagates a solved free return from its TLI state alone, forward to the EEI time, and
+/// returns the position and velocity miss there (km, km/s): how well the printed TLI state
+/// stands for the whole trajectory (any model).
+pub fn closure_at_eei(model: &dyn FreeReturnModel, fr: &FreeReturn) -> Result<(f64, f64), FreeReturnError> {
     let sol = crate::propagate::propagate_state(
-        &model.dynamics,
+        model.dynamics(),
         fr.tli.time_s,
         &fr.tli.state.to_vector6(),
         fr.eei.time_s,
-        &model.integrator,
+        model.integrator(),
         &mut [],
     )?;
     let end = StateVector::from_slice(sol.y.as_slice());

@@ -253,13 +253,17 @@ impl Default for CrtbpModel {
     }
 }
 
-/// DOP853 at 1e-12 relative, 1e-9 absolute (km, km/s), error control on the state only (the
-/// STM rides along): independent reproductions used DOP853 at 1e-11–1e-12.
+/// DOP853 at 1e-12 relative and 1e-12 absolute (km, km/s), error control on the state only (the
+/// STM rides along): independent reproductions used DOP853 at 1e-11–1e-12. The absolute
+/// tolerance was 1e-9: on velocities of about 1 km/s that let each step lose 1e-9 km/s, and over
+/// the 27-day cislunar 0Bi the printed TLI state, flown forward, missed its own EEI by 4.26 km
+/// (2Bii, 29.9 d: 15.5 km). At 1e-12: 0.018 km and 0.17 km (0Ai: 2e-4 km), for about 10–30 %
+/// more steps.
 pub(crate) fn free_return_integrator() -> IntegratorOptions {
     IntegratorOptions {
         method: Method::Dop853,
         relative_tolerance: 1e-12,
-        absolute_tolerance: 1e-9,
+        absolute_tolerance: 1e-12,
         error_control_components: Some(6),
         ..IntegratorOptions::default()
     }
