@@ -161,6 +161,15 @@ fn requests_the_engine_would_refuse_are_refused_at_intake() {
         assert_eq!(a.status, proto::AckStatus::ValidationError, "{id}: {a:?}");
         assert_eq!(a.field.as_deref(), Some(field), "{id}: {}", a.message);
     }
+    // Three perilune targets over-determine the wire's coplanar (ΔV, γ): refused at intake.
+    let mut three = request("three", 864_000.0, 300.0);
+    let proto::TargetRequestMsg::V1(mut r) = proto::decode(&three.payload).unwrap();
+    if let proto::TargetSpec::Tli(t) = &mut r.spec {
+        t.targets.inclination_deg = Some(6.9806);
+    }
+    three.payload = proto::encode(&proto::TargetRequestMsg::V1(r)).unwrap();
+    let a = ack_of(&three, "three");
+    assert_eq!((a.status, a.field.as_deref()), (proto::AckStatus::ValidationError, Some("spec.targets")), "{a:?}");
     let good = ack_of(&request("good", 864_000.0, 300.0), "good");
     assert_eq!(good.status, proto::AckStatus::Accepted, "{}", good.message);
 }

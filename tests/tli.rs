@@ -521,3 +521,18 @@ fn onboard_automatic_guess_takes_the_direct_transfer() {
     assert!((s.perilune.radius_km - 2605.5).abs() <= 1e-3 && (s.perilune.latitude_deg - 3.0).abs() <= 1e-3);
     assert!(s.alternatives.iter().all(|a| a.ignition_delay_s >= delay && a.time_of_flight_s <= 6.0 * 86_400.0));
 }
+
+/// Issue 17 item 4: three targets over the seed formulation's two variables (ΔV, γ) are refused
+/// by name, before any propagation, instead of ending in "no trajectory reaches the targets".
+#[test]
+fn three_targets_over_two_variables_are_refused_as_over_determined() {
+    let bin = env!("CARGO_BIN_EXE_lunar-target");
+    let out = std::process::Command::new(bin)
+        .args(["tli", "--epoch", "864000", "--altitude-km", "300", "--rp-km", "2605.5", "--lat-deg", "3"])
+        .args(["--inc-deg", "6.9806"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("targets: 3 targets over-determine the 2 variables"), "{err}");
+}

@@ -119,6 +119,17 @@ impl Engine {
         let proto::TliDeparture::Coplanar { epoch_tdb_s, parking_altitude_km } = &spec.departure else {
             return Ok(());
         };
+        // The wire's coplanar formulation frees (ΔV, γ): at most two perilune targets.
+        let targets = PeriluneTargets::from(&spec.targets).count();
+        if targets > 2 {
+            return Err(JobError::Invalid {
+                field: "spec.targets".into(),
+                reason: format!(
+                    "{targets} targets over-determine the coplanar formulation's 2 variables (ΔV, γ): drop one, or \
+                     solve from a nav state (4 variables)"
+                ),
+            });
+        }
         const EPOCH_FIELD: &str = "spec.departure.epoch_tdb_s";
         let departure = epoch(*epoch_tdb_s, EPOCH_FIELD)?;
         let eph = self.targeter.ephemeris().as_ref();

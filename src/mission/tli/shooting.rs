@@ -66,6 +66,18 @@ pub struct PeriluneShooting<'a, D> {
 impl<'a, D: Departure> PeriluneShooting<'a, D> {
     pub fn with_departure(predictor: &'a Predictor, departure: D, targets: PeriluneTargets) -> Result<Self, TliError> {
         targets.validate()?;
+        // More targets than variables has no solution in general: a corrector would stop at a
+        // least-squares compromise that meets none of them. Refused by name instead.
+        let (m, n) = (targets.count(), departure.n_variables());
+        if m > n {
+            return Err(TliError::invalid(
+                "targets",
+                format!(
+                    "{m} targets over-determine the {n} variables of this formulation: drop a target, or free another \
+                     variable (the seed formulation's flight-path angle, --free-flight-path-angle)"
+                ),
+            ));
+        }
         Ok(Self {
             predictor,
             departure,
