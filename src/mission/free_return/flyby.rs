@@ -410,43 +410,43 @@ impl FreeReturn {
                 reason: format!("{interval_s} is not a positive number of seconds"),
             });
         }
-        let t0 = model.flyby_time_s();
-        let x0 = self.flyby_state.to_vector6();
-        let mut out = Vec::new();
-        for (duration, reverse) in [(self.tli.time_from_flyby_s, true), (self.eei.time_from_flyby_s, false)] {
-            let (sol, traj) =
-                propagate_state_recorded(model.dynamics(), t0, &x0, t0 + duration, model.integrator(), &mut [])?;
+        self.path(model, |traj, t0, duration| {
             let n = (duration.abs() / interval_s).ceil() as usize;
-            let mut pts: Vec<(f64, StateVector)> = (0..n)
+            (0..n)
                 .filter_map(|i| {
                     let dt = (i as f64 * interval_s).copysign(duration);
                     traj.at(t0 + dt).map(|y| (dt, StateVector::from_slice(y.as_slice())))
                 })
-                .collect();
-            pts.push((sol.t_s - t0, StateVector::from_slice(sol.y.as_slice())));
-            if reverse {
-                pts.reverse();
-                pts.pop(); // the flyby comes again at the start of the EEI leg
-            }
-            out.extend(pts);
-        }
-        Ok(out)
+                .collect()
+        })
     }
 
     /// The whole Earth–Moon–Earth path, TLI to EEI, sampled at every integration step (and the
     /// flyby), in the model's integration frame: (time from flyby, state).
     pub fn trajectory(&self, model: &dyn FreeReturnModel) -> Result<Vec<(f64, StateVector)>, FreeReturnError> {
+        self.path(model, |traj, t0, _| {
+            traj.steps
+                .iter()
+                .map(|s| (s.t_start_s - t0, StateVector::from_slice(s.at(s.t_start_s).as_slice())))
+                .collect()
+        })
+    }
+
+    /// Both legs from the flyby (back to TLI, on to EEI), each propagated with its dense output
+    /// and sampled by `sample(trajectory, flyby time, leg duration)` from the flyby outwards; the
+    /// leg's end is added, and the whole returned TLI first.
+    fn path(
+        &self,
+        model: &dyn FreeReturnModel,
+        sample: impl Fn(&crate::propagate::Trajectory<6>, f64, f64) -> Vec<(f64, StateVector)>,
+    ) -> Result<Vec<(f64, StateVector)>, FreeReturnError> {
         let t0 = model.flyby_time_s();
         let x0 = self.flyby_state.to_vector6();
         let mut out = Vec::new();
         for (duration, reverse) in [(self.tli.time_from_flyby_s, true), (self.eei.time_from_flyby_s, false)] {
             let (sol, traj) =
                 propagate_state_recorded(model.dynamics(), t0, &x0, t0 + duration, model.integrator(), &mut [])?;
-            let mut pts: Vec<(f64, StateVector)> = traj
-                .steps
-                .iter()
-                .map(|s| (s.t_start_s - t0, StateVector::from_slice(s.at(s.t_start_s).as_slice())))
-                .collect();
+            let mut pts = sample(&traj, t0, duration);
             pts.push((sol.t_s - t0, StateVector::from_slice(sol.y.as_slice())));
             if reverse {
                 pts.reverse();
