@@ -75,6 +75,11 @@ thread_local! {
     static HELD: std::cell::RefCell<Option<Vec<HeldRecord>>> = const { std::cell::RefCell::new(None) };
 }
 
+/// Whether this thread is holding its log writes (intake, inside `holding_log_writes`).
+fn holding() -> bool {
+    HELD.with(|h| h.borrow().is_some())
+}
+
 /// Holds `record` if this thread is holding its log writes; gives it back otherwise.
 fn hold(record: HeldRecord) -> Option<HeldRecord> {
     HELD.with(|h| match h.borrow_mut().as_mut() {
@@ -149,9 +154,10 @@ impl Shared {
     pub fn emit(&self, output: Output) {
         if let Some(log) = &self.log {
             let clock_ns = self.clock.now_ns();
-            let record = HeldRecord::Output { key: output.key.clone(), clock_ns, payload: output.payload.clone() };
-            if let Some(HeldRecord::Output { key, clock_ns, payload }) = hold(record) {
-                log.output(&key, clock_ns, &payload);
+            if holding() {
+                hold(HeldRecord::Output { key: output.key.clone(), clock_ns, payload: output.payload.clone() });
+            } else {
+                log.output(&output.key, clock_ns, &output.payload);
             }
         }
         self.outbox.publish(output);
