@@ -235,16 +235,22 @@ fn run_symmetric(a: SymmetricArgs) -> Result<()> {
     a.targets.refuse_tli("symmetric")?;
     refuse_planar_angle(ty, a.angle_deg)?;
     let fr = targeter.symmetric_free_return(ty, a.altitude_km, a.angle_deg, &a.targets.eei())?;
-    if let Some(path) = &a.trajectory {
-        write_trajectory(path, m, &fr, "crtbp_barycentric_rotating")?;
+    output_crtbp(m, &fr, &format!("type {ty} free return"), a.trajectory.as_deref(), a.json)
+}
+
+/// A CRTBP free return's outputs: the trajectory file if asked, then the JSON or text report
+/// with its closure flown from the TLI state.
+fn output_crtbp(m: &CrtbpModel, fr: &FreeReturn, what: &str, trajectory: Option<&Path>, as_json: bool) -> Result<()> {
+    if let Some(path) = trajectory {
+        write_trajectory(path, m, fr, "crtbp_barycentric_rotating")?;
     }
-    let mut report = report_json(m, &fr, "crtbp", None);
-    let (dr, dv) = closure_at_eei(m, &fr)?;
-    report["closure_from_tli"] = json!({ "position_km": dr, "velocity_km_s": dv });
-    if a.json {
+    let (dr, dv) = closure_at_eei(m, fr)?;
+    if as_json {
+        let mut report = report_json(m, fr, "crtbp", None);
+        report["closure_from_tli"] = json!({ "position_km": dr, "velocity_km_s": dv });
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
-        print_report(m, &fr, &format!("type {ty} free return, CRTBP (barycentric rotating frame)"), None);
+        print_report(m, fr, &format!("{what}, CRTBP (barycentric rotating frame)"), None);
         println!("  re-propagated from TLI alone: EEI miss {dr:.3e} km, {dv:.3e} km/s");
     }
     Ok(())
@@ -267,18 +273,7 @@ fn run_general(a: GeneralArgs) -> Result<()> {
         }
         ModelArg::Crtbp => {
             let fr = targeter.general_free_return(&g, &tli, &eei, &mut SolveControl::default())?;
-            if let Some(path) = &a.trajectory {
-                write_trajectory(path, crtbp, &fr, "crtbp_barycentric_rotating")?;
-            }
-            let mut report = report_json(crtbp, &fr, "crtbp", None);
-            let (dr, dv) = closure_at_eei(crtbp, &fr)?;
-            report["closure_from_tli"] = json!({ "position_km": dr, "velocity_km_s": dv });
-            if a.json {
-                println!("{}", serde_json::to_string_pretty(&report)?);
-            } else {
-                print_report(crtbp, &fr, "general free return, CRTBP (barycentric rotating frame)", None);
-                println!("  re-propagated from TLI alone: EEI miss {dr:.3e} km, {dv:.3e} km/s");
-            }
+            output_crtbp(crtbp, &fr, "general free return", a.trajectory.as_deref(), a.json)?;
         }
         ModelArg::De421 => {
             let epoch = parse_epoch(a.epoch.as_deref().unwrap_or("2024-12-31T06:00:00 TDB"))?;
