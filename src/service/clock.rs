@@ -84,7 +84,8 @@ impl ActiveClock {
     }
 }
 
-/// Nanoseconds since the Unix epoch. The only wall-clock read in the service.
+/// Nanoseconds since the Unix epoch. The only wall-clock read that decides an answer (the
+/// rejection limiter's monotonic `Instant` shapes logging only).
 pub fn wall_now_ns() -> i64 {
     match std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH) {
         Ok(d) => i64::try_from(d.as_nanos()).unwrap_or(i64::MAX),
