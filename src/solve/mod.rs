@@ -12,6 +12,7 @@ use serde::{Deserialize, Serialize};
 use std::sync::atomic::{AtomicBool, Ordering};
 
 mod newton;
+pub mod nlp;
 mod trust_region;
 
 /// Why a residual evaluation has no value.
@@ -138,6 +139,10 @@ pub struct IterationReport {
     pub step_norm: f64,
     pub function_evaluations: usize,
     pub jacobian_evaluations: usize,
+    /// The cost of an optimisation ([`nlp`]); `None` for a corrector, which has none. With an
+    /// objective, `residual_norm` is the largest constraint violation.
+    #[serde(default)]
+    pub objective: Option<f64>,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -293,6 +298,7 @@ impl<P: ResidualProblem + ?Sized> Run<'_, '_, P> {
             step_norm: step,
             function_evaluations: self.evaluations,
             jacobian_evaluations: self.jacobians,
+            objective: None,
         };
         self.control.report(&r);
     }
