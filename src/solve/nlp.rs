@@ -14,7 +14,7 @@ use super::{EvaluationError, IterationReport, SolveControl};
 use serde::Serialize;
 use sqp_craft::{Bounds, CancellationToken, Control, CsrPattern, Error as CraftError, Observer, Options, ProblemSpec, Progress, SqpSolver, Status};
 use sqp_craft_activeset::ActiveSetQp;
-use sqp_craft_solver::{NativeSqp, SqpOptions};
+use sqp_craft_solver::{HessianUpdate, Merit, NativeSqp, SqpOptions};
 
 /// f: ℝⁿ → ℝ and c: ℝⁿ → ℝᵐ with first derivatives.
 pub trait NlpProblem {
@@ -207,6 +207,11 @@ impl NlpSolver for SqpCraft {
             max_callback_calls: options.max_evaluations as u64,
             stationarity_tolerance: options.optimality_tolerance,
             complementarity_tolerance: options.optimality_tolerance,
+            // Measured on the fixed-free-return LOI (ARCHITECTURE.md, "The NLP solver"): with
+            // the default ℓ1 merit and damped BFGS the SQP crawled (300 iterations, still 6 km
+            // infeasible); SNOPT's augmented-Lagrangian merit with its BFGS repair converged.
+            merit: Merit::AugmentedLagrangian,
+            hessian_update: HessianUpdate::Augmented,
             ..SqpOptions::default()
         };
         let mut solver = NativeSqp { qp: ActiveSetQp::default(), settings };

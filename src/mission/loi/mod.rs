@@ -14,10 +14,15 @@
 //! the time from TLI to LOI-0.
 
 mod estimate;
+mod optimize;
 mod orbit;
 mod sequence;
 
 pub use estimate::{EstimateMap, LoiBurn, TwoBodyEstimate, estimate_map, sphere_of_influence_km, two_body_estimate};
+pub use optimize::{
+    InequalityReport, LoiLimits, LoiRecheck, LoiSolveOptions, OptimalLoi, optimize_fixed_free_return,
+    periapsis_radius_gradient,
+};
 pub use orbit::LunarOrbit;
 pub use sequence::{FeasibleLoi, Flown, LoiPlan, feasible_patch, fly};
 
@@ -37,6 +42,10 @@ pub enum LoiError {
     NoSphereOfInfluence { radius_km: f64 },
     #[error(transparent)]
     Integration(#[from] IntegrationError),
+    /// The optimiser ended without an optimum: infeasible, a budget, an undefined point, or
+    /// canceled (the variant says which).
+    #[error("the LOI optimisation ended without an optimum: {0}")]
+    NotOptimal(#[from] crate::solve::nlp::NlpError),
 }
 
 /// The fixed free return of §5.2 for the tests: the minimum-time 0Ai, flyby 100 km, EEI 121 km

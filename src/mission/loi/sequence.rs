@@ -48,6 +48,9 @@ pub struct Flown {
     /// state just before LOI-1, two-body about the Moon with the Moon-relative inertial
     /// velocity). The perilune constraint h_P ≥ h_P,MIN = 100 km keeps it above the surface.
     pub incoming_perilune_altitude_km: f64,
+    /// The barycentric rotating state just before each burn, on the backward-flown arcs (the
+    /// multiple-shooting nodes of the optimisation start here).
+    pub states_before_burn: [SVector<f64, 6>; 4],
 }
 
 /// Flies `plan` (docs/seed-notes.md, reading A12: the LLO's circular speed is Moon-relative
@@ -61,15 +64,13 @@ pub fn fly(model: &CrtbpModel, free_return: &FreeReturn, plan: &LoiPlan) -> Resu
         &model.integrator,
         &mut [],
     )?;
-    let llo = &plan.llo;
     let mu = model.crtbp.gm_moon_km3_s2;
     let omega = Vector3::new(0.0, 0.0, model.crtbp.omega_rad_s());
     let moon = model.crtbp.moon_position_km();
-    let r_mp = llo.radius_km(model.moon_radius_km) * llo.ascending_node();
-    let v_inertial = (mu / r_mp.norm()).sqrt() * llo.normal().cross(&llo.ascending_node());
     let mut t = 0.0;
-    let mut y: SVector<f64, 6> = StateVector::new(moon + r_mp, v_inertial - omega.cross(&r_mp)).to_vector6();
+    let mut y = llo_epoch_state(model, &plan.llo);
     let mut burn_positions_km = [Vector3::zeros(); 4];
+    let mut states_before_burn = [SVector::<f64, 6>::zeros(); 4];
     let mut incoming_perilune_altitude_km = f64::NAN;
     for (k, b) in plan.burns.iter().enumerate().rev() {
         let sol = propagate_state(&model.crtbp, t, &y, b.time_from_llo_epoch_s, &model.integrator, &mut [])?;
@@ -85,6 +86,7 @@ pub fn fly(model: &CrtbpModel, free_return: &FreeReturn, plan: &LoiPlan) -> Resu
         for i in 0..3 {
             y[3 + i] -= b.dv_km_s[i]; // the state before the burn
         }
+        states_before_burn[k] = y;
     }
     Ok(Flown {
         mismatch_position_km: Vector3::new(fr_end.y[0] - y[0], fr_end.y[1] - y[1], fr_end.y[2] - y[2]),
@@ -92,7 +94,18 @@ pub fn fly(model: &CrtbpModel, free_return: &FreeReturn, plan: &LoiPlan) -> Resu
         loi1_altitude_km: burn_positions_km[1].norm() - model.moon_radius_km,
         incoming_perilune_altitude_km,
         burn_positions_km,
+        states_before_burn,
     })
+}
+
+/// The spacecraft at the LLO epoch, barycentric rotating state: at the ascending node with
+/// the circular speed in the Moon-relative inertial sense (reading A12).
+pub(super) fn llo_epoch_state(model: &CrtbpModel, llo: &LunarOrbit) -> SVector<f64, 6> {
+    let omega = Vector3::new(0.0, 0.0, model.crtbp.omega_rad_s());
+    let r_mp = llo.radius_km(model.moon_radius_km) * llo.ascending_node();
+    let v_inertial = llo.circular_speed_km_s(model.crtbp.gm_moon_km3_s2, model.moon_radius_km)
+        * llo.normal().cross(&llo.ascending_node());
+    StateVector::new(model.crtbp.moon_position_km() + r_mp, v_inertial - omega.cross(&r_mp)).to_vector6()
 }
 
 /// A feasible sequence and how it was found.
