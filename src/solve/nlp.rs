@@ -49,17 +49,41 @@ pub struct NlpOptions {
     pub feasibility_tolerance: f64,
     /// ‖∇f − Jᵀλ − z‖∞ and the complementarity at a solution.
     pub optimality_tolerance: f64,
+    /// When the solver can make no more progress (its step is below the QP's accuracy, or no
+    /// step length is acceptable) at a feasible point whose stationarity is within this, the
+    /// point is accepted as [`NlpTermination::Acceptable`] (IPOPT's "acceptable" level).
+    pub acceptable_optimality_tolerance: f64,
 }
 
 impl Default for NlpOptions {
     fn default() -> Self {
-        Self { max_iterations: 200, max_evaluations: 2_000, feasibility_tolerance: 1e-7, optimality_tolerance: 1e-6 }
+        Self {
+            max_iterations: 200,
+            max_evaluations: 2_000,
+            feasibility_tolerance: 1e-7,
+            optimality_tolerance: 1e-6,
+            acceptable_optimality_tolerance: 1e-4,
+        }
     }
+}
+
+/// How a solution was reached.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NlpTermination {
+    /// Every KKT residual within `optimality_tolerance`.
+    Converged,
+    /// Feasible and stationary within `acceptable_optimality_tolerance`, where the solver
+    /// could go no further (the reason is the solver's).
+    Acceptable { reason: String },
 }
 
 /// A first-order KKT point.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct NlpSolution {
+    pub termination: NlpTermination,
+    /// ‖∇f − Jᵀλ − z‖∞ at x.
+    pub stationarity: f64,
     pub x: Vec<f64>,
     pub objective: f64,
     pub constraints: Vec<f64>,
@@ -212,6 +236,9 @@ impl NlpSolver for SqpCraft {
             // infeasible); SNOPT's augmented-Lagrangian merit with its BFGS repair converged.
             merit: Merit::AugmentedLagrangian,
             hessian_update: HessianUpdate::Augmented,
+            // The default 3 ended the general-free-return LOI with "numerical failure" at 990 m/s;
+            // 10 let it reach its optimum (951 m/s).
+            max_hessian_resets: 10,
             ..SqpOptions::default()
         };
         let mut solver = NativeSqp { qp: ActiveSetQp::default(), settings };
@@ -264,9 +291,16 @@ impl NlpSolver for SqpCraft {
             Err(e) => return Err(NlpError::Stopped(e.to_string())),
         };
         let violation = result.evaluation.as_ref().map_or(f64::INFINITY, |e| e.primal_violation);
+        let feasible = result.evaluation.as_ref().is_some_and(|e| e.feasible_candidate);
+        let stationarity = result.stationarity.unwrap_or(f64::INFINITY);
         let iterations = result.iterations as usize;
-        match result.status {
-            Status::Converged => {}
+        let termination = match result.status {
+            Status::Converged => NlpTermination::Converged,
+            Status::Stalled | Status::LineSearchFailure | Status::NoDescent
+                if feasible && stationarity <= options.acceptable_optimality_tolerance =>
+            {
+                NlpTermination::Acceptable { reason: format!("{}: {}", result.status.as_str(), result.message) }
+            }
             Status::Cancelled => return Err(NlpError::Canceled),
             Status::IterationLimit => return Err(NlpError::IterationLimit { iterations, max_violation: violation }),
             Status::EvaluationLimit => {
@@ -282,13 +316,21 @@ impl NlpSolver for SqpCraft {
             | Status::LinearInfeasible => {
                 return Err(NlpError::Infeasible { reason: result.message, max_violation: violation });
             }
-            s => return Err(NlpError::Stopped(format!("{}: {}", s.as_str(), result.message))),
-        }
+            s => {
+                return Err(NlpError::Stopped(format!(
+                    "{}: {} (constraint violation {violation:.3e}, stationarity {stationarity:.3e})",
+                    s.as_str(),
+                    result.message
+                )));
+            }
+        };
         let (Some(x), Some(evaluation)) = (result.candidate, result.evaluation) else {
             return Err(NlpError::Stopped("converged without a candidate".into()));
         };
         let multipliers = result.multipliers.unwrap_or_default();
         Ok(NlpSolution {
+            termination,
+            stationarity,
             x,
             objective: evaluation.objective,
             constraints: evaluation.constraints,

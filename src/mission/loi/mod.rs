@@ -20,11 +20,11 @@ mod sequence;
 
 pub use estimate::{EstimateMap, LoiBurn, TwoBodyEstimate, estimate_map, sphere_of_influence_km, two_body_estimate};
 pub use optimize::{
-    InequalityReport, LoiLimits, LoiRecheck, LoiSolveOptions, OptimalLoi, optimize_fixed_free_return,
-    periapsis_radius_gradient,
+    FreeReturnLimits, InequalityReport, LoiFreeReturn, LoiLimits, LoiRecheck, LoiSolveOptions, OptimalFreeReturn,
+    OptimalLoi, optimize_fixed_free_return, optimize_loi, periapsis_radius_gradient,
 };
 pub use orbit::LunarOrbit;
-pub use sequence::{FeasibleLoi, Flown, LoiPlan, feasible_patch, fly};
+pub use sequence::{FeasibleLoi, Flown, LoiPlan, feasible_patch, fly, fly_from_tli};
 
 use crate::propagate::IntegrationError;
 

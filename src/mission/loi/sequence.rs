@@ -56,14 +56,13 @@ pub struct Flown {
 /// Flies `plan` (docs/seed-notes.md, reading A12: the LLO's circular speed is Moon-relative
 /// inertial).
 pub fn fly(model: &CrtbpModel, free_return: &FreeReturn, plan: &LoiPlan) -> Result<Flown, LoiError> {
-    let fr_end = propagate_state(
-        &model.crtbp,
-        free_return.tli.time_s,
-        &free_return.tli.state.to_vector6(),
-        free_return.tli.time_s + plan.tli_to_loi0_s,
-        &model.integrator,
-        &mut [],
-    )?;
+    fly_from_tli(model, &free_return.tli.state.to_vector6(), plan)
+}
+
+/// As [`fly`], from any TLI state (barycentric rotating; the CRTBP is autonomous, so its time
+/// does not matter).
+pub fn fly_from_tli(model: &CrtbpModel, tli_state: &SVector<f64, 6>, plan: &LoiPlan) -> Result<Flown, LoiError> {
+    let fr_end = propagate_state(&model.crtbp, 0.0, tli_state, plan.tli_to_loi0_s, &model.integrator, &mut [])?;
     let mu = model.crtbp.gm_moon_km3_s2;
     let omega = Vector3::new(0.0, 0.0, model.crtbp.omega_rad_s());
     let moon = model.crtbp.moon_position_km();

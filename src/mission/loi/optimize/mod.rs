@@ -1,0 +1,374 @@
+//! The optimal LOI sequence from a free return (seed-001 §5.2 and §5.4), by multiple shooting.
+//!
+//! The seed's 17 parameters (Eq. 5.66) flown as one backward shot from the LLO are badly
+//! conditioned (the digest's addendum: ∂r(LOI-0)/∂Δv₃ has singular values near 10⁷ km per
+//! km/s, and an SQP started there lost feasibility). Here the states just before LOI-1 and
+//! LOI-2 are parameters too, and the arcs between them are flown forward and joined by
+//! continuity equalities:
+//!
+//! ```text
+//! x_A  = the free return at t_R (before LOI-0)
+//! E₁:  φ(x_A + CΔv₀,  t₁ − t₀) − x₁⁻  = 0
+//! E₂:  φ(x₁⁻ + CΔv₁,  t₂ − t₁) − x₂⁻  = 0
+//! E₃:  φ(φ(x₂⁻ + CΔv₂, t₃ − t₂) + CΔv₃, −t₃) − x_LLO = 0
+//! ```
+//!
+//! with the inequalities of Eq. 5.68 and the cost J = Σ|Δvᵢ| (Eq. 5.65). The CRTBP is
+//! autonomous, so only arc durations matter. The free return is either fixed (§5.2: the
+//! minimum-time 0Ai, recorded once from TLI) or general (§5.4: a free return through a flyby
+//! state (h, φ, v) on the far-side meridian, flown backward to TLI and forward to EEI, with
+//! Eq. 5.141's altitude and flight-path ranges as row bounds); without the EEI rows it is the
+//! no-free-return outbound of §5.4. Gradients are the STM forms of §4.2.2 (Eqs. 4.26–4.30,
+//! 5.71–5.104, 5.147–5.153), checked against central differences with the metric of Eq. 4.31.
+//!
+//! Units seen by the solver: 10⁴ s, 10³ km and 0.1 km/s (radians for φ and γ), so every
+//! parameter is of order 1–10 (the role of the §4.2.3 scaling). Every optimum is re-checked in
+//! the seed's single-shooting form ([`super::fly_from_tli`]: continuity at LOI-0, Eq. 5.67) and
+//! by one forward flight from TLI through all four burns to the LLO.
+
+mod problem;
+
+pub use problem::{FreeReturnLimits, periapsis_radius_gradient};
+
+use super::sequence::llo_epoch_state;
+use super::{LoiBurn, LoiError, LoiPlan, TwoBodyEstimate, fly, fly_from_tli};
+use crate::astro::conic::KeplerPeriapsis;
+use crate::mission::free_return::{CrtbpModel, FreeReturn};
+use crate::propagate::{propagate_state, propagate_state_recorded};
+use crate::solve::SolveControl;
+use crate::solve::nlp::{NlpOptions, NlpProblem, NlpSolution, NlpSolver, NlpTermination, SqpCraft};
+use nalgebra::Vector3;
+use problem::{
+    EEI_ALTITUDE_ROW, EEI_FLIGHT_PATH_ROW, FlybyParameters, INEQUALITY_ROW, LoiProblem, Outbound,
+    Parameters, ROUND_TRIP_ROW, SPEED_UNIT_KM_S, State, TLI_ALTITUDE_ROW, TLI_FLIGHT_PATH_ROW, with_burn,
+};
+use serde::Serialize;
+
+/// The limits of Eq. (5.68).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct LoiLimits {
+    /// t_MIN: time on the free return before LOI-0 (seed: 1 day).
+    pub min_free_return_s: f64,
+    /// t_MAX: LOI-1 to LOI-3 (seed: 1 day; without it LOI-2 drifts to infinite radius).
+    pub max_loi1_to_loi3_s: f64,
+    /// h_MIN: the osculating perilune altitude of the arc arriving at LOI-1 (and the lowest
+    /// flyby of a general free return).
+    pub min_perilune_altitude_km: f64,
+}
+
+impl Default for LoiLimits {
+    fn default() -> Self {
+        Self { min_free_return_s: 86_400.0, max_loi1_to_loi3_s: 86_400.0, min_perilune_altitude_km: 100.0 }
+    }
+}
+
+/// Which free return the LOI leaves from.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub enum LoiFreeReturn {
+    /// The given free return, unchanged (§5.2).
+    Fixed,
+    /// Any free return through a far-side flyby within the TLI/EEI ranges (§5.4).
+    General(FreeReturnLimits),
+    /// No return leg: only the TLI ranges (§5.4's non-free-return outbound).
+    None(FreeReturnLimits),
+}
+
+/// One inequality at the optimum.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct InequalityReport {
+    /// As Tables 5.2 and 5.8 write it, e.g. "t_R − t_MIN ≥ 0"; a range reads "lo ≤ x ≤ hi".
+    pub name: &'static str,
+    /// The constraint's own value (s, km or deg).
+    pub value: f64,
+    pub unit: &'static str,
+    /// Active: on a bound with a nonzero multiplier.
+    pub active: bool,
+    /// The solver's multiplier in km/s of cost per unit of the constraint, signed so that it is
+    /// ≥ 0 at a KKT point for a "≥" constraint; for a range, positive at the lower bound and
+    /// negative at the upper one.
+    pub multiplier: f64,
+}
+
+/// The optimum checked two ways.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct LoiRecheck {
+    /// The seed's single-shooting form (Eq. 5.67): LOI arcs flown backward from the LLO against
+    /// the free return flown forward from TLI for t_R.
+    pub single_shooting_mismatch_km: f64,
+    pub single_shooting_mismatch_km_s: f64,
+    /// One forward flight from TLI through all four burns to the LLO epoch, against the LLO.
+    pub forward_llo_miss_km: f64,
+    pub forward_llo_miss_km_s: f64,
+}
+
+/// The free return an optimum leaves from, when it was a free parameter (§5.4, Table 5.7).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct OptimalFreeReturn {
+    pub flyby_altitude_km: f64,
+    pub flyby_latitude_deg: f64,
+    /// Rotating axes.
+    pub flyby_velocity_km_s: Vector3<f64>,
+    pub tli_from_flyby_s: f64,
+    /// None without a return leg.
+    pub eei_from_flyby_s: Option<f64>,
+    /// TLI state, barycentric rotating.
+    pub tli_state: State,
+    pub tli_altitude_km: f64,
+    pub tli_flight_path_deg: f64,
+    pub eei_altitude_km: Option<f64>,
+    pub eei_flight_path_deg: Option<f64>,
+}
+
+/// The optimal sequence and how it was found.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct OptimalLoi {
+    /// t_R from TLI, whichever free return.
+    pub plan: LoiPlan,
+    /// Σ|Δvᵢ| (Eq. 5.65).
+    pub total_dv_km_s: f64,
+    /// TLI to the LLO epoch (the fixed case in the seed: 94.7 h).
+    pub tli_to_llo_epoch_s: f64,
+    pub incoming_perilune_altitude_km: f64,
+    /// The free return, when it was optimised too.
+    pub free_return: Option<OptimalFreeReturn>,
+    pub inequalities: Vec<InequalityReport>,
+    /// Largest continuity defect of the multiple-shooting equalities at the optimum.
+    pub continuity_defect_km: f64,
+    pub continuity_defect_km_s: f64,
+    pub recheck: LoiRecheck,
+    /// Converged, or accepted where the solver could go no further (with its reason).
+    pub termination: NlpTermination,
+    /// The solver's ‖∇f − Jᵀλ − z‖∞, in its units (0.1 km/s of cost per unit of a scaled
+    /// parameter).
+    pub stationarity: f64,
+    pub iterations: usize,
+    pub function_evaluations: usize,
+    pub derivative_evaluations: usize,
+}
+
+/// Budgets and tolerances of the solve.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LoiSolveOptions {
+    pub nlp: NlpOptions,
+}
+
+impl Default for LoiSolveOptions {
+    fn default() -> Self {
+        Self { nlp: NlpOptions { max_iterations: 1_000, max_evaluations: 10_000, ..NlpOptions::default() } }
+    }
+}
+
+/// The optimal LOI from `free_return` into the estimate's LLO, started from the two-body
+/// estimate (§5.1). The multiple-shooting nodes x₁⁻ and x₂⁻ start as the estimate's burns
+/// flown backward from the LLO ([`fly`]), so E₂ and E₃ start satisfied and E₁ carries the
+/// estimate's mismatch. For a general free return (or none) the flyby state starts as
+/// `free_return`'s (Table 5.7's initial column).
+pub fn optimize_loi(
+    model: &CrtbpModel,
+    free_return: &FreeReturn,
+    estimate: &TwoBodyEstimate,
+    kind: LoiFreeReturn,
+    limits: LoiLimits,
+    options: &LoiSolveOptions,
+    control: &mut SolveControl<'_>,
+) -> Result<OptimalLoi, LoiError> {
+    estimate.llo.validate()?;
+    let start = LoiPlan::from_estimate(estimate);
+    let flown = fly(model, free_return, &start)?;
+    let outbound = match kind {
+        LoiFreeReturn::Fixed => {
+            let span_s = free_return.flyby_time_s - free_return.tli.time_s;
+            let tli = free_return.tli.state.to_vector6();
+            let (_, trajectory) = propagate_state_recorded(&model.crtbp, 0.0, &tli, span_s, &model.integrator, &mut [])?;
+            Outbound::Fixed { trajectory, span_s }
+        }
+        LoiFreeReturn::General(limits) => Outbound::Flyby { limits, free_return: true },
+        LoiFreeReturn::None(limits) => Outbound::Flyby { limits, free_return: false },
+    };
+    let flyby = matches!(outbound, Outbound::Flyby { .. }).then(|| {
+        let r = free_return.flyby_state.position_km - model.crtbp.moon_position_km();
+        FlybyParameters {
+            altitude_km: r.norm() - model.moon_radius_km,
+            latitude_rad: (r.z / r.norm()).asin(),
+            velocity_km_s: free_return.flyby_state.velocity_km_s,
+            tli_from_flyby_s: free_return.tli.time_from_flyby_s,
+            eei_from_flyby_s: free_return.eei.time_from_flyby_s,
+        }
+    });
+    let mut problem = LoiProblem { model, outbound, llo_state: llo_epoch_state(model, &estimate.llo), limits, flight: None };
+    let x0 = problem.pack(&Parameters {
+        // t_R is from the flyby when the flyby is a parameter (Eq. 5.139).
+        tli_to_loi0_s: start.tli_to_loi0_s + flyby.map_or(0.0, |f| f.tli_from_flyby_s),
+        times_s: std::array::from_fn(|k| start.burns[k].time_from_llo_epoch_s),
+        dv_km_s: std::array::from_fn(|k| start.burns[k].dv_km_s),
+        node1: flown.states_before_burn[1],
+        node2: flown.states_before_burn[2],
+        flyby,
+    });
+    let bounds = problem.bounds(&x0);
+    let solution = SqpCraft.minimise(&mut problem, &bounds, &x0, &options.nlp, control)?;
+    finish(model, &mut problem, &start, &bounds, solution)
+}
+
+/// [`optimize_loi`] from the fixed free return (§5.2).
+pub fn optimize_fixed_free_return(
+    model: &CrtbpModel,
+    free_return: &FreeReturn,
+    estimate: &TwoBodyEstimate,
+    limits: LoiLimits,
+    options: &LoiSolveOptions,
+    control: &mut SolveControl<'_>,
+) -> Result<OptimalLoi, LoiError> {
+    optimize_loi(model, free_return, estimate, LoiFreeReturn::Fixed, limits, options, control)
+}
+
+const LOI_INEQUALITIES: [(&str, &str); 7] = [
+    ("t_R − t_MIN ≥ 0", "s"),
+    ("t₁ − t₀ ≥ 0", "s"),
+    ("t₂ − t₁ ≥ 0", "s"),
+    ("t₃ − t₂ ≥ 0", "s"),
+    ("−t₃ ≥ 0", "s"),
+    ("t_MAX − (t₃ − t₁) ≥ 0", "s"),
+    ("h_P − h_P,MIN ≥ 0", "km"),
+];
+
+fn finish(
+    model: &CrtbpModel,
+    problem: &mut LoiProblem<'_>,
+    start: &LoiPlan,
+    bounds: &crate::solve::nlp::NlpBounds,
+    s: NlpSolution,
+) -> Result<OptimalLoi, LoiError> {
+    let p = problem.unpack(&s.x);
+    let mut c = vec![0.0; problem.m()];
+    problem.evaluate(&s.x, &mut c).map_err(|e| LoiError::Geometry(format!("the optimum cannot be re-flown: {e}")))?;
+    let physical: Vec<f64> = c.iter().enumerate().map(|(i, v)| v * problem.row_scale(i)).collect();
+    let multiplier = |row: usize| {
+        // Cost units (0.1 km/s) per row unit → km/s per s, km or radian.
+        s.constraint_multipliers.get(row).copied().unwrap_or(0.0) * SPEED_UNIT_KM_S / problem.row_scale(row)
+    };
+    let tolerance = |row: usize| 1e3 * 1e-7 * problem.row_scale(row).max(bounds.constraint_lower[row].abs() * 1e-9);
+    let l = problem.limits;
+    let mut inequalities: Vec<InequalityReport> = LOI_INEQUALITIES
+        .iter()
+        .enumerate()
+        .map(|(k, &(name, unit))| {
+            let row = INEQUALITY_ROW + k;
+            let value = match k {
+                0 => physical[row] - l.min_free_return_s,
+                5 => l.max_loi1_to_loi3_s - physical[row],
+                6 => physical[row] - l.min_perilune_altitude_km,
+                _ => physical[row],
+            };
+            // The t_MAX row is an upper bound on t₃ − t₁ (negative multiplier); written as
+            // t_MAX − (t₃ − t₁) ≥ 0 its multiplier is the opposite.
+            let sign = if k == 5 { -1.0 } else { 1.0 };
+            let mu = sign * multiplier(row);
+            InequalityReport { name, value, unit, active: value.abs() <= tolerance(row) && mu != 0.0, multiplier: mu }
+        })
+        .collect();
+    let mut free_return_report = None;
+    let mut tli_state = None;
+    if let (Some(fb), Some(fr)) = (p.flyby, problem.flight.as_ref().and_then(|f| f.free_return.as_ref())) {
+        let Outbound::Flyby { limits: fl, free_return: with_return } = problem.outbound else {
+            unreachable!("flyby parameters come with a flyby outbound")
+        };
+        let tli = problem.earth_end(&fr.tli);
+        let eei = fr.eei.map(|e| problem.earth_end(&e));
+        let mut ranges = vec![
+            ("h_TLI range", TLI_ALTITUDE_ROW, "km", tli.altitude_km, fl.tli_altitude_km),
+            ("γ_TLI range", TLI_FLIGHT_PATH_ROW, "deg", tli.flight_path_rad.to_degrees(), fl.tli_flight_path_deg),
+        ];
+        if let (true, Some(e)) = (with_return, eei) {
+            ranges.push(("h_EEI range", EEI_ALTITUDE_ROW, "km", e.altitude_km, fl.eei_altitude_km));
+            ranges.push(("γ_EEI range", EEI_FLIGHT_PATH_ROW, "deg", e.flight_path_rad.to_degrees(), fl.eei_flight_path_deg));
+            let trip = fb.eei_from_flyby_s - fb.tli_from_flyby_s;
+            let slack = fl.max_round_trip_s - trip;
+            let mu = -multiplier(ROUND_TRIP_ROW);
+            inequalities.push(InequalityReport {
+                name: "T_MAX − (t_EEI − t_TLI) ≥ 0",
+                value: slack,
+                unit: "s",
+                active: slack.abs() <= tolerance(ROUND_TRIP_ROW) && mu != 0.0,
+                multiplier: mu,
+            });
+        }
+        for (name, row, unit, value, (lo, hi)) in ranges {
+            let unit_per_row = if unit == "deg" { std::f64::consts::PI / 180.0 } else { 1.0 };
+            let at_bound = (value - lo).abs().min((hi - value).abs()) * unit_per_row <= tolerance(row);
+            let mu = multiplier(row) * unit_per_row;
+            inequalities.push(InequalityReport { name, value, unit, active: at_bound && mu != 0.0, multiplier: mu });
+        }
+        tli_state = Some(fr.tli);
+        free_return_report = Some(OptimalFreeReturn {
+            flyby_altitude_km: fb.altitude_km,
+            flyby_latitude_deg: fb.latitude_rad.to_degrees(),
+            flyby_velocity_km_s: fb.velocity_km_s,
+            tli_from_flyby_s: fb.tli_from_flyby_s,
+            eei_from_flyby_s: with_return.then_some(fb.eei_from_flyby_s),
+            tli_state: fr.tli,
+            tli_altitude_km: tli.altitude_km,
+            tli_flight_path_deg: tli.flight_path_rad.to_degrees(),
+            eei_altitude_km: eei.map(|e| e.altitude_km),
+            eei_flight_path_deg: eei.map(|e| e.flight_path_rad.to_degrees()),
+        });
+    }
+    let mut plan = start.clone();
+    plan.tli_to_loi0_s = p.tli_to_loi0_s - p.flyby.map_or(0.0, |f| f.tli_from_flyby_s);
+    for (k, b) in plan.burns.iter_mut().enumerate() {
+        b.time_from_llo_epoch_s = p.times_s[k];
+        b.dv_km_s = p.dv_km_s[k];
+    }
+    let tli = match (tli_state, &problem.outbound) {
+        (Some(t), _) => t,
+        (None, Outbound::Fixed { trajectory, .. }) => trajectory.at(0.0).ok_or_else(|| LoiError::Geometry("no TLI state".into()))?,
+        (None, Outbound::Flyby { .. }) => unreachable!("a flyby outbound has a TLI state"),
+    };
+    // The seed's single-shooting form (Eq. 5.67), flown as the seed flies it.
+    let single = fly_from_tli(model, &tli, &plan)?;
+    for (b, r) in plan.burns.iter_mut().zip(single.burn_positions_km) {
+        b.position_km = r;
+    }
+    let forward = forward_flight(model, &tli, &plan, &problem.llo_state)?;
+    let defect = |velocity: bool| (0..18).filter(|i| (i % 6 >= 3) == velocity).map(|i| physical[i].abs()).fold(0.0, f64::max);
+    let (r1, v1) = problem.moon_inertial(&p.node1);
+    Ok(OptimalLoi {
+        total_dv_km_s: plan.total_dv_km_s(),
+        tli_to_llo_epoch_s: plan.tli_to_loi0_s - p.times_s[0],
+        incoming_perilune_altitude_km: KeplerPeriapsis::from_state(model.crtbp.gm_moon_km3_s2, &r1, &v1).radius_km
+            - model.moon_radius_km,
+        free_return: free_return_report,
+        inequalities,
+        continuity_defect_km: defect(false),
+        continuity_defect_km_s: defect(true),
+        recheck: LoiRecheck {
+            single_shooting_mismatch_km: single.mismatch_position_km.norm(),
+            single_shooting_mismatch_km_s: single.mismatch_velocity_km_s.norm(),
+            forward_llo_miss_km: forward.0,
+            forward_llo_miss_km_s: forward.1,
+        },
+        termination: s.termination,
+        stationarity: s.stationarity,
+        iterations: s.iterations,
+        function_evaluations: s.function_evaluations,
+        derivative_evaluations: s.derivative_evaluations,
+        plan,
+    })
+}
+
+/// One forward flight from TLI: t_R on the free return, then each burn and the arc to the
+/// next, ending at the LLO epoch; the miss (position km, velocity km/s) from the LLO state.
+fn forward_flight(model: &CrtbpModel, tli: &State, plan: &LoiPlan, llo: &State) -> Result<(f64, f64), LoiError> {
+    let mut y = propagate_state(&model.crtbp, 0.0, tli, plan.tli_to_loi0_s, &model.integrator, &mut [])?.y;
+    let burns: &[LoiBurn; 4] = &plan.burns;
+    for (k, b) in burns.iter().enumerate() {
+        y = with_burn(&y, &b.dv_km_s);
+        let next = burns.get(k + 1).map_or(0.0, |n| n.time_from_llo_epoch_s);
+        y = propagate_state(&model.crtbp, b.time_from_llo_epoch_s, &y, next, &model.integrator, &mut [])?.y;
+    }
+    let d = y - llo;
+    Ok((d.fixed_rows::<3>(0).norm(), d.fixed_rows::<3>(3).norm()))
+}
+
+#[cfg(test)]
+mod tests;
