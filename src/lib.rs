@@ -52,7 +52,7 @@ pub mod service;
 pub use astro::{EpochTdb, StateVector};
 pub use mission::burn::ImpulsiveBurn;
 pub use mission::free_return::{EntryTarget, FlybyGeometry, FreeReturn, FreeReturnError, FreeReturnType};
-pub use mission::loi::{LoiError, LunarOrbit, TwoBodyEstimate};
+pub use mission::loi::{LoiError, LoiFreeReturn, LunarOrbit, OptimalLoi, TwoBodyEstimate};
 pub use mission::tli::{FlybyBranch, PerilunePrediction, PeriluneTargets, SeedVariables, TliError, TliSolution};
 pub use solve::{CorrectorMethod, CorrectorOptions, IterationReport, SolveControl};
 pub use targeter::{CoplanarTli, EphemerisFreeReturn, ForceModel, Midcourse, OnboardTli, Targeter};

@@ -17,7 +17,10 @@ use crate::mission::free_return::symmetric::{default_corrector, symmetric_free_r
 use crate::mission::free_return::{
     CrtbpModel, EntryTarget, FlybyGeometry, FreeReturn, FreeReturnError, FreeReturnType,
 };
-use crate::mission::loi::{LoiError, LunarOrbit, TwoBodyEstimate, two_body_estimate};
+use crate::mission::loi::{
+    LoiError, LoiFreeReturn, LoiLimits, LoiSolveOptions, LunarOrbit, OptimalLoi, TwoBodyEstimate, optimize_loi,
+    two_body_estimate,
+};
 use crate::mission::midcourse::{MidcourseProblem, solve_midcourse};
 use crate::mission::tli::{
     CoplanarParkingOrbit, OnboardTliProblem, PeriluneTargets, Predictor, SeedSolveOptions, SeedVariables, TliError,
@@ -225,5 +228,20 @@ impl Targeter {
         capture_apolune_radius_km: f64,
     ) -> Result<TwoBodyEstimate, LoiError> {
         two_body_estimate(&self.crtbp, free_return, llo, capture_apolune_radius_km)
+    }
+
+    /// The minimum-ΔV LOI sequence (seed-001 §5.2–5.4) from `free_return` into `llo`, started
+    /// from the two-body estimate (capture apolune 10000 km), with the seed's limits (1 day on
+    /// the free return, LOI-1 → LOI-3 within 1 day, perilune ≥ 100 km). `kind` says whether the
+    /// free return stays fixed, is optimised too, or is dropped.
+    pub fn optimal_loi(
+        &self,
+        free_return: &FreeReturn,
+        llo: &LunarOrbit,
+        kind: LoiFreeReturn,
+        control: &mut SolveControl<'_>,
+    ) -> Result<OptimalLoi, LoiError> {
+        let estimate = two_body_estimate(&self.crtbp, free_return, llo, 10_000.0)?;
+        optimize_loi(&self.crtbp, free_return, &estimate, kind, LoiLimits::default(), &LoiSolveOptions::default(), control)
     }
 }

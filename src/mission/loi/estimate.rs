@@ -31,6 +31,16 @@ pub struct LoiBurn {
     pub dv_km_s: Vector3<f64>,
 }
 
+impl LoiBurn {
+    /// ΔV in the axes of the Earth–Moon inertial frame that coincides with the rotating one at
+    /// the LLO epoch: the rotating axes at time t have turned by ωt about ẑ since then.
+    pub fn dv_inertial_km_s(&self, omega_rad_s: f64) -> Vector3<f64> {
+        let (s, c) = (omega_rad_s * self.time_from_llo_epoch_s).sin_cos();
+        let v = self.dv_km_s;
+        Vector3::new(c * v.x - s * v.y, s * v.x + c * v.y, v.z)
+    }
+}
+
 /// The two-body estimate: the burn plan, its cost and the SOI entry it starts from.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct TwoBodyEstimate {

@@ -107,6 +107,61 @@ pub(super) fn llo_epoch_state(model: &CrtbpModel, llo: &LunarOrbit) -> SVector<f
     StateVector::new(model.crtbp.moon_position_km() + r_mp, v_inertial - omega.cross(&r_mp)).to_vector6()
 }
 
+/// A plan flown forward from TLI through all four burns to the LLO epoch: the state there
+/// and, when `sample_step_s` is given, the path sampled at that step (time from TLI, barycentric
+/// rotating state, the leg: "free return", "LOI-0 → LOI-1", …, "LOI-3 → LLO epoch").
+pub struct ForwardFlight {
+    pub llo_epoch_state: SVector<f64, 6>,
+    pub samples: Vec<(f64, StateVector, &'static str)>,
+}
+
+pub fn fly_forward(
+    model: &CrtbpModel,
+    tli_state: &SVector<f64, 6>,
+    plan: &LoiPlan,
+    sample_step_s: Option<f64>,
+) -> Result<ForwardFlight, LoiError> {
+    const LEGS: [&str; 5] = ["free return", "LOI-0 → LOI-1", "LOI-1 → LOI-2", "LOI-2 → LOI-3", "LOI-3 → LLO epoch"];
+    // Leg k runs from `starts[k]` (integration time) for `durations[k]`; the CRTBP is
+    // autonomous, so each leg starts its own clock.
+    let mut y = *tli_state;
+    let mut samples = Vec::new();
+    let mut elapsed = 0.0;
+    for (k, leg) in LEGS.iter().enumerate() {
+        if k > 0 {
+            for i in 0..3 {
+                y[3 + i] += plan.burns[k - 1].dv_km_s[i];
+            }
+        }
+        let (start, end) = match k {
+            0 => (0.0, plan.tli_to_loi0_s),
+            4 => (plan.burns[3].time_from_llo_epoch_s, 0.0),
+            _ => (plan.burns[k - 1].time_from_llo_epoch_s, plan.burns[k].time_from_llo_epoch_s),
+        };
+        let sol = match sample_step_s {
+            Some(step) if step > 0.0 => {
+                let (sol, traj) =
+                    crate::propagate::propagate_state_recorded(&model.crtbp, start, &y, end, &model.integrator, &mut [])?;
+                let n = ((end - start) / step).ceil() as usize;
+                for i in 0..n {
+                    let t = (start + i as f64 * step).min(end);
+                    if let Some(s) = traj.at(t) {
+                        samples.push((elapsed + t - start, StateVector::from_slice(s.as_slice()), *leg));
+                    }
+                }
+                sol
+            }
+            _ => propagate_state(&model.crtbp, start, &y, end, &model.integrator, &mut [])?,
+        };
+        y = sol.y;
+        elapsed += end - start;
+        if k == 4 {
+            samples.push((elapsed, StateVector::from_slice(y.as_slice()), *leg));
+        }
+    }
+    Ok(ForwardFlight { llo_epoch_state: y, samples })
+}
+
 /// A feasible sequence and how it was found.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct FeasibleLoi {

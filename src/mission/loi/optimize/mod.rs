@@ -31,16 +31,17 @@ mod problem;
 pub use problem::{FreeReturnLimits, periapsis_radius_gradient};
 
 use super::sequence::llo_epoch_state;
-use super::{LoiBurn, LoiError, LoiPlan, TwoBodyEstimate, fly, fly_from_tli};
+use super::sequence::fly_forward;
+use super::{LoiError, LoiPlan, TwoBodyEstimate, fly, fly_from_tli};
 use crate::astro::conic::KeplerPeriapsis;
 use crate::mission::free_return::{CrtbpModel, FreeReturn};
-use crate::propagate::{propagate_state, propagate_state_recorded};
+use crate::propagate::propagate_state_recorded;
 use crate::solve::SolveControl;
 use crate::solve::nlp::{NlpOptions, NlpProblem, NlpSolution, NlpSolver, NlpTermination, SqpCraft};
 use nalgebra::Vector3;
 use problem::{
     EEI_ALTITUDE_ROW, EEI_FLIGHT_PATH_ROW, FlybyParameters, INEQUALITY_ROW, LoiProblem, Outbound,
-    Parameters, ROUND_TRIP_ROW, SPEED_UNIT_KM_S, State, TLI_ALTITUDE_ROW, TLI_FLIGHT_PATH_ROW, with_burn,
+    Parameters, ROUND_TRIP_ROW, SPEED_UNIT_KM_S, State, TLI_ALTITUDE_ROW, TLI_FLIGHT_PATH_ROW,
 };
 use serde::Serialize;
 
@@ -131,6 +132,12 @@ pub struct OptimalLoi {
     pub incoming_perilune_altitude_km: f64,
     /// The free return, when it was optimised too.
     pub free_return: Option<OptimalFreeReturn>,
+    /// Where the flight starts: TLI, barycentric rotating (the fixed free return's, or the
+    /// optimised one's).
+    pub tli_state: State,
+    /// The states just before LOI-1 and LOI-2 (the multiple-shooting nodes), barycentric
+    /// rotating: with the plan, a warm start for a neighbouring LLO.
+    pub nodes: [State; 2],
     pub inequalities: Vec<InequalityReport>,
     /// Largest continuity defect of the multiple-shooting equalities at the optimum.
     pub continuity_defect_km: f64,
@@ -175,6 +182,82 @@ pub fn optimize_loi(
     estimate.llo.validate()?;
     let start = LoiPlan::from_estimate(estimate);
     let flown = fly(model, free_return, &start)?;
+    let flyby = matches!(kind, LoiFreeReturn::General(_) | LoiFreeReturn::None(_)).then(|| {
+        let r = free_return.flyby_state.position_km - model.crtbp.moon_position_km();
+        FlybyParameters {
+            altitude_km: r.norm() - model.moon_radius_km,
+            latitude_rad: (r.z / r.norm()).asin(),
+            velocity_km_s: free_return.flyby_state.velocity_km_s,
+            tli_from_flyby_s: free_return.tli.time_from_flyby_s,
+            eei_from_flyby_s: free_return.eei.time_from_flyby_s,
+        }
+    });
+    let parameters = Parameters {
+        // t_R is from the flyby when the flyby is a parameter (Eq. 5.139).
+        tli_to_loi0_s: start.tli_to_loi0_s + flyby.map_or(0.0, |f| f.tli_from_flyby_s),
+        times_s: std::array::from_fn(|k| start.burns[k].time_from_llo_epoch_s),
+        dv_km_s: std::array::from_fn(|k| start.burns[k].dv_km_s),
+        node1: flown.states_before_burn[1],
+        node2: flown.states_before_burn[2],
+        flyby,
+    };
+    solve_from(model, free_return, &start, parameters, kind, limits, options, control)
+}
+
+/// [`optimize_loi`] into `llo`, started from an optimum for another (a neighbouring) LLO: its
+/// burns, times, nodes and free return. Only E₃ (the arrival in the LLO) starts violated.
+#[allow(clippy::too_many_arguments)]
+pub fn optimize_loi_from(
+    model: &CrtbpModel,
+    free_return: &FreeReturn,
+    llo: &super::LunarOrbit,
+    previous: &OptimalLoi,
+    kind: LoiFreeReturn,
+    limits: LoiLimits,
+    options: &LoiSolveOptions,
+    control: &mut SolveControl<'_>,
+) -> Result<OptimalLoi, LoiError> {
+    llo.validate()?;
+    let mut start = previous.plan.clone();
+    start.llo = *llo;
+    let flyby = match (kind, &previous.free_return) {
+        (LoiFreeReturn::Fixed, _) => None,
+        (_, Some(f)) => Some(FlybyParameters {
+            altitude_km: f.flyby_altitude_km,
+            latitude_rad: f.flyby_latitude_deg.to_radians(),
+            velocity_km_s: f.flyby_velocity_km_s,
+            tli_from_flyby_s: f.tli_from_flyby_s,
+            eei_from_flyby_s: f.eei_from_flyby_s.unwrap_or(free_return.eei.time_from_flyby_s),
+        }),
+        (_, None) => {
+            return Err(LoiError::InvalidInput {
+                field: "previous",
+                reason: "a fixed-free-return optimum cannot start a general one".into(),
+            });
+        }
+    };
+    let parameters = Parameters {
+        tli_to_loi0_s: start.tli_to_loi0_s + flyby.map_or(0.0, |f| f.tli_from_flyby_s),
+        times_s: std::array::from_fn(|k| start.burns[k].time_from_llo_epoch_s),
+        dv_km_s: std::array::from_fn(|k| start.burns[k].dv_km_s),
+        node1: previous.nodes[0],
+        node2: previous.nodes[1],
+        flyby,
+    };
+    solve_from(model, free_return, &start, parameters, kind, limits, options, control)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn solve_from(
+    model: &CrtbpModel,
+    free_return: &FreeReturn,
+    start: &LoiPlan,
+    parameters: Parameters,
+    kind: LoiFreeReturn,
+    limits: LoiLimits,
+    options: &LoiSolveOptions,
+    control: &mut SolveControl<'_>,
+) -> Result<OptimalLoi, LoiError> {
     let outbound = match kind {
         LoiFreeReturn::Fixed => {
             let span_s = free_return.flyby_time_s - free_return.tli.time_s;
@@ -185,29 +268,11 @@ pub fn optimize_loi(
         LoiFreeReturn::General(limits) => Outbound::Flyby { limits, free_return: true },
         LoiFreeReturn::None(limits) => Outbound::Flyby { limits, free_return: false },
     };
-    let flyby = matches!(outbound, Outbound::Flyby { .. }).then(|| {
-        let r = free_return.flyby_state.position_km - model.crtbp.moon_position_km();
-        FlybyParameters {
-            altitude_km: r.norm() - model.moon_radius_km,
-            latitude_rad: (r.z / r.norm()).asin(),
-            velocity_km_s: free_return.flyby_state.velocity_km_s,
-            tli_from_flyby_s: free_return.tli.time_from_flyby_s,
-            eei_from_flyby_s: free_return.eei.time_from_flyby_s,
-        }
-    });
-    let mut problem = LoiProblem { model, outbound, llo_state: llo_epoch_state(model, &estimate.llo), limits, flight: None };
-    let x0 = problem.pack(&Parameters {
-        // t_R is from the flyby when the flyby is a parameter (Eq. 5.139).
-        tli_to_loi0_s: start.tli_to_loi0_s + flyby.map_or(0.0, |f| f.tli_from_flyby_s),
-        times_s: std::array::from_fn(|k| start.burns[k].time_from_llo_epoch_s),
-        dv_km_s: std::array::from_fn(|k| start.burns[k].dv_km_s),
-        node1: flown.states_before_burn[1],
-        node2: flown.states_before_burn[2],
-        flyby,
-    });
+    let mut problem = LoiProblem { model, outbound, llo_state: llo_epoch_state(model, &start.llo), limits, flight: None };
+    let x0 = problem.pack(&parameters);
     let bounds = problem.bounds(&x0);
     let solution = SqpCraft.minimise(&mut problem, &bounds, &x0, &options.nlp, control)?;
-    finish(model, &mut problem, &start, &bounds, solution)
+    finish(model, &mut problem, start, &bounds, solution)
 }
 
 /// [`optimize_loi`] from the fixed free return (§5.2).
@@ -329,7 +394,7 @@ fn finish(
     for (b, r) in plan.burns.iter_mut().zip(single.burn_positions_km) {
         b.position_km = r;
     }
-    let forward = forward_flight(model, &tli, &plan, &problem.llo_state)?;
+    let forward = fly_forward(model, &tli, &plan, None)?.llo_epoch_state - problem.llo_state;
     let defect = |velocity: bool| (0..18).filter(|i| (i % 6 >= 3) == velocity).map(|i| physical[i].abs()).fold(0.0, f64::max);
     let (r1, v1) = problem.moon_inertial(&p.node1);
     Ok(OptimalLoi {
@@ -338,14 +403,16 @@ fn finish(
         incoming_perilune_altitude_km: KeplerPeriapsis::from_state(model.crtbp.gm_moon_km3_s2, &r1, &v1).radius_km
             - model.moon_radius_km,
         free_return: free_return_report,
+        tli_state: tli,
+        nodes: [p.node1, p.node2],
         inequalities,
         continuity_defect_km: defect(false),
         continuity_defect_km_s: defect(true),
         recheck: LoiRecheck {
             single_shooting_mismatch_km: single.mismatch_position_km.norm(),
             single_shooting_mismatch_km_s: single.mismatch_velocity_km_s.norm(),
-            forward_llo_miss_km: forward.0,
-            forward_llo_miss_km_s: forward.1,
+            forward_llo_miss_km: forward.fixed_rows::<3>(0).norm(),
+            forward_llo_miss_km_s: forward.fixed_rows::<3>(3).norm(),
         },
         termination: s.termination,
         stationarity: s.stationarity,
@@ -354,20 +421,6 @@ fn finish(
         derivative_evaluations: s.derivative_evaluations,
         plan,
     })
-}
-
-/// One forward flight from TLI: t_R on the free return, then each burn and the arc to the
-/// next, ending at the LLO epoch; the miss (position km, velocity km/s) from the LLO state.
-fn forward_flight(model: &CrtbpModel, tli: &State, plan: &LoiPlan, llo: &State) -> Result<(f64, f64), LoiError> {
-    let mut y = propagate_state(&model.crtbp, 0.0, tli, plan.tli_to_loi0_s, &model.integrator, &mut [])?.y;
-    let burns: &[LoiBurn; 4] = &plan.burns;
-    for (k, b) in burns.iter().enumerate() {
-        y = with_burn(&y, &b.dv_km_s);
-        let next = burns.get(k + 1).map_or(0.0, |n| n.time_from_llo_epoch_s);
-        y = propagate_state(&model.crtbp, b.time_from_llo_epoch_s, &y, next, &model.integrator, &mut [])?.y;
-    }
-    let d = y - llo;
-    Ok((d.fixed_rows::<3>(0).norm(), d.fixed_rows::<3>(3).norm()))
 }
 
 #[cfg(test)]

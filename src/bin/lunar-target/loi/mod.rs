@@ -1,6 +1,8 @@
-//! `loi`: lunar-orbit insertion from a free return (seed-001 chapter 5). Today the two-body
-//! three-burn estimate of §5.1 and its patch mismatch in the CRTBP; the optimisation of
-//! §5.2–5.4 is not built yet.
+//! `loi`: lunar-orbit insertion from a free return (seed-001 chapter 5): the two-body
+//! three-burn estimate of §5.1 and its patch mismatch in the CRTBP (`estimate`, `map`), and the
+//! optimal sequence from a fixed, general or no free return (`optimize`, `scan`).
+
+mod optimize;
 
 use crate::common::vec_json;
 use crate::svg::heat_map;
@@ -25,6 +27,11 @@ enum LoiCommand {
     /// The two-body estimate's cost over a grid of LLO orientations (Ω, i), CSV + SVG heat map
     /// (Fig. 5.4).
     Map(MapArgs),
+    /// The minimum-ΔV LOI sequence (§5.2–5.4, multiple shooting) into one LLO.
+    Optimize(optimize::OptimizeArgs),
+    /// The optimal LOI over a grid of LLO orientations (Ω, i) on a worker pool, CSV + SVG
+    /// (Figs. 5.9, 5.18).
+    Scan(optimize::ScanArgs),
 }
 
 #[derive(Args)]
@@ -69,6 +76,8 @@ pub fn run(a: LoiArgs) -> Result<()> {
     match a.command {
         LoiCommand::Estimate(a) => run_estimate(a),
         LoiCommand::Map(a) => run_map(a),
+        LoiCommand::Optimize(a) => optimize::run_optimize(a),
+        LoiCommand::Scan(a) => optimize::run_scan(a),
     }
 }
 

@@ -1,0 +1,444 @@
+//! `loi optimize` and `loi scan`: the minimum-ΔV LOI sequence (seed-001 §5.2–5.4) for one LLO
+//! and over a grid of LLO orientations.
+
+use crate::common::vec_json;
+use crate::svg::{Series, heat_map, line_chart};
+use anyhow::{Result, bail};
+use clap::{Args, ValueEnum};
+use lunar_targeting::mission::free_return::{CrtbpModel, FreeReturn};
+use lunar_targeting::mission::loi::scan::{ScanSetup, ScanStart, scan};
+use lunar_targeting::mission::loi::{FreeReturnLimits, LoiFreeReturn, LoiLimits, LoiSolveOptions, OptimalLoi, fly_forward};
+use lunar_targeting::{IterationReport, LunarOrbit, SolveControl, Targeter};
+use serde_json::json;
+use std::path::{Path, PathBuf};
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum Model {
+    /// The circular restricted three-body problem (seed-001 chapter 5).
+    Crtbp,
+    /// DE421 with J2/SRP (chapter 6): not built yet.
+    De421,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, ValueEnum)]
+pub enum FreeReturnKind {
+    /// The minimum-time 0Ai free return, unchanged (§5.2).
+    Fixed,
+    /// Any free return through a far-side flyby within the Apollo TLI/EEI ranges (§5.4).
+    General,
+    /// No return leg: only the TLI ranges (§5.4's non-free-return comparison).
+    None,
+}
+
+impl FreeReturnKind {
+    fn kind(self) -> LoiFreeReturn {
+        match self {
+            FreeReturnKind::Fixed => LoiFreeReturn::Fixed,
+            FreeReturnKind::General => LoiFreeReturn::General(FreeReturnLimits::default()),
+            FreeReturnKind::None => LoiFreeReturn::None(FreeReturnLimits::default()),
+        }
+    }
+    fn describe(self) -> &'static str {
+        match self {
+            FreeReturnKind::Fixed => "fixed free return (0Ai, 100 km)",
+            FreeReturnKind::General => "general free return",
+            FreeReturnKind::None => "no free return",
+        }
+    }
+}
+
+/// What both commands share.
+#[derive(Args)]
+pub struct ProblemArgs {
+    #[arg(long, value_enum, default_value = "crtbp")]
+    model: Model,
+    #[arg(long, value_enum, default_value = "fixed")]
+    free_return: FreeReturnKind,
+    /// LLO altitude (km, at least 100).
+    #[arg(long, default_value_t = 100.0, allow_negative_numbers = true)]
+    altitude_km: f64,
+    /// Apolune radius of the two-body estimate's capture ellipse (km; §5.1: 10000).
+    #[arg(long, default_value_t = 10_000.0, allow_negative_numbers = true)]
+    apolune_radius_km: f64,
+    /// t_MIN: hours on the free return before LOI-0 (§5.2: 24).
+    #[arg(long, default_value_t = 24.0, allow_negative_numbers = true)]
+    min_free_return_h: f64,
+    /// t_MAX: hours from LOI-1 to LOI-3 (§5.2: 24).
+    #[arg(long, default_value_t = 24.0, allow_negative_numbers = true)]
+    max_loi_span_h: f64,
+}
+
+impl ProblemArgs {
+    fn limits(&self) -> Result<LoiLimits> {
+        for (name, v) in [("--min-free-return-h", self.min_free_return_h), ("--max-loi-span-h", self.max_loi_span_h)] {
+            anyhow::ensure!(v.is_finite() && v > 0.0, "{name} must be a positive number of hours, got {v}");
+        }
+        Ok(LoiLimits {
+            min_free_return_s: self.min_free_return_h * 3600.0,
+            max_loi1_to_loi3_s: self.max_loi_span_h * 3600.0,
+            ..LoiLimits::default()
+        })
+    }
+
+    fn crtbp_only(&self) -> Result<()> {
+        match self.model {
+            Model::Crtbp => Ok(()),
+            Model::De421 => bail!("LOI in the DE421 model (seed-001 chapter 6) is not built yet; use --model crtbp"),
+        }
+    }
+}
+
+#[derive(Args)]
+pub struct OptimizeArgs {
+    #[command(flatten)]
+    problem: ProblemArgs,
+    /// LLO longitude of the ascending node Ω (deg, Earth–Moon plane; Eq. 5.41).
+    #[arg(long, default_value_t = 225.0, allow_negative_numbers = true)]
+    node_deg: f64,
+    /// LLO inclination i to the Earth–Moon plane (deg; retrograde above 90).
+    #[arg(long, default_value_t = 120.0, allow_negative_numbers = true)]
+    inclination_deg: f64,
+    #[arg(long)]
+    json: bool,
+    /// Write the flight as STEM.svg (Earth–Moon view) and STEM-moon.svg (Moon-centred view).
+    #[arg(long)]
+    plot: Option<PathBuf>,
+    /// Print each iteration (cost, constraint violation, step) to stderr.
+    #[arg(long)]
+    progress: bool,
+}
+
+pub fn run_optimize(a: OptimizeArgs) -> Result<()> {
+    a.problem.crtbp_only()?;
+    let targeter = Targeter::embedded_de421();
+    let llo = LunarOrbit {
+        altitude_km: a.problem.altitude_km,
+        node_longitude_deg: a.node_deg,
+        inclination_deg: a.inclination_deg,
+    };
+    llo.validate()?;
+    let free_return = targeter.fixed_free_return()?;
+    let estimate = targeter.loi_two_body_estimate(&free_return, &llo, a.problem.apolune_radius_km)?;
+    let progress = a.progress;
+    let mut report = move |r: &IterationReport| {
+        if progress {
+            eprintln!(
+                "  iteration {:>4}  cost {:>9.3} m/s  violation {:.3e}  step {:.3e}  evaluations {}",
+                r.iteration,
+                r.objective.unwrap_or(f64::NAN) * 100.0,
+                r.residual_norm,
+                r.step_norm,
+                r.function_evaluations
+            );
+        }
+    };
+    let started = std::time::Instant::now();
+    let o = lunar_targeting::mission::loi::optimize_loi(
+        targeter.crtbp(),
+        &free_return,
+        &estimate,
+        a.problem.free_return.kind(),
+        a.problem.limits()?,
+        &LoiSolveOptions::default(),
+        &mut SolveControl::reporting(&mut report),
+    )?;
+    let solve_time_s = started.elapsed().as_secs_f64();
+    let omega = targeter.crtbp().crtbp.omega_rad_s();
+    if let Some(stem) = &a.plot {
+        plot(targeter.crtbp(), &free_return, &o, stem)?;
+    }
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&optimum_json(&o, omega, a.problem.free_return, solve_time_s))?);
+        return Ok(());
+    }
+    println!(
+        "optimal LOI, CRTBP, {} → LLO {} km, Ω {}°, i {}°",
+        a.problem.free_return.describe(),
+        llo.altitude_km,
+        llo.node_longitude_deg,
+        llo.inclination_deg
+    );
+    println!(
+        "  {} after {} iterations ({} evaluations, {} derivative evaluations) in {:.3} s; stationarity {:.1e}",
+        match &o.termination {
+            lunar_targeting::solve::nlp::NlpTermination::Converged => "converged".to_string(),
+            lunar_targeting::solve::nlp::NlpTermination::Acceptable { reason } => format!("accepted ({reason})"),
+        },
+        o.iterations,
+        o.function_evaluations,
+        o.derivative_evaluations,
+        solve_time_s,
+        o.stationarity
+    );
+    println!("  burn   t from LLO epoch s   ΔV rotating axes km/s             ΔV inertial axes km/s (at LLO epoch)   |ΔV| m/s");
+    for b in &o.plan.burns {
+        let i = b.dv_inertial_km_s(omega);
+        println!(
+            "  {}  {:>14.1}   {:>9.6} {:>9.6} {:>9.6}   {:>9.6} {:>9.6} {:>9.6}   {:>9.2}",
+            b.label,
+            b.time_from_llo_epoch_s,
+            b.dv_km_s.x,
+            b.dv_km_s.y,
+            b.dv_km_s.z,
+            i.x,
+            i.y,
+            i.z,
+            b.dv_km_s.norm() * 1e3
+        );
+    }
+    println!(
+        "  total {:.2} m/s; TLI → LOI-0 {:.2} h; TLI → LLO epoch {:.2} h; perilune before LOI-1 {:.3} km",
+        o.total_dv_km_s * 1e3,
+        o.plan.tli_to_loi0_s / 3600.0,
+        o.tli_to_llo_epoch_s / 3600.0,
+        o.incoming_perilune_altitude_km
+    );
+    if let Some(f) = &o.free_return {
+        println!(
+            "  free return: flyby h {:.1} km, latitude {:.3}°, v ({:.4}, {:.4}, {:.4}) km/s rotating; TLI {:.1} s from flyby (h {:.3} km, γ {:.4}°){}",
+            f.flyby_altitude_km,
+            f.flyby_latitude_deg,
+            f.flyby_velocity_km_s.x,
+            f.flyby_velocity_km_s.y,
+            f.flyby_velocity_km_s.z,
+            f.tli_from_flyby_s,
+            f.tli_altitude_km,
+            f.tli_flight_path_deg,
+            match (f.eei_from_flyby_s, f.eei_altitude_km, f.eei_flight_path_deg) {
+                (Some(t), Some(h), Some(g)) => format!("; EEI {t:.1} s (h {h:.3} km, γ {g:.4}°)"),
+                _ => String::new(),
+            }
+        );
+    }
+    println!("  constraint                         value            active  multiplier (km/s per unit)");
+    for c in &o.inequalities {
+        println!(
+            "  {:<32} {:>14.6} {:<3} {:<6}  {:>11.3e}",
+            c.name,
+            c.value,
+            c.unit,
+            if c.active { "yes" } else { "" },
+            c.multiplier
+        );
+    }
+    println!(
+        "  re-checked: multiple-shooting defect {:.1e} km, {:.1e} km/s; single shooting (Eq. 5.67) {:.1e} km, {:.1e} km/s; forward from TLI misses the LLO by {:.1e} km, {:.1e} km/s",
+        o.continuity_defect_km,
+        o.continuity_defect_km_s,
+        o.recheck.single_shooting_mismatch_km,
+        o.recheck.single_shooting_mismatch_km_s,
+        o.recheck.forward_llo_miss_km,
+        o.recheck.forward_llo_miss_km_s
+    );
+    if let Some(stem) = &a.plot {
+        println!("wrote {} and {}", with_suffix(stem, ".svg").display(), with_suffix(stem, "-moon.svg").display());
+    }
+    Ok(())
+}
+
+fn optimum_json(o: &OptimalLoi, omega: f64, kind: FreeReturnKind, solve_time_s: f64) -> serde_json::Value {
+    let burns: Vec<_> = o
+        .plan
+        .burns
+        .iter()
+        .map(|b| {
+            json!({
+                "label": b.label,
+                "time_from_llo_epoch_s": b.time_from_llo_epoch_s,
+                "position_moon_km": vec_json(&b.position_km),
+                "dv_rotating_km_s": vec_json(&b.dv_km_s),
+                "dv_inertial_at_llo_epoch_km_s": vec_json(&b.dv_inertial_km_s(omega)),
+                "dv_magnitude_km_s": b.dv_km_s.norm(),
+            })
+        })
+        .collect();
+    json!({
+        "model": "crtbp",
+        "free_return_kind": format!("{kind:?}").to_lowercase(),
+        "llo": o.plan.llo,
+        "burns": burns,
+        "total_dv_km_s": o.total_dv_km_s,
+        "tli_to_loi0_s": o.plan.tli_to_loi0_s,
+        "tli_to_llo_epoch_s": o.tli_to_llo_epoch_s,
+        "incoming_perilune_altitude_km": o.incoming_perilune_altitude_km,
+        "free_return": o.free_return,
+        "inequalities": o.inequalities,
+        "continuity_defect_km": o.continuity_defect_km,
+        "continuity_defect_km_s": o.continuity_defect_km_s,
+        "recheck": o.recheck,
+        "termination": o.termination,
+        "stationarity": o.stationarity,
+        "iterations": o.iterations,
+        "function_evaluations": o.function_evaluations,
+        "derivative_evaluations": o.derivative_evaluations,
+        "solve_time_s": solve_time_s,
+    })
+}
+
+fn with_suffix(stem: &Path, suffix: &str) -> PathBuf {
+    let mut s = stem.as_os_str().to_owned();
+    s.push(suffix);
+    PathBuf::from(s)
+}
+
+/// The flight in the rotating frame: x–y, Earth–Moon view and Moon-centred view.
+fn plot(model: &CrtbpModel, free_return: &FreeReturn, o: &OptimalLoi, stem: &Path) -> Result<()> {
+    let flight = fly_forward(model, &o.tli_state, &o.plan, Some(600.0))?;
+    let moon = model.crtbp.moon_position_km();
+    let mut legs: Vec<Series> = Vec::new();
+    for (_, s, leg) in &flight.samples {
+        if legs.last().is_none_or(|l| l.label != *leg) {
+            legs.push(Series { label: (*leg).to_string(), points: Vec::new() });
+        }
+        if let Some(l) = legs.last_mut() {
+            l.points.push((s.position_km.x, s.position_km.y));
+        }
+    }
+    // The free return the LOI left (the fixed one, or the optimised one from its TLI state).
+    let round_trip_s = match &o.free_return {
+        Some(f) => f.eei_from_flyby_s.map(|e| e - f.tli_from_flyby_s),
+        None => Some(free_return.round_trip_s()),
+    };
+    let mut views = vec![(with_suffix(stem, ".svg"), legs.iter().map(|l| Series { label: l.label.clone(), points: l.points.clone() }).collect::<Vec<_>>(), false)];
+    if let Some(t) = round_trip_s {
+        let (_, traj) = lunar_targeting::propagate::propagate_state_recorded(
+            &model.crtbp,
+            0.0,
+            &o.tli_state,
+            t,
+            &model.integrator,
+            &mut [],
+        )?;
+        let points = (0..=(t / 600.0) as usize).filter_map(|k| traj.at(k as f64 * 600.0)).map(|y| (y[0], y[1])).collect();
+        views[0].1.insert(0, Series { label: "free return".into(), points });
+    }
+    let near_moon: Vec<Series> = legs
+        .iter()
+        .skip(1)
+        .map(|l| Series { label: l.label.clone(), points: l.points.iter().map(|(x, y)| (x - moon.x, y - moon.y)).collect() })
+        .collect();
+    views.push((with_suffix(stem, "-moon.svg"), near_moon, true));
+    for (path, series, moon_view) in views {
+        let title = if moon_view {
+            format!("LOI from LOI-0 to the LLO epoch, Moon-centred, rotating x–y ({:.2} m/s)", o.total_dv_km_s * 1e3)
+        } else {
+            format!("TLI → LOI in the CRTBP, barycentric rotating x–y ({:.2} m/s)", o.total_dv_km_s * 1e3)
+        };
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir)?;
+        }
+        std::fs::write(&path, line_chart(&title, "x (km)", "y (km)", &series))?;
+    }
+    Ok(())
+}
+
+#[derive(Args)]
+pub struct ScanArgs {
+    #[command(flatten)]
+    problem: ProblemArgs,
+    /// Grid step in Ω and i (deg).
+    #[arg(long, default_value_t = 10.0)]
+    step_deg: f64,
+    /// Lowest inclination (deg); the seed's grid is 90–180 (retrograde LLOs).
+    #[arg(long, default_value_t = 90.0)]
+    inclination_min_deg: f64,
+    /// Worker threads (default: the machine's cores).
+    #[arg(long)]
+    workers: Option<usize>,
+    /// Output stem: STEM.csv and STEM.svg.
+    #[arg(long, default_value = "loi_scan")]
+    out: PathBuf,
+    /// No progress bar on stderr.
+    #[arg(long)]
+    quiet: bool,
+}
+
+pub fn run_scan(a: ScanArgs) -> Result<()> {
+    a.problem.crtbp_only()?;
+    anyhow::ensure!(a.step_deg > 0.0 && a.step_deg <= 90.0, "--step-deg must be in (0, 90]");
+    anyhow::ensure!((0.0..=180.0).contains(&a.inclination_min_deg), "--inclination-min-deg must be in [0, 180]");
+    let targeter = Targeter::embedded_de421();
+    let free_return = targeter.fixed_free_return()?;
+    // Ω over [0°, 360°], as the seed's 370-case grid (360° repeats 0°: a check of the scan).
+    let nodes: Vec<f64> = (0..).map(|k| k as f64 * a.step_deg).take_while(|o| *o <= 360.0 + 1e-9).map(|o: f64| o.min(359.999_999)).collect();
+    let inclinations: Vec<f64> =
+        (0..).map(|k| a.inclination_min_deg + k as f64 * a.step_deg).take_while(|i| *i <= 180.0 + 1e-9).collect();
+    let setup = ScanSetup {
+        model: targeter.crtbp(),
+        free_return: &free_return,
+        altitude_km: a.problem.altitude_km,
+        capture_apolune_radius_km: a.problem.apolune_radius_km,
+        kind: a.problem.free_return.kind(),
+        limits: a.problem.limits()?,
+        options: LoiSolveOptions::default(),
+    };
+    LunarOrbit { altitude_km: a.problem.altitude_km, node_longitude_deg: 0.0, inclination_deg: 90.0 }.validate()?;
+    let workers = a.workers.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let started = std::time::Instant::now();
+    let quiet = a.quiet;
+    let progress = move |done: usize, total: usize| {
+        if !quiet {
+            let width = 40;
+            let filled = done * width / total.max(1);
+            eprint!("\r  [{}{}] {done}/{total} LLOs", "#".repeat(filled), " ".repeat(width - filled));
+            if done == total {
+                eprintln!();
+            }
+        }
+    };
+    let result = scan(&setup, &nodes, &inclinations, workers, None, &progress);
+    let wall_s = started.elapsed().as_secs_f64();
+    let mut csv = String::from("node_longitude_deg,inclination_deg,total_dv_m_s,start,iterations,failure\n");
+    let mut grid: Vec<Vec<Option<f64>>> = vec![vec![None; nodes.len()]; inclinations.len()];
+    let (mut solved, mut warm) = (0, 0);
+    for (k, column) in result.cells.iter().enumerate() {
+        for (j, cell) in column.iter().enumerate() {
+            let (o, i) = (cell.llo.node_longitude_deg, cell.llo.inclination_deg);
+            match &cell.outcome {
+                Ok((opt, start)) => {
+                    solved += 1;
+                    warm += usize::from(*start == ScanStart::Neighbour);
+                    grid[j][k] = Some(opt.total_dv_km_s * 1e3);
+                    csv += &format!("{o},{i},{:.3},{start:?},{},\n", opt.total_dv_km_s * 1e3, opt.iterations);
+                }
+                Err(e) => csv += &format!("{o},{i},,,,\"{}\"\n", e.replace('"', "'")),
+            }
+        }
+    }
+    let svg = heat_map(
+        &format!(
+            "optimal LOI ΔV (m/s), CRTBP, {}, LLO {} km",
+            a.problem.free_return.describe(),
+            a.problem.altitude_km
+        ),
+        "LLO node longitude Ω (deg)",
+        "LLO inclination i (deg)",
+        &nodes,
+        &inclinations,
+        &grid,
+        false,
+    );
+    let (csv_path, svg_path) = (with_suffix(&a.out, ".csv"), with_suffix(&a.out, ".svg"));
+    if let Some(dir) = csv_path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)?;
+    }
+    std::fs::write(&csv_path, csv)?;
+    std::fs::write(&svg_path, svg)?;
+    let cells = nodes.len() * inclinations.len();
+    println!(
+        "{solved} of {cells} LLOs optimised ({warm} best from the neighbour's optimum) in {wall_s:.1} s on {workers} workers"
+    );
+    if let Some(((lo, min), (hi, max))) = result.extremes() {
+        println!(
+            "  min {:.1} m/s at (Ω, i) = ({}°, {}°); max {:.1} m/s at ({}°, {}°)",
+            min * 1e3,
+            lo.node_longitude_deg.round(),
+            lo.inclination_deg,
+            max * 1e3,
+            hi.node_longitude_deg.round(),
+            hi.inclination_deg
+        );
+    }
+    println!("wrote {}\nwrote {}", csv_path.display(), svg_path.display());
+    Ok(())
+}

@@ -1,0 +1,146 @@
+//! The optimal LOI over a grid of LLO orientations (Ω, i) (seed-001 Figs. 5.9, 5.15–5.16,
+//! 5.18), fanned out over worker threads.
+//!
+//! Each worker takes one node longitude Ω at a time and walks its inclinations in order. Every
+//! cell is started from its own two-body estimate and, when the previous inclination of the
+//! column was solved, also from that optimum (a warm start); the cheaper of the two optima is
+//! kept and the start that found it is reported. Columns do not share state, so the result does
+//! not depend on the number of workers or their timing.
+
+use super::{LoiError, LoiFreeReturn, LoiLimits, LoiSolveOptions, LunarOrbit, OptimalLoi, optimize_loi, optimize_loi_from, two_body_estimate};
+use crate::mission::free_return::{CrtbpModel, FreeReturn};
+use crate::solve::SolveControl;
+use serde::Serialize;
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+
+/// Which start led to a cell's optimum.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ScanStart {
+    /// The cell's own two-body estimate (§5.1).
+    Estimate,
+    /// The optimum of the previous inclination in the same column.
+    Neighbour,
+}
+
+/// One cell of the grid.
+#[derive(Debug)]
+pub struct ScanCell {
+    pub llo: LunarOrbit,
+    /// The optimum and the start that found it, or why neither start reached one.
+    pub outcome: Result<(OptimalLoi, ScanStart), String>,
+}
+
+/// The grid, `cells[node][inclination]`.
+#[derive(Debug)]
+pub struct LoiScan {
+    pub node_longitudes_deg: Vec<f64>,
+    pub inclinations_deg: Vec<f64>,
+    pub cells: Vec<Vec<ScanCell>>,
+}
+
+impl LoiScan {
+    /// The cheapest and the dearest solved cells.
+    pub fn extremes(&self) -> Option<((LunarOrbit, f64), (LunarOrbit, f64))> {
+        let solved = self.cells.iter().flatten().filter_map(|c| c.outcome.as_ref().ok().map(|(o, _)| (c.llo, o.total_dv_km_s)));
+        let mut min: Option<(LunarOrbit, f64)> = None;
+        let mut max: Option<(LunarOrbit, f64)> = None;
+        for (llo, dv) in solved {
+            if min.is_none_or(|(_, m)| dv < m) {
+                min = Some((llo, dv));
+            }
+            if max.is_none_or(|(_, m)| dv > m) {
+                max = Some((llo, dv));
+            }
+        }
+        Some((min?, max?))
+    }
+}
+
+/// What a scan needs besides the grid.
+pub struct ScanSetup<'a> {
+    pub model: &'a CrtbpModel,
+    pub free_return: &'a FreeReturn,
+    pub altitude_km: f64,
+    pub capture_apolune_radius_km: f64,
+    pub kind: LoiFreeReturn,
+    pub limits: LoiLimits,
+    pub options: LoiSolveOptions,
+}
+
+/// Solves every (Ω, i) on `workers` threads. `progress(done, total)` is called after each cell
+/// (from the worker that solved it); a set `cancel` flag ends every running solve and leaves
+/// the unsolved cells with a "canceled" outcome.
+pub fn scan(
+    setup: &ScanSetup<'_>,
+    node_longitudes_deg: &[f64],
+    inclinations_deg: &[f64],
+    workers: usize,
+    cancel: Option<&AtomicBool>,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> LoiScan {
+    let total = node_longitudes_deg.len() * inclinations_deg.len();
+    let next_column = AtomicUsize::new(0);
+    let done = AtomicUsize::new(0);
+    let columns: Mutex<Vec<Option<Vec<ScanCell>>>> = Mutex::new((0..node_longitudes_deg.len()).map(|_| None).collect());
+    std::thread::scope(|s| {
+        for _ in 0..workers.max(1) {
+            s.spawn(|| {
+                loop {
+                    let k = next_column.fetch_add(1, Ordering::Relaxed);
+                    let Some(&node) = node_longitudes_deg.get(k) else { break };
+                    let column = solve_column(setup, node, inclinations_deg, cancel, &|| {
+                        progress(done.fetch_add(1, Ordering::Relaxed) + 1, total)
+                    });
+                    if let Ok(mut c) = columns.lock() {
+                        c[k] = Some(column);
+                    }
+                }
+            });
+        }
+    });
+    let cells = columns.into_inner().unwrap_or_default().into_iter().map(Option::unwrap_or_default).collect();
+    LoiScan { node_longitudes_deg: node_longitudes_deg.to_vec(), inclinations_deg: inclinations_deg.to_vec(), cells }
+}
+
+fn solve_column(
+    setup: &ScanSetup<'_>,
+    node_deg: f64,
+    inclinations_deg: &[f64],
+    cancel: Option<&AtomicBool>,
+    tick: &dyn Fn(),
+) -> Vec<ScanCell> {
+    let mut previous: Option<OptimalLoi> = None;
+    let mut cells = Vec::with_capacity(inclinations_deg.len());
+    for &inclination_deg in inclinations_deg {
+        let llo = LunarOrbit { altitude_km: setup.altitude_km, node_longitude_deg: node_deg, inclination_deg };
+        let mut report = |_: &crate::solve::IterationReport| {};
+        let mut control = SolveControl::new(cancel, &mut report);
+        let from_estimate = two_body_estimate(setup.model, setup.free_return, &llo, setup.capture_apolune_radius_km)
+            .and_then(|e| {
+                optimize_loi(setup.model, setup.free_return, &e, setup.kind, setup.limits, &setup.options, &mut control)
+            });
+        let from_neighbour = previous.as_ref().map(|p| {
+            optimize_loi_from(setup.model, setup.free_return, &llo, p, setup.kind, setup.limits, &setup.options, &mut control)
+        });
+        let outcome = best(from_estimate, from_neighbour);
+        previous = outcome.as_ref().ok().map(|(o, _)| o.clone());
+        cells.push(ScanCell { llo, outcome });
+        tick();
+    }
+    cells
+}
+
+fn best(
+    estimate: Result<OptimalLoi, LoiError>,
+    neighbour: Option<Result<OptimalLoi, LoiError>>,
+) -> Result<(OptimalLoi, ScanStart), String> {
+    match (estimate, neighbour) {
+        (Ok(a), Some(Ok(b))) if b.total_dv_km_s < a.total_dv_km_s => Ok((b, ScanStart::Neighbour)),
+        (Ok(a), _) => Ok((a, ScanStart::Estimate)),
+        (Err(_), Some(Ok(b))) => Ok((b, ScanStart::Neighbour)),
+        (Err(a), None) => Err(a.to_string()),
+        (Err(a), Some(Err(b))) => Err(format!("from the estimate: {a}; from the neighbour: {b}")),
+    }
+}
