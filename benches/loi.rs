@@ -1,10 +1,12 @@
-//! LOI benchmarks (seed-001 §5.1): the two-body three-burn estimate from a solved free return,
-//! one flight of the LOI sequence in the CRTBP (free return forward, LOI arcs backward), and the
-//! first feasible sequence from the estimate. Baseline in the same run: the free return's TLI →
-//! SOI propagation, which every flight repeats.
+//! LOI benchmarks (seed-001 chapter 5): the two-body three-burn estimate from a solved free
+//! return, one flight of the LOI sequence in the CRTBP (free return forward, LOI arcs backward),
+//! the first feasible sequence from the estimate, and the optimal sequence (multiple shooting,
+//! SQP) from the fixed and from a general free return (issue targets: ≤ 0.3 s and ≤ 1 s).
+//! Baseline in the same run: the free return's TLI → SOI propagation, which every flight
+//! repeats.
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use lunar_targeting::mission::loi::{LoiPlan, feasible_patch, fly};
+use lunar_targeting::mission::loi::{FreeReturnLimits, LoiFreeReturn, LoiLimits, LoiPlan, LoiSolveOptions, feasible_patch, fly, optimize_loi};
 use lunar_targeting::propagate::propagate_state;
 use lunar_targeting::{LunarOrbit, SolveControl, Targeter};
 use std::hint::black_box;
@@ -34,6 +36,27 @@ fn loi(c: &mut Criterion) {
     g.bench_function("fly the sequence (Eq. 5.67 mismatch)", |b| b.iter(|| black_box(fly(m, &fr, &plan).unwrap())));
     g.bench_function("feasible patch from the estimate", |b| {
         b.iter(|| black_box(feasible_patch(m, &fr, &e, &mut SolveControl::default()).unwrap()))
+    });
+    let optimum = |kind: LoiFreeReturn| {
+        optimize_loi(m, &fr, &e, kind, LoiLimits::default(), &LoiSolveOptions::default(), &mut SolveControl::default())
+            .unwrap()
+    };
+    for (name, kind) in [("fixed", LoiFreeReturn::Fixed), ("general", LoiFreeReturn::General(FreeReturnLimits::default()))] {
+        let o = optimum(kind);
+        eprintln!(
+            "optimum from the {name} free return: {:.2} m/s, {} iterations, {} evaluations + {} derivative evaluations",
+            o.total_dv_km_s * 1e3,
+            o.iterations,
+            o.function_evaluations,
+            o.derivative_evaluations
+        );
+    }
+    g.sample_size(10);
+    g.bench_function("optimal LOI from the fixed free return (§5.2, from the estimate)", |b| {
+        b.iter(|| black_box(optimum(LoiFreeReturn::Fixed)))
+    });
+    g.bench_function("optimal LOI from a general free return (§5.4, from the estimate)", |b| {
+        b.iter(|| black_box(optimum(LoiFreeReturn::General(FreeReturnLimits::default()))))
     });
     g.finish();
 }

@@ -53,6 +53,13 @@ pub struct NlpOptions {
     /// step length is acceptable) at a feasible point whose stationarity is within this, the
     /// point is accepted as [`NlpTermination::Acceptable`] (IPOPT's "acceptable" level).
     pub acceptable_optimality_tolerance: f64,
+    /// The quasi-Newton Hessian starts as this times I: larger means shorter first steps.
+    pub initial_hessian_scale: f64,
+    /// SNOPT's violation limit τ_V ≥ 1: a trial point whose violation of some row exceeds
+    /// τ_V · max(1, that row's violation at the start) is rejected before its derivatives are
+    /// taken. Like VF13's step bounds (seed-001 §4.2.1) it keeps a line search out of regions
+    /// where the shooting arcs stop meaning anything. None: no limit.
+    pub violation_limit: Option<f64>,
 }
 
 impl Default for NlpOptions {
@@ -63,6 +70,8 @@ impl Default for NlpOptions {
             feasibility_tolerance: 1e-7,
             optimality_tolerance: 1e-6,
             acceptable_optimality_tolerance: 1e-4,
+            initial_hessian_scale: 1.0,
+            violation_limit: None,
         }
     }
 }
@@ -239,6 +248,8 @@ impl NlpSolver for SqpCraft {
             // The default 3 ended the general-free-return LOI with "numerical failure" at 990 m/s;
             // 10 let it reach its optimum (951 m/s).
             max_hessian_resets: 10,
+            initial_hessian_scale: options.initial_hessian_scale,
+            violation_limit: options.violation_limit,
             ..SqpOptions::default()
         };
         let mut solver = NativeSqp { qp: ActiveSetQp::default(), settings };

@@ -4,8 +4,10 @@
 //! Each worker takes one node longitude Ω at a time and walks its inclinations in order. Every
 //! cell is started from its own two-body estimate and, when the previous inclination of the
 //! column was solved, also from that optimum (a warm start); the cheaper of the two optima is
-//! kept and the start that found it is reported. Columns do not share state, so the result does
-//! not depend on the number of workers or their timing.
+//! kept and the start that found it is reported. A second pass then revisits every cell that
+//! failed or costs more than a solved Ω-neighbour, starting from those neighbours (the two-body
+//! estimate is poor near Ω ≈ 100° and 280°, Fig. 5.4's ridges). Each pass reads only what the
+//! one before it wrote, so the result does not depend on the number of workers or their timing.
 
 use super::{LoiError, LoiFreeReturn, LoiLimits, LoiSolveOptions, LunarOrbit, OptimalLoi, optimize_loi, optimize_loi_from, two_body_estimate};
 use crate::mission::free_return::{CrtbpModel, FreeReturn};
@@ -22,6 +24,8 @@ pub enum ScanStart {
     Estimate,
     /// The optimum of the previous inclination in the same column.
     Neighbour,
+    /// The optimum of a neighbouring node longitude, in the second pass.
+    NodeNeighbour,
 }
 
 /// One cell of the grid.
@@ -100,8 +104,68 @@ pub fn scan(
             });
         }
     });
-    let cells = columns.into_inner().unwrap_or_default().into_iter().map(Option::unwrap_or_default).collect();
+    let mut cells: Vec<Vec<ScanCell>> =
+        columns.into_inner().unwrap_or_default().into_iter().map(Option::unwrap_or_default).collect();
+    repair(setup, &mut cells, workers, cancel);
     LoiScan { node_longitudes_deg: node_longitudes_deg.to_vec(), inclinations_deg: inclinations_deg.to_vec(), cells }
+}
+
+fn cost(cells: &[Vec<ScanCell>], k: usize, j: usize) -> Option<f64> {
+    cells.get(k)?.get(j)?.outcome.as_ref().ok().map(|(o, _)| o.total_dv_km_s)
+}
+
+/// The second pass: each cell that failed, or costs more than 1 m/s above a solved Ω-neighbour,
+/// is solved again from those neighbours' optima; a cheaper optimum replaces it.
+fn repair(setup: &ScanSetup<'_>, cells: &mut [Vec<ScanCell>], workers: usize, cancel: Option<&AtomicBool>) {
+    let columns = cells.len();
+    let mut jobs: Vec<(usize, usize, Vec<OptimalLoi>)> = Vec::new();
+    for k in 0..columns {
+        for j in 0..cells[k].len() {
+            let neighbours: Vec<usize> = [k.checked_sub(1), (k + 1 < columns).then_some(k + 1)].into_iter().flatten().collect();
+            let here = cost(cells, k, j);
+            let better: Vec<OptimalLoi> = neighbours
+                .into_iter()
+                .filter(|&n| cost(cells, n, j).is_some_and(|c| here.is_none_or(|h| c < h - 1e-3)))
+                .filter_map(|n| cells[n][j].outcome.as_ref().ok().map(|(o, _)| o.clone()))
+                .collect();
+            if !better.is_empty() {
+                jobs.push((k, j, better));
+            }
+        }
+    }
+    let next = AtomicUsize::new(0);
+    let read: &[Vec<ScanCell>] = cells;
+    let results: Mutex<Vec<(usize, usize, OptimalLoi)>> = Mutex::new(Vec::new());
+    std::thread::scope(|s| {
+        for _ in 0..workers.max(1) {
+            s.spawn(|| {
+                loop {
+                    let Some((k, j, starts)) = jobs.get(next.fetch_add(1, Ordering::Relaxed)) else { break };
+                    let llo = read[*k][*j].llo;
+                    let careful = setup.options.careful();
+                    let mut found: Option<OptimalLoi> = None;
+                    for start in starts {
+                        let mut report = |_: &crate::solve::IterationReport| {};
+                        let mut control = SolveControl::new(cancel, &mut report);
+                        let r = optimize_loi_from(setup.model, setup.free_return, &llo, start, setup.kind, setup.limits, &careful, &mut control);
+                        if let Ok(o) = r {
+                            if found.as_ref().is_none_or(|f| o.total_dv_km_s < f.total_dv_km_s) {
+                                found = Some(o);
+                            }
+                        }
+                    }
+                    if let (Some(o), Ok(mut r)) = (found, results.lock()) {
+                        r.push((*k, *j, o));
+                    }
+                }
+            });
+        }
+    });
+    for (k, j, o) in results.into_inner().unwrap_or_default() {
+        if cost(cells, k, j).is_none_or(|c| o.total_dv_km_s < c) {
+            cells[k][j].outcome = Ok((o, ScanStart::NodeNeighbour));
+        }
+    }
 }
 
 fn solve_column(
@@ -122,7 +186,7 @@ fn solve_column(
                 optimize_loi(setup.model, setup.free_return, &e, setup.kind, setup.limits, &setup.options, &mut control)
             });
         let from_neighbour = previous.as_ref().map(|p| {
-            optimize_loi_from(setup.model, setup.free_return, &llo, p, setup.kind, setup.limits, &setup.options, &mut control)
+            optimize_loi_from(setup.model, setup.free_return, &llo, p, setup.kind, setup.limits, &setup.options.careful(), &mut control)
         });
         let outcome = best(from_estimate, from_neighbour);
         previous = outcome.as_ref().ok().map(|(o, _)| o.clone());

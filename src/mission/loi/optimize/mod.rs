@@ -36,8 +36,9 @@ use super::{LoiError, LoiPlan, TwoBodyEstimate, fly, fly_from_tli};
 use crate::astro::conic::KeplerPeriapsis;
 use crate::mission::free_return::{CrtbpModel, FreeReturn};
 use crate::propagate::propagate_state_recorded;
-use crate::solve::SolveControl;
-use crate::solve::nlp::{NlpOptions, NlpProblem, NlpSolution, NlpSolver, NlpTermination, SqpCraft};
+use crate::solve::{CorrectorMethod, CorrectorOptions, EvaluationError, JacobianSource, ResidualProblem, SolveControl, solve};
+use nalgebra::{DMatrix, DVector};
+use crate::solve::nlp::{NlpError, NlpOptions, NlpProblem, NlpSolution, NlpSolver, NlpTermination, SqpCraft};
 use nalgebra::Vector3;
 use problem::{
     EEI_ALTITUDE_ROW, EEI_FLIGHT_PATH_ROW, FlybyParameters, INEQUALITY_ROW, LoiProblem, Outbound,
@@ -157,11 +158,35 @@ pub struct OptimalLoi {
 #[derive(Clone, Debug, PartialEq)]
 pub struct LoiSolveOptions {
     pub nlp: NlpOptions,
+    /// Close the continuity equalities first (the minimum-norm dogleg of [`crate::solve`] on
+    /// E₁–E₃ with the STM Jacobian), then optimise from that feasible point. §5.1: "the
+    /// optimizer made better progress from this starting point"; here it is what lets a warm
+    /// start from a neighbouring LLO converge.
+    pub restore_continuity_first: bool,
+    /// When the solve fails, try again the careful way ([`LoiSolveOptions::careful`]).
+    pub retry_carefully: bool,
 }
 
 impl Default for LoiSolveOptions {
     fn default() -> Self {
-        Self { nlp: NlpOptions { max_iterations: 1_000, max_evaluations: 10_000, ..NlpOptions::default() } }
+        Self {
+            nlp: NlpOptions { max_iterations: 1_000, max_evaluations: 10_000, ..NlpOptions::default() },
+            restore_continuity_first: false,
+            retry_carefully: true,
+        }
+    }
+}
+
+impl LoiSolveOptions {
+    /// Continuity restored first, a Hessian that starts at 3 I and a violation limit of 10:
+    /// measured on LLOs where the plain solve stopped (docs/loi.md, "Robustness"), slower where
+    /// the plain solve works (the seed's fixed case: 359 iterations instead of 231).
+    pub fn careful(&self) -> Self {
+        Self {
+            nlp: NlpOptions { initial_hessian_scale: 3.0, violation_limit: Some(10.0), ..self.nlp.clone() },
+            restore_continuity_first: true,
+            retry_carefully: false,
+        }
     }
 }
 
@@ -179,8 +204,22 @@ pub fn optimize_loi(
     options: &LoiSolveOptions,
     control: &mut SolveControl<'_>,
 ) -> Result<OptimalLoi, LoiError> {
-    estimate.llo.validate()?;
-    let start = LoiPlan::from_estimate(estimate);
+    optimize_loi_from_plan(model, free_return, &LoiPlan::from_estimate(estimate), kind, limits, options, control)
+}
+
+/// [`optimize_loi`] from any plan on `free_return` (e.g. the feasible sequence of
+/// [`super::feasible_patch`], which §5.2 found the better start in some geometries).
+pub fn optimize_loi_from_plan(
+    model: &CrtbpModel,
+    free_return: &FreeReturn,
+    start: &LoiPlan,
+    kind: LoiFreeReturn,
+    limits: LoiLimits,
+    options: &LoiSolveOptions,
+    control: &mut SolveControl<'_>,
+) -> Result<OptimalLoi, LoiError> {
+    start.llo.validate()?;
+    let start = start.clone();
     let flown = fly(model, free_return, &start)?;
     let flyby = matches!(kind, LoiFreeReturn::General(_) | LoiFreeReturn::None(_)).then(|| {
         let r = free_return.flyby_state.position_km - model.crtbp.moon_position_km();
@@ -258,6 +297,28 @@ fn solve_from(
     options: &LoiSolveOptions,
     control: &mut SolveControl<'_>,
 ) -> Result<OptimalLoi, LoiError> {
+    let first = solve_once(model, free_return, start, parameters, kind, limits, options, control);
+    match first {
+        Err(LoiError::NotOptimal(NlpError::Canceled)) => first,
+        // The retry's reason is the one reported: it is the last word.
+        Err(_) if options.retry_carefully && !control.is_canceled() => {
+            solve_once(model, free_return, start, parameters, kind, limits, &options.careful(), control)
+        }
+        _ => first,
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn solve_once(
+    model: &CrtbpModel,
+    free_return: &FreeReturn,
+    start: &LoiPlan,
+    parameters: Parameters,
+    kind: LoiFreeReturn,
+    limits: LoiLimits,
+    options: &LoiSolveOptions,
+    control: &mut SolveControl<'_>,
+) -> Result<OptimalLoi, LoiError> {
     let outbound = match kind {
         LoiFreeReturn::Fixed => {
             let span_s = free_return.flyby_time_s - free_return.tli.time_s;
@@ -269,8 +330,16 @@ fn solve_from(
         LoiFreeReturn::None(limits) => Outbound::Flyby { limits, free_return: false },
     };
     let mut problem = LoiProblem { model, outbound, llo_state: llo_epoch_state(model, &start.llo), limits, flight: None };
-    let x0 = problem.pack(&parameters);
+    let mut x0 = problem.pack(&parameters);
     let bounds = problem.bounds(&x0);
+    if options.restore_continuity_first {
+        x0 = restore_continuity(&mut problem, x0, control)?;
+        // The corrector knows no box; what it moved outside goes back onto it (the SQP
+        // restores the small defect that leaves).
+        for (j, v) in x0.iter_mut().enumerate() {
+            *v = v.clamp(bounds.variable_lower[j], bounds.variable_upper[j]);
+        }
+    }
     let solution = SqpCraft.minimise(&mut problem, &bounds, &x0, &options.nlp, control)?;
     finish(model, &mut problem, start, &bounds, solution)
 }
@@ -285,6 +354,65 @@ pub fn optimize_fixed_free_return(
     control: &mut SolveControl<'_>,
 ) -> Result<OptimalLoi, LoiError> {
     optimize_loi(model, free_return, estimate, LoiFreeReturn::Fixed, limits, options, control)
+}
+
+/// E₁–E₃ as a residual problem for the correctors, with the STM Jacobian.
+struct Continuity<'a, 'b> {
+    problem: &'a mut LoiProblem<'b>,
+}
+
+impl Continuity<'_, '_> {
+    const ROWS: usize = INEQUALITY_ROW;
+}
+
+impl ResidualProblem for Continuity<'_, '_> {
+    fn n_variables(&self) -> usize {
+        self.problem.n()
+    }
+    fn n_residuals(&self) -> usize {
+        Self::ROWS
+    }
+    fn residuals(&mut self, x: &DVector<f64>) -> Result<DVector<f64>, EvaluationError> {
+        let mut c = vec![0.0; self.problem.m()];
+        self.problem.evaluate(x.as_slice(), &mut c)?;
+        Ok(DVector::from_column_slice(&c[..Self::ROWS]))
+    }
+    fn residuals_and_jacobian(&mut self, x: &DVector<f64>) -> Option<Result<(DVector<f64>, DMatrix<f64>), EvaluationError>> {
+        let (n, m) = (self.problem.n(), self.problem.m());
+        let mut run = || -> Result<(DVector<f64>, DMatrix<f64>), EvaluationError> {
+            let mut c = vec![0.0; m];
+            self.problem.evaluate(x.as_slice(), &mut c)?;
+            let (mut g, mut jac) = (vec![0.0; n], vec![0.0; m * n]);
+            self.problem.derivatives(x.as_slice(), &mut g, &mut jac)?;
+            Ok((DVector::from_column_slice(&c[..Self::ROWS]), DMatrix::from_row_slice(Self::ROWS, n, &jac[..Self::ROWS * n])))
+        };
+        Some(run())
+    }
+}
+
+/// The least-change point near `x0` where E₁–E₃ hold (10⁻⁴ km, 10⁻⁸ km/s).
+fn restore_continuity(problem: &mut LoiProblem<'_>, x0: Vec<f64>, control: &mut SolveControl<'_>) -> Result<Vec<f64>, LoiError> {
+    // Rows are in 10³ km and 0.1 km/s.
+    let tolerances = DVector::from_element(Continuity::ROWS, 1e-7);
+    let options = CorrectorOptions {
+        method: CorrectorMethod::Dogleg,
+        jacobian: JacobianSource::Analytic,
+        initial_trust_radius: 1.0,
+        max_iterations: 50,
+        max_evaluations: 500,
+        ..CorrectorOptions::default()
+    };
+    let r = solve(&mut Continuity { problem }, &DVector::from_vec(x0), &tolerances, &options, control)
+        .map_err(|e| LoiError::Geometry(format!("continuity could not be restored: {e}")))?;
+    if !r.converged() {
+        return Err(LoiError::Geometry(format!(
+            "continuity could not be restored: {:?} after {} iterations, defect {:.3e}",
+            r.termination,
+            r.iterations,
+            r.residuals.amax()
+        )));
+    }
+    Ok(r.x.as_slice().to_vec())
 }
 
 const LOI_INEQUALITIES: [(&str, &str); 7] = [

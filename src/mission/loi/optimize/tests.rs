@@ -238,7 +238,7 @@ fn bad_input_budgets_and_cancel_end_with_named_reasons() {
     let run = |e: &TwoBodyEstimate, options: &LoiSolveOptions, control: &mut SolveControl<'_>| {
         optimize_loi(&m, &fr, e, LoiFreeReturn::Fixed, LoiLimits::default(), options, control)
     };
-    let budget = LoiSolveOptions { nlp: NlpOptions { max_iterations: 3, ..LoiSolveOptions::default().nlp } };
+    let budget = LoiSolveOptions { nlp: NlpOptions { max_iterations: 3, ..LoiSolveOptions::default().nlp }, ..LoiSolveOptions::default() };
     let err = run(&e, &budget, &mut SolveControl::default()).unwrap_err();
     assert!(matches!(err, LoiError::NotOptimal(crate::solve::nlp::NlpError::IterationLimit { iterations: 3, .. })), "{err}");
     let flag = std::sync::atomic::AtomicBool::new(true);
