@@ -3,7 +3,7 @@
 //! unit tests in `src/mission/loi/estimate.rs`; here: the library's front door reaches the
 //! same numbers, and the `loi estimate` command carries them and refuses bad input by name.
 
-use lunar_targeting::{LoiError, LunarOrbit, Targeter};
+use lunar_targeting::{LoiError, LoiFreeReturn, LunarOrbit, SolveControl, Targeter};
 use std::process::Command;
 
 /// Through the façade, from the free return solved from the two-body seed alone: Table 5.1's
@@ -69,4 +69,58 @@ fn cli_loi_map() {
     assert!(svg.starts_with("<svg") || svg.starts_with("<?xml"), "{}", &svg[..40.min(svg.len())]);
     assert!(String::from_utf8_lossy(&out.stdout).contains("48 of 48 orientations"));
     let _ = std::fs::remove_dir_all(dir);
+}
+
+/// The optimum through the façade in three lines, at the extremes of the fixed-free-return scan
+/// (oracle 27, Fig. 5.9, ± 5 m/s): the maximum 1351 m/s at (30°, 90°) and (210°, 90°), the
+/// minimum 925 m/s at i = 180°. Ours: 1348.72, 1351.42, 925.29 m/s. Every optimum is feasible
+/// when re-flown forward from TLI.
+#[test]
+fn oracle_27_scan_extremes_through_the_facade() {
+    let targeter = Targeter::embedded_de421();
+    let fr = targeter.fixed_free_return().unwrap();
+    for (node, inclination, want) in [(30.0, 90.0, 1351.0), (210.0, 90.0, 1351.0), (0.0, 180.0, 925.0)] {
+        let llo = LunarOrbit { node_longitude_deg: node, inclination_deg: inclination, ..LunarOrbit::SEED_EXAMPLE };
+        let o = targeter.optimal_loi(&fr, &llo, LoiFreeReturn::Fixed, &mut SolveControl::default()).unwrap();
+        let got = o.total_dv_km_s * 1e3;
+        assert!((got - want).abs() < 5.0, "({node}, {inclination}): {got} m/s, the seed {want}");
+        assert!(o.recheck.forward_llo_miss_km < 1e-3, "({node}, {inclination}): {:?}", o.recheck);
+    }
+}
+
+/// `loi optimize --json` carries the plan in both frames, the constraints with their
+/// multipliers and the re-checks; `--model de421` and a bad inclination are refused by name.
+#[test]
+fn cli_loi_optimize() {
+    let bin = env!("CARGO_BIN_EXE_lunar-target");
+    let out = Command::new(bin).args(["loi", "optimize", "--json"]).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let total = v["total_dv_km_s"].as_f64().unwrap() * 1e3;
+    assert!((total - 1206.17).abs() < 0.05, "{total}");
+    let burns = v["burns"].as_array().unwrap();
+    assert_eq!(burns.len(), 4);
+    for b in burns {
+        let norm = |key: &str| b[key].as_array().unwrap().iter().map(|c| c.as_f64().unwrap().powi(2)).sum::<f64>().sqrt();
+        // The same impulse in either axes.
+        assert!((norm("dv_rotating_km_s") - norm("dv_inertial_at_llo_epoch_km_s")).abs() < 1e-12);
+    }
+    let active: Vec<&str> = v["inequalities"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|c| c["active"].as_bool().unwrap())
+        .map(|c| c["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(active.len(), 3, "{active:?}");
+    assert!(v["recheck"]["forward_llo_miss_km"].as_f64().unwrap() < 1e-3);
+    for (args, needle) in [
+        (vec!["loi", "optimize", "--model", "de421"], "not built yet"),
+        (vec!["loi", "optimize", "--inclination-deg", "200"], "llo.inclination_deg"),
+    ] {
+        let out = Command::new(bin).args(&args).output().unwrap();
+        assert_eq!(out.status.code(), Some(1), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(needle), "{args:?}: {err}");
+    }
 }

@@ -249,3 +249,21 @@ fn bad_input_budgets_and_cancel_end_with_named_reasons() {
     let err = run(&e, &LoiSolveOptions::default(), &mut SolveControl::default()).unwrap_err();
     assert!(matches!(err, LoiError::InvalidInput { field: "llo.altitude_km", .. }), "{err}");
 }
+
+/// An impulse is one vector in either axes, R_z(ωt) apart: the inertial axes are the rotating
+/// ones at the LLO epoch, so a quarter revolution before it the rotating x̂ lies along the
+/// inertial −ŷ.
+#[test]
+fn dv_in_inertial_axes_is_the_rotating_vector_turned_by_omega_t() {
+    let w = 2.6617e-6;
+    let quarter = std::f64::consts::FRAC_PI_2 / w;
+    let burn = |t: f64| crate::mission::loi::LoiBurn {
+        label: "LOI-1",
+        time_from_llo_epoch_s: t,
+        position_km: Vector3::zeros(),
+        dv_km_s: Vector3::new(0.3, 0.0, 0.1),
+    };
+    assert_eq!(burn(0.0).dv_inertial_km_s(w), Vector3::new(0.3, 0.0, 0.1));
+    let v = burn(-quarter).dv_inertial_km_s(w);
+    assert!((v - Vector3::new(0.0, -0.3, 0.1)).norm() < 1e-12, "{v:?}");
+}
