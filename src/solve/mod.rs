@@ -13,6 +13,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 mod newton;
 pub mod nlp;
+#[cfg(feature = "ipopt")]
+pub mod nlp_ipopt;
 mod trust_region;
 
 /// Why a residual evaluation has no value.

@@ -110,60 +110,59 @@ pub fn scan(
     LoiScan { node_longitudes_deg: node_longitudes_deg.to_vec(), inclinations_deg: inclinations_deg.to_vec(), cells }
 }
 
-fn cost(cells: &[Vec<ScanCell>], k: usize, j: usize) -> Option<f64> {
-    cells.get(k)?.get(j)?.outcome.as_ref().ok().map(|(o, _)| o.total_dv_km_s)
-}
-
-/// The second pass: each cell that failed, or costs more than 1 m/s above a solved Ω-neighbour,
-/// is solved again from those neighbours' optima; a cheaper optimum replaces it.
+/// The second pass, one inclination row per worker: a sweep up Ω and one back down, each cell
+/// that failed or costs more than 1 m/s above the neighbour just visited solved again from that
+/// neighbour's optimum (so a good optimum travels along the row); a cheaper optimum replaces it.
 fn repair(setup: &ScanSetup<'_>, cells: &mut [Vec<ScanCell>], workers: usize, cancel: Option<&AtomicBool>) {
-    let columns = cells.len();
-    let mut jobs: Vec<(usize, usize, Vec<OptimalLoi>)> = Vec::new();
-    for k in 0..columns {
-        for j in 0..cells[k].len() {
-            let neighbours: Vec<usize> = [k.checked_sub(1), (k + 1 < columns).then_some(k + 1)].into_iter().flatten().collect();
-            let here = cost(cells, k, j);
-            let better: Vec<OptimalLoi> = neighbours
-                .into_iter()
-                .filter(|&n| cost(cells, n, j).is_some_and(|c| here.is_none_or(|h| c < h - 1e-3)))
-                .filter_map(|n| cells[n][j].outcome.as_ref().ok().map(|(o, _)| o.clone()))
-                .collect();
-            if !better.is_empty() {
-                jobs.push((k, j, better));
-            }
-        }
-    }
+    let (columns, rows) = (cells.len(), cells.first().map_or(0, Vec::len));
+    // Row-major copies, so that each worker owns its row.
+    let mut by_row: Vec<Mutex<Vec<ScanCell>>> = (0..rows)
+        .map(|j| {
+            Mutex::new(
+                (0..columns)
+                    .map(|k| {
+                        let c = &cells[k][j];
+                        ScanCell { llo: c.llo, outcome: c.outcome.clone() }
+                    })
+                    .collect(),
+            )
+        })
+        .collect();
     let next = AtomicUsize::new(0);
-    let read: &[Vec<ScanCell>] = cells;
-    let results: Mutex<Vec<(usize, usize, OptimalLoi)>> = Mutex::new(Vec::new());
     std::thread::scope(|s| {
         for _ in 0..workers.max(1) {
             s.spawn(|| {
                 loop {
-                    let Some((k, j, starts)) = jobs.get(next.fetch_add(1, Ordering::Relaxed)) else { break };
-                    let llo = read[*k][*j].llo;
-                    let careful = setup.options.careful();
-                    let mut found: Option<OptimalLoi> = None;
-                    for start in starts {
+                    let Some(row) = by_row.get(next.fetch_add(1, Ordering::Relaxed)) else { break };
+                    let Ok(mut row) = row.lock() else { break };
+                    let order: Vec<(usize, usize)> =
+                        (1..columns).map(|k| (k - 1, k)).chain((0..columns.saturating_sub(1)).rev().map(|k| (k + 1, k))).collect();
+                    for (from, to) in order {
+                        let cost = |c: &ScanCell| c.outcome.as_ref().ok().map(|(o, _)| o.total_dv_km_s);
+                        let (Some(there), here) = (cost(&row[from]), cost(&row[to])) else { continue };
+                        if here.is_some_and(|h| h <= there + 1e-3) {
+                            continue;
+                        }
+                        let Ok((start, _)) = &row[from].outcome else { continue };
                         let mut report = |_: &crate::solve::IterationReport| {};
                         let mut control = SolveControl::new(cancel, &mut report);
+                        let llo = row[to].llo;
+                        let careful = setup.options.careful();
                         let r = optimize_loi_from(setup.model, setup.free_return, &llo, start, setup.kind, setup.limits, &careful, &mut control);
                         if let Ok(o) = r {
-                            if found.as_ref().is_none_or(|f| o.total_dv_km_s < f.total_dv_km_s) {
-                                found = Some(o);
+                            if here.is_none_or(|h| o.total_dv_km_s < h) {
+                                row[to].outcome = Ok((o, ScanStart::NodeNeighbour));
                             }
                         }
-                    }
-                    if let (Some(o), Ok(mut r)) = (found, results.lock()) {
-                        r.push((*k, *j, o));
                     }
                 }
             });
         }
     });
-    for (k, j, o) in results.into_inner().unwrap_or_default() {
-        if cost(cells, k, j).is_none_or(|c| o.total_dv_km_s < c) {
-            cells[k][j].outcome = Ok((o, ScanStart::NodeNeighbour));
+    for (j, row) in by_row.iter_mut().enumerate() {
+        let row = std::mem::take(row.get_mut().unwrap_or_else(|e| e.into_inner()));
+        for (k, cell) in row.into_iter().enumerate() {
+            cells[k][j] = cell;
         }
     }
 }

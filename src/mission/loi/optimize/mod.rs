@@ -165,6 +165,18 @@ pub struct LoiSolveOptions {
     pub restore_continuity_first: bool,
     /// When the solve fails, try again the careful way ([`LoiSolveOptions::careful`]).
     pub retry_carefully: bool,
+    pub solver: LoiSolver,
+}
+
+/// Which NLP solver (ARCHITECTURE.md, "The NLP solver").
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum LoiSolver {
+    /// `sqp-craft`'s SQP with its active-set QP.
+    #[default]
+    SqpCraft,
+    /// IPOPT (feature `ipopt`).
+    #[cfg(feature = "ipopt")]
+    Ipopt,
 }
 
 impl Default for LoiSolveOptions {
@@ -173,6 +185,7 @@ impl Default for LoiSolveOptions {
             nlp: NlpOptions { max_iterations: 1_000, max_evaluations: 10_000, ..NlpOptions::default() },
             restore_continuity_first: false,
             retry_carefully: true,
+            solver: LoiSolver::SqpCraft,
         }
     }
 }
@@ -186,6 +199,7 @@ impl LoiSolveOptions {
             nlp: NlpOptions { initial_hessian_scale: 3.0, violation_limit: Some(10.0), ..self.nlp.clone() },
             restore_continuity_first: true,
             retry_carefully: false,
+            solver: self.solver,
         }
     }
 }
@@ -340,7 +354,11 @@ fn solve_once(
             *v = v.clamp(bounds.variable_lower[j], bounds.variable_upper[j]);
         }
     }
-    let solution = SqpCraft.minimise(&mut problem, &bounds, &x0, &options.nlp, control)?;
+    let solution = match options.solver {
+        LoiSolver::SqpCraft => SqpCraft.minimise(&mut problem, &bounds, &x0, &options.nlp, control)?,
+        #[cfg(feature = "ipopt")]
+        LoiSolver::Ipopt => crate::solve::nlp_ipopt::Ipopt.minimise(&mut problem, &bounds, &x0, &options.nlp, control)?,
+    };
     finish(model, &mut problem, start, &bounds, solution)
 }
 
