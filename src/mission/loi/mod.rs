@@ -22,7 +22,7 @@ mod sequence;
 pub use estimate::{EstimateMap, LoiBurn, TwoBodyEstimate, estimate_map, sphere_of_influence_km, two_body_estimate};
 pub use optimize::{
     FreeReturnLimits, InequalityReport, LoiFreeReturn, LoiLimits, LoiRecheck, LoiSolveOptions, LoiSolver, OptimalFreeReturn,
-    OptimalLoi, optimize_fixed_free_return, optimize_loi, optimize_loi_from, optimize_loi_from_plan, periapsis_radius_gradient,
+    OptimalLoi, SymmetricLimits, SymmetricType, optimize_fixed_free_return, optimize_loi, optimize_loi_from, optimize_loi_from_plan, periapsis_radius_gradient,
 };
 pub use orbit::LunarOrbit;
 pub use sequence::{FeasibleLoi, Flown, ForwardFlight, LoiPlan, feasible_patch, fly, fly_forward, fly_from_tli};

@@ -7,7 +7,9 @@ use anyhow::{Result, bail};
 use clap::{Args, ValueEnum};
 use lunar_targeting::mission::free_return::{CrtbpModel, FreeReturn};
 use lunar_targeting::mission::loi::scan::{ScanSetup, ScanStart, scan};
-use lunar_targeting::mission::loi::{FreeReturnLimits, LoiFreeReturn, LoiLimits, LoiSolveOptions, OptimalLoi, fly_forward};
+use lunar_targeting::mission::loi::{
+    FreeReturnLimits, LoiFreeReturn, LoiLimits, LoiSolveOptions, OptimalLoi, SymmetricLimits, SymmetricType, fly_forward,
+};
 use lunar_targeting::{IterationReport, LunarOrbit, SolveControl, Targeter};
 use serde_json::json;
 use std::path::{Path, PathBuf};
@@ -24,6 +26,12 @@ pub enum Model {
 pub enum FreeReturnKind {
     /// The minimum-time 0Ai free return, unchanged (§5.2).
     Fixed,
+    /// A symmetric type 1 free return (flyby azimuth), flyby free, EEI 121 km at 0° (§5.3).
+    #[value(name = "symmetric-1")]
+    Symmetric1,
+    /// A symmetric type 2 free return (flyby latitude), flyby free (§5.3).
+    #[value(name = "symmetric-2")]
+    Symmetric2,
     /// Any free return through a far-side flyby within the Apollo TLI/EEI ranges (§5.4).
     General,
     /// No return leg: only the TLI ranges (§5.4's non-free-return comparison).
@@ -34,6 +42,8 @@ impl FreeReturnKind {
     fn kind(self) -> LoiFreeReturn {
         match self {
             FreeReturnKind::Fixed => LoiFreeReturn::Fixed,
+            FreeReturnKind::Symmetric1 => LoiFreeReturn::Symmetric(SymmetricLimits::seed(SymmetricType::Type1)),
+            FreeReturnKind::Symmetric2 => LoiFreeReturn::Symmetric(SymmetricLimits::seed(SymmetricType::Type2)),
             FreeReturnKind::General => LoiFreeReturn::General(FreeReturnLimits::default()),
             FreeReturnKind::None => LoiFreeReturn::None(FreeReturnLimits::default()),
         }
@@ -41,6 +51,8 @@ impl FreeReturnKind {
     fn describe(self) -> &'static str {
         match self {
             FreeReturnKind::Fixed => "fixed free return (0Ai, 100 km)",
+            FreeReturnKind::Symmetric1 => "variable symmetric free return, type 1",
+            FreeReturnKind::Symmetric2 => "variable symmetric free return, type 2",
             FreeReturnKind::General => "general free return",
             FreeReturnKind::None => "no free return",
         }
@@ -194,6 +206,9 @@ pub fn run_optimize(a: OptimizeArgs) -> Result<()> {
         o.incoming_perilune_altitude_km
     );
     if let Some(f) = &o.free_return {
+        if let Some(phi) = f.symmetric_angle_deg {
+            println!("  symmetric free return: φ (type 1 azimuth north of west, type 2 latitude) {phi:.3}°");
+        }
         println!(
             "  free return: flyby h {:.1} km, latitude {:.3}°, v ({:.4}, {:.4}, {:.4}) km/s rotating; TLI {:.1} s from flyby (h {:.3} km, γ {:.4}°){}",
             f.flyby_altitude_km,
@@ -254,7 +269,7 @@ fn optimum_json(o: &OptimalLoi, omega: f64, kind: FreeReturnKind, solve_time_s: 
         .collect();
     json!({
         "model": "crtbp",
-        "free_return_kind": format!("{kind:?}").to_lowercase(),
+        "free_return_kind": kind.to_possible_value().map(|v| v.get_name().to_string()),
         "llo": o.plan.llo,
         "burns": burns,
         "total_dv_km_s": o.total_dv_km_s,

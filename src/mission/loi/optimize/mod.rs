@@ -28,7 +28,7 @@
 
 mod problem;
 
-pub use problem::{FreeReturnLimits, periapsis_radius_gradient};
+pub use problem::{FreeReturnLimits, SymmetricLimits, SymmetricType, periapsis_radius_gradient};
 
 use super::sequence::llo_epoch_state;
 use super::sequence::fly_forward;
@@ -73,6 +73,8 @@ pub enum LoiFreeReturn {
     General(FreeReturnLimits),
     /// No return leg: only the TLI ranges (§5.4's non-free-return outbound).
     None(FreeReturnLimits),
+    /// A symmetric free return of type 1 or 2, its flyby free (§5.3).
+    Symmetric(SymmetricLimits),
 }
 
 /// One inequality at the optimum.
@@ -108,6 +110,9 @@ pub struct LoiRecheck {
 pub struct OptimalFreeReturn {
     pub flyby_altitude_km: f64,
     pub flyby_latitude_deg: f64,
+    /// A symmetric free return's φ (§5.3): type 1 the flyby azimuth north of west, type 2 the
+    /// latitude.
+    pub symmetric_angle_deg: Option<f64>,
     /// Rotating axes.
     pub flyby_velocity_km_s: Vector3<f64>,
     pub tli_from_flyby_s: f64,
@@ -235,7 +240,7 @@ pub fn optimize_loi_from_plan(
     start.llo.validate()?;
     let start = start.clone();
     let flown = fly(model, free_return, &start)?;
-    let flyby = matches!(kind, LoiFreeReturn::General(_) | LoiFreeReturn::None(_)).then(|| {
+    let flyby = (kind != LoiFreeReturn::Fixed).then(|| {
         let r = free_return.flyby_state.position_km - model.crtbp.moon_position_km();
         FlybyParameters {
             altitude_km: r.norm() - model.moon_radius_km,
@@ -277,7 +282,7 @@ pub fn optimize_loi_from(
         (LoiFreeReturn::Fixed, _) => None,
         (_, Some(f)) => Some(FlybyParameters {
             altitude_km: f.flyby_altitude_km,
-            latitude_rad: f.flyby_latitude_deg.to_radians(),
+            latitude_rad: f.symmetric_angle_deg.unwrap_or(f.flyby_latitude_deg).to_radians(),
             velocity_km_s: f.flyby_velocity_km_s,
             tli_from_flyby_s: f.tli_from_flyby_s,
             eei_from_flyby_s: f.eei_from_flyby_s.unwrap_or(free_return.eei.time_from_flyby_s),
@@ -342,6 +347,7 @@ fn solve_once(
         }
         LoiFreeReturn::General(limits) => Outbound::Flyby { limits, free_return: true },
         LoiFreeReturn::None(limits) => Outbound::Flyby { limits, free_return: false },
+        LoiFreeReturn::Symmetric(limits) => Outbound::Symmetric(limits),
     };
     let mut problem = LoiProblem { model, outbound, llo_state: llo_epoch_state(model, &start.llo), limits, flight: None };
     let mut x0 = problem.pack(&parameters);
@@ -481,28 +487,41 @@ fn finish(
     let mut free_return_report = None;
     let mut tli_state = None;
     if let (Some(fb), Some(fr)) = (p.flyby, problem.flight.as_ref().and_then(|f| f.free_return.as_ref())) {
-        let Outbound::Flyby { limits: fl, free_return: with_return } = problem.outbound else {
-            unreachable!("flyby parameters come with a flyby outbound")
-        };
         let tli = problem.earth_end(&fr.tli);
         let eei = fr.eei.map(|e| problem.earth_end(&e));
-        let mut ranges = vec![
-            ("h_TLI range", TLI_ALTITUDE_ROW, "km", tli.altitude_km, fl.tli_altitude_km),
-            ("γ_TLI range", TLI_FLIGHT_PATH_ROW, "deg", tli.flight_path_rad.to_degrees(), fl.tli_flight_path_deg),
-        ];
-        if let (true, Some(e)) = (with_return, eei) {
-            ranges.push(("h_EEI range", EEI_ALTITUDE_ROW, "km", e.altitude_km, fl.eei_altitude_km));
-            ranges.push(("γ_EEI range", EEI_FLIGHT_PATH_ROW, "deg", e.flight_path_rad.to_degrees(), fl.eei_flight_path_deg));
-            let trip = fb.eei_from_flyby_s - fb.tli_from_flyby_s;
-            let slack = fl.max_round_trip_s - trip;
-            let mu = -multiplier(ROUND_TRIP_ROW);
-            inequalities.push(InequalityReport {
-                name: "T_MAX − (t_EEI − t_TLI) ≥ 0",
-                value: slack,
-                unit: "s",
-                active: slack.abs() <= tolerance(ROUND_TRIP_ROW) && mu != 0.0,
-                multiplier: mu,
-            });
+        let slack_report = |name: &'static str, row: usize, slack: f64, sign: f64| {
+            let mu = sign * multiplier(row);
+            InequalityReport { name, value: slack, unit: "s", active: slack.abs() <= tolerance(row) && mu != 0.0, multiplier: mu }
+        };
+        let trip = fb.eei_from_flyby_s - fb.tli_from_flyby_s;
+        let mut ranges = Vec::new();
+        let mut with_return = true;
+        match problem.outbound {
+            Outbound::Flyby { limits: fl, free_return } => {
+                with_return = free_return;
+                ranges.push(("h_TLI range", TLI_ALTITUDE_ROW, "km", tli.altitude_km, fl.tli_altitude_km));
+                ranges.push(("γ_TLI range", TLI_FLIGHT_PATH_ROW, "deg", tli.flight_path_rad.to_degrees(), fl.tli_flight_path_deg));
+                if let (true, Some(e)) = (free_return, eei) {
+                    ranges.push(("h_EEI range", EEI_ALTITUDE_ROW, "km", e.altitude_km, fl.eei_altitude_km));
+                    ranges.push(("γ_EEI range", EEI_FLIGHT_PATH_ROW, "deg", e.flight_path_rad.to_degrees(), fl.eei_flight_path_deg));
+                    inequalities.push(slack_report("T_MAX − (t_EEI − t_TLI) ≥ 0", ROUND_TRIP_ROW, fl.max_round_trip_s - trip, -1.0));
+                }
+            }
+            Outbound::Symmetric(l) => {
+                inequalities.push(slack_report("T_MAX/2 − t_EEI ≥ 0", ROUND_TRIP_ROW, (l.max_round_trip_s - trip) / 2.0, -2.0));
+                let max_deg = l.kind.max_angle_deg(fb.altitude_km).0;
+                let row = if fb.latitude_rad >= 0.0 { TLI_ALTITUDE_ROW } else { TLI_FLIGHT_PATH_ROW };
+                let slack = max_deg - fb.latitude_rad.to_degrees().abs();
+                let mu = multiplier(row) * std::f64::consts::PI / 180.0;
+                inequalities.push(InequalityReport {
+                    name: "φ_MAX − |φ| ≥ 0",
+                    value: slack,
+                    unit: "deg",
+                    active: slack.to_radians().abs() <= tolerance(row) && mu != 0.0,
+                    multiplier: mu,
+                });
+            }
+            Outbound::Fixed { .. } => unreachable!("flyby parameters come with a flyby outbound"),
         }
         for (name, row, unit, value, (lo, hi)) in ranges {
             let unit_per_row = if unit == "deg" { std::f64::consts::PI / 180.0 } else { 1.0 };
@@ -513,7 +532,12 @@ fn finish(
         tli_state = Some(fr.tli);
         free_return_report = Some(OptimalFreeReturn {
             flyby_altitude_km: fb.altitude_km,
-            flyby_latitude_deg: fb.latitude_rad.to_degrees(),
+            flyby_latitude_deg: if matches!(problem.outbound, Outbound::Symmetric(SymmetricLimits { kind: SymmetricType::Type1, .. })) {
+                0.0
+            } else {
+                fb.latitude_rad.to_degrees()
+            },
+            symmetric_angle_deg: matches!(problem.outbound, Outbound::Symmetric(_)).then(|| fb.latitude_rad.to_degrees()),
             flyby_velocity_km_s: fb.velocity_km_s,
             tli_from_flyby_s: fb.tli_from_flyby_s,
             eei_from_flyby_s: with_return.then_some(fb.eei_from_flyby_s),
@@ -533,7 +557,7 @@ fn finish(
     let tli = match (tli_state, &problem.outbound) {
         (Some(t), _) => t,
         (None, Outbound::Fixed { trajectory, .. }) => trajectory.at(0.0).ok_or_else(|| LoiError::Geometry("no TLI state".into()))?,
-        (None, Outbound::Flyby { .. }) => unreachable!("a flyby outbound has a TLI state"),
+        (None, Outbound::Flyby { .. } | Outbound::Symmetric(_)) => unreachable!("a flyby outbound has a TLI state"),
     };
     // The seed's single-shooting form (Eq. 5.67), flown as the seed flies it.
     let single = fly_from_tli(model, &tli, &plan)?;

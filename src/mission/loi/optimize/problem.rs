@@ -83,6 +83,53 @@ impl Default for FreeReturnLimits {
     }
 }
 
+/// Which symmetric free return (§5.3): type 1 leaves the plane by the flyby azimuth, type 2 by
+/// the flyby latitude.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+pub enum SymmetricType {
+    /// Axis-rotation symmetry (image K₁); φ is the flyby azimuth, north from west.
+    Type1,
+    /// Vertical-plane symmetry (image K₂); φ is the flyby latitude.
+    Type2,
+}
+
+impl SymmetricType {
+    /// φ_MAX(h) of Eq. (5.108) in degrees and its derivative per km (Eq. 5.138).
+    pub fn max_angle_deg(self, altitude_km: f64) -> (f64, f64) {
+        let (a, b, c, d) = match self {
+            SymmetricType::Type1 => (1.951, -2.13e-5, 188.553, -1.19e-7),
+            SymmetricType::Type2 if altitude_km > 19_450.0 => return (90.0, 0.0),
+            SymmetricType::Type2 => (193.3, 1.276e-5, 4.463e-5, 6.743e-4),
+        };
+        let (eb, ed) = ((b * altitude_km).exp(), (d * altitude_km).exp());
+        ((a * eb + c * ed - 180.0).min(90.0), a * b * eb + c * d * ed)
+    }
+
+    fn image(self) -> &'static [f64; 6] {
+        match self {
+            SymmetricType::Type1 => &crate::mission::free_return::image::K1,
+            SymmetricType::Type2 => &crate::mission::free_return::image::K2,
+        }
+    }
+}
+
+/// The symmetric free return's targets and limit (Eqs. 5.106–5.107).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct SymmetricLimits {
+    pub kind: SymmetricType,
+    /// h_T and γ_T at EEI: the seed prints 121 km and 0° (reading A2: Table 5.7's start
+    /// reproduces only with γ = 0°).
+    pub eei_altitude_km: f64,
+    pub eei_flight_path_deg: f64,
+    pub max_round_trip_s: f64,
+}
+
+impl SymmetricLimits {
+    pub fn seed(kind: SymmetricType) -> Self {
+        Self { kind, eei_altitude_km: 121.0, eei_flight_path_deg: 0.0, max_round_trip_s: 10.0 * DAY_S }
+    }
+}
+
 /// Where the LOI's outbound arc comes from.
 pub(super) enum Outbound {
     /// The fixed free return (§5.2), recorded once from TLI (time 0); t_R is from TLI.
@@ -91,6 +138,11 @@ pub(super) enum Outbound {
     /// from the flyby; `free_return` false drops the EEI rows (the no-free-return case, §5.4's
     /// 943 m/s).
     Flyby { limits: FreeReturnLimits, free_return: bool },
+    /// A symmetric free return (§5.3) through the flyby (h, φ, v) perpendicular to the x̂ẑ
+    /// plane: EEI flown forward from the flyby, TLI its image K·x_EEI (the TLI → flyby leg is
+    /// never integrated); t_R from the flyby, as in the general case. The variables v_y, v_z and
+    /// t_TLI of the layout are fixed (v_x holds the speed; t_TLI = −t_EEI).
+    Symmetric(SymmetricLimits),
 }
 
 /// The parameters in physical units.
@@ -108,6 +160,7 @@ pub(super) struct Parameters {
 #[derive(Clone, Copy, Debug)]
 pub(super) struct FlybyParameters {
     pub altitude_km: f64,
+    /// The latitude; for a symmetric type 1, the azimuth north of west.
     pub latitude_rad: f64,
     pub velocity_km_s: Vector3<f64>,
     pub tli_from_flyby_s: f64,
@@ -123,6 +176,8 @@ pub(super) struct FreeReturnFlight {
     phi_tli: Matrix6<f64>,
     phi_eei: Matrix6<f64>,
     d_flyby: nalgebra::Matrix6x5<f64>,
+    /// Symmetric: Φ(t_R, t_TLI) from the image state, and the image.
+    image: Option<(Matrix6<f64>, &'static [f64; 6])>,
 }
 
 /// Everything `derivatives` needs from the last `evaluate`.
@@ -161,14 +216,14 @@ impl LoiProblem<'_> {
     pub fn n(&self) -> usize {
         match self.outbound {
             Outbound::Fixed { .. } => LOI_VARIABLES,
-            Outbound::Flyby { .. } => FLYBY_VARIABLES,
+            Outbound::Flyby { .. } | Outbound::Symmetric(_) => FLYBY_VARIABLES,
         }
     }
 
     pub fn m(&self) -> usize {
         match self.outbound {
             Outbound::Fixed { .. } => LOI_ROWS,
-            Outbound::Flyby { .. } => FLYBY_ROWS,
+            Outbound::Flyby { .. } | Outbound::Symmetric(_) => FLYBY_ROWS,
         }
     }
 
@@ -209,12 +264,21 @@ impl LoiProblem<'_> {
             dv_km_s: std::array::from_fn(|k| Vector3::new(v(dv_index(k)), v(dv_index(k) + 1), v(dv_index(k) + 2))),
             node1: node(NODE1),
             node2: node(NODE2),
-            flyby: (x.len() == FLYBY_VARIABLES).then(|| FlybyParameters {
-                altitude_km: v(H),
-                latitude_rad: v(PHI),
-                velocity_km_s: Vector3::new(v(V_FLYBY), v(V_FLYBY + 1), v(V_FLYBY + 2)),
-                tli_from_flyby_s: v(T_TLI),
-                eei_from_flyby_s: v(T_EEI),
+            flyby: (x.len() == FLYBY_VARIABLES).then(|| match self.outbound {
+                Outbound::Symmetric(l) => FlybyParameters {
+                    altitude_km: v(H),
+                    latitude_rad: v(PHI),
+                    velocity_km_s: symmetric_velocity(l.kind, v(PHI), v(V_FLYBY)),
+                    tli_from_flyby_s: -v(T_EEI),
+                    eei_from_flyby_s: v(T_EEI),
+                },
+                _ => FlybyParameters {
+                    altitude_km: v(H),
+                    latitude_rad: v(PHI),
+                    velocity_km_s: Vector3::new(v(V_FLYBY), v(V_FLYBY + 1), v(V_FLYBY + 2)),
+                    tli_from_flyby_s: v(T_TLI),
+                    eei_from_flyby_s: v(T_EEI),
+                },
             }),
         }
     }
@@ -236,8 +300,12 @@ impl LoiProblem<'_> {
         if let (Some(f), true) = (p.flyby, x.len() == FLYBY_VARIABLES) {
             x[H] = f.altitude_km;
             x[PHI] = f.latitude_rad;
-            for i in 0..3 {
-                x[V_FLYBY + i] = f.velocity_km_s[i];
+            if matches!(self.outbound, Outbound::Symmetric(_)) {
+                x[V_FLYBY] = f.velocity_km_s.norm();
+            } else {
+                for i in 0..3 {
+                    x[V_FLYBY + i] = f.velocity_km_s[i];
+                }
             }
             x[T_TLI] = f.tli_from_flyby_s;
             x[T_EEI] = f.eei_from_flyby_s;
@@ -260,6 +328,36 @@ impl LoiProblem<'_> {
         for i in 0..3 {
             d[(3 + i, 2 + i)] = 1.0;
         }
+        (State::new(r.x, r.y, r.z, v.x, v.y, v.z), d)
+    }
+
+    /// The symmetric flyby state and its derivatives with respect to (h, φ, v) (§5.3's
+    /// ∂x_FR1/∂h = e₁, ∂x_FR2/∂h = [cos φ, 0, sin φ, 0, 0, 0], ∂x_FR1/∂φ = [0, 0, 0, 0, v sin φ,
+    /// v cos φ], ∂x_FR2/∂φ = [−(R_M + h) sin φ, 0, (R_M + h) cos φ, 0, 0, 0], ∂x/∂v = [0; v̂]).
+    pub fn symmetric_flyby_state(&self, kind: SymmetricType, altitude_km: f64, angle_rad: f64, speed_km_s: f64) -> (State, nalgebra::Matrix6x5<f64>) {
+        let rho = self.model.moon_radius_km + altitude_km;
+        let (s, c) = angle_rad.sin_cos();
+        let mut d = nalgebra::Matrix6x5::zeros();
+        let r_mp = match kind {
+            SymmetricType::Type1 => {
+                d[(0, 0)] = 1.0;
+                d[(4, 1)] = speed_km_s * s;
+                d[(5, 1)] = speed_km_s * c;
+                Vector3::new(rho, 0.0, 0.0)
+            }
+            SymmetricType::Type2 => {
+                d[(0, 0)] = c;
+                d[(2, 0)] = s;
+                d[(0, 1)] = -rho * s;
+                d[(2, 1)] = rho * c;
+                Vector3::new(rho * c, 0.0, rho * s)
+            }
+        };
+        let v = symmetric_velocity(kind, angle_rad, speed_km_s);
+        for i in 0..3 {
+            d[(3 + i, 2)] = v[i] / speed_km_s;
+        }
+        let r = self.model.crtbp.moon_position_km() + r_mp;
         (State::new(r.x, r.y, r.z, v.x, v.y, v.z), d)
     }
 
@@ -296,9 +394,29 @@ impl LoiProblem<'_> {
                 } else {
                     (None, Matrix6::zeros())
                 };
-                Ok((x_a, Some(FreeReturnFlight { tli, eei, phi_a, phi_tli: phi_ta * phi_a, phi_eei, d_flyby })))
+                Ok((x_a, Some(FreeReturnFlight { tli, eei, phi_a, phi_tli: phi_ta * phi_a, phi_eei, d_flyby, image: None })))
             }
-            (Outbound::Flyby { .. }, None) => unreachable!("a flyby problem has flyby parameters"),
+            (Outbound::Symmetric(l), Some(f)) => {
+                let (x_f, d_flyby) =
+                    self.symmetric_flyby_state(l.kind, f.altitude_km, f.latitude_rad, f.velocity_km_s.norm());
+                let (eei, phi_eei) = self.arc(&x_f, 0.0, f.eei_from_flyby_s)?;
+                let k = l.kind.image();
+                let tli = crate::mission::free_return::image::apply(k, &eei);
+                let (x_a, phi_ta) = self.arc(&tli, f.tli_from_flyby_s, p.tli_to_loi0_s)?;
+                let flight = FreeReturnFlight {
+                    tli,
+                    eei: Some(eei),
+                    phi_a: Matrix6::zeros(),
+                    phi_tli: Matrix6::zeros(),
+                    phi_eei,
+                    d_flyby,
+                    image: Some((phi_ta, k)),
+                };
+                Ok((x_a, Some(flight)))
+            }
+            (Outbound::Flyby { .. } | Outbound::Symmetric(_), None) => {
+                unreachable!("a flyby problem has flyby parameters")
+            }
         }
     }
 
@@ -351,6 +469,29 @@ impl LoiProblem<'_> {
                 variable_lower[T_R] = 0.0;
                 variable_upper[T_R] = span_s / TIME_UNIT_S;
             }
+            Outbound::Symmetric(l) => {
+                (variable_lower[T_R], variable_upper[T_R]) = (-ten_days, 0.0);
+                variable_lower[H] = self.limits.min_perilune_altitude_km / LENGTH_UNIT_KM;
+                (variable_lower[PHI], variable_upper[PHI]) = (-std::f64::consts::FRAC_PI_2, std::f64::consts::FRAC_PI_2);
+                (variable_lower[V_FLYBY], variable_upper[V_FLYBY]) = (0.1 / SPEED_UNIT_KM_S, 5.0 / SPEED_UNIT_KM_S);
+                for j in [V_FLYBY + 1, V_FLYBY + 2, T_TLI] {
+                    (variable_lower[j], variable_upper[j]) = (x0[j], x0[j]);
+                }
+                (variable_lower[T_EEI], variable_upper[T_EEI]) = (0.0, ten_days);
+                let deg = std::f64::consts::PI / 180.0;
+                let mut set = |row: usize, (a, b): (f64, f64)| {
+                    constraint_lower[row] = a;
+                    constraint_upper[row] = b;
+                };
+                set(TLI_ALTITUDE_ROW, (0.0, inf));
+                set(TLI_FLIGHT_PATH_ROW, (0.0, inf));
+                set(ROUND_TRIP_ROW, (-inf, l.max_round_trip_s / TIME_UNIT_S));
+                let h = l.eei_altitude_km / LENGTH_UNIT_KM;
+                set(EEI_ALTITUDE_ROW, (h, h));
+                set(EEI_FLIGHT_PATH_ROW, (l.eei_flight_path_deg * deg, l.eei_flight_path_deg * deg));
+                set(TLI_TO_LLO_ROW, (-inf, inf));
+                linear_rows.extend([ROUND_TRIP_ROW, TLI_TO_LLO_ROW]);
+            }
             Outbound::Flyby { limits: f, free_return } => {
                 (variable_lower[T_R], variable_upper[T_R]) = (-ten_days, 0.0);
                 variable_lower[H] = l.min_perilune_altitude_km / LENGTH_UNIT_KM;
@@ -382,6 +523,15 @@ impl LoiProblem<'_> {
             }
         }
         NlpBounds { variable_lower, variable_upper, constraint_lower, constraint_upper, linear_rows }
+    }
+}
+
+/// The symmetric flyby velocity, perpendicular to the x̂ẑ plane's radius: type 1 (0, −v cos φ,
+/// v sin φ) with φ the azimuth north of west; type 2 (0, −v, 0) (0Ai's flyby at φ = 0).
+fn symmetric_velocity(kind: SymmetricType, angle_rad: f64, speed_km_s: f64) -> Vector3<f64> {
+    match kind {
+        SymmetricType::Type1 => Vector3::new(0.0, -speed_km_s * angle_rad.cos(), speed_km_s * angle_rad.sin()),
+        SymmetricType::Type2 => Vector3::new(0.0, -speed_km_s, 0.0),
     }
 }
 
@@ -421,9 +571,15 @@ impl NlpProblem for LoiProblem<'_> {
         let rows = [on_free_return, t1 - t0, t2 - t1, t3 - t2, -t3, t3 - t1, perilune_km - self.model.moon_radius_km];
         c[INEQUALITY_ROW..LOI_ROWS].copy_from_slice(&rows);
         if let (Some(fr), Some(fb)) = (&f.free_return, p.flyby) {
-            let tli = self.earth_end(&fr.tli);
-            c[TLI_ALTITUDE_ROW] = tli.altitude_km;
-            c[TLI_FLIGHT_PATH_ROW] = tli.flight_path_rad;
+            if let Outbound::Symmetric(l) = self.outbound {
+                let max_rad = l.kind.max_angle_deg(fb.altitude_km).0.to_radians();
+                c[TLI_ALTITUDE_ROW] = max_rad - fb.latitude_rad;
+                c[TLI_FLIGHT_PATH_ROW] = max_rad + fb.latitude_rad;
+            } else {
+                let tli = self.earth_end(&fr.tli);
+                c[TLI_ALTITUDE_ROW] = tli.altitude_km;
+                c[TLI_FLIGHT_PATH_ROW] = tli.flight_path_rad;
+            }
             let eei = fr.eei.map(|e| self.earth_end(&e));
             c[ROUND_TRIP_ROW] = eei.map_or(0.0, |_| fb.eei_from_flyby_s - fb.tli_from_flyby_s);
             c[TLI_TO_LLO_ROW] = p.tli_to_loi0_s - fb.tli_from_flyby_s - t0;
@@ -497,27 +653,51 @@ impl NlpProblem for LoiProblem<'_> {
             d[(PERILUNE_ROW, NODE1 + 3 + i)] = dv[i];
         }
         if let Some(fr) = &f.free_return {
-            // x_A = φ(x_F(h, φ, v), t_R): E₁ sees the flyby through Φ₁ Φ(t_R, 0) (Eq. 5.147's
-            // pattern); x_TLI = φ(x_F, t_TLI) does not depend on t_R.
-            let e1 = f.phi1 * fr.phi_a * fr.d_flyby;
-            put(&mut d, 0, H, DMatrix::from_column_slice(6, 5, e1.as_slice()));
-            d[(r, T_TLI)] = -1.0;
-            d[(TLI_TO_LLO_ROW, T_R)] = 1.0;
-            d[(TLI_TO_LLO_ROW, T_TLI)] = -1.0;
-            d[(TLI_TO_LLO_ROW, t_index(0))] = -1.0;
-            let tli = self.earth_end(&fr.tli);
-            let d_tli = fr.phi_tli * fr.d_flyby;
-            let f_tli = self.rate(&fr.tli)?;
-            for (row, grad) in [(TLI_ALTITUDE_ROW, tli.d_altitude), (TLI_FLIGHT_PATH_ROW, tli.d_flight_path)] {
-                let dp = grad * d_tli;
-                for k in 0..5 {
-                    d[(row, H + k)] = dp[k];
+            // t_TLI's column and sign in −t_TLI: a variable (general), or t_EEI (symmetric).
+            let (tli_column, tli_sign) = match (fr.image, &self.outbound, p.flyby) {
+                (Some((phi_ta, k)), Outbound::Symmetric(l), Some(fb)) => {
+                    // x_A = φ(K x_EEI, t_R − t_TLI) with t_TLI = −t_EEI and x_EEI = φ(x_F, t_EEI):
+                    // ∂x_A/∂p = Φ_A K Φ_E ∂x_F/∂p, ∂x_A/∂t_EEI = ẋ_A + Φ_A K ẋ_EEI (§5.3's
+                    // Φ_TLI K_i Φ_FR pattern).
+                    let kd = Matrix6::from_diagonal(&State::from_column_slice(k));
+                    let eei = fr.eei.unwrap_or_else(State::zeros);
+                    let e1 = f.phi1 * phi_ta * kd * fr.phi_eei * fr.d_flyby;
+                    put(&mut d, 0, H, DMatrix::from_column_slice(6, 5, e1.as_slice()));
+                    let dt = f.phi1 * (self.rate(&f.x_a)? + phi_ta * kd * self.rate(&eei)?);
+                    put(&mut d, 0, T_EEI, col(&dt));
+                    // φ_MAX(h) ∓ φ ≥ 0 (Eq. 5.107's φ_MAX − |φ|, split so that it is smooth).
+                    let (_, slope) = l.kind.max_angle_deg(fb.altitude_km);
+                    for (row, sign) in [(TLI_ALTITUDE_ROW, -1.0), (TLI_FLIGHT_PATH_ROW, 1.0)] {
+                        d[(row, H)] = slope.to_radians();
+                        d[(row, PHI)] = sign;
+                    }
+                    (T_EEI, 1.0)
                 }
-                d[(row, T_TLI)] = (grad * f_tli)[0];
-            }
+                _ => {
+                    // x_A = φ(x_F(h, φ, v), t_R): E₁ sees the flyby through Φ₁ Φ(t_R, 0)
+                    // (Eq. 5.147's pattern); x_TLI = φ(x_F, t_TLI) does not depend on t_R.
+                    let e1 = f.phi1 * fr.phi_a * fr.d_flyby;
+                    put(&mut d, 0, H, DMatrix::from_column_slice(6, 5, e1.as_slice()));
+                    let tli = self.earth_end(&fr.tli);
+                    let d_tli = fr.phi_tli * fr.d_flyby;
+                    let f_tli = self.rate(&fr.tli)?;
+                    for (row, grad) in [(TLI_ALTITUDE_ROW, tli.d_altitude), (TLI_FLIGHT_PATH_ROW, tli.d_flight_path)] {
+                        let dp = grad * d_tli;
+                        for k in 0..5 {
+                            d[(row, H + k)] = dp[k];
+                        }
+                        d[(row, T_TLI)] = (grad * f_tli)[0];
+                    }
+                    (T_TLI, -1.0)
+                }
+            };
+            d[(r, tli_column)] += tli_sign;
+            d[(TLI_TO_LLO_ROW, T_R)] = 1.0;
+            d[(TLI_TO_LLO_ROW, tli_column)] += tli_sign;
+            d[(TLI_TO_LLO_ROW, t_index(0))] = -1.0;
             if let Some(eei_state) = fr.eei {
-                d[(ROUND_TRIP_ROW, T_EEI)] = 1.0;
-                d[(ROUND_TRIP_ROW, T_TLI)] = -1.0;
+                d[(ROUND_TRIP_ROW, T_EEI)] += 1.0;
+                d[(ROUND_TRIP_ROW, tli_column)] += tli_sign;
                 let eei = self.earth_end(&eei_state);
                 let d_eei = fr.phi_eei * fr.d_flyby;
                 let f_eei = self.rate(&eei_state)?;

@@ -42,6 +42,16 @@ fn problem_at_start(kind: LoiFreeReturn) -> (LoiProblem<'static>, Vec<f64>) {
                 propagate_state_recorded(&m.crtbp, 0.0, &fr.tli.state.to_vector6(), span_s, &m.integrator, &mut []).unwrap();
             (Outbound::Fixed { trajectory, span_s }, None)
         }
+        LoiFreeReturn::Symmetric(limits) => (
+            Outbound::Symmetric(limits),
+            Some(problem::FlybyParameters {
+                altitude_km: 150.0,
+                latitude_rad: 0.02,
+                velocity_km_s: fr.flyby_state.velocity_km_s * 1.001,
+                tli_from_flyby_s: -fr.eei.time_from_flyby_s,
+                eei_from_flyby_s: fr.eei.time_from_flyby_s,
+            }),
+        ),
         LoiFreeReturn::General(limits) | LoiFreeReturn::None(limits) => (
             Outbound::Flyby { limits, free_return: matches!(kind, LoiFreeReturn::General(_)) },
             // Off the planar start, so that the latitude and out-of-plane columns are exercised.
@@ -106,6 +116,66 @@ fn section_4_2_2_1_fixed_free_return_jacobian_passes_the_eq_4_31_check() {
 #[test]
 fn section_4_2_2_1_general_free_return_jacobian_passes_the_eq_4_31_check() {
     check_jacobian(LoiFreeReturn::General(FreeReturnLimits::default()));
+}
+
+#[test]
+fn section_4_2_2_1_symmetric_free_return_jacobians_pass_the_eq_4_31_check() {
+    check_jacobian(LoiFreeReturn::Symmetric(SymmetricLimits::seed(SymmetricType::Type1)));
+    check_jacobian(LoiFreeReturn::Symmetric(SymmetricLimits::seed(SymmetricType::Type2)));
+}
+
+/// The symmetric flyby state of §5.3's gradients is the chapter-3 flyby (Eqs. 3.12–3.14) at
+/// latitude 0 and azimuth 270° + φ (type 1), or latitude φ and azimuth 270° (type 2); Eq. 5.108
+/// reproduces Tables 5.3 and 5.4's "curve fit" columns to 0.01°.
+#[test]
+fn symmetric_flyby_state_is_the_chapter_3_flyby_and_eq_5_108_fits_tables_5_3_5_4() {
+    use crate::mission::free_return::flyby::FreeReturnModel;
+    use crate::mission::free_return::{FlybyGeometry, Passage};
+    let (problem, _) = problem_at_start(LoiFreeReturn::Symmetric(SymmetricLimits::seed(SymmetricType::Type1)));
+    for (kind, phi) in [(SymmetricType::Type1, 4.9_f64), (SymmetricType::Type2, 11.1)] {
+        let (x, _) = problem.symmetric_flyby_state(kind, 32_000.0, phi.to_radians(), 1.1);
+        let g = match kind {
+            SymmetricType::Type1 => FlybyGeometry { azimuth_deg: 270.0 + phi, ..FlybyGeometry::planar(32_000.0, 0.0, Passage::Circumlunar) },
+            SymmetricType::Type2 => FlybyGeometry { latitude_deg: phi, ..FlybyGeometry::planar(32_000.0, 270.0, Passage::Circumlunar) },
+        };
+        let (want, _, _) = problem.model.flyby_state(&g, 1.1).unwrap();
+        assert!((x - want).norm() < 1e-9, "{kind:?}: {x:?} vs {want:?}");
+    }
+    for (h, want) in [(0.0, 10.50), (1000.0, 10.44), (10_000.0, 9.91), (50_000.0, 8.11), (90_000.0, 6.83)] {
+        let got = SymmetricType::Type1.max_angle_deg(h).0;
+        assert!((got - want).abs() < 0.01, "type 1 at {h} km: {got}");
+    }
+    for (h, want) in [(100.0, 13.55), (2500.0, 19.57), (10_000.0, 39.65), (17_500.0, 67.61), (19_450.0, 89.91)] {
+        let got = SymmetricType::Type2.max_angle_deg(h).0;
+        assert!((got - want).abs() < 0.01, "type 2 at {h} km: {got}");
+    }
+}
+
+/// Oracle 29 (§5.3.3, Tables 5.5–5.6; T_MAX = 10 d, EEI 121 km at γ_T = 0° as printed, reading
+/// A2): type 1 costs 1014 m/s with the flyby at 32233 km, azimuth 4.9°, 1107 m/s, t_EEI = 5.00 d
+/// and TLI → LLO 6.1 d; type 2 costs 1019 m/s at 32694 km, latitude 11.1°, 1085 m/s (± 3 m/s,
+/// ± 150 km, ± 0.3°). Ours: 1013.96 m/s (32233.2 km, 4.87°, 1107.2 m/s) and 1018.75 m/s
+/// (32694.0 km, 11.06°, 1085.4 m/s). Table 5.5's type-2 components sum to 1036.7 m/s, not the
+/// text's 1019 (reading A6); ours agree with the text.
+#[test]
+fn oracle_29_variable_symmetric_optima_match_tables_5_5_and_5_6() {
+    for (kind, cost, h, phi, v) in [(SymmetricType::Type1, 1014.0, 32_233.0, 4.9, 1.107), (SymmetricType::Type2, 1019.0, 32_694.0, 11.1, 1.085)] {
+        let o = optimum(LoiFreeReturn::Symmetric(SymmetricLimits::seed(kind)));
+        assert!((o.total_dv_km_s * 1e3 - cost).abs() < 3.0, "{kind:?}: {} m/s", o.total_dv_km_s * 1e3);
+        let f = o.free_return.as_ref().unwrap();
+        assert!((f.flyby_altitude_km - h).abs() < 150.0, "{kind:?}: h = {}", f.flyby_altitude_km);
+        assert!((f.symmetric_angle_deg.unwrap() - phi).abs() < 0.3, "{kind:?}: φ = {:?}", f.symmetric_angle_deg);
+        assert!((f.flyby_velocity_km_s.norm() - v).abs() < 0.003, "{kind:?}: v = {}", f.flyby_velocity_km_s.norm());
+        assert!((f.eei_from_flyby_s.unwrap() / 86_400.0 - 5.0).abs() < 0.01, "{kind:?}: {:?}", f.eei_from_flyby_s);
+        assert!((o.tli_to_llo_epoch_s / 86_400.0 - 6.1).abs() < 0.05, "{kind:?}: {} d", o.tli_to_llo_epoch_s / 86_400.0);
+        // The image TLI meets the EEI target mirrored: 121 km, γ = 0°.
+        assert!((f.tli_altitude_km - 121.0).abs() < 1e-3 && f.tli_flight_path_deg.abs() < 1e-6, "{f:?}");
+        let active: Vec<&str> = o.inequalities.iter().filter(|c| c.active).map(|c| c.name).collect();
+        for name in ["t_R − t_MIN ≥ 0", "t_MAX − (t₃ − t₁) ≥ 0", "h_P − h_P,MIN ≥ 0", "T_MAX/2 − t_EEI ≥ 0"] {
+            assert!(active.contains(&name), "{kind:?}: {name} not active: {active:?}");
+        }
+        assert!(o.recheck.single_shooting_mismatch_km < 1e-3 && o.recheck.forward_llo_miss_km < 1e-3, "{:?}", o.recheck);
+    }
 }
 
 /// Oracle 26 (§5.2.4, Table 5.1's optimal column and Table 5.2): from the two-body estimate,
