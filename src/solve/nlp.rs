@@ -146,6 +146,27 @@ pub trait NlpSolver {
     ) -> Result<NlpSolution, NlpError>;
 }
 
+/// (n, m), once x0 and the bounds are seen to fit the problem.
+pub(crate) fn check_sizes(problem: &dyn NlpProblem, bounds: &NlpBounds, x0: &[f64]) -> Result<(usize, usize), NlpError> {
+    let (n, m) = (problem.n_variables(), problem.n_constraints());
+    let fits = x0.len() == n
+        && bounds.variable_lower.len() == n
+        && bounds.variable_upper.len() == n
+        && bounds.constraint_lower.len() == m
+        && bounds.constraint_upper.len() == m;
+    if !fits {
+        return Err(NlpError::Invalid(format!(
+            "x0 has {} entries and the bounds {}/{} and {}/{}; the problem has {n} variables and {m} constraints",
+            x0.len(),
+            bounds.variable_lower.len(),
+            bounds.variable_upper.len(),
+            bounds.constraint_lower.len(),
+            bounds.constraint_upper.len()
+        )));
+    }
+    Ok((n, m))
+}
+
 /// `sqp-craft`'s native SQP with the dense dual active-set QP (Goldfarb–Idnani).
 #[derive(Clone, Debug, Default)]
 pub struct SqpCraft;
@@ -223,10 +244,7 @@ impl NlpSolver for SqpCraft {
         options: &NlpOptions,
         control: &mut SolveControl<'_>,
     ) -> Result<NlpSolution, NlpError> {
-        let (n, m) = (problem.n_variables(), problem.n_constraints());
-        if x0.len() != n || bounds.variable_lower.len() != n || bounds.constraint_lower.len() != m {
-            return Err(NlpError::Invalid(format!("x0 has {} entries; the problem has {n} variables and {m} constraints", x0.len())));
-        }
+        let (n, m) = check_sizes(problem, bounds, x0)?;
         let invalid = |e: CraftError| NlpError::Invalid(e.message().to_string());
         let spec = ProblemSpec::new(
             Bounds::new(bounds.variable_lower.clone(), bounds.variable_upper.clone()),

@@ -267,10 +267,7 @@ impl NlpSolver for Ipopt {
         options: &NlpOptions,
         control: &mut SolveControl<'_>,
     ) -> Result<NlpSolution, NlpError> {
-        let (n, m) = (problem.n_variables(), problem.n_constraints());
-        if x0.len() != n || bounds.variable_lower.len() != n || bounds.constraint_lower.len() != m {
-            return Err(NlpError::Invalid(format!("x0 has {} entries; the problem has {n} variables and {m} constraints", x0.len())));
-        }
+        let (n, m) = super::nlp::check_sizes(problem, bounds, x0)?;
         let big = |v: f64| if v.is_finite() { v } else { v.signum() * 1e20 };
         let mut xl: Vec<f64> = bounds.variable_lower.iter().map(|v| big(*v)).collect();
         let mut xu: Vec<f64> = bounds.variable_upper.iter().map(|v| big(*v)).collect();

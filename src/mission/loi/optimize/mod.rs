@@ -26,6 +26,7 @@
 //! the seed's single-shooting form ([`super::fly_from_tli`]: continuity at LOI-0, Eq. 5.67) and
 //! by one forward flight from TLI through all four burns to the LLO.
 
+mod free_returns;
 mod problem;
 
 pub use problem::{FreeReturnLimits, SymmetricLimits, SymmetricType, periapsis_radius_gradient};
@@ -250,15 +251,7 @@ pub fn optimize_loi_from_plan(
             eei_from_flyby_s: free_return.eei.time_from_flyby_s,
         }
     });
-    let parameters = Parameters {
-        // t_R is from the flyby when the flyby is a parameter (Eq. 5.139).
-        tli_to_loi0_s: start.tli_to_loi0_s + flyby.map_or(0.0, |f| f.tli_from_flyby_s),
-        times_s: std::array::from_fn(|k| start.burns[k].time_from_llo_epoch_s),
-        dv_km_s: std::array::from_fn(|k| start.burns[k].dv_km_s),
-        node1: flown.states_before_burn[1],
-        node2: flown.states_before_burn[2],
-        flyby,
-    };
+    let parameters = Parameters::from_plan(&start, [flown.states_before_burn[1], flown.states_before_burn[2]], flyby);
     solve_from(model, free_return, &start, parameters, kind, limits, options, control)
 }
 
@@ -294,14 +287,7 @@ pub fn optimize_loi_from(
             });
         }
     };
-    let parameters = Parameters {
-        tli_to_loi0_s: start.tli_to_loi0_s + flyby.map_or(0.0, |f| f.tli_from_flyby_s),
-        times_s: std::array::from_fn(|k| start.burns[k].time_from_llo_epoch_s),
-        dv_km_s: std::array::from_fn(|k| start.burns[k].dv_km_s),
-        node1: previous.nodes[0],
-        node2: previous.nodes[1],
-        flyby,
-    };
+    let parameters = Parameters::from_plan(&start, previous.nodes, flyby);
     solve_from(model, free_return, &start, parameters, kind, limits, options, control)
 }
 
