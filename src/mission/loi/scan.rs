@@ -207,3 +207,41 @@ fn best(
         (Err(a), Some(Err(b))) => Err(format!("from the estimate: {a}; from the neighbour: {b}")),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mission::loi::fixed_free_return;
+
+    /// A 2 × 2 corner of the seed's grid around its LLO: every cell solved, the seed's cell at
+    /// oracle 26's 1206 m/s, progress reported once per cell, and the same bytes from one worker
+    /// as from two (columns share nothing).
+    #[test]
+    fn a_small_scan_is_solved_and_does_not_depend_on_the_worker_count() {
+        let (m, fr) = fixed_free_return();
+        let setup = ScanSetup {
+            model: &m,
+            free_return: &fr,
+            altitude_km: 100.0,
+            capture_apolune_radius_km: 10_000.0,
+            kind: LoiFreeReturn::Fixed,
+            limits: LoiLimits::default(),
+            options: LoiSolveOptions::default(),
+        };
+        let ticks = AtomicUsize::new(0);
+        let progress = |_: usize, total: usize| {
+            assert_eq!(total, 4);
+            ticks.fetch_add(1, Ordering::Relaxed);
+        };
+        let costs = |workers: usize| {
+            let s = scan(&setup, &[215.0, 225.0], &[110.0, 120.0], workers, None, &progress);
+            s.cells.iter().flatten().map(|c| c.outcome.as_ref().map(|(o, _)| o.total_dv_km_s.to_bits()).map_err(Clone::clone)).collect::<Vec<_>>()
+        };
+        let (one, two) = (costs(1), costs(2));
+        assert_eq!(one, two);
+        assert_eq!(ticks.load(Ordering::Relaxed), 8);
+        let seed_cell = f64::from_bits(*one[3].as_ref().unwrap());
+        assert!((seed_cell * 1e3 - 1206.17).abs() < 0.05, "{seed_cell}");
+        assert!(one.iter().all(Result::is_ok), "{one:?}");
+    }
+}

@@ -405,14 +405,15 @@ pub fn run_scan(a: ScanArgs) -> Result<()> {
     let wall_s = started.elapsed().as_secs_f64();
     let mut csv = String::from("node_longitude_deg,inclination_deg,total_dv_m_s,start,iterations,failure\n");
     let mut grid: Vec<Vec<Option<f64>>> = vec![vec![None; nodes.len()]; inclinations.len()];
-    let (mut solved, mut warm) = (0, 0);
+    let (mut solved, mut from_column, mut from_row) = (0, 0, 0);
     for (k, column) in result.cells.iter().enumerate() {
         for (j, cell) in column.iter().enumerate() {
             let (o, i) = (cell.llo.node_longitude_deg, cell.llo.inclination_deg);
             match &cell.outcome {
                 Ok((opt, start)) => {
                     solved += 1;
-                    warm += usize::from(*start == ScanStart::Neighbour);
+                    from_column += usize::from(*start == ScanStart::Neighbour);
+                    from_row += usize::from(*start == ScanStart::NodeNeighbour);
                     grid[j][k] = Some(opt.total_dv_km_s * 1e3);
                     csv += &format!("{o},{i},{:.3},{start:?},{},\n", opt.total_dv_km_s * 1e3, opt.iterations);
                 }
@@ -441,7 +442,7 @@ pub fn run_scan(a: ScanArgs) -> Result<()> {
     std::fs::write(&svg_path, svg)?;
     let cells = nodes.len() * inclinations.len();
     println!(
-        "{solved} of {cells} LLOs optimised ({warm} best from the neighbour's optimum) in {wall_s:.1} s on {workers} workers"
+        "{solved} of {cells} LLOs optimised ({from_column} best from the previous inclination's optimum, {from_row} from a neighbouring Ω's) in {wall_s:.1} s on {workers} workers"
     );
     if let Some(((lo, min), (hi, max))) = result.extremes() {
         println!(
