@@ -2,16 +2,19 @@
 //! (retargeting, cislunar) → LOI-1 (capture into an ellipse) → LOI-2 (plane change at apolune)
 //! → LOI-3 (circularisation into the low lunar orbit, LLO).
 //!
-//! Built so far: the target orbit ([`LunarOrbit`]), the two-body three-burn initial estimate of
-//! §5.1 (Eqs. 5.1–5.64, [`two_body_estimate`]), a sequence flown in the CRTBP as §5.2 shoots it
-//! ([`fly`]: Table 5.2's mismatch), and the first feasible sequence from the estimate
-//! ([`feasible_patch`]). The optimisation of §5.2–5.4 stands on these and is not built yet.
+//! In the CRTBP: the target orbit ([`LunarOrbit`]), the two-body three-burn initial estimate of
+//! §5.1 (Eqs. 5.1–5.64, [`two_body_estimate`]), a sequence flown as §5.2 shoots it ([`fly`]:
+//! Table 5.2's mismatch) or forward from TLI ([`fly_forward`]), the first feasible sequence
+//! ([`feasible_patch`]), the optimal sequence from a fixed, variable symmetric or general free
+//! return or none ([`optimize_loi`], §5.2–5.4, multiple shooting), and the optimum over a grid
+//! of LLO orientations ([`scan`]). The DE421 model and finite burns (chapter 6) are not built.
 //!
 //! Frames and times (seed-001 §5.1–5.2): vectors are in the CRTBP's rotating axes; positions and
 //! velocities of the LOI arcs are Moon-centred and *inertial* (v_rot + ω × r_MP, reading A3 in
 //! docs/seed-notes.md). Maneuver times t_i are measured from the LLO epoch, the spacecraft's
 //! passage through the LLO's ascending node on the Earth–Moon plane (negative before it); t_R is
-//! the time from TLI to LOI-0.
+//! the time from TLI to LOI-0 in a [`LoiPlan`] (inside the NLP with a flyby it is from the flyby,
+//! as Eq. 5.139 has it).
 
 mod estimate;
 mod optimize;
