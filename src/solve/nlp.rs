@@ -129,9 +129,11 @@ pub enum NlpError {
     UndefinedPoint(String),
     #[error("the model failed: {0}")]
     Evaluation(String),
-    /// The solver stopped for a reason of its own (stalled, no descent, numerical failure).
-    #[error("the solver stopped: {0}")]
-    Stopped(String),
+    /// The solver stopped for a reason of its own (stalled, no descent, numerical failure);
+    /// `last_point` is where, when it had evaluated one, with its largest bound violation (a
+    /// caller may restart from it with a fresh Hessian).
+    #[error("the solver stopped: {reason}")]
+    Stopped { reason: String, last_point: Option<Vec<f64>>, max_violation: f64 },
 }
 
 /// A constrained minimiser.
@@ -317,7 +319,7 @@ impl NlpSolver for SqpCraft {
             Ok(r) => r,
             Err(CraftError::UndefinedPoint(m)) => return Err(NlpError::UndefinedPoint(m)),
             Err(CraftError::Evaluation(m)) => return Err(NlpError::Evaluation(m)),
-            Err(e) => return Err(NlpError::Stopped(e.to_string())),
+            Err(e) => return Err(NlpError::Stopped { reason: e.to_string(), last_point: None, max_violation: f64::INFINITY }),
         };
         let violation = result.evaluation.as_ref().map_or(f64::INFINITY, |e| e.primal_violation);
         let feasible = result.evaluation.as_ref().is_some_and(|e| e.feasible_candidate);
@@ -346,15 +348,23 @@ impl NlpSolver for SqpCraft {
                 return Err(NlpError::Infeasible { reason: result.message, max_violation: violation });
             }
             s => {
-                return Err(NlpError::Stopped(format!(
-                    "{}: {} (constraint violation {violation:.3e}, stationarity {stationarity:.3e})",
-                    s.as_str(),
-                    result.message
-                )));
+                return Err(NlpError::Stopped {
+                    reason: format!(
+                        "{}: {} (constraint violation {violation:.3e}, stationarity {stationarity:.3e})",
+                        s.as_str(),
+                        result.message
+                    ),
+                    last_point: result.candidate,
+                    max_violation: violation,
+                });
             }
         };
         let (Some(x), Some(evaluation)) = (result.candidate, result.evaluation) else {
-            return Err(NlpError::Stopped("converged without a candidate".into()));
+            return Err(NlpError::Stopped {
+                reason: "converged without a candidate".into(),
+                last_point: None,
+                max_violation: f64::INFINITY,
+            });
         };
         let multipliers = result.multipliers.unwrap_or_default();
         Ok(NlpSolution {

@@ -356,7 +356,9 @@ impl NlpSolver for Ipopt {
             2 | -2 => {
                 return Err(NlpError::Infeasible { reason: format!("IPOPT status {status}"), max_violation: violation });
             }
-            s => return Err(NlpError::Stopped(format!("IPOPT status {s}"))),
+            s => {
+                return Err(NlpError::Stopped { reason: format!("IPOPT status {s}"), last_point: Some(x), max_violation: violation });
+            }
         };
         // Ours: ∇f = Jᵀλ + z; IPOPT's: ∇f + Jᵀλ_I − z_L + z_U = 0.
         Ok(NlpSolution {

@@ -169,7 +169,8 @@ pub struct LoiSolveOptions {
     /// optimizer made better progress from this starting point"; here it is what lets a warm
     /// start from a neighbouring LLO converge.
     pub restore_continuity_first: bool,
-    /// When the solve fails, try again the careful way ([`LoiSolveOptions::careful`]).
+    /// When the solve fails, try again the careful way ([`LoiSolveOptions::careful`]); if that
+    /// stops within 10⁻³ of feasible, restart once from where it stopped with a fresh Hessian.
     pub retry_carefully: bool,
     pub solver: LoiSolver,
 }
@@ -303,13 +304,22 @@ fn solve_from(
     control: &mut SolveControl<'_>,
 ) -> Result<OptimalLoi, LoiError> {
     let first = solve_once(model, free_return, start, parameters, kind, limits, options, control);
-    match first {
-        Err(LoiError::NotOptimal(NlpError::Canceled)) => first,
-        // The retry's reason is the one reported: it is the last word.
-        Err(_) if options.retry_carefully && !control.is_canceled() => {
-            solve_once(model, free_return, start, parameters, kind, limits, &options.careful(), control)
+    let Err((first_error, _)) = first else { return first.map_err(|(e, _)| e) };
+    if matches!(first_error, LoiError::NotOptimal(NlpError::Canceled)) || !options.retry_carefully || control.is_canceled()
+    {
+        return Err(first_error);
+    }
+    let careful = options.careful();
+    match solve_once(model, free_return, start, parameters, kind, limits, &careful, control) {
+        Ok(o) => Ok(o),
+        // Stopped near feasibility: the quasi-Newton Hessian has gone bad, the point has not;
+        // one restart from there with a fresh Hessian (no restoration: it is nearly feasible).
+        Err((_, Some(near))) if !control.is_canceled() => {
+            let restart = LoiSolveOptions { restore_continuity_first: false, ..careful };
+            solve_once(model, free_return, start, near, kind, limits, &restart, control).map_err(|(e, _)| e)
         }
-        _ => first,
+        // The retry's reason is the one reported: it is the last word.
+        Err((e, _)) => Err(e),
     }
 }
 
@@ -323,12 +333,14 @@ fn solve_once(
     limits: LoiLimits,
     options: &LoiSolveOptions,
     control: &mut SolveControl<'_>,
-) -> Result<OptimalLoi, LoiError> {
+) -> Result<OptimalLoi, (LoiError, Option<Parameters>)> {
+    let plain = |e: LoiError| (e, None);
     let outbound = match kind {
         LoiFreeReturn::Fixed => {
             let span_s = free_return.flyby_time_s - free_return.tli.time_s;
             let tli = free_return.tli.state.to_vector6();
-            let (_, trajectory) = propagate_state_recorded(&model.crtbp, 0.0, &tli, span_s, &model.integrator, &mut [])?;
+            let (_, trajectory) = propagate_state_recorded(&model.crtbp, 0.0, &tli, span_s, &model.integrator, &mut [])
+                .map_err(|e| plain(e.into()))?;
             Outbound::Fixed { trajectory, span_s }
         }
         LoiFreeReturn::General(limits) => Outbound::Flyby { limits, free_return: true },
@@ -339,19 +351,27 @@ fn solve_once(
     let mut x0 = problem.pack(&parameters);
     let bounds = problem.bounds(&x0);
     if options.restore_continuity_first {
-        x0 = restore_continuity(&mut problem, x0, control)?;
+        x0 = restore_continuity(&mut problem, x0, control).map_err(plain)?;
         // The corrector knows no box; what it moved outside goes back onto it (the SQP
         // restores the small defect that leaves).
         for (j, v) in x0.iter_mut().enumerate() {
             *v = v.clamp(bounds.variable_lower[j], bounds.variable_upper[j]);
         }
     }
-    let solution = match options.solver {
-        LoiSolver::SqpCraft => SqpCraft.minimise(&mut problem, &bounds, &x0, &options.nlp, control)?,
+    let solved = match options.solver {
+        LoiSolver::SqpCraft => SqpCraft.minimise(&mut problem, &bounds, &x0, &options.nlp, control),
         #[cfg(feature = "ipopt")]
-        LoiSolver::Ipopt => crate::solve::nlp_ipopt::Ipopt.minimise(&mut problem, &bounds, &x0, &options.nlp, control)?,
+        LoiSolver::Ipopt => crate::solve::nlp_ipopt::Ipopt.minimise(&mut problem, &bounds, &x0, &options.nlp, control),
     };
-    finish(model, &mut problem, start, &bounds, solution)
+    match solved {
+        Ok(solution) => finish(model, &mut problem, start, &bounds, solution).map_err(plain),
+        // Where it stopped, when that was within 10⁻³ of feasible in the solver's units.
+        Err(NlpError::Stopped { reason, last_point: Some(x), max_violation }) if max_violation <= 1e-3 => {
+            let near = problem.unpack(&x);
+            Err((LoiError::NotOptimal(NlpError::Stopped { reason, last_point: Some(x), max_violation }), Some(near)))
+        }
+        Err(e) => Err(plain(e.into())),
+    }
 }
 
 /// [`optimize_loi`] from the fixed free return (§5.2).
