@@ -6,7 +6,9 @@
 //! repeats.
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use lunar_targeting::mission::loi::{FreeReturnLimits, LoiFreeReturn, LoiLimits, LoiPlan, LoiSolveOptions, feasible_patch, fly, optimize_loi};
+use lunar_targeting::mission::loi::{
+    FreeReturnLimits, LoiFreeReturn, LoiLimits, LoiPlan, LoiSolveOptions, feasible_patch, fly, optimize_loi,
+};
 use lunar_targeting::propagate::propagate_state;
 use lunar_targeting::{LunarOrbit, SolveControl, Targeter};
 use std::hint::black_box;
@@ -41,7 +43,9 @@ fn loi(c: &mut Criterion) {
         optimize_loi(m, &fr, &e, kind, LoiLimits::default(), &LoiSolveOptions::default(), &mut SolveControl::default())
             .unwrap()
     };
-    for (name, kind) in [("fixed", LoiFreeReturn::Fixed), ("general", LoiFreeReturn::General(FreeReturnLimits::default()))] {
+    for (name, kind) in
+        [("fixed", LoiFreeReturn::Fixed), ("general", LoiFreeReturn::General(FreeReturnLimits::default()))]
+    {
         let o = optimum(kind);
         eprintln!(
             "optimum from the {name} free return: {:.2} m/s, {} iterations, {} evaluations + {} derivative evaluations",

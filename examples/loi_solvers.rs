@@ -7,7 +7,9 @@
 //! cargo run --release --features ipopt --example loi_solvers
 //! ```
 
-use lunar_targeting::mission::loi::{FreeReturnLimits, LoiFreeReturn, LoiLimits, LoiSolveOptions, LoiSolver, optimize_loi, two_body_estimate};
+use lunar_targeting::mission::loi::{
+    FreeReturnLimits, LoiFreeReturn, LoiLimits, LoiSolveOptions, LoiSolver, optimize_loi, two_body_estimate,
+};
 use lunar_targeting::{LunarOrbit, SolveControl, Targeter};
 use std::time::Instant;
 
@@ -17,22 +19,30 @@ fn main() {
     let mut llos = vec![LunarOrbit::SEED_EXAMPLE];
     for node in (0..360).step_by(30) {
         for inclination in [90.0, 120.0, 150.0, 180.0] {
-            llos.push(LunarOrbit { node_longitude_deg: node as f64, inclination_deg: inclination, ..LunarOrbit::SEED_EXAMPLE });
+            llos.push(LunarOrbit {
+                node_longitude_deg: node as f64,
+                inclination_deg: inclination,
+                ..LunarOrbit::SEED_EXAMPLE
+            });
         }
     }
-    for (name, kind) in [("fixed", LoiFreeReturn::Fixed), ("general", LoiFreeReturn::General(FreeReturnLimits::default()))] {
+    for (name, kind) in
+        [("fixed", LoiFreeReturn::Fixed), ("general", LoiFreeReturn::General(FreeReturnLimits::default()))]
+    {
         for (solver_name, solver) in [("sqp-craft", LoiSolver::SqpCraft), ("ipopt", LoiSolver::Ipopt)] {
             for careful in [false, true] {
                 let mut options = LoiSolveOptions { solver, retry_carefully: false, ..LoiSolveOptions::default() };
                 if careful {
                     options = options.careful();
                 }
-                let (mut converged, mut iterations, mut evaluations, mut seconds) = (0, Vec::new(), Vec::new(), Vec::new());
+                let (mut converged, mut iterations, mut evaluations, mut seconds) =
+                    (0, Vec::new(), Vec::new(), Vec::new());
                 let mut seed_case = String::new();
                 for (k, llo) in llos.iter().enumerate() {
                     let e = two_body_estimate(m, &fr, llo, 10_000.0).expect("an estimate");
                     let t = Instant::now();
-                    let r = optimize_loi(m, &fr, &e, kind, LoiLimits::default(), &options, &mut SolveControl::default());
+                    let r =
+                        optimize_loi(m, &fr, &e, kind, LoiLimits::default(), &options, &mut SolveControl::default());
                     let dt = t.elapsed().as_secs_f64();
                     match &r {
                         Ok(o) => {

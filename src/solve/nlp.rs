@@ -12,7 +12,10 @@
 
 use super::{EvaluationError, IterationReport, SolveControl};
 use serde::Serialize;
-use sqp_craft::{Bounds, CancellationToken, Control, CsrPattern, Error as CraftError, Observer, Options, ProblemSpec, Progress, SqpSolver, Status};
+use sqp_craft::{
+    Bounds, CancellationToken, Control, CsrPattern, Error as CraftError, Observer, Options, ProblemSpec, Progress,
+    SqpSolver, Status,
+};
 use sqp_craft_activeset::ActiveSetQp;
 use sqp_craft_solver::{HessianUpdate, Merit, NativeSqp, SqpOptions};
 
@@ -149,7 +152,11 @@ pub trait NlpSolver {
 }
 
 /// (n, m), once x0 and the bounds are seen to fit the problem.
-pub(crate) fn check_sizes(problem: &dyn NlpProblem, bounds: &NlpBounds, x0: &[f64]) -> Result<(usize, usize), NlpError> {
+pub(crate) fn check_sizes(
+    problem: &dyn NlpProblem,
+    bounds: &NlpBounds,
+    x0: &[f64],
+) -> Result<(usize, usize), NlpError> {
     let (n, m) = (problem.n_variables(), problem.n_constraints());
     let fits = x0.len() == n
         && bounds.variable_lower.len() == n
@@ -319,7 +326,9 @@ impl NlpSolver for SqpCraft {
             Ok(r) => r,
             Err(CraftError::UndefinedPoint(m)) => return Err(NlpError::UndefinedPoint(m)),
             Err(CraftError::Evaluation(m)) => return Err(NlpError::Evaluation(m)),
-            Err(e) => return Err(NlpError::Stopped { reason: e.to_string(), last_point: None, max_violation: f64::INFINITY }),
+            Err(e) => {
+                return Err(NlpError::Stopped { reason: e.to_string(), last_point: None, max_violation: f64::INFINITY });
+            }
         };
         let violation = result.evaluation.as_ref().map_or(f64::INFINITY, |e| e.primal_violation);
         let feasible = result.evaluation.as_ref().is_some_and(|e| e.feasible_candidate);
@@ -430,7 +439,13 @@ mod tests {
         let mut seen = Vec::new();
         let mut report = |r: &IterationReport| seen.push(r.clone());
         let s = SqpCraft
-            .minimise(&mut Hs71, &hs71_bounds(), &[1.0, 5.0, 5.0, 1.0], &NlpOptions::default(), &mut SolveControl::reporting(&mut report))
+            .minimise(
+                &mut Hs71,
+                &hs71_bounds(),
+                &[1.0, 5.0, 5.0, 1.0],
+                &NlpOptions::default(),
+                &mut SolveControl::reporting(&mut report),
+            )
             .unwrap();
         assert!((s.objective - 17.014_017_3).abs() < 1e-6, "f = {}", s.objective);
         for (got, want) in s.x.iter().zip([1.0, 4.743, 3.8211, 1.3794]) {
@@ -460,7 +475,13 @@ mod tests {
             }
         }
         let e = SqpCraft
-            .minimise(&mut Nowhere, &hs71_bounds(), &[1.0, 5.0, 5.0, 1.0], &NlpOptions::default(), &mut SolveControl::default())
+            .minimise(
+                &mut Nowhere,
+                &hs71_bounds(),
+                &[1.0, 5.0, 5.0, 1.0],
+                &NlpOptions::default(),
+                &mut SolveControl::default(),
+            )
             .unwrap_err();
         assert!(matches!(&e, NlpError::UndefinedPoint(m) if m.contains("hit the Moon")), "{e}");
     }
@@ -470,7 +491,13 @@ mod tests {
         let flag = std::sync::atomic::AtomicBool::new(true);
         let mut report = |_: &IterationReport| {};
         let e = SqpCraft
-            .minimise(&mut Hs71, &hs71_bounds(), &[1.0, 5.0, 5.0, 1.0], &NlpOptions::default(), &mut SolveControl::new(Some(&flag), &mut report))
+            .minimise(
+                &mut Hs71,
+                &hs71_bounds(),
+                &[1.0, 5.0, 5.0, 1.0],
+                &NlpOptions::default(),
+                &mut SolveControl::new(Some(&flag), &mut report),
+            )
             .unwrap_err();
         assert_eq!(e, NlpError::Canceled);
     }
@@ -478,7 +505,9 @@ mod tests {
     #[test]
     fn the_iteration_budget_is_honoured() {
         let options = NlpOptions { max_iterations: 2, ..NlpOptions::default() };
-        let e = SqpCraft.minimise(&mut Hs71, &hs71_bounds(), &[1.0, 5.0, 5.0, 1.0], &options, &mut SolveControl::default()).unwrap_err();
+        let e = SqpCraft
+            .minimise(&mut Hs71, &hs71_bounds(), &[1.0, 5.0, 5.0, 1.0], &options, &mut SolveControl::default())
+            .unwrap_err();
         assert!(matches!(e, NlpError::IterationLimit { iterations: 2, .. }), "{e}");
     }
 }

@@ -34,8 +34,20 @@ type EvalH = extern "C" fn(
     *mut Number,
     *mut c_void,
 ) -> Bool;
-type Intermediate =
-    extern "C" fn(Index, Index, Number, Number, Number, Number, Number, Number, Number, Number, Index, *mut c_void) -> Bool;
+type Intermediate = extern "C" fn(
+    Index,
+    Index,
+    Number,
+    Number,
+    Number,
+    Number,
+    Number,
+    Number,
+    Number,
+    Number,
+    Index,
+    *mut c_void,
+) -> Bool;
 
 #[link(name = "ipopt")]
 unsafe extern "C" {
@@ -190,8 +202,9 @@ extern "C" fn eval_jac_g(
     let (n_, m_) = (n as usize, m as usize);
     if values.is_null() {
         // The structure: dense, row-major.
-        let (r, c) =
-            unsafe { (std::slice::from_raw_parts_mut(rows, nele as usize), std::slice::from_raw_parts_mut(cols, nele as usize)) };
+        let (r, c) = unsafe {
+            (std::slice::from_raw_parts_mut(rows, nele as usize), std::slice::from_raw_parts_mut(cols, nele as usize))
+        };
         for i in 0..m_ {
             for j in 0..n_ {
                 r[i * n_ + j] = i as Index;
@@ -352,12 +365,21 @@ impl NlpSolver for Ipopt {
             0 => NlpTermination::Converged,
             1 => NlpTermination::Acceptable { reason: "IPOPT: solved to acceptable level".into() },
             5 if session.control.is_canceled() => return Err(NlpError::Canceled),
-            -1 => return Err(NlpError::IterationLimit { iterations: options.max_iterations, max_violation: violation }),
+            -1 => {
+                return Err(NlpError::IterationLimit { iterations: options.max_iterations, max_violation: violation });
+            }
             2 | -2 => {
-                return Err(NlpError::Infeasible { reason: format!("IPOPT status {status}"), max_violation: violation });
+                return Err(NlpError::Infeasible {
+                    reason: format!("IPOPT status {status}"),
+                    max_violation: violation,
+                });
             }
             s => {
-                return Err(NlpError::Stopped { reason: format!("IPOPT status {s}"), last_point: Some(x), max_violation: violation });
+                return Err(NlpError::Stopped {
+                    reason: format!("IPOPT status {s}"),
+                    last_point: Some(x),
+                    max_violation: violation,
+                });
             }
         };
         // Ours: ∇f = Jᵀλ + z; IPOPT's: ∇f + Jᵀλ_I − z_L + z_U = 0.

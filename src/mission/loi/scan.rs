@@ -9,7 +9,10 @@
 //! estimate is poor near Ω ≈ 100° and 280°, Fig. 5.4's ridges). Each pass reads only what the
 //! one before it wrote, so the result does not depend on the number of workers or their timing.
 
-use super::{LoiError, LoiFreeReturn, LoiLimits, LoiSolveOptions, LunarOrbit, OptimalLoi, optimize_loi, optimize_loi_from, two_body_estimate};
+use super::{
+    LoiError, LoiFreeReturn, LoiLimits, LoiSolveOptions, LunarOrbit, OptimalLoi, optimize_loi, optimize_loi_from,
+    two_body_estimate,
+};
 use crate::mission::free_return::{CrtbpModel, FreeReturn};
 use crate::solve::SolveControl;
 use serde::Serialize;
@@ -47,7 +50,8 @@ pub struct LoiScan {
 impl LoiScan {
     /// The cheapest and the dearest solved cells.
     pub fn extremes(&self) -> Option<((LunarOrbit, f64), (LunarOrbit, f64))> {
-        let solved = self.cells.iter().flatten().filter_map(|c| c.outcome.as_ref().ok().map(|(o, _)| (c.llo, o.total_dv_km_s)));
+        let solved =
+            self.cells.iter().flatten().filter_map(|c| c.outcome.as_ref().ok().map(|(o, _)| (c.llo, o.total_dv_km_s)));
         let mut min: Option<(LunarOrbit, f64)> = None;
         let mut max: Option<(LunarOrbit, f64)> = None;
         for (llo, dv) in solved {
@@ -135,8 +139,10 @@ fn repair(setup: &ScanSetup<'_>, cells: &mut [Vec<ScanCell>], workers: usize, ca
                 loop {
                     let Some(row) = by_row.get(next.fetch_add(1, Ordering::Relaxed)) else { break };
                     let Ok(mut row) = row.lock() else { break };
-                    let order: Vec<(usize, usize)> =
-                        (1..columns).map(|k| (k - 1, k)).chain((0..columns.saturating_sub(1)).rev().map(|k| (k + 1, k))).collect();
+                    let order: Vec<(usize, usize)> = (1..columns)
+                        .map(|k| (k - 1, k))
+                        .chain((0..columns.saturating_sub(1)).rev().map(|k| (k + 1, k)))
+                        .collect();
                     for (from, to) in order {
                         let cost = |c: &ScanCell| c.outcome.as_ref().ok().map(|(o, _)| o.total_dv_km_s);
                         let (Some(there), here) = (cost(&row[from]), cost(&row[to])) else { continue };
@@ -148,7 +154,16 @@ fn repair(setup: &ScanSetup<'_>, cells: &mut [Vec<ScanCell>], workers: usize, ca
                         let mut control = SolveControl::new(cancel, &mut report);
                         let llo = row[to].llo;
                         let careful = setup.options.careful();
-                        let r = optimize_loi_from(setup.model, setup.free_return, &llo, start, setup.kind, setup.limits, &careful, &mut control);
+                        let r = optimize_loi_from(
+                            setup.model,
+                            setup.free_return,
+                            &llo,
+                            start,
+                            setup.kind,
+                            setup.limits,
+                            &careful,
+                            &mut control,
+                        );
                         if let Ok(o) = r {
                             if here.is_none_or(|h| o.total_dv_km_s < h) {
                                 row[to].outcome = Ok((o, ScanStart::NodeNeighbour));
@@ -185,7 +200,16 @@ fn solve_column(
                 optimize_loi(setup.model, setup.free_return, &e, setup.kind, setup.limits, &setup.options, &mut control)
             });
         let from_neighbour = previous.as_ref().map(|p| {
-            optimize_loi_from(setup.model, setup.free_return, &llo, p, setup.kind, setup.limits, &setup.options.careful(), &mut control)
+            optimize_loi_from(
+                setup.model,
+                setup.free_return,
+                &llo,
+                p,
+                setup.kind,
+                setup.limits,
+                &setup.options.careful(),
+                &mut control,
+            )
         });
         let outcome = best(from_estimate, from_neighbour);
         previous = outcome.as_ref().ok().map(|(o, _)| o.clone());
@@ -235,7 +259,11 @@ mod tests {
         };
         let costs = |workers: usize| {
             let s = scan(&setup, &[215.0, 225.0], &[110.0, 120.0], workers, None, &progress);
-            s.cells.iter().flatten().map(|c| c.outcome.as_ref().map(|(o, _)| o.total_dv_km_s.to_bits()).map_err(Clone::clone)).collect::<Vec<_>>()
+            s.cells
+                .iter()
+                .flatten()
+                .map(|c| c.outcome.as_ref().map(|(o, _)| o.total_dv_km_s.to_bits()).map_err(Clone::clone))
+                .collect::<Vec<_>>()
         };
         let (one, two) = (costs(1), costs(2));
         assert_eq!(one, two);

@@ -8,7 +8,8 @@ use clap::{Args, ValueEnum};
 use lunar_targeting::mission::free_return::{CrtbpModel, FreeReturn};
 use lunar_targeting::mission::loi::scan::{ScanSetup, ScanStart, scan};
 use lunar_targeting::mission::loi::{
-    FreeReturnLimits, LoiFreeReturn, LoiLimits, LoiSolveOptions, OptimalLoi, SymmetricLimits, SymmetricType, fly_forward,
+    FreeReturnLimits, LoiFreeReturn, LoiLimits, LoiSolveOptions, OptimalLoi, SymmetricLimits, SymmetricType,
+    fly_forward,
 };
 use lunar_targeting::{IterationReport, LunarOrbit, SolveControl, Targeter};
 use serde_json::json;
@@ -182,7 +183,9 @@ pub fn run_optimize(a: OptimizeArgs) -> Result<()> {
         solve_time_s,
         o.stationarity
     );
-    println!("  burn   t from LLO epoch s   ΔV rotating axes km/s             ΔV inertial axes km/s (at LLO epoch)   |ΔV| m/s");
+    println!(
+        "  burn   t from LLO epoch s   ΔV rotating axes km/s             ΔV inertial axes km/s (at LLO epoch)   |ΔV| m/s"
+    );
     for b in &o.plan.burns {
         let i = b.dv_inertial_km_s(omega);
         println!(
@@ -314,7 +317,11 @@ fn plot(model: &CrtbpModel, free_return: &FreeReturn, o: &OptimalLoi, stem: &Pat
         Some(f) => f.eei_from_flyby_s.map(|e| e - f.tli_from_flyby_s),
         None => Some(free_return.round_trip_s()),
     };
-    let mut views = vec![(with_suffix(stem, ".svg"), legs.iter().map(|l| Series { label: l.label.clone(), points: l.points.clone() }).collect::<Vec<_>>(), false)];
+    let mut views = vec![(
+        with_suffix(stem, ".svg"),
+        legs.iter().map(|l| Series { label: l.label.clone(), points: l.points.clone() }).collect::<Vec<_>>(),
+        false,
+    )];
     if let Some(t) = round_trip_s {
         let (_, traj) = lunar_targeting::propagate::propagate_state_recorded(
             &model.crtbp,
@@ -324,13 +331,17 @@ fn plot(model: &CrtbpModel, free_return: &FreeReturn, o: &OptimalLoi, stem: &Pat
             &model.integrator,
             &mut [],
         )?;
-        let points = (0..=(t / 600.0) as usize).filter_map(|k| traj.at(k as f64 * 600.0)).map(|y| (y[0], y[1])).collect();
+        let points =
+            (0..=(t / 600.0) as usize).filter_map(|k| traj.at(k as f64 * 600.0)).map(|y| (y[0], y[1])).collect();
         views[0].1.insert(0, Series { label: "free return".into(), points });
     }
     let near_moon: Vec<Series> = legs
         .iter()
         .skip(1)
-        .map(|l| Series { label: l.label.clone(), points: l.points.iter().map(|(x, y)| (x - moon.x, y - moon.y)).collect() })
+        .map(|l| Series {
+            label: l.label.clone(),
+            points: l.points.iter().map(|(x, y)| (x - moon.x, y - moon.y)).collect(),
+        })
         .collect();
     views.push((with_suffix(stem, "-moon.svg"), near_moon, true));
     for (path, series, moon_view) in views {
@@ -375,7 +386,11 @@ pub fn run_scan(a: ScanArgs) -> Result<()> {
     let targeter = Targeter::embedded_de421();
     let free_return = targeter.fixed_free_return()?;
     // Ω over [0°, 360°], as the seed's 370-case grid (360° repeats 0°: a check of the scan).
-    let nodes: Vec<f64> = (0..).map(|k| k as f64 * a.step_deg).take_while(|o| *o <= 360.0 + 1e-9).map(|o: f64| o.min(359.999_999)).collect();
+    let nodes: Vec<f64> = (0..)
+        .map(|k| k as f64 * a.step_deg)
+        .take_while(|o| *o <= 360.0 + 1e-9)
+        .map(|o: f64| o.min(359.999_999))
+        .collect();
     let inclinations: Vec<f64> =
         (0..).map(|k| a.inclination_min_deg + k as f64 * a.step_deg).take_while(|i| *i <= 180.0 + 1e-9).collect();
     let setup = ScanSetup {
@@ -422,11 +437,7 @@ pub fn run_scan(a: ScanArgs) -> Result<()> {
         }
     }
     let svg = heat_map(
-        &format!(
-            "optimal LOI ΔV (m/s), CRTBP, {}, LLO {} km",
-            a.problem.free_return.describe(),
-            a.problem.altitude_km
-        ),
+        &format!("optimal LOI ΔV (m/s), CRTBP, {}, LLO {} km", a.problem.free_return.describe(), a.problem.altitude_km),
         "LLO node longitude Ω (deg)",
         "LLO inclination i (deg)",
         &nodes,

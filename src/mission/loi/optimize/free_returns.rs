@@ -86,4 +86,3 @@ pub(super) fn symmetric_velocity(kind: SymmetricType, angle_rad: f64, speed_km_s
         SymmetricType::Type2 => Vector3::new(0.0, -speed_km_s, 0.0),
     }
 }
-

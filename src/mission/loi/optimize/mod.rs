@@ -31,19 +31,21 @@ mod problem;
 
 pub use problem::{FreeReturnLimits, SymmetricLimits, SymmetricType, periapsis_radius_gradient};
 
-use super::sequence::llo_epoch_state;
 use super::sequence::fly_forward;
+use super::sequence::llo_epoch_state;
 use super::{LoiError, LoiPlan, TwoBodyEstimate, fly, fly_from_tli};
 use crate::astro::conic::KeplerPeriapsis;
 use crate::mission::free_return::{CrtbpModel, FreeReturn};
 use crate::propagate::propagate_state_recorded;
-use crate::solve::{CorrectorMethod, CorrectorOptions, EvaluationError, JacobianSource, ResidualProblem, SolveControl, solve};
-use nalgebra::{DMatrix, DVector};
 use crate::solve::nlp::{NlpError, NlpOptions, NlpProblem, NlpSolution, NlpSolver, NlpTermination, SqpCraft};
+use crate::solve::{
+    CorrectorMethod, CorrectorOptions, EvaluationError, JacobianSource, ResidualProblem, SolveControl, solve,
+};
 use nalgebra::Vector3;
+use nalgebra::{DMatrix, DVector};
 use problem::{
-    EEI_ALTITUDE_ROW, EEI_FLIGHT_PATH_ROW, FlybyParameters, INEQUALITY_ROW, LoiProblem, Outbound,
-    Parameters, ROUND_TRIP_ROW, SPEED_UNIT_KM_S, State, TLI_ALTITUDE_ROW, TLI_FLIGHT_PATH_ROW,
+    EEI_ALTITUDE_ROW, EEI_FLIGHT_PATH_ROW, FlybyParameters, INEQUALITY_ROW, LoiProblem, Outbound, Parameters,
+    ROUND_TRIP_ROW, SPEED_UNIT_KM_S, State, TLI_ALTITUDE_ROW, TLI_FLIGHT_PATH_ROW,
 };
 use serde::Serialize;
 
@@ -253,7 +255,7 @@ pub fn optimize_loi_from_plan(
         }
     });
     let parameters = Parameters::from_plan(&start, [flown.states_before_burn[1], flown.states_before_burn[2]], flyby);
-    solve_from(model, free_return, &start, parameters, kind, limits, options, control)
+    Problem { model, free_return, start: &start, kind, limits }.solve(parameters, options, control)
 }
 
 /// [`optimize_loi`] into `llo`, started from an optimum for another (a neighbouring) LLO: its
@@ -289,88 +291,99 @@ pub fn optimize_loi_from(
         }
     };
     let parameters = Parameters::from_plan(&start, previous.nodes, flyby);
-    solve_from(model, free_return, &start, parameters, kind, limits, options, control)
+    Problem { model, free_return, start: &start, kind, limits }.solve(parameters, options, control)
 }
 
-#[allow(clippy::too_many_arguments)]
-fn solve_from(
-    model: &CrtbpModel,
-    free_return: &FreeReturn,
-    start: &LoiPlan,
-    parameters: Parameters,
+/// One LOI problem: what stays the same across its attempts.
+struct Problem<'a> {
+    model: &'a CrtbpModel,
+    free_return: &'a FreeReturn,
+    start: &'a LoiPlan,
     kind: LoiFreeReturn,
     limits: LoiLimits,
-    options: &LoiSolveOptions,
-    control: &mut SolveControl<'_>,
-) -> Result<OptimalLoi, LoiError> {
-    let first = solve_once(model, free_return, start, parameters, kind, limits, options, control);
-    let Err((first_error, _)) = first else { return first.map_err(|(e, _)| e) };
-    if matches!(first_error, LoiError::NotOptimal(NlpError::Canceled)) || !options.retry_carefully || control.is_canceled()
-    {
-        return Err(first_error);
-    }
-    let careful = options.careful();
-    match solve_once(model, free_return, start, parameters, kind, limits, &careful, control) {
-        Ok(o) => Ok(o),
-        // Stopped near feasibility: the quasi-Newton Hessian has gone bad, the point has not;
-        // one restart from there with a fresh Hessian (no restoration: it is nearly feasible).
-        Err((_, Some(near))) if !control.is_canceled() => {
-            let restart = LoiSolveOptions { restore_continuity_first: false, ..careful };
-            solve_once(model, free_return, start, near, kind, limits, &restart, control).map_err(|(e, _)| e)
-        }
-        // The retry's reason is the one reported: it is the last word.
-        Err((e, _)) => Err(e),
-    }
 }
 
-#[allow(clippy::too_many_arguments)]
-fn solve_once(
-    model: &CrtbpModel,
-    free_return: &FreeReturn,
-    start: &LoiPlan,
-    parameters: Parameters,
-    kind: LoiFreeReturn,
-    limits: LoiLimits,
-    options: &LoiSolveOptions,
-    control: &mut SolveControl<'_>,
-) -> Result<OptimalLoi, (LoiError, Option<Parameters>)> {
-    let plain = |e: LoiError| (e, None);
-    let outbound = match kind {
-        LoiFreeReturn::Fixed => {
-            let span_s = free_return.flyby_time_s - free_return.tli.time_s;
-            let tli = free_return.tli.state.to_vector6();
-            let (_, trajectory) = propagate_state_recorded(&model.crtbp, 0.0, &tli, span_s, &model.integrator, &mut [])
-                .map_err(|e| plain(e.into()))?;
-            Outbound::Fixed { trajectory, span_s }
+impl Problem<'_> {
+    fn solve(
+        &self,
+        parameters: Parameters,
+        options: &LoiSolveOptions,
+        control: &mut SolveControl<'_>,
+    ) -> Result<OptimalLoi, LoiError> {
+        let first = self.once(parameters, options, control);
+        let Err((first_error, _)) = first else { return first.map_err(|(e, _)| e) };
+        if matches!(first_error, LoiError::NotOptimal(NlpError::Canceled))
+            || !options.retry_carefully
+            || control.is_canceled()
+        {
+            return Err(first_error);
         }
-        LoiFreeReturn::General(limits) => Outbound::Flyby { limits, free_return: true },
-        LoiFreeReturn::None(limits) => Outbound::Flyby { limits, free_return: false },
-        LoiFreeReturn::Symmetric(limits) => Outbound::Symmetric(limits),
-    };
-    let mut problem = LoiProblem { model, outbound, llo_state: llo_epoch_state(model, &start.llo), limits, flight: None };
-    let mut x0 = problem.pack(&parameters);
-    let bounds = problem.bounds(&x0);
-    if options.restore_continuity_first {
-        x0 = restore_continuity(&mut problem, x0, control).map_err(plain)?;
-        // The corrector knows no box; what it moved outside goes back onto it (the SQP
-        // restores the small defect that leaves).
-        for (j, v) in x0.iter_mut().enumerate() {
-            *v = v.clamp(bounds.variable_lower[j], bounds.variable_upper[j]);
+        let careful = options.careful();
+        match self.once(parameters, &careful, control) {
+            Ok(o) => Ok(o),
+            // Stopped near feasibility: the quasi-Newton Hessian has gone bad, the point has not;
+            // one restart from there with a fresh Hessian (no restoration: it is nearly feasible).
+            Err((_, Some(near))) if !control.is_canceled() => {
+                let restart = LoiSolveOptions { restore_continuity_first: false, ..careful };
+                self.once(near, &restart, control).map_err(|(e, _)| e)
+            }
+            // The retry's reason is the one reported: it is the last word.
+            Err((e, _)) => Err(e),
         }
     }
-    let solved = match options.solver {
-        LoiSolver::SqpCraft => SqpCraft.minimise(&mut problem, &bounds, &x0, &options.nlp, control),
-        #[cfg(feature = "ipopt")]
-        LoiSolver::Ipopt => crate::solve::nlp_ipopt::Ipopt.minimise(&mut problem, &bounds, &x0, &options.nlp, control),
-    };
-    match solved {
-        Ok(solution) => finish(model, &mut problem, start, &bounds, solution).map_err(plain),
-        // Where it stopped, when that was within 10⁻³ of feasible in the solver's units.
-        Err(NlpError::Stopped { reason, last_point: Some(x), max_violation }) if max_violation <= 1e-3 => {
-            let near = problem.unpack(&x);
-            Err((LoiError::NotOptimal(NlpError::Stopped { reason, last_point: Some(x), max_violation }), Some(near)))
+
+    fn once(
+        &self,
+        parameters: Parameters,
+        options: &LoiSolveOptions,
+        control: &mut SolveControl<'_>,
+    ) -> Result<OptimalLoi, (LoiError, Option<Parameters>)> {
+        let Problem { model, free_return, start, kind, limits } = *self;
+        let plain = |e: LoiError| (e, None);
+        let outbound = match kind {
+            LoiFreeReturn::Fixed => {
+                let span_s = free_return.flyby_time_s - free_return.tli.time_s;
+                let tli = free_return.tli.state.to_vector6();
+                let (_, trajectory) =
+                    propagate_state_recorded(&model.crtbp, 0.0, &tli, span_s, &model.integrator, &mut [])
+                        .map_err(|e| plain(e.into()))?;
+                Outbound::Fixed { trajectory, span_s }
+            }
+            LoiFreeReturn::General(limits) => Outbound::Flyby { limits, free_return: true },
+            LoiFreeReturn::None(limits) => Outbound::Flyby { limits, free_return: false },
+            LoiFreeReturn::Symmetric(limits) => Outbound::Symmetric(limits),
+        };
+        let mut problem =
+            LoiProblem { model, outbound, llo_state: llo_epoch_state(model, &start.llo), limits, flight: None };
+        let mut x0 = problem.pack(&parameters);
+        let bounds = problem.bounds(&x0);
+        if options.restore_continuity_first {
+            x0 = restore_continuity(&mut problem, x0, control).map_err(plain)?;
+            // The corrector knows no box; what it moved outside goes back onto it (the SQP
+            // restores the small defect that leaves).
+            for (j, v) in x0.iter_mut().enumerate() {
+                *v = v.clamp(bounds.variable_lower[j], bounds.variable_upper[j]);
+            }
         }
-        Err(e) => Err(plain(e.into())),
+        let solved = match options.solver {
+            LoiSolver::SqpCraft => SqpCraft.minimise(&mut problem, &bounds, &x0, &options.nlp, control),
+            #[cfg(feature = "ipopt")]
+            LoiSolver::Ipopt => {
+                crate::solve::nlp_ipopt::Ipopt.minimise(&mut problem, &bounds, &x0, &options.nlp, control)
+            }
+        };
+        match solved {
+            Ok(solution) => finish(model, &mut problem, start, &bounds, solution).map_err(plain),
+            // Where it stopped, when that was within 10⁻³ of feasible in the solver's units.
+            Err(NlpError::Stopped { reason, last_point: Some(x), max_violation }) if max_violation <= 1e-3 => {
+                let near = problem.unpack(&x);
+                Err((
+                    LoiError::NotOptimal(NlpError::Stopped { reason, last_point: Some(x), max_violation }),
+                    Some(near),
+                ))
+            }
+            Err(e) => Err(plain(e.into())),
+        }
     }
 }
 
@@ -407,21 +420,31 @@ impl ResidualProblem for Continuity<'_, '_> {
         self.problem.evaluate(x.as_slice(), &mut c)?;
         Ok(DVector::from_column_slice(&c[..Self::ROWS]))
     }
-    fn residuals_and_jacobian(&mut self, x: &DVector<f64>) -> Option<Result<(DVector<f64>, DMatrix<f64>), EvaluationError>> {
+    fn residuals_and_jacobian(
+        &mut self,
+        x: &DVector<f64>,
+    ) -> Option<Result<(DVector<f64>, DMatrix<f64>), EvaluationError>> {
         let (n, m) = (self.problem.n(), self.problem.m());
         let mut run = || -> Result<(DVector<f64>, DMatrix<f64>), EvaluationError> {
             let mut c = vec![0.0; m];
             self.problem.evaluate(x.as_slice(), &mut c)?;
             let (mut g, mut jac) = (vec![0.0; n], vec![0.0; m * n]);
             self.problem.derivatives(x.as_slice(), &mut g, &mut jac)?;
-            Ok((DVector::from_column_slice(&c[..Self::ROWS]), DMatrix::from_row_slice(Self::ROWS, n, &jac[..Self::ROWS * n])))
+            Ok((
+                DVector::from_column_slice(&c[..Self::ROWS]),
+                DMatrix::from_row_slice(Self::ROWS, n, &jac[..Self::ROWS * n]),
+            ))
         };
         Some(run())
     }
 }
 
 /// The least-change point near `x0` where E₁–E₃ hold (10⁻⁴ km, 10⁻⁸ km/s).
-fn restore_continuity(problem: &mut LoiProblem<'_>, x0: Vec<f64>, control: &mut SolveControl<'_>) -> Result<Vec<f64>, LoiError> {
+fn restore_continuity(
+    problem: &mut LoiProblem<'_>,
+    x0: Vec<f64>,
+    control: &mut SolveControl<'_>,
+) -> Result<Vec<f64>, LoiError> {
     // Rows are in 10³ km and 0.1 km/s.
     let tolerances = DVector::from_element(Continuity::ROWS, 1e-7);
     let options = CorrectorOptions {
@@ -497,7 +520,13 @@ fn finish(
         let eei = fr.eei.map(|e| problem.earth_end(&e));
         let slack_report = |name: &'static str, row: usize, slack: f64, sign: f64| {
             let mu = sign * multiplier(row);
-            InequalityReport { name, value: slack, unit: "s", active: slack.abs() <= tolerance(row) && mu != 0.0, multiplier: mu }
+            InequalityReport {
+                name,
+                value: slack,
+                unit: "s",
+                active: slack.abs() <= tolerance(row) && mu != 0.0,
+                multiplier: mu,
+            }
         };
         let trip = fb.eei_from_flyby_s - fb.tli_from_flyby_s;
         let mut ranges = Vec::new();
@@ -506,15 +535,37 @@ fn finish(
             Outbound::Flyby { limits: fl, free_return } => {
                 with_return = free_return;
                 ranges.push(("h_TLI range", TLI_ALTITUDE_ROW, "km", tli.altitude_km, fl.tli_altitude_km));
-                ranges.push(("γ_TLI range", TLI_FLIGHT_PATH_ROW, "deg", tli.flight_path_rad.to_degrees(), fl.tli_flight_path_deg));
+                ranges.push((
+                    "γ_TLI range",
+                    TLI_FLIGHT_PATH_ROW,
+                    "deg",
+                    tli.flight_path_rad.to_degrees(),
+                    fl.tli_flight_path_deg,
+                ));
                 if let (true, Some(e)) = (free_return, eei) {
                     ranges.push(("h_EEI range", EEI_ALTITUDE_ROW, "km", e.altitude_km, fl.eei_altitude_km));
-                    ranges.push(("γ_EEI range", EEI_FLIGHT_PATH_ROW, "deg", e.flight_path_rad.to_degrees(), fl.eei_flight_path_deg));
-                    inequalities.push(slack_report("T_MAX − (t_EEI − t_TLI) ≥ 0", ROUND_TRIP_ROW, fl.max_round_trip_s - trip, -1.0));
+                    ranges.push((
+                        "γ_EEI range",
+                        EEI_FLIGHT_PATH_ROW,
+                        "deg",
+                        e.flight_path_rad.to_degrees(),
+                        fl.eei_flight_path_deg,
+                    ));
+                    inequalities.push(slack_report(
+                        "T_MAX − (t_EEI − t_TLI) ≥ 0",
+                        ROUND_TRIP_ROW,
+                        fl.max_round_trip_s - trip,
+                        -1.0,
+                    ));
                 }
             }
             Outbound::Symmetric(l) => {
-                inequalities.push(slack_report("T_MAX/2 − t_EEI ≥ 0", ROUND_TRIP_ROW, (l.max_round_trip_s - trip) / 2.0, -2.0));
+                inequalities.push(slack_report(
+                    "T_MAX/2 − t_EEI ≥ 0",
+                    ROUND_TRIP_ROW,
+                    (l.max_round_trip_s - trip) / 2.0,
+                    -2.0,
+                ));
                 let max_deg = l.kind.max_angle_deg(fb.altitude_km).0;
                 let row = if fb.latitude_rad >= 0.0 { TLI_ALTITUDE_ROW } else { TLI_FLIGHT_PATH_ROW };
                 let slack = max_deg - fb.latitude_rad.to_degrees().abs();
@@ -538,12 +589,16 @@ fn finish(
         tli_state = Some(fr.tli);
         free_return_report = Some(OptimalFreeReturn {
             flyby_altitude_km: fb.altitude_km,
-            flyby_latitude_deg: if matches!(problem.outbound, Outbound::Symmetric(SymmetricLimits { kind: SymmetricType::Type1, .. })) {
+            flyby_latitude_deg: if matches!(
+                problem.outbound,
+                Outbound::Symmetric(SymmetricLimits { kind: SymmetricType::Type1, .. })
+            ) {
                 0.0
             } else {
                 fb.latitude_rad.to_degrees()
             },
-            symmetric_angle_deg: matches!(problem.outbound, Outbound::Symmetric(_)).then(|| fb.latitude_rad.to_degrees()),
+            symmetric_angle_deg: matches!(problem.outbound, Outbound::Symmetric(_))
+                .then(|| fb.latitude_rad.to_degrees()),
             flyby_velocity_km_s: fb.velocity_km_s,
             tli_from_flyby_s: fb.tli_from_flyby_s,
             eei_from_flyby_s: with_return.then_some(fb.eei_from_flyby_s),
@@ -562,7 +617,9 @@ fn finish(
     }
     let tli = match (tli_state, &problem.outbound) {
         (Some(t), _) => t,
-        (None, Outbound::Fixed { trajectory, .. }) => trajectory.at(0.0).ok_or_else(|| LoiError::Geometry("no TLI state".into()))?,
+        (None, Outbound::Fixed { trajectory, .. }) => {
+            trajectory.at(0.0).ok_or_else(|| LoiError::Geometry("no TLI state".into()))?
+        }
         (None, Outbound::Flyby { .. } | Outbound::Symmetric(_)) => unreachable!("a flyby outbound has a TLI state"),
     };
     // The seed's single-shooting form (Eq. 5.67), flown as the seed flies it.
@@ -571,7 +628,8 @@ fn finish(
         b.position_km = r;
     }
     let forward = fly_forward(model, &tli, &plan, None)?.llo_epoch_state - problem.llo_state;
-    let defect = |velocity: bool| (0..18).filter(|i| (i % 6 >= 3) == velocity).map(|i| physical[i].abs()).fold(0.0, f64::max);
+    let defect =
+        |velocity: bool| (0..18).filter(|i| (i % 6 >= 3) == velocity).map(|i| physical[i].abs()).fold(0.0, f64::max);
     let (r1, v1) = problem.moon_inertial(&p.node1);
     Ok(OptimalLoi {
         total_dv_km_s: plan.total_dv_km_s(),

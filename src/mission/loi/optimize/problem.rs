@@ -11,8 +11,8 @@ use crate::solve::EvaluationError;
 use crate::solve::nlp::{NlpBounds, NlpProblem};
 use nalgebra::{DMatrix, Matrix3, Matrix6, RowVector3, SVector, Vector3};
 
-pub use super::free_returns::{FreeReturnLimits, SymmetricLimits, SymmetricType};
 use super::free_returns::symmetric_velocity;
+pub use super::free_returns::{FreeReturnLimits, SymmetricLimits, SymmetricType};
 
 pub(super) type State = SVector<f64, 6>;
 
@@ -278,7 +278,13 @@ impl LoiProblem<'_> {
     /// The symmetric flyby state and its derivatives with respect to (h, φ, v) (§5.3's
     /// ∂x_FR1/∂h = e₁, ∂x_FR2/∂h = [cos φ, 0, sin φ, 0, 0, 0], ∂x_FR1/∂φ = [0, 0, 0, 0, v sin φ,
     /// v cos φ], ∂x_FR2/∂φ = [−(R_M + h) sin φ, 0, (R_M + h) cos φ, 0, 0, 0], ∂x/∂v = [0; v̂]).
-    pub fn symmetric_flyby_state(&self, kind: SymmetricType, altitude_km: f64, angle_rad: f64, speed_km_s: f64) -> (State, nalgebra::Matrix6x5<f64>) {
+    pub fn symmetric_flyby_state(
+        &self,
+        kind: SymmetricType,
+        altitude_km: f64,
+        angle_rad: f64,
+        speed_km_s: f64,
+    ) -> (State, nalgebra::Matrix6x5<f64>) {
         let rho = self.model.moon_radius_km + altitude_km;
         let (s, c) = angle_rad.sin_cos();
         let mut d = nalgebra::Matrix6x5::zeros();
@@ -338,7 +344,10 @@ impl LoiProblem<'_> {
                 } else {
                     (None, Matrix6::zeros())
                 };
-                Ok((x_a, Some(FreeReturnFlight { tli, eei, phi_a, phi_tli: phi_ta * phi_a, phi_eei, d_flyby, image: None })))
+                Ok((
+                    x_a,
+                    Some(FreeReturnFlight { tli, eei, phi_a, phi_tli: phi_ta * phi_a, phi_eei, d_flyby, image: None }),
+                ))
             }
             (Outbound::Symmetric(l), Some(f)) => {
                 let (x_f, d_flyby) =
@@ -416,7 +425,8 @@ impl LoiProblem<'_> {
             Outbound::Symmetric(l) => {
                 (variable_lower[T_R], variable_upper[T_R]) = (-ten_days, 0.0);
                 variable_lower[H] = self.limits.min_perilune_altitude_km / LENGTH_UNIT_KM;
-                (variable_lower[PHI], variable_upper[PHI]) = (-std::f64::consts::FRAC_PI_2, std::f64::consts::FRAC_PI_2);
+                (variable_lower[PHI], variable_upper[PHI]) =
+                    (-std::f64::consts::FRAC_PI_2, std::f64::consts::FRAC_PI_2);
                 (variable_lower[V_FLYBY], variable_upper[V_FLYBY]) = (0.1 / SPEED_UNIT_KM_S, 5.0 / SPEED_UNIT_KM_S);
                 for j in [V_FLYBY + 1, V_FLYBY + 2, T_TLI] {
                     (variable_lower[j], variable_upper[j]) = (x0[j], x0[j]);
@@ -439,7 +449,8 @@ impl LoiProblem<'_> {
             Outbound::Flyby { limits: f, free_return } => {
                 (variable_lower[T_R], variable_upper[T_R]) = (-ten_days, 0.0);
                 variable_lower[H] = l.min_perilune_altitude_km / LENGTH_UNIT_KM;
-                (variable_lower[PHI], variable_upper[PHI]) = (-std::f64::consts::FRAC_PI_2, std::f64::consts::FRAC_PI_2);
+                (variable_lower[PHI], variable_upper[PHI]) =
+                    (-std::f64::consts::FRAC_PI_2, std::f64::consts::FRAC_PI_2);
                 (variable_lower[T_TLI], variable_upper[T_TLI]) = (-ten_days, 0.0);
                 (variable_lower[T_EEI], variable_upper[T_EEI]) = (0.0, ten_days);
                 let range = |(a, b): (f64, f64), s: f64| (a / s, b / s);

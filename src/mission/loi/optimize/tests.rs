@@ -39,7 +39,8 @@ fn problem_at_start(kind: LoiFreeReturn) -> (LoiProblem<'static>, Vec<f64>) {
     let (outbound, flyby) = match kind {
         LoiFreeReturn::Fixed => {
             let (_, trajectory) =
-                propagate_state_recorded(&m.crtbp, 0.0, &fr.tli.state.to_vector6(), span_s, &m.integrator, &mut []).unwrap();
+                propagate_state_recorded(&m.crtbp, 0.0, &fr.tli.state.to_vector6(), span_s, &m.integrator, &mut [])
+                    .unwrap();
             (Outbound::Fixed { trajectory, span_s }, None)
         }
         LoiFreeReturn::Symmetric(limits) => (
@@ -64,7 +65,13 @@ fn problem_at_start(kind: LoiFreeReturn) -> (LoiProblem<'static>, Vec<f64>) {
             }),
         ),
     };
-    let problem = LoiProblem { model: m, outbound, llo_state: llo_epoch_state(m, &e.llo), limits: LoiLimits::default(), flight: None };
+    let problem = LoiProblem {
+        model: m,
+        outbound,
+        llo_state: llo_epoch_state(m, &e.llo),
+        limits: LoiLimits::default(),
+        flight: None,
+    };
     let x0 = problem.pack(&Parameters {
         tli_to_loi0_s: start.tli_to_loi0_s + flyby.map_or(0.0, |f| f.tli_from_flyby_s),
         times_s: std::array::from_fn(|k| start.burns[k].time_from_llo_epoch_s),
@@ -135,8 +142,12 @@ fn symmetric_flyby_state_is_the_chapter_3_flyby_and_eq_5_108_fits_tables_5_3_5_4
     for (kind, phi) in [(SymmetricType::Type1, 4.9_f64), (SymmetricType::Type2, 11.1)] {
         let (x, _) = problem.symmetric_flyby_state(kind, 32_000.0, phi.to_radians(), 1.1);
         let g = match kind {
-            SymmetricType::Type1 => FlybyGeometry { azimuth_deg: 270.0 + phi, ..FlybyGeometry::planar(32_000.0, 0.0, Passage::Circumlunar) },
-            SymmetricType::Type2 => FlybyGeometry { latitude_deg: phi, ..FlybyGeometry::planar(32_000.0, 270.0, Passage::Circumlunar) },
+            SymmetricType::Type1 => {
+                FlybyGeometry { azimuth_deg: 270.0 + phi, ..FlybyGeometry::planar(32_000.0, 0.0, Passage::Circumlunar) }
+            }
+            SymmetricType::Type2 => {
+                FlybyGeometry { latitude_deg: phi, ..FlybyGeometry::planar(32_000.0, 270.0, Passage::Circumlunar) }
+            }
         };
         let (want, _, _) = problem.model.flyby_state(&g, 1.1).unwrap();
         assert!((x - want).norm() < 1e-9, "{kind:?}: {x:?} vs {want:?}");
@@ -159,7 +170,9 @@ fn symmetric_flyby_state_is_the_chapter_3_flyby_and_eq_5_108_fits_tables_5_3_5_4
 /// text's 1019 (reading A6); ours agree with the text.
 #[test]
 fn oracle_29_variable_symmetric_optima_match_tables_5_5_and_5_6() {
-    for (kind, cost, h, phi, v) in [(SymmetricType::Type1, 1014.0, 32_233.0, 4.9, 1.107), (SymmetricType::Type2, 1019.0, 32_694.0, 11.1, 1.085)] {
+    for (kind, cost, h, phi, v) in
+        [(SymmetricType::Type1, 1014.0, 32_233.0, 4.9, 1.107), (SymmetricType::Type2, 1019.0, 32_694.0, 11.1, 1.085)]
+    {
         let o = optimum(LoiFreeReturn::Symmetric(SymmetricLimits::seed(kind)));
         assert!((o.total_dv_km_s * 1e3 - cost).abs() < 3.0, "{kind:?}: {} m/s", o.total_dv_km_s * 1e3);
         let f = o.free_return.as_ref().unwrap();
@@ -167,14 +180,23 @@ fn oracle_29_variable_symmetric_optima_match_tables_5_5_and_5_6() {
         assert!((f.symmetric_angle_deg.unwrap() - phi).abs() < 0.3, "{kind:?}: φ = {:?}", f.symmetric_angle_deg);
         assert!((f.flyby_velocity_km_s.norm() - v).abs() < 0.003, "{kind:?}: v = {}", f.flyby_velocity_km_s.norm());
         assert!((f.eei_from_flyby_s.unwrap() / 86_400.0 - 5.0).abs() < 0.01, "{kind:?}: {:?}", f.eei_from_flyby_s);
-        assert!((o.tli_to_llo_epoch_s / 86_400.0 - 6.1).abs() < 0.05, "{kind:?}: {} d", o.tli_to_llo_epoch_s / 86_400.0);
+        assert!(
+            (o.tli_to_llo_epoch_s / 86_400.0 - 6.1).abs() < 0.05,
+            "{kind:?}: {} d",
+            o.tli_to_llo_epoch_s / 86_400.0
+        );
         // The image TLI meets the EEI target mirrored: 121 km, γ = 0°.
         assert!((f.tli_altitude_km - 121.0).abs() < 1e-3 && f.tli_flight_path_deg.abs() < 1e-6, "{f:?}");
         let active: Vec<&str> = o.inequalities.iter().filter(|c| c.active).map(|c| c.name).collect();
-        for name in ["t_R − t_MIN ≥ 0", "t_MAX − (t₃ − t₁) ≥ 0", "h_P − h_P,MIN ≥ 0", "T_MAX/2 − t_EEI ≥ 0"] {
+        for name in ["t_R − t_MIN ≥ 0", "t_MAX − (t₃ − t₁) ≥ 0", "h_P − h_P,MIN ≥ 0", "T_MAX/2 − t_EEI ≥ 0"]
+        {
             assert!(active.contains(&name), "{kind:?}: {name} not active: {active:?}");
         }
-        assert!(o.recheck.single_shooting_mismatch_km < 1e-3 && o.recheck.forward_llo_miss_km < 1e-3, "{:?}", o.recheck);
+        assert!(
+            o.recheck.single_shooting_mismatch_km < 1e-3 && o.recheck.forward_llo_miss_km < 1e-3,
+            "{:?}",
+            o.recheck
+        );
     }
 }
 
@@ -233,7 +255,8 @@ fn seed_start() -> (CrtbpModel, FreeReturn, TwoBodyEstimate) {
 
 fn optimum(kind: LoiFreeReturn) -> OptimalLoi {
     let (m, fr, e) = seed_start();
-    optimize_loi(&m, &fr, &e, kind, LoiLimits::default(), &LoiSolveOptions::default(), &mut SolveControl::default()).unwrap()
+    optimize_loi(&m, &fr, &e, kind, LoiLimits::default(), &LoiSolveOptions::default(), &mut SolveControl::default())
+        .unwrap()
 }
 
 /// Oracle 31 (§5.4.3, Tables 5.7 and 5.8): the general free return lowers the cost to 951 m/s
@@ -249,7 +272,11 @@ fn oracle_31_general_free_return_optimum_matches_table_5_7() {
     let f = o.free_return.as_ref().unwrap();
     assert!((f.flyby_altitude_km - 19_885.0).abs() < 150.0, "h = {}", f.flyby_altitude_km);
     assert!((f.flyby_latitude_deg - 19.8).abs() < 0.3, "φ = {}", f.flyby_latitude_deg);
-    assert!((f.flyby_velocity_km_s - Vector3::new(-0.374, -1.160, 0.122)).amax() < 0.005, "{:?}", f.flyby_velocity_km_s);
+    assert!(
+        (f.flyby_velocity_km_s - Vector3::new(-0.374, -1.160, 0.122)).amax() < 0.005,
+        "{:?}",
+        f.flyby_velocity_km_s
+    );
     assert!((f.tli_from_flyby_s + 555_721.0).abs() < 300.0, "t_TLI = {}", f.tli_from_flyby_s);
     assert!((f.eei_from_flyby_s.unwrap() - 308_279.0).abs() < 300.0, "t_EEI = {:?}", f.eei_from_flyby_s);
     let times = [-559_984.0, -91_128.0, -61_492.0, -4_728.0];
@@ -262,14 +289,20 @@ fn oracle_31_general_free_return_optimum_matches_table_5_7() {
     }
     assert!((o.plan.burns[2].dv_km_s.norm() - 0.040).abs() < 0.003, "LOI-2 {}", o.plan.burns[2].dv_km_s.norm());
     let active: Vec<&str> = o.inequalities.iter().filter(|c| c.active).map(|c| c.name).collect();
-    for name in ["t_R − t_MIN ≥ 0", "t_MAX − (t₃ − t₁) ≥ 0", "h_P − h_P,MIN ≥ 0", "T_MAX − (t_EEI − t_TLI) ≥ 0"] {
+    for name in ["t_R − t_MIN ≥ 0", "t_MAX − (t₃ − t₁) ≥ 0", "h_P − h_P,MIN ≥ 0", "T_MAX − (t_EEI − t_TLI) ≥ 0"]
+    {
         assert!(active.contains(&name), "{name} not active: {active:?}");
     }
-    for (name, bound) in [("h_TLI range", 400.0), ("γ_TLI range", 7.0), ("h_EEI range", 125.0), ("γ_EEI range", -6.0)] {
+    for (name, bound) in [("h_TLI range", 400.0), ("γ_TLI range", 7.0), ("h_EEI range", 125.0), ("γ_EEI range", -6.0)]
+    {
         let c = o.inequalities.iter().find(|c| c.name == name).unwrap();
         assert!(c.active && (c.value - bound).abs() < 1e-6, "{c:?}");
     }
-    assert!(o.recheck.single_shooting_mismatch_km < 1e-3 && o.recheck.single_shooting_mismatch_km_s < 1e-8, "{:?}", o.recheck);
+    assert!(
+        o.recheck.single_shooting_mismatch_km < 1e-3 && o.recheck.single_shooting_mismatch_km_s < 1e-8,
+        "{:?}",
+        o.recheck
+    );
     // The forward flight is 7.5 days from TLI through four burns: 0.2 m and 0.3 mm/s.
     assert!(o.recheck.forward_llo_miss_km < 1e-3 && o.recheck.forward_llo_miss_km_s < 1e-6, "{:?}", o.recheck);
     assert!(o.stationarity < 1e-4, "{}", o.stationarity);
@@ -290,7 +323,11 @@ fn oracle_32_no_free_return_is_cheaper_than_the_general_free_return() {
     assert!((none.total_dv_km_s * 1e3 - 868.4).abs() < 1.0, "{} m/s", none.total_dv_km_s * 1e3);
     let f = none.free_return.as_ref().unwrap();
     assert!(f.eei_from_flyby_s.is_none() && (299.999..=400.001).contains(&f.tli_altitude_km), "{f:?}");
-    assert!(none.recheck.single_shooting_mismatch_km < 1e-3 && none.recheck.forward_llo_miss_km < 1e-3, "{:?}", none.recheck);
+    assert!(
+        none.recheck.single_shooting_mismatch_km < 1e-3 && none.recheck.forward_llo_miss_km < 1e-3,
+        "{:?}",
+        none.recheck
+    );
 }
 
 /// The engine never reads a clock or an unseeded RNG: the same problem twice gives the same
@@ -308,9 +345,15 @@ fn bad_input_budgets_and_cancel_end_with_named_reasons() {
     let run = |e: &TwoBodyEstimate, options: &LoiSolveOptions, control: &mut SolveControl<'_>| {
         optimize_loi(&m, &fr, e, LoiFreeReturn::Fixed, LoiLimits::default(), options, control)
     };
-    let budget = LoiSolveOptions { nlp: NlpOptions { max_iterations: 3, ..LoiSolveOptions::default().nlp }, ..LoiSolveOptions::default() };
+    let budget = LoiSolveOptions {
+        nlp: NlpOptions { max_iterations: 3, ..LoiSolveOptions::default().nlp },
+        ..LoiSolveOptions::default()
+    };
     let err = run(&e, &budget, &mut SolveControl::default()).unwrap_err();
-    assert!(matches!(err, LoiError::NotOptimal(crate::solve::nlp::NlpError::IterationLimit { iterations: 3, .. })), "{err}");
+    assert!(
+        matches!(err, LoiError::NotOptimal(crate::solve::nlp::NlpError::IterationLimit { iterations: 3, .. })),
+        "{err}"
+    );
     let flag = std::sync::atomic::AtomicBool::new(true);
     let mut report = |_: &crate::solve::IterationReport| {};
     let err = run(&e, &LoiSolveOptions::default(), &mut SolveControl::new(Some(&flag), &mut report)).unwrap_err();
