@@ -242,6 +242,14 @@ impl Targeter {
         control: &mut SolveControl<'_>,
     ) -> Result<OptimalLoi, LoiError> {
         let estimate = two_body_estimate(&self.crtbp, free_return, llo, 10_000.0)?;
-        optimize_loi(&self.crtbp, free_return, &estimate, kind, LoiLimits::default(), &LoiSolveOptions::default(), control)
+        optimize_loi(
+            &self.crtbp,
+            free_return,
+            &estimate,
+            kind,
+            LoiLimits::default(),
+            &LoiSolveOptions::default(),
+            control,
+        )
     }
 }

@@ -101,7 +101,8 @@ fn cli_loi_optimize() {
     let burns = v["burns"].as_array().unwrap();
     assert_eq!(burns.len(), 4);
     for b in burns {
-        let norm = |key: &str| b[key].as_array().unwrap().iter().map(|c| c.as_f64().unwrap().powi(2)).sum::<f64>().sqrt();
+        let norm =
+            |key: &str| b[key].as_array().unwrap().iter().map(|c| c.as_f64().unwrap().powi(2)).sum::<f64>().sqrt();
         // The same impulse in either axes.
         assert!((norm("dv_rotating_km_s") - norm("dv_inertial_at_llo_epoch_km_s")).abs() < 1e-12);
     }

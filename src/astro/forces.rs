@@ -153,7 +153,7 @@ impl ZonalHarmonics {
 
 /// Solar radiation pressure with constant pressure and no shadow, seed-001 Eq. (2.25):
 /// a = (p c_R A/m) r̂_SP, r̂_SP the Sun→spacecraft unit vector.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SolarRadiationPressure {
     pub pressure_n_m2: f64,
     pub reflectivity_cr: f64,

@@ -327,7 +327,11 @@ impl NlpSolver for SqpCraft {
             Err(CraftError::UndefinedPoint(m)) => return Err(NlpError::UndefinedPoint(m)),
             Err(CraftError::Evaluation(m)) => return Err(NlpError::Evaluation(m)),
             Err(e) => {
-                return Err(NlpError::Stopped { reason: e.to_string(), last_point: None, max_violation: f64::INFINITY });
+                return Err(NlpError::Stopped {
+                    reason: e.to_string(),
+                    last_point: None,
+                    max_violation: f64::INFINITY,
+                });
             }
         };
         let violation = result.evaluation.as_ref().map_or(f64::INFINITY, |e| e.primal_violation);

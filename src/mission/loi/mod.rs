@@ -16,6 +16,7 @@
 //! the time from TLI to LOI-0 in a [`LoiPlan`] (inside the NLP with a flyby it is from the flyby,
 //! as Eq. 5.139 has it).
 
+pub mod ephemeris;
 mod estimate;
 mod optimize;
 mod orbit;
@@ -24,8 +25,9 @@ mod sequence;
 
 pub use estimate::{EstimateMap, LoiBurn, TwoBodyEstimate, estimate_map, sphere_of_influence_km, two_body_estimate};
 pub use optimize::{
-    FreeReturnLimits, InequalityReport, LoiFreeReturn, LoiLimits, LoiRecheck, LoiSolveOptions, LoiSolver, OptimalFreeReturn,
-    OptimalLoi, SymmetricLimits, SymmetricType, optimize_fixed_free_return, optimize_loi, optimize_loi_from, optimize_loi_from_plan, periapsis_radius_gradient,
+    FreeReturnLimits, InequalityReport, LoiFreeReturn, LoiLimits, LoiRecheck, LoiSolveOptions, LoiSolver,
+    OptimalFreeReturn, OptimalLoi, SymmetricLimits, SymmetricType, optimize_fixed_free_return, optimize_loi,
+    optimize_loi_from, optimize_loi_from_plan, periapsis_radius_gradient,
 };
 pub use orbit::LunarOrbit;
 pub use sequence::{FeasibleLoi, Flown, ForwardFlight, LoiPlan, feasible_patch, fly, fly_forward, fly_from_tli};
@@ -46,6 +48,9 @@ pub enum LoiError {
     NoSphereOfInfluence { radius_km: f64 },
     #[error(transparent)]
     Integration(#[from] IntegrationError),
+    /// The ephemeris model could not be set up (e.g. the epoch is outside the kernels).
+    #[error(transparent)]
+    FreeReturn(#[from] crate::mission::free_return::FreeReturnError),
     /// The optimiser ended without an optimum: infeasible, a budget, an undefined point, or
     /// canceled (the variant says which).
     #[error("the LOI optimisation ended without an optimum: {0}")]

@@ -140,8 +140,14 @@ pub fn fly_forward(
         };
         let sol = match sample_step_s {
             Some(step) if step > 0.0 => {
-                let (sol, traj) =
-                    crate::propagate::propagate_state_recorded(&model.crtbp, start, &y, end, &model.integrator, &mut [])?;
+                let (sol, traj) = crate::propagate::propagate_state_recorded(
+                    &model.crtbp,
+                    start,
+                    &y,
+                    end,
+                    &model.integrator,
+                    &mut [],
+                )?;
                 let n = ((end - start) / step).ceil() as usize;
                 for i in 0..n {
                     let t = (start + i as f64 * step).min(end);

@@ -27,7 +27,7 @@
 //! by one forward flight from TLI through all four burns to the LLO.
 
 mod free_returns;
-mod problem;
+pub(in crate::mission::loi) mod problem;
 
 pub use problem::{FreeReturnLimits, SymmetricLimits, SymmetricType, periapsis_radius_gradient};
 
@@ -310,26 +310,7 @@ impl Problem<'_> {
         options: &LoiSolveOptions,
         control: &mut SolveControl<'_>,
     ) -> Result<OptimalLoi, LoiError> {
-        let first = self.once(parameters, options, control);
-        let Err((first_error, _)) = first else { return first.map_err(|(e, _)| e) };
-        if matches!(first_error, LoiError::NotOptimal(NlpError::Canceled))
-            || !options.retry_carefully
-            || control.is_canceled()
-        {
-            return Err(first_error);
-        }
-        let careful = options.careful();
-        match self.once(parameters, &careful, control) {
-            Ok(o) => Ok(o),
-            // Stopped near feasibility: the quasi-Newton Hessian has gone bad, the point has not;
-            // one restart from there with a fresh Hessian (no restoration: it is nearly feasible).
-            Err((_, Some(near))) if !control.is_canceled() => {
-                let restart = LoiSolveOptions { restore_continuity_first: false, ..careful };
-                self.once(near, &restart, control).map_err(|(e, _)| e)
-            }
-            // The retry's reason is the one reported: it is the last word.
-            Err((e, _)) => Err(e),
-        }
+        with_retries(parameters, options, control, |p, o, c| self.once(p, o, c))
     }
 
     fn once(
@@ -355,35 +336,78 @@ impl Problem<'_> {
         };
         let mut problem =
             LoiProblem { model, outbound, llo_state: llo_epoch_state(model, &start.llo), limits, flight: None };
-        let mut x0 = problem.pack(&parameters);
+        let x0 = problem.pack(&parameters);
         let bounds = problem.bounds(&x0);
-        if options.restore_continuity_first {
-            x0 = restore_continuity(&mut problem, x0, control).map_err(plain)?;
-            // The corrector knows no box; what it moved outside goes back onto it (the SQP
-            // restores the small defect that leaves).
-            for (j, v) in x0.iter_mut().enumerate() {
-                *v = v.clamp(bounds.variable_lower[j], bounds.variable_upper[j]);
-            }
-        }
-        let solved = match options.solver {
-            LoiSolver::SqpCraft => SqpCraft.minimise(&mut problem, &bounds, &x0, &options.nlp, control),
-            #[cfg(feature = "ipopt")]
-            LoiSolver::Ipopt => {
-                crate::solve::nlp_ipopt::Ipopt.minimise(&mut problem, &bounds, &x0, &options.nlp, control)
-            }
-        };
-        match solved {
+        match run_nlp(&mut problem, x0, &bounds, options, control) {
             Ok(solution) => finish(model, &mut problem, start, &bounds, solution).map_err(plain),
-            // Where it stopped, when that was within 10⁻³ of feasible in the solver's units.
-            Err(NlpError::Stopped { reason, last_point: Some(x), max_violation }) if max_violation <= 1e-3 => {
-                let near = problem.unpack(&x);
-                Err((
-                    LoiError::NotOptimal(NlpError::Stopped { reason, last_point: Some(x), max_violation }),
-                    Some(near),
-                ))
-            }
-            Err(e) => Err(plain(e.into())),
+            Err((e, near)) => Err((e, near.map(|x| problem.unpack(&x)))),
         }
+    }
+}
+
+/// One solve, and when it fails (and `options` allow), a careful retry; when that stops within
+/// 10⁻³ of feasible, one restart from where it stopped with a fresh Hessian. `once` returns,
+/// with its error, the point it stopped near when there is one.
+pub(in crate::mission::loi) fn with_retries<S, T>(
+    start: S,
+    options: &LoiSolveOptions,
+    control: &mut SolveControl<'_>,
+    mut once: impl FnMut(S, &LoiSolveOptions, &mut SolveControl<'_>) -> Result<T, (LoiError, Option<S>)>,
+) -> Result<T, LoiError>
+where
+    S: Clone,
+{
+    let first = once(start.clone(), options, control);
+    let Err((first_error, _)) = first else { return first.map_err(|(e, _)| e) };
+    if matches!(first_error, LoiError::NotOptimal(NlpError::Canceled))
+        || !options.retry_carefully
+        || control.is_canceled()
+    {
+        return Err(first_error);
+    }
+    let careful = options.careful();
+    match once(start, &careful, control) {
+        Ok(o) => Ok(o),
+        // Stopped near feasibility: the quasi-Newton Hessian has gone bad, the point has not;
+        // one restart from there with a fresh Hessian (no restoration: it is nearly feasible).
+        Err((_, Some(near))) if !control.is_canceled() => {
+            let restart = LoiSolveOptions { restore_continuity_first: false, ..careful };
+            once(near, &restart, control).map_err(|(e, _)| e)
+        }
+        // The retry's reason is the one reported: it is the last word.
+        Err((e, _)) => Err(e),
+    }
+}
+
+/// The NLP solved from `x0` (continuity restored first when the options say so). A stop
+/// within 10⁻³ of feasible (the solver's units) comes back with the point it stopped at.
+pub(in crate::mission::loi) fn run_nlp<P: NlpProblem>(
+    problem: &mut P,
+    mut x0: Vec<f64>,
+    bounds: &crate::solve::nlp::NlpBounds,
+    options: &LoiSolveOptions,
+    control: &mut SolveControl<'_>,
+) -> Result<NlpSolution, (LoiError, Option<Vec<f64>>)> {
+    if options.restore_continuity_first {
+        x0 = restore_continuity(problem, x0, control).map_err(|e| (e, None))?;
+        // The corrector knows no box; what it moved outside goes back onto it (the SQP
+        // restores the small defect that leaves).
+        for (j, v) in x0.iter_mut().enumerate() {
+            *v = v.clamp(bounds.variable_lower[j], bounds.variable_upper[j]);
+        }
+    }
+    let solved = match options.solver {
+        LoiSolver::SqpCraft => SqpCraft.minimise(problem, bounds, &x0, &options.nlp, control),
+        #[cfg(feature = "ipopt")]
+        LoiSolver::Ipopt => crate::solve::nlp_ipopt::Ipopt.minimise(problem, bounds, &x0, &options.nlp, control),
+    };
+    match solved {
+        Ok(solution) => Ok(solution),
+        Err(NlpError::Stopped { reason, last_point: Some(x), max_violation }) if max_violation <= 1e-3 => {
+            let near = x.clone();
+            Err((LoiError::NotOptimal(NlpError::Stopped { reason, last_point: Some(x), max_violation }), Some(near)))
+        }
+        Err(e) => Err((e.into(), None)),
     }
 }
 
@@ -399,54 +423,50 @@ pub fn optimize_fixed_free_return(
     optimize_loi(model, free_return, estimate, LoiFreeReturn::Fixed, limits, options, control)
 }
 
-/// E₁–E₃ as a residual problem for the correctors, with the STM Jacobian.
-struct Continuity<'a, 'b> {
-    problem: &'a mut LoiProblem<'b>,
+/// E₁–E₃ (the first `rows` constraints) as a residual problem for the correctors, with the
+/// STM Jacobian.
+struct Continuity<'a, P: NlpProblem> {
+    problem: &'a mut P,
+    rows: usize,
 }
 
-impl Continuity<'_, '_> {
-    const ROWS: usize = INEQUALITY_ROW;
-}
-
-impl ResidualProblem for Continuity<'_, '_> {
+impl<P: NlpProblem> ResidualProblem for Continuity<'_, P> {
     fn n_variables(&self) -> usize {
-        self.problem.n()
+        self.problem.n_variables()
     }
     fn n_residuals(&self) -> usize {
-        Self::ROWS
+        self.rows
     }
     fn residuals(&mut self, x: &DVector<f64>) -> Result<DVector<f64>, EvaluationError> {
-        let mut c = vec![0.0; self.problem.m()];
+        let mut c = vec![0.0; self.problem.n_constraints()];
         self.problem.evaluate(x.as_slice(), &mut c)?;
-        Ok(DVector::from_column_slice(&c[..Self::ROWS]))
+        Ok(DVector::from_column_slice(&c[..self.rows]))
     }
     fn residuals_and_jacobian(
         &mut self,
         x: &DVector<f64>,
     ) -> Option<Result<(DVector<f64>, DMatrix<f64>), EvaluationError>> {
-        let (n, m) = (self.problem.n(), self.problem.m());
+        let (n, m, rows) = (self.problem.n_variables(), self.problem.n_constraints(), self.rows);
         let mut run = || -> Result<(DVector<f64>, DMatrix<f64>), EvaluationError> {
             let mut c = vec![0.0; m];
             self.problem.evaluate(x.as_slice(), &mut c)?;
             let (mut g, mut jac) = (vec![0.0; n], vec![0.0; m * n]);
             self.problem.derivatives(x.as_slice(), &mut g, &mut jac)?;
-            Ok((
-                DVector::from_column_slice(&c[..Self::ROWS]),
-                DMatrix::from_row_slice(Self::ROWS, n, &jac[..Self::ROWS * n]),
-            ))
+            Ok((DVector::from_column_slice(&c[..rows]), DMatrix::from_row_slice(rows, n, &jac[..rows * n])))
         };
         Some(run())
     }
 }
 
-/// The least-change point near `x0` where E₁–E₃ hold (10⁻⁴ km, 10⁻⁸ km/s).
-fn restore_continuity(
-    problem: &mut LoiProblem<'_>,
+/// The least-change point near `x0` where E₁–E₃ (the 18 continuity rows, in 10³ km and
+/// 0.1 km/s) hold to 10⁻⁴ km and 10⁻⁸ km/s.
+pub(in crate::mission::loi) fn restore_continuity<P: NlpProblem>(
+    problem: &mut P,
     x0: Vec<f64>,
     control: &mut SolveControl<'_>,
 ) -> Result<Vec<f64>, LoiError> {
-    // Rows are in 10³ km and 0.1 km/s.
-    let tolerances = DVector::from_element(Continuity::ROWS, 1e-7);
+    let rows = INEQUALITY_ROW;
+    let tolerances = DVector::from_element(rows, 1e-7);
     let options = CorrectorOptions {
         method: CorrectorMethod::Dogleg,
         jacobian: JacobianSource::Analytic,
@@ -455,7 +475,7 @@ fn restore_continuity(
         max_evaluations: 500,
         ..CorrectorOptions::default()
     };
-    let r = solve(&mut Continuity { problem }, &DVector::from_vec(x0), &tolerances, &options, control)
+    let r = solve(&mut Continuity { problem, rows }, &DVector::from_vec(x0), &tolerances, &options, control)
         .map_err(|e| LoiError::Geometry(format!("continuity could not be restored: {e}")))?;
     if !r.converged() {
         return Err(LoiError::Geometry(format!(
@@ -468,7 +488,7 @@ fn restore_continuity(
     Ok(r.x.as_slice().to_vec())
 }
 
-const LOI_INEQUALITIES: [(&str, &str); 7] = [
+pub(in crate::mission::loi) const LOI_INEQUALITIES: [(&str, &str); 7] = [
     ("t_R − t_MIN ≥ 0", "s"),
     ("t₁ − t₀ ≥ 0", "s"),
     ("t₂ − t₁ ≥ 0", "s"),
@@ -658,4 +678,4 @@ fn finish(
 }
 
 #[cfg(test)]
-mod tests;
+pub(in crate::mission::loi) mod tests;

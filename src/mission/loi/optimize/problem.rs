@@ -14,50 +14,50 @@ use nalgebra::{DMatrix, Matrix3, Matrix6, RowVector3, SVector, Vector3};
 use super::free_returns::symmetric_velocity;
 pub use super::free_returns::{FreeReturnLimits, SymmetricLimits, SymmetricType};
 
-pub(super) type State = SVector<f64, 6>;
+pub(in crate::mission::loi) type State = SVector<f64, 6>;
 
 // The solver's units (10⁴ s, 10³ km, 0.1 km/s): one unit of velocity is one of length per unit
 // of time, so the equations keep their form.
-pub(super) const TIME_UNIT_S: f64 = 1.0e4;
-pub(super) const LENGTH_UNIT_KM: f64 = 1.0e3;
-pub(super) const SPEED_UNIT_KM_S: f64 = LENGTH_UNIT_KM / TIME_UNIT_S;
+pub(in crate::mission::loi) const TIME_UNIT_S: f64 = 1.0e4;
+pub(in crate::mission::loi) const LENGTH_UNIT_KM: f64 = 1.0e3;
+pub(in crate::mission::loi) const SPEED_UNIT_KM_S: f64 = LENGTH_UNIT_KM / TIME_UNIT_S;
 /// |Δv| is smoothed as √(|Δv|² + ε²) so that the cost has a gradient at a zero burn (LOI-0
 /// starts at zero); ε = 1 mm/s moves the cost by at most 4 mm/s.
-const DV_SMOOTHING_KM_S: f64 = 1.0e-6;
-pub(super) const DAY_S: f64 = 86_400.0;
+pub(in crate::mission::loi) const DV_SMOOTHING_KM_S: f64 = 1.0e-6;
+pub(in crate::mission::loi) const DAY_S: f64 = 86_400.0;
 
 // Variables: t_R, t₀…t₃, Δv₀…Δv₃, x₁⁻ (Moon-centred position, velocity), x₂⁻; with a flyby,
 // then h, φ, v (3), t_TLI, t_EEI (Eq. 5.139's free-return parameters).
-pub(super) const T_R: usize = 0;
-pub(super) const fn t_index(k: usize) -> usize {
+pub(in crate::mission::loi) const T_R: usize = 0;
+pub(in crate::mission::loi) const fn t_index(k: usize) -> usize {
     1 + k
 }
-pub(super) const fn dv_index(k: usize) -> usize {
+pub(in crate::mission::loi) const fn dv_index(k: usize) -> usize {
     5 + 3 * k
 }
-const NODE1: usize = 17;
-const NODE2: usize = 23;
-const LOI_VARIABLES: usize = 29;
-const H: usize = 29;
-const PHI: usize = 30;
-const V_FLYBY: usize = 31;
-const T_TLI: usize = 34;
-const T_EEI: usize = 35;
-const FLYBY_VARIABLES: usize = 36;
+pub(in crate::mission::loi) const NODE1: usize = 17;
+pub(in crate::mission::loi) const NODE2: usize = 23;
+pub(in crate::mission::loi) const LOI_VARIABLES: usize = 29;
+pub(in crate::mission::loi) const H: usize = 29;
+pub(in crate::mission::loi) const PHI: usize = 30;
+pub(in crate::mission::loi) const V_FLYBY: usize = 31;
+pub(in crate::mission::loi) const T_TLI: usize = 34;
+pub(in crate::mission::loi) const T_EEI: usize = 35;
+pub(in crate::mission::loi) const FLYBY_VARIABLES: usize = 36;
 
 // Rows: E₁, E₂, E₃ (6 each), Eq. 5.68's inequalities in Table 5.2's order; with a flyby, then
 // h_TLI, γ_TLI, the round trip, h_EEI, γ_EEI (Eq. 5.141, the ranges as row bounds).
-pub(super) const INEQUALITY_ROW: usize = 18;
-pub(super) const PERILUNE_ROW: usize = 24;
-const LOI_ROWS: usize = 25;
-pub(super) const TLI_ALTITUDE_ROW: usize = 25;
-pub(super) const TLI_FLIGHT_PATH_ROW: usize = 26;
-pub(super) const ROUND_TRIP_ROW: usize = 27;
-pub(super) const EEI_ALTITUDE_ROW: usize = 28;
-pub(super) const EEI_FLIGHT_PATH_ROW: usize = 29;
+pub(in crate::mission::loi) const INEQUALITY_ROW: usize = 18;
+pub(in crate::mission::loi) const PERILUNE_ROW: usize = 24;
+pub(in crate::mission::loi) const LOI_ROWS: usize = 25;
+pub(in crate::mission::loi) const TLI_ALTITUDE_ROW: usize = 25;
+pub(in crate::mission::loi) const TLI_FLIGHT_PATH_ROW: usize = 26;
+pub(in crate::mission::loi) const ROUND_TRIP_ROW: usize = 27;
+pub(in crate::mission::loi) const EEI_ALTITUDE_ROW: usize = 28;
+pub(in crate::mission::loi) const EEI_FLIGHT_PATH_ROW: usize = 29;
 /// TLI to the LLO epoch, (t_R − t_TLI) − t₀ (free unless a limit is given).
-pub(super) const TLI_TO_LLO_ROW: usize = 30;
-const FLYBY_ROWS: usize = 31;
+pub(in crate::mission::loi) const TLI_TO_LLO_ROW: usize = 30;
+pub(in crate::mission::loi) const FLYBY_ROWS: usize = 31;
 
 /// Where the LOI's outbound arc comes from.
 pub(super) enum Outbound {
@@ -140,7 +140,7 @@ pub(super) struct Flight {
 }
 
 /// C Δv: a burn changes the velocity only.
-pub(super) fn with_burn(x: &State, dv: &Vector3<f64>) -> State {
+pub(in crate::mission::loi) fn with_burn(x: &State, dv: &Vector3<f64>) -> State {
     let mut y = *x;
     for i in 0..3 {
         y[3 + i] += dv[i];

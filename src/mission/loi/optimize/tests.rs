@@ -5,7 +5,7 @@ use crate::mission::loi::{LunarOrbit, fixed_free_return, two_body_estimate};
 
 /// Eq. (4.31): d = 100 sign(αβ) |α − β| / (1 + |β|); "there is usually an error if d > 2",
 /// and d < 0 is a sign error.
-fn gradient_metric(analytic: f64, numeric: f64) -> f64 {
+pub(in crate::mission::loi) fn gradient_metric(analytic: f64, numeric: f64) -> f64 {
     100.0 * (analytic * numeric).signum() * (analytic - numeric).abs() / (1.0 + numeric.abs())
 }
 

@@ -1,0 +1,156 @@
+use super::problem::EphemerisLoiProblem;
+use super::*;
+use crate::astro::ephemeris::kernels::KernelSet;
+use crate::mission::free_return::ephemeris::DEFAULT_FREE_RETURN_EPOCH_TDB_S;
+use crate::mission::loi::optimize::tests::gradient_metric;
+use crate::mission::loi::{LoiFreeReturn, fixed_free_return, optimize_loi, two_body_estimate};
+use crate::solve::nlp::NlpProblem;
+use std::sync::OnceLock;
+
+/// The CRTBP optimum from a general free return into (225°, 120°) (oracle 31: 951.26 m/s),
+/// solved once for all the tests here.
+fn crtbp_optimum() -> &'static (CrtbpModel, OptimalLoi) {
+    static OPTIMUM: OnceLock<(CrtbpModel, OptimalLoi)> = OnceLock::new();
+    OPTIMUM.get_or_init(|| {
+        let (m, fr) = fixed_free_return();
+        let e = two_body_estimate(&m, &fr, &LunarOrbit::SEED_EXAMPLE, 10_000.0).unwrap();
+        let o = optimize_loi(
+            &m,
+            &fr,
+            &e,
+            LoiFreeReturn::General(FreeReturnLimits::default()),
+            LoiLimits::default(),
+            &LoiSolveOptions::default(),
+            &mut SolveControl::default(),
+        )
+        .unwrap();
+        (m, o)
+    })
+}
+
+fn model(forces: ExtraForces) -> EphemerisLoiModel {
+    let epoch = EpochTdb::from_tdb_seconds(DEFAULT_FREE_RETURN_EPOCH_TDB_S).unwrap();
+    EphemerisLoiModel::new(KernelSet::embedded_de421(), epoch, forces).unwrap()
+}
+
+/// The four-body optimum and the J2 + SRP one, each solved once.
+fn optimum(forces: ExtraForces) -> EphemerisLoi {
+    static FOUR_BODY: OnceLock<EphemerisLoi> = OnceLock::new();
+    static WITH_J2_SRP: OnceLock<EphemerisLoi> = OnceLock::new();
+    let cell = if forces == ExtraForces::default() { &FOUR_BODY } else { &WITH_J2_SRP };
+    cell.get_or_init(|| {
+        let (crtbp, o) = crtbp_optimum();
+        optimize_ephemeris_loi(
+            &model(forces),
+            crtbp,
+            o,
+            LoiLimits::default(),
+            FreeReturnLimits::default(),
+            &LoiSolveOptions::default(),
+            &mut SolveControl::default(),
+        )
+        .unwrap()
+    })
+    .clone()
+}
+
+/// §4.2.2.1 in the ephemeris model: every entry of the analytic Jacobian (STMs with the
+/// epoch terms ∂φ/∂t_a = −Φ f(x_a, t_a), ∂φ/∂t_b = f(x_b, t_b), the LLO's K̇ x₄^rtn of
+/// Eq. 6.13, the flyby's rtn mapping) against central differences, the metric of Eq. 4.31
+/// below 2; at the CRTBP start with every burn and the flyby nudged, J2 and SRP on.
+#[test]
+fn section_4_2_2_1_ephemeris_jacobian_passes_the_eq_4_31_check() {
+    let (crtbp, o) = crtbp_optimum();
+    let m = model(ExtraForces::seed_j2_and_srp());
+    let mut p = from_crtbp(&m, crtbp, o).unwrap();
+    for dv in p.dv_km_s.iter_mut() {
+        *dv += Vector3::new(0.003, -0.002, 0.001);
+    }
+    p.flyby_latitude_rad += 0.01;
+    let llo = LunarOrbit::SEED_EXAMPLE;
+    let mut problem = EphemerisLoiProblem {
+        model: &m,
+        llo_rtn: llo_rtn_state(&m, &llo),
+        limits: LoiLimits::default(),
+        free_return: FreeReturnLimits::default(),
+        flight: None,
+    };
+    let x0 = problem.pack(&p);
+    let (n, rows) = (problem.n(), problem.m());
+    let mut c = vec![0.0; rows];
+    problem.evaluate(&x0, &mut c).unwrap();
+    let (mut g, mut jac) = (vec![0.0; n], vec![0.0; rows * n]);
+    problem.derivatives(&x0, &mut g, &mut jac).unwrap();
+    let mut worst = (0.0_f64, 0, 0);
+    for j in 0..n {
+        let h = 1e-6;
+        let (mut xp, mut xm) = (x0.clone(), x0.clone());
+        xp[j] += h;
+        xm[j] -= h;
+        let (mut cp, mut cm) = (vec![0.0; rows], vec![0.0; rows]);
+        let fp = problem.evaluate(&xp, &mut cp).unwrap();
+        let fm = problem.evaluate(&xm, &mut cm).unwrap();
+        let dg = gradient_metric(g[j], (fp - fm) / (2.0 * h));
+        assert!(dg.abs() < 2.0, "∂J/∂x_{j}: d = {dg}");
+        for i in 0..rows {
+            let numeric = (cp[i] - cm[i]) / (2.0 * h);
+            let d = gradient_metric(jac[i * n + j], numeric);
+            if d.abs() > worst.0.abs() {
+                worst = (d, i, j);
+            }
+            assert!(d.abs() < 2.0, "∂c_{i}/∂x_{j}: analytic {} numeric {numeric}, d = {d}", jac[i * n + j]);
+        }
+    }
+    eprintln!("worst Eq. 4.31 metric {:.3e} at ∂c_{}/∂x_{}", worst.0, worst.1, worst.2);
+}
+
+/// Oracle 37 (§6.1.6.2): at (Ω, i) = (225°, 120°), FRE 2024-12-31 06:00 (read as TDB), the
+/// four-body optimum costs 953.386 m/s (± 1). Ours: 953.38 m/s. The issue's re-flight check:
+/// flown forward from TLI through all four burns in the same model it reaches the LLO within
+/// 1 km in altitude and 0.01° in inclination, and from TLI to EEI its EEI targets.
+#[test]
+fn oracle_37_four_body_optimum_at_225_120() {
+    let e = optimum(ExtraForces::default());
+    assert!((e.total_dv_km_s * 1e3 - 953.386).abs() < 1.0, "{} m/s", e.total_dv_km_s * 1e3);
+    let r = &e.recheck;
+    assert!((r.forward_llo_altitude_km - 100.0).abs() < 1.0, "{r:?}");
+    assert!((r.forward_llo_inclination_deg - 120.0).abs() < 0.01, "{r:?}");
+    assert!(r.forward_llo_miss_km < 0.01 && r.forward_llo_miss_km_s < 1e-5, "{r:?}");
+    assert!((120.0 - 1e-3..=125.0 + 1e-3).contains(&r.forward_eei_altitude_km), "{r:?}");
+    assert!((-7.0 - 1e-4..=-6.0 + 1e-4).contains(&r.forward_eei_flight_path_deg), "{r:?}");
+    // The seed's structure (§6.1.5): LOI-0 one day after TLI, LOI-1 → LOI-3 one day, the 10-day
+    // round trip and the perilune limit active, a far-side flyby well above h_MIN.
+    let active: Vec<&str> = e.inequalities.iter().filter(|c| c.active).map(|c| c.name).collect();
+    for name in ["t_R − t_MIN ≥ 0", "t_MAX − (t₃ − t₁) ≥ 0", "h_P − h_P,MIN ≥ 0", "T_MAX − (t_EEI − t_TLI) ≥ 0"]
+    {
+        assert!(active.contains(&name), "{name} not active: {active:?}");
+    }
+    assert!(e.flyby_periapsis_altitude_km > 100.0 && e.flyby_altitude_km > e.flyby_periapsis_altitude_km);
+    assert!(e.continuity_defect_km < 1e-4 && e.continuity_defect_km_s < 1e-8, "{e:?}");
+    for k in 1..4 {
+        assert!(e.burns[k].epoch_tdb_s > e.burns[k - 1].epoch_tdb_s);
+    }
+    assert!(e.tli.epoch_tdb_s < e.burns[0].epoch_tdb_s && e.llo_epoch_tdb_s > e.burns[3].epoch_tdb_s);
+}
+
+/// Oracle 37 with Earth J2 and SRP (A = 80 m², c_R = 0.9, m = 20000 kg): the seed's cost moves
+/// by 0.009 m/s (953.386 → 953.377); the issue asks for a change below 0.1 m/s. The seed's
+/// position deltas (≈ 17 km at TLI, ≈ 9 km at EEI) are reported, not asserted: they compare two
+/// optima, and which free return each lands on is the solver's.
+#[test]
+fn oracle_37_j2_and_srp_move_the_optimum_by_less_than_0_1_m_s() {
+    let four = optimum(ExtraForces::default());
+    let more = optimum(ExtraForces::seed_j2_and_srp());
+    let change_m_s = (more.total_dv_km_s - four.total_dv_km_s) * 1e3;
+    assert!(change_m_s.abs() < 0.1, "{} → {} m/s", four.total_dv_km_s * 1e3, more.total_dv_km_s * 1e3);
+    let delta = |a: &State, b: &State| (a.fixed_rows::<3>(0) - b.fixed_rows::<3>(0)).norm();
+    eprintln!(
+        "J2 + SRP: {:.3} → {:.3} m/s; Δr at TLI {:.1} km, at EEI {:.1} km",
+        four.total_dv_km_s * 1e3,
+        more.total_dv_km_s * 1e3,
+        delta(&four.tli.state, &more.tli.state),
+        delta(&four.eei.state, &more.eei.state)
+    );
+    assert!((more.recheck.forward_llo_altitude_km - 100.0).abs() < 1.0, "{:?}", more.recheck);
+    assert!((more.recheck.forward_llo_inclination_deg - 120.0).abs() < 0.01, "{:?}", more.recheck);
+}
