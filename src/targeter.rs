@@ -17,9 +17,10 @@ use crate::mission::free_return::symmetric::{default_corrector, symmetric_free_r
 use crate::mission::free_return::{
     CrtbpModel, EntryTarget, FlybyGeometry, FreeReturn, FreeReturnError, FreeReturnType,
 };
+use crate::mission::loi::ephemeris::{EphemerisLoi, EphemerisLoiModel, ExtraForces, optimize_ephemeris_loi};
 use crate::mission::loi::{
-    LoiError, LoiFreeReturn, LoiLimits, LoiSolveOptions, LunarOrbit, OptimalLoi, TwoBodyEstimate, optimize_loi,
-    two_body_estimate,
+    FreeReturnLimits, LoiError, LoiFreeReturn, LoiLimits, LoiSolveOptions, LunarOrbit, OptimalLoi, TwoBodyEstimate,
+    optimize_loi, two_body_estimate,
 };
 use crate::mission::midcourse::{MidcourseProblem, solve_midcourse};
 use crate::mission::tli::{
@@ -248,6 +249,32 @@ impl Targeter {
             &estimate,
             kind,
             LoiLimits::default(),
+            &LoiSolveOptions::default(),
+            control,
+        )
+    }
+
+    /// The minimum-ΔV impulsive LOI in the DE421 model (seed-001 §6.1) into `llo`, the flyby
+    /// pinned at `free_return_epoch` (§6.1.3; the seed's is 2024-12-31 06:00): the CRTBP optimum
+    /// from a general free return (§5.4) first, then that optimum carried through the rtn axes
+    /// and optimised in the ephemeris model with `forces` beyond the three point masses.
+    pub fn ephemeris_loi(
+        &self,
+        llo: &LunarOrbit,
+        free_return_epoch: EpochTdb,
+        forces: ExtraForces,
+        control: &mut SolveControl<'_>,
+    ) -> Result<EphemerisLoi, LoiError> {
+        let model = EphemerisLoiModel::new(self.ephemeris.clone(), free_return_epoch, forces)?;
+        let free_return = self.fixed_free_return()?;
+        let crtbp =
+            self.optimal_loi(&free_return, llo, LoiFreeReturn::General(FreeReturnLimits::default()), control)?;
+        optimize_ephemeris_loi(
+            &model,
+            &self.crtbp,
+            &crtbp,
+            LoiLimits::default(),
+            FreeReturnLimits::default(),
             &LoiSolveOptions::default(),
             control,
         )

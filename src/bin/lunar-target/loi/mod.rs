@@ -2,6 +2,7 @@
 //! three-burn estimate of §5.1 and its patch mismatch in the CRTBP (`estimate`, `map`), and the
 //! optimal sequence from a fixed, general or no free return (`optimize`, `scan`).
 
+mod ephemeris;
 mod optimize;
 
 use crate::common::vec_json;

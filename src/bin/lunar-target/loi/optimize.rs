@@ -19,7 +19,8 @@ use std::path::{Path, PathBuf};
 pub enum Model {
     /// The circular restricted three-body problem (seed-001 chapter 5).
     Crtbp,
-    /// DE421 with J2/SRP (chapter 6): not built yet.
+    /// DE421 Earth, Moon and Sun, optionally J2 and SRP (chapter 6.1): starts from the CRTBP
+    /// optimum from a general free return.
     De421,
 }
 
@@ -72,17 +73,27 @@ pub struct ProblemArgs {
     altitude_km: f64,
     /// Apolune radius of the two-body estimate's capture ellipse (km; §5.1: 10000).
     #[arg(long, default_value_t = 10_000.0, allow_negative_numbers = true)]
-    apolune_radius_km: f64,
+    pub apolune_radius_km: f64,
     /// t_MIN: hours on the free return before LOI-0 (§5.2: 24).
     #[arg(long, default_value_t = 24.0, allow_negative_numbers = true)]
     min_free_return_h: f64,
     /// t_MAX: hours from LOI-1 to LOI-3 (§5.2: 24).
     #[arg(long, default_value_t = 24.0, allow_negative_numbers = true)]
     max_loi_span_h: f64,
+    /// DE421: the free-return epoch, when the flyby crosses the vertical plane (§6.1.3; ISO,
+    /// a scale suffix, no suffix = UTC).
+    #[arg(long, default_value = "2024-12-31T06:00:00 TDB")]
+    pub free_return_epoch: String,
+    /// DE421: add Earth J2 (Eq. 2.24).
+    #[arg(long)]
+    pub j2: bool,
+    /// DE421: add solar radiation pressure, A = 80 m², c_R = 0.9, m = 20000 kg (Eq. 2.25).
+    #[arg(long)]
+    pub srp: bool,
 }
 
 impl ProblemArgs {
-    fn limits(&self) -> Result<LoiLimits> {
+    pub fn limits(&self) -> Result<LoiLimits> {
         for (name, v) in [("--min-free-return-h", self.min_free_return_h), ("--max-loi-span-h", self.max_loi_span_h)] {
             anyhow::ensure!(v.is_finite() && v > 0.0, "{name} must be a positive number of hours, got {v}");
         }
@@ -122,14 +133,21 @@ pub struct OptimizeArgs {
 }
 
 pub fn run_optimize(a: OptimizeArgs) -> Result<()> {
-    a.problem.crtbp_only()?;
-    let targeter = Targeter::embedded_de421();
     let llo = LunarOrbit {
         altitude_km: a.problem.altitude_km,
         node_longitude_deg: a.node_deg,
         inclination_deg: a.inclination_deg,
     };
     llo.validate()?;
+    if let Model::De421 = a.problem.model {
+        anyhow::ensure!(
+            a.problem.free_return == FreeReturnKind::General,
+            "the DE421 LOI optimises the free return too (§6.1): use --free-return general"
+        );
+        anyhow::ensure!(a.plot.is_none(), "--plot draws CRTBP flights only so far");
+        return super::ephemeris::run_optimize(&a.problem, &llo, a.json, a.progress);
+    }
+    let targeter = Targeter::embedded_de421();
     let free_return = targeter.fixed_free_return()?;
     let estimate = targeter.loi_two_body_estimate(&free_return, &llo, a.problem.apolune_radius_km)?;
     let progress = a.progress;

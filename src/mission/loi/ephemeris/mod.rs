@@ -24,7 +24,7 @@ use super::optimize::problem::{
     EEI_ALTITUDE_ROW, EEI_FLIGHT_PATH_ROW, INEQUALITY_ROW, PERILUNE_ROW, ROUND_TRIP_ROW, SPEED_UNIT_KM_S, State,
     TLI_ALTITUDE_ROW, TLI_FLIGHT_PATH_ROW, with_burn,
 };
-use super::optimize::{LOI_INEQUALITIES, run_nlp, with_retries};
+use super::optimize::{LOI_INEQUALITIES, restore_rows, run_nlp, with_retries};
 use super::{FreeReturnLimits, InequalityReport, LoiError, LoiLimits, LoiSolveOptions, LunarOrbit, OptimalLoi};
 use crate::astro::EpochTdb;
 use crate::astro::ephemeris::Ephemeris;
@@ -161,6 +161,8 @@ pub struct EphemerisLoi {
     pub burns: [EphemerisLoiBurn; 4],
     /// Σ|Δvᵢ| (Eq. 6.1).
     pub total_dv_km_s: f64,
+    /// The CRTBP optimum it started from (§6.1.5 compares the two: 1.56 m/s apart on average).
+    pub crtbp_total_dv_km_s: f64,
     pub tli_to_llo_epoch_s: f64,
     pub incoming_perilune_altitude_km: f64,
     pub flyby_altitude_km: f64,
@@ -271,14 +273,50 @@ pub fn optimize_ephemeris_loi(
     let mut problem =
         EphemerisLoiProblem { model, llo_rtn: llo_rtn_state(model, &llo), limits, free_return, flight: None };
     let start_defect_km = continuity_defect(&mut problem, &start, false)?;
+    let start = match close_the_start(&mut problem, &start, crtbp_optimum, control) {
+        Ok(closed) => closed,
+        // The solver starts from the unclosed point instead (slower: measured 357 iterations
+        // at the seed's case against 40 from the closed one).
+        Err(_) if !control.is_canceled() => start,
+        Err(e) => return Err(e),
+    };
     with_retries(start, options, control, |p, o, c| {
         let x0 = problem.pack(&p);
         let bounds = problem.bounds();
         match run_nlp(&mut problem, x0, &bounds, o, c) {
-            Ok(solution) => finish(&mut problem, llo, start_defect_km, solution).map_err(|e| (e, None)),
+            Ok(solution) => finish(&mut problem, llo, (start_defect_km, crtbp_optimum.total_dv_km_s), solution)
+                .map_err(|e| (e, None)),
             Err((e, near)) => Err((e, near.map(|x| problem.unpack(&x)))),
         }
     })
+}
+
+/// The carried-over CRTBP optimum misses at the patch points (hundreds of km) and, flown 6–7
+/// days from the flyby, at TLI and EEI (10⁴–10⁵ km): the least-change point that closes
+/// E₁–E₃ and puts TLI and EEI back at the CRTBP optimum's altitudes and flight-path angles
+/// (clamped into their ranges), so that the SQP starts feasible on the rows that were active.
+fn close_the_start(
+    problem: &mut EphemerisLoiProblem<'_>,
+    start: &Parameters,
+    crtbp_optimum: &OptimalLoi,
+    control: &mut SolveControl<'_>,
+) -> Result<Parameters, LoiError> {
+    let Some(f) = &crtbp_optimum.free_return else { return Ok(*start) };
+    let l = problem.free_return;
+    let (Some(eei_altitude_km), Some(eei_flight_path_deg)) = (f.eei_altitude_km, f.eei_flight_path_deg) else {
+        return Ok(*start);
+    };
+    let clamp = |v: f64, (lo, hi): (f64, f64)| v.clamp(lo, hi);
+    let deg = std::f64::consts::PI / 180.0;
+    let mut rows: Vec<(usize, f64)> = (0..INEQUALITY_ROW).map(|i| (i, 0.0)).collect();
+    rows.extend([
+        (TLI_ALTITUDE_ROW, clamp(f.tli_altitude_km, l.tli_altitude_km) / problem.row_scale(TLI_ALTITUDE_ROW)),
+        (TLI_FLIGHT_PATH_ROW, clamp(f.tli_flight_path_deg, l.tli_flight_path_deg) * deg),
+        (EEI_ALTITUDE_ROW, clamp(eei_altitude_km, l.eei_altitude_km) / problem.row_scale(EEI_ALTITUDE_ROW)),
+        (EEI_FLIGHT_PATH_ROW, clamp(eei_flight_path_deg, l.eei_flight_path_deg) * deg),
+    ]);
+    let x = restore_rows(problem, problem.pack(start), &rows, control)?;
+    Ok(problem.unpack(&x))
 }
 
 /// The largest position (or velocity) continuity defect at `p`.
@@ -317,7 +355,7 @@ pub fn fly_forward_ephemeris(
 fn finish(
     problem: &mut EphemerisLoiProblem<'_>,
     llo: LunarOrbit,
-    start_defect_km: f64,
+    (start_defect_km, crtbp_total_dv_km_s): (f64, f64),
     s: NlpSolution,
 ) -> Result<EphemerisLoi, LoiError> {
     use crate::solve::nlp::NlpProblem;
@@ -403,6 +441,7 @@ fn finish(
         free_return_epoch_tdb_s: fre,
         llo_epoch_tdb_s,
         total_dv_km_s: p.dv_km_s.iter().map(|v| v.norm()).sum(),
+        crtbp_total_dv_km_s,
         tli_to_llo_epoch_s: physical[super::optimize::problem::TLI_TO_LLO_ROW],
         incoming_perilune_altitude_km: physical[PERILUNE_ROW],
         burns,

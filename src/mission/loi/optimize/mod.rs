@@ -423,36 +423,43 @@ pub fn optimize_fixed_free_return(
     optimize_loi(model, free_return, estimate, LoiFreeReturn::Fixed, limits, options, control)
 }
 
-/// E₁–E₃ (the first `rows` constraints) as a residual problem for the correctors, with the
-/// STM Jacobian.
-struct Continuity<'a, P: NlpProblem> {
+/// Some constraint rows held to targets (E₁–E₃ to zero, and whatever else the caller names) as
+/// a residual problem for the correctors, with the STM Jacobian.
+struct Restoration<'a, P: NlpProblem> {
     problem: &'a mut P,
-    rows: usize,
+    rows: &'a [(usize, f64)],
 }
 
-impl<P: NlpProblem> ResidualProblem for Continuity<'_, P> {
+impl<P: NlpProblem> Restoration<'_, P> {
+    fn pick(&self, c: &[f64]) -> DVector<f64> {
+        DVector::from_iterator(self.rows.len(), self.rows.iter().map(|&(row, target)| c[row] - target))
+    }
+}
+
+impl<P: NlpProblem> ResidualProblem for Restoration<'_, P> {
     fn n_variables(&self) -> usize {
         self.problem.n_variables()
     }
     fn n_residuals(&self) -> usize {
-        self.rows
+        self.rows.len()
     }
     fn residuals(&mut self, x: &DVector<f64>) -> Result<DVector<f64>, EvaluationError> {
         let mut c = vec![0.0; self.problem.n_constraints()];
         self.problem.evaluate(x.as_slice(), &mut c)?;
-        Ok(DVector::from_column_slice(&c[..self.rows]))
+        Ok(self.pick(&c))
     }
     fn residuals_and_jacobian(
         &mut self,
         x: &DVector<f64>,
     ) -> Option<Result<(DVector<f64>, DMatrix<f64>), EvaluationError>> {
-        let (n, m, rows) = (self.problem.n_variables(), self.problem.n_constraints(), self.rows);
+        let (n, m) = (self.problem.n_variables(), self.problem.n_constraints());
         let mut run = || -> Result<(DVector<f64>, DMatrix<f64>), EvaluationError> {
             let mut c = vec![0.0; m];
             self.problem.evaluate(x.as_slice(), &mut c)?;
             let (mut g, mut jac) = (vec![0.0; n], vec![0.0; m * n]);
             self.problem.derivatives(x.as_slice(), &mut g, &mut jac)?;
-            Ok((DVector::from_column_slice(&c[..rows]), DMatrix::from_row_slice(rows, n, &jac[..rows * n])))
+            let j = DMatrix::from_fn(self.rows.len(), n, |i, k| jac[self.rows[i].0 * n + k]);
+            Ok((self.pick(&c), j))
         };
         Some(run())
     }
@@ -465,8 +472,19 @@ pub(in crate::mission::loi) fn restore_continuity<P: NlpProblem>(
     x0: Vec<f64>,
     control: &mut SolveControl<'_>,
 ) -> Result<Vec<f64>, LoiError> {
-    let rows = INEQUALITY_ROW;
-    let tolerances = DVector::from_element(rows, 1e-7);
+    let rows: Vec<(usize, f64)> = (0..INEQUALITY_ROW).map(|i| (i, 0.0)).collect();
+    restore_rows(problem, x0, &rows, control)
+}
+
+/// The least-change point near `x0` where each named row equals its target, to 10⁻⁷ in the
+/// solver's units (the minimum-norm dogleg of [`crate::solve`] with the STM Jacobian).
+pub(in crate::mission::loi) fn restore_rows<P: NlpProblem>(
+    problem: &mut P,
+    x0: Vec<f64>,
+    rows: &[(usize, f64)],
+    control: &mut SolveControl<'_>,
+) -> Result<Vec<f64>, LoiError> {
+    let tolerances = DVector::from_element(rows.len(), 1e-7);
     let options = CorrectorOptions {
         method: CorrectorMethod::Dogleg,
         jacobian: JacobianSource::Analytic,
@@ -475,7 +493,7 @@ pub(in crate::mission::loi) fn restore_continuity<P: NlpProblem>(
         max_evaluations: 500,
         ..CorrectorOptions::default()
     };
-    let r = solve(&mut Continuity { problem, rows }, &DVector::from_vec(x0), &tolerances, &options, control)
+    let r = solve(&mut Restoration { problem, rows }, &DVector::from_vec(x0), &tolerances, &options, control)
         .map_err(|e| LoiError::Geometry(format!("continuity could not be restored: {e}")))?;
     if !r.converged() {
         return Err(LoiError::Geometry(format!(
