@@ -3,9 +3,13 @@
 //! the first feasible sequence from the estimate, and the optimal sequence (multiple shooting,
 //! SQP) from the fixed and from a general free return (issue targets: ≤ 0.3 s and ≤ 1 s).
 //! Baseline in the same run: the free return's TLI → SOI propagation, which every flight
-//! repeats.
+//! repeats. In DE421 (§6.1): the optimum from the CRTBP one at (225°, 120°), four-body and with
+//! J2 + SRP (issue target: ≤ 1 s), against the same TLI → SOI leg flown in DE421.
 
 use criterion::{Criterion, criterion_group, criterion_main};
+use lunar_targeting::astro::EpochTdb;
+use lunar_targeting::mission::free_return::ephemeris::DEFAULT_FREE_RETURN_EPOCH_TDB_S;
+use lunar_targeting::mission::loi::ephemeris::{EphemerisLoiModel, ExtraForces, optimize_ephemeris_loi};
 use lunar_targeting::mission::loi::{
     FreeReturnLimits, LoiFreeReturn, LoiLimits, LoiPlan, LoiSolveOptions, feasible_patch, fly, optimize_loi,
 };
@@ -62,6 +66,48 @@ fn loi(c: &mut Criterion) {
     g.bench_function("optimal LOI from a general free return (§5.4, from the estimate)", |b| {
         b.iter(|| black_box(optimum(LoiFreeReturn::General(FreeReturnLimits::default()))))
     });
+    g.finish();
+
+    let crtbp = optimum(LoiFreeReturn::General(FreeReturnLimits::default()));
+    let epoch = EpochTdb::from_tdb_seconds(DEFAULT_FREE_RETURN_EPOCH_TDB_S).unwrap();
+    let mut g = c.benchmark_group("loi_de421");
+    g.sample_size(10);
+    let four_body = EphemerisLoiModel::new(targeter.ephemeris().clone(), epoch, ExtraForces::default()).unwrap();
+    let reference = optimize_ephemeris_loi(
+        &four_body,
+        m,
+        &crtbp,
+        LoiLimits::default(),
+        FreeReturnLimits::default(),
+        &LoiSolveOptions::default(),
+        &mut SolveControl::default(),
+    )
+    .unwrap();
+    g.bench_function("baseline: TLI → LOI-0 propagation in DE421 (Earth, Moon, Sun)", |b| {
+        let (t0, t1, y0) = (reference.tli.epoch_tdb_s, reference.burns[0].epoch_tdb_s, reference.tli.state);
+        let (dynamics, options) = (&four_body.free_return.dynamics, &four_body.free_return.integrator);
+        b.iter(|| black_box(propagate_state(dynamics, t0, &y0, t1, options, &mut []).unwrap()))
+    });
+    for (name, forces) in [("four-body", ExtraForces::default()), ("J2 + SRP", ExtraForces::seed_j2_and_srp())] {
+        let model = EphemerisLoiModel::new(targeter.ephemeris().clone(), epoch, forces).unwrap();
+        let solve = || {
+            optimize_ephemeris_loi(
+                &model,
+                m,
+                &crtbp,
+                LoiLimits::default(),
+                FreeReturnLimits::default(),
+                &LoiSolveOptions::default(),
+                &mut SolveControl::default(),
+            )
+            .unwrap()
+        };
+        let o = solve();
+        eprintln!("DE421 {name}: {:.3} m/s, {} iterations", o.total_dv_km_s * 1e3, o.iterations);
+        g.bench_function(format!("optimal LOI in DE421, {name}, from the CRTBP optimum (§6.1)"), |b| {
+            b.iter(|| black_box(solve()))
+        });
+    }
     g.finish();
 }
 
