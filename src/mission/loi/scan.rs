@@ -9,9 +9,10 @@
 //! estimate is poor near Ω ≈ 100° and 280°, Fig. 5.4's ridges). Each pass reads only what the
 //! one before it wrote, so the result does not depend on the number of workers or their timing.
 
+use super::ephemeris::{EphemerisLoi, EphemerisLoiModel, optimize_ephemeris_loi};
 use super::{
-    LoiError, LoiFreeReturn, LoiLimits, LoiSolveOptions, LunarOrbit, OptimalLoi, optimize_loi, optimize_loi_from,
-    two_body_estimate,
+    FreeReturnLimits, LoiError, LoiFreeReturn, LoiLimits, LoiSolveOptions, LunarOrbit, OptimalLoi, optimize_loi,
+    optimize_loi_from, two_body_estimate,
 };
 use crate::mission::free_return::{CrtbpModel, FreeReturn};
 use crate::solve::SolveControl;
@@ -112,6 +113,59 @@ pub fn scan(
         columns.into_inner().unwrap_or_default().into_iter().map(Option::unwrap_or_default).collect();
     repair(setup, &mut cells, workers, cancel);
     LoiScan { node_longitudes_deg: node_longitudes_deg.to_vec(), inclinations_deg: inclinations_deg.to_vec(), cells }
+}
+
+/// The DE421 pass (seed-001 §6.1.5, Fig. 6.2): every solved cell of a CRTBP scan from a general
+/// free return, carried into the ephemeris model and optimised there, on `workers` threads.
+/// Cells are independent, so the result does not depend on the number of workers.
+/// `result[node][inclination]` is the optimum, or why there is none.
+#[allow(clippy::too_many_arguments)]
+pub fn ephemeris_pass(
+    model: &EphemerisLoiModel,
+    crtbp: &CrtbpModel,
+    crtbp_scan: &LoiScan,
+    limits: LoiLimits,
+    free_return: FreeReturnLimits,
+    options: &LoiSolveOptions,
+    workers: usize,
+    cancel: Option<&AtomicBool>,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Vec<Vec<Result<EphemerisLoi, String>>> {
+    let cells: Vec<(usize, usize)> =
+        crtbp_scan.cells.iter().enumerate().flat_map(|(k, column)| (0..column.len()).map(move |j| (k, j))).collect();
+    let results: Mutex<Vec<Option<Result<EphemerisLoi, String>>>> = Mutex::new(vec![None; cells.len()]);
+    let (next, done) = (AtomicUsize::new(0), AtomicUsize::new(0));
+    std::thread::scope(|s| {
+        for _ in 0..workers.max(1) {
+            s.spawn(|| {
+                loop {
+                    let n = next.fetch_add(1, Ordering::Relaxed);
+                    let Some(&(k, j)) = cells.get(n) else { break };
+                    let outcome = match &crtbp_scan.cells[k][j].outcome {
+                        Ok((start, _)) => {
+                            let mut report = |_: &crate::solve::IterationReport| {};
+                            let mut control = SolveControl::new(cancel, &mut report);
+                            optimize_ephemeris_loi(model, crtbp, start, limits, free_return, options, &mut control)
+                                .map_err(|e| e.to_string())
+                        }
+                        Err(e) => Err(format!("no CRTBP optimum to start from: {e}")),
+                    };
+                    if let Ok(mut r) = results.lock() {
+                        r[n] = Some(outcome);
+                    }
+                    progress(done.fetch_add(1, Ordering::Relaxed) + 1, cells.len());
+                }
+            });
+        }
+    });
+    let mut flat = results.into_inner().unwrap_or_default().into_iter();
+    crtbp_scan
+        .cells
+        .iter()
+        .map(|column| {
+            column.iter().map(|_| flat.next().flatten().unwrap_or_else(|| Err("not solved".into()))).collect()
+        })
+        .collect()
 }
 
 /// The second pass, one inclination row per worker: a sweep up Ω and one back down, each cell

@@ -163,3 +163,117 @@ fn print_optimum(o: &EphemerisLoi, epoch: EpochTdb, crtbp_time_s: f64, ephemeris
         r.forward_eei_flight_path_deg
     );
 }
+
+/// Where `loi scan --model de421` writes, and how the CRTBP scan before it went.
+pub struct ScanOutput<'a> {
+    pub stem: &'a std::path::Path,
+    pub workers: usize,
+    pub quiet: bool,
+    pub crtbp_wall_s: f64,
+}
+
+/// The DE421 pass over a CRTBP scan (Fig. 6.2): CSV and SVG heat map, and a summary against the
+/// seed's (max ≈ 1190 m/s at (0°, 90°), min ≈ 858 m/s at i = 180°, 1.56 m/s from the CRTBP on
+/// average).
+pub fn run_scan(
+    problem: &ProblemArgs,
+    crtbp: &lunar_targeting::mission::loi::scan::LoiScan,
+    out: ScanOutput<'_>,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<()> {
+    let epoch = EpochTdb::parse(&problem.free_return_epoch).context("--free-return-epoch")?;
+    let forces = ExtraForces { earth_j2: problem.j2, srp: problem.srp.then(SolarRadiationPressure::seed001_example) };
+    let targeter = Targeter::embedded_de421();
+    let model = EphemerisLoiModel::new(targeter.ephemeris().clone(), epoch, forces)?;
+    let started = std::time::Instant::now();
+    if !out.quiet {
+        eprintln!("  DE421 pass:");
+    }
+    let cells = lunar_targeting::mission::loi::scan::ephemeris_pass(
+        &model,
+        targeter.crtbp(),
+        crtbp,
+        problem.limits()?,
+        FreeReturnLimits::default(),
+        &LoiSolveOptions::default(),
+        out.workers,
+        None,
+        progress,
+    );
+    let wall_s = started.elapsed().as_secs_f64();
+    let mut csv = String::from(
+        "node_longitude_deg,inclination_deg,crtbp_dv_m_s,de421_dv_m_s,loi0_m_s,tli_to_llo_d,free_return_d,iterations,failure\n",
+    );
+    let (nodes, inclinations) = (&crtbp.node_longitudes_deg, &crtbp.inclinations_deg);
+    let mut grid: Vec<Vec<Option<f64>>> = vec![vec![None; nodes.len()]; inclinations.len()];
+    let (mut solved, mut differences) = (0, Vec::new());
+    let mut extremes: Option<((f64, f64, f64), (f64, f64, f64))> = None;
+    for (k, column) in cells.iter().enumerate() {
+        for (j, cell) in column.iter().enumerate() {
+            let (o, i) = (nodes[k], inclinations[j]);
+            let crtbp_dv = crtbp.cells[k][j].outcome.as_ref().ok().map(|(c, _)| c.total_dv_km_s * 1e3);
+            let crtbp_text = crtbp_dv.map_or(String::new(), |v| format!("{v:.3}"));
+            match cell {
+                Ok(e) => {
+                    solved += 1;
+                    let dv = e.total_dv_km_s * 1e3;
+                    grid[j][k] = Some(dv);
+                    if let Some(c) = crtbp_dv {
+                        differences.push((dv - c).abs());
+                    }
+                    let cell = (o, i, dv);
+                    extremes = Some(match extremes {
+                        None => (cell, cell),
+                        Some((lo, hi)) => (if dv < lo.2 { cell } else { lo }, if dv > hi.2 { cell } else { hi }),
+                    });
+                    csv += &format!(
+                        "{o},{i},{crtbp_text},{dv:.3},{:.3},{:.4},{:.4},{},\n",
+                        e.burns[0].dv_km_s.norm() * 1e3,
+                        e.tli_to_llo_epoch_s / 86_400.0,
+                        (e.burns[0].epoch_tdb_s - e.tli.epoch_tdb_s) / 86_400.0,
+                        e.iterations
+                    );
+                }
+                Err(reason) => csv += &format!("{o},{i},{crtbp_text},,,,,,\"{}\"\n", reason.replace('"', "'")),
+            }
+        }
+    }
+    let svg = crate::svg::heat_map(
+        &format!("optimal LOI ΔV (m/s), DE421, general free return, flyby {}", epoch.iso_tdb()),
+        "LLO node longitude Ω (deg)",
+        "LLO inclination i (deg)",
+        nodes,
+        inclinations,
+        &grid,
+        false,
+    );
+    let (csv_path, svg_path) =
+        (super::optimize::with_suffix(out.stem, ".csv"), super::optimize::with_suffix(out.stem, ".svg"));
+    if let Some(dir) = csv_path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)?;
+    }
+    std::fs::write(&csv_path, csv)?;
+    std::fs::write(&svg_path, svg)?;
+    let total = nodes.len() * inclinations.len();
+    println!(
+        "{solved} of {total} LLOs optimised in DE421 in {wall_s:.1} s after the CRTBP scan's {:.1} s, on {} workers",
+        out.crtbp_wall_s, out.workers
+    );
+    if let Some((lo, hi)) = extremes {
+        println!(
+            "  min {:.1} m/s at (Ω, i) = ({}°, {}°); max {:.1} m/s at ({}°, {}°)",
+            lo.2,
+            lo.0.round(),
+            lo.1,
+            hi.2,
+            hi.0.round(),
+            hi.1
+        );
+    }
+    if !differences.is_empty() {
+        let mean = differences.iter().sum::<f64>() / differences.len() as f64;
+        println!("  mean |DE421 − CRTBP| {mean:.2} m/s over {} cells", differences.len());
+    }
+    println!("wrote {}\nwrote {}", csv_path.display(), svg_path.display());
+    Ok(())
+}

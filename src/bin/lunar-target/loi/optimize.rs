@@ -3,7 +3,7 @@
 
 use crate::common::vec_json;
 use crate::svg::{Series, heat_map, line_chart};
-use anyhow::{Result, bail};
+use anyhow::Result;
 use clap::{Args, ValueEnum};
 use lunar_targeting::mission::free_return::{CrtbpModel, FreeReturn};
 use lunar_targeting::mission::loi::scan::{ScanSetup, ScanStart, scan};
@@ -102,13 +102,6 @@ impl ProblemArgs {
             max_loi1_to_loi3_s: self.max_loi_span_h * 3600.0,
             ..LoiLimits::default()
         })
-    }
-
-    fn crtbp_only(&self) -> Result<()> {
-        match self.model {
-            Model::Crtbp => Ok(()),
-            Model::De421 => bail!("LOI in the DE421 model (seed-001 chapter 6) is not built yet; use --model crtbp"),
-        }
     }
 }
 
@@ -311,7 +304,7 @@ fn optimum_json(o: &OptimalLoi, omega: f64, kind: FreeReturnKind, solve_time_s: 
     })
 }
 
-fn with_suffix(stem: &Path, suffix: &str) -> PathBuf {
+pub fn with_suffix(stem: &Path, suffix: &str) -> PathBuf {
     let mut s = stem.as_os_str().to_owned();
     s.push(suffix);
     PathBuf::from(s)
@@ -398,7 +391,11 @@ pub struct ScanArgs {
 }
 
 pub fn run_scan(a: ScanArgs) -> Result<()> {
-    a.problem.crtbp_only()?;
+    let de421 = matches!(a.problem.model, Model::De421);
+    anyhow::ensure!(
+        !de421 || a.problem.free_return == FreeReturnKind::General,
+        "the DE421 scan starts from CRTBP optima from a general free return (§6.1): use --free-return general"
+    );
     anyhow::ensure!(a.step_deg > 0.0 && a.step_deg <= 90.0, "--step-deg must be in (0, 90]");
     anyhow::ensure!((0.0..=180.0).contains(&a.inclination_min_deg), "--inclination-min-deg must be in [0, 180]");
     let targeter = Targeter::embedded_de421();
@@ -436,6 +433,10 @@ pub fn run_scan(a: ScanArgs) -> Result<()> {
     };
     let result = scan(&setup, &nodes, &inclinations, workers, None, &progress);
     let wall_s = started.elapsed().as_secs_f64();
+    if de421 {
+        let out = super::ephemeris::ScanOutput { stem: &a.out, workers, quiet, crtbp_wall_s: wall_s };
+        return super::ephemeris::run_scan(&a.problem, &result, out, &progress);
+    }
     let mut csv = String::from("node_longitude_deg,inclination_deg,total_dv_m_s,start,iterations,failure\n");
     let mut grid: Vec<Vec<Option<f64>>> = vec![vec![None; nodes.len()]; inclinations.len()];
     let (mut solved, mut from_column, mut from_row) = (0, 0, 0);
