@@ -16,6 +16,7 @@
 //! rotated into rtn without a transport term (§6.1.4, Eqs. 6.9–6.13), flight-path angles use
 //! the Earth-centred inertial velocity.
 
+mod finite;
 mod problem;
 #[cfg(test)]
 mod tests;
@@ -36,6 +37,7 @@ use crate::propagate::propagate_state;
 use crate::solve::EvaluationError;
 use crate::solve::SolveControl;
 use crate::solve::nlp::{NlpSolution, NlpTermination};
+pub use finite::{FiniteBurnConversion, FiniteLoi, convert_to_finite_burns};
 use nalgebra::Vector3;
 use problem::{EphemerisLoiProblem, FLYBY_PERIAPSIS_ROW, MoonAt, Parameters};
 use serde::Serialize;
@@ -126,6 +128,8 @@ pub struct EphemerisLoiBurn {
     pub dv_km_s: Vector3<f64>,
     /// Moon-centred ICRF position at the burn.
     pub position_km: Vector3<f64>,
+    /// Moon-centred ICRF state just before the burn.
+    pub state_before: State,
 }
 
 /// An Earth end of the free return (TLI or EEI), Earth-centred ICRF.
@@ -370,7 +374,12 @@ fn finish(
     let labels = ["LOI-0", "LOI-1", "LOI-2", "LOI-3"];
     let burns: [EphemerisLoiBurn; 4] = std::array::from_fn(|k| {
         let start = flight.loi[k].start;
+        let mut state_before = start;
+        for i in 0..3 {
+            state_before[3 + i] -= p.dv_km_s[k][i];
+        }
         EphemerisLoiBurn {
+            state_before,
             label: labels[k],
             epoch_tdb_s: fre + p.burn_from_fre_s(k),
             time_from_llo_epoch_s: p.times_from_llo_s[k],

@@ -154,3 +154,49 @@ fn oracle_37_j2_and_srp_move_the_optimum_by_less_than_0_1_m_s() {
     assert!((more.recheck.forward_llo_altitude_km - 100.0).abs() < 1.0, "{:?}", more.recheck);
     assert!((more.recheck.forward_llo_inclination_deg - 120.0).abs() < 0.01, "{:?}", more.recheck);
 }
+
+/// Oracle 11 (App. E, §6.2): c = Isp g₀ = 3.138128 km/s, ṁ = 11.1531 kg/s; 20000 kg delivered
+/// after 1.190, 0.858 and 0.953386 km/s takes 9222.5, 6288.8 and 7100.2 kg by the rocket
+/// equation; Eq. (6.30)'s burn time is that propellant over ṁ.
+#[test]
+fn oracle_11_rocket_equation() {
+    let e = crate::mission::burn::Engine::SEED001;
+    assert!((e.exhaust_speed_km_s() - 3.138128).abs() < 1e-9, "{}", e.exhaust_speed_km_s());
+    assert!((e.mass_flow_kg_s() - 11.1531).abs() < 5e-5, "{}", e.mass_flow_kg_s());
+    for (dv, want) in [(1.190, 9222.5), (0.858, 6288.8), (0.953386, 7100.2)] {
+        let got = e.rocket_equation_propellant_kg(dv, 20_000.0);
+        assert!((got - want).abs() < 0.1, "{dv} km/s: {got} kg");
+        assert!((e.burn_time_s(dv, 20_000.0) * e.mass_flow_kg_s() - got).abs() < 1e-9);
+    }
+}
+
+/// §6.2.1's conversion of the (225°, 120°) optimum (35 kN, Isp 320 s, 20000 kg in the LLO):
+/// every finite arc meets the impulsive trajectory at both ends (to 1 cm, 10 µm/s), the burns do
+/// not overlap, and the propellant exceeds the rocket equation's by gravity losses, the seed's
+/// 0–1.04 % (items 11, 45–46; its converted-and-optimised linear result here is ≈ 7127 kg
+/// against 7100.2 kg). The steering rates stay of the seed's order (≤ 2×10⁻⁴ deg/s at its
+/// dearest LLO).
+#[test]
+fn section_6_2_1_impulse_to_finite_conversion_at_225_120() {
+    let e = optimum(ExtraForces::default());
+    let m = model(ExtraForces::default());
+    let f =
+        convert_to_finite_burns(&m, &e, crate::mission::burn::Engine::SEED001, 20_000.0, &mut SolveControl::default())
+            .unwrap();
+    eprintln!(
+        "finite: {:.1} kg vs rocket equation {:.1} kg ({:+.3} %); burns {:?}",
+        f.propellant_kg,
+        f.rocket_equation_propellant_kg,
+        f.excess_over_rocket_equation_percent,
+        f.burns.iter().map(|b| (b.burn.duration_s, b.before_impulse_s, b.burn.mass_before_kg)).collect::<Vec<_>>()
+    );
+    for b in &f.burns {
+        assert!(b.miss_km < 1e-4 && b.miss_km_s < 1e-7, "{b:?}");
+        let crate::mission::burn::Steering::Linear { right_ascension_rate_rad_s, declination_rate_rad_s, .. } =
+            b.burn.steering;
+        assert!(right_ascension_rate_rad_s.abs().max(declination_rate_rad_s.abs()).to_degrees() < 1e-3, "{b:?}");
+        assert!(b.burn.propellant_kg() >= b.rocket_equation_propellant_kg - 1e-6, "{b:?}");
+    }
+    assert_eq!(f.burns.last().unwrap().burn.mass_after_kg, 20_000.0);
+    assert!((0.0..=1.04).contains(&f.excess_over_rocket_equation_percent), "{f:?}");
+}
