@@ -5,7 +5,10 @@ use super::optimize::ProblemArgs;
 use anyhow::{Context, Result};
 use lunar_targeting::astro::EpochTdb;
 use lunar_targeting::astro::forces::SolarRadiationPressure;
-use lunar_targeting::mission::loi::ephemeris::{EphemerisLoi, EphemerisLoiModel, ExtraForces, optimize_ephemeris_loi};
+use lunar_targeting::mission::burn::{Engine, Steering};
+use lunar_targeting::mission::loi::ephemeris::{
+    EphemerisLoi, EphemerisLoiModel, ExtraForces, convert_to_finite_burns, optimize_ephemeris_loi,
+};
 use lunar_targeting::mission::loi::{FreeReturnLimits, LoiFreeReturn, LoiSolveOptions, optimize_loi};
 use lunar_targeting::solve::nlp::NlpTermination;
 use lunar_targeting::{IterationReport, LunarOrbit, SolveControl, Targeter};
@@ -53,8 +56,15 @@ pub fn run_optimize(problem: &ProblemArgs, llo: &LunarOrbit, json: bool, progres
         &mut SolveControl::reporting(&mut report),
     )?;
     let ephemeris_time_s = started.elapsed().as_secs_f64() - crtbp_time_s;
+    let finite = if problem.finite_burns {
+        let f = convert_to_finite_burns(&model, &o, Engine::SEED001, 20_000.0, &mut SolveControl::default())?;
+        Some(f)
+    } else {
+        None
+    };
     if json {
         let mut v = serde_json::to_value(&o)?;
+        v["finite_burns"] = serde_json::to_value(&finite)?;
         v["model"] = "de421".into();
         v["free_return_epoch_iso_tdb"] = epoch.iso_tdb().into();
         v["crtbp_solve_time_s"] = crtbp_time_s.into();
@@ -63,6 +73,40 @@ pub fn run_optimize(problem: &ProblemArgs, llo: &LunarOrbit, json: bool, progres
         return Ok(());
     }
     print_optimum(&o, epoch, crtbp_time_s, ephemeris_time_s);
+    if let Some(f) = finite {
+        println!("  finite burns (35 kN, Isp 320 s, {} kg in the LLO), linear steering, ICRF:", f.delivered_mass_kg);
+        println!(
+            "  burn   start (TDB)                      duration s  before impulse s  α deg     β deg     α̇ deg/s     β̇ deg/s     mass before → after kg"
+        );
+        for c in &f.burns {
+            let Steering::Linear {
+                right_ascension_rad,
+                declination_rad,
+                right_ascension_rate_rad_s,
+                declination_rate_rad_s,
+            } = c.burn.steering;
+            println!(
+                "  {}  {:<32} {:>10.3}  {:>16.3}  {:>8.3}  {:>8.3}  {:>10.3e}  {:>10.3e}  {:.1} → {:.1}",
+                c.burn.label,
+                c.burn.start_epoch.iso_tdb(),
+                c.burn.duration_s,
+                c.before_impulse_s,
+                right_ascension_rad.to_degrees(),
+                declination_rad.to_degrees(),
+                right_ascension_rate_rad_s.to_degrees(),
+                declination_rate_rad_s.to_degrees(),
+                c.burn.mass_before_kg,
+                c.burn.mass_after_kg
+            );
+        }
+        println!(
+            "  propellant {:.1} kg; the rocket equation for {:.3} m/s: {:.1} kg ({:+.3} %)",
+            f.propellant_kg,
+            o.total_dv_km_s * 1e3,
+            f.rocket_equation_propellant_kg,
+            f.excess_over_rocket_equation_percent
+        );
+    }
     Ok(())
 }
 

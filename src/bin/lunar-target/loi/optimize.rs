@@ -90,6 +90,10 @@ pub struct ProblemArgs {
     /// DE421: add solar radiation pressure, A = 80 m², c_R = 0.9, m = 20000 kg (Eq. 2.25).
     #[arg(long)]
     pub srp: bool,
+    /// DE421: also convert the impulses to finite burns (§6.2.1: 35 kN, Isp 320 s, 20000 kg in
+    /// the LLO).
+    #[arg(long)]
+    pub finite_burns: bool,
 }
 
 impl ProblemArgs {
