@@ -91,6 +91,29 @@ fn oracle_27_scan_extremes_through_the_facade() {
 /// `loi optimize --json` carries the plan in both frames, the constraints with their
 /// multipliers and the re-checks; `--model de421` and a bad inclination are refused by name.
 #[test]
+fn cli_loi_optimize_de421_with_finite_burns() {
+    // Oracle 37 through the CLI (953.386 m/s ± 1, seed §6.1.6.2) and the §6.2.1 conversion
+    // (oracle 11: 0–1.04 % above the rocket equation).
+    let bin = env!("CARGO_BIN_EXE_lunar-target");
+    let args = ["loi", "optimize", "--model", "de421", "--free-return", "general", "--finite-burns", "--json"];
+    let out = Command::new(bin).args(args).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let total = v["total_dv_km_s"].as_f64().unwrap() * 1e3;
+    assert!((total - 953.386).abs() < 1.0, "{total}");
+    assert_eq!(v["model"], "de421");
+    assert!((v["recheck"]["forward_llo_altitude_km"].as_f64().unwrap() - 100.0).abs() < 1.0);
+    assert!((v["recheck"]["forward_llo_inclination_deg"].as_f64().unwrap() - 120.0).abs() < 0.01);
+    let f = &v["finite_burns"];
+    let excess = f["excess_over_rocket_equation_percent"].as_f64().unwrap();
+    assert!((0.0..=1.04).contains(&excess), "{excess}");
+    let burns = f["burns"].as_array().unwrap();
+    assert_eq!(burns.len(), 4);
+    assert_eq!(burns[3]["burn"]["mass_after_kg"].as_f64().unwrap(), 20_000.0);
+    assert_eq!(burns[0]["burn"]["steering"]["law"], "linear");
+}
+
+#[test]
 fn cli_loi_optimize() {
     let bin = env!("CARGO_BIN_EXE_lunar-target");
     let out = Command::new(bin).args(["loi", "optimize", "--json"]).output().unwrap();
@@ -116,7 +139,20 @@ fn cli_loi_optimize() {
     assert_eq!(active.len(), 3, "{active:?}");
     assert!(v["recheck"]["forward_llo_miss_km"].as_f64().unwrap() < 1e-3);
     for (args, needle) in [
-        (vec!["loi", "optimize", "--model", "de421"], "not built yet"),
+        (vec!["loi", "optimize", "--model", "de421"], "use --free-return general"),
+        (
+            vec![
+                "loi",
+                "optimize",
+                "--model",
+                "de421",
+                "--free-return",
+                "general",
+                "--free-return-epoch",
+                "2060-01-01",
+            ],
+            "epoch",
+        ),
         (vec!["loi", "optimize", "--inclination-deg", "200"], "llo.inclination_deg"),
     ] {
         let out = Command::new(bin).args(&args).output().unwrap();

@@ -7,7 +7,8 @@
 //! Table 5.2's mismatch) or forward from TLI ([`fly_forward`]), the first feasible sequence
 //! ([`feasible_patch`]), the optimal sequence from a fixed, variable symmetric or general free
 //! return or none ([`optimize_loi`], §5.2–5.4, multiple shooting), and the optimum over a grid
-//! of LLO orientations ([`scan`]). The DE421 model and finite burns (chapter 6) are not built.
+//! of LLO orientations ([`scan`]). In DE421 (§6.1, [`ephemeris`]): the optimum carried from the
+//! CRTBP one, with J2 and SRP as options, and the impulse → finite-burn conversion of §6.2.1.
 //!
 //! Frames and times (seed-001 §5.1–5.2): vectors are in the CRTBP's rotating axes; positions and
 //! velocities of the LOI arcs are Moon-centred and *inertial* (v_rot + ω × r_MP, reading A3 in
