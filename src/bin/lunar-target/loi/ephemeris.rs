@@ -11,7 +11,7 @@ use lunar_targeting::mission::loi::ephemeris::{
 };
 use lunar_targeting::mission::loi::{FreeReturnLimits, LoiFreeReturn, LoiSolveOptions, optimize_loi};
 use lunar_targeting::solve::nlp::NlpTermination;
-use lunar_targeting::{IterationReport, LunarOrbit, SolveControl, Targeter};
+use lunar_targeting::{LunarOrbit, SolveControl, Targeter};
 
 pub fn run_optimize(problem: &ProblemArgs, llo: &LunarOrbit, json: bool, progress: bool) -> Result<()> {
     let epoch = EpochTdb::parse(&problem.free_return_epoch).context("--free-return-epoch")?;
@@ -19,18 +19,7 @@ pub fn run_optimize(problem: &ProblemArgs, llo: &LunarOrbit, json: bool, progres
     let targeter = Targeter::embedded_de421();
     let model = EphemerisLoiModel::new(targeter.ephemeris().clone(), epoch, forces)?;
     let limits = problem.limits()?;
-    let mut report = move |r: &IterationReport| {
-        if progress {
-            eprintln!(
-                "  iteration {:>4}  cost {:>9.3} m/s  violation {:.3e}  step {:.3e}  evaluations {}",
-                r.iteration,
-                r.objective.unwrap_or(f64::NAN) * 100.0,
-                r.residual_norm,
-                r.step_norm,
-                r.function_evaluations
-            );
-        }
-    };
+    let mut report = super::optimize::iteration_printer(progress);
     let started = std::time::Instant::now();
     let free_return = targeter.fixed_free_return()?;
     let estimate = targeter.loi_two_body_estimate(&free_return, llo, problem.apolune_radius_km)?;
@@ -182,17 +171,7 @@ fn print_optimum(o: &EphemerisLoi, epoch: EpochTdb, crtbp_time_s: f64, ephemeris
             (e.epoch_tdb_s - o.free_return_epoch_tdb_s) / 86_400.0
         );
     }
-    println!("  constraint                         value            active  multiplier (km/s per unit)");
-    for c in &o.inequalities {
-        println!(
-            "  {:<32} {:>14.6} {:<3} {:<6}  {:>11.3e}",
-            c.name,
-            c.value,
-            c.unit,
-            if c.active { "yes" } else { "" },
-            c.multiplier
-        );
-    }
+    super::optimize::print_inequalities(&o.inequalities);
     let r = &o.recheck;
     println!(
         "  re-checked: start defect {:.1} km; multiple-shooting defect {:.1e} km, {:.1e} km/s; forward from TLI: LLO missed by {:.1e} km, {:.1e} km/s (h {:.4} km, i {:.5}°), EEI h {:.4} km, γ {:.5}°",

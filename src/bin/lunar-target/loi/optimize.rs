@@ -147,19 +147,7 @@ pub fn run_optimize(a: OptimizeArgs) -> Result<()> {
     let targeter = Targeter::embedded_de421();
     let free_return = targeter.fixed_free_return()?;
     let estimate = targeter.loi_two_body_estimate(&free_return, &llo, a.problem.apolune_radius_km)?;
-    let progress = a.progress;
-    let mut report = move |r: &IterationReport| {
-        if progress {
-            eprintln!(
-                "  iteration {:>4}  cost {:>9.3} m/s  violation {:.3e}  step {:.3e}  evaluations {}",
-                r.iteration,
-                r.objective.unwrap_or(f64::NAN) * 100.0,
-                r.residual_norm,
-                r.step_norm,
-                r.function_evaluations
-            );
-        }
-    };
+    let mut report = iteration_printer(a.progress);
     let started = std::time::Instant::now();
     let o = lunar_targeting::mission::loi::optimize_loi(
         targeter.crtbp(),
@@ -243,17 +231,7 @@ pub fn run_optimize(a: OptimizeArgs) -> Result<()> {
             }
         );
     }
-    println!("  constraint                         value            active  multiplier (km/s per unit)");
-    for c in &o.inequalities {
-        println!(
-            "  {:<32} {:>14.6} {:<3} {:<6}  {:>11.3e}",
-            c.name,
-            c.value,
-            c.unit,
-            if c.active { "yes" } else { "" },
-            c.multiplier
-        );
-    }
+    print_inequalities(&o.inequalities);
     println!(
         "  re-checked: multiple-shooting defect {:.1e} km, {:.1e} km/s; single shooting (Eq. 5.67) {:.1e} km, {:.1e} km/s; forward from TLI misses the LLO by {:.1e} km, {:.1e} km/s",
         o.continuity_defect_km,
@@ -306,6 +284,37 @@ fn optimum_json(o: &OptimalLoi, omega: f64, kind: FreeReturnKind, solve_time_s: 
         "derivative_evaluations": o.derivative_evaluations,
         "solve_time_s": solve_time_s,
     })
+}
+
+/// The constraint table of an optimum.
+pub fn print_inequalities(inequalities: &[lunar_targeting::mission::loi::InequalityReport]) {
+    println!("  constraint                         value            active  multiplier (km/s per unit)");
+    for c in inequalities {
+        println!(
+            "  {:<32} {:>14.6} {:<3} {:<6}  {:>11.3e}",
+            c.name,
+            c.value,
+            c.unit,
+            if c.active { "yes" } else { "" },
+            c.multiplier
+        );
+    }
+}
+
+/// `--progress`: each SQP iteration on stderr (the cost is in the solver's 0.1 km/s units).
+pub fn iteration_printer(progress: bool) -> impl FnMut(&IterationReport) {
+    move |r: &IterationReport| {
+        if progress {
+            eprintln!(
+                "  iteration {:>4}  cost {:>9.3} m/s  violation {:.3e}  step {:.3e}  evaluations {}",
+                r.iteration,
+                r.objective.unwrap_or(f64::NAN) * 100.0,
+                r.residual_norm,
+                r.step_norm,
+                r.function_evaluations
+            );
+        }
+    }
 }
 
 pub fn with_suffix(stem: &Path, suffix: &str) -> PathBuf {

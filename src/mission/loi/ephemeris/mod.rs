@@ -25,7 +25,7 @@ use super::optimize::problem::{
     EEI_ALTITUDE_ROW, EEI_FLIGHT_PATH_ROW, INEQUALITY_ROW, PERILUNE_ROW, ROUND_TRIP_ROW, SPEED_UNIT_KM_S, State,
     TLI_ALTITUDE_ROW, TLI_FLIGHT_PATH_ROW, with_burn,
 };
-use super::optimize::{LOI_INEQUALITIES, restore_rows, run_nlp, with_retries};
+use super::optimize::{LOI_INEQUALITIES, loi_row_slack, restore_rows, run_nlp, with_retries};
 use super::{FreeReturnLimits, InequalityReport, LoiError, LoiLimits, LoiSolveOptions, LunarOrbit, OptimalLoi};
 use crate::astro::EpochTdb;
 use crate::astro::ephemeris::Ephemeris;
@@ -411,12 +411,7 @@ fn finish(
         .enumerate()
         .map(|(k, &(name, unit))| {
             let row = INEQUALITY_ROW + k;
-            let value = match k {
-                0 => physical[row] - l.min_free_return_s,
-                5 => l.max_loi1_to_loi3_s - physical[row],
-                6 => physical[row] - l.min_perilune_altitude_km,
-                _ => physical[row],
-            };
+            let value = loi_row_slack(k, physical[row], &l);
             report(name, unit, row, value, k == 5)
         })
         .collect();

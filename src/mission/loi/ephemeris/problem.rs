@@ -26,9 +26,10 @@ use crate::mission::loi::LoiLimits;
 use crate::mission::loi::optimize::FreeReturnLimits;
 use crate::mission::loi::optimize::periapsis_radius_gradient;
 use crate::mission::loi::optimize::problem::{
-    DAY_S, DV_SMOOTHING_KM_S, EEI_ALTITUDE_ROW, EEI_FLIGHT_PATH_ROW, FLYBY_ROWS, FLYBY_VARIABLES, H, INEQUALITY_ROW,
-    LENGTH_UNIT_KM, NODE1, NODE2, PERILUNE_ROW, PHI, ROUND_TRIP_ROW, SPEED_UNIT_KM_S, State, T_EEI, T_R, T_TLI,
-    TIME_UNIT_S, TLI_ALTITUDE_ROW, TLI_FLIGHT_PATH_ROW, TLI_TO_LLO_ROW, V_FLYBY, dv_index, t_index, with_burn,
+    DAY_S, EEI_ALTITUDE_ROW, EEI_FLIGHT_PATH_ROW, FLYBY_ROWS, FLYBY_VARIABLES, H, INEQUALITY_ROW, LENGTH_UNIT_KM,
+    NODE1, NODE2, PERILUNE_ROW, PHI, ROUND_TRIP_ROW, SPEED_UNIT_KM_S, State, T_EEI, T_R, T_TLI, TIME_UNIT_S,
+    TLI_ALTITUDE_ROW, TLI_FLIGHT_PATH_ROW, TLI_TO_LLO_ROW, V_FLYBY, dv_index, scaled_derivatives, smoothed_cost,
+    t_index, with_burn,
 };
 use crate::propagate::propagate_with_stm;
 use crate::solve::EvaluationError;
@@ -367,8 +368,7 @@ impl NlpProblem for EphemerisLoiProblem<'_> {
             *v /= self.row_scale(i);
         }
         self.flight = Some(f);
-        let cost: f64 = p.dv_km_s.iter().map(|dv| (dv.norm_squared() + DV_SMOOTHING_KM_S.powi(2)).sqrt()).sum();
-        Ok(cost / SPEED_UNIT_KM_S)
+        Ok(smoothed_cost(&p.dv_km_s))
     }
 
     fn derivatives(&mut self, x: &[f64], g: &mut [f64], jac: &mut [f64]) -> Result<(), EvaluationError> {
@@ -462,19 +462,7 @@ impl NlpProblem for EphemerisLoiProblem<'_> {
             grad[3 + i] = dv[i];
         }
         put(&mut d, FLYBY_PERIAPSIS_ROW, H, &(grad * f.d_flyby));
-        for i in 0..m {
-            for j in 0..n {
-                jac[i * n + j] = d[(i, j)] * self.variable_scale(j) / self.row_scale(i);
-            }
-        }
-        g.fill(0.0);
-        for k in 0..4 {
-            let dv = p.dv_km_s[k];
-            let norm = (dv.norm_squared() + DV_SMOOTHING_KM_S.powi(2)).sqrt();
-            for i in 0..3 {
-                g[dv_index(k) + i] = dv[i] / norm * self.variable_scale(dv_index(k) + i) / SPEED_UNIT_KM_S;
-            }
-        }
+        scaled_derivatives(&p.dv_km_s, &d, |j| self.variable_scale(j), |i| self.row_scale(i), g, jac);
         Ok(())
     }
 }

@@ -2,9 +2,8 @@ use super::problem::EphemerisLoiProblem;
 use super::*;
 use crate::astro::ephemeris::kernels::KernelSet;
 use crate::mission::free_return::ephemeris::DEFAULT_FREE_RETURN_EPOCH_TDB_S;
-use crate::mission::loi::optimize::tests::gradient_metric;
+use crate::mission::loi::optimize::tests::assert_jacobian_matches_differences;
 use crate::mission::loi::{LoiFreeReturn, fixed_free_return, optimize_loi, two_body_estimate};
-use crate::solve::nlp::NlpProblem;
 use std::sync::OnceLock;
 
 /// The CRTBP optimum from a general free return into (225°, 120°) (oracle 31: 951.26 m/s),
@@ -76,31 +75,7 @@ fn section_4_2_2_1_ephemeris_jacobian_passes_the_eq_4_31_check() {
         flight: None,
     };
     let x0 = problem.pack(&p);
-    let (n, rows) = (problem.n(), problem.m());
-    let mut c = vec![0.0; rows];
-    problem.evaluate(&x0, &mut c).unwrap();
-    let (mut g, mut jac) = (vec![0.0; n], vec![0.0; rows * n]);
-    problem.derivatives(&x0, &mut g, &mut jac).unwrap();
-    let mut worst = (0.0_f64, 0, 0);
-    for j in 0..n {
-        let h = 1e-6;
-        let (mut xp, mut xm) = (x0.clone(), x0.clone());
-        xp[j] += h;
-        xm[j] -= h;
-        let (mut cp, mut cm) = (vec![0.0; rows], vec![0.0; rows]);
-        let fp = problem.evaluate(&xp, &mut cp).unwrap();
-        let fm = problem.evaluate(&xm, &mut cm).unwrap();
-        let dg = gradient_metric(g[j], (fp - fm) / (2.0 * h));
-        assert!(dg.abs() < 2.0, "∂J/∂x_{j}: d = {dg}");
-        for i in 0..rows {
-            let numeric = (cp[i] - cm[i]) / (2.0 * h);
-            let d = gradient_metric(jac[i * n + j], numeric);
-            if d.abs() > worst.0.abs() {
-                worst = (d, i, j);
-            }
-            assert!(d.abs() < 2.0, "∂c_{i}/∂x_{j}: analytic {} numeric {numeric}, d = {d}", jac[i * n + j]);
-        }
-    }
+    let worst = assert_jacobian_matches_differences(&mut problem, &x0);
     eprintln!("worst Eq. 4.31 metric {:.3e} at ∂c_{}/∂x_{}", worst.0, worst.1, worst.2);
 }
 

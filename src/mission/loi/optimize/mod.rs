@@ -506,6 +506,16 @@ pub(in crate::mission::loi) fn restore_rows<P: NlpProblem>(
     Ok(r.x.as_slice().to_vec())
 }
 
+/// Row k of [`LOI_INEQUALITIES`] as its table writes it (≥ 0 when met), from the row's value.
+pub(in crate::mission::loi) fn loi_row_slack(k: usize, row_value: f64, l: &LoiLimits) -> f64 {
+    match k {
+        0 => row_value - l.min_free_return_s,
+        5 => l.max_loi1_to_loi3_s - row_value,
+        6 => row_value - l.min_perilune_altitude_km,
+        _ => row_value,
+    }
+}
+
 pub(in crate::mission::loi) const LOI_INEQUALITIES: [(&str, &str); 7] = [
     ("t_R − t_MIN ≥ 0", "s"),
     ("t₁ − t₀ ≥ 0", "s"),
@@ -538,12 +548,7 @@ fn finish(
         .enumerate()
         .map(|(k, &(name, unit))| {
             let row = INEQUALITY_ROW + k;
-            let value = match k {
-                0 => physical[row] - l.min_free_return_s,
-                5 => l.max_loi1_to_loi3_s - physical[row],
-                6 => physical[row] - l.min_perilune_altitude_km,
-                _ => physical[row],
-            };
+            let value = loi_row_slack(k, physical[row], &l);
             // The t_MAX row is an upper bound on t₃ − t₁ (negative multiplier); written as
             // t_MAX − (t₃ − t₁) ≥ 0 its multiplier is the opposite.
             let sign = if k == 5 { -1.0 } else { 1.0 };

@@ -536,8 +536,7 @@ impl NlpProblem for LoiProblem<'_> {
             *v /= self.row_scale(i);
         }
         self.flight = Some(f);
-        let cost: f64 = p.dv_km_s.iter().map(|dv| (dv.norm_squared() + DV_SMOOTHING_KM_S.powi(2)).sqrt()).sum();
-        Ok(cost / SPEED_UNIT_KM_S)
+        Ok(smoothed_cost(&p.dv_km_s))
     }
 
     fn derivatives(&mut self, x: &[f64], g: &mut [f64], jac: &mut [f64]) -> Result<(), EvaluationError> {
@@ -656,19 +655,37 @@ impl NlpProblem for LoiProblem<'_> {
                 }
             }
         }
-        for i in 0..m {
-            for j in 0..n {
-                jac[i * n + j] = d[(i, j)] * self.variable_scale(j) / self.row_scale(i);
-            }
-        }
-        g.fill(0.0);
-        for k in 0..4 {
-            let dv = p.dv_km_s[k];
-            let norm = (dv.norm_squared() + DV_SMOOTHING_KM_S.powi(2)).sqrt();
-            for i in 0..3 {
-                g[dv_index(k) + i] = dv[i] / norm * self.variable_scale(dv_index(k) + i) / SPEED_UNIT_KM_S;
-            }
-        }
+        scaled_derivatives(&p.dv_km_s, &d, |j| self.variable_scale(j), |i| self.row_scale(i), g, jac);
         Ok(())
+    }
+}
+
+/// J = Σ √(|Δvᵢ|² + ε²) (Eq. 5.65 smoothed), in the solver's units.
+pub(in crate::mission::loi) fn smoothed_cost(dv_km_s: &[Vector3<f64>; 4]) -> f64 {
+    dv_km_s.iter().map(|dv| (dv.norm_squared() + DV_SMOOTHING_KM_S.powi(2)).sqrt()).sum::<f64>() / SPEED_UNIT_KM_S
+}
+
+/// ∇J and the Jacobian in the solver's units: `d` is ∂c/∂x in physical units, scaled by each
+/// variable's and row's unit.
+pub(in crate::mission::loi) fn scaled_derivatives(
+    dv_km_s: &[Vector3<f64>; 4],
+    d: &DMatrix<f64>,
+    variable_scale: impl Fn(usize) -> f64,
+    row_scale: impl Fn(usize) -> f64,
+    g: &mut [f64],
+    jac: &mut [f64],
+) {
+    let (m, n) = d.shape();
+    for i in 0..m {
+        for j in 0..n {
+            jac[i * n + j] = d[(i, j)] * variable_scale(j) / row_scale(i);
+        }
+    }
+    g.fill(0.0);
+    for (k, dv) in dv_km_s.iter().enumerate() {
+        let norm = (dv.norm_squared() + DV_SMOOTHING_KM_S.powi(2)).sqrt();
+        for i in 0..3 {
+            g[dv_index(k) + i] = dv[i] / norm * variable_scale(dv_index(k) + i) / SPEED_UNIT_KM_S;
+        }
     }
 }

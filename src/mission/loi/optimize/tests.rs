@@ -5,7 +5,7 @@ use crate::mission::loi::{LunarOrbit, fixed_free_return, two_body_estimate};
 
 /// Eq. (4.31): d = 100 sign(αβ) |α − β| / (1 + |β|); "there is usually an error if d > 2",
 /// and d < 0 is a sign error.
-pub(in crate::mission::loi) fn gradient_metric(analytic: f64, numeric: f64) -> f64 {
+fn gradient_metric(analytic: f64, numeric: f64) -> f64 {
     100.0 * (analytic * numeric).signum() * (analytic - numeric).abs() / (1.0 + numeric.abs())
 }
 
@@ -87,15 +87,25 @@ fn problem_at_start(kind: LoiFreeReturn) -> (LoiProblem<'static>, Vec<f64>) {
 /// 5.147–5.153) against central differences, the metric of Eq. 4.31 below 2.
 fn check_jacobian(kind: LoiFreeReturn) {
     let (mut problem, x0) = problem_at_start(kind);
-    let (n, m) = (problem.n(), problem.m());
+    let (worst, i, j) = assert_jacobian_matches_differences(&mut problem, &x0);
+    eprintln!("worst Eq. 4.31 metric {worst:.3e} at ∂c_{i}/∂x_{j}");
+}
+
+/// Every entry of `problem`'s gradient and Jacobian at `x0` against central differences (step
+/// 10⁻⁶ in the solver's units), the metric of Eq. 4.31 below 2; the worst (d, row, column).
+pub(in crate::mission::loi) fn assert_jacobian_matches_differences<P: crate::solve::nlp::NlpProblem>(
+    problem: &mut P,
+    x0: &[f64],
+) -> (f64, usize, usize) {
+    let (n, m) = (problem.n_variables(), problem.n_constraints());
     let mut c = vec![0.0; m];
-    problem.evaluate(&x0, &mut c).unwrap();
+    problem.evaluate(x0, &mut c).unwrap();
     let (mut g, mut jac) = (vec![0.0; n], vec![0.0; m * n]);
-    problem.derivatives(&x0, &mut g, &mut jac).unwrap();
+    problem.derivatives(x0, &mut g, &mut jac).unwrap();
     let mut worst = (0.0_f64, 0, 0);
     for j in 0..n {
         let h = 1e-6;
-        let (mut xp, mut xm) = (x0.clone(), x0.clone());
+        let (mut xp, mut xm) = (x0.to_vec(), x0.to_vec());
         xp[j] += h;
         xm[j] -= h;
         let (mut cp, mut cm) = (vec![0.0; m], vec![0.0; m]);
@@ -112,7 +122,7 @@ fn check_jacobian(kind: LoiFreeReturn) {
             assert!(d.abs() < 2.0, "∂c_{i}/∂x_{j}: analytic {} numeric {numeric}, d = {d}", jac[i * n + j]);
         }
     }
-    eprintln!("worst Eq. 4.31 metric {:.3e} at ∂c_{}/∂x_{}", worst.0, worst.1, worst.2);
+    worst
 }
 
 #[test]
