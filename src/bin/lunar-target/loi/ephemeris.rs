@@ -300,3 +300,114 @@ pub fn run_scan(
     println!("wrote {}\nwrote {}", csv_path.display(), svg_path.display());
     Ok(())
 }
+
+#[derive(clap::Args)]
+pub struct EpochsArgs {
+    /// First free-return epoch (ISO; a scale suffix, no suffix = UTC).
+    #[arg(long, default_value = "2020-01-01T00:00:00 TDB")]
+    from: String,
+    /// Last free-return epoch.
+    #[arg(long, default_value = "2030-01-01T00:00:00 TDB")]
+    to: String,
+    /// Days between epochs.
+    #[arg(long, default_value_t = 5.0)]
+    step_days: f64,
+    /// LLO longitude of the ascending node Ω (deg).
+    #[arg(long, default_value_t = 225.0, allow_negative_numbers = true)]
+    node_deg: f64,
+    /// LLO inclination i (deg).
+    #[arg(long, default_value_t = 120.0, allow_negative_numbers = true)]
+    inclination_deg: f64,
+    /// Add Earth J2 (Eq. 2.24).
+    #[arg(long)]
+    j2: bool,
+    /// Add solar radiation pressure (Eq. 2.25, the seed's spacecraft).
+    #[arg(long)]
+    srp: bool,
+    /// Output stem: STEM.csv and STEM.svg.
+    #[arg(long, default_value = "loi_epochs")]
+    out: std::path::PathBuf,
+}
+
+pub fn run_epochs(a: EpochsArgs) -> Result<()> {
+    let (from, to) = (EpochTdb::parse(&a.from).context("--from")?, EpochTdb::parse(&a.to).context("--to")?);
+    anyhow::ensure!(a.step_days.is_finite() && a.step_days > 0.0, "--step-days must be positive");
+    anyhow::ensure!(to.tdb_seconds() >= from.tdb_seconds(), "--to is before --from");
+    let llo = LunarOrbit { altitude_km: 100.0, node_longitude_deg: a.node_deg, inclination_deg: a.inclination_deg };
+    llo.validate()?;
+    let targeter = Targeter::embedded_de421();
+    let free_return = targeter.fixed_free_return()?;
+    let crtbp = targeter.optimal_loi(
+        &free_return,
+        &llo,
+        LoiFreeReturn::General(FreeReturnLimits::default()),
+        &mut SolveControl::default(),
+    )?;
+    let step_s = a.step_days * 86_400.0;
+    let count = ((to.tdb_seconds() - from.tdb_seconds()) / step_s).floor() as usize + 1;
+    let epochs: Vec<EpochTdb> = (0..count).map(|k| from.plus_seconds(k as f64 * step_s)).collect();
+    let forces = ExtraForces { earth_j2: a.j2, srp: a.srp.then(SolarRadiationPressure::seed001_example) };
+    let started = std::time::Instant::now();
+    let swept = lunar_targeting::mission::loi::ephemeris::epoch_sweep(
+        targeter.ephemeris().clone(),
+        forces,
+        targeter.crtbp(),
+        &crtbp,
+        &epochs,
+        lunar_targeting::mission::loi::LoiLimits::default(),
+        FreeReturnLimits::default(),
+        &LoiSolveOptions::default(),
+        &mut SolveControl::default(),
+    );
+    let wall_s = started.elapsed().as_secs_f64();
+    let mut csv = String::from(
+        "free_return_epoch_tdb,total_dv_m_s,earth_moon_distance_km,from_previous_epoch,iterations,failure\n",
+    );
+    let mut points = Vec::new();
+    let mut costs = Vec::new();
+    for s in &swept {
+        let epoch = EpochTdb::from_tdb_seconds(s.free_return_epoch_tdb_s)?;
+        let distance = targeter.ephemeris().geocentric_moon(epoch).map(|r| r.norm()).unwrap_or(f64::NAN);
+        match &s.outcome {
+            Ok(o) => {
+                let dv = o.total_dv_km_s * 1e3;
+                costs.push((dv, epoch));
+                points.push(((s.free_return_epoch_tdb_s - from.tdb_seconds()) / 86_400.0, dv));
+                csv +=
+                    &format!("{},{dv:.3},{distance:.1},{},{},\n", epoch.iso_tdb(), s.from_previous_epoch, o.iterations);
+            }
+            Err(e) => csv += &format!("{},,{distance:.1},,,\"{}\"\n", epoch.iso_tdb(), e.replace('"', "'")),
+        }
+    }
+    let svg = crate::svg::line_chart(
+        &format!(
+            "optimal LOI ΔV in DE421 against the free-return epoch, LLO ({}°, {}°)",
+            a.node_deg, a.inclination_deg
+        ),
+        &format!("days after {}", from.iso_tdb()),
+        "ΔV (m/s)",
+        &[crate::svg::Series { label: "DE421 optimum".into(), points }],
+    );
+    let (csv_path, svg_path) =
+        (super::optimize::with_suffix(&a.out, ".csv"), super::optimize::with_suffix(&a.out, ".svg"));
+    if let Some(dir) = csv_path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)?;
+    }
+    std::fs::write(&csv_path, csv)?;
+    std::fs::write(&svg_path, svg)?;
+    println!("{} of {} epochs optimised in {wall_s:.1} s", costs.len(), swept.len());
+    if let (Some(lo), Some(hi)) =
+        (costs.iter().min_by(|a, b| a.0.total_cmp(&b.0)), costs.iter().max_by(|a, b| a.0.total_cmp(&b.0)))
+    {
+        let mean = costs.iter().map(|c| c.0).sum::<f64>() / costs.len() as f64;
+        println!(
+            "  min {:.2} m/s ({}), max {:.2} m/s ({}), mean {mean:.2} m/s",
+            lo.0,
+            lo.1.iso_tdb(),
+            hi.0,
+            hi.1.iso_tdb()
+        );
+    }
+    println!("wrote {}\nwrote {}", csv_path.display(), svg_path.display());
+    Ok(())
+}

@@ -33,6 +33,9 @@ enum LoiCommand {
     /// The optimal LOI over a grid of LLO orientations (Ω, i) on a worker pool, CSV + SVG
     /// (Figs. 5.9, 5.18).
     Scan(optimize::ScanArgs),
+    /// The DE421 optimum over a range of free-return epochs (§6.1.6.1), each epoch started from
+    /// the CRTBP optimum and from the previous epoch's; CSV + SVG.
+    Epochs(ephemeris::EpochsArgs),
 }
 
 #[derive(Args)]
@@ -79,6 +82,7 @@ pub fn run(a: LoiArgs) -> Result<()> {
         LoiCommand::Map(a) => run_map(a),
         LoiCommand::Optimize(a) => optimize::run_optimize(a),
         LoiCommand::Scan(a) => optimize::run_scan(a),
+        LoiCommand::Epochs(a) => ephemeris::run_epochs(a),
     }
 }
 

@@ -202,40 +202,115 @@ fn llo_rtn_state(model: &EphemerisLoiModel, llo: &LunarOrbit) -> State {
     State::new(r.x, r.y, r.z, v.x, v.y, v.z)
 }
 
-/// §6.1.2: the CRTBP optimum (from a general free return) as ephemeris parameters.
-fn from_crtbp(model: &EphemerisLoiModel, crtbp: &CrtbpModel, optimum: &OptimalLoi) -> Result<Parameters, LoiError> {
+/// An optimum in the rtn axes of its own epochs (the CRTBP's rotating axes are every epoch's):
+/// what §6.1.2 carries into the ephemeris model, or to another epoch or LLO.
+struct InRtnAxes {
+    /// r_EM where it was solved (the dilation's reference, §2.1.1).
+    earth_moon_distance_km: f64,
+    moon_radius_km: f64,
+    loi0_from_flyby_s: f64,
+    times_from_llo_s: [f64; 4],
+    dv_km_s: [Vector3<f64>; 4],
+    /// Moon-centred, the inertial velocity, rtn axes.
+    nodes: [State; 2],
+    flyby_altitude_km: f64,
+    flyby_latitude_rad: f64,
+    flyby_velocity_km_s: Vector3<f64>,
+    tli_from_flyby_s: f64,
+    eei_from_flyby_s: f64,
+    /// h_TLI, γ_TLI, h_EEI, γ_EEI (km, deg): held while the carried start is closed.
+    ends: [f64; 4],
+    crtbp_total_dv_km_s: f64,
+}
+
+/// §6.1.2: a CRTBP optimum from a general free return.
+fn from_crtbp(crtbp: &CrtbpModel, optimum: &OptimalLoi) -> Result<InRtnAxes, LoiError> {
+    let bad = |reason: &str| Err(LoiError::InvalidInput { field: "crtbp_optimum", reason: reason.into() });
     let Some(f) = &optimum.free_return else {
-        return Err(LoiError::InvalidInput {
-            field: "crtbp_optimum",
-            reason: "the ephemeris LOI starts from a CRTBP optimum whose free return was optimised too".into(),
-        });
+        return bad("the ephemeris LOI starts from a CRTBP optimum whose free return was optimised too");
     };
-    let Some(eei_from_flyby_s) = f.eei_from_flyby_s else {
-        return Err(LoiError::InvalidInput { field: "crtbp_optimum", reason: "it has no return leg".into() });
+    let (Some(eei_from_flyby_s), Some(h_eei), Some(g_eei)) =
+        (f.eei_from_flyby_s, f.eei_altitude_km, f.eei_flight_path_deg)
+    else {
+        return bad("it has no return leg");
     };
-    let (k, time_ratio, speed_ratio) = dilation_ratios(model.free_return.dilation(crtbp));
+    let moon = crtbp.crtbp.moon_position_km();
+    let omega = Vector3::new(0.0, 0.0, crtbp.crtbp.omega_rad_s());
+    let nodes = optimum.nodes.map(|node| {
+        let r = Vector3::new(node[0], node[1], node[2]) - moon;
+        let v = Vector3::new(node[3], node[4], node[5]) + omega.cross(&r);
+        State::new(r.x, r.y, r.z, v.x, v.y, v.z)
+    });
     let b = &optimum.plan.burns;
-    let tau = [b[1].time_from_llo_epoch_s + (b[0].time_from_llo_epoch_s - b[1].time_from_llo_epoch_s) * time_ratio]
-        .into_iter()
-        .chain(b[1..].iter().map(|b| b.time_from_llo_epoch_s));
-    let times_from_llo_s: [f64; 4] = collect4(tau);
-    let loi0_from_fre_s = (optimum.plan.tli_to_loi0_s + f.tli_from_flyby_s) * time_ratio;
+    Ok(InRtnAxes {
+        earth_moon_distance_km: crtbp.crtbp.distance_km,
+        moon_radius_km: crtbp.moon_radius_km,
+        loi0_from_flyby_s: optimum.plan.tli_to_loi0_s + f.tli_from_flyby_s,
+        times_from_llo_s: std::array::from_fn(|k| b[k].time_from_llo_epoch_s),
+        dv_km_s: std::array::from_fn(|k| b[k].dv_km_s),
+        nodes,
+        flyby_altitude_km: f.flyby_altitude_km,
+        flyby_latitude_rad: f.flyby_latitude_deg.to_radians(),
+        flyby_velocity_km_s: f.flyby_velocity_km_s,
+        tli_from_flyby_s: f.tli_from_flyby_s,
+        eei_from_flyby_s,
+        ends: [f.tli_altitude_km, f.tli_flight_path_deg, h_eei, g_eei],
+        crtbp_total_dv_km_s: optimum.total_dv_km_s,
+    })
+}
+
+/// An ephemeris optimum, each burn and node turned into the rtn axes of its epoch.
+fn from_ephemeris(model: &EphemerisLoiModel, e: &EphemerisLoi) -> Result<InRtnAxes, LoiError> {
+    let axes = |t: f64| model.moon_at(t).map(|m| m.rtn_to_icrf.transpose()).map_err(evaluation);
+    let mut dv_km_s = [Vector3::zeros(); 4];
+    for (k, b) in e.burns.iter().enumerate() {
+        dv_km_s[k] = axes(b.epoch_tdb_s)? * b.dv_km_s;
+    }
+    let mut nodes = [State::zeros(); 2];
+    for (j, node) in e.nodes.iter().enumerate() {
+        let rot = axes(e.burns[j + 1].epoch_tdb_s)?;
+        let (r, v) = (rot * node.fixed_rows::<3>(0), rot * node.fixed_rows::<3>(3));
+        nodes[j] = State::new(r.x, r.y, r.z, v.x, v.y, v.z);
+    }
+    let fre = e.free_return_epoch_tdb_s;
+    Ok(InRtnAxes {
+        earth_moon_distance_km: model.free_return.earth_moon_distance_km(),
+        moon_radius_km: model.free_return.moon_radius_km,
+        loi0_from_flyby_s: e.burns[0].epoch_tdb_s - fre,
+        times_from_llo_s: std::array::from_fn(|k| e.burns[k].time_from_llo_epoch_s),
+        dv_km_s,
+        nodes,
+        flyby_altitude_km: e.flyby_altitude_km,
+        flyby_latitude_rad: e.flyby_latitude_deg.to_radians(),
+        flyby_velocity_km_s: e.flyby_velocity_rtn_km_s,
+        tli_from_flyby_s: e.tli.epoch_tdb_s - fre,
+        eei_from_flyby_s: e.eei.epoch_tdb_s - fre,
+        ends: [e.tli.altitude_km, e.tli.flight_path_deg, e.eei.altitude_km, e.eei.flight_path_deg],
+        crtbp_total_dv_km_s: e.crtbp_total_dv_km_s,
+    })
+}
+
+/// The parameters in `model`: the free-return parts dilated by k = r_EM(FRE)/r_EM(source)
+/// (times × k^{3/2}, speeds × k^{−1/2}, the flyby radius × k; §2.1.1), the LOI-1…3 parts not
+/// (§6.1.6.1), each burn and node turned by R(t) at its own epoch.
+fn carry(model: &EphemerisLoiModel, src: &InRtnAxes) -> Result<Parameters, LoiError> {
+    let (k, time_ratio, speed_ratio) =
+        dilation_ratios(model.free_return.earth_moon_distance_km() / src.earth_moon_distance_km);
+    let t = &src.times_from_llo_s;
+    let times_from_llo_s = [t[1] + (t[0] - t[1]) * time_ratio, t[1], t[2], t[3]];
+    let loi0_from_fre_s = src.loi0_from_flyby_s * time_ratio;
     let llo_from_fre_s = loi0_from_fre_s - times_from_llo_s[0];
     let fre = model.free_return_epoch_s();
     let axes = |k: usize| model.moon_at(fre + llo_from_fre_s + times_from_llo_s[k]).map(|m| m.rtn_to_icrf);
     let mut dv_km_s = [Vector3::zeros(); 4];
-    for (j, burn) in b.iter().enumerate() {
+    for (j, dv) in src.dv_km_s.iter().enumerate() {
         let scale = if j == 0 { speed_ratio } else { 1.0 };
-        dv_km_s[j] = axes(j).map_err(evaluation)? * burn.dv_km_s * scale;
+        dv_km_s[j] = axes(j).map_err(evaluation)? * dv * scale;
     }
-    let moon = crtbp.crtbp.moon_position_km();
-    let omega = Vector3::new(0.0, 0.0, crtbp.crtbp.omega_rad_s());
     let mut nodes = [State::zeros(); 2];
-    for (j, node) in optimum.nodes.iter().enumerate() {
-        let r = Vector3::new(node[0], node[1], node[2]) - moon;
-        let v = Vector3::new(node[3], node[4], node[5]) + omega.cross(&r);
+    for (j, node) in src.nodes.iter().enumerate() {
         let rot = axes(j + 1).map_err(evaluation)?;
-        let (r, v) = (rot * r, rot * v);
+        let (r, v) = (rot * node.fixed_rows::<3>(0), rot * node.fixed_rows::<3>(3));
         nodes[j] = State::new(r.x, r.y, r.z, v.x, v.y, v.z);
     }
     Ok(Parameters {
@@ -243,17 +318,12 @@ fn from_crtbp(model: &EphemerisLoiModel, crtbp: &CrtbpModel, optimum: &OptimalLo
         times_from_llo_s,
         dv_km_s,
         nodes,
-        flyby_altitude_km: (crtbp.moon_radius_km + f.flyby_altitude_km) * k - model.free_return.moon_radius_km,
-        flyby_latitude_rad: f.flyby_latitude_deg.to_radians(),
-        flyby_velocity_rtn_km_s: f.flyby_velocity_km_s * speed_ratio,
-        tli_from_fre_s: f.tli_from_flyby_s * time_ratio,
-        eei_from_fre_s: eei_from_flyby_s * time_ratio,
+        flyby_altitude_km: (src.moon_radius_km + src.flyby_altitude_km) * k - model.free_return.moon_radius_km,
+        flyby_latitude_rad: src.flyby_latitude_rad,
+        flyby_velocity_rtn_km_s: src.flyby_velocity_km_s * speed_ratio,
+        tli_from_fre_s: src.tli_from_flyby_s * time_ratio,
+        eei_from_fre_s: src.eei_from_flyby_s * time_ratio,
     })
-}
-
-fn collect4(it: impl Iterator<Item = f64>) -> [f64; 4] {
-    let v: Vec<f64> = it.collect();
-    [v[0], v[1], v[2], v[3]]
 }
 
 fn evaluation(e: EvaluationError) -> LoiError {
@@ -271,25 +341,56 @@ pub fn optimize_ephemeris_loi(
     options: &LoiSolveOptions,
     control: &mut SolveControl<'_>,
 ) -> Result<EphemerisLoi, LoiError> {
-    let llo = crtbp_optimum.plan.llo;
+    let source = from_crtbp(crtbp, crtbp_optimum)?;
+    solve_from(model, &source, &crtbp_optimum.plan.llo, limits, free_return, options, control)
+}
+
+/// [`optimize_ephemeris_loi`] into `llo` in `model`, started from an ephemeris optimum solved
+/// in `previous_model` (another free-return epoch, other forces, a neighbouring LLO): the
+/// warm start of epoch continuation and of scans.
+#[allow(clippy::too_many_arguments)]
+pub fn optimize_ephemeris_loi_from(
+    model: &EphemerisLoiModel,
+    previous_model: &EphemerisLoiModel,
+    previous: &EphemerisLoi,
+    llo: &LunarOrbit,
+    limits: LoiLimits,
+    free_return: FreeReturnLimits,
+    options: &LoiSolveOptions,
+    control: &mut SolveControl<'_>,
+) -> Result<EphemerisLoi, LoiError> {
+    let source = from_ephemeris(previous_model, previous)?;
+    solve_from(model, &source, llo, limits, free_return, options, control)
+}
+
+fn solve_from(
+    model: &EphemerisLoiModel,
+    source: &InRtnAxes,
+    llo: &LunarOrbit,
+    limits: LoiLimits,
+    free_return: FreeReturnLimits,
+    options: &LoiSolveOptions,
+    control: &mut SolveControl<'_>,
+) -> Result<EphemerisLoi, LoiError> {
     llo.validate()?;
-    let start = from_crtbp(model, crtbp, crtbp_optimum)?;
+    let llo = *llo;
+    let start = carry(model, source)?;
     let mut problem =
         EphemerisLoiProblem { model, llo_rtn: llo_rtn_state(model, &llo), limits, free_return, flight: None };
     let start_defect_km = continuity_defect(&mut problem, &start, false)?;
-    let start = match close_the_start(&mut problem, &start, crtbp_optimum, control) {
+    let start = match close_the_start(&mut problem, &start, &source.ends, control) {
         Ok(closed) => closed,
         // The solver starts from the unclosed point instead (slower: measured 357 iterations
-        // at the seed's case against 40 from the closed one).
+        // at the seed's case against none from the closed one).
         Err(_) if !control.is_canceled() => start,
         Err(e) => return Err(e),
     };
+    let report = (start_defect_km, source.crtbp_total_dv_km_s);
     with_retries(start, options, control, |p, o, c| {
         let x0 = problem.pack(&p);
         let bounds = problem.bounds();
         match run_nlp(&mut problem, x0, &bounds, o, c) {
-            Ok(solution) => finish(&mut problem, llo, (start_defect_km, crtbp_optimum.total_dv_km_s), solution)
-                .map_err(|e| (e, None)),
+            Ok(solution) => finish(&mut problem, llo, report, solution).map_err(|e| (e, None)),
             Err((e, near)) => Err((e, near.map(|x| problem.unpack(&x)))),
         }
     })
@@ -302,22 +403,18 @@ pub fn optimize_ephemeris_loi(
 fn close_the_start(
     problem: &mut EphemerisLoiProblem<'_>,
     start: &Parameters,
-    crtbp_optimum: &OptimalLoi,
+    [h_tli, g_tli, h_eei, g_eei]: &[f64; 4],
     control: &mut SolveControl<'_>,
 ) -> Result<Parameters, LoiError> {
-    let Some(f) = &crtbp_optimum.free_return else { return Ok(*start) };
     let l = problem.free_return;
-    let (Some(eei_altitude_km), Some(eei_flight_path_deg)) = (f.eei_altitude_km, f.eei_flight_path_deg) else {
-        return Ok(*start);
-    };
     let clamp = |v: f64, (lo, hi): (f64, f64)| v.clamp(lo, hi);
     let deg = std::f64::consts::PI / 180.0;
     let mut rows: Vec<(usize, f64)> = (0..INEQUALITY_ROW).map(|i| (i, 0.0)).collect();
     rows.extend([
-        (TLI_ALTITUDE_ROW, clamp(f.tli_altitude_km, l.tli_altitude_km) / problem.row_scale(TLI_ALTITUDE_ROW)),
-        (TLI_FLIGHT_PATH_ROW, clamp(f.tli_flight_path_deg, l.tli_flight_path_deg) * deg),
-        (EEI_ALTITUDE_ROW, clamp(eei_altitude_km, l.eei_altitude_km) / problem.row_scale(EEI_ALTITUDE_ROW)),
-        (EEI_FLIGHT_PATH_ROW, clamp(eei_flight_path_deg, l.eei_flight_path_deg) * deg),
+        (TLI_ALTITUDE_ROW, clamp(*h_tli, l.tli_altitude_km) / problem.row_scale(TLI_ALTITUDE_ROW)),
+        (TLI_FLIGHT_PATH_ROW, clamp(*g_tli, l.tli_flight_path_deg) * deg),
+        (EEI_ALTITUDE_ROW, clamp(*h_eei, l.eei_altitude_km) / problem.row_scale(EEI_ALTITUDE_ROW)),
+        (EEI_FLIGHT_PATH_ROW, clamp(*g_eei, l.eei_flight_path_deg) * deg),
     ]);
     let x = restore_rows(problem, problem.pack(start), &rows, control)?;
     Ok(problem.unpack(&x))
@@ -504,4 +601,91 @@ fn recheck(
         forward_eei_altitude_km: e.altitude_km,
         forward_eei_flight_path_deg: e.flight_path_rad.to_degrees(),
     })
+}
+
+/// One epoch of an [`epoch_sweep`]: the optimum, or why there is none, and the start it came
+/// from.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct SweptEpoch {
+    pub free_return_epoch_tdb_s: f64,
+    pub outcome: Result<EphemerisLoi, String>,
+    /// True when a neighbouring epoch's optimum (the previous, or in the pass back the next)
+    /// was the better start; false: the CRTBP optimum.
+    pub from_previous_epoch: bool,
+}
+
+/// Epoch variation (§6.1.6.1): the optimum at each free-return epoch of `epochs`, in order,
+/// each started both from the CRTBP optimum (dilated to that epoch) and from the previous
+/// epoch's optimum (a continuation), the cheaper kept; then a pass back from the last epoch,
+/// each one started again from the next one's optimum and replaced when that is cheaper. The
+/// continuations are what carry a good free return across epochs where the direct start falls
+/// into another family (near lunar apogee: 1300 m/s instead of 950).
+#[allow(clippy::too_many_arguments)]
+pub fn epoch_sweep(
+    ephemeris: Arc<dyn Ephemeris>,
+    forces: ExtraForces,
+    crtbp: &CrtbpModel,
+    crtbp_optimum: &OptimalLoi,
+    epochs: &[EpochTdb],
+    limits: LoiLimits,
+    free_return: FreeReturnLimits,
+    options: &LoiSolveOptions,
+    control: &mut SolveControl<'_>,
+) -> Vec<SweptEpoch> {
+    let mut swept: Vec<SweptEpoch> = Vec::with_capacity(epochs.len());
+    let mut previous: Option<(EphemerisLoiModel, EphemerisLoi)> = None;
+    for &epoch in epochs {
+        let model = match EphemerisLoiModel::new(ephemeris.clone(), epoch, forces) {
+            Ok(m) => m,
+            Err(e) => {
+                swept.push(SweptEpoch {
+                    free_return_epoch_tdb_s: epoch.tdb_seconds(),
+                    outcome: Err(e.to_string()),
+                    from_previous_epoch: false,
+                });
+                continue;
+            }
+        };
+        let direct = optimize_ephemeris_loi(&model, crtbp, crtbp_optimum, limits, free_return, options, control);
+        let continued = previous
+            .as_ref()
+            .map(|(m, p)| optimize_ephemeris_loi_from(&model, m, p, &p.llo, limits, free_return, options, control));
+        let (outcome, from_previous_epoch) = match (direct, continued) {
+            (Ok(d), Some(Ok(c))) if c.total_dv_km_s < d.total_dv_km_s => (Ok(c), true),
+            (Ok(d), _) => (Ok(d), false),
+            (Err(_), Some(Ok(c))) => (Ok(c), true),
+            (Err(e), _) => (Err(e.to_string()), false),
+        };
+        if let Ok(o) = &outcome {
+            previous = Some((model, o.clone()));
+        }
+        swept.push(SweptEpoch { free_return_epoch_tdb_s: epoch.tdb_seconds(), outcome, from_previous_epoch });
+        if control.is_canceled() {
+            return swept;
+        }
+    }
+    for i in (0..swept.len().saturating_sub(1)).rev() {
+        let (Ok(next), Some(&epoch)) = (&swept[i + 1].outcome, epochs.get(i)) else { continue };
+        let next_epoch = EpochTdb::from_tdb_seconds(swept[i + 1].free_return_epoch_tdb_s);
+        let (Ok(model), Ok(Ok(next_model))) = (
+            EphemerisLoiModel::new(ephemeris.clone(), epoch, forces),
+            next_epoch.map(|e| EphemerisLoiModel::new(ephemeris.clone(), e, forces)),
+        ) else {
+            continue;
+        };
+        let here = swept[i].outcome.as_ref().map(|o| o.total_dv_km_s).ok();
+        let next = next.clone();
+        if let Ok(o) =
+            optimize_ephemeris_loi_from(&model, &next_model, &next, &next.llo, limits, free_return, options, control)
+        {
+            if here.is_none_or(|h| o.total_dv_km_s < h - 1e-6) {
+                swept[i].outcome = Ok(o);
+                swept[i].from_previous_epoch = true;
+            }
+        }
+        if control.is_canceled() {
+            break;
+        }
+    }
+    swept
 }

@@ -61,7 +61,7 @@ fn optimum(forces: ExtraForces) -> EphemerisLoi {
 fn section_4_2_2_1_ephemeris_jacobian_passes_the_eq_4_31_check() {
     let (crtbp, o) = crtbp_optimum();
     let m = model(ExtraForces::seed_j2_and_srp());
-    let mut p = from_crtbp(&m, crtbp, o).unwrap();
+    let mut p = carry(&m, &from_crtbp(crtbp, o).unwrap()).unwrap();
     for dv in p.dv_km_s.iter_mut() {
         *dv += Vector3::new(0.003, -0.002, 0.001);
     }
