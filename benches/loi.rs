@@ -9,7 +9,7 @@
 use criterion::{Criterion, criterion_group, criterion_main};
 use lunar_targeting::astro::EpochTdb;
 use lunar_targeting::mission::free_return::ephemeris::DEFAULT_FREE_RETURN_EPOCH_TDB_S;
-use lunar_targeting::mission::loi::ephemeris::{EphemerisLoiModel, ExtraForces, optimize_ephemeris_loi};
+use lunar_targeting::mission::loi::ephemeris::{EphemerisGoal, EphemerisLoiModel, ExtraForces, optimize_ephemeris_loi};
 use lunar_targeting::mission::loi::{
     FreeReturnLimits, LoiFreeReturn, LoiLimits, LoiPlan, LoiSolveOptions, feasible_patch, fly, optimize_loi,
 };
@@ -77,8 +77,7 @@ fn loi(c: &mut Criterion) {
         &four_body,
         m,
         &crtbp,
-        LoiLimits::default(),
-        FreeReturnLimits::default(),
+        EphemerisGoal::default(),
         &LoiSolveOptions::default(),
         &mut SolveControl::default(),
     )
@@ -95,8 +94,7 @@ fn loi(c: &mut Criterion) {
                 &model,
                 m,
                 &crtbp,
-                LoiLimits::default(),
-                FreeReturnLimits::default(),
+                EphemerisGoal::default(),
                 &LoiSolveOptions::default(),
                 &mut SolveControl::default(),
             )

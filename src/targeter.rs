@@ -17,7 +17,9 @@ use crate::mission::free_return::symmetric::{default_corrector, symmetric_free_r
 use crate::mission::free_return::{
     CrtbpModel, EntryTarget, FlybyGeometry, FreeReturn, FreeReturnError, FreeReturnType,
 };
-use crate::mission::loi::ephemeris::{EphemerisLoi, EphemerisLoiModel, ExtraForces, optimize_ephemeris_loi};
+use crate::mission::loi::ephemeris::{
+    EphemerisGoal, EphemerisLoi, EphemerisLoiModel, ExtraForces, optimize_ephemeris_loi,
+};
 use crate::mission::loi::{
     FreeReturnLimits, LoiError, LoiFreeReturn, LoiLimits, LoiSolveOptions, LunarOrbit, OptimalLoi, TwoBodyEstimate,
     optimize_loi, two_body_estimate,
@@ -273,8 +275,7 @@ impl Targeter {
             &model,
             &self.crtbp,
             &crtbp,
-            LoiLimits::default(),
-            FreeReturnLimits::default(),
+            EphemerisGoal::default(),
             &LoiSolveOptions::default(),
             control,
         )

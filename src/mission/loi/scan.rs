@@ -9,10 +9,10 @@
 //! estimate is poor near Ω ≈ 100° and 280°, Fig. 5.4's ridges). Each pass reads only what the
 //! one before it wrote, so the result does not depend on the number of workers or their timing.
 
-use super::ephemeris::{EphemerisLoi, EphemerisLoiModel, optimize_ephemeris_loi};
+use super::ephemeris::{EphemerisGoal, EphemerisLoi, EphemerisLoiModel, optimize_ephemeris_loi};
 use super::{
-    FreeReturnLimits, LoiError, LoiFreeReturn, LoiLimits, LoiSolveOptions, LunarOrbit, OptimalLoi, optimize_loi,
-    optimize_loi_from, two_body_estimate,
+    LoiError, LoiFreeReturn, LoiLimits, LoiSolveOptions, LunarOrbit, OptimalLoi, optimize_loi, optimize_loi_from,
+    two_body_estimate,
 };
 use crate::mission::free_return::{CrtbpModel, FreeReturn};
 use crate::solve::SolveControl;
@@ -124,8 +124,7 @@ pub fn ephemeris_pass(
     model: &EphemerisLoiModel,
     crtbp: &CrtbpModel,
     crtbp_scan: &LoiScan,
-    limits: LoiLimits,
-    free_return: FreeReturnLimits,
+    goal: EphemerisGoal,
     options: &LoiSolveOptions,
     workers: usize,
     cancel: Option<&AtomicBool>,
@@ -145,7 +144,7 @@ pub fn ephemeris_pass(
                         Ok((start, _)) => {
                             let mut report = |_: &crate::solve::IterationReport| {};
                             let mut control = SolveControl::new(cancel, &mut report);
-                            optimize_ephemeris_loi(model, crtbp, start, limits, free_return, options, &mut control)
+                            optimize_ephemeris_loi(model, crtbp, start, goal, options, &mut control)
                                 .map_err(|e| e.to_string())
                         }
                         Err(e) => Err(format!("no CRTBP optimum to start from: {e}")),

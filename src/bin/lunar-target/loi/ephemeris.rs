@@ -7,7 +7,8 @@ use lunar_targeting::astro::EpochTdb;
 use lunar_targeting::astro::forces::SolarRadiationPressure;
 use lunar_targeting::mission::burn::{Engine, Steering};
 use lunar_targeting::mission::loi::ephemeris::{
-    EphemerisLoi, EphemerisLoiModel, ExtraForces, convert_to_finite_burns, optimize_ephemeris_loi,
+    EphemerisGoal, EphemerisLoi, EphemerisLoiModel, ExtraForces, LoiObjective, convert_to_finite_burns,
+    optimize_ephemeris_loi,
 };
 use lunar_targeting::mission::loi::{FreeReturnLimits, LoiFreeReturn, LoiSolveOptions, optimize_loi};
 use lunar_targeting::solve::nlp::NlpTermination;
@@ -39,8 +40,7 @@ pub fn run_optimize(problem: &ProblemArgs, llo: &LunarOrbit, json: bool, progres
         &model,
         targeter.crtbp(),
         &crtbp,
-        limits,
-        FreeReturnLimits::default(),
+        problem.goal(limits),
         &options,
         &mut SolveControl::reporting(&mut report),
     )?;
@@ -153,6 +153,15 @@ fn print_optimum(o: &EphemerisLoi, epoch: EpochTdb, crtbp_time_s: f64, ephemeris
         iso(o.llo_epoch_tdb_s),
         o.incoming_perilune_altitude_km
     );
+    if o.objective == LoiObjective::DvAndFreeReturnTime {
+        let days = (o.burns[0].epoch_tdb_s - o.tli.epoch_tdb_s) / 86_400.0;
+        println!(
+            "  minimised Eq. 6.23: Σ|Δv| + 1/(days on the free return) = {:.3} + {:.3} = {:.3} km/s ({days:.3} days before LOI-0)",
+            o.total_dv_km_s,
+            1.0 / days,
+            o.total_dv_km_s + 1.0 / days
+        );
+    }
     println!(
         "  free return: flyby h {:.1} km (osculating periapsis {:.1} km), latitude {:.3}°, v ({:.4}, {:.4}, {:.4}) km/s rtn",
         o.flyby_altitude_km,
@@ -216,8 +225,7 @@ pub fn run_scan(
         &model,
         targeter.crtbp(),
         crtbp,
-        problem.limits()?,
-        FreeReturnLimits::default(),
+        problem.goal(problem.limits()?),
         &LoiSolveOptions::default(),
         out.workers,
         None,
@@ -354,8 +362,7 @@ pub fn run_epochs(a: EpochsArgs) -> Result<()> {
         targeter.crtbp(),
         &crtbp,
         &epochs,
-        lunar_targeting::mission::loi::LoiLimits::default(),
-        FreeReturnLimits::default(),
+        EphemerisGoal::default(),
         &LoiSolveOptions::default(),
         &mut SolveControl::default(),
     );

@@ -90,13 +90,35 @@ pub struct ProblemArgs {
     /// DE421: add solar radiation pressure, A = 80 m², c_R = 0.9, m = 20000 kg (Eq. 2.25).
     #[arg(long)]
     pub srp: bool,
+    /// DE421: the cost; `dv-and-free-return-time` adds one over the days on the free return
+    /// before LOI-0 (Eq. 6.23).
+    #[arg(long, value_enum, default_value = "dv")]
+    pub objective: ObjectiveArg,
     /// DE421: also convert the impulses to finite burns (§6.2.1: 35 kN, Isp 320 s, 20000 kg in
     /// the LLO).
     #[arg(long)]
     pub finite_burns: bool,
 }
 
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum ObjectiveArg {
+    /// Σ|Δv| (Eq. 6.1).
+    Dv,
+    /// Σ|Δv| + t_MIN/(t_R − t_TLI) (Eq. 6.23).
+    DvAndFreeReturnTime,
+}
+
 impl ProblemArgs {
+    /// The DE421 problem's limits and cost.
+    pub fn goal(&self, limits: LoiLimits) -> lunar_targeting::mission::loi::ephemeris::EphemerisGoal {
+        use lunar_targeting::mission::loi::ephemeris::{EphemerisGoal, LoiObjective};
+        let objective = match self.objective {
+            ObjectiveArg::Dv => LoiObjective::MinimumDv,
+            ObjectiveArg::DvAndFreeReturnTime => LoiObjective::DvAndFreeReturnTime,
+        };
+        EphemerisGoal { limits, free_return: FreeReturnLimits::default(), objective }
+    }
+
     pub fn limits(&self) -> Result<LoiLimits> {
         for (name, v) in [("--min-free-return-h", self.min_free_return_h), ("--max-loi-span-h", self.max_loi_span_h)] {
             anyhow::ensure!(v.is_finite() && v > 0.0, "{name} must be a positive number of hours, got {v}");

@@ -39,6 +39,7 @@ use crate::solve::SolveControl;
 use crate::solve::nlp::{NlpSolution, NlpTermination};
 pub use finite::{FiniteBurnConversion, FiniteLoi, convert_to_finite_burns};
 use nalgebra::Vector3;
+pub use problem::LoiObjective;
 use problem::{EphemerisLoiProblem, FLYBY_PERIAPSIS_ROW, MoonAt, Parameters};
 use serde::Serialize;
 use std::sync::Arc;
@@ -117,6 +118,16 @@ impl EphemerisLoiModel {
     }
 }
 
+/// What an ephemeris LOI is held to and what it minimises.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct EphemerisGoal {
+    /// Eq. 6.4's LOI rows (t_MIN, t_MAX, h_MIN).
+    pub limits: LoiLimits,
+    /// Eq. 6.4's free-return rows (TLI and EEI ranges, T_MAX).
+    pub free_return: FreeReturnLimits,
+    pub objective: LoiObjective,
+}
+
 /// One burn of an ephemeris LOI.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct EphemerisLoiBurn {
@@ -159,6 +170,7 @@ pub struct EphemerisRecheck {
 pub struct EphemerisLoi {
     pub llo: LunarOrbit,
     pub forces: ExtraForces,
+    pub objective: LoiObjective,
     pub free_return_epoch_tdb_s: f64,
     /// t₄: the LLO's ascending-node passage.
     pub llo_epoch_tdb_s: f64,
@@ -336,13 +348,12 @@ pub fn optimize_ephemeris_loi(
     model: &EphemerisLoiModel,
     crtbp: &CrtbpModel,
     crtbp_optimum: &OptimalLoi,
-    limits: LoiLimits,
-    free_return: FreeReturnLimits,
+    goal: EphemerisGoal,
     options: &LoiSolveOptions,
     control: &mut SolveControl<'_>,
 ) -> Result<EphemerisLoi, LoiError> {
     let source = from_crtbp(crtbp, crtbp_optimum)?;
-    solve_from(model, &source, &crtbp_optimum.plan.llo, limits, free_return, options, control)
+    solve_from(model, &source, &crtbp_optimum.plan.llo, goal, options, control)
 }
 
 /// [`optimize_ephemeris_loi`] into `llo` in `model`, started from an ephemeris optimum solved
@@ -354,29 +365,33 @@ pub fn optimize_ephemeris_loi_from(
     previous_model: &EphemerisLoiModel,
     previous: &EphemerisLoi,
     llo: &LunarOrbit,
-    limits: LoiLimits,
-    free_return: FreeReturnLimits,
+    goal: EphemerisGoal,
     options: &LoiSolveOptions,
     control: &mut SolveControl<'_>,
 ) -> Result<EphemerisLoi, LoiError> {
     let source = from_ephemeris(previous_model, previous)?;
-    solve_from(model, &source, llo, limits, free_return, options, control)
+    solve_from(model, &source, llo, goal, options, control)
 }
 
 fn solve_from(
     model: &EphemerisLoiModel,
     source: &InRtnAxes,
     llo: &LunarOrbit,
-    limits: LoiLimits,
-    free_return: FreeReturnLimits,
+    goal: EphemerisGoal,
     options: &LoiSolveOptions,
     control: &mut SolveControl<'_>,
 ) -> Result<EphemerisLoi, LoiError> {
     llo.validate()?;
     let llo = *llo;
     let start = carry(model, source)?;
-    let mut problem =
-        EphemerisLoiProblem { model, llo_rtn: llo_rtn_state(model, &llo), limits, free_return, flight: None };
+    let mut problem = EphemerisLoiProblem {
+        model,
+        objective: goal.objective,
+        llo_rtn: llo_rtn_state(model, &llo),
+        limits: goal.limits,
+        free_return: goal.free_return,
+        flight: None,
+    };
     let start_defect_km = continuity_defect(&mut problem, &start, false)?;
     let start = match close_the_start(&mut problem, &start, &source.ends, control) {
         Ok(closed) => closed,
@@ -539,6 +554,7 @@ fn finish(
     Ok(EphemerisLoi {
         llo,
         forces: model.forces,
+        objective: problem.objective,
         free_return_epoch_tdb_s: fre,
         llo_epoch_tdb_s,
         total_dv_km_s: p.dv_km_s.iter().map(|v| v.norm()).sum(),
@@ -627,8 +643,7 @@ pub fn epoch_sweep(
     crtbp: &CrtbpModel,
     crtbp_optimum: &OptimalLoi,
     epochs: &[EpochTdb],
-    limits: LoiLimits,
-    free_return: FreeReturnLimits,
+    goal: EphemerisGoal,
     options: &LoiSolveOptions,
     control: &mut SolveControl<'_>,
 ) -> Vec<SweptEpoch> {
@@ -646,10 +661,9 @@ pub fn epoch_sweep(
                 continue;
             }
         };
-        let direct = optimize_ephemeris_loi(&model, crtbp, crtbp_optimum, limits, free_return, options, control);
-        let continued = previous
-            .as_ref()
-            .map(|(m, p)| optimize_ephemeris_loi_from(&model, m, p, &p.llo, limits, free_return, options, control));
+        let direct = optimize_ephemeris_loi(&model, crtbp, crtbp_optimum, goal, options, control);
+        let continued =
+            previous.as_ref().map(|(m, p)| optimize_ephemeris_loi_from(&model, m, p, &p.llo, goal, options, control));
         let (outcome, from_previous_epoch) = match (direct, continued) {
             (Ok(d), Some(Ok(c))) if c.total_dv_km_s < d.total_dv_km_s => (Ok(c), true),
             (Ok(d), _) => (Ok(d), false),
@@ -675,9 +689,7 @@ pub fn epoch_sweep(
         };
         let here = swept[i].outcome.as_ref().map(|o| o.total_dv_km_s).ok();
         let next = next.clone();
-        if let Ok(o) =
-            optimize_ephemeris_loi_from(&model, &next_model, &next, &next.llo, limits, free_return, options, control)
-        {
+        if let Ok(o) = optimize_ephemeris_loi_from(&model, &next_model, &next, &next.llo, goal, options, control) {
             if here.is_none_or(|h| o.total_dv_km_s < h - 1e-6) {
                 swept[i].outcome = Ok(o);
                 swept[i].from_previous_epoch = true;

@@ -36,6 +36,36 @@ use crate::solve::EvaluationError;
 use crate::solve::nlp::{NlpBounds, NlpProblem};
 use nalgebra::{DMatrix, Matrix3, Matrix6, Matrix6x5, SMatrix, Vector3};
 
+/// What the LOI minimises.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LoiObjective {
+    /// Σ|Δvᵢ| (Eq. 6.1).
+    #[default]
+    MinimumDv,
+    /// Eq. (6.23): Σ|Δvᵢ| + t_MIN/(t_R − t_TLI) (km/s, t_MIN = 1 day): one over the days spent on
+    /// the free return before LOI-0 is worth 1 km/s.
+    DvAndFreeReturnTime,
+}
+
+impl LoiObjective {
+    /// The time term (km/s) for `on_free_return_s` = t_R − t_TLI.
+    pub fn time_term_km_s(self, on_free_return_s: f64) -> f64 {
+        match self {
+            LoiObjective::MinimumDv => 0.0,
+            LoiObjective::DvAndFreeReturnTime => DAY_S / on_free_return_s,
+        }
+    }
+
+    /// Its derivative with respect to t_R − t_TLI (km/s per s).
+    fn time_term_slope(self, on_free_return_s: f64) -> f64 {
+        match self {
+            LoiObjective::MinimumDv => 0.0,
+            LoiObjective::DvAndFreeReturnTime => -DAY_S / (on_free_return_s * on_free_return_s),
+        }
+    }
+}
+
 /// h_FR ≥ h_MIN (Eq. 6.4): the osculating lunar periapsis of the flyby state.
 pub(super) const FLYBY_PERIAPSIS_ROW: usize = FLYBY_ROWS;
 const ROWS: usize = FLYBY_ROWS + 1;
@@ -103,6 +133,7 @@ pub(super) struct Flight {
 
 pub(super) struct EphemerisLoiProblem<'a> {
     pub model: &'a EphemerisLoiModel,
+    pub objective: LoiObjective,
     /// x₄^rtn: the LLO at its ascending node, Moon-centred, rtn axes (inertial velocity).
     pub llo_rtn: State,
     pub limits: LoiLimits,
@@ -279,8 +310,10 @@ impl EphemerisLoiProblem<'_> {
         for k in 0..4 {
             (variable_lower[t_index(k)], variable_upper[t_index(k)]) = (-ten_days, 0.0);
         }
-        // t_FR − t_TLI ≥ 0 and t_EEI − t_FR ≥ 0 (Eq. 6.4) as the signs of t_TLI and t_EEI.
-        (variable_lower[T_R], variable_upper[T_R]) = (-ten_days, 0.0);
+        // t_FR − t_TLI ≥ 0 and t_EEI − t_FR ≥ 0 (Eq. 6.4) as the signs of t_TLI and t_EEI. LOI-0
+        // may come after the flyby epoch (Eq. 6.4 does not order t_R and t_FR; the
+        // multi-objective cost of Eq. 6.23 wants it late).
+        (variable_lower[T_R], variable_upper[T_R]) = (-ten_days, ten_days);
         (variable_lower[T_TLI], variable_upper[T_TLI]) = (-ten_days, 0.0);
         (variable_lower[T_EEI], variable_upper[T_EEI]) = (0.0, ten_days);
         variable_lower[H] = 0.0;
@@ -368,7 +401,7 @@ impl NlpProblem for EphemerisLoiProblem<'_> {
             *v /= self.row_scale(i);
         }
         self.flight = Some(f);
-        Ok(smoothed_cost(&p.dv_km_s))
+        Ok(smoothed_cost(&p.dv_km_s) + self.objective.time_term_km_s(on_free_return) / SPEED_UNIT_KM_S)
     }
 
     fn derivatives(&mut self, x: &[f64], g: &mut [f64], jac: &mut [f64]) -> Result<(), EvaluationError> {
@@ -463,6 +496,9 @@ impl NlpProblem for EphemerisLoiProblem<'_> {
         }
         put(&mut d, FLYBY_PERIAPSIS_ROW, H, &(grad * f.d_flyby));
         scaled_derivatives(&p.dv_km_s, &d, |j| self.variable_scale(j), |i| self.row_scale(i), g, jac);
+        let slope = self.objective.time_term_slope(p.loi0_from_fre_s - p.tli_from_fre_s) / SPEED_UNIT_KM_S;
+        g[T_R] += slope * self.variable_scale(T_R);
+        g[T_TLI] -= slope * self.variable_scale(T_TLI);
         Ok(())
     }
 }

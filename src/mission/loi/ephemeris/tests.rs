@@ -43,8 +43,7 @@ fn optimum(forces: ExtraForces) -> EphemerisLoi {
             &model(forces),
             crtbp,
             o,
-            LoiLimits::default(),
-            FreeReturnLimits::default(),
+            EphemerisGoal::default(),
             &LoiSolveOptions::default(),
             &mut SolveControl::default(),
         )
@@ -69,6 +68,7 @@ fn section_4_2_2_1_ephemeris_jacobian_passes_the_eq_4_31_check() {
     let llo = LunarOrbit::SEED_EXAMPLE;
     let mut problem = EphemerisLoiProblem {
         model: &m,
+        objective: LoiObjective::DvAndFreeReturnTime,
         llo_rtn: llo_rtn_state(&m, &llo),
         limits: LoiLimits::default(),
         free_return: FreeReturnLimits::default(),
@@ -174,4 +174,35 @@ fn section_6_2_1_impulse_to_finite_conversion_at_225_120() {
     }
     assert_eq!(f.burns.last().unwrap().burn.mass_after_kg, 20_000.0);
     assert!((0.0..=1.04).contains(&f.excess_over_rocket_equation_percent), "{f:?}");
+}
+
+/// Oracle 42 (§6.1.6.1): at any free-return epoch of 2020–2030 the (225°, 120°) optimum costs
+/// 945–970 m/s (the seed's 25 random epochs: 950–965). Three consecutive days near lunar
+/// apogee (r_EM 395000–402000 km): started from the CRTBP optimum alone, 2025-01-18 falls into a
+/// short-free-return family at 1308.8 m/s; the sweep's pass back from 2025-01-19 carries the
+/// 950 m/s family into it.
+#[test]
+fn oracle_42_epoch_sweep_stays_in_945_970_near_apogee() {
+    let (crtbp, o) = crtbp_optimum();
+    let epochs: Vec<EpochTdb> = ["2025-01-17T06:00:00 TDB", "2025-01-18T06:00:00 TDB", "2025-01-19T06:00:00 TDB"]
+        .map(|t| EpochTdb::parse(t).unwrap())
+        .to_vec();
+    let swept = epoch_sweep(
+        KernelSet::embedded_de421(),
+        ExtraForces::default(),
+        crtbp,
+        o,
+        &epochs,
+        EphemerisGoal::default(),
+        &LoiSolveOptions::default(),
+        &mut SolveControl::default(),
+    );
+    for s in &swept {
+        let e = s.outcome.as_ref().unwrap();
+        let dv = e.total_dv_km_s * 1e3;
+        assert!((945.0..=970.0).contains(&dv), "{}: {dv} m/s", s.free_return_epoch_tdb_s);
+        assert!((e.recheck.forward_llo_altitude_km - 100.0).abs() < 1.0, "{:?}", e.recheck);
+        assert!(s.free_return_epoch_tdb_s == e.free_return_epoch_tdb_s);
+    }
+    assert!(swept[1].from_previous_epoch, "2025-01-18 came from a neighbour");
 }
