@@ -9,7 +9,9 @@
 //! estimate is poor near Ω ≈ 100° and 280°, Fig. 5.4's ridges). Each pass reads only what the
 //! one before it wrote, so the result does not depend on the number of workers or their timing.
 
-use super::ephemeris::{EphemerisGoal, EphemerisLoi, EphemerisLoiModel, optimize_ephemeris_loi};
+use super::ephemeris::{
+    EphemerisGoal, EphemerisLoi, EphemerisLoiModel, optimize_ephemeris_loi, optimize_ephemeris_loi_from,
+};
 use super::{
     LoiError, LoiFreeReturn, LoiLimits, LoiSolveOptions, LunarOrbit, OptimalLoi, optimize_loi, optimize_loi_from,
     two_body_estimate,
@@ -115,11 +117,24 @@ pub fn scan(
     LoiScan { node_longitudes_deg: node_longitudes_deg.to_vec(), inclinations_deg: inclinations_deg.to_vec(), cells }
 }
 
+/// A cell of the DE421 pass.
+#[derive(Clone, Debug)]
+pub struct EphemerisCell {
+    pub outcome: Result<EphemerisLoi, String>,
+    /// True when a neighbouring cell's DE421 optimum was the better start (the repair).
+    pub from_neighbour: bool,
+}
+
+/// A DE421 optimum more than this above its CRTBP start is taken for another family and
+/// solved again from its neighbours (the seed: 1.56 m/s apart on average).
+const REPAIR_EXCESS_KM_S: f64 = 5e-3;
+
 /// The DE421 pass (seed-001 §6.1.5, Fig. 6.2): every solved cell of a CRTBP scan from a general
-/// free return, carried into the ephemeris model and optimised there, on `workers` threads.
-/// Cells are independent, so the result does not depend on the number of workers.
-/// `result[node][inclination]` is the optimum, or why there is none.
-#[allow(clippy::too_many_arguments)]
+/// free return, carried into the ephemeris model and optimised there, on `workers` threads;
+/// then each cell that failed or costs more than 5 m/s above its CRTBP start is solved again
+/// from each grid neighbour's first-pass optimum (those within 5 m/s of theirs), the cheapest
+/// kept. Each pass reads only what the one before wrote, so the result does not depend on the
+/// number of workers. `result[node][inclination]`.
 pub fn ephemeris_pass(
     model: &EphemerisLoiModel,
     crtbp: &CrtbpModel,
@@ -129,42 +144,90 @@ pub fn ephemeris_pass(
     workers: usize,
     cancel: Option<&AtomicBool>,
     progress: &(dyn Fn(usize, usize) + Sync),
-) -> Vec<Vec<Result<EphemerisLoi, String>>> {
-    let cells: Vec<(usize, usize)> =
-        crtbp_scan.cells.iter().enumerate().flat_map(|(k, column)| (0..column.len()).map(move |j| (k, j))).collect();
-    let results: Mutex<Vec<Option<Result<EphemerisLoi, String>>>> = Mutex::new(vec![None; cells.len()]);
-    let (next, done) = (AtomicUsize::new(0), AtomicUsize::new(0));
+) -> Vec<Vec<EphemerisCell>> {
+    let (columns, rows) = (crtbp_scan.cells.len(), crtbp_scan.cells.first().map_or(0, Vec::len));
+    let crtbp_cost = |k: usize, j: usize| crtbp_scan.cells[k][j].outcome.as_ref().ok().map(|(o, _)| o.total_dv_km_s);
+    let done = AtomicUsize::new(0);
+    let first = in_parallel(columns * rows, workers, &|n| {
+        let (k, j) = (n / rows, n % rows);
+        let outcome = match &crtbp_scan.cells[k][j].outcome {
+            Ok((start, _)) => {
+                let mut report = |_: &crate::solve::IterationReport| {};
+                let mut control = SolveControl::new(cancel, &mut report);
+                optimize_ephemeris_loi(model, crtbp, start, goal, options, &mut control).map_err(|e| e.to_string())
+            }
+            Err(e) => Err(format!("no CRTBP optimum to start from: {e}")),
+        };
+        progress(done.fetch_add(1, Ordering::Relaxed) + 1, columns * rows);
+        outcome
+    });
+    let good = |k: usize, j: usize| -> Option<&EphemerisLoi> {
+        let o = first[k * rows + j].as_ref().ok()?;
+        (o.total_dv_km_s <= crtbp_cost(k, j)? + REPAIR_EXCESS_KM_S).then_some(o)
+    };
+    let repaired = in_parallel(columns * rows, workers, &|n| {
+        let (k, j) = (n / rows, n % rows);
+        if good(k, j).is_some() || cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
+            return None;
+        }
+        let llo = crtbp_scan.cells[k][j].llo;
+        let neighbours = [(k.wrapping_sub(1), j), (k + 1, j), (k, j.wrapping_sub(1)), (k, j + 1)];
+        let mut best: Option<EphemerisLoi> = None;
+        for (kk, jj) in neighbours.into_iter().filter(|&(kk, jj)| kk < columns && jj < rows) {
+            let Some(start) = good(kk, jj) else { continue };
+            let mut report = |_: &crate::solve::IterationReport| {};
+            let mut control = SolveControl::new(cancel, &mut report);
+            let careful = options.careful();
+            if let Ok(o) = optimize_ephemeris_loi_from(model, model, start, &llo, goal, &careful, &mut control) {
+                if best.as_ref().is_none_or(|b| o.total_dv_km_s < b.total_dv_km_s) {
+                    best = Some(o);
+                }
+            }
+        }
+        best
+    });
+    let mut first = first.into_iter();
+    let mut repaired = repaired.into_iter();
+    (0..columns)
+        .map(|_| {
+            (0..rows)
+                .map(|_| {
+                    let here = first.next().unwrap_or_else(|| Err("not solved".into()));
+                    match (repaired.next().flatten(), here) {
+                        (Some(r), Ok(h)) if r.total_dv_km_s < h.total_dv_km_s => {
+                            EphemerisCell { outcome: Ok(r), from_neighbour: true }
+                        }
+                        (Some(r), Err(_)) => EphemerisCell { outcome: Ok(r), from_neighbour: true },
+                        (_, h) => EphemerisCell { outcome: h, from_neighbour: false },
+                    }
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// `solve(n)` for every n < `count` on `workers` threads, the results in order of n.
+fn in_parallel<T: Send>(count: usize, workers: usize, solve: &(dyn Fn(usize) -> T + Sync)) -> Vec<T> {
+    let results: Mutex<Vec<Option<T>>> = Mutex::new((0..count).map(|_| None).collect());
+    let next = AtomicUsize::new(0);
     std::thread::scope(|s| {
         for _ in 0..workers.max(1) {
             s.spawn(|| {
                 loop {
                     let n = next.fetch_add(1, Ordering::Relaxed);
-                    let Some(&(k, j)) = cells.get(n) else { break };
-                    let outcome = match &crtbp_scan.cells[k][j].outcome {
-                        Ok((start, _)) => {
-                            let mut report = |_: &crate::solve::IterationReport| {};
-                            let mut control = SolveControl::new(cancel, &mut report);
-                            optimize_ephemeris_loi(model, crtbp, start, goal, options, &mut control)
-                                .map_err(|e| e.to_string())
-                        }
-                        Err(e) => Err(format!("no CRTBP optimum to start from: {e}")),
-                    };
-                    if let Ok(mut r) = results.lock() {
-                        r[n] = Some(outcome);
+                    if n >= count {
+                        break;
                     }
-                    progress(done.fetch_add(1, Ordering::Relaxed) + 1, cells.len());
+                    let r = solve(n);
+                    if let Ok(mut all) = results.lock() {
+                        all[n] = Some(r);
+                    }
                 }
             });
         }
     });
-    let mut flat = results.into_inner().unwrap_or_default().into_iter();
-    crtbp_scan
-        .cells
-        .iter()
-        .map(|column| {
-            column.iter().map(|_| flat.next().flatten().unwrap_or_else(|| Err("not solved".into()))).collect()
-        })
-        .collect()
+    let all = results.into_inner().unwrap_or_else(|e| e.into_inner());
+    all.into_iter().map(|r| r.expect("every index is solved once")).collect()
 }
 
 /// The second pass, one inclination row per worker: a sweep up Ω and one back down, each cell

@@ -233,18 +233,19 @@ pub fn run_scan(
     );
     let wall_s = started.elapsed().as_secs_f64();
     let mut csv = String::from(
-        "node_longitude_deg,inclination_deg,crtbp_dv_m_s,de421_dv_m_s,loi0_m_s,tli_to_llo_d,free_return_d,iterations,failure\n",
+        "node_longitude_deg,inclination_deg,crtbp_dv_m_s,de421_dv_m_s,loi0_m_s,tli_to_llo_d,free_return_d,iterations,from_neighbour,failure\n",
     );
     let (nodes, inclinations) = (&crtbp.node_longitudes_deg, &crtbp.inclinations_deg);
     let mut grid: Vec<Vec<Option<f64>>> = vec![vec![None; nodes.len()]; inclinations.len()];
-    let (mut solved, mut differences) = (0, Vec::new());
+    let (mut solved, mut repaired, mut differences) = (0, 0, Vec::new());
     let mut extremes: Option<((f64, f64, f64), (f64, f64, f64))> = None;
     for (k, column) in cells.iter().enumerate() {
         for (j, cell) in column.iter().enumerate() {
             let (o, i) = (nodes[k], inclinations[j]);
             let crtbp_dv = crtbp.cells[k][j].outcome.as_ref().ok().map(|(c, _)| c.total_dv_km_s * 1e3);
             let crtbp_text = crtbp_dv.map_or(String::new(), |v| format!("{v:.3}"));
-            match cell {
+            repaired += usize::from(cell.from_neighbour);
+            match &cell.outcome {
                 Ok(e) => {
                     solved += 1;
                     let dv = e.total_dv_km_s * 1e3;
@@ -252,20 +253,21 @@ pub fn run_scan(
                     if let Some(c) = crtbp_dv {
                         differences.push((dv - c).abs());
                     }
-                    let cell = (o, i, dv);
+                    let here = (o, i, dv);
                     extremes = Some(match extremes {
-                        None => (cell, cell),
-                        Some((lo, hi)) => (if dv < lo.2 { cell } else { lo }, if dv > hi.2 { cell } else { hi }),
+                        None => (here, here),
+                        Some((lo, hi)) => (if dv < lo.2 { here } else { lo }, if dv > hi.2 { here } else { hi }),
                     });
                     csv += &format!(
-                        "{o},{i},{crtbp_text},{dv:.3},{:.3},{:.4},{:.4},{},\n",
+                        "{o},{i},{crtbp_text},{dv:.3},{:.3},{:.4},{:.4},{},{},\n",
                         e.burns[0].dv_km_s.norm() * 1e3,
                         e.tli_to_llo_epoch_s / 86_400.0,
                         (e.burns[0].epoch_tdb_s - e.tli.epoch_tdb_s) / 86_400.0,
-                        e.iterations
+                        e.iterations,
+                        cell.from_neighbour
                     );
                 }
-                Err(reason) => csv += &format!("{o},{i},{crtbp_text},,,,,,\"{}\"\n", reason.replace('"', "'")),
+                Err(reason) => csv += &format!("{o},{i},{crtbp_text},,,,,,,\"{}\"\n", reason.replace('"', "'")),
             }
         }
     }
@@ -287,7 +289,7 @@ pub fn run_scan(
     std::fs::write(&svg_path, svg)?;
     let total = nodes.len() * inclinations.len();
     println!(
-        "{solved} of {total} LLOs optimised in DE421 in {wall_s:.1} s after the CRTBP scan's {:.1} s, on {} workers",
+        "{solved} of {total} LLOs optimised in DE421 ({repaired} best from a neighbour's DE421 optimum) in {wall_s:.1} s after the CRTBP scan's {:.1} s, on {} workers",
         out.crtbp_wall_s, out.workers
     );
     if let Some((lo, hi)) = extremes {
