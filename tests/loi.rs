@@ -95,7 +95,21 @@ fn cli_loi_optimize_de421_with_finite_burns() {
     // Oracle 37 through the CLI (953.386 m/s ± 1, seed §6.1.6.2) and the §6.2.1 conversion
     // (oracle 11: 0–1.04 % above the rocket equation).
     let bin = env!("CARGO_BIN_EXE_lunar-target");
-    let args = ["loi", "optimize", "--model", "de421", "--free-return", "general", "--finite-burns", "--json"];
+    let dir = std::env::temp_dir().join(format!("lt-loi-de421-{}", std::process::id()));
+    let stem = dir.join("flight");
+    let stem_text = stem.to_str().unwrap();
+    let args = [
+        "loi",
+        "optimize",
+        "--model",
+        "de421",
+        "--free-return",
+        "general",
+        "--finite-burns",
+        "--json",
+        "--plot",
+        stem_text,
+    ];
     let out = Command::new(bin).args(args).output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
@@ -111,6 +125,11 @@ fn cli_loi_optimize_de421_with_finite_burns() {
     assert_eq!(burns.len(), 4);
     assert_eq!(burns[3]["burn"]["mass_after_kg"].as_f64().unwrap(), 20_000.0);
     assert_eq!(burns[0]["burn"]["steering"]["law"], "linear");
+    for suffix in [".svg", "-moon.svg"] {
+        let svg = std::fs::read_to_string(format!("{stem_text}{suffix}")).unwrap();
+        assert!(svg.starts_with("<svg") && svg.contains("LOI-3 → LLO epoch"), "{suffix}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]

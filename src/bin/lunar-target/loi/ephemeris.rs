@@ -8,13 +8,19 @@ use lunar_targeting::astro::forces::SolarRadiationPressure;
 use lunar_targeting::mission::burn::{Engine, Steering};
 use lunar_targeting::mission::loi::ephemeris::{
     EphemerisGoal, EphemerisLoi, EphemerisLoiModel, ExtraForces, LoiObjective, convert_to_finite_burns,
-    optimize_ephemeris_loi,
+    fly_forward_ephemeris, optimize_ephemeris_loi,
 };
 use lunar_targeting::mission::loi::{FreeReturnLimits, LoiFreeReturn, LoiSolveOptions, optimize_loi};
 use lunar_targeting::solve::nlp::NlpTermination;
 use lunar_targeting::{LunarOrbit, SolveControl, Targeter};
 
-pub fn run_optimize(problem: &ProblemArgs, llo: &LunarOrbit, json: bool, progress: bool) -> Result<()> {
+pub fn run_optimize(
+    problem: &ProblemArgs,
+    llo: &LunarOrbit,
+    json: bool,
+    progress: bool,
+    plot_stem: Option<&std::path::Path>,
+) -> Result<()> {
     let epoch = EpochTdb::parse(&problem.free_return_epoch).context("--free-return-epoch")?;
     let forces = ExtraForces { earth_j2: problem.j2, srp: problem.srp.then(SolarRadiationPressure::seed001_example) };
     let targeter = Targeter::embedded_de421();
@@ -51,6 +57,9 @@ pub fn run_optimize(problem: &ProblemArgs, llo: &LunarOrbit, json: bool, progres
     } else {
         None
     };
+    if let Some(stem) = plot_stem {
+        plot(&model, &o, stem)?;
+    }
     if json {
         let mut v = serde_json::to_value(&o)?;
         v["finite_burns"] = serde_json::to_value(&finite)?;
@@ -95,6 +104,81 @@ pub fn run_optimize(problem: &ProblemArgs, llo: &LunarOrbit, json: bool, progres
             f.rocket_equation_propellant_kg,
             f.excess_over_rocket_equation_percent
         );
+    }
+    Ok(())
+}
+
+/// The flight in the rtn axes of each instant: STEM.svg Earth-centred (with the free return's
+/// way home), STEM-moon.svg Moon-centred from LOI-0 on.
+fn plot(model: &EphemerisLoiModel, o: &EphemerisLoi, stem: &std::path::Path) -> Result<()> {
+    use crate::svg::{Series, line_chart};
+    use lunar_targeting::astro::frames::rtn_to_icrf;
+    let burns: [(f64, nalgebra::Vector3<f64>); 4] =
+        std::array::from_fn(|k| (o.burns[k].epoch_tdb_s, o.burns[k].dv_km_s));
+    let step_s = 600.0;
+    let flight = fly_forward_ephemeris(model, &o.tli, &burns, o.llo_epoch_tdb_s, Some(step_s))?;
+    let ephemeris = model.moon_centred.ephemeris.clone();
+    // (Earth-centred, Moon-centred) positions in the rtn axes of the sample's epoch.
+    let rotated = |t: f64, x: &nalgebra::Vector3<f64>| -> Result<(nalgebra::Vector3<f64>, nalgebra::Vector3<f64>)> {
+        let moon = ephemeris.geocentric_moon_state(EpochTdb::from_tdb_seconds(t)?)?;
+        let r = rtn_to_icrf(&moon).transpose();
+        Ok((r * x, r * (x - moon.position_km)))
+    };
+    let (mut earth_view, mut moon_view): (Vec<Series>, Vec<Series>) = (Vec::new(), Vec::new());
+    for (t, x, leg) in &flight.samples {
+        let (e, m) = rotated(*t, &x.fixed_rows::<3>(0).into_owned())?;
+        if earth_view.last().is_none_or(|l| l.label != *leg) {
+            earth_view.push(Series { label: (*leg).to_string(), points: Vec::new() });
+            if *leg != "free return" {
+                moon_view.push(Series { label: (*leg).to_string(), points: Vec::new() });
+            }
+        }
+        if let Some(l) = earth_view.last_mut() {
+            l.points.push((e.x, e.y));
+        }
+        if *leg != "free return" {
+            if let Some(l) = moon_view.last_mut() {
+                l.points.push((m.x, m.y));
+            }
+        }
+    }
+    // The free return home, TLI → EEI with no burn.
+    let (_, home) = lunar_targeting::propagate::propagate_state_recorded(
+        &model.free_return.dynamics,
+        o.tli.epoch_tdb_s,
+        &o.tli.state,
+        o.eei.epoch_tdb_s,
+        &model.free_return.integrator,
+        &mut [],
+    )?;
+    let mut points = Vec::new();
+    let mut t = o.tli.epoch_tdb_s;
+    while t <= o.eei.epoch_tdb_s {
+        if let Some(x) = home.at(t) {
+            points.push(rotated(t, &x.fixed_rows::<3>(0).into_owned())?.0);
+        }
+        t += step_s;
+    }
+    let points = points.iter().map(|p: &nalgebra::Vector3<f64>| (p.x, p.y)).collect();
+    earth_view.insert(0, Series { label: "free return (no LOI)".into(), points });
+    let views = [
+        (
+            super::optimize::with_suffix(stem, ".svg"),
+            format!("TLI → LOI in DE421, Earth-centred rtn axes x–y ({:.2} m/s)", o.total_dv_km_s * 1e3),
+            earth_view,
+        ),
+        (
+            super::optimize::with_suffix(stem, "-moon.svg"),
+            format!("LOI-0 → LLO epoch in DE421, Moon-centred rtn axes x–y ({:.2} m/s)", o.total_dv_km_s * 1e3),
+            moon_view,
+        ),
+    ];
+    for (path, title, series) in views {
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir)?;
+        }
+        std::fs::write(&path, line_chart(&title, "x (km)", "y (km)", &series))?;
+        eprintln!("wrote {}", path.display());
     }
     Ok(())
 }

@@ -163,8 +163,7 @@ pub fn run_optimize(a: OptimizeArgs) -> Result<()> {
             a.problem.free_return == FreeReturnKind::General,
             "the DE421 LOI optimises the free return too (§6.1): use --free-return general"
         );
-        anyhow::ensure!(a.plot.is_none(), "--plot draws CRTBP flights only so far");
-        return super::ephemeris::run_optimize(&a.problem, &llo, a.json, a.progress);
+        return super::ephemeris::run_optimize(&a.problem, &llo, a.json, a.progress, a.plot.as_deref());
     }
     let targeter = Targeter::embedded_de421();
     let free_return = targeter.fixed_free_return()?;

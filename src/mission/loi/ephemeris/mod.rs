@@ -449,25 +449,55 @@ fn continuity_defect(problem: &mut EphemerisLoiProblem<'_>, p: &Parameters, velo
         .fold(0.0, f64::max))
 }
 
+/// A forward flight: the Moon-centred ICRF state at the LLO epoch and, when asked for, the
+/// path sampled (epoch TDB s, Earth-centred ICRF state, leg: "free return", "LOI-0 → LOI-1", …,
+/// "LOI-3 → LLO epoch").
+pub struct EphemerisFlight {
+    pub llo_epoch_state: State,
+    pub samples: Vec<(f64, State, &'static str)>,
+}
+
 /// Flies TLI → LOI-0 (Earth-centred), then the four burns and arcs to the LLO epoch
-/// (Moon-centred), and returns the Moon-centred ICRF state there. `burns` are (epoch, ΔV ICRF).
+/// (Moon-centred). `burns` are (epoch, ΔV ICRF).
 pub fn fly_forward_ephemeris(
     model: &EphemerisLoiModel,
     tli: &EarthEnd,
     burns: &[(f64, Vector3<f64>); 4],
     llo_epoch_tdb_s: f64,
-) -> Result<State, LoiError> {
+    sample_step_s: Option<f64>,
+) -> Result<EphemerisFlight, LoiError> {
+    const LEGS: [&str; 5] = ["free return", "LOI-0 → LOI-1", "LOI-1 → LOI-2", "LOI-2 → LOI-3", "LOI-3 → LLO epoch"];
     let options = &model.free_return.integrator;
-    let to_loi0 =
-        propagate_state(&model.free_return.dynamics, tli.epoch_tdb_s, &tli.state, burns[0].0, options, &mut [])?;
+    let mut samples = Vec::new();
+    let mut leg = |dynamics: &dyn crate::astro::forces::Dynamics,
+                   from: &State,
+                   t0: f64,
+                   t1: f64,
+                   name: &'static str,
+                   moon_centred: bool|
+     -> Result<State, LoiError> {
+        let Some(step) = sample_step_s.filter(|s| *s > 0.0) else {
+            return Ok(propagate_state(dynamics, t0, from, t1, options, &mut [])?.y);
+        };
+        let (sol, trajectory) = crate::propagate::propagate_state_recorded(dynamics, t0, from, t1, options, &mut [])?;
+        let n = ((t1 - t0) / step).ceil() as usize;
+        for i in 0..=n {
+            let t = (t0 + i as f64 * step).min(t1);
+            let Some(x) = trajectory.at(t) else { continue };
+            let offset = if moon_centred { model.moon_at(t).map_err(evaluation)?.state } else { State::zeros() };
+            samples.push((t, x + offset, name));
+        }
+        Ok(sol.y)
+    };
+    let at_loi0 = leg(&model.free_return.dynamics, &tli.state, tli.epoch_tdb_s, burns[0].0, LEGS[0], false)?;
     let moon = model.moon_at(burns[0].0).map_err(evaluation)?;
-    let mut y = to_loi0.y - moon.state;
+    let mut y = at_loi0 - moon.state;
     for k in 0..4 {
         y = with_burn(&y, &burns[k].1);
         let end = if k < 3 { burns[k + 1].0 } else { llo_epoch_tdb_s };
-        y = propagate_state(&model.moon_centred, burns[k].0, &y, end, options, &mut [])?.y;
+        y = leg(&model.moon_centred, &y, burns[k].0, end, LEGS[k + 1], true)?;
     }
-    Ok(y)
+    Ok(EphemerisFlight { llo_epoch_state: y, samples })
 }
 
 fn finish(
@@ -593,7 +623,7 @@ fn recheck(
     llo_state: &State,
 ) -> Result<EphemerisRecheck, LoiError> {
     let plan: [(f64, Vector3<f64>); 4] = std::array::from_fn(|k| (burns[k].epoch_tdb_s, burns[k].dv_km_s));
-    let arrived = fly_forward_ephemeris(model, tli, &plan, llo_epoch_tdb_s)?;
+    let arrived = fly_forward_ephemeris(model, tli, &plan, llo_epoch_tdb_s, None)?.llo_epoch_state;
     let miss = arrived - llo_state;
     let axes = model.moon_at(llo_epoch_tdb_s).map_err(evaluation)?.rtn_to_icrf;
     let (r, v) = (Vector3::new(arrived[0], arrived[1], arrived[2]), Vector3::new(arrived[3], arrived[4], arrived[5]));
