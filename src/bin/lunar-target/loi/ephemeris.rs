@@ -317,8 +317,9 @@ pub fn run_scan(
     );
     let wall_s = started.elapsed().as_secs_f64();
     let mut csv = String::from(
-        "node_longitude_deg,inclination_deg,crtbp_dv_m_s,de421_dv_m_s,loi0_m_s,tli_to_llo_d,free_return_d,iterations,from_neighbour,failure\n",
+        "node_longitude_deg,inclination_deg,crtbp_dv_m_s,de421_dv_m_s,loi0_m_s,tli_to_llo_d,free_return_d,iterations,from_neighbour,finite_propellant_kg,rocket_equation_kg,longest_burn_s,failure\n",
     );
+    let mut propellant: Vec<(f64, f64, f64)> = Vec::new();
     let (nodes, inclinations) = (&crtbp.node_longitudes_deg, &crtbp.inclinations_deg);
     let mut grid: Vec<Vec<Option<f64>>> = vec![vec![None; nodes.len()]; inclinations.len()];
     let (mut solved, mut repaired, mut differences) = (0, 0, Vec::new());
@@ -342,8 +343,28 @@ pub fn run_scan(
                         None => (here, here),
                         Some((lo, hi)) => (if dv < lo.2 { here } else { lo }, if dv > hi.2 { here } else { hi }),
                     });
+                    // §6.2.1's conversion of this optimum (Fig. 6.18 maps the optimised finite burns;
+                    // this is the converted, not re-optimised, propellant).
+                    let finite = if problem.finite_burns {
+                        match convert_to_finite_burns(
+                            &model,
+                            e,
+                            Engine::SEED001,
+                            20_000.0,
+                            &mut SolveControl::default(),
+                        ) {
+                            Ok(f) => {
+                                let longest = f.burns.iter().map(|b| b.burn.duration_s).fold(0.0, f64::max);
+                                propellant.push((f.propellant_kg, o, i));
+                                format!("{:.1},{:.1},{longest:.1}", f.propellant_kg, f.rocket_equation_propellant_kg)
+                            }
+                            Err(_) => ",,".into(),
+                        }
+                    } else {
+                        ",,".into()
+                    };
                     csv += &format!(
-                        "{o},{i},{crtbp_text},{dv:.3},{:.3},{:.4},{:.4},{},{},\n",
+                        "{o},{i},{crtbp_text},{dv:.3},{:.3},{:.4},{:.4},{},{},{finite},\n",
                         e.burns[0].dv_km_s.norm() * 1e3,
                         e.tli_to_llo_epoch_s / 86_400.0,
                         (e.burns[0].epoch_tdb_s - e.tli.epoch_tdb_s) / 86_400.0,
@@ -351,7 +372,7 @@ pub fn run_scan(
                         cell.from_neighbour
                     );
                 }
-                Err(reason) => csv += &format!("{o},{i},{crtbp_text},,,,,,,\"{}\"\n", reason.replace('"', "'")),
+                Err(reason) => csv += &format!("{o},{i},{crtbp_text},,,,,,,,,,\"{}\"\n", reason.replace('"', "'")),
             }
         }
     }
@@ -389,7 +410,21 @@ pub fn run_scan(
     }
     if !differences.is_empty() {
         let mean = differences.iter().sum::<f64>() / differences.len() as f64;
-        println!("  mean |DE421 − CRTBP| {mean:.2} m/s over {} cells", differences.len());
+        differences.sort_by(f64::total_cmp);
+        let median = differences[differences.len() / 2];
+        println!("  |DE421 − CRTBP| mean {mean:.2} m/s, median {median:.2} m/s over {} cells", differences.len());
+    }
+    let by_mass = |a: &&(f64, f64, f64), b: &&(f64, f64, f64)| a.0.total_cmp(&b.0);
+    if let (Some(lo), Some(hi)) = (propellant.iter().min_by(by_mass), propellant.iter().max_by(by_mass)) {
+        println!(
+            "  finite burns (converted): propellant min {:.1} kg at ({}°, {}°), max {:.1} kg at ({}°, {}°)",
+            lo.0,
+            lo.1.round(),
+            lo.2,
+            hi.0,
+            hi.1.round(),
+            hi.2
+        );
     }
     println!("wrote {}\nwrote {}", csv_path.display(), svg_path.display());
     Ok(())
