@@ -317,8 +317,10 @@ pub fn run_scan(
     );
     let wall_s = started.elapsed().as_secs_f64();
     let mut csv = String::from(
-        "node_longitude_deg,inclination_deg,crtbp_dv_m_s,de421_dv_m_s,loi0_m_s,tli_to_llo_d,free_return_d,iterations,from_neighbour,finite_propellant_kg,rocket_equation_kg,longest_burn_s,failure\n",
+        "node_longitude_deg,inclination_deg,crtbp_dv_m_s,de421_dv_m_s,loi0_m_s,tli_to_llo_d,free_return_d,iterations,from_neighbour,finite_propellant_kg,rocket_equation_kg,longest_burn_s,reflown_llo_altitude_km,reflown_llo_inclination_deg,failure\n",
     );
+    // The issue's re-flight check: from TLI through all burns, the LLO within 1 km and 0.01°.
+    let mut reflown_ok = 0;
     let mut propellant: Vec<(f64, f64, f64)> = Vec::new();
     let (nodes, inclinations) = (&crtbp.node_longitudes_deg, &crtbp.inclinations_deg);
     let mut grid: Vec<Vec<Option<f64>>> = vec![vec![None; nodes.len()]; inclinations.len()];
@@ -363,16 +365,23 @@ pub fn run_scan(
                     } else {
                         ",,".into()
                     };
+                    let r = &e.recheck;
+                    reflown_ok += usize::from(
+                        (r.forward_llo_altitude_km - e.llo.altitude_km).abs() < 1.0
+                            && (r.forward_llo_inclination_deg - e.llo.inclination_deg).abs() < 0.01,
+                    );
                     csv += &format!(
-                        "{o},{i},{crtbp_text},{dv:.3},{:.3},{:.4},{:.4},{},{},{finite},\n",
+                        "{o},{i},{crtbp_text},{dv:.3},{:.3},{:.4},{:.4},{},{},{finite},{:.4},{:.5},\n",
                         e.burns[0].dv_km_s.norm() * 1e3,
                         e.tli_to_llo_epoch_s / 86_400.0,
                         (e.burns[0].epoch_tdb_s - e.tli.epoch_tdb_s) / 86_400.0,
                         e.iterations,
-                        cell.from_neighbour
+                        cell.from_neighbour,
+                        r.forward_llo_altitude_km,
+                        r.forward_llo_inclination_deg
                     );
                 }
-                Err(reason) => csv += &format!("{o},{i},{crtbp_text},,,,,,,,,,\"{}\"\n", reason.replace('"', "'")),
+                Err(reason) => csv += &format!("{o},{i},{crtbp_text},,,,,,,,,,,,\"{}\"\n", reason.replace('"', "'")),
             }
         }
     }
@@ -397,6 +406,7 @@ pub fn run_scan(
         "{solved} of {total} LLOs optimised in DE421 ({repaired} best from a neighbour's DE421 optimum) in {wall_s:.1} s after the CRTBP scan's {:.1} s, on {} workers",
         out.crtbp_wall_s, out.workers
     );
+    println!("  re-flown from TLI: {reflown_ok} of {solved} reach the LLO within 1 km and 0.01°");
     if let Some((lo, hi)) = extremes {
         println!(
             "  min {:.1} m/s at (Ω, i) = ({}°, {}°); max {:.1} m/s at ({}°, {}°)",
