@@ -133,6 +133,37 @@ fn cli_loi_optimize_de421_with_finite_burns() {
 }
 
 #[test]
+fn cli_loi_epochs_writes_the_sweep() {
+    // Oracle 42's range (945–970 m/s) on two free-return epochs a day apart, through the CLI.
+    let bin = env!("CARGO_BIN_EXE_lunar-target");
+    let dir = std::env::temp_dir().join(format!("lt-loi-epochs-{}", std::process::id()));
+    let stem = dir.join("sweep");
+    let args = [
+        "loi",
+        "epochs",
+        "--from",
+        "2025-01-16T06:00:00 TDB",
+        "--to",
+        "2025-01-17T06:00:00 TDB",
+        "--step-days",
+        "1",
+        "--out",
+        stem.to_str().unwrap(),
+    ];
+    let out = Command::new(bin).args(args).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let csv = std::fs::read_to_string(dir.join("sweep.csv")).unwrap();
+    let rows: Vec<&str> = csv.lines().skip(1).collect();
+    assert_eq!(rows.len(), 2, "{csv}");
+    for row in rows {
+        let dv: f64 = row.split(',').nth(1).unwrap().parse().unwrap();
+        assert!((945.0..=970.0).contains(&dv), "{row}");
+    }
+    assert!(std::fs::read_to_string(dir.join("sweep.svg")).unwrap().starts_with("<svg"));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
 fn cli_loi_optimize() {
     let bin = env!("CARGO_BIN_EXE_lunar-target");
     let out = Command::new(bin).args(["loi", "optimize", "--json"]).output().unwrap();

@@ -325,7 +325,9 @@ pub fn run_scan(
     let (nodes, inclinations) = (&crtbp.node_longitudes_deg, &crtbp.inclinations_deg);
     let mut grid: Vec<Vec<Option<f64>>> = vec![vec![None; nodes.len()]; inclinations.len()];
     let (mut solved, mut repaired, mut differences) = (0, 0, Vec::new());
-    let mut extremes: Option<((f64, f64, f64), (f64, f64, f64))> = None;
+    // (Ω, i, m/s) of the cheapest and the dearest cell.
+    type Cell = (f64, f64, f64);
+    let mut extremes: Option<(Cell, Cell)> = None;
     for (k, column) in cells.iter().enumerate() {
         for (j, cell) in column.iter().enumerate() {
             let (o, i) = (nodes[k], inclinations[j]);

@@ -385,7 +385,7 @@ fn solve_from(
 ) -> Result<EphemerisLoi, LoiError> {
     llo.validate()?;
     let llo = *llo;
-    let start = carry(model, source)?;
+    let start = with_free_return_solved(model, carry(model, source)?, &source.ends, goal.free_return, control);
     let mut problem = EphemerisLoiProblem {
         model,
         objective: goal.objective,
@@ -411,6 +411,59 @@ fn solve_from(
             Err((e, near)) => Err((e, near.map(|x| problem.unpack(&x)))),
         }
     })
+}
+
+/// The carried start's free return solved on its own first (Eqs. 3.21–3.22 in the ephemeris
+/// model, as the DE421 free returns are): at the carried flyby (h, φ) and azimuth, the speed,
+/// flight-path angle and the TLI and EEI times that put TLI and EEI at the source's altitudes
+/// and flight-path angles. Flown 6–7 days in the real Sun and Moon, the carried free return
+/// misses its Earth ends by up to 10⁵ km; closing that together with the LOI arcs let the
+/// least-change step land in a short-free-return family at some epochs (1300 m/s against 950).
+/// When the free return does not converge the carried start is kept.
+fn with_free_return_solved(
+    model: &EphemerisLoiModel,
+    mut start: Parameters,
+    [h_tli, g_tli, h_eei, g_eei]: &[f64; 4],
+    limits: FreeReturnLimits,
+    control: &mut SolveControl<'_>,
+) -> Parameters {
+    use crate::mission::free_return::flyby::{EntryTarget, local_axes};
+    use crate::mission::free_return::{DAY_S, FlybyGeometry, Passage};
+    let m = &model.free_return;
+    let rho = m.moon_radius_km + start.flyby_altitude_km;
+    let (s, c) = start.flyby_latitude_rad.sin_cos();
+    let (up, east, north) = local_axes(&Vector3::new(rho * c, 0.0, rho * s), Passage::Circumlunar);
+    let v = start.flyby_velocity_rtn_km_s;
+    let speed = v.norm();
+    let geometry = FlybyGeometry {
+        altitude_km: start.flyby_altitude_km,
+        latitude_deg: start.flyby_latitude_rad.to_degrees(),
+        azimuth_deg: v.dot(&east).atan2(v.dot(&north)).to_degrees(),
+        flight_path_deg: (v.dot(&up) / speed).clamp(-1.0, 1.0).asin().to_degrees(),
+        passage: Passage::Circumlunar,
+    };
+    let target = |h: f64, g: f64, (h_lo, h_hi): (f64, f64), (g_lo, g_hi): (f64, f64)| EntryTarget {
+        altitude_km: h.clamp(h_lo, h_hi),
+        flight_path_deg: g.clamp(g_lo, g_hi),
+    };
+    let tli = target(*h_tli, *g_tli, limits.tli_altitude_km, limits.tli_flight_path_deg);
+    let eei = target(*h_eei, *g_eei, limits.eei_altitude_km, limits.eei_flight_path_deg);
+    let guess = nalgebra::DVector::from_vec(vec![
+        speed,
+        start.eei_from_fre_s / DAY_S,
+        start.tli_from_fre_s / DAY_S,
+        geometry.flight_path_deg.to_radians(),
+    ]);
+    let corrector = crate::mission::free_return::symmetric::default_corrector();
+    let Ok(fr) = crate::mission::free_return::general::solve_general(m, &geometry, &tli, &eei, &guess, &corrector, control)
+    else {
+        return start;
+    };
+    let (direction, _) = fr.geometry.velocity_direction(m.moon_radius_km);
+    start.flyby_velocity_rtn_km_s = direction * fr.flyby_speed_km_s;
+    start.tli_from_fre_s = fr.tli.time_from_flyby_s;
+    start.eei_from_fre_s = fr.eei.time_from_flyby_s;
+    start
 }
 
 /// The carried-over CRTBP optimum misses at the patch points (hundreds of km) and, flown 6–7

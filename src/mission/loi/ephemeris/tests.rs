@@ -178,9 +178,9 @@ fn section_6_2_1_impulse_to_finite_conversion_at_225_120() {
 
 /// Oracle 42 (§6.1.6.1): at any free-return epoch of 2020–2030 the (225°, 120°) optimum costs
 /// 945–970 m/s (the seed's 25 random epochs: 950–965). Three consecutive days near lunar
-/// apogee (r_EM 395000–402000 km): started from the CRTBP optimum alone, 2025-01-18 falls into a
-/// short-free-return family at 1308.8 m/s; the sweep's pass back from 2025-01-19 carries the
-/// 950 m/s family into it.
+/// apogee (r_EM 395000–402000 km): before the carried free return was solved on its own first,
+/// 2025-01-18 fell into a short-free-return family at 1308.8 m/s from the CRTBP start and only
+/// the sweep's pass back from 2025-01-19 brought it to 950.4 m/s.
 #[test]
 fn oracle_42_epoch_sweep_stays_in_945_970_near_apogee() {
     let (crtbp, o) = crtbp_optimum();
@@ -204,5 +204,4 @@ fn oracle_42_epoch_sweep_stays_in_945_970_near_apogee() {
         assert!((e.recheck.forward_llo_altitude_km - 100.0).abs() < 1.0, "{:?}", e.recheck);
         assert!(s.free_return_epoch_tdb_s == e.free_return_epoch_tdb_s);
     }
-    assert!(swept[1].from_previous_epoch, "2025-01-18 came from a neighbour");
 }
