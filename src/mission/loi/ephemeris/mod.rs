@@ -179,7 +179,8 @@ pub struct EphemerisLoi {
     pub burns: [EphemerisLoiBurn; 4],
     /// Σ|Δvᵢ| (Eq. 6.1).
     pub total_dv_km_s: f64,
-    /// The CRTBP optimum it started from (§6.1.5 compares the two: 1.56 m/s apart on average).
+    /// The CRTBP optimum it started from, directly or through the warm starts before it
+    /// (§6.1.5 compares the two: 1.56 m/s apart on average).
     pub crtbp_total_dv_km_s: f64,
     pub tli_to_llo_epoch_s: f64,
     pub incoming_perilune_altitude_km: f64,
