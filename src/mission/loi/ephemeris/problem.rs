@@ -25,11 +25,13 @@ use crate::mission::free_return::flyby::end_conditions;
 use crate::mission::loi::LoiLimits;
 use crate::mission::loi::optimize::FreeReturnLimits;
 use crate::mission::loi::optimize::periapsis_radius_gradient;
+/// h_FR ≥ h_MIN (Eq. 6.4): the osculating lunar periapsis of the flyby state.
+pub(super) use crate::mission::loi::optimize::problem::FLYBY_PERIAPSIS_ROW;
 use crate::mission::loi::optimize::problem::{
-    DAY_S, EEI_ALTITUDE_ROW, EEI_FLIGHT_PATH_ROW, FLYBY_ROWS, FLYBY_VARIABLES, H, INEQUALITY_ROW, LENGTH_UNIT_KM,
-    NODE1, NODE2, PERILUNE_ROW, PHI, ROUND_TRIP_ROW, SPEED_UNIT_KM_S, State, T_EEI, T_R, T_TLI, TIME_UNIT_S,
-    TLI_ALTITUDE_ROW, TLI_FLIGHT_PATH_ROW, TLI_TO_LLO_ROW, V_FLYBY, dv_index, scaled_derivatives, smoothed_cost,
-    t_index, with_burn,
+    DAY_S, EEI_ALTITUDE_ROW, EEI_FLIGHT_PATH_ROW, FLYBY_VARIABLES, H, INEQUALITY_ROW, LENGTH_UNIT_KM, NODE1, NODE2,
+    PERILUNE_ROW, PHI, ROUND_TRIP_ROW, SPEED_UNIT_KM_S, State, T_EEI, T_R, T_TLI, TIME_UNIT_S, TLI_ALTITUDE_ROW,
+    TLI_FLIGHT_PATH_ROW, TLI_TO_LLO_ROW, V_FLYBY, dv_index, layout_row_scale, layout_variable_scale, pack_loi_block,
+    scaled_derivatives, smoothed_cost, t_index, with_burn,
 };
 use crate::propagate::propagate_with_stm;
 use crate::solve::EvaluationError;
@@ -66,9 +68,7 @@ impl LoiObjective {
     }
 }
 
-/// h_FR ≥ h_MIN (Eq. 6.4): the osculating lunar periapsis of the flyby state.
-pub(super) const FLYBY_PERIAPSIS_ROW: usize = FLYBY_ROWS;
-const ROWS: usize = FLYBY_ROWS + 1;
+const ROWS: usize = FLYBY_PERIAPSIS_ROW + 1;
 
 /// Rows of ∂(epoch)/∂(t_R, τ₀, τ₁, τ₂, τ₃).
 type EpochGradient = SMatrix<f64, 1, 5>;
@@ -151,23 +151,11 @@ impl EphemerisLoiProblem<'_> {
     }
 
     pub fn variable_scale(&self, j: usize) -> f64 {
-        match j {
-            0..=4 | T_TLI | T_EEI => TIME_UNIT_S,
-            NODE1..H if (j - NODE1) % 6 < 3 => LENGTH_UNIT_KM,
-            H => LENGTH_UNIT_KM,
-            PHI => 1.0,
-            _ => SPEED_UNIT_KM_S,
-        }
+        layout_variable_scale(j)
     }
 
     pub fn row_scale(&self, i: usize) -> f64 {
-        match i {
-            0..=17 if i % 6 < 3 => LENGTH_UNIT_KM,
-            0..=17 => SPEED_UNIT_KM_S,
-            PERILUNE_ROW | TLI_ALTITUDE_ROW | EEI_ALTITUDE_ROW | FLYBY_PERIAPSIS_ROW => LENGTH_UNIT_KM,
-            TLI_FLIGHT_PATH_ROW | EEI_FLIGHT_PATH_ROW => 1.0,
-            _ => TIME_UNIT_S,
-        }
+        layout_row_scale(i)
     }
 
     pub fn unpack(&self, x: &[f64]) -> Parameters {
@@ -188,17 +176,7 @@ impl EphemerisLoiProblem<'_> {
 
     pub fn pack(&self, p: &Parameters) -> Vec<f64> {
         let mut x = vec![0.0; self.n()];
-        x[T_R] = p.loi0_from_fre_s;
-        for k in 0..4 {
-            x[t_index(k)] = p.times_from_llo_s[k];
-            for i in 0..3 {
-                x[dv_index(k) + i] = p.dv_km_s[k][i];
-            }
-        }
-        for i in 0..6 {
-            x[NODE1 + i] = p.nodes[0][i];
-            x[NODE2 + i] = p.nodes[1][i];
-        }
+        pack_loi_block(&mut x, p.loi0_from_fre_s, &p.times_from_llo_s, &p.dv_km_s, [&p.nodes[0], &p.nodes[1]]);
         x[H] = p.flyby_altitude_km;
         x[PHI] = p.flyby_latitude_rad;
         for i in 0..3 {

@@ -59,6 +59,53 @@ pub(in crate::mission::loi) const EEI_FLIGHT_PATH_ROW: usize = 29;
 pub(in crate::mission::loi) const TLI_TO_LLO_ROW: usize = 30;
 pub(in crate::mission::loi) const FLYBY_ROWS: usize = 31;
 
+/// h_FR ≥ h_MIN (Eq. 6.4): the DE421 problem's extra row, after the flyby rows.
+pub(in crate::mission::loi) const FLYBY_PERIAPSIS_ROW: usize = FLYBY_ROWS;
+
+/// The unit of variable j in the layout (10⁴ s, 10³ km, 0.1 km/s, radians), the CRTBP's and
+/// the DE421 problem's alike.
+pub(in crate::mission::loi) fn layout_variable_scale(j: usize) -> f64 {
+    match j {
+        0..=4 | T_TLI | T_EEI => TIME_UNIT_S,
+        NODE1..LOI_VARIABLES if (j - NODE1) % 6 < 3 => LENGTH_UNIT_KM,
+        H => LENGTH_UNIT_KM,
+        PHI => 1.0,
+        _ => SPEED_UNIT_KM_S,
+    }
+}
+
+/// The unit of row i in the layout.
+pub(in crate::mission::loi) fn layout_row_scale(i: usize) -> f64 {
+    match i {
+        0..=17 if i % 6 < 3 => LENGTH_UNIT_KM,
+        0..=17 => SPEED_UNIT_KM_S,
+        PERILUNE_ROW | TLI_ALTITUDE_ROW | EEI_ALTITUDE_ROW | FLYBY_PERIAPSIS_ROW => LENGTH_UNIT_KM,
+        TLI_FLIGHT_PATH_ROW | EEI_FLIGHT_PATH_ROW => 1.0,
+        _ => TIME_UNIT_S,
+    }
+}
+
+/// Writes the LOI block of the layout (t_R, t₀…t₃, Δv₀…Δv₃, the two nodes) in physical units.
+pub(in crate::mission::loi) fn pack_loi_block(
+    x: &mut [f64],
+    t_r_s: f64,
+    times_s: &[f64; 4],
+    dv_km_s: &[Vector3<f64>; 4],
+    nodes: [&State; 2],
+) {
+    x[T_R] = t_r_s;
+    for k in 0..4 {
+        x[t_index(k)] = times_s[k];
+        for i in 0..3 {
+            x[dv_index(k) + i] = dv_km_s[k][i];
+        }
+    }
+    for i in 0..6 {
+        x[NODE1 + i] = nodes[0][i];
+        x[NODE2 + i] = nodes[1][i];
+    }
+}
+
 /// Where the LOI's outbound arc comes from.
 pub(super) enum Outbound {
     /// The fixed free return (§5.2), recorded once from TLI (time 0); t_R is from TLI.
@@ -172,26 +219,11 @@ impl LoiProblem<'_> {
     }
 
     pub fn variable_scale(&self, j: usize) -> f64 {
-        match j {
-            0..=4 => TIME_UNIT_S,
-            5..=16 => SPEED_UNIT_KM_S,
-            NODE1..LOI_VARIABLES if (j - NODE1) % 6 < 3 => LENGTH_UNIT_KM,
-            NODE1..LOI_VARIABLES => SPEED_UNIT_KM_S,
-            H => LENGTH_UNIT_KM,
-            PHI => 1.0,
-            T_TLI | T_EEI => TIME_UNIT_S,
-            _ => SPEED_UNIT_KM_S,
-        }
+        layout_variable_scale(j)
     }
 
     pub fn row_scale(&self, i: usize) -> f64 {
-        match i {
-            0..=17 if i % 6 < 3 => LENGTH_UNIT_KM,
-            0..=17 => SPEED_UNIT_KM_S,
-            PERILUNE_ROW | TLI_ALTITUDE_ROW | EEI_ALTITUDE_ROW => LENGTH_UNIT_KM,
-            TLI_FLIGHT_PATH_ROW | EEI_FLIGHT_PATH_ROW => 1.0,
-            _ => TIME_UNIT_S,
-        }
+        layout_row_scale(i)
     }
 
     fn moon(&self) -> State {
@@ -229,18 +261,8 @@ impl LoiProblem<'_> {
 
     pub fn pack(&self, p: &Parameters) -> Vec<f64> {
         let mut x = vec![0.0; self.n()];
-        x[T_R] = p.tli_to_loi0_s;
-        for k in 0..4 {
-            x[t_index(k)] = p.times_s[k];
-            for i in 0..3 {
-                x[dv_index(k) + i] = p.dv_km_s[k][i];
-            }
-        }
         let (n1, n2) = (p.node1 - self.moon(), p.node2 - self.moon());
-        for i in 0..6 {
-            x[NODE1 + i] = n1[i];
-            x[NODE2 + i] = n2[i];
-        }
+        pack_loi_block(&mut x, p.tli_to_loi0_s, &p.times_s, &p.dv_km_s, [&n1, &n2]);
         if let (Some(f), true) = (p.flyby, x.len() == FLYBY_VARIABLES) {
             x[H] = f.altitude_km;
             x[PHI] = f.latitude_rad;
