@@ -17,8 +17,10 @@ use crate::mission::free_return::symmetric::{default_corrector, symmetric_free_r
 use crate::mission::free_return::{
     CrtbpModel, EntryTarget, FlybyGeometry, FreeReturn, FreeReturnError, FreeReturnType,
 };
+use crate::mission::burn::Engine;
 use crate::mission::loi::ephemeris::{
-    EphemerisGoal, EphemerisLoi, EphemerisLoiModel, ExtraForces, optimize_ephemeris_loi,
+    EphemerisGoal, EphemerisLoi, EphemerisLoiModel, ExtraForces, FiniteLoi, convert_to_finite_burns,
+    optimize_ephemeris_loi,
 };
 use crate::mission::loi::{
     FreeReturnLimits, LoiError, LoiFreeReturn, LoiLimits, LoiSolveOptions, LunarOrbit, OptimalLoi, TwoBodyEstimate,
@@ -279,5 +281,21 @@ impl Targeter {
             &LoiSolveOptions::default(),
             control,
         )
+    }
+
+    /// Each impulse of an ephemeris LOI replaced by a linearly steered finite burn of `engine`
+    /// (seed-001 §6.2.1, LOI-3 first), `delivered_mass_kg` left in the LLO, in the model `loi`
+    /// was solved in.
+    pub fn finite_loi(
+        &self,
+        loi: &EphemerisLoi,
+        engine: Engine,
+        delivered_mass_kg: f64,
+        control: &mut SolveControl<'_>,
+    ) -> Result<FiniteLoi, LoiError> {
+        let epoch = EpochTdb::from_tdb_seconds(loi.free_return_epoch_tdb_s)
+            .map_err(|e| LoiError::InvalidInput { field: "free_return_epoch_tdb_s", reason: e.to_string() })?;
+        let model = EphemerisLoiModel::new(self.ephemeris.clone(), epoch, loi.forces)?;
+        convert_to_finite_burns(&model, loi, engine, delivered_mass_kg, control)
     }
 }

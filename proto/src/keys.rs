@@ -51,6 +51,9 @@ impl Keys {
     pub fn burn(&self, vehicle: &str) -> String {
         format!("{}/guidance/burn/{vehicle}", self.prefix)
     }
+    pub fn plan(&self, vehicle: &str) -> String {
+        format!("{}/guidance/plan/{vehicle}", self.prefix)
+    }
     pub fn housekeeping(&self, instance: &str) -> String {
         format!("{}/targeting/{instance}/hk", self.prefix)
     }

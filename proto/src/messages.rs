@@ -129,6 +129,53 @@ pub enum TargetSpec {
     Tli(TliSpec),
     Midcourse(MidcourseSpec),
     FreeReturn(FreeReturnSpec),
+    Loi(LoiSpec),
+}
+
+/// A lunar orbit insertion from a free return into a circular LLO (seed-001 ch. 5–6): the
+/// minimum-ΔV impulsive sequence LOI-0 … LOI-3, answered with a [`BurnPlan`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LoiSpec {
+    pub llo: LloSpec,
+    pub model: LoiModel,
+    /// Convert each impulse into a linearly steered finite burn (seed-001 §6.2.1; DE421 only).
+    pub finite_burns: Option<FiniteBurnSpec>,
+}
+
+/// A circular low lunar orbit; Ω and i in the Earth–Moon frame (seed-001 §5.1).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LloSpec {
+    pub altitude_km: f64,
+    pub node_longitude_deg: f64,
+    pub inclination_deg: f64,
+}
+
+/// The model an LOI is solved in.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum LoiModel {
+    /// The Earth–Moon CRTBP, from a general free return optimised with it (seed-001 §5.4). The
+    /// CRTBP has no calendar: the plan's burns carry times from the TLI and no epoch, and ΔV in
+    /// the Earth–Moon rotating axes.
+    Crtbp,
+    /// DE421 Earth + Moon + Sun (seed-001 §6.1), the flyby pinned at `free_return_epoch_tdb_s`;
+    /// Earth J2 and solar radiation pressure (A = 80 m², c_R = 0.9, 20000 kg) on request.
+    De421 { free_return_epoch_tdb_s: f64, earth_j2: bool, solar_radiation_pressure: bool },
+}
+
+/// The engine of a finite-burn conversion and the mass it delivers into the LLO.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FiniteBurnSpec {
+    pub thrust_n: f64,
+    pub specific_impulse_s: f64,
+    pub delivered_mass_kg: f64,
+}
+
+impl TargetSpec {
+    /// Whether a success is answered with a v1 [`BurnCommand`] as well as its [`BurnPlan`]: every
+    /// single-impulse kind. An LOI's several burns go out as the plan only.
+    pub fn answers_with_burn_command(&self) -> bool {
+        !matches!(self, TargetSpec::Loi(_))
+    }
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -222,6 +269,80 @@ pub struct BurnCommand {
     pub dv_vnc_km_s: [f64; 3],
 }
 
+/// The axes (and origin) of a planned burn's ΔV and state.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum BurnFrame {
+    /// ICRF axes, Earth-centred.
+    IcrfEarth,
+    /// ICRF axes, Moon-centred.
+    IcrfMoon,
+    /// The CRTBP's Earth–Moon rotating axes, Moon-centred, dimensional (km, km/s; the velocity
+    /// is the rotating-frame one).
+    CrtbpRotatingMoon,
+}
+
+/// Every burn a solve commands, in order: one for a TLI, mid-course or free return, four for
+/// an LOI. Each burn carries its index and the plan its count, so a consumer can tell a whole
+/// plan from a part of one (a recorder or bridge that split it).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BurnPlan {
+    pub header: Header,
+    pub request_id: String,
+    pub vehicle: String,
+    pub burn_count: u32,
+    pub burns: Vec<PlannedBurn>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PlannedBurn {
+    /// 0-based position in the plan.
+    pub index: u32,
+    /// "TLI", "TCM", "LOI-0" … "LOI-3".
+    pub label: String,
+    /// The impulse's epoch; `None` in a model without a calendar (the CRTBP).
+    pub epoch_tdb_s: Option<f64>,
+    /// From the TLI of the trajectory the plan flies (0 for the TLI itself); `None` when the
+    /// plan does not know its TLI (a mid-course from a nav state).
+    pub time_from_tli_s: Option<f64>,
+    pub frame: BurnFrame,
+    /// The state just before the burn, in `frame`.
+    pub position_km: [f64; 3],
+    pub velocity_km_s: [f64; 3],
+    /// The impulsive ΔV in `frame`'s axes.
+    pub dv_km_s: [f64; 3],
+    /// Velocity / normal / co-normal components of the same ΔV (about the pre-burn state).
+    pub dv_vnc_km_s: [f64; 3],
+    /// The finite burn that replaces the impulse, when the request asked for one.
+    pub finite: Option<FiniteBurnPlan>,
+}
+
+/// A constant-thrust burn: when it starts and how long it runs, how it points, the engine, and
+/// the mass before and after.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FiniteBurnPlan {
+    pub start_epoch_tdb_s: f64,
+    pub duration_s: f64,
+    pub thrust_n: f64,
+    pub specific_impulse_s: f64,
+    pub steering: Steering,
+    pub mass_before_kg: f64,
+    pub mass_after_kg: f64,
+}
+
+/// How a finite burn points its thrust, in its frame's axes. New laws (the primer-vector burns
+/// of seed-001 §6.3) are new variants at the end.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum Steering {
+    /// Seed-001 Eqs. 6.35–6.37: û = (cos α cos β, sin α cos β, sin β), α and β each changing at
+    /// a constant rate from the burn's start.
+    Linear {
+        right_ascension_rad: f64,
+        declination_rad: f64,
+        right_ascension_rate_rad_s: f64,
+        declination_rate_rad_s: f64,
+    },
+}
+
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Lifecycle {
     Starting,
@@ -285,6 +406,7 @@ envelope! {
     ConvergenceTelemetryMsg => ConvergenceTelemetry,
     TargetingResultMsg => TargetingResult,
     BurnCommandMsg => BurnCommand,
+    BurnPlanMsg => BurnPlan,
     HousekeepingMsg => Housekeeping,
     EventMsg => Event,
     ClockTickMsg => ClockTick,

@@ -135,7 +135,54 @@ impl Validate for TargetRequest {
             }
             TargetSpec::Midcourse(m) => m.targets.validate(),
             TargetSpec::FreeReturn(f) => f.validate(),
+            TargetSpec::Loi(l) => l.validate(),
         }
+    }
+}
+
+/// The lowest LLO the engine plans into (seed-001 §5.1's 100 km; `mission::loi` holds the same
+/// number and a test in the main crate keeps the two equal).
+pub const MIN_LLO_ALTITUDE_KM: f64 = 100.0;
+/// A low lunar orbit: well inside the 10000 km apolune radius of the capture ellipse (§5.1).
+pub const MAX_LLO_ALTITUDE_KM: f64 = 5_000.0;
+
+impl Validate for LoiSpec {
+    fn validate(&self) -> Result<(), ValidationError> {
+        let l = &self.llo;
+        finite("spec.llo.altitude_km", l.altitude_km)?;
+        if !(MIN_LLO_ALTITUDE_KM..=MAX_LLO_ALTITUDE_KM).contains(&l.altitude_km) {
+            return err(
+                "spec.llo.altitude_km",
+                format!("{} is not in [{MIN_LLO_ALTITUDE_KM}, {MAX_LLO_ALTITUDE_KM}]", l.altitude_km),
+            );
+        }
+        finite("spec.llo.node_longitude_deg", l.node_longitude_deg)?;
+        if !(0.0..360.0).contains(&l.node_longitude_deg) {
+            return err("spec.llo.node_longitude_deg", format!("{} is not in [0, 360)", l.node_longitude_deg));
+        }
+        finite("spec.llo.inclination_deg", l.inclination_deg)?;
+        if !(0.0..=180.0).contains(&l.inclination_deg) {
+            return err("spec.llo.inclination_deg", format!("{} is not in [0, 180]", l.inclination_deg));
+        }
+        if let LoiModel::De421 { free_return_epoch_tdb_s, .. } = self.model {
+            finite("spec.model.free_return_epoch_tdb_s", free_return_epoch_tdb_s)?;
+        }
+        if let Some(f) = &self.finite_burns {
+            if self.model == LoiModel::Crtbp {
+                return err("spec.finite_burns", "finite burns are planned in the DE421 model only");
+            }
+            for (field, x, max) in [
+                ("spec.finite_burns.thrust_n", f.thrust_n, 1e7),
+                ("spec.finite_burns.specific_impulse_s", f.specific_impulse_s, 1e4),
+                ("spec.finite_burns.delivered_mass_kg", f.delivered_mass_kg, 1e7),
+            ] {
+                finite(field, x)?;
+                if !(x > 0.0 && x <= max) {
+                    return err(field, format!("{x} is not in (0, {max}]"));
+                }
+            }
+        }
+        Ok(())
     }
 }
 
@@ -217,6 +264,56 @@ impl Validate for BurnCommand {
         finite("ignition_epoch_tdb_s", self.ignition_epoch_tdb_s)?;
         finite3("dv_icrf_km_s", &self.dv_icrf_km_s)?;
         finite3("dv_vnc_km_s", &self.dv_vnc_km_s)
+    }
+}
+
+impl Validate for BurnPlan {
+    fn validate(&self) -> Result<(), ValidationError> {
+        self.header.validate()?;
+        identifier("request_id", &self.request_id)?;
+        identifier("vehicle", &self.vehicle)?;
+        if usize::try_from(self.burn_count).ok() != Some(self.burns.len()) {
+            return err("burn_count", format!("{} but the plan holds {} burns", self.burn_count, self.burns.len()));
+        }
+        for (i, b) in self.burns.iter().enumerate() {
+            let field = |name: &str| format!("burns[{i}].{name}");
+            if usize::try_from(b.index).ok() != Some(i) {
+                return err(&field("index"), format!("{} at position {i}", b.index));
+            }
+            text(&field("label"), &b.label, 32)?;
+            if let Some(t) = b.epoch_tdb_s {
+                finite(&field("epoch_tdb_s"), t)?;
+            }
+            if let Some(t) = b.time_from_tli_s {
+                finite(&field("time_from_tli_s"), t)?;
+            }
+            finite3(&field("position_km"), &b.position_km)?;
+            finite3(&field("velocity_km_s"), &b.velocity_km_s)?;
+            finite3(&field("dv_km_s"), &b.dv_km_s)?;
+            finite3(&field("dv_vnc_km_s"), &b.dv_vnc_km_s)?;
+            if let Some(f) = &b.finite {
+                for (name, x) in [
+                    ("finite.start_epoch_tdb_s", f.start_epoch_tdb_s),
+                    ("finite.duration_s", f.duration_s),
+                    ("finite.thrust_n", f.thrust_n),
+                    ("finite.specific_impulse_s", f.specific_impulse_s),
+                    ("finite.mass_before_kg", f.mass_before_kg),
+                    ("finite.mass_after_kg", f.mass_after_kg),
+                ] {
+                    finite(&field(name), x)?;
+                }
+                let Steering::Linear {
+                    right_ascension_rad,
+                    declination_rad,
+                    right_ascension_rate_rad_s,
+                    declination_rate_rad_s,
+                } = f.steering;
+                for x in [right_ascension_rad, declination_rad, right_ascension_rate_rad_s, declination_rate_rad_s] {
+                    finite(&field("finite.steering"), x)?;
+                }
+            }
+        }
+        Ok(())
     }
 }
 

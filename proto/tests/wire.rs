@@ -32,6 +32,49 @@ fn tli_request() -> TargetRequestMsg {
     })
 }
 
+/// An LOI plan of two burns, the second one finite.
+fn burn_plan() -> BurnPlanMsg {
+    let impulse = |index: u32, label: &str, finite| PlannedBurn {
+        index,
+        label: label.into(),
+        epoch_tdb_s: Some(789_100_000.0 + f64::from(index) * 3600.0),
+        time_from_tli_s: Some(400_000.0 + f64::from(index) * 3600.0),
+        frame: BurnFrame::IcrfMoon,
+        position_km: [1837.4, 0.0, 0.0],
+        velocity_km_s: [0.0, 2.3, 0.1],
+        dv_km_s: [0.0, -0.6, 0.0],
+        dv_vnc_km_s: [-0.6, 0.0, 0.0],
+        finite,
+    };
+    BurnPlanMsg::V1(BurnPlan {
+        header: header(),
+        request_id: "req-0004".into(),
+        vehicle: "orion".into(),
+        burn_count: 2,
+        burns: vec![
+            impulse(0, "LOI-0", None),
+            impulse(
+                1,
+                "LOI-1",
+                Some(FiniteBurnPlan {
+                    start_epoch_tdb_s: 789_103_500.0,
+                    duration_s: 200.0,
+                    thrust_n: 35_000.0,
+                    specific_impulse_s: 320.0,
+                    steering: Steering::Linear {
+                        right_ascension_rad: -1.5,
+                        declination_rad: 0.02,
+                        right_ascension_rate_rad_s: 1e-3,
+                        declination_rate_rad_s: -1e-5,
+                    },
+                    mass_before_kg: 24_000.0,
+                    mass_after_kg: 21_769.4,
+                }),
+            ),
+        ],
+    })
+}
+
 /// One canonical instance of every message, by fixture name.
 fn canonical() -> Vec<(&'static str, Vec<u8>)> {
     let h = header();
@@ -76,6 +119,29 @@ fn canonical() -> Vec<(&'static str, Vec<u8>)> {
                     flyby: FlybySpec { altitude_km: 15000.0, latitude_deg: 50.0, azimuth_deg: 280.0 },
                     tli: EntrySpec { altitude_km: 350.0, flight_path_angle_deg: 0.0 },
                     eei: EntrySpec { altitude_km: 121.0, flight_path_angle_deg: -6.0 },
+                }),
+            }))
+            .unwrap(),
+        ),
+        (
+            "target_request_loi",
+            encode(&TargetRequestMsg::V1(TargetRequest {
+                header: h.clone(),
+                request_id: "req-0004".into(),
+                vehicle: "orion".into(),
+                deadline_ns: None,
+                spec: TargetSpec::Loi(LoiSpec {
+                    llo: LloSpec { altitude_km: 100.0, node_longitude_deg: 225.0, inclination_deg: 120.0 },
+                    model: LoiModel::De421 {
+                        free_return_epoch_tdb_s: 788_932_869.183_929_3,
+                        earth_j2: true,
+                        solar_radiation_pressure: false,
+                    },
+                    finite_burns: Some(FiniteBurnSpec {
+                        thrust_n: 35_000.0,
+                        specific_impulse_s: 320.0,
+                        delivered_mass_kg: 20_000.0,
+                    }),
                 }),
             }))
             .unwrap(),
@@ -140,6 +206,7 @@ fn canonical() -> Vec<(&'static str, Vec<u8>)> {
             }))
             .unwrap(),
         ),
+        ("burn_plan", encode(&burn_plan()).unwrap()),
         (
             "housekeeping",
             encode(&HousekeepingMsg::V1(Housekeeping {
@@ -266,6 +333,52 @@ fn validation_names_the_field() {
     assert_eq!(nav.validate().unwrap_err().field, "position_km[1]");
 }
 
+/// An LOI request and a burn plan: ranges checked field by field, and a plan that does not
+/// hold the burns it counts (or numbers them out of order) is refused.
+#[test]
+fn loi_specs_and_burn_plans_are_validated_by_field() {
+    let loi = |f: &dyn Fn(&mut LoiSpec)| {
+        let mut spec = LoiSpec {
+            llo: LloSpec { altitude_km: 100.0, node_longitude_deg: 225.0, inclination_deg: 120.0 },
+            model: LoiModel::Crtbp,
+            finite_burns: None,
+        };
+        f(&mut spec);
+        let TargetRequestMsg::V1(mut r) = tli_request();
+        r.spec = TargetSpec::Loi(spec);
+        r.validate().map_err(|e| e.field)
+    };
+    assert_eq!(loi(&|_| ()), Ok(()));
+    assert_eq!(loi(&|s| s.llo.altitude_km = 50.0), Err("spec.llo.altitude_km".into()));
+    assert_eq!(loi(&|s| s.llo.node_longitude_deg = 360.0), Err("spec.llo.node_longitude_deg".into()));
+    assert_eq!(loi(&|s| s.llo.inclination_deg = -1.0), Err("spec.llo.inclination_deg".into()));
+    let finite = FiniteBurnSpec { thrust_n: 35_000.0, specific_impulse_s: 320.0, delivered_mass_kg: 20_000.0 };
+    assert_eq!(loi(&|s| s.finite_burns = Some(finite.clone())), Err("spec.finite_burns".into()));
+    let de421 = LoiModel::De421 { free_return_epoch_tdb_s: f64::NAN, earth_j2: false, solar_radiation_pressure: false };
+    assert_eq!(loi(&|s| s.model = de421.clone()), Err("spec.model.free_return_epoch_tdb_s".into()));
+    let de421 = LoiModel::De421 { free_return_epoch_tdb_s: 7.9e8, earth_j2: false, solar_radiation_pressure: false };
+    let no_mass = FiniteBurnSpec { delivered_mass_kg: 0.0, ..finite };
+    assert_eq!(
+        loi(&|s| {
+            s.model = de421.clone();
+            s.finite_burns = Some(no_mass.clone());
+        }),
+        Err("spec.finite_burns.delivered_mass_kg".into())
+    );
+
+    let BurnPlanMsg::V1(plan) = burn_plan();
+    plan.validate().unwrap();
+    let mut short = plan.clone();
+    short.burns.pop();
+    assert_eq!(short.validate().unwrap_err().field, "burn_count");
+    let mut swapped = plan.clone();
+    swapped.burns.swap(0, 1);
+    assert_eq!(swapped.validate().unwrap_err().field, "burns[0].index");
+    let mut bad = plan;
+    bad.burns[1].dv_km_s[2] = f64::NAN;
+    assert_eq!(bad.validate().unwrap_err().field, "burns[1].dv_km_s[2]");
+}
+
 #[test]
 fn key_expressions() {
     let k = Keys::new("lunar", None).unwrap();
@@ -273,6 +386,7 @@ fn key_expressions() {
     assert_eq!(k.request(), "lunar/v1/targeting/request");
     assert_eq!(k.ack("req-1"), "lunar/v1/targeting/ack/req-1");
     assert_eq!(k.burn("orion"), "lunar/v1/guidance/burn/orion");
+    assert_eq!(k.plan("orion"), "lunar/v1/guidance/plan/orion");
     assert_eq!(k.housekeeping("t1"), "lunar/v1/targeting/t1/hk");
     let n = Keys::new("lunar", Some("rig7/test-42")).unwrap();
     assert_eq!(n.clock(), "rig7/test-42/lunar/v1/clock");

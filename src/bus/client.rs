@@ -1,5 +1,5 @@
 //! A client of `lunar-targetd`: publishes nav states and requests and follows one request's
-//! exchange (ack → telemetry → result → burn). Used by `lunar-target request` and the tests.
+//! exchange (ack → telemetry → result → burn command and burn plan). Used by `lunar-target request` and the tests.
 
 use std::time::Duration;
 
@@ -25,6 +25,7 @@ pub struct Exchange {
     pub telemetry: Vec<proto::ConvergenceTelemetry>,
     pub result: Option<proto::TargetingResult>,
     pub burn: Option<proto::BurnCommand>,
+    pub plan: Option<proto::BurnPlan>,
     /// The daemon's event for these bytes when it could not read a request id from them
     /// (nothing else answers such a request): matched by the payload's FNV-1a digest.
     pub unread_rejection: Option<proto::Event>,
@@ -115,6 +116,8 @@ impl Client {
             feedback: sub(self.keys.feedback(request_id)).await?,
             result: sub(self.keys.result(request_id)).await?,
             burn: sub(self.keys.burn(vehicle)).await?,
+            plan: sub(self.keys.plan(vehicle)).await?,
+            expects_burn_command: true,
             events: sub(self.keys.event("*")).await?,
             payload_digest: None,
             ack_query,
@@ -131,6 +134,7 @@ impl Client {
         progress: &mut dyn FnMut(&proto::ConvergenceTelemetry),
     ) -> Result<Exchange, BusError> {
         let mut follower = self.follow(&request.request_id, &request.vehicle).await?;
+        follower.expects_burn_command = request.spec.answers_with_burn_command();
         let bytes =
             proto::encode(&proto::TargetRequestMsg::V1(request.clone())).map_err(|e| BusError::Setup(e.to_string()))?;
         follower.expect_payload(&bytes);
@@ -156,6 +160,9 @@ pub struct Follower {
     feedback: Subscriber<FifoChannelHandler<Sample>>,
     result: Subscriber<FifoChannelHandler<Sample>>,
     burn: Subscriber<FifoChannelHandler<Sample>>,
+    plan: Subscriber<FifoChannelHandler<Sample>>,
+    /// Whether a success ends with a `BurnCommand` as well as the plan (every kind but LOI).
+    pub expects_burn_command: bool,
     /// The daemons' events, for a rejection of bytes without a readable id.
     events: Subscriber<FifoChannelHandler<Sample>>,
     /// How the daemon names the request's bytes in such an event (`fnv1a64 <16 hex>`).
@@ -184,9 +191,10 @@ impl Follower {
         self.payload_digest = Some(format!("fnv1a64 {:016x}", proto::codec::fnv1a64(payload)));
     }
 
-    /// Gathers ack, telemetry, result and burn until the exchange is complete: a rejection
-    /// ends it at the ack; a success ends it at the burn; any other result ends it there. A
-    /// DUPLICATE ends at the stored result (its burn went out once, to the first send).
+    /// Gathers ack, telemetry, result, burn command and plan until the exchange is complete: a
+    /// rejection ends it at the ack; a success ends it when its plan (and, for a single-impulse
+    /// kind, its burn command) has come; any other result ends it there. A DUPLICATE ends at the
+    /// stored result (its burns went out once, to the first send).
     pub async fn collect(
         &self,
         within: Duration,
@@ -204,7 +212,7 @@ impl Follower {
                 (Some(a), _) if !matches!(a.status, proto::AckStatus::Accepted | proto::AckStatus::Duplicate) => true,
                 (Some(a), Some(r)) => {
                     r.state != proto::GoalState::Succeeded
-                        || ex.burn.is_some()
+                        || (ex.plan.is_some() && (ex.burn.is_some() || !self.expects_burn_command))
                         || a.status == proto::AckStatus::Duplicate
                 }
                 _ => false,
@@ -238,6 +246,7 @@ impl Follower {
                         s.map_or(Got::ResultQueryEnded, Got::Result)
                     }
                     s = self.burn.recv_async() => Got::Burn(s.map_err(z)?),
+                    s = self.plan.recv_async() => Got::Plan(s.map_err(z)?),
                     s = self.events.recv_async(), if self.payload_digest.is_some() => Got::Event(s.map_err(z)?),
                     _ = tokio::time::sleep_until(requery_at), if result_query.is_none() && waiting_for_result => {
                         Got::Requery
@@ -271,6 +280,12 @@ impl Follower {
                         ex.burn = Some(b);
                     }
                 }
+                Got::Plan(sample) => {
+                    let proto::BurnPlanMsg::V1(p) = decode_sample(&sample, "plan")?;
+                    if p.request_id == self.request_id {
+                        ex.plan = Some(p);
+                    }
+                }
                 Got::Event(sample) => {
                     let proto::EventMsg::V1(e) = decode_sample(&sample, "event")?;
                     if self.payload_digest.as_ref().is_some_and(|d| e.message.contains(d.as_str())) {
@@ -295,6 +310,7 @@ enum Got {
     Telemetry(Sample),
     Result(Sample),
     Burn(Sample),
+    Plan(Sample),
     Event(Sample),
     AckQueryEnded,
     ResultQueryEnded,

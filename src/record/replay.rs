@@ -108,7 +108,7 @@ pub struct ReplayReport {
 
 fn is_compared(topic: &str) -> bool {
     let s = channels::schema_for_topic(topic);
-    s == channels::REQUEST_ACK || s == channels::TELEMETRY || s == channels::RESULT || s == channels::BURN
+    [channels::REQUEST_ACK, channels::TELEMETRY, channels::RESULT, channels::BURN, channels::PLAN].contains(&s)
 }
 
 /// The request id an output answers (decoded), for grouping.
@@ -124,6 +124,8 @@ fn request_id_of(topic: &str, data: &[u8]) -> String {
         proto::decode::<proto::TargetingResultMsg>(data).ok().map(|proto::TargetingResultMsg::V1(m)| m.request_id)
     } else if s == channels::BURN {
         proto::decode::<proto::BurnCommandMsg>(data).ok().map(|proto::BurnCommandMsg::V1(m)| m.request_id)
+    } else if s == channels::PLAN {
+        proto::decode::<proto::BurnPlanMsg>(data).ok().map(|proto::BurnPlanMsg::V1(m)| m.request_id)
     } else {
         None
     };
@@ -146,6 +148,8 @@ pub fn decode_to_json(topic: &str, data: &[u8]) -> Option<Value> {
         j!(proto::TargetingResultMsg)
     } else if s == channels::BURN {
         j!(proto::BurnCommandMsg)
+    } else if s == channels::PLAN {
+        j!(proto::BurnPlanMsg)
     } else if s == channels::TARGET_REQUEST {
         j!(proto::TargetRequestMsg)
     } else if s == channels::HOUSEKEEPING {

@@ -29,6 +29,10 @@ fn spec_kind(spec: &proto::TargetSpec) -> &'static str {
         },
         proto::TargetSpec::Midcourse(_) => "midcourse",
         proto::TargetSpec::FreeReturn(_) => "free-return",
+        proto::TargetSpec::Loi(l) => match l.model {
+            proto::LoiModel::Crtbp => "loi-crtbp",
+            proto::LoiModel::De421 { .. } => "loi-de421",
+        },
     }
 }
 
@@ -74,6 +78,12 @@ pub fn summary(recording: &Recording) -> String {
                 rows.entry(b.request_id).or_default().dv_km_s =
                     Some(b.dv_icrf_km_s.iter().map(|x| x * x).sum::<f64>().sqrt());
             }
+        } else if schema == channels::PLAN {
+            // Σ|ΔV| of the plan; a one-burn plan repeats its BurnCommand's.
+            if let Ok(proto::BurnPlanMsg::V1(p)) = proto::decode(&m.data) {
+                let norm = |v: &[f64; 3]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+                rows.entry(p.request_id).or_default().dv_km_s = Some(p.burns.iter().map(|b| norm(&b.dv_km_s)).sum());
+            }
         } else if schema == channels::EVENT {
             events += 1;
         } else if schema == channels::HOUSEKEEPING {
@@ -86,7 +96,7 @@ pub fn summary(recording: &Recording) -> String {
     let _ = writeln!(
         out,
         "{:<24} {:<13} {:<8} {:<16} {:<10} {:>5} {:>9} {:>12} {:>12}",
-        "request", "kind", "vehicle", "ack", "result", "iter", "telemetry", "r_p km", "|ΔV| km/s"
+        "request", "kind", "vehicle", "ack", "result", "iter", "telemetry", "r_p km", "Σ|ΔV| km/s"
     );
     let mut sorted: Vec<(&String, &Row)> = rows.iter().collect();
     sorted.sort_by_key(|(_, r)| r.first_sequence);

@@ -17,6 +17,11 @@ use crate::solve::{CorrectorMethod, CorrectorOptions, SolveControl, Termination}
 use crate::targeter::{CoplanarTli, ForceModel, Midcourse, OnboardTli, Targeter};
 
 use super::config::EngineSection;
+use super::plan;
+use crate::astro::forces::SolarRadiationPressure;
+use crate::mission::burn::Engine as BurnEngine;
+use crate::mission::loi::ephemeris::ExtraForces;
+use crate::mission::loi::{FreeReturnLimits, LoiError, LoiFreeReturn, LunarOrbit};
 
 /// Why a job did not produce a solution.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -49,11 +54,16 @@ pub struct Answer {
     pub notes: Vec<String>,
     /// The predicted perilune, when the solve targeted one (TLI, mid-course).
     pub perilune: Option<PerilunePrediction>,
-    pub burn: ImpulsiveBurn,
+    /// The one impulse a v1 `BurnCommand` carries (TLI, mid-course, free return); `None` for a
+    /// plan of several burns (LOI), which goes out as the plan only.
+    pub command: Option<ImpulsiveBurn>,
+    /// Every burn, in order (the `BurnPlan`; the index of each is set when it is published).
+    pub plan: Vec<proto::PlannedBurn>,
 }
 
-impl From<TliSolution> for Answer {
-    fn from(s: TliSolution) -> Self {
+impl Answer {
+    /// A TLI or mid-course solution: its burn, as the one command and the one-burn plan.
+    fn impulse(s: TliSolution, label: &str, time_from_tli_s: Option<f64>) -> Self {
         Self {
             converged: s.converged,
             termination: s.termination,
@@ -61,7 +71,8 @@ impl From<TliSolution> for Answer {
             propagations: s.propagations,
             notes: s.notes,
             perilune: Some(s.perilune),
-            burn: s.burn,
+            plan: vec![plan::earth_impulse(label, &s.burn, time_from_tli_s)],
+            command: Some(s.burn),
         }
     }
 }
@@ -193,6 +204,7 @@ impl Engine {
         let eph = self.targeter.ephemeris().as_ref();
         let tli = match &request.spec {
             proto::TargetSpec::FreeReturn(spec) => return self.free_return(spec, control),
+            proto::TargetSpec::Loi(spec) => return self.loi(spec, control),
             proto::TargetSpec::Tli(spec) => match &spec.departure {
                 proto::TliDeparture::Coplanar { epoch_tdb_s, parking_altitude_km } => {
                     let problem = CoplanarTli {
@@ -231,10 +243,10 @@ impl Engine {
                     targets: (&spec.targets).into(),
                     corrector: self.corrector(spec.corrector),
                 };
-                Ok(self.targeter.midcourse(&problem, control)?)
+                return Ok(Answer::impulse(self.targeter.midcourse(&problem, control)?, "TCM", None));
             }
         };
-        tli.map(Answer::from)
+        tli.map(|s| Answer::impulse(s, "TLI", Some(0.0)))
     }
 
     /// A DE421 general free return and its TLI burn. The flyby point is where the geometry is
@@ -284,8 +296,102 @@ impl Engine {
             propagations: fr.propagations,
             notes: vec![note],
             perilune: Some(perilune),
-            burn,
+            plan: vec![plan::earth_impulse("TLI", &burn, Some(0.0))],
+            command: Some(burn),
         })
+    }
+
+    /// The minimum-ΔV LOI sequence into the requested LLO (seed-001 §5.4 in the CRTBP, §6.1 in
+    /// DE421), answered with the plan LOI-0 … LOI-3 and no perilune. Every NLP iteration (the
+    /// CRTBP optimum first, for DE421 then the ephemeris one) is one telemetry message.
+    fn loi(&self, spec: &proto::LoiSpec, control: &mut SolveControl<'_>) -> Result<Answer, JobError> {
+        let llo = LunarOrbit {
+            altitude_km: spec.llo.altitude_km,
+            node_longitude_deg: spec.llo.node_longitude_deg,
+            inclination_deg: spec.llo.inclination_deg,
+        };
+        let limits = FreeReturnLimits::default();
+        match &spec.model {
+            proto::LoiModel::Crtbp => {
+                let free_return = self.targeter.fixed_free_return()?;
+                let o = self.targeter.optimal_loi(&free_return, &llo, LoiFreeReturn::General(limits), control)?;
+                let note = format!(
+                    "CRTBP LOI into ({:.3}°, {:.3}°) at {:.1} km: Σ|ΔV| {:.3} m/s, TLI to LLO epoch {:.4} d, incoming                      perilune {:.3} km, {:?}; times from TLI, Moon-centred rotating axes (the CRTBP has no calendar)",
+                    llo.node_longitude_deg,
+                    llo.inclination_deg,
+                    llo.altitude_km,
+                    o.total_dv_km_s * 1e3,
+                    o.tli_to_llo_epoch_s / 86_400.0,
+                    o.incoming_perilune_altitude_km,
+                    o.termination,
+                );
+                Ok(Answer {
+                    converged: true,
+                    termination: Termination::Converged,
+                    iterations: o.iterations,
+                    propagations: o.function_evaluations + o.derivative_evaluations,
+                    notes: vec![note],
+                    perilune: None,
+                    command: None,
+                    plan: plan::crtbp_loi(self.targeter.crtbp(), &o)?,
+                })
+            }
+            proto::LoiModel::De421 { free_return_epoch_tdb_s, earth_j2, solar_radiation_pressure } => {
+                let epoch = epoch(*free_return_epoch_tdb_s, "spec.model.free_return_epoch_tdb_s")?;
+                let forces = ExtraForces {
+                    earth_j2: *earth_j2,
+                    srp: solar_radiation_pressure.then(SolarRadiationPressure::seed001_example),
+                };
+                let o = self.targeter.ephemeris_loi(&llo, epoch, forces, control)?;
+                let finite = match &spec.finite_burns {
+                    Some(f) => Some(self.targeter.finite_loi(
+                        &o,
+                        BurnEngine { thrust_n: f.thrust_n, specific_impulse_s: f.specific_impulse_s },
+                        f.delivered_mass_kg,
+                        control,
+                    )?),
+                    None => None,
+                };
+                let mut note = format!(
+                    "DE421 LOI into ({:.3}°, {:.3}°) at {:.1} km: Σ|ΔV| {:.3} m/s (CRTBP start {:.3}), LLO epoch {:.3} s                      TDB, TLI {:.3} s TDB, flyby {:.3} km, re-flown LLO miss {:.3} km, {:?}",
+                    llo.node_longitude_deg,
+                    llo.inclination_deg,
+                    llo.altitude_km,
+                    o.total_dv_km_s * 1e3,
+                    o.crtbp_total_dv_km_s * 1e3,
+                    o.llo_epoch_tdb_s,
+                    o.tli.epoch_tdb_s,
+                    o.flyby_altitude_km,
+                    o.recheck.forward_llo_miss_km,
+                    o.termination,
+                );
+                if let Some(f) = &finite {
+                    note.push_str(&format!(
+                        "; finite burns: propellant {:.1} kg for {:.1} kg delivered ({:+.3} % over the rocket equation)",
+                        f.propellant_kg, f.delivered_mass_kg, f.excess_over_rocket_equation_percent
+                    ));
+                }
+                Ok(Answer {
+                    converged: true,
+                    termination: Termination::Converged,
+                    iterations: o.iterations,
+                    propagations: o.function_evaluations + o.derivative_evaluations,
+                    notes: vec![note],
+                    perilune: None,
+                    command: None,
+                    plan: plan::ephemeris_loi(&o, finite.as_ref()),
+                })
+            }
+        }
+    }
+}
+
+impl From<LoiError> for JobError {
+    fn from(e: LoiError) -> Self {
+        match e {
+            LoiError::InvalidInput { field, reason } => JobError::Invalid { field: format!("spec.{field}"), reason },
+            other => JobError::Execution(other.to_string()),
+        }
     }
 }
 

@@ -6,7 +6,9 @@
 //! - [`clock`]: the active clock (wall, or sim time driven by ClockTick);
 //! - [`outbox`]: where outputs go (Zenoh in the daemon, a vector in tests and replay);
 //! - [`queue`]: the bounded job queue between intake and the workers;
-//! - [`engine`]: one request → one engine solve (TLI, onboard TLI, mid-course);
+//! - [`engine`]: one request → one engine solve (TLI, onboard TLI, mid-course, free return,
+//!   LOI);
+//! - [`plan`]: a solution's burns as the wire's burn plan;
 //! - [`observation`]: the [`SessionLog`] trait a recorder implements, and the [`Observation`]s
 //!   that make replay exact;
 //! - [`job`]: a job's life — the request, its cancel flag and reason, live or replayed, how it
@@ -33,6 +35,7 @@ pub mod intake;
 pub mod job;
 pub mod observation;
 pub mod outbox;
+pub mod plan;
 pub mod queue;
 pub mod rejections;
 pub mod shared;

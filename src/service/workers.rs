@@ -167,13 +167,16 @@ fn with_solve_time(message: String, job: &Job, solve_clock_ns: Option<(i64, i64)
 }
 
 /// No burn is commanded for an ignition before the active clock's reading at the end of the
-/// solve plus `nav.min_ignition_lead_s` (the reading is recorded, so replay decides alike).
+/// solve plus `nav.min_ignition_lead_s` (the reading is recorded, so replay decides alike): the
+/// plan's first burn with an epoch is checked (a CRTBP plan has none: nothing to check).
 /// An unset clock (sim, before its first tick) gives nothing to check against.
 fn ignition_allowed(shared: &Shared, solution: &Answer, solve_clock_ns: Option<(i64, i64)>) -> Result<(), String> {
     let Some((_, end_ns)) = solve_clock_ns else { return Ok(()) };
+    let Some(ignition_tdb_s) = solution.plan.iter().filter_map(|b| b.epoch_tdb_s).reduce(f64::min) else {
+        return Ok(());
+    };
     let now_tdb_s = shared.clock.mode().reading_tdb_s(end_ns);
     let lead_s = shared.config.nav.min_ignition_lead_s;
-    let ignition_tdb_s = solution.burn.ignition_epoch.tdb_seconds();
     if ignition_tdb_s >= now_tdb_s + lead_s {
         return Ok(());
     }
@@ -269,7 +272,8 @@ pub fn unrun_answers(shared: &Shared, job: &Job) -> Vec<Output> {
     final_answers(shared, job, 1, state, Timed { message, solve_clock_ns: None }, None)
 }
 
-/// The result and, on success, the burn command, encoded; `finish_job` publishes them.
+/// The result and, on success, the burn command (single-impulse kinds) and the burn plan
+/// (every kind), encoded; `finish_job` publishes them.
 fn final_answers(
     shared: &Shared,
     job: &Job,
@@ -297,18 +301,33 @@ fn final_answers(
             position_me_km: p.position_me_km.into(),
         }),
     });
-    let mut published: Vec<Output> = Vec::with_capacity(2);
+    let mut published: Vec<Output> = Vec::with_capacity(3);
     published.extend(shared.encode_output(shared.keys.result(rid), &result, Delivery::Reliable));
     if let Some(s) = solution.filter(|_| succeeded) {
-        let burn = proto::BurnCommandMsg::V1(proto::BurnCommand {
-            header: shared.header(sequence + 1, stamp_ns),
+        let mut next_sequence = sequence + 1;
+        if let Some(burn) = &s.command {
+            let command = proto::BurnCommandMsg::V1(proto::BurnCommand {
+                header: shared.header(next_sequence, stamp_ns),
+                request_id: rid.clone(),
+                vehicle: job.request.vehicle.clone(),
+                ignition_epoch_tdb_s: burn.ignition_epoch.tdb_seconds(),
+                dv_icrf_km_s: burn.dv_icrf_km_s.into(),
+                dv_vnc_km_s: burn.dv_vnc_km_s.into(),
+            });
+            let key = shared.keys.burn(&job.request.vehicle);
+            published.extend(shared.encode_output(key, &command, Delivery::Reliable));
+            next_sequence += 1;
+        }
+        let burns: Vec<proto::PlannedBurn> =
+            s.plan.iter().zip(0u32..).map(|(b, index)| proto::PlannedBurn { index, ..b.clone() }).collect();
+        let plan = proto::BurnPlanMsg::V1(proto::BurnPlan {
+            header: shared.header(next_sequence, stamp_ns),
             request_id: rid.clone(),
             vehicle: job.request.vehicle.clone(),
-            ignition_epoch_tdb_s: s.burn.ignition_epoch.tdb_seconds(),
-            dv_icrf_km_s: s.burn.dv_icrf_km_s.into(),
-            dv_vnc_km_s: s.burn.dv_vnc_km_s.into(),
+            burn_count: saturate(burns.len()),
+            burns,
         });
-        published.extend(shared.encode_output(shared.keys.burn(&job.request.vehicle), &burn, Delivery::Reliable));
+        published.extend(shared.encode_output(shared.keys.plan(&job.request.vehicle), &plan, Delivery::Reliable));
     }
     if state == proto::GoalState::Aborted {
         shared.stats.jobs_failed.fetch_add(1, Ordering::AcqRel);

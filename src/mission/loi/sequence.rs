@@ -112,6 +112,8 @@ pub(super) fn llo_epoch_state(model: &CrtbpModel, llo: &LunarOrbit) -> SVector<f
 /// rotating state, the leg: "free return", "LOI-0 → LOI-1", …, "LOI-3 → LLO epoch").
 pub struct ForwardFlight {
     pub llo_epoch_state: SVector<f64, 6>,
+    /// Just before LOI-0 … LOI-3, barycentric rotating.
+    pub pre_burn_states: [SVector<f64, 6>; 4],
     pub samples: Vec<(f64, StateVector, &'static str)>,
 }
 
@@ -127,8 +129,10 @@ pub fn fly_forward(
     let mut y = *tli_state;
     let mut samples = Vec::new();
     let mut elapsed = 0.0;
+    let mut pre_burn_states = [SVector::<f64, 6>::zeros(); 4];
     for (k, leg) in LEGS.iter().enumerate() {
         if k > 0 {
+            pre_burn_states[k - 1] = y;
             for i in 0..3 {
                 y[3 + i] += plan.burns[k - 1].dv_km_s[i];
             }
@@ -165,7 +169,7 @@ pub fn fly_forward(
             samples.push((elapsed, StateVector::from_slice(y.as_slice()), *leg));
         }
     }
-    Ok(ForwardFlight { llo_epoch_state: y, samples })
+    Ok(ForwardFlight { llo_epoch_state: y, pre_burn_states, samples })
 }
 
 /// A feasible sequence and how it was found.
