@@ -11,13 +11,13 @@ use serde::{Deserialize, Serialize};
 use crate::astro::ephemeris::{Ephemeris, KernelSet};
 use crate::astro::forces::{EphemerisGravity, ZonalHarmonics};
 use crate::astro::{EpochTdb, StateVector};
+use crate::mission::burn::Engine;
 use crate::mission::free_return::ephemeris::{DilatedEstimate, EphemerisModel, EstimatePath, ephemeris_free_return};
 use crate::mission::free_return::general::{GeneralSteps, general_free_return};
 use crate::mission::free_return::symmetric::{default_corrector, symmetric_free_return};
 use crate::mission::free_return::{
     CrtbpModel, EntryTarget, FlybyGeometry, FreeReturn, FreeReturnError, FreeReturnType,
 };
-use crate::mission::burn::Engine;
 use crate::mission::loi::ephemeris::{
     EphemerisGoal, EphemerisLoi, EphemerisLoiModel, ExtraForces, FiniteLoi, convert_to_finite_burns,
     optimize_ephemeris_loi,

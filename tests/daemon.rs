@@ -57,11 +57,22 @@ async fn nominal_tli_request_gets_ack_telemetry_result_and_the_engines_burn() {
     let burn = ex.burn.as_ref().expect("burn");
     assert_eq!(burn.header.sequence, result.header.sequence + 1);
     assert_eq!(burn.vehicle, "sc1");
+    // The same burn as a one-burn plan (every success has one; an LOI has four).
+    let plan = ex.plan.as_ref().expect("burn plan");
+    assert_eq!((plan.header.sequence, plan.burn_count, plan.burns.len()), (burn.header.sequence + 1, 1, 1));
+    let planned = &plan.burns[0];
+    assert_eq!((planned.index, planned.label.as_str(), planned.frame), (0, "TLI", proto::BurnFrame::IcrfEarth));
+    assert_eq!((planned.epoch_tdb_s, planned.time_from_tli_s), (Some(burn.ignition_epoch_tdb_s), Some(0.0)));
+    assert_eq!((planned.dv_km_s, planned.dv_vnc_km_s), (burn.dv_icrf_km_s, burn.dv_vnc_km_s));
 
     let engine = Engine::new(KernelSet::embedded_de421(), &EngineSection::default());
     let direct = engine.solve(&request, None, &mut SolveControl::default()).expect("engine solves");
-    assert_eq!(burn.dv_icrf_km_s, <[f64; 3]>::from(direct.burn.dv_icrf_km_s), "same inputs, same bytes");
-    assert_eq!(burn.ignition_epoch_tdb_s, direct.burn.ignition_epoch.tdb_seconds());
+    assert_eq!(
+        burn.dv_icrf_km_s,
+        <[f64; 3]>::from(direct.command.as_ref().unwrap().dv_icrf_km_s),
+        "same inputs, same bytes"
+    );
+    assert_eq!(burn.ignition_epoch_tdb_s, direct.command.as_ref().unwrap().ignition_epoch.tdb_seconds());
     assert_eq!(ex.telemetry.len(), direct.iterations);
     // seed-000 nominal: ΔV ≈ 3.1 km/s (ours 3.104093 km/s, docs/tli.md).
     let dv = burn.dv_icrf_km_s.iter().map(|x| x * x).sum::<f64>().sqrt();

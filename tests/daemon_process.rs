@@ -117,7 +117,7 @@ async fn after_kill_9_a_restarted_daemon_answers_resent_ids_duplicate_with_no_ne
 fn nominal_dv_from_the_engine() -> [f64; 3] {
     let engine = Engine::new(KernelSet::embedded_de421(), &EngineSection::default());
     let sol = engine.solve(&nominal_tli("direct"), None, &mut lunar_targeting::SolveControl::default()).unwrap();
-    sol.burn.dv_icrf_km_s.into()
+    sol.command.unwrap().dv_icrf_km_s.into()
 }
 
 // The independent client: eclipse-zenoh (pinned to the Rust crate's 1.10.2) and a hand-written
@@ -170,7 +170,7 @@ async fn python_client_encodes_a_tli_request_by_hand_and_decodes_ack_telemetry_a
     let engine = Engine::new(KernelSet::embedded_de421(), &EngineSection::default());
     let direct =
         engine.solve(&free_return_request("direct"), None, &mut lunar_targeting::SolveControl::default()).unwrap();
-    assert_eq!(dv, <[f64; 3]>::from(direct.burn.dv_icrf_km_s).to_vec());
+    assert_eq!(dv, <[f64; 3]>::from(direct.command.as_ref().unwrap().dv_icrf_km_s).to_vec());
 
     // Defect 8, for the independent client: an unreadable id is recognised on the event
     // stream by the digest of the bytes sent (exit status 2), not by a timeout.

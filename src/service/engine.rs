@@ -123,8 +123,15 @@ impl Engine {
     /// lies inside the ephemeris. Intake runs them, so such a request is rejected with
     /// VALIDATION_ERROR naming the field instead of being accepted and then aborted.
     pub fn check(&self, request: &proto::TargetRequest) -> Result<(), JobError> {
-        if let proto::TargetSpec::FreeReturn(f) = &request.spec {
-            return self.check_free_return(f);
+        match &request.spec {
+            proto::TargetSpec::FreeReturn(f) => {
+                return self.check_flyby_window("spec.flyby_epoch_tdb_s", f.flyby_epoch_tdb_s);
+            }
+            proto::TargetSpec::Loi(proto::LoiSpec {
+                model: proto::LoiModel::De421 { free_return_epoch_tdb_s, .. },
+                ..
+            }) => return self.check_flyby_window("spec.model.free_return_epoch_tdb_s", *free_return_epoch_tdb_s),
+            _ => {}
         }
         let proto::TargetSpec::Tli(spec) = &request.spec else { return Ok(()) };
         let proto::TliDeparture::Coplanar { epoch_tdb_s, parking_altitude_km } = &spec.departure else {
@@ -165,17 +172,16 @@ impl Engine {
         }
     }
 
-    /// A free return's flyby epoch with its whole TLI-to-EEI window (±10 days, seed-001's
-    /// longest round trips) inside the ephemeris.
-    fn check_free_return(&self, spec: &proto::FreeReturnSpec) -> Result<(), JobError> {
-        const FIELD: &str = "spec.flyby_epoch_tdb_s";
+    /// A free return's flyby epoch (a DE421 LOI's too) with its whole TLI-to-EEI window (±10
+    /// days, seed-001's longest round trips) inside the ephemeris.
+    fn check_flyby_window(&self, field: &str, flyby_epoch_tdb_s: f64) -> Result<(), JobError> {
         const WINDOW_S: f64 = 10.0 * 86_400.0;
-        let flyby = epoch(spec.flyby_epoch_tdb_s, FIELD)?;
+        let flyby = epoch(flyby_epoch_tdb_s, field)?;
         let eph = self.targeter.ephemeris().as_ref();
         for t in [flyby.plus_seconds(-WINDOW_S), flyby.plus_seconds(WINDOW_S)] {
             if let Err(e) = eph.state(Body::Moon, Body::Earth, t) {
                 let reason = format!("the ephemeris must cover the flyby and 10 days either side: {e}");
-                return Err(JobError::Invalid { field: FIELD.into(), reason });
+                return Err(JobError::Invalid { field: field.into(), reason });
             }
         }
         Ok(())

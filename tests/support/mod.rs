@@ -187,3 +187,21 @@ pub fn seed_nominal_tli(request_id: &str) -> proto::TargetRequest {
 pub fn encode_request(r: &proto::TargetRequest) -> Vec<u8> {
     proto::encode(&proto::TargetRequestMsg::V1(r.clone())).expect("encodes")
 }
+
+/// 2024-12-31T06:00:00 TDB, seed-001 §6.1.3's free-return epoch (2024-12-31 06:00).
+pub const SEED_LOI_FREE_RETURN_TDB_S: f64 = 788_896_800.0;
+
+/// An LOI into seed-001's example LLO, 100 km at (Ω, i) = (225°, 120°) (§5.1).
+pub fn loi_request(request_id: &str, model: proto::LoiModel) -> proto::TargetRequest {
+    proto::TargetRequest {
+        header: header(),
+        request_id: request_id.into(),
+        vehicle: "sc1".into(),
+        deadline_ns: None,
+        spec: proto::TargetSpec::Loi(proto::LoiSpec {
+            llo: proto::LloSpec { altitude_km: 100.0, node_longitude_deg: 225.0, inclination_deg: 120.0 },
+            model,
+            finite_burns: None,
+        }),
+    }
+}

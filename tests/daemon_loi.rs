@@ -1,0 +1,168 @@
+//! LOI requests through lunar-targetd in this process (a real Zenoh session on a Unix socket,
+//! unique namespace, no scouting): ack → telemetry → result → burn plan, the plan equal to the
+//! engine's own answer bit for bit, and every session replayed with zero divergence.
+#![cfg(feature = "bus")]
+
+mod support;
+
+use lunar_proto as proto;
+use lunar_targeting::astro::ephemeris::KernelSet;
+use lunar_targeting::bus::client::Exchange;
+use lunar_targeting::service::config::EngineSection;
+use lunar_targeting::service::engine::Engine;
+use lunar_targeting::solve::SolveControl;
+use support::*;
+
+async fn send(d: &TestDaemon, r: &proto::TargetRequest) -> Exchange {
+    d.client.request(r, STEP, &mut |_| {}).await.expect("exchange")
+}
+
+/// (jobs run, divergences) of the one session recorded in `dir`.
+fn replay_session(dir: &std::path::Path) -> (usize, usize) {
+    let file = std::fs::read_dir(dir)
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .find(|p| p.extension().is_some_and(|x| x == "mcap"))
+        .expect("the session's recording");
+    let recording = lunar_targeting::record::replay::Recording::read(&std::fs::read(&file).unwrap()).unwrap();
+    let report = lunar_targeting::record::replay::replay(&recording).unwrap();
+    if let Some(d) = &report.first_divergence {
+        eprintln!("first divergence: {d}");
+    }
+    (report.jobs_run, report.divergences)
+}
+
+fn norm(v: &[f64; 3]) -> f64 {
+    v.iter().map(|x| x * x).sum::<f64>().sqrt()
+}
+
+/// The succeeded exchange's plan, checked for what every LOI plan must be: four burns LOI-0 …
+/// LOI-3 in order, counted, later burns later, the result without a perilune and no
+/// BurnCommand (a plan of several burns goes out as the plan only).
+fn loi_plan(ex: &Exchange) -> &proto::BurnPlan {
+    assert_eq!(ex.ack.as_ref().expect("ack").status, proto::AckStatus::Accepted);
+    let result = ex.result.as_ref().expect("result");
+    assert_eq!(result.state, proto::GoalState::Succeeded, "{}", result.message);
+    assert!(result.perilune.is_none());
+    assert!(ex.burn.is_none(), "an LOI commands no single BurnCommand");
+    assert!(!ex.telemetry.is_empty(), "one telemetry message per NLP iteration");
+    let plan = ex.plan.as_ref().expect("the burn plan");
+    assert_eq!(plan.header.sequence, result.header.sequence + 1);
+    assert_eq!((plan.burn_count, plan.burns.len()), (4, 4));
+    for (i, b) in plan.burns.iter().enumerate() {
+        assert_eq!((b.index as usize, b.label.as_str()), (i, ["LOI-0", "LOI-1", "LOI-2", "LOI-3"][i]));
+    }
+    for pair in plan.burns.windows(2) {
+        assert!(pair[0].time_from_tli_s < pair[1].time_from_tli_s, "{pair:?}");
+    }
+    plan
+}
+
+// CRTBP LOI into (225°, 120°) from a general free return (seed-001 §5.4, Table 5.7: 951 m/s;
+// ours 951.26 m/s in `mission::loi`): no calendar, so times from the TLI, Moon-centred rotating
+// axes; the plan's ΔV equal to the engine's own, bit for bit. LOI-1 is at the LLO's altitude
+// (100 km) and LOI-3 circularises there. Finite burns in the CRTBP are refused by name.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_crtbp_loi_request_is_answered_with_the_four_burn_plan() {
+    let d = TestDaemon::start("loi-crtbp", |_| {}).await;
+    let request = loi_request("loi-c1", proto::LoiModel::Crtbp);
+    let ex = send(&d, &request).await;
+    let plan = loi_plan(&ex);
+    let total_m_s: f64 = plan.burns.iter().map(|b| norm(&b.dv_km_s)).sum::<f64>() * 1e3;
+    assert!((total_m_s - 951.0).abs() < 3.0, "Σ|ΔV| {total_m_s} m/s (Table 5.7: 951)");
+    for b in &plan.burns {
+        assert_eq!(b.frame, proto::BurnFrame::CrtbpRotatingMoon);
+        assert_eq!(b.epoch_tdb_s, None, "the CRTBP has no calendar");
+        assert!(b.finite.is_none());
+        assert!((norm(&b.dv_vnc_km_s) - norm(&b.dv_km_s)).abs() < 1e-12, "VNC is a rotation");
+    }
+    let loi3_altitude_km = norm(&plan.burns[3].position_km) - 1737.4;
+    assert!((loi3_altitude_km - 100.0).abs() < 1.0, "LOI-3 at {loi3_altitude_km} km");
+
+    let engine = Engine::new(KernelSet::embedded_de421(), &EngineSection::default());
+    let direct = engine.solve(&request, None, &mut SolveControl::default()).expect("engine solves");
+    assert!(direct.command.is_none());
+    for (wire, own) in plan.burns.iter().zip(&direct.plan) {
+        assert_eq!(wire.dv_km_s, own.dv_km_s, "same inputs, same bytes");
+        assert_eq!(wire.time_from_tli_s, own.time_from_tli_s);
+    }
+
+    let mut finite = request.clone();
+    finite.request_id = "loi-c2".into();
+    if let proto::TargetSpec::Loi(l) = &mut finite.spec {
+        l.finite_burns =
+            Some(proto::FiniteBurnSpec { thrust_n: 35_000.0, specific_impulse_s: 320.0, delivered_mass_kg: 20_000.0 });
+    }
+    let a = send(&d, &finite).await.ack.expect("ack");
+    assert_eq!((a.status, a.field.as_deref()), (proto::AckStatus::ValidationError, Some("spec.finite_burns")));
+    let dir = d.config.record.dir.clone();
+    d.stop().await;
+    assert_eq!(replay_session(&dir), (1, 0));
+}
+
+// DE421 LOI at seed-001's example (§6.1.6.2, oracle 37): (225°, 120°), free-return epoch
+// 2024-12-31 06:00 TDB, optimum 953.386 m/s ± 1, each impulse converted into a linearly
+// steered 35 kN, Isp 320 s burn delivering 20000 kg (§6.2.1). Epochs are TDB, states and ΔV
+// Moon-centred ICRF; the finite burns chain their masses (LOI-3 ends at the delivered mass,
+// each earlier burn ends with the mass the next one starts with), and each finite burn's
+// propellant is the rocket equation's within 1.04 % (oracle 46's range). The 2024 epoch is in
+// the wall clock's past: a sim clock (unset) lets the plan out. A free-return epoch whose
+// window leaves the ephemeris is refused at intake, naming the field.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_de421_loi_request_with_finite_burns_is_answered_with_its_plan() {
+    let d = TestDaemon::start("loi-de421", |c| c.clock = lunar_targeting::service::ClockMode::Sim).await;
+    let model = proto::LoiModel::De421 {
+        free_return_epoch_tdb_s: SEED_LOI_FREE_RETURN_TDB_S,
+        earth_j2: false,
+        solar_radiation_pressure: false,
+    };
+    let mut request = loi_request("loi-d1", model);
+    let engine_spec =
+        proto::FiniteBurnSpec { thrust_n: 35_000.0, specific_impulse_s: 320.0, delivered_mass_kg: 20_000.0 };
+    if let proto::TargetSpec::Loi(l) = &mut request.spec {
+        l.finite_burns = Some(engine_spec.clone());
+    }
+    let ex = send(&d, &request).await;
+    let plan = loi_plan(&ex);
+    let total_m_s: f64 = plan.burns.iter().map(|b| norm(&b.dv_km_s)).sum::<f64>() * 1e3;
+    assert!((total_m_s - 953.386).abs() < 1.0, "Σ|ΔV| {total_m_s} m/s (oracle 37: 953.386)");
+    let exhaust_km_s = engine_spec.specific_impulse_s * 9.806_65e-3;
+    let mut mass_after_kg = engine_spec.delivered_mass_kg;
+    for b in plan.burns.iter().rev() {
+        assert_eq!(b.frame, proto::BurnFrame::IcrfMoon);
+        let epoch = b.epoch_tdb_s.expect("a DE421 burn has its epoch");
+        let f = b.finite.as_ref().expect("the finite burn");
+        assert!(f.start_epoch_tdb_s < epoch && epoch < f.start_epoch_tdb_s + f.duration_s, "{b:?}");
+        assert_eq!(f.mass_after_kg, mass_after_kg, "{}: masses chain from the delivered mass", b.label);
+        let rocket_kg = mass_after_kg * (norm(&b.dv_km_s) / exhaust_km_s).exp_m1();
+        let excess = (f.mass_before_kg - f.mass_after_kg) / rocket_kg - 1.0;
+        assert!((0.0..=0.0104).contains(&excess), "{}: {:.4} % over the rocket equation", b.label, excess * 100.0);
+        mass_after_kg = f.mass_before_kg;
+    }
+
+    let engine = Engine::new(KernelSet::embedded_de421(), &EngineSection::default());
+    let direct = engine.solve(&request, None, &mut SolveControl::default()).expect("engine solves");
+    assert_eq!(plan.burns.len(), direct.plan.len());
+    for (wire, own) in plan.burns.iter().zip(&direct.plan) {
+        assert_eq!(wire.dv_km_s, own.dv_km_s, "same inputs, same bytes");
+        assert_eq!(wire.epoch_tdb_s, own.epoch_tdb_s);
+        assert_eq!(wire.finite, own.finite);
+    }
+
+    let mut late = loi_request(
+        "loi-late",
+        proto::LoiModel::De421 {
+            free_return_epoch_tdb_s: 1_577_880_000.0,
+            earth_j2: false,
+            solar_radiation_pressure: false,
+        },
+    );
+    late.request_id = "loi-late".into();
+    let a = send(&d, &late).await.ack.expect("ack");
+    assert_eq!(a.status, proto::AckStatus::ValidationError, "{a:?}");
+    assert_eq!(a.field.as_deref(), Some("spec.model.free_return_epoch_tdb_s"));
+    let dir = d.config.record.dir.clone();
+    d.stop().await;
+    assert_eq!(replay_session(&dir), (1, 0));
+}
