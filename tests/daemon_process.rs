@@ -192,6 +192,70 @@ async fn python_client_encodes_a_tli_request_by_hand_and_decodes_ack_telemetry_a
     assert!(status.success(), "exit status after SIGTERM: {status}");
 }
 
+// LOI through the daemon binary, for the independent client: an LOI request encoded by hand from
+// proto/README.md's LoiSpec and the BurnPlan it answers with decoded the same way (plan only, no
+// BurnCommand). The CRTBP plan (times from TLI, rotating axes) and the DE421 plan at seed-001's
+// free-return epoch with finite burns (oracle 37: Σ|ΔV| 953.386 m/s ± 1) equal the engine's own,
+// bit for bit. The 2024 epoch is in the wall clock's past: the daemon runs on a sim clock.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn python_client_encodes_loi_requests_by_hand_and_decodes_their_burn_plans() {
+    let d = DaemonProcess::start("py-loi", &["--clock", "sim"]).await;
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/python/zenoh_client.py");
+    let engine = Engine::new(KernelSet::embedded_de421(), &EngineSection::default());
+    for (kind, model) in [
+        ("loi-crtbp", proto::LoiModel::Crtbp),
+        (
+            "loi-de421",
+            proto::LoiModel::De421 {
+                free_return_epoch_tdb_s: SEED_LOI_FREE_RETURN_TDB_S,
+                earth_j2: false,
+                solar_radiation_pressure: false,
+            },
+        ),
+    ] {
+        let rid = format!("py-{kind}");
+        let out = tokio::time::timeout(
+            STEP,
+            Command::new("python3")
+                .args([script, "--connect", &d.endpoint, "--namespace", &d.namespace, "--request-id", &rid])
+                .args(["--kind", kind, "--timeout-s", "50"])
+                .output(),
+        )
+        .await
+        .expect("python client in time")
+        .expect("python3 runs");
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        assert!(out.status.success(), "{kind}: {}\n{stdout}", String::from_utf8_lossy(&out.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON from the python client");
+        assert_eq!(v["result"]["state"], "Succeeded", "{v}");
+        assert!(v["burn"].is_null(), "{kind}: no BurnCommand for an LOI");
+        let burns = v["plan"]["burns"].as_array().expect("the plan's burns");
+        let mut request = loi_request(&rid, model);
+        if kind == "loi-de421" {
+            let total_m_s = v["plan_total_dv_km_s"].as_f64().unwrap() * 1e3;
+            assert!((total_m_s - 953.386).abs() < 1.0, "Σ|ΔV| {total_m_s} m/s");
+            if let proto::TargetSpec::Loi(l) = &mut request.spec {
+                l.finite_burns = Some(proto::FiniteBurnSpec {
+                    thrust_n: 35_000.0,
+                    specific_impulse_s: 320.0,
+                    delivered_mass_kg: 20_000.0,
+                });
+            }
+        }
+        let direct = engine.solve(&request, None, &mut lunar_targeting::SolveControl::default()).unwrap();
+        assert_eq!(burns.len(), direct.plan.len());
+        for (wire, own) in burns.iter().zip(&direct.plan) {
+            let dv: Vec<f64> = wire["dv_km_s"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+            assert_eq!(dv, own.dv_km_s.to_vec(), "{kind} {}", own.label);
+            assert_eq!(wire["label"], own.label.as_str());
+            assert_eq!(wire["epoch_tdb_s"].as_f64(), own.epoch_tdb_s);
+            let mass_after = wire["finite"]["mass_after_kg"].as_f64();
+            assert_eq!(mass_after, own.finite.as_ref().map(|f| f.mass_after_kg), "{kind} {}", own.label);
+        }
+    }
+    assert!(d.terminate().await.success());
+}
+
 // The README quick start: `lunar-target request` against the daemon binary; exit 0 with a burn,
 // exit 2 with the field named on a rejection.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

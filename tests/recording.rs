@@ -185,7 +185,8 @@ async fn the_same_request_stream_recorded_twice_gives_identical_output_bytes() {
             .iter()
             .filter(|m| {
                 let s = channels::schema_for_topic(&m.topic);
-                [channels::REQUEST_ACK, channels::TELEMETRY, channels::RESULT, channels::BURN, channels::PLAN].contains(&s)
+                [channels::REQUEST_ACK, channels::TELEMETRY, channels::RESULT, channels::BURN, channels::PLAN]
+                    .contains(&s)
             })
             // Topics differ only by the test namespace.
             .map(|m| (m.topic.split("/lunar/").nth(1).unwrap_or(&m.topic).to_string(), m.data.clone()))

@@ -2,15 +2,16 @@
 """An independent client of lunar-targetd: the Python `eclipse-zenoh` package and a postcard
 encoder/decoder written by hand from proto/README.md (no Rust code, no generated bindings).
 
-It waits for the daemon's liveliness token, sends a TLI request like seed-000's nominal case,
-and decodes the ack, every telemetry message, the result and the burn, as proto/README.md's
+It waits for the daemon's liveliness token, sends a request (a TLI like seed-000's nominal case,
+a DE421 free return, or an LOI in the CRTBP or DE421), and decodes the ack, every telemetry
+message, the result, the burn command and the burn plan, as proto/README.md's
 client protocol says: the ack is asked for by query before the request goes out (the daemon
 holds it for the next ack), the result by query after (replied when published), so an answer
 published before a subscription reached the daemon is not lost; a request the daemon cannot read
 an id from is recognised on the event stream by the FNV-1a digest of its bytes. It prints what
 it decoded as one JSON object on stdout; the Rust test compares that with the engine's own
-answer. Exit status 0 when the request succeeded and a burn arrived, 2 when it was rejected
-before an id could be read, 1 otherwise.
+answer. Exit status 0 when the request succeeded and its plan (and, for every kind but LOI, its
+burn command) arrived, 2 when it was rejected before an id could be read, 1 otherwise.
 """
 
 import argparse
@@ -222,6 +223,63 @@ def free_return_request(request_id: str, vehicle: str) -> bytes:
     )
 
 
+def loi_request(request_id: str, vehicle: str, de421: bool) -> bytes:
+    """TargetRequestMsg::V1 for an LOI into seed-001's example LLO, 100 km at (225°, 120°)
+    (proto/README.md, LoiSpec): in the CRTBP, or in DE421 with the flyby at the seed's
+    free-return epoch 2024-12-31T06:00:00 TDB and each impulse converted into a 35 kN, Isp 320 s
+    finite burn delivering 20000 kg."""
+    if de421:
+        model = varint(1) + f64(788896800.0) + b"\x00" + b"\x00"  # De421 { epoch, earth_j2, srp }
+        finite = option((35000.0, 320.0, 20000.0), lambda t: f64(t[0]) + f64(t[1]) + f64(t[2]))
+    else:
+        model = varint(0)  # LoiModel::Crtbp
+        finite = option(None, None)
+    return (
+        varint(0)  # TargetRequestMsg::V1
+        + header(0, 0, "py-client")
+        + string(request_id)
+        + string(vehicle)
+        + option(None, None)  # deadline_ns
+        + varint(3)  # TargetSpec::Loi
+        + f64(100.0) + f64(225.0) + f64(120.0)  # llo: altitude_km, node_longitude_deg, inclination_deg
+        + model
+        + finite
+    )
+
+
+BURN_FRAME = ["IcrfEarth", "IcrfMoon", "CrtbpRotatingMoon"]
+
+
+def decode_plan(b: bytes) -> dict:
+    r = Reader(b)
+    r.envelope()
+    m = {"header": r.header(), "request_id": r.string(), "vehicle": r.string(), "burn_count": r.varint()}
+
+    def steering():
+        law = r.varint()
+        if law != 0:
+            raise ValueError(f"unknown steering law {law}")
+        return {"law": "Linear", "right_ascension_rad": r.f64(), "declination_rad": r.f64(),
+                "right_ascension_rate_rad_s": r.f64(), "declination_rate_rad_s": r.f64()}
+
+    def finite():
+        return {"start_epoch_tdb_s": r.f64(), "duration_s": r.f64(), "thrust_n": r.f64(),
+                "specific_impulse_s": r.f64(), "steering": steering(), "mass_before_kg": r.f64(),
+                "mass_after_kg": r.f64()}
+
+    burns = []
+    for _ in range(r.varint()):
+        burns.append({"index": r.varint(), "label": r.string(), "epoch_tdb_s": r.option(r.f64),
+                      "time_from_tli_s": r.option(r.f64), "frame": BURN_FRAME[r.varint()],
+                      "position_km": r.f64x3(), "velocity_km_s": r.f64x3(), "dv_km_s": r.f64x3(),
+                      "dv_vnc_km_s": r.f64x3(), "finite": r.option(finite)})
+    m["burns"] = burns
+    r.end()
+    if m["burn_count"] != len(burns) or [x["index"] for x in burns] != list(range(len(burns))):
+        raise ValueError("an incomplete or misnumbered plan")
+    return m
+
+
 # ---- the exchange ------------------------------------------------------------------------
 
 def main() -> int:
@@ -232,7 +290,7 @@ def main() -> int:
     ap.add_argument("--request-id", default="py-0001")
     ap.add_argument("--vehicle", default="sc1")
     ap.add_argument("--timeout-s", type=float, default=120.0)
-    ap.add_argument("--kind", choices=["tli", "free-return"], default="tli")
+    ap.add_argument("--kind", choices=["tli", "free-return", "loi-crtbp", "loi-de421"], default="tli")
     a = ap.parse_args()
     prefix = (a.namespace + "/" if a.namespace else "") + a.root + "/v1"
 
@@ -268,6 +326,7 @@ def main() -> int:
         session.declare_subscriber(f"{prefix}/targeting/feedback/{rid}", on("telemetry")),
         session.declare_subscriber(f"{prefix}/targeting/result/{rid}", on("result")),
         session.declare_subscriber(f"{prefix}/guidance/burn/{a.vehicle}", on("burn")),
+        session.declare_subscriber(f"{prefix}/guidance/plan/{a.vehicle}", on("plan")),
         session.declare_subscriber(f"{prefix}/targeting/*/event", on("event")),
     ]
     if not alive.wait(a.timeout_s):
@@ -282,7 +341,14 @@ def main() -> int:
     if not matched.wait(a.timeout_s):
         print("no subscriber on the request key", file=sys.stderr)
         return 1
-    payload = (free_return_request if a.kind == "free-return" else tli_request)(rid, a.vehicle)
+    if a.kind == "free-return":
+        payload = free_return_request(rid, a.vehicle)
+    elif a.kind.startswith("loi-"):
+        payload = loi_request(rid, a.vehicle, de421=a.kind == "loi-de421")
+    else:
+        payload = tli_request(rid, a.vehicle)
+    # proto/README.md: an LOI's burns go out as the plan only, every other kind also as a BurnCommand.
+    expects_burn_command = not a.kind.startswith("loi-")
     digest = f"fnv1a64 {fnv1a64(payload):016x}"
     # Held by the daemon for the next ack on this id: sent before the request.
     session.get(f"{prefix}/targeting/ack/{rid}", on_reply("ack"), timeout=a.timeout_s)
@@ -290,7 +356,7 @@ def main() -> int:
     # Replied with the result as soon as it is published (or at once if it already is).
     session.get(f"{prefix}/targeting/result/{rid}", on_reply("result"), timeout=a.timeout_s)
 
-    out = {"ack": None, "telemetry": [], "result": None, "burn": None, "rejected_unread": None}
+    out = {"ack": None, "telemetry": [], "result": None, "burn": None, "plan": None, "rejected_unread": None}
 
     def complete() -> bool:
         # Callbacks of different subscribers may run on different threads: the burn can be
@@ -300,7 +366,10 @@ def main() -> int:
             return True
         if ack is not None and ack["status"] != "Accepted":
             return True
-        return result is not None and (result["state"] != "Succeeded" or out["burn"] is not None)
+        if result is None:
+            return False
+        answered = out["plan"] is not None and (out["burn"] is not None or not expects_burn_command)
+        return result["state"] != "Succeeded" or answered
 
     try:
         while not complete():
@@ -320,6 +389,10 @@ def main() -> int:
                 burn = decode_burn(payload)
                 if burn["request_id"] == rid:
                     out["burn"] = burn
+            elif kind == "plan":
+                plan = decode_plan(payload)
+                if plan["request_id"] == rid:
+                    out["plan"] = plan
     except queue.Empty:
         print("timed out waiting for the exchange", file=sys.stderr)
     # Telemetry sent before the result may still be queued.
@@ -336,10 +409,14 @@ def main() -> int:
     burn = out["burn"]
     if burn is not None:
         out["dv_km_s"] = math.sqrt(sum(x * x for x in burn["dv_icrf_km_s"]))
+    plan = out["plan"]
+    if plan is not None:
+        out["plan_total_dv_km_s"] = sum(math.sqrt(sum(x * x for x in b["dv_km_s"])) for b in plan["burns"])
     print(json.dumps(out))
     if out["rejected_unread"] is not None:
         return 2
-    ok = out["result"] is not None and out["result"]["state"] == "Succeeded" and burn is not None
+    ok = (out["result"] is not None and out["result"]["state"] == "Succeeded" and plan is not None
+          and (burn is not None or not expects_burn_command))
     return 0 if ok else 1
 
 
