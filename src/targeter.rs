@@ -269,14 +269,26 @@ impl Targeter {
         forces: ExtraForces,
         control: &mut SolveControl<'_>,
     ) -> Result<EphemerisLoi, LoiError> {
-        let model = EphemerisLoiModel::new(self.ephemeris.clone(), free_return_epoch, forces)?;
         let free_return = self.fixed_free_return()?;
         let crtbp =
             self.optimal_loi(&free_return, llo, LoiFreeReturn::General(FreeReturnLimits::default()), control)?;
+        self.ephemeris_loi_from_crtbp(&crtbp, free_return_epoch, forces, control)
+    }
+
+    /// The second half of [`Targeter::ephemeris_loi`]: a CRTBP optimum (from a general free
+    /// return, [`Targeter::optimal_loi`]) carried to `free_return_epoch` and optimised in DE421.
+    pub fn ephemeris_loi_from_crtbp(
+        &self,
+        crtbp: &OptimalLoi,
+        free_return_epoch: EpochTdb,
+        forces: ExtraForces,
+        control: &mut SolveControl<'_>,
+    ) -> Result<EphemerisLoi, LoiError> {
+        let model = EphemerisLoiModel::new(self.ephemeris.clone(), free_return_epoch, forces)?;
         optimize_ephemeris_loi(
             &model,
             &self.crtbp,
-            &crtbp,
+            crtbp,
             EphemerisGoal::default(),
             &LoiSolveOptions::default(),
             control,

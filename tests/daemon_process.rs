@@ -312,6 +312,27 @@ async fn lunar_target_request_cli_prints_the_burn_and_exits_2_on_rejection() {
     let stdout = String::from_utf8_lossy(&unread.stdout);
     assert_eq!(unread.status.code(), Some(2), "{stdout}\n{}", String::from_utf8_lossy(&unread.stderr));
     assert!(stdout.contains("rejected before an id could be read: VALIDATION_ERROR"), "{stdout}");
+
+    // `--kind loi` prints the whole plan; a DE421-only option with the CRTBP is refused.
+    let loi = |id: &str, extra: &[&str]| -> Vec<String> {
+        ["request", "--connect", &d.endpoint, "--namespace", &d.namespace, "--id", id, "--timeout-s", "50"]
+            .iter()
+            .chain(["--kind", "loi", "--loi-model", "crtbp"].iter())
+            .chain(extra)
+            .map(|s| s.to_string())
+            .collect()
+    };
+    let plan = run(loi("cli-loi", &[])).await;
+    let stdout = String::from_utf8_lossy(&plan.stdout);
+    assert!(plan.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&plan.stderr));
+    assert!(stdout.contains("plan    sc1: 4 of 4 burns"), "{stdout}");
+    for label in ["LOI-0", "LOI-1", "LOI-2", "LOI-3"] {
+        assert!(stdout.contains(label), "{label}: {stdout}");
+    }
+    assert!(stdout.contains("no calendar (CRTBP)"), "{stdout}");
+    let refused = run(loi("cli-loi-2", &["--finite-burns"])).await;
+    assert!(!refused.status.success());
+    assert!(String::from_utf8_lossy(&refused.stderr).contains("DE421 options"), "{refused:?}");
     assert!(d.terminate().await.success());
 }
 

@@ -50,6 +50,18 @@ pub enum Kind {
     /// A DE421 general free return with the flyby at --epoch (--flyby-*, --tli-*, --eei-*),
     /// answered with its TLI burn from the circular parking orbit.
     FreeReturn,
+    /// The LOI sequence LOI-0 … LOI-3 into the LLO of --node-deg, --inclination-deg,
+    /// --llo-altitude-km (--loi-model crtbp, or de421 with the flyby at --epoch), answered with
+    /// its burn plan.
+    Loi,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
+pub enum LoiModelArg {
+    /// The Earth–Moon CRTBP (seed-001 §5.4): times from TLI, rotating axes.
+    Crtbp,
+    /// DE421 Earth + Moon + Sun (§6.1), the flyby pinned at --epoch.
+    De421,
 }
 
 #[derive(Args)]
@@ -67,7 +79,8 @@ pub struct RequestArgs {
     spec: Option<PathBuf>,
     #[arg(long, value_enum, default_value_t = Kind::TliCoplanar)]
     kind: Kind,
-    /// Departure epoch of the coplanar formulation; the flyby epoch of a free return.
+    /// Departure epoch of the coplanar formulation; the flyby epoch of a free return; the
+    /// free-return epoch of a DE421 LOI (default 2024-12-31T06:00:00 TDB, seed-001 §6.1.3).
     #[arg(long)]
     epoch: Option<String>,
     #[arg(long)]
@@ -103,6 +116,32 @@ pub struct RequestArgs {
     eei_altitude_km: f64,
     #[arg(long, default_value_t = -6.0, allow_hyphen_values = true)]
     eei_fpa_deg: f64,
+    /// LOI: the model.
+    #[arg(long, value_enum, default_value_t = LoiModelArg::De421)]
+    loi_model: LoiModelArg,
+    /// LOI: the LLO's ascending node in the Earth–Moon frame, deg (seed-001's example: 225).
+    #[arg(long, default_value_t = 225.0)]
+    node_deg: f64,
+    /// LOI: the LLO's inclination to the Earth–Moon plane, deg (seed-001's example: 120).
+    #[arg(long, default_value_t = 120.0)]
+    inclination_deg: f64,
+    #[arg(long, default_value_t = 100.0)]
+    llo_altitude_km: f64,
+    /// LOI in DE421: Earth J2 and solar radiation pressure (seed-001 §6.1.6).
+    #[arg(long)]
+    j2: bool,
+    #[arg(long)]
+    srp: bool,
+    /// LOI in DE421: convert each impulse into a finite burn of --thrust-n, --isp-s delivering
+    /// --delivered-mass-kg into the LLO (seed-001 §6.2.1).
+    #[arg(long)]
+    finite_burns: bool,
+    #[arg(long, default_value_t = 35_000.0)]
+    thrust_n: f64,
+    #[arg(long, default_value_t = 320.0)]
+    isp_s: f64,
+    #[arg(long, default_value_t = 20_000.0)]
+    delivered_mass_kg: f64,
     /// Deadline, nanoseconds of the daemon's active clock.
     #[arg(long)]
     deadline_ns: Option<i64>,
@@ -193,9 +232,50 @@ impl RequestArgs {
                     },
                 })
             }
+            Kind::Loi => self.loi_spec()?,
         })
     }
+
+    fn loi_spec(&self) -> Result<proto::TargetSpec> {
+        if self.rp_km.is_some() || self.lat_deg.is_some() || self.inc_deg.is_some() || self.altitude_km.is_some() {
+            bail!(
+                "--rp-km, --lat-deg, --inc-deg and --altitude-km are TLI targets: an LOI takes --node-deg, --inclination-deg, --llo-altitude-km"
+            );
+        }
+        let model = match self.loi_model {
+            LoiModelArg::Crtbp => {
+                if self.epoch.is_some() || self.j2 || self.srp || self.finite_burns {
+                    bail!(
+                        "--epoch, --j2, --srp and --finite-burns are DE421 options: drop them or use --loi-model de421"
+                    );
+                }
+                proto::LoiModel::Crtbp
+            }
+            LoiModelArg::De421 => proto::LoiModel::De421 {
+                free_return_epoch_tdb_s: parse_epoch(self.epoch.as_deref().unwrap_or(SEED_FREE_RETURN_EPOCH))?
+                    .tdb_seconds(),
+                earth_j2: self.j2,
+                solar_radiation_pressure: self.srp,
+            },
+        };
+        Ok(proto::TargetSpec::Loi(proto::LoiSpec {
+            llo: proto::LloSpec {
+                altitude_km: self.llo_altitude_km,
+                node_longitude_deg: self.node_deg,
+                inclination_deg: self.inclination_deg,
+            },
+            model,
+            finite_burns: self.finite_burns.then_some(proto::FiniteBurnSpec {
+                thrust_n: self.thrust_n,
+                specific_impulse_s: self.isp_s,
+                delivered_mass_kg: self.delivered_mass_kg,
+            }),
+        }))
+    }
 }
+
+/// Seed-001 §6.1.3's free-return epoch, the default of `--kind loi --loi-model de421`.
+const SEED_FREE_RETURN_EPOCH: &str = "2024-12-31T06:00:00 TDB";
 
 fn header(sequence: u64) -> proto::Header {
     proto::Header {
@@ -264,6 +344,7 @@ fn print_exchange(request: &proto::TargetRequest, ex: &Exchange, json: bool) -> 
             "telemetry": ex.telemetry,
             "result": ex.result,
             "burn": ex.burn,
+            "plan": ex.plan,
             "rejected_before_an_id_could_be_read": ex.unread_rejection,
         });
         writeln!(out, "{}", serde_json::to_string_pretty(&v)?)?;
@@ -295,8 +376,8 @@ fn print_exchange(request: &proto::TargetRequest, ex: &Exchange, json: bool) -> 
         }
     }
     let duplicate = ex.ack.as_ref().is_some_and(|a| a.status == proto::AckStatus::Duplicate);
-    if ex.burn.is_none() && duplicate && ex.succeeded() {
-        writeln!(out, "burn    (published once, for the first request with this id; a DUPLICATE never repeats it)")?;
+    if ex.plan.is_none() && duplicate && ex.succeeded() {
+        writeln!(out, "burns   (published once, for the first request with this id; a DUPLICATE never repeats them)")?;
     }
     if let Some(b) = &ex.burn {
         let norm = b.dv_icrf_km_s.iter().map(|x| x * x).sum::<f64>().sqrt();
@@ -313,6 +394,61 @@ fn print_exchange(request: &proto::TargetRequest, ex: &Exchange, json: bool) -> 
             b.dv_vnc_km_s[1],
             b.dv_vnc_km_s[2]
         )?;
+    }
+    if let Some(p) = &ex.plan {
+        print_plan(&mut out, p)?;
+    }
+    Ok(())
+}
+
+fn print_plan(out: &mut impl Write, p: &proto::BurnPlan) -> Result<()> {
+    let norm = |v: &[f64; 3]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+    let total_km_s: f64 = p.burns.iter().map(|b| norm(&b.dv_km_s)).sum();
+    writeln!(
+        out,
+        "plan    {}: {} of {} burns, Σ|ΔV| {:.3} m/s",
+        p.vehicle,
+        p.burns.len(),
+        p.burn_count,
+        total_km_s * 1e3
+    )?;
+    for b in &p.burns {
+        let epoch = b.epoch_tdb_s.map_or("no calendar (CRTBP)".to_string(), |t| format!("{t:.3} s TDB"));
+        let from_tli = b.time_from_tli_s.map_or("-".to_string(), |t| format!("{:.4} d", t / 86_400.0));
+        let d = &b.dv_km_s;
+        writeln!(
+            out,
+            "  {} {:<6} {epoch}  TLI + {from_tli}  |ΔV| {:8.3} m/s  {:?} [{:.6}, {:.6}, {:.6}] km/s",
+            b.index,
+            b.label,
+            norm(d) * 1e3,
+            b.frame,
+            d[0],
+            d[1],
+            d[2]
+        )?;
+        if let Some(f) = &b.finite {
+            let proto::Steering::Linear {
+                right_ascension_rad,
+                declination_rad,
+                right_ascension_rate_rad_s,
+                declination_rate_rad_s,
+            } = f.steering;
+            writeln!(
+                out,
+                "           finite: start {:.3} s TDB, {:.2} s at {:.0} N, Isp {:.1} s; α {:.4}° + {:.3e}°/s, β {:.4}° + {:.3e}°/s; mass {:.1} → {:.1} kg",
+                f.start_epoch_tdb_s,
+                f.duration_s,
+                f.thrust_n,
+                f.specific_impulse_s,
+                right_ascension_rad.to_degrees(),
+                right_ascension_rate_rad_s.to_degrees(),
+                declination_rad.to_degrees(),
+                declination_rate_rad_s.to_degrees(),
+                f.mass_before_kg,
+                f.mass_after_kg
+            )?;
+        }
     }
     Ok(())
 }
