@@ -48,6 +48,12 @@ impl Keys {
     pub fn result(&self, request_id: &str) -> String {
         format!("{}/targeting/result/{request_id}", self.prefix)
     }
+    pub fn progress(&self, request_id: &str) -> String {
+        format!("{}/targeting/progress/{request_id}", self.prefix)
+    }
+    pub fn grid(&self, request_id: &str) -> String {
+        format!("{}/targeting/grid/{request_id}", self.prefix)
+    }
     pub fn burn(&self, vehicle: &str) -> String {
         format!("{}/guidance/burn/{vehicle}", self.prefix)
     }

@@ -130,6 +130,7 @@ pub enum TargetSpec {
     Midcourse(MidcourseSpec),
     FreeReturn(FreeReturnSpec),
     Loi(LoiSpec),
+    Scan(ScanSpec),
 }
 
 /// A lunar orbit insertion from a free return into a circular LLO (seed-001 ch. 5–6): the
@@ -162,6 +163,39 @@ pub enum LoiModel {
     De421 { free_return_epoch_tdb_s: f64, earth_j2: bool, solar_radiation_pressure: bool },
 }
 
+/// A grid of CRTBP LOI optima over LLO orientations (seed-001 Figs. 5.9, 5.18): one request, a
+/// [`ScanProgress`] per solved cell, one [`ScanGrid`] at the end.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ScanSpec {
+    pub llo_altitude_km: f64,
+    pub node_longitudes: GridAxis,
+    pub inclinations: GridAxis,
+    pub free_return: ScanFreeReturn,
+}
+
+/// `count` values `first_deg + k step_deg`, k = 0 … count − 1.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct GridAxis {
+    pub first_deg: f64,
+    pub step_deg: f64,
+    pub count: u32,
+}
+
+impl GridAxis {
+    pub fn values_deg(&self) -> Vec<f64> {
+        (0..self.count).map(|k| self.first_deg + f64::from(k) * self.step_deg).collect()
+    }
+}
+
+/// The free return a scan's LOI leaves from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum ScanFreeReturn {
+    /// The minimum-time 0Ai free return, unchanged (seed-001 §5.2, Fig. 5.9).
+    Fixed,
+    /// Any free return through a far-side flyby within the Apollo TLI/EEI ranges (§5.4, Fig. 5.18).
+    General,
+}
+
 /// The engine of a finite-burn conversion and the mass it delivers into the LLO.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct FiniteBurnSpec {
@@ -172,9 +206,14 @@ pub struct FiniteBurnSpec {
 
 impl TargetSpec {
     /// Whether a success is answered with a v1 [`BurnCommand`] as well as its [`BurnPlan`]: every
-    /// single-impulse kind. An LOI's several burns go out as the plan only.
+    /// single-impulse kind. An LOI's several burns go out as the plan only; a scan commands none.
     pub fn answers_with_burn_command(&self) -> bool {
-        !matches!(self, TargetSpec::Loi(_))
+        !matches!(self, TargetSpec::Loi(_) | TargetSpec::Scan(_))
+    }
+
+    /// Whether a success ends with a [`ScanGrid`] (and no burns).
+    pub fn answers_with_grid(&self) -> bool {
+        matches!(self, TargetSpec::Scan(_))
     }
 }
 
@@ -343,6 +382,53 @@ pub enum Steering {
     },
 }
 
+/// One finished cell of a scan's first pass, in cell order (`cell_index` = node index × number of
+/// inclinations + inclination index), numbered on from the ack like telemetry.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ScanProgress {
+    pub header: Header,
+    pub request_id: String,
+    pub cell_index: u32,
+    pub cell_count: u32,
+    pub node_longitude_deg: f64,
+    pub inclination_deg: f64,
+    /// Σ|ΔV| of the cell's first-pass optimum; `None` when it has none and `failure` says why.
+    pub total_dv_km_s: Option<f64>,
+    /// At most [`MAX_SCAN_REASON_BYTES`].
+    pub failure: Option<String>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum CellOutcome {
+    /// Σ|ΔV| of the cell's optimum.
+    Solved { total_dv_km_s: f64 },
+    /// No optimum; the reason is `ScanGrid::reasons[reason_index]`.
+    Failed { reason_index: u32 },
+    /// Not solved: the scan was canceled first.
+    Canceled,
+}
+
+/// A scan's grid, after its repair pass (a cell that failed or costs more than a solved
+/// neighbour is solved again from it); for a canceled scan, the cells finished before the
+/// cancel. Failure reasons are stored once each (at most [`MAX_SCAN_REASONS`], 200 bytes each).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ScanGrid {
+    pub header: Header,
+    pub request_id: String,
+    pub node_longitudes: GridAxis,
+    pub inclinations: GridAxis,
+    /// Node-major: `cells[node_index × inclinations.count + inclination_index]`.
+    pub cells: Vec<CellOutcome>,
+    pub reasons: Vec<String>,
+}
+
+/// At most this many cells in one scan request: the grid must fit one message.
+pub const MAX_SCAN_CELLS: u32 = 1024;
+/// Distinct failure reasons a grid carries (the last one collects the rest).
+pub const MAX_SCAN_REASONS: usize = 16;
+/// Bytes of one failure reason, cut at a character boundary.
+pub const MAX_SCAN_REASON_BYTES: usize = 200;
+
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Lifecycle {
     Starting,
@@ -407,6 +493,8 @@ envelope! {
     TargetingResultMsg => TargetingResult,
     BurnCommandMsg => BurnCommand,
     BurnPlanMsg => BurnPlan,
+    ScanProgressMsg => ScanProgress,
+    ScanGridMsg => ScanGrid,
     HousekeepingMsg => Housekeeping,
     EventMsg => Event,
     ClockTickMsg => ClockTick,

@@ -136,6 +136,7 @@ impl Validate for TargetRequest {
             TargetSpec::Midcourse(m) => m.targets.validate(),
             TargetSpec::FreeReturn(f) => f.validate(),
             TargetSpec::Loi(l) => l.validate(),
+            TargetSpec::Scan(g) => g.validate(),
         }
     }
 }
@@ -267,6 +268,44 @@ impl Validate for BurnCommand {
     }
 }
 
+impl Validate for ScanSpec {
+    fn validate(&self) -> Result<(), ValidationError> {
+        finite("spec.llo_altitude_km", self.llo_altitude_km)?;
+        if !(MIN_LLO_ALTITUDE_KM..=MAX_LLO_ALTITUDE_KM).contains(&self.llo_altitude_km) {
+            return err(
+                "spec.llo_altitude_km",
+                format!("{} is not in [{MIN_LLO_ALTITUDE_KM}, {MAX_LLO_ALTITUDE_KM}]", self.llo_altitude_km),
+            );
+        }
+        for (name, axis, range) in
+            [("node_longitudes", &self.node_longitudes, 0.0..360.0), ("inclinations", &self.inclinations, 0.0..180.0 + 1e-9)]
+        {
+            let field = |f: &str| format!("spec.{name}.{f}");
+            finite(&field("first_deg"), axis.first_deg)?;
+            finite(&field("step_deg"), axis.step_deg)?;
+            if axis.count == 0 {
+                return err(&field("count"), "at least one value");
+            }
+            if axis.count > 1 && axis.step_deg <= 0.0 {
+                return err(&field("step_deg"), format!("{} must be positive", axis.step_deg));
+            }
+            let last = axis.first_deg + f64::from(axis.count - 1) * axis.step_deg;
+            if !range.contains(&axis.first_deg) || !range.contains(&last) {
+                let (lo, hi) = (range.start, range.end.round());
+                return err(&field("first_deg"), format!("the axis {} … {last} leaves [{lo}, {hi}]", axis.first_deg));
+            }
+        }
+        let cells = u64::from(self.node_longitudes.count) * u64::from(self.inclinations.count);
+        if cells > u64::from(MAX_SCAN_CELLS) {
+            return err(
+                "spec.inclinations.count",
+                format!("{cells} cells are more than {MAX_SCAN_CELLS} (one grid message): split the scan"),
+            );
+        }
+        Ok(())
+    }
+}
+
 impl Validate for BurnPlan {
     fn validate(&self) -> Result<(), ValidationError> {
         self.header.validate()?;
@@ -311,6 +350,49 @@ impl Validate for BurnPlan {
                 for x in [right_ascension_rad, declination_rad, right_ascension_rate_rad_s, declination_rate_rad_s] {
                     finite(&field("finite.steering"), x)?;
                 }
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Validate for ScanProgress {
+    fn validate(&self) -> Result<(), ValidationError> {
+        self.header.validate()?;
+        identifier("request_id", &self.request_id)?;
+        if self.cell_index >= self.cell_count {
+            return err("cell_index", format!("{} of {} cells", self.cell_index, self.cell_count));
+        }
+        finite("node_longitude_deg", self.node_longitude_deg)?;
+        finite("inclination_deg", self.inclination_deg)?;
+        if let Some(dv) = self.total_dv_km_s {
+            finite("total_dv_km_s", dv)?;
+        }
+        text("failure", self.failure.as_deref().unwrap_or(""), MAX_SCAN_REASON_BYTES)
+    }
+}
+
+impl Validate for ScanGrid {
+    fn validate(&self) -> Result<(), ValidationError> {
+        self.header.validate()?;
+        identifier("request_id", &self.request_id)?;
+        let cells = u64::from(self.node_longitudes.count) * u64::from(self.inclinations.count);
+        if u64::try_from(self.cells.len()).ok() != Some(cells) {
+            return err("cells", format!("{} cells for a {cells}-cell grid", self.cells.len()));
+        }
+        if self.reasons.len() > MAX_SCAN_REASONS {
+            return err("reasons", format!("{} reasons, at most {MAX_SCAN_REASONS}", self.reasons.len()));
+        }
+        for (i, r) in self.reasons.iter().enumerate() {
+            text(&format!("reasons[{i}]"), r, MAX_SCAN_REASON_BYTES)?;
+        }
+        for (i, c) in self.cells.iter().enumerate() {
+            match c {
+                CellOutcome::Solved { total_dv_km_s } => finite(&format!("cells[{i}].total_dv_km_s"), *total_dv_km_s)?,
+                CellOutcome::Failed { reason_index } if *reason_index as usize >= self.reasons.len() => {
+                    return err(&format!("cells[{i}].reason_index"), format!("{reason_index} has no reason"));
+                }
+                CellOutcome::Failed { .. } | CellOutcome::Canceled => {}
             }
         }
         Ok(())

@@ -75,6 +75,23 @@ fn burn_plan() -> BurnPlanMsg {
     })
 }
 
+/// A 2 × 2 grid: solved, failed, solved, canceled.
+fn scan_grid() -> ScanGridMsg {
+    ScanGridMsg::V1(ScanGrid {
+        header: header(),
+        request_id: "req-0005".into(),
+        node_longitudes: GridAxis { first_deg: 215.0, step_deg: 10.0, count: 2 },
+        inclinations: GridAxis { first_deg: 110.0, step_deg: 10.0, count: 2 },
+        cells: vec![
+            CellOutcome::Solved { total_dv_km_s: 1.2061 },
+            CellOutcome::Failed { reason_index: 0 },
+            CellOutcome::Solved { total_dv_km_s: 1.1998 },
+            CellOutcome::Canceled,
+        ],
+        reasons: vec!["the NLP did not converge".into()],
+    })
+}
+
 /// One canonical instance of every message, by fixture name.
 fn canonical() -> Vec<(&'static str, Vec<u8>)> {
     let h = header();
@@ -146,6 +163,37 @@ fn canonical() -> Vec<(&'static str, Vec<u8>)> {
             }))
             .unwrap(),
         ),
+        (
+            "target_request_scan",
+            encode(&TargetRequestMsg::V1(TargetRequest {
+                header: h.clone(),
+                request_id: "req-0005".into(),
+                vehicle: "orion".into(),
+                deadline_ns: None,
+                spec: TargetSpec::Scan(ScanSpec {
+                    llo_altitude_km: 100.0,
+                    node_longitudes: GridAxis { first_deg: 0.0, step_deg: 10.0, count: 36 },
+                    inclinations: GridAxis { first_deg: 0.0, step_deg: 10.0, count: 19 },
+                    free_return: ScanFreeReturn::General,
+                }),
+            }))
+            .unwrap(),
+        ),
+        (
+            "scan_progress",
+            encode(&ScanProgressMsg::V1(ScanProgress {
+                header: h.clone(),
+                request_id: "req-0005".into(),
+                cell_index: 12,
+                cell_count: 684,
+                node_longitude_deg: 0.0,
+                inclination_deg: 120.0,
+                total_dv_km_s: Some(1.0123),
+                failure: None,
+            }))
+            .unwrap(),
+        ),
+        ("scan_grid", encode(&scan_grid()).unwrap()),
         (
             "cancel_request",
             encode(&CancelRequestMsg::V1(CancelRequest { header: h.clone(), request_id: "req-0001".into() })).unwrap(),
@@ -379,6 +427,45 @@ fn loi_specs_and_burn_plans_are_validated_by_field() {
     assert_eq!(bad.validate().unwrap_err().field, "burns[1].dv_km_s[2]");
 }
 
+/// Scan requests: axes inside their ranges, positive steps, at most 1024 cells; a grid holds
+/// one outcome per cell and a reason for every failure.
+#[test]
+fn scan_specs_and_grids_are_validated_by_field() {
+    let scan = |f: &dyn Fn(&mut ScanSpec)| {
+        let mut spec = ScanSpec {
+            llo_altitude_km: 100.0,
+            node_longitudes: GridAxis { first_deg: 0.0, step_deg: 10.0, count: 36 },
+            inclinations: GridAxis { first_deg: 0.0, step_deg: 10.0, count: 19 },
+            free_return: ScanFreeReturn::Fixed,
+        };
+        f(&mut spec);
+        let TargetRequestMsg::V1(mut r) = tli_request();
+        r.spec = TargetSpec::Scan(spec);
+        r.validate().map_err(|e| e.field)
+    };
+    assert_eq!(scan(&|_| ()), Ok(()));
+    assert_eq!(scan(&|s| s.node_longitudes.count = 37), Err("spec.node_longitudes.first_deg".into()));
+    assert_eq!(scan(&|s| s.inclinations.step_deg = 0.0), Err("spec.inclinations.step_deg".into()));
+    assert_eq!(scan(&|s| s.inclinations.count = 0), Err("spec.inclinations.count".into()));
+    assert_eq!(
+        scan(&|s| {
+            s.node_longitudes = GridAxis { first_deg: 0.0, step_deg: 1.0, count: 360 };
+            s.inclinations = GridAxis { first_deg: 0.0, step_deg: 1.0, count: 3 };
+        }),
+        Err("spec.inclinations.count".into())
+    );
+    assert_eq!(scan(&|s| s.llo_altitude_km = 99.0), Err("spec.llo_altitude_km".into()));
+
+    let ScanGridMsg::V1(grid) = scan_grid();
+    grid.validate().unwrap();
+    let mut short = grid.clone();
+    short.cells.pop();
+    assert_eq!(short.validate().unwrap_err().field, "cells");
+    let mut orphan = grid;
+    orphan.reasons.clear();
+    assert_eq!(orphan.validate().unwrap_err().field, "cells[1].reason_index");
+}
+
 #[test]
 fn key_expressions() {
     let k = Keys::new("lunar", None).unwrap();
@@ -387,6 +474,8 @@ fn key_expressions() {
     assert_eq!(k.ack("req-1"), "lunar/v1/targeting/ack/req-1");
     assert_eq!(k.burn("orion"), "lunar/v1/guidance/burn/orion");
     assert_eq!(k.plan("orion"), "lunar/v1/guidance/plan/orion");
+    assert_eq!(k.progress("req-1"), "lunar/v1/targeting/progress/req-1");
+    assert_eq!(k.grid("req-1"), "lunar/v1/targeting/grid/req-1");
     assert_eq!(k.housekeeping("t1"), "lunar/v1/targeting/t1/hk");
     let n = Keys::new("lunar", Some("rig7/test-42")).unwrap();
     assert_eq!(n.clock(), "rig7/test-42/lunar/v1/clock");

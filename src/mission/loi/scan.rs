@@ -91,6 +91,31 @@ pub fn scan(
     cancel: Option<&AtomicBool>,
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> LoiScan {
+    scan_cells(setup, node_longitudes_deg, inclinations_deg, workers, cancel, &|c: &CellDone<'_>| {
+        progress(c.done, c.total)
+    })
+}
+
+/// A cell of the first pass, as soon as its worker has solved it.
+pub struct CellDone<'a> {
+    /// Cells finished so far, this one included, and the grid's size.
+    pub done: usize,
+    pub total: usize,
+    pub node_index: usize,
+    pub inclination_index: usize,
+    pub cell: &'a ScanCell,
+}
+
+/// [`scan`], telling `on_cell` each first-pass cell (from the worker that solved it, in the
+/// order the workers finish them: a caller that needs a fixed order sorts by index).
+pub fn scan_cells(
+    setup: &ScanSetup<'_>,
+    node_longitudes_deg: &[f64],
+    inclinations_deg: &[f64],
+    workers: usize,
+    cancel: Option<&AtomicBool>,
+    on_cell: &(dyn Fn(&CellDone<'_>) + Sync),
+) -> LoiScan {
     let total = node_longitudes_deg.len() * inclinations_deg.len();
     let next_column = AtomicUsize::new(0);
     let done = AtomicUsize::new(0);
@@ -101,8 +126,9 @@ pub fn scan(
                 loop {
                     let k = next_column.fetch_add(1, Ordering::Relaxed);
                     let Some(&node) = node_longitudes_deg.get(k) else { break };
-                    let column = solve_column(setup, node, inclinations_deg, cancel, &|| {
-                        progress(done.fetch_add(1, Ordering::Relaxed) + 1, total)
+                    let column = solve_column(setup, node, inclinations_deg, cancel, &|j, cell| {
+                        let done = done.fetch_add(1, Ordering::Relaxed) + 1;
+                        on_cell(&CellDone { done, total, node_index: k, inclination_index: j, cell })
                     });
                     if let Ok(mut c) = columns.lock() {
                         c[k] = Some(column);
@@ -303,11 +329,11 @@ fn solve_column(
     node_deg: f64,
     inclinations_deg: &[f64],
     cancel: Option<&AtomicBool>,
-    tick: &dyn Fn(),
+    tick: &dyn Fn(usize, &ScanCell),
 ) -> Vec<ScanCell> {
     let mut previous: Option<OptimalLoi> = None;
     let mut cells = Vec::with_capacity(inclinations_deg.len());
-    for &inclination_deg in inclinations_deg {
+    for (j, &inclination_deg) in inclinations_deg.iter().enumerate() {
         let llo = LunarOrbit { altitude_km: setup.altitude_km, node_longitude_deg: node_deg, inclination_deg };
         let mut report = |_: &crate::solve::IterationReport| {};
         let mut control = SolveControl::new(cancel, &mut report);
@@ -330,7 +356,9 @@ fn solve_column(
         let outcome = best(from_estimate, from_neighbour);
         previous = outcome.as_ref().ok().map(|(o, _)| o.clone());
         cells.push(ScanCell { llo, outcome });
-        tick();
+        if let Some(cell) = cells.last() {
+            tick(j, cell);
+        }
     }
     cells
 }
