@@ -166,3 +166,88 @@ async fn a_de421_loi_request_with_finite_burns_is_answered_with_its_plan() {
     d.stop().await;
     assert_eq!(replay_session(&dir), (1, 0));
 }
+
+fn scan_request(request_id: &str, nodes: proto::GridAxis, inclinations: proto::GridAxis) -> proto::TargetRequest {
+    proto::TargetRequest {
+        header: header(),
+        request_id: request_id.into(),
+        vehicle: "sc1".into(),
+        deadline_ns: None,
+        spec: proto::TargetSpec::Scan(proto::ScanSpec {
+            llo_altitude_km: 100.0,
+            node_longitudes: nodes,
+            inclinations,
+            free_return: proto::ScanFreeReturn::Fixed,
+        }),
+    }
+}
+
+fn axis(first_deg: f64, step_deg: f64, count: u32) -> proto::GridAxis {
+    proto::GridAxis { first_deg, step_deg, count }
+}
+
+// A 2 × 2 scan around seed-001's LLO from the fixed 0Ai free return (Fig. 5.9): one progress
+// message per cell, in cell order on the telemetry's sequence, then the grid (after the result,
+// no burns), equal to the engine's own scan. (225°, 120°) costs Table 5.1's optimum, 1206 m/s
+// (oracle 26; ours 1206.17). The session replays with zero divergence.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_scan_request_streams_its_cells_in_order_and_ends_with_the_grid() {
+    let d = TestDaemon::start("scan", |_| {}).await;
+    let request = scan_request("scan-1", axis(215.0, 10.0, 2), axis(110.0, 10.0, 2));
+    let ex = send(&d, &request).await;
+    assert_eq!(ex.ack.as_ref().expect("ack").status, proto::AckStatus::Accepted);
+    let result = ex.result.as_ref().expect("result");
+    assert_eq!(result.state, proto::GoalState::Succeeded, "{}", result.message);
+    assert!(ex.burn.is_none() && ex.plan.is_none(), "a scan commands no burn");
+    let cells: Vec<u32> = ex.progress.iter().map(|p| p.cell_index).collect();
+    assert_eq!(cells, [0, 1, 2, 3], "one progress message per cell, in cell order");
+    for (k, p) in ex.progress.iter().enumerate() {
+        assert_eq!((p.header.sequence, p.cell_count), (k as u64 + 1, 4));
+    }
+    assert_eq!(result.header.sequence, 5);
+    let grid = ex.grid.as_ref().expect("the grid");
+    assert_eq!(grid.header.sequence, 6);
+    let seed_cell = &grid.cells[3]; // (225°, 120°)
+    let proto::CellOutcome::Solved { total_dv_km_s } = seed_cell else { panic!("{seed_cell:?}") };
+    assert!((total_dv_km_s * 1e3 - 1206.17).abs() < 0.5, "{} m/s", total_dv_km_s * 1e3);
+
+    let engine = Engine::new(KernelSet::embedded_de421(), &EngineSection::default());
+    let proto::TargetSpec::Scan(spec) = &request.spec else { unreachable!() };
+    let never = std::sync::atomic::AtomicBool::new(false);
+    let direct = engine.scan(spec, 1, &never, &mut |_| {}).expect("the engine scans");
+    assert_eq!(direct.grid.as_ref().unwrap().cells, grid.cells, "one thread or two, the same grid");
+    let dir = d.config.record.dir.clone();
+    d.stop().await;
+    assert_eq!(replay_session(&dir), (1, 0));
+}
+
+// A cancel during a scan stops its remaining cells: the cells told before it keep their
+// outcomes, every later one is Canceled, the result is CANCELED and the grid still comes.
+// Replayed, the scan stops after the same cell: zero divergence.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_canceled_scan_keeps_the_cells_told_before_the_cancel() {
+    let d = TestDaemon::start("scan-cancel", |_| {}).await;
+    let request = scan_request("scan-c", axis(200.0, 10.0, 4), axis(100.0, 10.0, 3));
+    let follower = d.client.follow("scan-c", "sc1").await.unwrap();
+    let progress = d.client.session.declare_subscriber(d.client.keys.progress("scan-c")).await.unwrap();
+    let grid_sub = d.client.session.declare_subscriber(d.client.keys.grid("scan-c")).await.unwrap();
+    d.client.put_when_matched(&d.client.keys.request(), encode_request(&request), STEP).await.unwrap();
+    for _ in 0..2 {
+        tokio::time::timeout(STEP, progress.recv_async()).await.expect("progress").unwrap();
+    }
+    d.client
+        .publish_cancel(proto::CancelRequest { header: header(), request_id: "scan-c".into() }, STEP)
+        .await
+        .unwrap();
+    let ex = follower.collect(STEP, &mut |_| {}).await.unwrap();
+    let result = ex.result.expect("result");
+    assert_eq!(result.state, proto::GoalState::Canceled, "{}", result.message);
+    let sample = tokio::time::timeout(STEP, grid_sub.recv_async()).await.expect("the grid").unwrap();
+    let proto::ScanGridMsg::V1(grid) = proto::decode(&sample.payload().to_bytes()).unwrap();
+    let told = grid.cells.iter().take_while(|c| !matches!(c, proto::CellOutcome::Canceled)).count();
+    assert!((2..12).contains(&told), "{told} cells told before the cancel");
+    assert!(grid.cells[told..].iter().all(|c| matches!(c, proto::CellOutcome::Canceled)), "{:?}", grid.cells);
+    let dir = d.config.record.dir.clone();
+    d.stop().await;
+    assert_eq!(replay_session(&dir), (1, 0));
+}

@@ -277,9 +277,10 @@ impl Validate for ScanSpec {
                 format!("{} is not in [{MIN_LLO_ALTITUDE_KM}, {MAX_LLO_ALTITUDE_KM}]", self.llo_altitude_km),
             );
         }
-        for (name, axis, range) in
-            [("node_longitudes", &self.node_longitudes, 0.0..360.0), ("inclinations", &self.inclinations, 0.0..180.0 + 1e-9)]
-        {
+        for (name, axis, range) in [
+            ("node_longitudes", &self.node_longitudes, 0.0..360.0),
+            ("inclinations", &self.inclinations, 0.0..180.0 + 1e-9),
+        ] {
             let field = |f: &str| format!("spec.{name}.{f}");
             finite(&field("first_deg"), axis.first_deg)?;
             finite(&field("step_deg"), axis.step_deg)?;

@@ -26,6 +26,9 @@ pub struct Exchange {
     pub result: Option<proto::TargetingResult>,
     pub burn: Option<proto::BurnCommand>,
     pub plan: Option<proto::BurnPlan>,
+    /// A scan's cells as they finish, and its grid.
+    pub progress: Vec<proto::ScanProgress>,
+    pub grid: Option<proto::ScanGrid>,
     /// The daemon's event for these bytes when it could not read a request id from them
     /// (nothing else answers such a request): matched by the payload's FNV-1a digest.
     pub unread_rejection: Option<proto::Event>,
@@ -117,7 +120,10 @@ impl Client {
             result: sub(self.keys.result(request_id)).await?,
             burn: sub(self.keys.burn(vehicle)).await?,
             plan: sub(self.keys.plan(vehicle)).await?,
+            progress: sub(self.keys.progress(request_id)).await?,
+            grid: sub(self.keys.grid(request_id)).await?,
             expects_burn_command: true,
+            expects_grid: false,
             events: sub(self.keys.event("*")).await?,
             payload_digest: None,
             ack_query,
@@ -135,6 +141,7 @@ impl Client {
     ) -> Result<Exchange, BusError> {
         let mut follower = self.follow(&request.request_id, &request.vehicle).await?;
         follower.expects_burn_command = request.spec.answers_with_burn_command();
+        follower.expects_grid = request.spec.answers_with_grid();
         let bytes =
             proto::encode(&proto::TargetRequestMsg::V1(request.clone())).map_err(|e| BusError::Setup(e.to_string()))?;
         follower.expect_payload(&bytes);
@@ -161,8 +168,13 @@ pub struct Follower {
     result: Subscriber<FifoChannelHandler<Sample>>,
     burn: Subscriber<FifoChannelHandler<Sample>>,
     plan: Subscriber<FifoChannelHandler<Sample>>,
-    /// Whether a success ends with a `BurnCommand` as well as the plan (every kind but LOI).
+    progress: Subscriber<FifoChannelHandler<Sample>>,
+    grid: Subscriber<FifoChannelHandler<Sample>>,
+    /// Whether a success ends with a `BurnCommand` as well as the plan (every kind but LOI
+    /// and scans).
     pub expects_burn_command: bool,
+    /// Whether a success ends with a `ScanGrid` instead of burns (a scan).
+    pub expects_grid: bool,
     /// The daemons' events, for a rejection of bytes without a readable id.
     events: Subscriber<FifoChannelHandler<Sample>>,
     /// How the daemon names the request's bytes in such an event (`fnv1a64 <16 hex>`).
@@ -212,7 +224,10 @@ impl Follower {
                 (Some(a), _) if !matches!(a.status, proto::AckStatus::Accepted | proto::AckStatus::Duplicate) => true,
                 (Some(a), Some(r)) => {
                     r.state != proto::GoalState::Succeeded
-                        || (ex.plan.is_some() && (ex.burn.is_some() || !self.expects_burn_command))
+                        || (self.expects_grid && ex.grid.is_some())
+                        || (!self.expects_grid
+                            && ex.plan.is_some()
+                            && (ex.burn.is_some() || !self.expects_burn_command))
                         || a.status == proto::AckStatus::Duplicate
                 }
                 _ => false,
@@ -224,6 +239,11 @@ impl Follower {
                     progress(&t);
                     ex.telemetry.push(t);
                 }
+                while let Ok(Some(s)) = self.progress.try_recv() {
+                    let proto::ScanProgressMsg::V1(p) = decode_sample(&s, "scan progress")?;
+                    ex.progress.push(p);
+                }
+                ex.progress.sort_by_key(|p| p.header.sequence);
                 return Ok(ex);
             }
             if ex.result.is_none() && result_query.is_none() && Instant::now() >= requery_at {
@@ -247,6 +267,8 @@ impl Follower {
                     }
                     s = self.burn.recv_async() => Got::Burn(s.map_err(z)?),
                     s = self.plan.recv_async() => Got::Plan(s.map_err(z)?),
+                    s = self.progress.recv_async() => Got::Progress(s.map_err(z)?),
+                    s = self.grid.recv_async() => Got::Grid(s.map_err(z)?),
                     s = self.events.recv_async(), if self.payload_digest.is_some() => Got::Event(s.map_err(z)?),
                     _ = tokio::time::sleep_until(requery_at), if result_query.is_none() && waiting_for_result => {
                         Got::Requery
@@ -286,6 +308,14 @@ impl Follower {
                         ex.plan = Some(p);
                     }
                 }
+                Got::Progress(sample) => {
+                    let proto::ScanProgressMsg::V1(p) = decode_sample(&sample, "scan progress")?;
+                    ex.progress.push(p);
+                }
+                Got::Grid(sample) => {
+                    let proto::ScanGridMsg::V1(g) = decode_sample(&sample, "scan grid")?;
+                    ex.grid = Some(g);
+                }
                 Got::Event(sample) => {
                     let proto::EventMsg::V1(e) = decode_sample(&sample, "event")?;
                     if self.payload_digest.as_ref().is_some_and(|d| e.message.contains(d.as_str())) {
@@ -311,6 +341,8 @@ enum Got {
     Result(Sample),
     Burn(Sample),
     Plan(Sample),
+    Progress(Sample),
+    Grid(Sample),
     Event(Sample),
     AckQueryEnded,
     ResultQueryEnded,

@@ -30,7 +30,7 @@ pub const CLOCK_TICK: SchemaInfo =
     schema!("lunar_proto::ClockTickMsg", "ClockTick { header: Header, sim_time_ns: i64 }");
 pub const TARGET_REQUEST: SchemaInfo = schema!(
     "lunar_proto::TargetRequestMsg",
-    "TargetRequest { header: Header, request_id: String, vehicle: String, deadline_ns: Option<i64>, spec: TargetSpec (0 Tli(TliSpec), 1 Midcourse(MidcourseSpec), 2 FreeReturn(FreeReturnSpec), 3 Loi(LoiSpec)) }"
+    "TargetRequest { header: Header, request_id: String, vehicle: String, deadline_ns: Option<i64>, spec: TargetSpec (0 Tli(TliSpec), 1 Midcourse(MidcourseSpec), 2 FreeReturn(FreeReturnSpec), 3 Loi(LoiSpec), 4 Scan(ScanSpec)) }"
 );
 pub const CANCEL_REQUEST: SchemaInfo =
     schema!("lunar_proto::CancelRequestMsg", "CancelRequest { header: Header, request_id: String }");
@@ -54,6 +54,14 @@ pub const PLAN: SchemaInfo = schema!(
     "lunar_proto::BurnPlanMsg",
     "BurnPlan { header: Header, request_id: String, vehicle: String, burn_count: u32, burns: Vec<PlannedBurn { index: u32, label: String, epoch_tdb_s: Option<f64>, time_from_tli_s: Option<f64>, frame: BurnFrame (0 IcrfEarth, 1 IcrfMoon, 2 CrtbpRotatingMoon), position_km: [f64;3], velocity_km_s: [f64;3], dv_km_s: [f64;3], dv_vnc_km_s: [f64;3], finite: Option<FiniteBurnPlan { start_epoch_tdb_s: f64, duration_s: f64, thrust_n: f64, specific_impulse_s: f64, steering: Steering (0 Linear { right_ascension_rad: f64, declination_rad: f64, right_ascension_rate_rad_s: f64, declination_rate_rad_s: f64 }), mass_before_kg: f64, mass_after_kg: f64 }> }> }"
 );
+pub const PROGRESS: SchemaInfo = schema!(
+    "lunar_proto::ScanProgressMsg",
+    "ScanProgress { header: Header, request_id: String, cell_index: u32, cell_count: u32, node_longitude_deg: f64, inclination_deg: f64, total_dv_km_s: Option<f64>, failure: Option<String> }"
+);
+pub const GRID: SchemaInfo = schema!(
+    "lunar_proto::ScanGridMsg",
+    "ScanGrid { header: Header, request_id: String, node_longitudes: GridAxis, inclinations: GridAxis, cells: Vec<CellOutcome (0 Solved { total_dv_km_s: f64 }, 1 Failed { reason_index: u32 }, 2 Canceled)>, reasons: Vec<String> }; GridAxis { first_deg: f64, step_deg: f64, count: u32 }"
+);
 pub const HOUSEKEEPING: SchemaInfo = schema!(
     "lunar_proto::HousekeepingMsg",
     "Housekeeping { header: Header, lifecycle: Lifecycle (0 Starting, 1 Running, 2 Draining, 3 Stopped), commands_accepted: u64, commands_rejected: u64, jobs_queued: u32, jobs_active: u32, jobs_done: u64, jobs_failed: u64, recorder_drops: u64 }"
@@ -67,7 +75,7 @@ pub const OBSERVATION: SchemaInfo = SchemaInfo {
     description: "postcard: enum Observation { 0 Intake { input_sequence: u64, clock_ns: Option<i64>, queue_len: u32, lifecycle: varint (0 Starting, 1 Running, 2 Draining, 3 Stopped), key: Option<String> (the nav-state key it arrived on), truncated: Option<{ len: u64, fnv1a64: u64 }> (an oversize input: only its first 256 bytes are recorded) }, 1 JobFinished { request_id: String, started: bool, canceled: Option<(u8 reason: 1 request, 2 deadline, 3 shutdown; u32 telemetry messages published)>, solve_clock_ns: Option<(i64 start, i64 end)> (active-clock readings around the solve) }, 2 Restored { answers: Vec<{ request_id: String, outputs: Vec<(String key, bytes payload)> }> } (answers remembered from earlier sessions at start-up) }",
 };
 
-pub const ALL: [SchemaInfo; 12] = [
+pub const ALL: [SchemaInfo; 14] = [
     NAV_STATE,
     CLOCK_TICK,
     TARGET_REQUEST,
@@ -77,19 +85,22 @@ pub const ALL: [SchemaInfo; 12] = [
     RESULT,
     BURN,
     PLAN,
+    PROGRESS,
+    GRID,
     HOUSEKEEPING,
     EVENT,
     OBSERVATION,
 ];
 
 /// The MCAP channel a key is recorded on. Keys that end in a request id or a vehicle
-/// (`…/nav/state/<v>`, `…/targeting/{ack,feedback,result}/<rid>`, `…/guidance/{burn,plan}/<v>`) share
+/// (`…/nav/state/<v>`, `…/targeting/{ack,feedback,result,progress,grid}/<rid>`,
+/// `…/guidance/{burn,plan}/<v>`) share
 /// one channel per kind, named with `*` in place of that chunk: the id is in every payload on
 /// those keys, and a channel per id would grow the file's channel table (and the writer's
 /// memory) with every request. Other keys are their own channel.
 pub fn channel_topic(key: &str) -> std::borrow::Cow<'_, str> {
     let schema = schema_for_topic(key);
-    let per_id = [NAV_STATE, REQUEST_ACK, TELEMETRY, RESULT, BURN, PLAN].contains(&schema);
+    let per_id = [NAV_STATE, REQUEST_ACK, TELEMETRY, RESULT, BURN, PLAN, PROGRESS, GRID].contains(&schema);
     match key.rsplit_once('/') {
         Some((prefix, last)) if per_id && last != "*" => format!("{prefix}/*").into(),
         _ => key.into(),
@@ -119,6 +130,10 @@ pub fn concrete_key(topic: &str, data: &[u8]) -> Option<String> {
         proto::decode::<proto::BurnCommandMsg>(data).ok().map(|proto::BurnCommandMsg::V1(m)| m.vehicle)
     } else if s == PLAN {
         proto::decode::<proto::BurnPlanMsg>(data).ok().map(|proto::BurnPlanMsg::V1(m)| m.vehicle)
+    } else if s == PROGRESS {
+        proto::decode::<proto::ScanProgressMsg>(data).ok().map(|proto::ScanProgressMsg::V1(m)| m.request_id)
+    } else if s == GRID {
+        proto::decode::<proto::ScanGridMsg>(data).ok().map(|proto::ScanGridMsg::V1(m)| m.request_id)
     } else {
         None
     }?;
@@ -146,6 +161,10 @@ pub fn schema_for_topic(topic: &str) -> SchemaInfo {
         TELEMETRY
     } else if parent("targeting", "result") {
         RESULT
+    } else if parent("targeting", "progress") {
+        PROGRESS
+    } else if parent("targeting", "grid") {
+        GRID
     } else if parent("guidance", "burn") {
         BURN
     } else if parent("guidance", "plan") {
@@ -175,6 +194,8 @@ mod tests {
         assert_eq!(schema_for_topic(&k.result("r")), RESULT);
         assert_eq!(schema_for_topic(&k.burn("sc1")), BURN);
         assert_eq!(schema_for_topic(&k.plan("sc1")), PLAN);
+        assert_eq!(schema_for_topic(&k.progress("r")), PROGRESS);
+        assert_eq!(schema_for_topic(&k.grid("r")), GRID);
         assert_eq!(schema_for_topic(&k.housekeeping("td")), HOUSEKEEPING);
         assert_eq!(schema_for_topic(&k.event("td")), EVENT);
         assert_eq!(schema_for_topic(crate::record::OBSERVATION_TOPIC), OBSERVATION);

@@ -2,7 +2,7 @@
 //! intake observations, through the same intake and worker code (no Zenoh, no threads), every
 //! request-answering output compared byte for byte with the recording.
 //!
-//! Compared: acks, telemetry, results and burns, grouped by (topic, request id) and in order
+//! Compared: acks, telemetry, results, burns, plans, scan progress and grids, grouped by (topic, request id) and in order
 //! within a group. Not compared: housekeeping and events, which follow the wall-clock timer and
 //! intake's event counter rather than the inputs (they are counted in the report).
 
@@ -108,7 +108,16 @@ pub struct ReplayReport {
 
 fn is_compared(topic: &str) -> bool {
     let s = channels::schema_for_topic(topic);
-    [channels::REQUEST_ACK, channels::TELEMETRY, channels::RESULT, channels::BURN, channels::PLAN].contains(&s)
+    [
+        channels::REQUEST_ACK,
+        channels::TELEMETRY,
+        channels::RESULT,
+        channels::BURN,
+        channels::PLAN,
+        channels::PROGRESS,
+        channels::GRID,
+    ]
+    .contains(&s)
 }
 
 /// The request id an output answers (decoded), for grouping.
@@ -126,6 +135,10 @@ fn request_id_of(topic: &str, data: &[u8]) -> String {
         proto::decode::<proto::BurnCommandMsg>(data).ok().map(|proto::BurnCommandMsg::V1(m)| m.request_id)
     } else if s == channels::PLAN {
         proto::decode::<proto::BurnPlanMsg>(data).ok().map(|proto::BurnPlanMsg::V1(m)| m.request_id)
+    } else if s == channels::PROGRESS {
+        proto::decode::<proto::ScanProgressMsg>(data).ok().map(|proto::ScanProgressMsg::V1(m)| m.request_id)
+    } else if s == channels::GRID {
+        proto::decode::<proto::ScanGridMsg>(data).ok().map(|proto::ScanGridMsg::V1(m)| m.request_id)
     } else {
         None
     };
@@ -150,6 +163,10 @@ pub fn decode_to_json(topic: &str, data: &[u8]) -> Option<Value> {
         j!(proto::BurnCommandMsg)
     } else if s == channels::PLAN {
         j!(proto::BurnPlanMsg)
+    } else if s == channels::PROGRESS {
+        j!(proto::ScanProgressMsg)
+    } else if s == channels::GRID {
+        j!(proto::ScanGridMsg)
     } else if s == channels::TARGET_REQUEST {
         j!(proto::TargetRequestMsg)
     } else if s == channels::HOUSEKEEPING {

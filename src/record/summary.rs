@@ -33,6 +33,7 @@ fn spec_kind(spec: &proto::TargetSpec) -> &'static str {
             proto::LoiModel::Crtbp => "loi-crtbp",
             proto::LoiModel::De421 { .. } => "loi-de421",
         },
+        proto::TargetSpec::Scan(_) => "scan",
     }
 }
 

@@ -60,6 +60,8 @@ pub struct Answer {
     pub command: Option<ImpulsiveBurn>,
     /// Every burn, in order (the `BurnPlan`; the index of each is set when it is published).
     pub plan: Vec<proto::PlannedBurn>,
+    /// A scan's grid (published as a `ScanGrid`, also when the scan was canceled).
+    pub grid: Option<super::scan::GridAnswer>,
 }
 
 impl Answer {
@@ -75,6 +77,7 @@ impl Answer {
             perilune: None,
             command: None,
             plan,
+            grid: None,
         }
     }
 
@@ -89,6 +92,7 @@ impl Answer {
             perilune: Some(s.perilune),
             plan: vec![plan::earth_impulse(label, &s.burn, time_from_tli_s)],
             command: Some(s.burn),
+            grid: None,
         }
     }
 }
@@ -113,6 +117,10 @@ pub struct Engine {
 impl Engine {
     pub fn new(ephemeris: Arc<dyn Ephemeris>, limits: &EngineSection) -> Self {
         Self { targeter: Targeter::new(ephemeris), corrector_limits: limits.clone() }
+    }
+
+    pub(super) fn targeter(&self) -> &Targeter {
+        &self.targeter
     }
 
     /// The ephemeris the config asks for: the embedded DE421 subset unless an SPK is named.
@@ -227,6 +235,10 @@ impl Engine {
         let tli = match &request.spec {
             proto::TargetSpec::FreeReturn(spec) => return self.free_return(spec, control),
             proto::TargetSpec::Loi(spec) => return self.loi(spec, control),
+            // A scan reports per cell, not per iteration: the workers call `Engine::scan`.
+            proto::TargetSpec::Scan(_) => {
+                return Err(JobError::Execution("a scan is solved by Engine::scan, not Engine::solve".into()));
+            }
             proto::TargetSpec::Tli(spec) => match &spec.departure {
                 proto::TliDeparture::Coplanar { epoch_tdb_s, parking_altitude_km } => {
                     let problem = CoplanarTli {
@@ -320,6 +332,7 @@ impl Engine {
             perilune: Some(perilune),
             plan: vec![plan::earth_impulse("TLI", &burn, Some(0.0))],
             command: Some(burn),
+            grid: None,
         })
     }
 

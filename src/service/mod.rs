@@ -9,6 +9,7 @@
 //! - [`engine`]: one request → one engine solve (TLI, onboard TLI, mid-course, free return,
 //!   LOI);
 //! - [`plan`]: a solution's burns as the wire's burn plan;
+//! - [`scan`]: a scan request's grid on several threads, its cells told in order;
 //! - [`observation`]: the [`SessionLog`] trait a recorder implements, and the [`Observation`]s
 //!   that make replay exact;
 //! - [`job`]: a job's life — the request, its cancel flag and reason, live or replayed, how it
@@ -38,6 +39,7 @@ pub mod outbox;
 pub mod plan;
 pub mod queue;
 pub mod rejections;
+pub mod scan;
 pub mod shared;
 pub mod shutdown;
 pub mod workers;

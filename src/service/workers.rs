@@ -13,6 +13,7 @@ use lunar_proto as proto;
 use super::engine::{Answer, Engine, JobError};
 use super::job::{CancelReason, Job, JobEnding, JobMode};
 use super::outbox::{Delivery, Output};
+use super::scan::{CellReport, truncated};
 use super::shared::Shared;
 use crate::solve::{IterationReport, SolveControl, Termination};
 
@@ -96,14 +97,24 @@ pub fn run_job(shared: &Shared, engine: &Engine, job: &Job) {
     let rid = &job.request.request_id;
     let mut telemetry = Telemetry { shared, job, key: shared.keys.feedback(rid), next_sequence: 1, last_iteration: 0 };
     let stop = StopRule::of(job);
-    let mut report = |it: &IterationReport| {
-        let published = telemetry.publish(it);
+    let stop_after = |published: u64| {
         if let Some(reason) = stop.after_telemetry(shared, published) {
             job.cancel.raise(reason);
             replay_stop.store(true, std::sync::atomic::Ordering::Release);
         }
     };
-    let outcome = engine.solve(&job.request, job.nav.as_ref(), &mut SolveControl::new(Some(engine_flag), &mut report));
+    let outcome = match &job.request.spec {
+        // A scan streams a progress message per cell on the telemetry's sequence, with the
+        // same stop rule, and solves its columns on as many threads as the pool has workers.
+        proto::TargetSpec::Scan(spec) => {
+            let mut on_cell = |c: &CellReport| stop_after(telemetry.publish_progress(c));
+            engine.scan(spec, shared.config.workers, engine_flag, &mut on_cell)
+        }
+        _ => {
+            let mut report = |it: &IterationReport| stop_after(telemetry.publish(it));
+            engine.solve(&job.request, job.nav.as_ref(), &mut SolveControl::new(Some(engine_flag), &mut report))
+        }
+    };
     let (sequence, last_iteration) = (telemetry.next_sequence, telemetry.last_iteration);
     let telemetry_published = saturate((sequence - 1) as usize);
     let solve_clock_ns = match job.mode {
@@ -214,6 +225,26 @@ impl Telemetry<'_> {
         self.next_sequence += 1;
         self.next_sequence - 1
     }
+
+    /// Publishes one finished scan cell (droppable, like telemetry: the grid has every cell);
+    /// returns its sequence number.
+    fn publish_progress(&mut self, c: &CellReport) -> u64 {
+        self.last_iteration = c.cell_index + 1;
+        let msg = proto::ScanProgressMsg::V1(proto::ScanProgress {
+            header: self.shared.header(self.next_sequence, self.job.stamp_ns),
+            request_id: self.job.request.request_id.clone(),
+            cell_index: saturate(c.cell_index),
+            cell_count: saturate(c.cell_count),
+            node_longitude_deg: c.node_longitude_deg,
+            inclination_deg: c.inclination_deg,
+            total_dv_km_s: c.outcome.as_ref().ok().copied(),
+            failure: c.outcome.as_ref().err().map(|r| truncated(r)),
+        });
+        let key = self.shared.keys.progress(&self.job.request.request_id);
+        self.shared.publish_encoded(key, &msg, Delivery::Droppable);
+        self.next_sequence += 1;
+        self.next_sequence - 1
+    }
 }
 
 /// When a running job is stopped from outside the engine.
@@ -303,7 +334,7 @@ fn final_answers(
     });
     let mut published: Vec<Output> = Vec::with_capacity(3);
     published.extend(shared.encode_output(shared.keys.result(rid), &result, Delivery::Reliable));
-    if let Some(s) = solution.filter(|_| succeeded) {
+    if let Some(s) = solution.filter(|s| succeeded && s.grid.is_none()) {
         let mut next_sequence = sequence + 1;
         if let Some(burn) = &s.command {
             let command = proto::BurnCommandMsg::V1(proto::BurnCommand {
@@ -328,6 +359,18 @@ fn final_answers(
             burns,
         });
         published.extend(shared.encode_output(shared.keys.plan(&job.request.vehicle), &plan, Delivery::Reliable));
+    }
+    // A scan's grid, finished or as far as it got before a cancel.
+    if let Some(grid) = solution.filter(|_| state != proto::GoalState::Aborted).and_then(|s| s.grid.as_ref()) {
+        let msg = proto::ScanGridMsg::V1(proto::ScanGrid {
+            header: shared.header(sequence + 1, stamp_ns),
+            request_id: rid.clone(),
+            node_longitudes: grid.node_longitudes.clone(),
+            inclinations: grid.inclinations.clone(),
+            cells: grid.cells.clone(),
+            reasons: grid.reasons.clone(),
+        });
+        published.extend(shared.encode_output(shared.keys.grid(rid), &msg, Delivery::Reliable));
     }
     if state == proto::GoalState::Aborted {
         shared.stats.jobs_failed.fetch_add(1, Ordering::AcqRel);
