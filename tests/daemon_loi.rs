@@ -222,15 +222,15 @@ async fn a_scan_request_streams_its_cells_in_order_and_ends_with_the_grid() {
 }
 
 // A cancel during a scan stops its remaining cells: the cells told before it keep their
-// outcomes, every later one is Canceled, the result is CANCELED and the grid still comes.
+// outcomes, every later one is Canceled, the result is CANCELED and the grid still follows it.
 // Replayed, the scan stops after the same cell: zero divergence.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_canceled_scan_keeps_the_cells_told_before_the_cancel() {
     let d = TestDaemon::start("scan-cancel", |_| {}).await;
     let request = scan_request("scan-c", axis(200.0, 10.0, 4), axis(100.0, 10.0, 3));
-    let follower = d.client.follow("scan-c", "sc1").await.unwrap();
+    let mut follower = d.client.follow("scan-c", "sc1").await.unwrap();
+    follower.expects_grid = true;
     let progress = d.client.session.declare_subscriber(d.client.keys.progress("scan-c")).await.unwrap();
-    let grid_sub = d.client.session.declare_subscriber(d.client.keys.grid("scan-c")).await.unwrap();
     d.client.put_when_matched(&d.client.keys.request(), encode_request(&request), STEP).await.unwrap();
     for _ in 0..2 {
         tokio::time::timeout(STEP, progress.recv_async()).await.expect("progress").unwrap();
@@ -242,8 +242,8 @@ async fn a_canceled_scan_keeps_the_cells_told_before_the_cancel() {
     let ex = follower.collect(STEP, &mut |_| {}).await.unwrap();
     let result = ex.result.expect("result");
     assert_eq!(result.state, proto::GoalState::Canceled, "{}", result.message);
-    let sample = tokio::time::timeout(STEP, grid_sub.recv_async()).await.expect("the grid").unwrap();
-    let proto::ScanGridMsg::V1(grid) = proto::decode(&sample.payload().to_bytes()).unwrap();
+    let grid = ex.grid.expect("a canceled scan's grid");
+    assert_eq!(grid.header.sequence, result.header.sequence + 1);
     let told = grid.cells.iter().take_while(|c| !matches!(c, proto::CellOutcome::Canceled)).count();
     assert!((2..12).contains(&told), "{told} cells told before the cancel");
     assert!(grid.cells[told..].iter().all(|c| matches!(c, proto::CellOutcome::Canceled)), "{:?}", grid.cells);

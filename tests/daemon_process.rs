@@ -256,6 +256,59 @@ async fn python_client_encodes_loi_requests_by_hand_and_decodes_their_burn_plans
     assert!(d.terminate().await.success());
 }
 
+// A 10 × 10 scan through the daemon binary, for the independent client (encoded and decoded from
+// proto/README.md's ScanSpec, ScanProgress and ScanGrid), canceled halfway: the cells told
+// before the cancel keep their outcomes, every later one is Canceled, and the daemon's
+// recording of the session replays with zero divergence.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn python_client_scans_a_10_by_10_grid_and_cancels_it_halfway() {
+    let d = DaemonProcess::start("py-scan", &[]).await;
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/python/zenoh_client.py");
+    let out = tokio::time::timeout(
+        4 * STEP,
+        Command::new("python3")
+            .args([script, "--connect", &d.endpoint, "--namespace", &d.namespace, "--request-id", "py-scan"])
+            .args(["--kind", "scan", "--cancel-after-cells", "50", "--timeout-s", "200"])
+            .output(),
+    )
+    .await
+    .expect("python client in time")
+    .expect("python3 runs");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{}\n{stdout}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON from the python client");
+    assert_eq!(v["result"]["state"], "Canceled", "{}", v["result"]);
+    let progress = v["progress"].as_array().unwrap();
+    assert!(progress.len() >= 50, "{} progress messages", progress.len());
+    for (k, p) in progress.iter().enumerate() {
+        assert_eq!(p["cell_index"].as_u64(), Some(k as u64), "cells are told in order");
+        assert_eq!(p["cell_count"].as_u64(), Some(100));
+    }
+    let cells = v["grid"]["cells"].as_array().expect("the grid");
+    assert_eq!(cells.len(), 100);
+    let told = progress.len();
+    assert!(told < 100, "the cancel stopped the remaining cells");
+    assert!(cells[..told].iter().all(|c| c != "canceled"), "{}", v["grid"]);
+    assert!(cells[told..].iter().all(|c| c == "canceled"), "{}", v["grid"]);
+    for (p, c) in progress.iter().zip(cells) {
+        if let Some(dv) = p["total_dv_km_s"].as_f64() {
+            assert_eq!(c["solved_total_dv_km_s"].as_f64(), Some(dv), "the grid keeps the told cell");
+        }
+    }
+    let namespace = d.namespace.clone();
+    assert!(d.terminate().await.success());
+    let dir = std::env::temp_dir().join(format!("lt-rec-{namespace}"));
+    let file = std::fs::read_dir(&dir)
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .find(|p| p.extension().is_some_and(|x| x == "mcap"))
+        .expect("the session's recording");
+    let recording = lunar_targeting::record::replay::Recording::read(&std::fs::read(&file).unwrap()).unwrap();
+    let report = lunar_targeting::record::replay::replay(&recording).unwrap();
+    assert_eq!((report.jobs_run, report.divergences), (1, 0), "{:?}", report.first_divergence);
+}
+
 // The README quick start: `lunar-target request` against the daemon binary; exit 0 with a burn,
 // exit 2 with the field named on a rejection.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

@@ -43,6 +43,13 @@ impl Exchange {
     }
 }
 
+/// What arrives while an exchange runs: a solver iteration, or a scan's finished cell.
+#[derive(Clone, Copy, Debug)]
+pub enum Update<'a> {
+    Telemetry(&'a proto::ConvergenceTelemetry),
+    Cell(&'a proto::ScanProgress),
+}
+
 fn timeout_error(what: &str, t: Duration) -> BusError {
     BusError::Timeout { what: what.into(), seconds: t.as_secs_f64() }
 }
@@ -131,13 +138,13 @@ impl Client {
     }
 
     /// Sends a request and follows it to its end (or until `within` runs out). `progress` sees
-    /// each telemetry message as it arrives. Sent once: the ack and the result also come by
+    /// each telemetry message and scan cell as it arrives. Sent once: the ack and the result also come by
     /// query, so an answer published before a subscription reached the daemon is not lost.
     pub async fn request(
         &self,
         request: &proto::TargetRequest,
         within: Duration,
-        progress: &mut dyn FnMut(&proto::ConvergenceTelemetry),
+        progress: &mut dyn FnMut(Update<'_>),
     ) -> Result<Exchange, BusError> {
         let mut follower = self.follow(&request.request_id, &request.vehicle).await?;
         follower.expects_burn_command = request.spec.answers_with_burn_command();
@@ -207,11 +214,7 @@ impl Follower {
     /// rejection ends it at the ack; a success ends it when its plan (and, for a single-impulse
     /// kind, its burn command) has come; any other result ends it there. A DUPLICATE ends at the
     /// stored result (its burns went out once, to the first send).
-    pub async fn collect(
-        &self,
-        within: Duration,
-        progress: &mut dyn FnMut(&proto::ConvergenceTelemetry),
-    ) -> Result<Exchange, BusError> {
+    pub async fn collect(&self, within: Duration, progress: &mut dyn FnMut(Update<'_>)) -> Result<Exchange, BusError> {
         let deadline = Instant::now() + within;
         let mut ex = Exchange::default();
         let mut ack_query = Some(&self.ack_query);
@@ -222,12 +225,13 @@ impl Follower {
             let done = match (&ex.ack, &ex.result) {
                 _ if ex.unread_rejection.is_some() => true,
                 (Some(a), _) if !matches!(a.status, proto::AckStatus::Accepted | proto::AckStatus::Duplicate) => true,
+                // A scan's grid follows a SUCCEEDED or CANCELED result.
+                (Some(a), Some(r)) if self.expects_grid && a.status != proto::AckStatus::Duplicate => {
+                    ex.grid.is_some() || r.state == proto::GoalState::Aborted
+                }
                 (Some(a), Some(r)) => {
                     r.state != proto::GoalState::Succeeded
-                        || (self.expects_grid && ex.grid.is_some())
-                        || (!self.expects_grid
-                            && ex.plan.is_some()
-                            && (ex.burn.is_some() || !self.expects_burn_command))
+                        || (ex.plan.is_some() && (ex.burn.is_some() || !self.expects_burn_command))
                         || a.status == proto::AckStatus::Duplicate
                 }
                 _ => false,
@@ -236,11 +240,12 @@ impl Follower {
                 // Telemetry published before the result may still be in the channel.
                 while let Ok(Some(s)) = self.feedback.try_recv() {
                     let proto::ConvergenceTelemetryMsg::V1(t) = decode_sample(&s, "telemetry")?;
-                    progress(&t);
+                    progress(Update::Telemetry(&t));
                     ex.telemetry.push(t);
                 }
                 while let Ok(Some(s)) = self.progress.try_recv() {
                     let proto::ScanProgressMsg::V1(p) = decode_sample(&s, "scan progress")?;
+                    progress(Update::Cell(&p));
                     ex.progress.push(p);
                 }
                 ex.progress.sort_by_key(|p| p.header.sequence);
@@ -289,7 +294,7 @@ impl Follower {
                 }
                 Got::Telemetry(sample) => {
                     let proto::ConvergenceTelemetryMsg::V1(t) = decode_sample(&sample, "telemetry")?;
-                    progress(&t);
+                    progress(Update::Telemetry(&t));
                     ex.telemetry.push(t);
                 }
                 Got::Result(sample) => {
@@ -310,6 +315,7 @@ impl Follower {
                 }
                 Got::Progress(sample) => {
                     let proto::ScanProgressMsg::V1(p) = decode_sample(&sample, "scan progress")?;
+                    progress(Update::Cell(&p));
                     ex.progress.push(p);
                 }
                 Got::Grid(sample) => {

@@ -27,6 +27,8 @@ pub struct CellReport {
     pub inclination_deg: f64,
     /// Σ|ΔV| of the optimum, or why there is none.
     pub outcome: Result<f64, String>,
+    /// The optimum's NLP iterations and evaluations (0 without one).
+    pub work: (usize, usize),
 }
 
 /// A scan's grid as the worker publishes it (without header and id).
@@ -46,6 +48,12 @@ impl GridAnswer {
             cells: Vec::new(),
             reasons: Vec::new(),
         }
+    }
+
+    /// A scan that never started: every cell Canceled.
+    pub fn canceled(spec: &proto::ScanSpec) -> Self {
+        let cells = (spec.node_longitudes.count as usize) * (spec.inclinations.count as usize);
+        Self { cells: vec![proto::CellOutcome::Canceled; cells], ..Self::new(spec) }
     }
 
     /// Appends a cell; a failure's reason is stored once, the grid's last reason slot taking
@@ -90,6 +98,10 @@ fn summary(c: &ScanCell) -> Result<f64, String> {
     c.outcome.as_ref().map(|(o, _)| o.total_dv_km_s).map_err(Clone::clone)
 }
 
+fn work(c: &ScanCell) -> (usize, usize) {
+    c.outcome.as_ref().map_or((0, 0), |(o, _)| (o.iterations, o.function_evaluations + o.derivative_evaluations))
+}
+
 impl Engine {
     /// Solves a scan on `workers` threads. `on_cell` sees each first-pass cell in cell order,
     /// on the calling thread, until `cancel` is raised (it may raise it itself).
@@ -132,6 +144,7 @@ impl Engine {
                         node_longitude_deg: c.cell.llo.node_longitude_deg,
                         inclination_deg: c.cell.llo.inclination_deg,
                         outcome: summary(c.cell),
+                        work: work(c.cell),
                     };
                     let _ = tx.send((index, report));
                 };
@@ -151,7 +164,7 @@ impl Engine {
                 while told.len() < total && !cancel.load(Ordering::Acquire) {
                     let Some(next) = waiting.remove(&told.len()) else { break };
                     on_cell(&next);
-                    told.push(next.outcome);
+                    told.push((next.outcome, next.work));
                 }
                 if told.len() < total && cancel.load(Ordering::Acquire) {
                     stop_first_pass.store(true, Ordering::Release);
@@ -162,20 +175,27 @@ impl Engine {
         let scan = grid.map_err(|_| JobError::Execution("a scan thread panicked".into()))?;
         let mut answer = GridAnswer::new(spec);
         let finished = told.len() == total;
+        // The work of the optima kept in the grid.
+        let mut kept_work = (0, 0);
+        let mut keep = |outcome: &Result<f64, String>, w: (usize, usize)| {
+            answer.push(outcome);
+            kept_work = (kept_work.0 + w.0, kept_work.1 + w.1);
+        };
         if finished {
             for cell in scan.cells.iter().flatten() {
-                answer.push(&summary(cell));
+                keep(&summary(cell), work(cell));
             }
         } else {
-            for outcome in &told {
-                answer.push(outcome);
+            for (outcome, w) in &told {
+                keep(outcome, *w);
             }
             answer.cells.resize(total, proto::CellOutcome::Canceled);
         }
         let solved = answer.cells.iter().filter(|c| matches!(c, proto::CellOutcome::Solved { .. })).count();
         let failed = answer.cells.iter().filter(|c| matches!(c, proto::CellOutcome::Failed { .. })).count();
         let note = format!(
-            "CRTBP LOI scan {} × {} at {:.1} km ({:?} free return): {solved} solved, {failed} failed, {} not run{}",
+            "CRTBP LOI scan {} × {} at {:.1} km ({:?} free return): {solved} solved, {failed} failed, {} not run{}; \
+             iterations and propagations are those of the optima kept",
             nodes.len(),
             inclinations.len(),
             spec.llo_altitude_km,
@@ -186,8 +206,8 @@ impl Engine {
         Ok(Answer {
             converged: finished,
             termination: if finished { Termination::Converged } else { Termination::Canceled },
-            iterations: told.len(),
-            propagations: 0,
+            iterations: kept_work.0,
+            propagations: kept_work.1,
             notes: vec![note],
             perilune: None,
             command: None,

@@ -13,7 +13,7 @@ use lunar_proto as proto;
 use super::engine::{Answer, Engine, JobError};
 use super::job::{CancelReason, Job, JobEnding, JobMode};
 use super::outbox::{Delivery, Output};
-use super::scan::{CellReport, truncated};
+use super::scan::{CellReport, GridAnswer, truncated};
 use super::shared::Shared;
 use crate::solve::{IterationReport, SolveControl, Termination};
 
@@ -360,15 +360,22 @@ fn final_answers(
         });
         published.extend(shared.encode_output(shared.keys.plan(&job.request.vehicle), &plan, Delivery::Reliable));
     }
-    // A scan's grid, finished or as far as it got before a cancel.
-    if let Some(grid) = solution.filter(|_| state != proto::GoalState::Aborted).and_then(|s| s.grid.as_ref()) {
+    // A scan's grid, finished or as far as it got before a cancel (every cell Canceled when it
+    // never started): a scan that ends SUCCEEDED or CANCELED always has one.
+    if let proto::TargetSpec::Scan(spec) = &job.request.spec
+        && state != proto::GoalState::Aborted
+    {
+        let grid = match solution.and_then(|s| s.grid.as_ref()) {
+            Some(g) => g.clone(),
+            None => GridAnswer::canceled(spec),
+        };
         let msg = proto::ScanGridMsg::V1(proto::ScanGrid {
             header: shared.header(sequence + 1, stamp_ns),
             request_id: rid.clone(),
-            node_longitudes: grid.node_longitudes.clone(),
-            inclinations: grid.inclinations.clone(),
-            cells: grid.cells.clone(),
-            reasons: grid.reasons.clone(),
+            node_longitudes: grid.node_longitudes,
+            inclinations: grid.inclinations,
+            cells: grid.cells,
+            reasons: grid.reasons,
         });
         published.extend(shared.encode_output(shared.keys.grid(rid), &msg, Delivery::Reliable));
     }

@@ -247,6 +247,65 @@ def loi_request(request_id: str, vehicle: str, de421: bool) -> bytes:
     )
 
 
+def scan_request(request_id: str, vehicle: str) -> bytes:
+    """TargetRequestMsg::V1 for a 10 x 10 CRTBP LOI scan (proto/README.md, ScanSpec): node
+    longitudes 180..270 deg and inclinations 90..180 deg in 10 deg steps, 100 km LLO, from the
+    fixed 0Ai free return."""
+    return (
+        varint(0)  # TargetRequestMsg::V1
+        + header(0, 0, "py-client")
+        + string(request_id)
+        + string(vehicle)
+        + option(None, None)  # deadline_ns
+        + varint(4)  # TargetSpec::Scan
+        + f64(100.0)  # llo_altitude_km
+        + f64(180.0) + f64(10.0) + varint(10)  # node_longitudes: first_deg, step_deg, count
+        + f64(90.0) + f64(10.0) + varint(10)  # inclinations
+        + varint(0)  # ScanFreeReturn::Fixed
+    )
+
+
+def cancel_request(request_id: str) -> bytes:
+    """CancelRequestMsg::V1."""
+    return varint(0) + header(1, 0, "py-client") + string(request_id)
+
+
+def decode_progress(b: bytes) -> dict:
+    r = Reader(b)
+    r.envelope()
+    m = {"header": r.header(), "request_id": r.string(), "cell_index": r.varint(), "cell_count": r.varint(),
+         "node_longitude_deg": r.f64(), "inclination_deg": r.f64(), "total_dv_km_s": r.option(r.f64),
+         "failure": r.option(r.string)}
+    r.end()
+    return m
+
+
+def decode_grid(b: bytes) -> dict:
+    r = Reader(b)
+    r.envelope()
+
+    def axis():
+        return {"first_deg": r.f64(), "step_deg": r.f64(), "count": r.varint()}
+
+    def cell():
+        tag = r.varint()
+        if tag == 0:
+            return {"solved_total_dv_km_s": r.f64()}
+        if tag == 1:
+            return {"failed_reason_index": r.varint()}
+        if tag == 2:
+            return "canceled"
+        raise ValueError(f"unknown cell outcome {tag}")
+
+    m = {"header": r.header(), "request_id": r.string(), "node_longitudes": axis(), "inclinations": axis()}
+    m["cells"] = [cell() for _ in range(r.varint())]
+    m["reasons"] = [r.string() for _ in range(r.varint())]
+    r.end()
+    if len(m["cells"]) != m["node_longitudes"]["count"] * m["inclinations"]["count"]:
+        raise ValueError("a grid without one outcome per cell")
+    return m
+
+
 BURN_FRAME = ["IcrfEarth", "IcrfMoon", "CrtbpRotatingMoon"]
 
 
@@ -290,7 +349,9 @@ def main() -> int:
     ap.add_argument("--request-id", default="py-0001")
     ap.add_argument("--vehicle", default="sc1")
     ap.add_argument("--timeout-s", type=float, default=120.0)
-    ap.add_argument("--kind", choices=["tli", "free-return", "loi-crtbp", "loi-de421"], default="tli")
+    ap.add_argument("--kind", choices=["tli", "free-return", "loi-crtbp", "loi-de421", "scan"], default="tli")
+    ap.add_argument("--cancel-after-cells", type=int, default=None,
+                    help="scan: publish a cancel once this many progress messages have arrived")
     a = ap.parse_args()
     prefix = (a.namespace + "/" if a.namespace else "") + a.root + "/v1"
 
@@ -327,6 +388,8 @@ def main() -> int:
         session.declare_subscriber(f"{prefix}/targeting/result/{rid}", on("result")),
         session.declare_subscriber(f"{prefix}/guidance/burn/{a.vehicle}", on("burn")),
         session.declare_subscriber(f"{prefix}/guidance/plan/{a.vehicle}", on("plan")),
+        session.declare_subscriber(f"{prefix}/targeting/progress/{rid}", on("progress")),
+        session.declare_subscriber(f"{prefix}/targeting/grid/{rid}", on("grid")),
         session.declare_subscriber(f"{prefix}/targeting/*/event", on("event")),
     ]
     if not alive.wait(a.timeout_s):
@@ -343,12 +406,17 @@ def main() -> int:
         return 1
     if a.kind == "free-return":
         payload = free_return_request(rid, a.vehicle)
+    elif a.kind == "scan":
+        payload = scan_request(rid, a.vehicle)
     elif a.kind.startswith("loi-"):
         payload = loi_request(rid, a.vehicle, de421=a.kind == "loi-de421")
     else:
         payload = tli_request(rid, a.vehicle)
     # proto/README.md: an LOI's burns go out as the plan only, every other kind also as a BurnCommand.
-    expects_burn_command = not a.kind.startswith("loi-")
+    expects_burn_command = not (a.kind.startswith("loi-") or a.kind == "scan")
+    # A scan's grid follows its result when that is Succeeded or Canceled.
+    expects_grid = a.kind == "scan"
+    canceler = session.declare_publisher(f"{prefix}/targeting/cancel") if a.cancel_after_cells else None
     digest = f"fnv1a64 {fnv1a64(payload):016x}"
     # Held by the daemon for the next ack on this id: sent before the request.
     session.get(f"{prefix}/targeting/ack/{rid}", on_reply("ack"), timeout=a.timeout_s)
@@ -356,7 +424,8 @@ def main() -> int:
     # Replied with the result as soon as it is published (or at once if it already is).
     session.get(f"{prefix}/targeting/result/{rid}", on_reply("result"), timeout=a.timeout_s)
 
-    out = {"ack": None, "telemetry": [], "result": None, "burn": None, "plan": None, "rejected_unread": None}
+    out = {"ack": None, "telemetry": [], "result": None, "burn": None, "plan": None, "progress": [], "grid": None,
+           "rejected_unread": None}
 
     def complete() -> bool:
         # Callbacks of different subscribers may run on different threads: the burn can be
@@ -368,6 +437,8 @@ def main() -> int:
             return True
         if result is None:
             return False
+        if expects_grid:
+            return out["grid"] is not None or result["state"] == "Aborted"
         answered = out["plan"] is not None and (out["burn"] is not None or not expects_burn_command)
         return result["state"] != "Succeeded" or answered
 
@@ -389,6 +460,12 @@ def main() -> int:
                 burn = decode_burn(payload)
                 if burn["request_id"] == rid:
                     out["burn"] = burn
+            elif kind == "progress":
+                out["progress"].append(decode_progress(payload))
+                if canceler is not None and len(out["progress"]) == a.cancel_after_cells:
+                    canceler.put(cancel_request(rid))
+            elif kind == "grid":
+                out["grid"] = decode_grid(payload)
             elif kind == "plan":
                 plan = decode_plan(payload)
                 if plan["request_id"] == rid:
@@ -415,8 +492,13 @@ def main() -> int:
     print(json.dumps(out))
     if out["rejected_unread"] is not None:
         return 2
-    ok = (out["result"] is not None and out["result"]["state"] == "Succeeded" and plan is not None
-          and (burn is not None or not expects_burn_command))
+    if expects_grid:
+        # A canceled scan that delivered its grid did what was asked of it.
+        wanted = "Canceled" if a.cancel_after_cells else "Succeeded"
+        ok = out["result"] is not None and out["result"]["state"] == wanted and out["grid"] is not None
+    else:
+        ok = (out["result"] is not None and out["result"]["state"] == "Succeeded" and plan is not None
+              and (burn is not None or not expects_burn_command))
     return 0 if ok else 1
 
 

@@ -7,7 +7,7 @@ use std::time::Duration;
 use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
 use lunar_proto::{self as proto, keys::Keys};
-use lunar_targeting::bus::client::{Client, Exchange};
+use lunar_targeting::bus::client::{Client, Exchange, Update};
 
 use crate::common::{BranchArg, CentreArg, ForceModelArg};
 use crate::common::{parse_epoch, parse_vec3};
@@ -54,6 +54,18 @@ pub enum Kind {
     /// --llo-altitude-km (--loi-model crtbp, or de421 with the flyby at --epoch), answered with
     /// its burn plan.
     Loi,
+    /// The CRTBP LOI over the (Ω, i) grid of --scan-nodes and --scan-inclinations
+    /// (FIRST:STEP:COUNT, deg) from --scan-free-return, answered with a progress line per cell
+    /// and the grid.
+    Scan,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
+pub enum ScanFreeReturnArg {
+    /// The minimum-time 0Ai free return, unchanged (seed-001 §5.2, Fig. 5.9).
+    Fixed,
+    /// Any far-side free return within the Apollo TLI/EEI ranges (§5.4, Fig. 5.18).
+    General,
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
@@ -142,6 +154,14 @@ pub struct RequestArgs {
     isp_s: f64,
     #[arg(long, default_value_t = 20_000.0)]
     delivered_mass_kg: f64,
+    /// Scan: node longitudes, FIRST:STEP:COUNT in deg.
+    #[arg(long, default_value = "0:10:36")]
+    scan_nodes: String,
+    /// Scan: inclinations, FIRST:STEP:COUNT in deg.
+    #[arg(long, default_value = "0:10:19")]
+    scan_inclinations: String,
+    #[arg(long, value_enum, default_value_t = ScanFreeReturnArg::Fixed)]
+    scan_free_return: ScanFreeReturnArg,
     /// Deadline, nanoseconds of the daemon's active clock.
     #[arg(long)]
     deadline_ns: Option<i64>,
@@ -233,6 +253,20 @@ impl RequestArgs {
                 })
             }
             Kind::Loi => self.loi_spec()?,
+            Kind::Scan if self.epoch.is_some() || self.j2 || self.srp || self.finite_burns => {
+                bail!(
+                    "--epoch, --j2, --srp and --finite-burns are options of a DE421 LOI: a scan is solved in the CRTBP"
+                )
+            }
+            Kind::Scan => proto::TargetSpec::Scan(proto::ScanSpec {
+                llo_altitude_km: self.llo_altitude_km,
+                node_longitudes: grid_axis(&self.scan_nodes, "--scan-nodes")?,
+                inclinations: grid_axis(&self.scan_inclinations, "--scan-inclinations")?,
+                free_return: match self.scan_free_return {
+                    ScanFreeReturnArg::Fixed => proto::ScanFreeReturn::Fixed,
+                    ScanFreeReturnArg::General => proto::ScanFreeReturn::General,
+                },
+            }),
         })
     }
 
@@ -274,6 +308,19 @@ impl RequestArgs {
     }
 }
 
+/// "FIRST:STEP:COUNT" (deg, deg, values).
+fn grid_axis(text: &str, flag: &str) -> Result<proto::GridAxis> {
+    let parts: Vec<&str> = text.split(':').collect();
+    let [first, step, count] = parts.as_slice() else {
+        bail!("{flag} {text:?}: expected FIRST:STEP:COUNT, e.g. 0:10:36");
+    };
+    Ok(proto::GridAxis {
+        first_deg: first.trim().parse().with_context(|| format!("{flag}: FIRST {first:?}"))?,
+        step_deg: step.trim().parse().with_context(|| format!("{flag}: STEP {step:?}"))?,
+        count: count.trim().parse().with_context(|| format!("{flag}: COUNT {count:?}"))?,
+    })
+}
+
 /// Seed-001 §6.1.3's free-return epoch, the default of `--kind loi --loi-model de421`.
 const SEED_FREE_RETURN_EPOCH: &str = "2024-12-31T06:00:00 TDB";
 
@@ -304,9 +351,12 @@ pub fn run_request(a: RequestArgs) -> Result<std::process::ExitCode> {
     let rt = runtime()?;
     let exchange = rt.block_on(async {
         let client = a.bus.client().await?;
-        let mut progress = |t: &proto::ConvergenceTelemetry| {
-            if !a.json {
-                let _ = writeln!(
+        let mut progress = |u: Update<'_>| {
+            if a.json {
+                return;
+            }
+            let _ = match u {
+                Update::Telemetry(t) => writeln!(
                     std::io::stderr(),
                     "  iteration {:>3}: |F| = {:.3e}  tolerance ratio {:.2e}  step {:.2e}  {} evaluations",
                     t.iteration,
@@ -314,8 +364,21 @@ pub fn run_request(a: RequestArgs) -> Result<std::process::ExitCode> {
                     t.tolerance_ratio,
                     t.step_norm,
                     t.function_evaluations
-                );
-            }
+                ),
+                Update::Cell(c) => writeln!(
+                    std::io::stderr(),
+                    "  cell {:>4}/{}: (Ω, i) = ({}°, {}°)  {}",
+                    c.cell_index + 1,
+                    c.cell_count,
+                    c.node_longitude_deg,
+                    c.inclination_deg,
+                    match (c.total_dv_km_s, &c.failure) {
+                        (Some(dv), _) => format!("Σ|ΔV| {:.3} m/s", dv * 1e3),
+                        (None, Some(why)) => format!("failed: {why}"),
+                        (None, None) => "failed".to_string(),
+                    }
+                ),
+            };
         };
         let ex = client.request(&request, a.bus.timeout(), &mut progress).await;
         let _ = client.session.close().await;
@@ -345,6 +408,8 @@ fn print_exchange(request: &proto::TargetRequest, ex: &Exchange, json: bool) -> 
             "result": ex.result,
             "burn": ex.burn,
             "plan": ex.plan,
+            "progress": ex.progress,
+            "grid": ex.grid,
             "rejected_before_an_id_could_be_read": ex.unread_rejection,
         });
         writeln!(out, "{}", serde_json::to_string_pretty(&v)?)?;
@@ -397,6 +462,37 @@ fn print_exchange(request: &proto::TargetRequest, ex: &Exchange, json: bool) -> 
     }
     if let Some(p) = &ex.plan {
         print_plan(&mut out, p)?;
+    }
+    if let Some(g) = &ex.grid {
+        print_grid(&mut out, g)?;
+    }
+    Ok(())
+}
+
+/// The grid as a table: a row per inclination, a column per node longitude, Σ|ΔV| in m/s
+/// ("x" failed, "-" canceled), then the failure reasons.
+fn print_grid(out: &mut impl Write, g: &proto::ScanGrid) -> Result<()> {
+    let (nodes, incs) = (g.node_longitudes.values_deg(), g.inclinations.values_deg());
+    writeln!(out, "grid    Σ|ΔV| m/s, a row per inclination, a column per node longitude (x failed, - canceled)")?;
+    write!(out, "{:>8}", "i \\ Ω")?;
+    for n in &nodes {
+        write!(out, " {n:>7}")?;
+    }
+    writeln!(out)?;
+    for (j, i) in incs.iter().enumerate() {
+        write!(out, "{i:>8}")?;
+        for k in 0..nodes.len() {
+            let cell = match g.cells.get(k * incs.len() + j) {
+                Some(proto::CellOutcome::Solved { total_dv_km_s }) => format!("{:.1}", total_dv_km_s * 1e3),
+                Some(proto::CellOutcome::Failed { .. }) => "x".into(),
+                Some(proto::CellOutcome::Canceled) | None => "-".into(),
+            };
+            write!(out, " {cell:>7}")?;
+        }
+        writeln!(out)?;
+    }
+    for (k, r) in g.reasons.iter().enumerate() {
+        writeln!(out, "  reason {k}: {r}")?;
     }
     Ok(())
 }
