@@ -464,6 +464,17 @@ fn scan_specs_and_grids_are_validated_by_field() {
     let mut orphan = grid;
     orphan.reasons.clear();
     assert_eq!(orphan.validate().unwrap_err().field, "cells[1].reason_index");
+
+    // The largest grid a valid request can produce fits one message: 1024 solved cells and 16
+    // reasons of 200 bytes.
+    let ScanGridMsg::V1(mut largest) = scan_grid();
+    largest.node_longitudes.count = 32;
+    largest.inclinations.count = MAX_SCAN_CELLS / 32;
+    largest.cells = vec![CellOutcome::Solved { total_dv_km_s: 1.0 }; MAX_SCAN_CELLS as usize];
+    largest.reasons = vec!["é".repeat(MAX_SCAN_REASON_BYTES / 2); MAX_SCAN_REASONS];
+    largest.validate().unwrap();
+    let bytes = encode(&ScanGridMsg::V1(largest)).expect("the largest grid encodes");
+    assert!(bytes.len() < MAX_MESSAGE_BYTES, "{} bytes", bytes.len());
 }
 
 #[test]

@@ -460,7 +460,8 @@ fn print_exchange(request: &proto::TargetRequest, ex: &Exchange, json: bool) -> 
             b.dv_vnc_km_s[2]
         )?;
     }
-    if let Some(p) = &ex.plan {
+    // A one-burn plan repeats the burn line above.
+    if let Some(p) = ex.plan.as_ref().filter(|p| ex.burn.is_none() || p.burns.len() > 1) {
         print_plan(&mut out, p)?;
     }
     if let Some(g) = &ex.grid {
