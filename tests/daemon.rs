@@ -335,22 +335,6 @@ async fn cancel_of_a_running_request_ends_it_canceled() {
     assert_eq!(replay_session(&dir), (1, 0));
 }
 
-/// (jobs run, divergences) of the one session recorded in `dir`.
-fn replay_session(dir: &std::path::Path) -> (usize, usize) {
-    let file = std::fs::read_dir(dir)
-        .unwrap()
-        .flatten()
-        .map(|e| e.path())
-        .find(|p| p.extension().is_some_and(|x| x == "mcap"))
-        .expect("the session's recording");
-    let recording = lunar_targeting::record::replay::Recording::read(&std::fs::read(&file).unwrap()).unwrap();
-    let report = lunar_targeting::record::replay::replay(&recording).unwrap();
-    if let Some(d) = &report.first_divergence {
-        eprintln!("first divergence: {d}");
-    }
-    (report.jobs_run, report.divergences)
-}
-
 // Shutdown while jobs run and wait: every accepted request still gets a final result.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn shutdown_while_jobs_run_gives_every_accepted_request_a_final_result() {

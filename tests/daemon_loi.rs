@@ -17,22 +17,6 @@ async fn send(d: &TestDaemon, r: &proto::TargetRequest) -> Exchange {
     d.client.request(r, STEP, &mut |_| {}).await.expect("exchange")
 }
 
-/// (jobs run, divergences) of the one session recorded in `dir`.
-fn replay_session(dir: &std::path::Path) -> (usize, usize) {
-    let file = std::fs::read_dir(dir)
-        .unwrap()
-        .flatten()
-        .map(|e| e.path())
-        .find(|p| p.extension().is_some_and(|x| x == "mcap"))
-        .expect("the session's recording");
-    let recording = lunar_targeting::record::replay::Recording::read(&std::fs::read(&file).unwrap()).unwrap();
-    let report = lunar_targeting::record::replay::replay(&recording).unwrap();
-    if let Some(d) = &report.first_divergence {
-        eprintln!("first divergence: {d}");
-    }
-    (report.jobs_run, report.divergences)
-}
-
 fn norm(v: &[f64; 3]) -> f64 {
     v.iter().map(|x| x * x).sum::<f64>().sqrt()
 }

@@ -297,16 +297,7 @@ async fn python_client_scans_a_10_by_10_grid_and_cancels_it_halfway() {
     }
     let namespace = d.namespace.clone();
     assert!(d.terminate().await.success());
-    let dir = std::env::temp_dir().join(format!("lt-rec-{namespace}"));
-    let file = std::fs::read_dir(&dir)
-        .unwrap()
-        .flatten()
-        .map(|e| e.path())
-        .find(|p| p.extension().is_some_and(|x| x == "mcap"))
-        .expect("the session's recording");
-    let recording = lunar_targeting::record::replay::Recording::read(&std::fs::read(&file).unwrap()).unwrap();
-    let report = lunar_targeting::record::replay::replay(&recording).unwrap();
-    assert_eq!((report.jobs_run, report.divergences), (1, 0), "{:?}", report.first_divergence);
+    assert_eq!(replay_session(&std::env::temp_dir().join(format!("lt-rec-{namespace}"))), (1, 0));
 }
 
 // The README quick start: `lunar-target request` against the daemon binary; exit 0 with a burn,

@@ -558,10 +558,11 @@ fn cli_de421_free_return_json_carries_the_tli_burn_the_daemon_answers_with() {
     };
     let engine = Engine::new(KernelSet::embedded_de421(), &EngineSection::default());
     let answer = engine.solve(&request, None, &mut Default::default()).unwrap();
-    assert_eq!(f3(&b["dv_icrf_km_s"]), <[f64; 3]>::from(answer.burn.dv_icrf_km_s));
-    assert_eq!(f3(&b["dv_vnc_km_s"]), <[f64; 3]>::from(answer.burn.dv_vnc_km_s));
-    assert_eq!(f3(&b["pre_burn_state"]["position_km"]), <[f64; 3]>::from(answer.burn.pre_burn_state.position_km));
-    assert_eq!(b["epoch"]["tdb_s_past_j2000"].as_f64().unwrap(), answer.burn.ignition_epoch.tdb_seconds());
+    let burn = answer.command.as_ref().expect("a free return commands its TLI");
+    assert_eq!(f3(&b["dv_icrf_km_s"]), <[f64; 3]>::from(burn.dv_icrf_km_s));
+    assert_eq!(f3(&b["dv_vnc_km_s"]), <[f64; 3]>::from(burn.dv_vnc_km_s));
+    assert_eq!(f3(&b["pre_burn_state"]["position_km"]), <[f64; 3]>::from(burn.pre_burn_state.position_km));
+    assert_eq!(b["epoch"]["tdb_s_past_j2000"].as_f64().unwrap(), burn.ignition_epoch.tdb_seconds());
     let p = answer.perilune.unwrap();
     assert_eq!(b["closest_approach"]["radius_km"].as_f64().unwrap(), p.radius_km);
     assert_eq!(b["closest_approach"]["latitude_me_deg"].as_f64().unwrap(), p.latitude_deg);

@@ -60,14 +60,21 @@ def header(sequence: int, stamp_ns: int, source: str) -> bytes:
     return varint(1) + varint(sequence) + varint(zigzag(stamp_ns)) + string(source)
 
 
-def tli_request(request_id: str, vehicle: str) -> bytes:
-    """TargetRequestMsg::V1 for seed-000's nominal case (proto/README.md, worked example)."""
+def request_prefix(request_id: str, vehicle: str) -> bytes:
+    """TargetRequestMsg::V1 up to its spec: envelope, header, ids, no deadline."""
     return (
         varint(0)  # TargetRequestMsg::V1
         + header(0, 0, "py-client")
         + string(request_id)
         + string(vehicle)
         + option(None, None)  # deadline_ns
+    )
+
+
+def tli_request(request_id: str, vehicle: str) -> bytes:
+    """TargetRequestMsg::V1 for seed-000's nominal case (proto/README.md, worked example)."""
+    return (
+        request_prefix(request_id, vehicle)
         + varint(0)  # TargetSpec::Tli
         + varint(0)  # TliDeparture::Coplanar
         + f64(947764800.0)  # epoch_tdb_s: 2030-01-13T00:00:00 TDB (after the wall clock: the daemon never burns in the past)
@@ -210,11 +217,7 @@ def free_return_request(request_id: str, vehicle: str) -> bytes:
     """TargetRequestMsg::V1 for a DE421 free return (proto/README.md, FreeReturnSpec): a planar
     100 km circumlunar flyby on 2030-01-20T00:00:00 TDB, TLI 350 km at 0°, EEI 121 km at -6°."""
     return (
-        varint(0)  # TargetRequestMsg::V1
-        + header(0, 0, "py-client")
-        + string(request_id)
-        + string(vehicle)
-        + option(None, None)  # deadline_ns
+        request_prefix(request_id, vehicle)
         + varint(2)  # TargetSpec::FreeReturn
         + f64(948369600.0)  # flyby_epoch_tdb_s
         + f64(100.0) + f64(0.0) + f64(270.0)  # flyby: altitude_km, latitude_deg, azimuth_deg
@@ -235,11 +238,7 @@ def loi_request(request_id: str, vehicle: str, de421: bool) -> bytes:
         model = varint(0)  # LoiModel::Crtbp
         finite = option(None, None)
     return (
-        varint(0)  # TargetRequestMsg::V1
-        + header(0, 0, "py-client")
-        + string(request_id)
-        + string(vehicle)
-        + option(None, None)  # deadline_ns
+        request_prefix(request_id, vehicle)
         + varint(3)  # TargetSpec::Loi
         + f64(100.0) + f64(225.0) + f64(120.0)  # llo: altitude_km, node_longitude_deg, inclination_deg
         + model
@@ -252,11 +251,7 @@ def scan_request(request_id: str, vehicle: str) -> bytes:
     longitudes 180..270 deg and inclinations 90..180 deg in 10 deg steps, 100 km LLO, from the
     fixed 0Ai free return."""
     return (
-        varint(0)  # TargetRequestMsg::V1
-        + header(0, 0, "py-client")
-        + string(request_id)
-        + string(vehicle)
-        + option(None, None)  # deadline_ns
+        request_prefix(request_id, vehicle)
         + varint(4)  # TargetSpec::Scan
         + f64(100.0)  # llo_altitude_km
         + f64(180.0) + f64(10.0) + varint(10)  # node_longitudes: first_deg, step_deg, count

@@ -205,3 +205,19 @@ pub fn loi_request(request_id: &str, model: proto::LoiModel) -> proto::TargetReq
         }),
     }
 }
+
+/// (jobs run, divergences) of the one session recorded in `dir`, replayed offline.
+pub fn replay_session(dir: &std::path::Path) -> (usize, usize) {
+    let file = std::fs::read_dir(dir)
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .find(|p| p.extension().is_some_and(|x| x == "mcap"))
+        .expect("the session's recording");
+    let recording = lunar_targeting::record::replay::Recording::read(&std::fs::read(&file).unwrap()).unwrap();
+    let report = lunar_targeting::record::replay::replay(&recording).unwrap();
+    if let Some(d) = &report.first_divergence {
+        eprintln!("first divergence: {d}");
+    }
+    (report.jobs_run, report.divergences)
+}
