@@ -26,10 +26,10 @@ fn crtbp(c: &mut Criterion) {
     let ty: FreeReturnType = "0Ai".parse().unwrap();
     let g = FlybyGeometry::planar(100.0, 270.0, Passage::Circumlunar);
     let eei = EntryTarget::APOLLO_EEI;
-    let exact = solve_symmetric(&m, ty, &g, &eei, 2.5, 2.8 * DAY_S, &corr).unwrap();
+    let exact = solve_symmetric(&m, ty, &g, &eei, 2.5, 2.8 * DAY_S, &corr, &mut SolveControl::default()).unwrap();
     let (v, t) = (exact.flyby_speed_km_s, exact.eei.time_from_flyby_s);
     for (label, gv, gt) in [("1% guess", v * 1.01, t * 1.01), ("crude guess 2.5 km/s 2.8 d", 2.5, 2.8 * DAY_S)] {
-        let fr = solve_symmetric(&m, ty, &g, &eei, gv, gt, &corr).unwrap();
+        let fr = solve_symmetric(&m, ty, &g, &eei, gv, gt, &corr, &mut SolveControl::default()).unwrap();
         eprintln!("min-time 0Ai from {label}: {} iterations, {} propagations", fr.iterations, fr.propagations);
     }
     let mut grp = c.benchmark_group("free_return_crtbp");
@@ -46,14 +46,22 @@ fn crtbp(c: &mut Criterion) {
         })
     });
     grp.bench_function("min-time 0Ai from 1% guess", |b| {
-        b.iter(|| black_box(solve_symmetric(&m, ty, &g, &eei, v * 1.01, t * 1.01, &corr).unwrap()))
+        b.iter(|| {
+            black_box(
+                solve_symmetric(&m, ty, &g, &eei, v * 1.01, t * 1.01, &corr, &mut SolveControl::default()).unwrap(),
+            )
+        })
     });
     grp.bench_function("min-time 0Ai from crude guess", |b| {
-        b.iter(|| black_box(solve_symmetric(&m, ty, &g, &eei, 2.5, 2.8 * DAY_S, &corr).unwrap()))
+        b.iter(|| {
+            black_box(solve_symmetric(&m, ty, &g, &eei, 2.5, 2.8 * DAY_S, &corr, &mut SolveControl::default()).unwrap())
+        })
     });
     grp.sample_size(10).measurement_time(Duration::from_secs(20));
     grp.bench_function("min-time 0Ai from the two-body seed (base + continuation)", |b| {
-        b.iter(|| black_box(planar_free_return(&m, ty, 100.0, &eei, &corr, |_| {}).unwrap()))
+        b.iter(|| {
+            black_box(planar_free_return(&m, ty, 100.0, &eei, &corr, &mut SolveControl::default(), |_| {}).unwrap())
+        })
     });
     let altitudes: Vec<f64> = (1..=200).map(|k| 100.0 * k as f64).collect();
     grp.bench_function("0Ai family, 200 members (100–20000 km, Δh = 100 km)", |b| {

@@ -168,15 +168,17 @@ impl Targeter {
     }
 
     /// A symmetric free return in the CRTBP (seed-001 §3.5, Eqs. 3.18–3.20): the type's planar
-    /// member at `altitude_km`, continued to `out_of_plane_deg`.
+    /// member at `altitude_km`, continued to `out_of_plane_deg`. Every corrector call of its
+    /// estimate and continuations reports through `control` and stops at its cancel flag.
     pub fn symmetric_free_return(
         &self,
         fr_type: FreeReturnType,
         altitude_km: f64,
         out_of_plane_deg: f64,
         eei: &EntryTarget,
+        control: &mut SolveControl<'_>,
     ) -> Result<FreeReturn, FreeReturnError> {
-        symmetric_free_return(&self.crtbp, fr_type, altitude_km, out_of_plane_deg, eei, &default_corrector())
+        symmetric_free_return(&self.crtbp, fr_type, altitude_km, out_of_plane_deg, eei, &default_corrector(), control)
     }
 
     /// A general free return in the CRTBP (§3.7, Eqs. 3.21–3.22) by continuation from the 0Ai.
@@ -220,7 +222,7 @@ impl Targeter {
     /// 121 km at −6° (round trip 5.714 d; reading A1).
     pub fn fixed_free_return(&self) -> Result<FreeReturn, FreeReturnError> {
         let fr_type: FreeReturnType = "0Ai".parse()?;
-        self.symmetric_free_return(fr_type, 100.0, 0.0, &EntryTarget::APOLLO_EEI)
+        self.symmetric_free_return(fr_type, 100.0, 0.0, &EntryTarget::APOLLO_EEI, &mut SolveControl::default())
     }
 
     /// The two-body three-burn LOI estimate of seed-001 §5.1 (Eqs. 5.1–5.64) from a CRTBP free

@@ -13,6 +13,7 @@ use lunar_targeting::mission::free_return::symmetric::{
 use lunar_targeting::mission::free_return::{
     CrtbpModel, DAY_S, Departure, EntryTarget, FlybyGeometry, FreeReturnError, FreeReturnType, Passage, Symmetry,
 };
+use lunar_targeting::solve::SolveControl;
 
 /// Tables 5.3–5.4 come from chapter 5's symmetric problem, which targets γ_EEI = 0 (reading A2 in docs/seed-notes.md);
 /// with −6° every entry moves (type 2 at 10000 km: 38.95° instead of 39.35°).
@@ -27,7 +28,7 @@ fn max_angle(label: &str, altitude_km: f64) -> f64 {
     let m = CrtbpModel::default();
     let c = default_corrector();
     let ty: FreeReturnType = label.parse().unwrap();
-    let planar = planar_free_return(&m, ty, altitude_km, &EEI_ZERO, &c, |_| {}).unwrap();
+    let planar = planar_free_return(&m, ty, altitude_km, &EEI_ZERO, &c, &mut SolveControl::default(), |_| {}).unwrap();
     max_out_of_plane_angle(&m, ty, &planar, &EEI_ZERO, 0.01, &c).unwrap().0
 }
 
@@ -92,7 +93,8 @@ fn item_22_0ai_family_minimum_impulse() {
     let m = CrtbpModel::default();
     let c = default_corrector();
     let ty: FreeReturnType = "0Ai".parse().unwrap();
-    let first = planar_free_return(&m, ty, 100.0, &EntryTarget::APOLLO_EEI, &c, |_| {}).unwrap();
+    let first =
+        planar_free_return(&m, ty, 100.0, &EntryTarget::APOLLO_EEI, &c, &mut SolveControl::default(), |_| {}).unwrap();
     let altitudes: Vec<f64> = (1..=200).map(|k| 100.0 * k as f64).collect();
     let (family, stopped) = altitude_family(&m, ty, &first, &altitudes, &EntryTarget::APOLLO_EEI, &c, |_, _| {});
     assert!(stopped.is_none(), "{stopped:?}");
@@ -116,8 +118,20 @@ fn item_22_type_2ai_latitude_raises_the_impulse() {
     let m = CrtbpModel::default();
     let c = default_corrector();
     let ty: FreeReturnType = "2Ai".parse().unwrap();
-    let planar = planar_free_return(&m, ty, 20_000.0, &EntryTarget::APOLLO_EEI, &c, |_| {}).unwrap();
-    let polar = continue_out_of_plane(&m, ty, &planar, 90.0, &EntryTarget::APOLLO_EEI, &c, |_| {}).unwrap();
+    let planar =
+        planar_free_return(&m, ty, 20_000.0, &EntryTarget::APOLLO_EEI, &c, &mut SolveControl::default(), |_| {})
+            .unwrap();
+    let polar = continue_out_of_plane(
+        &m,
+        ty,
+        &planar,
+        90.0,
+        &EntryTarget::APOLLO_EEI,
+        &c,
+        &mut SolveControl::default(),
+        |_| {},
+    )
+    .unwrap();
     let rise_m_s = (polar.tli_impulse_km_s(&m) - planar.tli_impulse_km_s(&m)) * 1000.0;
     eprintln!("2Ai at 20000 km, latitude 0 → 90°: +{rise_m_s:.1} m/s");
     assert!((rise_m_s - 10.0).abs() <= 2.0, "{rise_m_s}");
@@ -138,10 +152,11 @@ fn every_table_3_1_type() {
             Symmetry::VerticalPlane => 30.0,
         };
         let h = 20_000.0;
-        let fr = match symmetric_free_return(&m, ty, h, angle, &EntryTarget::APOLLO_EEI, &c) {
-            Ok(fr) => fr,
-            Err(e) => panic!("{ty}: {e}"),
-        };
+        let fr =
+            match symmetric_free_return(&m, ty, h, angle, &EntryTarget::APOLLO_EEI, &c, &mut SolveControl::default()) {
+                Ok(fr) => fr,
+                Err(e) => panic!("{ty}: {e}"),
+            };
         eprintln!(
             "{ty}: v {:.5} km/s, round trip {:.3} d, TLI impulse {:.4} km/s, EEI {:.5} km/s",
             fr.flyby_speed_km_s,
@@ -177,7 +192,7 @@ fn item_21_general_feasibility() {
     let m = CrtbpModel::default();
     let c = default_corrector();
     let (tli, eei) = (EntryTarget::SEED_TLI, EntryTarget::APOLLO_EEI);
-    let start = general_start(&m, &tli, &eei, &c).unwrap();
+    let start = general_start(&m, &tli, &eei, &c, &mut SolveControl::default()).unwrap();
     let at = |h: f64, lat: f64| FlybyGeometry {
         altitude_km: h,
         latitude_deg: lat,
@@ -212,10 +227,19 @@ fn bad_inputs_name_the_field() {
         Err(FreeReturnError::InvalidInput { field, .. }) => field,
         other => panic!("expected InvalidInput, got {other:?}"),
     };
-    assert_eq!(field(symmetric_free_return(&m, ty, -5.0, 0.0, &EntryTarget::APOLLO_EEI, &c)), "altitude_km");
-    assert_eq!(field(symmetric_free_return(&m, ty, f64::NAN, 0.0, &EntryTarget::APOLLO_EEI, &c)), "altitude_km");
+    assert_eq!(
+        field(symmetric_free_return(&m, ty, -5.0, 0.0, &EntryTarget::APOLLO_EEI, &c, &mut SolveControl::default())),
+        "altitude_km"
+    );
+    assert_eq!(
+        field(symmetric_free_return(&m, ty, f64::NAN, 0.0, &EntryTarget::APOLLO_EEI, &c, &mut SolveControl::default())),
+        "altitude_km"
+    );
     let bad_eei = EntryTarget { altitude_km: 121.0, flight_path_deg: f64::NAN };
-    assert_eq!(field(symmetric_free_return(&m, ty, 100.0, 0.0, &bad_eei, &c)), "eei_target");
+    assert_eq!(
+        field(symmetric_free_return(&m, ty, 100.0, 0.0, &bad_eei, &c, &mut SolveControl::default())),
+        "eei_target"
+    );
     let lat = FlybyGeometry {
         altitude_km: 100.0,
         latitude_deg: 95.0,
@@ -236,7 +260,10 @@ fn bad_inputs_name_the_field() {
         "latitude_deg"
     );
     let t2: FreeReturnType = "2Ai".parse().unwrap();
-    assert_eq!(field(symmetric_free_return(&m, t2, 100.0, 91.0, &EntryTarget::APOLLO_EEI, &c)), "latitude_deg");
+    assert_eq!(
+        field(symmetric_free_return(&m, t2, 100.0, 91.0, &EntryTarget::APOLLO_EEI, &c, &mut SolveControl::default())),
+        "latitude_deg"
+    );
 }
 
 mod ephemeris_model {
@@ -424,7 +451,8 @@ fn section_3_6_circumlunar_stays_near_the_earth_moon_line() {
     let c = default_corrector();
     let reach = |label: &str| {
         let ty: FreeReturnType = label.parse().unwrap();
-        let fr = symmetric_free_return(&m, ty, 100.0, 0.0, &EntryTarget::APOLLO_EEI, &c).unwrap();
+        let fr = symmetric_free_return(&m, ty, 100.0, 0.0, &EntryTarget::APOLLO_EEI, &c, &mut SolveControl::default())
+            .unwrap();
         // Every minute of the dense output: the integration steps alone (hours long far out)
         // missed the 0Bi's farthest point by 1571 km (528304 km at the steps, 529875 km here).
         let path = fr.sampled_trajectory(&m, 60.0).unwrap();

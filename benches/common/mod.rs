@@ -25,11 +25,12 @@ pub fn on_target_midcourse(engine: &Engine) -> (proto::NavState, proto::TargetSp
     };
     let sol = engine.solve(&tli, None, &mut SolveControl::default()).expect("nominal TLI");
     let perilune = sol.perilune.expect("a TLI answer has a perilune");
-    let post = sol.burn.post_burn_state();
+    let burn = sol.command.as_ref().expect("a TLI commands its burn");
+    let post = burn.post_burn_state();
     let nav = proto::NavState {
         header: header(),
         vehicle: "sc1".into(),
-        epoch_tdb_s: sol.burn.ignition_epoch.tdb_seconds(),
+        epoch_tdb_s: burn.ignition_epoch.tdb_seconds(),
         frame: proto::StateFrame::IcrfEarth,
         position_km: post.position_km.into(),
         velocity_km_s: post.velocity_km_s.into(),

@@ -192,10 +192,11 @@ pub fn general_start(
     tli_target: &EntryTarget,
     eei_target: &EntryTarget,
     corrector: &CorrectorOptions,
+    control: &mut SolveControl<'_>,
 ) -> Result<FreeReturn, FreeReturnError> {
     let fr_type: FreeReturnType =
         FreeReturnType::new(super::Symmetry::Planar, Passage::Circumlunar, Departure::Posigrade);
-    let sym = planar_free_return(model, fr_type, 100.0, eei_target, corrector, |_| {})?;
+    let sym = planar_free_return(model, fr_type, 100.0, eei_target, corrector, control, |_| {})?;
     let guess = DVector::from_vec(vec![
         sym.flyby_speed_km_s,
         sym.eei.time_from_flyby_s / DAY_S,
@@ -203,7 +204,7 @@ pub fn general_start(
         0.0,
     ]);
     let g = FlybyGeometry::planar(100.0, PLANAR_AZIMUTH_DEG, Passage::Circumlunar);
-    solve_general(model, &g, tli_target, eei_target, &guess, corrector, &mut SolveControl::default())
+    solve_general(model, &g, tli_target, eei_target, &guess, corrector, control)
 }
 
 /// Steps of the general continuation: altitude, then latitude, then azimuth (§3.5.1, §3.7).
@@ -232,7 +233,7 @@ pub fn general_free_return(
     control: &mut SolveControl<'_>,
 ) -> Result<FreeReturn, FreeReturnError> {
     geometry.validate()?;
-    let start = general_start(model, tli_target, eei_target, corrector)?;
+    let start = general_start(model, tli_target, eei_target, corrector, control)?;
     continue_general_to(model, &start, geometry, tli_target, eei_target, steps, corrector, control)
 }
 
@@ -295,7 +296,14 @@ mod tests {
     #[test]
     fn item_19_general_planar_start() {
         let m = CrtbpModel::default();
-        let fr = general_start(&m, &EntryTarget::SEED_TLI, &EntryTarget::APOLLO_EEI, &default_corrector()).unwrap();
+        let fr = general_start(
+            &m,
+            &EntryTarget::SEED_TLI,
+            &EntryTarget::APOLLO_EEI,
+            &default_corrector(),
+            &mut SolveControl::default(),
+        )
+        .unwrap();
         assert!((fr.round_trip_s() / DAY_S - 5.719).abs() < 1e-3, "{}", fr.round_trip_s() / DAY_S);
         assert!((fr.geometry.flight_path_deg - 0.0966).abs() < 1e-3, "{}", fr.geometry.flight_path_deg);
         assert!((fr.flyby_speed_km_s - 2.56213).abs() < 1e-5, "{}", fr.flyby_speed_km_s);

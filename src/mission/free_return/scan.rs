@@ -32,9 +32,19 @@ pub fn out_of_plane_family(
     let Some(&first_altitude) = altitudes_km.first() else {
         return Ok(Family { members: Vec::new(), stopped: None });
     };
-    let planar = planar_free_return(model, fr_type, first_altitude, eei, corrector, |_| {})?;
+    let planar =
+        planar_free_return(model, fr_type, first_altitude, eei, corrector, &mut SolveControl::default(), |_| {})?;
     if angle_deg == 0.0 || fr_type.symmetry == Symmetry::Planar {
-        let first = continue_out_of_plane(model, fr_type, &planar, angle_deg, eei, corrector, |_| {})?;
+        let first = continue_out_of_plane(
+            model,
+            fr_type,
+            &planar,
+            angle_deg,
+            eei,
+            corrector,
+            &mut SolveControl::default(),
+            |_| {},
+        )?;
         let (members, stopped) =
             altitude_family(model, fr_type, &first, altitudes_km, eei, corrector, |_, fr| member(fr));
         return Ok(Family { members, stopped });
@@ -43,7 +53,8 @@ pub fn out_of_plane_family(
         altitude_family(model, fr_type.planar(), &planar, altitudes_km, eei, corrector, |_, _| {});
     let mut members = Vec::with_capacity(planars.len());
     for p in planars {
-        match continue_out_of_plane(model, fr_type, &p, angle_deg, eei, corrector, |_| {}) {
+        match continue_out_of_plane(model, fr_type, &p, angle_deg, eei, corrector, &mut SolveControl::default(), |_| {})
+        {
             Ok(fr) => {
                 member(&fr);
                 members.push(fr);
@@ -103,7 +114,7 @@ pub fn feasibility_map(
         flight_path_deg: 0.0,
         passage: Passage::Circumlunar,
     };
-    let start = general_start(model, tli, eei, corrector)?;
+    let start = general_start(model, tli, eei, corrector, &mut SolveControl::default())?;
     let centre =
         continue_general_to(model, &start, &at(0.0, 270.0), tli, eei, steps, corrector, &mut SolveControl::default())?;
     let (lats, azs) = (latitudes_deg, azimuths_deg);

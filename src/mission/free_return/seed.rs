@@ -19,6 +19,7 @@ use super::{CrtbpModel, Departure, EntryTarget, FreeReturnError, FreeReturnType,
 use crate::astro::forces::DynamicsError;
 use crate::propagate::{Crossing, EventFunction, propagate_state};
 use crate::solve::CorrectorOptions;
+use crate::solve::SolveControl;
 use nalgebra::{Rotation3, Vector3};
 
 /// Eqs. (3.15)–(3.17).
@@ -141,6 +142,7 @@ pub(crate) fn base_free_return(
     passage: Passage,
     departure: Departure,
     corrector: &CorrectorOptions,
+    control: &mut SolveControl<'_>,
 ) -> Result<FreeReturn, FreeReturnError> {
     let seed = HohmannSeed::new(model, SEED_TLI_ALTITUDE_KM, passage);
     let n = (SCAN_HALF_WIDTH_KM_S / SCAN_STEP_KM_S).round() as i64;
@@ -177,7 +179,7 @@ pub(crate) fn base_free_return(
         let azimuth = if v.y * passage.side() < 0.0 { 270.0 } else { 90.0 };
         let geometry = FlybyGeometry::planar(altitude_km, azimuth, passage);
         let target = EntryTarget { altitude_km: SEED_TLI_ALTITUDE_KM, flight_path_deg: 0.0 };
-        match solve_symmetric(model, fr_type, &geometry, &target, v.norm(), root.t_s, corrector) {
+        match solve_symmetric(model, fr_type, &geometry, &target, v.norm(), root.t_s, corrector, control) {
             Ok(fr) => return Ok(fr),
             Err(e) => last_error = e.to_string(),
         }

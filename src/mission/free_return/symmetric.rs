@@ -135,6 +135,7 @@ pub fn solve_symmetric(
     guess_speed_km_s: f64,
     guess_flight_time_s: f64,
     corrector: &CorrectorOptions,
+    control: &mut SolveControl<'_>,
 ) -> Result<FreeReturn, FreeReturnError> {
     solve_symmetric_with(
         model,
@@ -144,6 +145,7 @@ pub fn solve_symmetric(
         (guess_speed_km_s, guess_flight_time_s),
         Some(fr_type.departure),
         corrector,
+        control,
     )
 }
 
@@ -155,6 +157,7 @@ fn solve_symmetric_with(
     (guess_speed_km_s, guess_flight_time_s): (f64, f64),
     departure: Option<Departure>,
     corrector: &CorrectorOptions,
+    control: &mut SolveControl<'_>,
 ) -> Result<FreeReturn, FreeReturnError> {
     check_symmetric_geometry(fr_type, geometry)?;
     target.validate("eei_target")?;
@@ -168,7 +171,7 @@ fn solve_symmetric_with(
     };
     let x0 = DVector::from_vec(vec![guess_speed_km_s, guess_flight_time_s / DAY_S]);
     let tol = DVector::from_element(2, CONVERGENCE_NORM / 2f64.sqrt());
-    let r = solve(&mut problem, &x0, &tol, corrector, &mut SolveControl::default())?;
+    let r = solve(&mut problem, &x0, &tol, corrector, control)?;
     if !r.converged() {
         return Err(FreeReturnError::not_converged(&r));
     }
@@ -234,6 +237,7 @@ pub(crate) fn continue_symmetric(
     path: impl Fn(f64) -> (FlybyGeometry, EntryTarget),
     steps: usize,
     corrector: &CorrectorOptions,
+    control: &mut SolveControl<'_>,
     node: impl FnMut(&FreeReturn),
 ) -> Result<FreeReturn, FreeReturnError> {
     follow_free_return(
@@ -244,7 +248,7 @@ pub(crate) fn continue_symmetric(
         jump_bounds(),
         |lam, guess| {
             let (g, t) = path(lam);
-            solve_symmetric(model, fr_type, &g, &t, guess[0], guess[1] * DAY_S, corrector)
+            solve_symmetric(model, fr_type, &g, &t, guess[0], guess[1] * DAY_S, corrector, control)
         },
         node,
     )
@@ -261,9 +265,10 @@ pub fn symmetric_free_return(
     out_of_plane_deg: f64,
     target: &EntryTarget,
     corrector: &CorrectorOptions,
+    control: &mut SolveControl<'_>,
 ) -> Result<FreeReturn, FreeReturnError> {
-    let planar = planar_free_return(model, fr_type, altitude_km, target, corrector, |_| {})?;
-    continue_out_of_plane(model, fr_type, &planar, out_of_plane_deg, target, corrector, |_| {})
+    let planar = planar_free_return(model, fr_type, altitude_km, target, corrector, control, |_| {})?;
+    continue_out_of_plane(model, fr_type, &planar, out_of_plane_deg, target, corrector, control, |_| {})
 }
 
 /// The planar (type 0) member at `altitude_km`; `node` sees every member on the way.
@@ -273,12 +278,13 @@ pub fn planar_free_return(
     altitude_km: f64,
     target: &EntryTarget,
     corrector: &CorrectorOptions,
+    control: &mut SolveControl<'_>,
     mut node: impl FnMut(&FreeReturn),
 ) -> Result<FreeReturn, FreeReturnError> {
     let planar_type = fr_type.planar();
     FlybyGeometry::planar(altitude_km, 270.0, fr_type.passage).validate()?;
     target.validate("eei_target")?;
-    let base = seed::base_free_return(model, fr_type.passage, fr_type.departure, corrector)?;
+    let base = seed::base_free_return(model, fr_type.passage, fr_type.departure, corrector, control)?;
     // EEI target first, at the base altitude (the base returns at the seed's 121 km and 0°).
     let g0 = base.geometry;
     let t0 = EntryTarget { altitude_km: base.eei.altitude_km, flight_path_deg: 0.0 };
@@ -300,6 +306,7 @@ pub fn planar_free_return(
         },
         target_steps,
         corrector,
+        control,
         |_| {},
     )?;
     let dh = altitude_step_km(fr_type);
@@ -311,6 +318,7 @@ pub fn planar_free_return(
         |lam| (FlybyGeometry { altitude_km: g0.altitude_km + lam * (altitude_km - g0.altitude_km), ..g0 }, *target),
         steps,
         corrector,
+        control,
         &mut node,
     )
 }
@@ -338,9 +346,18 @@ pub fn altitude_family(
             [.., a, b] if (b.geometry.altitude_km - a.geometry.altitude_km).abs() > 0.0 => {
                 let s = (h - b.geometry.altitude_km) / (b.geometry.altitude_km - a.geometry.altitude_km);
                 let guess = unknowns(b) + (unknowns(b) - unknowns(a)) * s;
-                solve_symmetric(model, fr_type, &geometry, target, guess[0], guess[1] * DAY_S, corrector)
-                    .ok()
-                    .filter(|fr| (unknowns(fr) - &guess).abs().iter().zip(jump_bounds().iter()).all(|(j, m)| j <= m))
+                solve_symmetric(
+                    model,
+                    fr_type,
+                    &geometry,
+                    target,
+                    guess[0],
+                    guess[1] * DAY_S,
+                    corrector,
+                    &mut SolveControl::default(),
+                )
+                .ok()
+                .filter(|fr| (unknowns(fr) - &guess).abs().iter().zip(jump_bounds().iter()).all(|(j, m)| j <= m))
             }
             _ => None,
         };
@@ -353,6 +370,7 @@ pub fn altitude_family(
                 |l| (FlybyGeometry { altitude_km: g0.altitude_km + l * (h - g0.altitude_km), ..g0 }, *target),
                 1,
                 corrector,
+                &mut SolveControl::default(),
                 |_| {},
             ),
         };
@@ -386,6 +404,7 @@ pub fn continue_out_of_plane(
     angle_deg: f64,
     target: &EntryTarget,
     corrector: &CorrectorOptions,
+    control: &mut SolveControl<'_>,
     node: impl FnMut(&FreeReturn),
 ) -> Result<FreeReturn, FreeReturnError> {
     if fr_type.symmetry == Symmetry::Planar || angle_deg == 0.0 {
@@ -401,6 +420,7 @@ pub fn continue_out_of_plane(
         |lam| (out_of_plane_geometry(fr_type, &planar.geometry, lam * angle_deg), *target),
         steps,
         corrector,
+        control,
         node,
     )
 }
@@ -445,9 +465,17 @@ pub fn max_out_of_plane_angle(
     };
     let try_at = |a: f64, hist: &[(f64, DVector<f64>)]| -> Option<FreeReturn> {
         let guess = predict(hist, a);
-        let fr =
-            solve_symmetric_with(model, fr_type, &geometry(a), target, (guess[0], guess[1] * DAY_S), None, corrector)
-                .ok()?;
+        let fr = solve_symmetric_with(
+            model,
+            fr_type,
+            &geometry(a),
+            target,
+            (guess[0], guess[1] * DAY_S),
+            None,
+            corrector,
+            &mut SolveControl::default(),
+        )
+        .ok()?;
         let jump = (unknowns(&fr) - &guess).abs();
         jump.iter().zip(jump_bounds().iter()).all(|(j, m)| j <= m).then_some(fr)
     };
@@ -492,8 +520,17 @@ mod tests {
     fn min_time_0ai(target: EntryTarget) -> (CrtbpModel, FreeReturn) {
         let m = CrtbpModel::default();
         let g = FlybyGeometry::planar(100.0, 270.0, super::super::Passage::Circumlunar);
-        let fr =
-            solve_symmetric(&m, "0Ai".parse().unwrap(), &g, &target, 2.5, 2.8 * DAY_S, &default_corrector()).unwrap();
+        let fr = solve_symmetric(
+            &m,
+            "0Ai".parse().unwrap(),
+            &g,
+            &target,
+            2.5,
+            2.8 * DAY_S,
+            &default_corrector(),
+            &mut SolveControl::default(),
+        )
+        .unwrap();
         (m, fr)
     }
 
@@ -540,7 +577,17 @@ mod tests {
         let (v, t) = (exact.flyby_speed_km_s * 1.01, exact.eei.time_from_flyby_s * 1.01);
         for method in [CorrectorMethod::Dogleg, CorrectorMethod::Hybrid] {
             let c = CorrectorOptions { method, ..default_corrector() };
-            let fr = solve_symmetric(&m, "0Ai".parse().unwrap(), &g, &EntryTarget::APOLLO_EEI, v, t, &c).unwrap();
+            let fr = solve_symmetric(
+                &m,
+                "0Ai".parse().unwrap(),
+                &g,
+                &EntryTarget::APOLLO_EEI,
+                v,
+                t,
+                &c,
+                &mut SolveControl::default(),
+            )
+            .unwrap();
             assert!((fr.flyby_speed_km_s - exact.flyby_speed_km_s).abs() < 1e-9, "{method:?}");
             assert!((fr.eei.time_from_flyby_s - exact.eei.time_from_flyby_s).abs() < 1e-4, "{method:?}");
         }
@@ -608,7 +655,9 @@ mod tests {
         let (_, direct) = min_time_0ai(EntryTarget::APOLLO_EEI);
         for label in ["0Ai", "0Aii", "0Bi", "0Bii"] {
             let ty: FreeReturnType = label.parse().unwrap();
-            let fr = planar_free_return(&m, ty, 100.0, &EntryTarget::APOLLO_EEI, &c, |_| {}).unwrap();
+            let fr =
+                planar_free_return(&m, ty, 100.0, &EntryTarget::APOLLO_EEI, &c, &mut SolveControl::default(), |_| {})
+                    .unwrap();
             assert_eq!(fr.departure(), ty.departure, "{label}");
             let flyby_x = fr.flyby_state.position_km.x - m.crtbp.moon_position_km().x;
             assert_eq!(flyby_x.signum(), ty.passage.side(), "{label}");

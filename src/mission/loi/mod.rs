@@ -74,6 +74,7 @@ fn fixed_free_return() -> (crate::mission::free_return::CrtbpModel, crate::missi
         2.5,
         2.8 * DAY_S,
         &default_corrector(),
+        &mut crate::solve::SolveControl::default(),
     )
     .unwrap();
     (m, fr)

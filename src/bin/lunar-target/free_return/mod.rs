@@ -234,7 +234,13 @@ fn run_symmetric(a: SymmetricArgs) -> Result<()> {
     let ty = parse_type(&a.fr_type)?;
     a.targets.refuse_tli("symmetric")?;
     refuse_planar_angle(ty, a.angle_deg)?;
-    let fr = targeter.symmetric_free_return(ty, a.altitude_km, a.angle_deg, &a.targets.eei())?;
+    let fr = targeter.symmetric_free_return(
+        ty,
+        a.altitude_km,
+        a.angle_deg,
+        &a.targets.eei(),
+        &mut SolveControl::default(),
+    )?;
     output_crtbp(m, &fr, &format!("type {ty} free return"), a.trajectory.as_deref(), a.json)
 }
 
@@ -528,7 +534,7 @@ fn run_max_angle(a: MaxAngleArgs) -> Result<()> {
     let eei = EntryTarget { altitude_km: 121.0, flight_path_deg: a.eei_fpa_deg };
     let mut rows = Vec::new();
     for &h in &a.altitudes_km {
-        let planar = planar_free_return(&m, ty, h, &eei, &c, |_| {})?;
+        let planar = planar_free_return(&m, ty, h, &eei, &c, &mut SolveControl::default(), |_| {})?;
         let (angle, fr) = max_out_of_plane_angle(&m, ty, &planar, &eei, a.resolution_deg, &c)?;
         rows.push(json!({ "altitude_km": h, "max_angle_deg": angle, "flyby_speed_km_s": fr.flyby_speed_km_s, "round_trip_days": fr.round_trip_s() / DAY_S }));
         if !a.json {
