@@ -533,3 +533,86 @@ async fn a_free_return_streams_telemetry_and_stops_at_a_cancel() {
     d.stop().await;
     assert_eq!(replay_session(&dir), (1, 0));
 }
+
+fn crtbp_free_return(request_id: &str, flyby: proto::CrtbpFlyby) -> proto::TargetRequest {
+    proto::TargetRequest {
+        header: header(),
+        request_id: request_id.into(),
+        vehicle: "sc1".into(),
+        deadline_ns: None,
+        spec: proto::TargetSpec::CrtbpFreeReturn(proto::CrtbpFreeReturnSpec {
+            flyby,
+            eei: proto::EntrySpec { altitude_km: 121.0, flight_path_angle_deg: -6.0 },
+        }),
+    }
+}
+
+// A CRTBP free return through the bus (seed-001 §3.5): a symmetric 1Ai at 100 km turned 10° out
+// of the plane is answered with its TLI as a one-burn plan in the Earth-centred rotating axes (no
+// calendar: no epoch, no BurnCommand), the ΔV the engine's own bit for bit: from the circular
+// speed v_c = v − (§3.6's rotating-frame impulse) along the horizontal to the TLI speed v at the
+// TLI flight-path angle γ (the EEI's −6° mirrored), |ΔV|² = v² + v_c² − 2 v v_c cos γ. A general
+// free return (§3.7's 15000 km, 50°, 280°) streams telemetry through its continuation and stops
+// at a cancel. Both requests replay with zero divergence.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_crtbp_free_return_is_answered_with_its_tli_plan_and_stops_at_a_cancel() {
+    let d = TestDaemon::start("fr-crtbp", |_| {}).await;
+    let symmetric =
+        proto::CrtbpFlyby::Symmetric { free_return_type: "1Ai".into(), altitude_km: 100.0, out_of_plane_deg: 10.0 };
+    let request = crtbp_free_return("frc-1", symmetric);
+    let ex = send(&d, &request).await;
+    assert_eq!(ack_of(&ex).status, proto::AckStatus::Accepted);
+    let result = ex.result.as_ref().expect("result");
+    assert_eq!(result.state, proto::GoalState::Succeeded, "{}", result.message);
+    assert!(result.perilune.is_none() && ex.burn.is_none(), "no calendar: no perilune epoch, no BurnCommand");
+    assert!(!ex.telemetry.is_empty());
+    let plan = ex.plan.as_ref().expect("the TLI plan");
+    assert_eq!((plan.burn_count, plan.burns[0].label.as_str()), (1, "TLI"));
+    let tli = &plan.burns[0];
+    assert_eq!(
+        (tli.frame, tli.epoch_tdb_s, tli.time_from_tli_s),
+        (proto::BurnFrame::CrtbpRotatingEarth, None, Some(0.0))
+    );
+    let targeter = lunar_targeting::Targeter::embedded_de421();
+    let fr = targeter
+        .symmetric_free_return(
+            "1Ai".parse().unwrap(),
+            100.0,
+            10.0,
+            &lunar_targeting::mission::free_return::EntryTarget::APOLLO_EEI,
+            &mut SolveControl::default(),
+        )
+        .unwrap();
+    let dv2 = tli.dv_km_s.iter().map(|x| x * x).sum::<f64>();
+    let v = fr.tli.speed_km_s;
+    let v_c = v - fr.tli_impulse_km_s(targeter.crtbp());
+    let gamma = fr.tli.flight_path_deg.to_radians();
+    assert!((fr.tli.flight_path_deg - 6.0).abs() < 1e-6, "γ_TLI {}", fr.tli.flight_path_deg);
+    assert!((dv2 - (v * v + v_c * v_c - 2.0 * v * v_c * gamma.cos())).abs() < 1e-9, "|ΔV|² {dv2}");
+    let engine = Engine::new(KernelSet::embedded_de421(), &EngineSection::default());
+    let direct = engine.solve(&request, None, &mut SolveControl::default()).unwrap();
+    assert_eq!(tli.dv_km_s, direct.plan[0].dv_km_s, "same inputs, same bytes");
+
+    let general = proto::CrtbpFlyby::General {
+        flyby: proto::FlybySpec { altitude_km: 15_000.0, latitude_deg: 50.0, azimuth_deg: 280.0 },
+        tli: proto::EntrySpec { altitude_km: 350.0, flight_path_angle_deg: 0.0 },
+    };
+    let follower = d.client.follow("frc-long", "sc1").await.unwrap();
+    let feedback = d.client.session.declare_subscriber(d.client.keys.feedback("frc-long")).await.unwrap();
+    d.client
+        .put_when_matched(&d.client.keys.request(), encode_request(&crtbp_free_return("frc-long", general)), STEP)
+        .await
+        .unwrap();
+    tokio::time::timeout(STEP, feedback.recv_async()).await.expect("telemetry").unwrap();
+    d.client
+        .publish_cancel(proto::CancelRequest { header: header(), request_id: "frc-long".into() }, STEP)
+        .await
+        .unwrap();
+    let ex = follower.collect(STEP, &mut |_| {}).await.unwrap();
+    let result = ex.result.expect("result");
+    assert_eq!(result.state, proto::GoalState::Canceled, "{}", result.message);
+    assert!(ex.plan.is_none());
+    let dir = d.config.record.dir.clone();
+    d.stop().await;
+    assert_eq!(replay_session(&dir), (2, 0));
+}

@@ -131,7 +131,31 @@ pub enum TargetSpec {
     FreeReturn(FreeReturnSpec),
     Loi(LoiSpec),
     Scan(ScanSpec),
+    CrtbpFreeReturn(CrtbpFreeReturnSpec),
 }
+
+/// A free return in the Earth–Moon CRTBP (seed-001 §3.5–3.7). The CRTBP has no calendar: the
+/// answer is a one-burn [`BurnPlan`] (the TLI from the circular parking orbit, Earth-centred
+/// rotating axes, no epoch) and no [`BurnCommand`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CrtbpFreeReturnSpec {
+    pub flyby: CrtbpFlyby,
+    pub eei: EntrySpec,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum CrtbpFlyby {
+    /// A symmetric free return of a Table 3.1 type ("0Ai" … "2Bii") at this flyby altitude,
+    /// turned out of the Earth–Moon plane by `out_of_plane_deg` (types 1 and 2: the azimuth
+    /// offset or the latitude; 0 for type 0). Its TLI is the image of its EEI.
+    Symmetric { free_return_type: String, altitude_km: f64, out_of_plane_deg: f64 },
+    /// A general free return through this flyby (§3.7), leaving the Earth at `tli`.
+    General { flyby: FlybySpec, tli: EntrySpec },
+}
+
+/// The symmetric free-return types of seed-001 Table 3.1.
+pub const FREE_RETURN_TYPES: [&str; 12] =
+    ["0Ai", "0Aii", "0Bi", "0Bii", "1Ai", "1Aii", "1Bi", "1Bii", "2Ai", "2Aii", "2Bi", "2Bii"];
 
 /// A lunar orbit insertion from a free return into a circular LLO (seed-001 ch. 5–6): the
 /// minimum-ΔV impulsive sequence LOI-0 … LOI-3, answered with a [`BurnPlan`].
@@ -206,9 +230,10 @@ pub struct FiniteBurnSpec {
 
 impl TargetSpec {
     /// Whether a success is answered with a v1 [`BurnCommand`] as well as its [`BurnPlan`]: every
-    /// single-impulse kind. An LOI's several burns go out as the plan only; a scan commands none.
+    /// single-impulse kind with an epoch. An LOI's several burns, and a CRTBP free return's TLI
+    /// (no calendar), go out as the plan only; a scan commands none.
     pub fn answers_with_burn_command(&self) -> bool {
-        !matches!(self, TargetSpec::Loi(_) | TargetSpec::Scan(_))
+        !matches!(self, TargetSpec::Loi(_) | TargetSpec::Scan(_) | TargetSpec::CrtbpFreeReturn(_))
     }
 
     /// Whether a success ends with a [`ScanGrid`] (and no burns).
@@ -318,6 +343,8 @@ pub enum BurnFrame {
     /// The CRTBP's Earth–Moon rotating axes, Moon-centred, dimensional (km, km/s; the velocity
     /// is the rotating-frame one).
     CrtbpRotatingMoon,
+    /// The same axes, Earth-centred.
+    CrtbpRotatingEarth,
 }
 
 /// Every burn a solve commands, in order: one for a TLI, mid-course or free return, four for

@@ -137,6 +137,7 @@ impl Validate for TargetRequest {
             TargetSpec::FreeReturn(f) => f.validate(),
             TargetSpec::Loi(l) => l.validate(),
             TargetSpec::Scan(g) => g.validate(),
+            TargetSpec::CrtbpFreeReturn(f) => f.validate(),
         }
     }
 }
@@ -194,31 +195,75 @@ pub const MAX_FLYBY_ALTITUDE_KM: f64 = 100_000.0;
 impl Validate for FreeReturnSpec {
     fn validate(&self) -> Result<(), ValidationError> {
         finite("spec.flyby_epoch_tdb_s", self.flyby_epoch_tdb_s)?;
-        let f = &self.flyby;
-        finite("spec.flyby.altitude_km", f.altitude_km)?;
-        if !(0.0..=MAX_FLYBY_ALTITUDE_KM).contains(&f.altitude_km) {
-            return err("spec.flyby.altitude_km", format!("{} is not in [0, {MAX_FLYBY_ALTITUDE_KM}]", f.altitude_km));
-        }
-        finite("spec.flyby.latitude_deg", f.latitude_deg)?;
-        if f.latitude_deg.abs() > 90.0 {
-            return err("spec.flyby.latitude_deg", format!("{} is not in [-90, 90]", f.latitude_deg));
-        }
-        finite("spec.flyby.azimuth_deg", f.azimuth_deg)?;
-        for (name, e) in [("tli", &self.tli), ("eei", &self.eei)] {
-            finite(&format!("spec.{name}.altitude_km"), e.altitude_km)?;
-            if !(0.0..=100_000.0).contains(&e.altitude_km) {
-                return err(&format!("spec.{name}.altitude_km"), format!("{} is not in [0, 100000]", e.altitude_km));
-            }
-            finite(&format!("spec.{name}.flight_path_angle_deg"), e.flight_path_angle_deg)?;
-            if e.flight_path_angle_deg.abs() >= 90.0 {
-                return err(
-                    &format!("spec.{name}.flight_path_angle_deg"),
-                    format!("{} is not in (-90, 90)", e.flight_path_angle_deg),
-                );
-            }
-        }
-        Ok(())
+        flyby("spec.flyby", &self.flyby)?;
+        entry("spec.tli", &self.tli)?;
+        entry("spec.eei", &self.eei)
     }
+}
+
+impl Validate for CrtbpFreeReturnSpec {
+    fn validate(&self) -> Result<(), ValidationError> {
+        match &self.flyby {
+            CrtbpFlyby::Symmetric { free_return_type, altitude_km, out_of_plane_deg } => {
+                if !FREE_RETURN_TYPES.contains(&free_return_type.as_str()) {
+                    return err(
+                        "spec.flyby.free_return_type",
+                        format!("{free_return_type:?} is not a Table 3.1 type ({})", FREE_RETURN_TYPES.join(", ")),
+                    );
+                }
+                flyby_altitude("spec.flyby.altitude_km", *altitude_km)?;
+                finite("spec.flyby.out_of_plane_deg", *out_of_plane_deg)?;
+                if free_return_type.starts_with('0') && *out_of_plane_deg != 0.0 {
+                    return err(
+                        "spec.flyby.out_of_plane_deg",
+                        format!("{out_of_plane_deg}: type 0 free returns lie in the Earth–Moon plane"),
+                    );
+                }
+                if out_of_plane_deg.abs() > 90.0 {
+                    return err("spec.flyby.out_of_plane_deg", format!("{out_of_plane_deg} is not in [-90, 90]"));
+                }
+            }
+            CrtbpFlyby::General { flyby: f, tli } => {
+                flyby("spec.flyby.flyby", f)?;
+                entry("spec.flyby.tli", tli)?;
+            }
+        }
+        entry("spec.eei", &self.eei)
+    }
+}
+
+fn flyby_altitude(field: &str, altitude_km: f64) -> Result<(), ValidationError> {
+    finite(field, altitude_km)?;
+    if !(0.0..=MAX_FLYBY_ALTITUDE_KM).contains(&altitude_km) {
+        return err(field, format!("{altitude_km} is not in [0, {MAX_FLYBY_ALTITUDE_KM}]"));
+    }
+    Ok(())
+}
+
+/// A flyby's altitude, latitude and azimuth under `prefix`.
+fn flyby(prefix: &str, f: &FlybySpec) -> Result<(), ValidationError> {
+    flyby_altitude(&format!("{prefix}.altitude_km"), f.altitude_km)?;
+    let latitude = format!("{prefix}.latitude_deg");
+    finite(&latitude, f.latitude_deg)?;
+    if f.latitude_deg.abs() > 90.0 {
+        return err(&latitude, format!("{} is not in [-90, 90]", f.latitude_deg));
+    }
+    finite(&format!("{prefix}.azimuth_deg"), f.azimuth_deg)
+}
+
+/// An Earth end (TLI or EEI) under `prefix`: altitude 0–100000 km, flight-path angle in (−90°, 90°).
+fn entry(prefix: &str, e: &EntrySpec) -> Result<(), ValidationError> {
+    let altitude = format!("{prefix}.altitude_km");
+    finite(&altitude, e.altitude_km)?;
+    if !(0.0..=100_000.0).contains(&e.altitude_km) {
+        return err(&altitude, format!("{} is not in [0, 100000]", e.altitude_km));
+    }
+    let angle = format!("{prefix}.flight_path_angle_deg");
+    finite(&angle, e.flight_path_angle_deg)?;
+    if e.flight_path_angle_deg.abs() >= 90.0 {
+        return err(&angle, format!("{} is not in (-90, 90)", e.flight_path_angle_deg));
+    }
+    Ok(())
 }
 
 impl Validate for CancelRequest {

@@ -180,6 +180,24 @@ fn canonical() -> Vec<(&'static str, Vec<u8>)> {
             .unwrap(),
         ),
         (
+            "target_request_crtbp_free_return",
+            encode(&TargetRequestMsg::V1(TargetRequest {
+                header: h.clone(),
+                request_id: "req-0006".into(),
+                vehicle: "orion".into(),
+                deadline_ns: None,
+                spec: TargetSpec::CrtbpFreeReturn(CrtbpFreeReturnSpec {
+                    flyby: CrtbpFlyby::Symmetric {
+                        free_return_type: "1Ai".into(),
+                        altitude_km: 100.0,
+                        out_of_plane_deg: 20.0,
+                    },
+                    eei: EntrySpec { altitude_km: 121.0, flight_path_angle_deg: -6.0 },
+                }),
+            }))
+            .unwrap(),
+        ),
+        (
             "scan_progress",
             encode(&ScanProgressMsg::V1(ScanProgress {
                 header: h.clone(),
@@ -475,6 +493,43 @@ fn scan_specs_and_grids_are_validated_by_field() {
     largest.validate().unwrap();
     let bytes = encode(&ScanGridMsg::V1(largest)).expect("the largest grid encodes");
     assert!(bytes.len() < MAX_MESSAGE_BYTES, "{} bytes", bytes.len());
+}
+
+/// CRTBP free returns: a Table 3.1 type, no out-of-plane angle for type 0, the flyby and Earth
+/// ends in range, each named by its path.
+#[test]
+fn crtbp_free_returns_are_validated_by_field() {
+    let check = |flyby: CrtbpFlyby| {
+        let TargetRequestMsg::V1(mut r) = tli_request();
+        r.spec = TargetSpec::CrtbpFreeReturn(CrtbpFreeReturnSpec {
+            flyby,
+            eei: EntrySpec { altitude_km: 121.0, flight_path_angle_deg: -6.0 },
+        });
+        r.validate().map_err(|e| e.field)
+    };
+    let symmetric = |t: &str, h: f64, a: f64| CrtbpFlyby::Symmetric {
+        free_return_type: t.into(),
+        altitude_km: h,
+        out_of_plane_deg: a,
+    };
+    assert_eq!(check(symmetric("0Ai", 100.0, 0.0)), Ok(()));
+    assert_eq!(check(symmetric("3Ai", 100.0, 0.0)), Err("spec.flyby.free_return_type".into()));
+    assert_eq!(check(symmetric("0Bi", 100.0, 5.0)), Err("spec.flyby.out_of_plane_deg".into()));
+    assert_eq!(check(symmetric("2Bii", -1.0, 5.0)), Err("spec.flyby.altitude_km".into()));
+    let general = |lat: f64, fpa: f64| CrtbpFlyby::General {
+        flyby: FlybySpec { altitude_km: 15_000.0, latitude_deg: lat, azimuth_deg: 280.0 },
+        tli: EntrySpec { altitude_km: 350.0, flight_path_angle_deg: fpa },
+    };
+    assert_eq!(check(general(50.0, 0.0)), Ok(()));
+    assert_eq!(check(general(95.0, 0.0)), Err("spec.flyby.flyby.latitude_deg".into()));
+    assert_eq!(check(general(50.0, 90.0)), Err("spec.flyby.tli.flight_path_angle_deg".into()));
+    assert!(
+        !TargetSpec::CrtbpFreeReturn(CrtbpFreeReturnSpec {
+            flyby: symmetric("0Ai", 100.0, 0.0),
+            eei: EntrySpec { altitude_km: 121.0, flight_path_angle_deg: -6.0 },
+        })
+        .answers_with_burn_command()
+    );
 }
 
 #[test]

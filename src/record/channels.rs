@@ -30,7 +30,7 @@ pub const CLOCK_TICK: SchemaInfo =
     schema!("lunar_proto::ClockTickMsg", "ClockTick { header: Header, sim_time_ns: i64 }");
 pub const TARGET_REQUEST: SchemaInfo = schema!(
     "lunar_proto::TargetRequestMsg",
-    "TargetRequest { header: Header, request_id: String, vehicle: String, deadline_ns: Option<i64>, spec: TargetSpec (0 Tli(TliSpec), 1 Midcourse(MidcourseSpec), 2 FreeReturn(FreeReturnSpec), 3 Loi(LoiSpec), 4 Scan(ScanSpec)) }"
+    "TargetRequest { header: Header, request_id: String, vehicle: String, deadline_ns: Option<i64>, spec: TargetSpec (0 Tli(TliSpec), 1 Midcourse(MidcourseSpec), 2 FreeReturn(FreeReturnSpec), 3 Loi(LoiSpec), 4 Scan(ScanSpec), 5 CrtbpFreeReturn(CrtbpFreeReturnSpec)) }"
 );
 pub const CANCEL_REQUEST: SchemaInfo =
     schema!("lunar_proto::CancelRequestMsg", "CancelRequest { header: Header, request_id: String }");
@@ -52,7 +52,7 @@ pub const BURN: SchemaInfo = schema!(
 );
 pub const PLAN: SchemaInfo = schema!(
     "lunar_proto::BurnPlanMsg",
-    "BurnPlan { header: Header, request_id: String, vehicle: String, burn_count: u32, burns: Vec<PlannedBurn { index: u32, label: String, epoch_tdb_s: Option<f64>, time_from_tli_s: Option<f64>, frame: BurnFrame (0 IcrfEarth, 1 IcrfMoon, 2 CrtbpRotatingMoon), position_km: [f64;3], velocity_km_s: [f64;3], dv_km_s: [f64;3], dv_vnc_km_s: [f64;3], finite: Option<FiniteBurnPlan { start_epoch_tdb_s: f64, duration_s: f64, thrust_n: f64, specific_impulse_s: f64, steering: Steering (0 Linear { right_ascension_rad: f64, declination_rad: f64, right_ascension_rate_rad_s: f64, declination_rate_rad_s: f64 }), mass_before_kg: f64, mass_after_kg: f64 }> }> }"
+    "BurnPlan { header: Header, request_id: String, vehicle: String, burn_count: u32, burns: Vec<PlannedBurn { index: u32, label: String, epoch_tdb_s: Option<f64>, time_from_tli_s: Option<f64>, frame: BurnFrame (0 IcrfEarth, 1 IcrfMoon, 2 CrtbpRotatingMoon, 3 CrtbpRotatingEarth), position_km: [f64;3], velocity_km_s: [f64;3], dv_km_s: [f64;3], dv_vnc_km_s: [f64;3], finite: Option<FiniteBurnPlan { start_epoch_tdb_s: f64, duration_s: f64, thrust_n: f64, specific_impulse_s: f64, steering: Steering (0 Linear { right_ascension_rad: f64, declination_rad: f64, right_ascension_rate_rad_s: f64, declination_rate_rad_s: f64 }), mass_before_kg: f64, mass_after_kg: f64 }> }> }"
 );
 pub const PROGRESS: SchemaInfo = schema!(
     "lunar_proto::ScanProgressMsg",

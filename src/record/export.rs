@@ -188,7 +188,7 @@ pub fn export(recording: &Recording, out: &Path) -> Result<ExportReport, RecordE
             proto::TargetSpec::FreeReturn(_) => proto::GravityModel::PointMass,
             // An LOI answers with a burn plan and no BurnCommand (its arcs are not drawn yet); a
             // scan with a grid.
-            proto::TargetSpec::Loi(_) | proto::TargetSpec::Scan(_) => continue,
+            proto::TargetSpec::Loi(_) | proto::TargetSpec::Scan(_) | proto::TargetSpec::CrtbpFreeReturn(_) => continue,
         };
         if model == proto::GravityModel::PointMassJ2J4 {
             g = g.with_earth_zonal(ZonalHarmonics::earth_egm96());

@@ -34,6 +34,7 @@ fn spec_kind(spec: &proto::TargetSpec) -> &'static str {
             proto::LoiModel::De421 { .. } => "loi-de421",
         },
         proto::TargetSpec::Scan(_) => "scan",
+        proto::TargetSpec::CrtbpFreeReturn(_) => "free-return-crtbp",
     }
 }
 

@@ -8,7 +8,7 @@ use crate::astro::ephemeris::{Ephemeris, KernelSet};
 use crate::astro::{Body, EpochTdb, StateVector};
 use crate::mission::burn::ImpulsiveBurn;
 use crate::mission::free_return::ephemeris::tli_burn;
-use crate::mission::free_return::{EntryTarget, FlybyGeometry, FreeReturnError, Passage};
+use crate::mission::free_return::{EntryTarget, FlybyGeometry, FreeReturnError, FreeReturnType, Passage};
 use crate::mission::tli::PerilunePrediction;
 use crate::mission::tli::{
     CoplanarParkingOrbit, FlybyBranch, PeriluneTargets, SeedSolveOptions, SeedVariables, TliError, TliSolution,
@@ -235,6 +235,7 @@ impl Engine {
         let tli = match &request.spec {
             proto::TargetSpec::FreeReturn(spec) => return self.free_return(spec, control),
             proto::TargetSpec::Loi(spec) => return self.loi(spec, control),
+            proto::TargetSpec::CrtbpFreeReturn(spec) => return self.crtbp_free_return(spec, control),
             // A scan reports per cell, not per iteration: the workers call `Engine::scan`.
             proto::TargetSpec::Scan(_) => {
                 return Err(JobError::Execution("a scan is solved by Engine::scan, not Engine::solve".into()));
@@ -334,6 +335,61 @@ impl Engine {
             command: Some(burn),
             grid: None,
         })
+    }
+
+    /// A CRTBP free return, symmetric or general, answered with its TLI as a one-burn plan (no
+    /// calendar: no epoch, no `BurnCommand`) and no perilune. Every corrector call of its
+    /// estimate and continuations is telemetry and honours the cancel flag.
+    fn crtbp_free_return(
+        &self,
+        spec: &proto::CrtbpFreeReturnSpec,
+        control: &mut SolveControl<'_>,
+    ) -> Result<Answer, JobError> {
+        let entry =
+            |e: &proto::EntrySpec| EntryTarget { altitude_km: e.altitude_km, flight_path_deg: e.flight_path_angle_deg };
+        let eei = entry(&spec.eei);
+        let fr = match &spec.flyby {
+            proto::CrtbpFlyby::Symmetric { free_return_type, altitude_km, out_of_plane_deg } => {
+                let fr_type: FreeReturnType = free_return_type.parse().map_err(|e: FreeReturnError| {
+                    JobError::Invalid { field: "spec.flyby.free_return_type".into(), reason: e.to_string() }
+                })?;
+                self.targeter.symmetric_free_return(fr_type, *altitude_km, *out_of_plane_deg, &eei, control)?
+            }
+            proto::CrtbpFlyby::General { flyby, tli } => {
+                let geometry = FlybyGeometry {
+                    altitude_km: flyby.altitude_km,
+                    latitude_deg: flyby.latitude_deg,
+                    azimuth_deg: flyby.azimuth_deg,
+                    flight_path_deg: 0.0,
+                    passage: Passage::Circumlunar,
+                };
+                self.targeter.general_free_return(&geometry, &entry(tli), &eei, control)?
+            }
+        };
+        let model = self.targeter.crtbp();
+        let burn = plan::crtbp_tli(model, &fr);
+        let totals = fr.totals;
+        let note = format!(
+            "CRTBP free return{}: flyby h {:.3} km, latitude {:.4}°, azimuth {:.4}°, flight-path angle {:.4}°; TLI {:.3} km \
+             at {:.4}°, {:.4} d before the flyby; EEI {:.3} km at {:.4}°, {:.4} d after; round trip {:.4} d; TLI \
+             impulse {:.6} km/s (rotating-frame reading; times from TLI, Earth-centred rotating axes: the CRTBP has no \
+             calendar); {} corrector calls",
+            fr.label.as_deref().map(|l| format!(" {l}")).unwrap_or_default(),
+            fr.geometry.altitude_km,
+            fr.geometry.latitude_deg,
+            fr.geometry.azimuth_deg,
+            fr.geometry.flight_path_deg,
+            fr.tli.altitude_km,
+            fr.tli.flight_path_deg,
+            -fr.tli.time_from_flyby_s / 86_400.0,
+            fr.eei.altitude_km,
+            fr.eei.flight_path_deg,
+            fr.eei.time_from_flyby_s / 86_400.0,
+            fr.round_trip_s() / 86_400.0,
+            fr.tli_impulse_km_s(model),
+            totals.corrector_calls,
+        );
+        Ok(Answer::plan((totals.iterations, totals.propagations), note, vec![burn]))
     }
 
     /// The minimum-ΔV LOI sequence into the requested LLO (seed-001 §5.4 in the CRTBP, §6.1 in
@@ -479,6 +535,20 @@ fn earth_centred(nav: Option<&proto::NavState>, eph: &dyn Ephemeris) -> Result<(
 #[cfg(test)]
 mod tests {
     use crate::astro::constants::de421;
+
+    /// The wire's Table 3.1 names are the engine's, in the engine's order.
+    #[test]
+    fn protocol_free_return_types_are_the_engines() {
+        let engine: Vec<String> =
+            crate::mission::free_return::FreeReturnType::all().iter().map(|t| t.to_string()).collect();
+        assert_eq!(engine, lunar_proto::FREE_RETURN_TYPES);
+    }
+
+    /// The wire's lowest LLO is the engine's.
+    #[test]
+    fn protocol_llo_floor_is_the_engines() {
+        assert_eq!(lunar_proto::validate::MIN_LLO_ALTITUDE_KM, crate::mission::loi::MIN_LLO_ALTITUDE_KM);
+    }
 
     /// The wire's perilune-radius floor is the engine's lunar radius: one number, two crates.
     #[test]

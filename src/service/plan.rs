@@ -87,6 +87,32 @@ pub fn crtbp_loi(model: &CrtbpModel, loi: &OptimalLoi) -> Result<Vec<proto::Plan
         .collect())
 }
 
+/// A CRTBP free return's TLI: from the circular parking orbit through the TLI point (circular
+/// speed along the local horizontal in the plane of the TLI state) to the TLI state, Earth-centred
+/// in the rotating axes, velocities as the rotating frame reads them (the seed's convention for
+/// the CRTBP impulse, §3.6: with a 0° TLI flight-path angle |ΔV| is
+/// [`crate::mission::free_return::FreeReturn::tli_impulse_km_s`]). No calendar, no epoch.
+pub fn crtbp_tli(model: &CrtbpModel, fr: &crate::mission::free_return::FreeReturn) -> proto::PlannedBurn {
+    use crate::mission::free_return::flyby::FreeReturnModel;
+    let r = fr.tli.state.position_km - model.crtbp.earth_position_km();
+    let v_after = fr.tli.state.velocity_km_s;
+    let horizontal = r.cross(&v_after).cross(&r).normalize();
+    let before = StateVector::new(r, horizontal * (model.earth_gm_km3_s2() / r.norm()).sqrt());
+    let dv = v_after - before.velocity_km_s;
+    proto::PlannedBurn {
+        index: 0,
+        label: "TLI".into(),
+        epoch_tdb_s: None,
+        time_from_tli_s: Some(0.0),
+        frame: proto::BurnFrame::CrtbpRotatingEarth,
+        position_km: before.position_km.into(),
+        velocity_km_s: before.velocity_km_s.into(),
+        dv_km_s: dv.into(),
+        dv_vnc_km_s: (icrf_to_vnc(&before) * dv).into(),
+        finite: None,
+    }
+}
+
 fn finite_plan(b: &crate::mission::burn::FiniteBurn) -> proto::FiniteBurnPlan {
     let Steering::Linear { right_ascension_rad, declination_rad, right_ascension_rate_rad_s, declination_rate_rad_s } =
         b.steering;

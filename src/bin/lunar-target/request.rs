@@ -50,6 +50,9 @@ pub enum Kind {
     /// A DE421 general free return with the flyby at --epoch (--flyby-*, --tli-*, --eei-*),
     /// answered with its TLI burn from the circular parking orbit.
     FreeReturn,
+    /// A CRTBP free return: symmetric with --free-return-type (and --out-of-plane-deg), else
+    /// general through --flyby-*; answered with its TLI as a one-burn plan (no calendar).
+    FreeReturnCrtbp,
     /// The LOI sequence LOI-0 … LOI-3 into the LLO of --node-deg, --inclination-deg,
     /// --llo-altitude-km (--loi-model crtbp, or de421 with the flyby at --epoch), answered with
     /// its burn plan.
@@ -128,6 +131,12 @@ pub struct RequestArgs {
     eei_altitude_km: f64,
     #[arg(long, default_value_t = -6.0, allow_hyphen_values = true)]
     eei_fpa_deg: f64,
+    /// CRTBP free return: a symmetric type of seed-001 Table 3.1 ("0Ai" … "2Bii").
+    #[arg(long)]
+    free_return_type: Option<String>,
+    /// CRTBP symmetric free return: the out-of-plane angle, deg (types 1 and 2).
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    out_of_plane_deg: f64,
     /// LOI: the model.
     #[arg(long, value_enum, default_value_t = LoiModelArg::De421)]
     loi_model: LoiModelArg,
@@ -253,6 +262,32 @@ impl RequestArgs {
                 })
             }
             Kind::Loi => self.loi_spec()?,
+            Kind::FreeReturnCrtbp => {
+                if self.epoch.is_some() {
+                    bail!("--epoch: the CRTBP has no calendar (use --kind free-return for DE421)");
+                }
+                let eei =
+                    proto::EntrySpec { altitude_km: self.eei_altitude_km, flight_path_angle_deg: self.eei_fpa_deg };
+                let flyby = match &self.free_return_type {
+                    Some(t) => proto::CrtbpFlyby::Symmetric {
+                        free_return_type: t.clone(),
+                        altitude_km: self.flyby_altitude_km,
+                        out_of_plane_deg: self.out_of_plane_deg,
+                    },
+                    None => proto::CrtbpFlyby::General {
+                        flyby: proto::FlybySpec {
+                            altitude_km: self.flyby_altitude_km,
+                            latitude_deg: self.flyby_latitude_deg,
+                            azimuth_deg: self.flyby_azimuth_deg,
+                        },
+                        tli: proto::EntrySpec {
+                            altitude_km: self.tli_altitude_km,
+                            flight_path_angle_deg: self.tli_fpa_deg,
+                        },
+                    },
+                };
+                proto::TargetSpec::CrtbpFreeReturn(proto::CrtbpFreeReturnSpec { flyby, eei })
+            }
             Kind::Scan if self.epoch.is_some() || self.j2 || self.srp || self.finite_burns => {
                 bail!(
                     "--epoch, --j2, --srp and --finite-burns are options of a DE421 LOI: a scan is solved in the CRTBP"

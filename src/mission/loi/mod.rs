@@ -30,7 +30,7 @@ pub use optimize::{
     OptimalFreeReturn, OptimalLoi, SymmetricLimits, SymmetricType, optimize_fixed_free_return, optimize_loi,
     optimize_loi_from, optimize_loi_from_plan, periapsis_radius_gradient,
 };
-pub use orbit::LunarOrbit;
+pub use orbit::{LunarOrbit, MIN_LLO_ALTITUDE_KM};
 pub use sequence::{FeasibleLoi, Flown, ForwardFlight, LoiPlan, feasible_patch, fly, fly_forward, fly_from_tli};
 
 use crate::propagate::IntegrationError;
