@@ -55,8 +55,9 @@ pub struct Answer {
     pub notes: Vec<String>,
     /// The predicted perilune, when the solve targeted one (TLI, mid-course).
     pub perilune: Option<PerilunePrediction>,
-    /// The one impulse a v1 `BurnCommand` carries (TLI, mid-course, free return); `None` for a
-    /// plan of several burns (LOI), which goes out as the plan only.
+    /// The one impulse a v1 `BurnCommand` carries (TLI, mid-course, DE421 free return); `None`
+    /// for a plan of several burns (LOI) or without a calendar (a CRTBP free return), which go
+    /// out as the plan only, and for a scan.
     pub command: Option<ImpulsiveBurn>,
     /// Every burn, in order (the `BurnPlan`; the index of each is set when it is published).
     pub plan: Vec<proto::PlannedBurn>,
@@ -65,7 +66,8 @@ pub struct Answer {
 }
 
 impl Answer {
-    /// A converged plan of several burns (an LOI): no single command, no perilune.
+    /// A converged plan that goes out as the plan only (an LOI, a CRTBP free return's TLI): no
+    /// single command, no perilune.
     /// `work` is (iterations, propagations).
     fn plan(work: (usize, usize), note: String, plan: Vec<proto::PlannedBurn>) -> Self {
         Self {
