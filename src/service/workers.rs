@@ -105,10 +105,13 @@ pub fn run_job(shared: &Shared, engine: &Engine, job: &Job) {
     };
     let outcome = match &job.request.spec {
         // A scan streams a progress message per cell on the telemetry's sequence, with the
-        // same stop rule, and solves its columns on as many threads as the pool has workers.
+        // same stop rule, and solves its columns on as many threads as workers not busy with
+        // other jobs when it starts (at least one; its grid does not depend on the count).
         proto::TargetSpec::Scan(spec) => {
+            let busy = usize::try_from(shared.stats.jobs_active.load(Ordering::Acquire)).unwrap_or(usize::MAX);
+            let threads = shared.config.workers.saturating_sub(busy.saturating_sub(1)).max(1);
             let mut on_cell = |c: &CellReport| stop_after(telemetry.publish_progress(c));
-            engine.scan(spec, shared.config.workers, engine_flag, &mut on_cell)
+            engine.scan(spec, threads, engine_flag, &mut on_cell)
         }
         _ => {
             let mut report = |it: &IterationReport| stop_after(telemetry.publish(it));
