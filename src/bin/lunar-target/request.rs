@@ -246,19 +246,9 @@ impl RequestArgs {
                 }
                 proto::TargetSpec::FreeReturn(proto::FreeReturnSpec {
                     flyby_epoch_tdb_s: parse_epoch(epoch)?.tdb_seconds(),
-                    flyby: proto::FlybySpec {
-                        altitude_km: self.flyby_altitude_km,
-                        latitude_deg: self.flyby_latitude_deg,
-                        azimuth_deg: self.flyby_azimuth_deg,
-                    },
-                    tli: proto::EntrySpec {
-                        altitude_km: self.tli_altitude_km,
-                        flight_path_angle_deg: self.tli_fpa_deg,
-                    },
-                    eei: proto::EntrySpec {
-                        altitude_km: self.eei_altitude_km,
-                        flight_path_angle_deg: self.eei_fpa_deg,
-                    },
+                    flyby: self.flyby_spec(),
+                    tli: self.tli_spec(),
+                    eei: self.eei_spec(),
                 })
             }
             Kind::Loi => self.loi_spec()?,
@@ -266,27 +256,24 @@ impl RequestArgs {
                 if self.epoch.is_some() {
                     bail!("--epoch: the CRTBP has no calendar (use --kind free-return for DE421)");
                 }
-                let eei =
-                    proto::EntrySpec { altitude_km: self.eei_altitude_km, flight_path_angle_deg: self.eei_fpa_deg };
+                if self.rp_km.is_some()
+                    || self.lat_deg.is_some()
+                    || self.inc_deg.is_some()
+                    || self.altitude_km.is_some()
+                {
+                    bail!(
+                        "--rp-km, --lat-deg, --inc-deg and --altitude-km are TLI targets: a free return takes --flyby-*"
+                    );
+                }
                 let flyby = match &self.free_return_type {
                     Some(t) => proto::CrtbpFlyby::Symmetric {
                         free_return_type: t.clone(),
                         altitude_km: self.flyby_altitude_km,
                         out_of_plane_deg: self.out_of_plane_deg,
                     },
-                    None => proto::CrtbpFlyby::General {
-                        flyby: proto::FlybySpec {
-                            altitude_km: self.flyby_altitude_km,
-                            latitude_deg: self.flyby_latitude_deg,
-                            azimuth_deg: self.flyby_azimuth_deg,
-                        },
-                        tli: proto::EntrySpec {
-                            altitude_km: self.tli_altitude_km,
-                            flight_path_angle_deg: self.tli_fpa_deg,
-                        },
-                    },
+                    None => proto::CrtbpFlyby::General { flyby: self.flyby_spec(), tli: self.tli_spec() },
                 };
-                proto::TargetSpec::CrtbpFreeReturn(proto::CrtbpFreeReturnSpec { flyby, eei })
+                proto::TargetSpec::CrtbpFreeReturn(proto::CrtbpFreeReturnSpec { flyby, eei: self.eei_spec() })
             }
             Kind::Scan if self.epoch.is_some() || self.j2 || self.srp || self.finite_burns => {
                 bail!(
@@ -303,6 +290,22 @@ impl RequestArgs {
                 },
             }),
         })
+    }
+
+    fn flyby_spec(&self) -> proto::FlybySpec {
+        proto::FlybySpec {
+            altitude_km: self.flyby_altitude_km,
+            latitude_deg: self.flyby_latitude_deg,
+            azimuth_deg: self.flyby_azimuth_deg,
+        }
+    }
+
+    fn tli_spec(&self) -> proto::EntrySpec {
+        proto::EntrySpec { altitude_km: self.tli_altitude_km, flight_path_angle_deg: self.tli_fpa_deg }
+    }
+
+    fn eei_spec(&self) -> proto::EntrySpec {
+        proto::EntrySpec { altitude_km: self.eei_altitude_km, flight_path_angle_deg: self.eei_fpa_deg }
     }
 
     fn loi_spec(&self) -> Result<proto::TargetSpec> {
