@@ -27,6 +27,7 @@
 //! by one forward flight from TLI through all four burns to the LLO.
 
 mod free_returns;
+mod layout;
 pub(in crate::mission::loi) mod problem;
 mod solve;
 
