@@ -114,15 +114,31 @@ impl From<FreeReturnError> for JobError {
 pub struct Engine {
     targeter: Targeter,
     corrector_limits: EngineSection,
+    /// Seed-001 §5.2's 0Ai free return, which every LOI and scan starts from: solved at the
+    /// first such request (a tenth of a second), the same value every time after.
+    fixed_free_return: std::sync::OnceLock<crate::mission::free_return::FreeReturn>,
 }
 
 impl Engine {
     pub fn new(ephemeris: Arc<dyn Ephemeris>, limits: &EngineSection) -> Self {
-        Self { targeter: Targeter::new(ephemeris), corrector_limits: limits.clone() }
+        Self {
+            targeter: Targeter::new(ephemeris),
+            corrector_limits: limits.clone(),
+            fixed_free_return: std::sync::OnceLock::new(),
+        }
     }
 
     pub(super) fn targeter(&self) -> &Targeter {
         &self.targeter
+    }
+
+    /// [`Targeter::fixed_free_return`], solved once.
+    pub(super) fn fixed_free_return(&self) -> Result<&crate::mission::free_return::FreeReturn, JobError> {
+        if let Some(fr) = self.fixed_free_return.get() {
+            return Ok(fr);
+        }
+        let fr = self.targeter.fixed_free_return()?;
+        Ok(self.fixed_free_return.get_or_init(|| fr))
     }
 
     /// The ephemeris the config asks for: the embedded DE421 subset unless an SPK is named.
@@ -404,7 +420,7 @@ impl Engine {
             node_longitude_deg: spec.llo.node_longitude_deg,
             inclination_deg: spec.llo.inclination_deg,
         };
-        let free_return = self.targeter.fixed_free_return()?;
+        let free_return = self.fixed_free_return()?;
         let general = LoiFreeReturn::General(FreeReturnLimits::default());
         let crtbp = self.targeter.optimal_loi(&free_return, &llo, general, control)?;
         let orbit =

@@ -115,14 +115,14 @@ impl Engine {
         let nodes = spec.node_longitudes.values_deg();
         let inclinations = spec.inclinations.values_deg();
         let total = nodes.len() * inclinations.len();
-        let free_return = self.targeter().fixed_free_return()?;
+        let free_return = self.fixed_free_return()?;
         let kind = match spec.free_return {
             proto::ScanFreeReturn::Fixed => LoiFreeReturn::Fixed,
             proto::ScanFreeReturn::General => LoiFreeReturn::General(FreeReturnLimits::default()),
         };
         let setup = ScanSetup {
             model: self.targeter().crtbp(),
-            free_return: &free_return,
+            free_return,
             altitude_km: spec.llo_altitude_km,
             capture_apolune_radius_km: 10_000.0,
             kind,
