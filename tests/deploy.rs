@@ -101,7 +101,7 @@ async fn the_router_topology_of_deploy_carries_a_request_end_to_end() {
     let mut client_conf = zenoh::Config::from_file(repo("deploy/zenoh-client.json5")).unwrap();
     client_conf.insert_json5("connect/endpoints", &serde_json::to_string(&[&endpoint]).unwrap()).unwrap();
     let session = tokio::time::timeout(STEP, zenoh::open(client_conf)).await.unwrap().unwrap();
-    let client = Client { session, keys: Keys::new("lunar", Some(&namespace)).unwrap() };
+    let client = Client { session, keys: Keys::new("lunar", Some(&namespace)).unwrap(), owner: None };
     client.wait_for_daemon(Some("targetd-rig"), STEP).await.unwrap();
     let ex = client.request(&nominal_tli("via-router"), STEP, &mut |_| {}).await.unwrap();
     assert!(ex.succeeded(), "{ex:?}");

@@ -268,6 +268,9 @@ pub enum AckStatus {
     Busy,
     Duplicate,
     ExecutionError,
+    /// A cancel of a request id that another identity owns (issue 16). Appended, so every
+    /// earlier ack keeps its bytes.
+    NotOwner,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

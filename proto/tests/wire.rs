@@ -548,3 +548,25 @@ fn key_expressions() {
     assert!(Keys::new("lun*ar", None).is_err());
     assert!(Keys::new("lunar", Some("a//b")).is_err());
 }
+
+/// Issue 16: an owner's requests, cancels and answers sit under keys with its identity as a
+/// chunk, so that a router's ACL can give each identity its own key space.
+#[test]
+fn owned_key_expressions() {
+    use lunar_proto::keys::exchange_id;
+    let k = Keys::new("lunar", None).unwrap();
+    assert_eq!(k.request_of(Some("alice")), "lunar/v1/targeting/request/alice");
+    assert_eq!(k.cancel_of(Some("alice")), "lunar/v1/targeting/cancel/alice");
+    assert_eq!(k.request_of(None), k.request());
+    assert_eq!(k.request_all(), "lunar/v1/targeting/request/**");
+    let x = exchange_id(Some("alice"), "req-1");
+    assert_eq!(k.ack(&x), "lunar/v1/targeting/ack/alice/req-1");
+    assert_eq!(k.result(&x), "lunar/v1/targeting/result/alice/req-1");
+    assert_eq!(k.ack(&exchange_id(None, "req-1")), k.ack("req-1"));
+    assert_eq!(k.owner_of(&k.request_of(Some("alice"))).unwrap(), Some("alice"));
+    assert_eq!(k.owner_of(&k.cancel_of(Some("bob"))).unwrap(), Some("bob"));
+    assert_eq!(k.owner_of(&k.request()).unwrap(), None);
+    for bad in ["lunar/v1/targeting/request/a/b", "lunar/v1/targeting/requestx", "lunar/v1/clock"] {
+        assert_eq!(k.owner_of(bad).unwrap_err().field, "key", "{bad}");
+    }
+}

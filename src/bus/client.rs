@@ -16,6 +16,10 @@ use super::zconfig::connect_only;
 pub struct Client {
     pub session: zenoh::Session,
     pub keys: Keys,
+    /// The identity this client sends as: its requests and cancels go to
+    /// `…/targeting/{request,cancel}/<owner>` and its answers come under `…/<kind>/<owner>/<rid>`
+    /// (proto/README.md, "Owners"). `None`: the anonymous keys.
+    pub owner: Option<String>,
 }
 
 /// What one request produced, in arrival order per key.
@@ -63,7 +67,17 @@ impl Client {
     /// Opens a peer session that only connects (no listener, no scouting).
     pub async fn connect(endpoints: &[String], keys: Keys) -> Result<Self, BusError> {
         let session = zenoh::open(connect_only(endpoints)?).await.map_err(BusError::zenoh)?;
-        Ok(Self { session, keys })
+        Ok(Self { session, keys, owner: None })
+    }
+
+    /// The same client, sending as `owner`.
+    pub fn owned_by(mut self, owner: Option<String>) -> Self {
+        self.owner = owner;
+        self
+    }
+
+    fn exchange(&self, request_id: &str) -> String {
+        proto::keys::exchange_id(self.owner.as_deref(), request_id)
     }
 
     /// Waits until a daemon's liveliness token is visible (`instance = None`: any daemon).
@@ -109,26 +123,27 @@ impl Client {
 
     pub async fn publish_cancel(&self, cancel: proto::CancelRequest, within: Duration) -> Result<(), BusError> {
         let bytes = proto::encode(&proto::CancelRequestMsg::V1(cancel)).map_err(|e| BusError::Setup(e.to_string()))?;
-        self.put_when_matched(&self.keys.cancel(), bytes, within).await
+        self.put_when_matched(&self.keys.cancel_of(self.owner.as_deref()), bytes, within).await
     }
 
     /// Subscribes to the exchange of `request_id` and asks the daemon for the ack of the next
     /// send of it (before anything is sent: see `bus::lookup`).
     pub async fn follow(&self, request_id: &str, vehicle: &str) -> Result<Follower, BusError> {
         let sub = |key: String| async move { self.session.declare_subscriber(key).await.map_err(BusError::zenoh) };
+        let x = self.exchange(request_id);
         let ack_query =
-            self.session.get(self.keys.ack(request_id)).timeout(ANSWER_QUERY_TIMEOUT).await.map_err(BusError::zenoh)?;
+            self.session.get(self.keys.ack(&x)).timeout(ANSWER_QUERY_TIMEOUT).await.map_err(BusError::zenoh)?;
         Ok(Follower {
             request_id: request_id.to_string(),
             session: self.session.clone(),
-            result_key: self.keys.result(request_id),
-            ack: sub(self.keys.ack(request_id)).await?,
-            feedback: sub(self.keys.feedback(request_id)).await?,
-            result: sub(self.keys.result(request_id)).await?,
+            result_key: self.keys.result(&x),
+            ack: sub(self.keys.ack(&x)).await?,
+            feedback: sub(self.keys.feedback(&x)).await?,
+            result: sub(self.keys.result(&x)).await?,
             burn: sub(self.keys.burn(vehicle)).await?,
             plan: sub(self.keys.plan(vehicle)).await?,
-            progress: sub(self.keys.progress(request_id)).await?,
-            grid: sub(self.keys.grid(request_id)).await?,
+            progress: sub(self.keys.progress(&x)).await?,
+            grid: sub(self.keys.grid(&x)).await?,
             expects_burn_command: true,
             expects_grid: false,
             events: sub(self.keys.event("*")).await?,
@@ -153,7 +168,7 @@ impl Client {
             proto::encode(&proto::TargetRequestMsg::V1(request.clone())).map_err(|e| BusError::Setup(e.to_string()))?;
         follower.expect_payload(&bytes);
         let deadline = Instant::now() + within;
-        self.put_when_matched(&self.keys.request(), bytes, within).await?;
+        self.put_when_matched(&self.keys.request_of(self.owner.as_deref()), bytes, within).await?;
         follower.collect(deadline.saturating_duration_since(Instant::now()), progress).await
     }
 }

@@ -92,8 +92,8 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> Re
     for (channel, key) in [
         (InputChannel::NavState, keys.nav_state_all()),
         (InputChannel::Clock, keys.clock()),
-        (InputChannel::Request, keys.request()),
-        (InputChannel::Cancel, keys.cancel()),
+        (InputChannel::Request, keys.request_all()),
+        (InputChannel::Cancel, keys.cancel_all()),
     ] {
         let tx = input_tx.clone();
         let sub = session

@@ -16,6 +16,9 @@
 //!   (ACCEPTED, or DUPLICATE for a resent id) is the one replied. An older ack is never
 //!   mistaken for it.
 //!
+//! An owned exchange's keys have its owner as one more chunk (`…/targeting/result/<owner>/<rid>`,
+//! `proto::keys::exchange_id`); they are served alike.
+//!
 //! Both tables are bounded (oldest first out): a held query that is evicted gets a final with
 //! no reply, and the client asks again.
 
@@ -57,14 +60,21 @@ impl AnswerLookup {
         }
     }
 
-    /// The key expressions to declare queryables on.
-    pub fn key_exprs(&self) -> [String; 2] {
-        [format!("{}*", self.ack_prefix), format!("{}*", self.result_prefix)]
+    /// The key expressions to declare queryables on: anonymous (`…/ack/<rid>`) and owned
+    /// (`…/ack/<owner>/<rid>`) exchanges.
+    pub fn key_exprs(&self) -> [String; 4] {
+        let (a, r) = (&self.ack_prefix, &self.result_prefix);
+        [format!("{a}*"), format!("{a}*/*"), format!("{r}*"), format!("{r}*/*")]
     }
 
     fn serves(&self, key: &str) -> bool {
-        let id_of =
-            |prefix: &str| key.strip_prefix(prefix).is_some_and(|id| !id.is_empty() && !id.contains(['/', '*', '$']));
+        let concrete = |id: &str| !id.is_empty() && !id.contains(['*', '$']);
+        let id_of = |prefix: &str| {
+            key.strip_prefix(prefix).is_some_and(|x| {
+                let mut chunks = x.split('/');
+                chunks.clone().count() <= 2 && chunks.all(concrete)
+            })
+        };
         id_of(&self.ack_prefix) || id_of(&self.result_prefix)
     }
 

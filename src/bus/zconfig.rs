@@ -48,16 +48,14 @@ pub fn zenoh_config(section: &ZenohSection) -> Result<zenoh::Config, BusError> {
 const BUILT_PROTOCOLS: [&str; 2] = ["tcp", "unixsock-stream"];
 
 /// A config that asks for protection this build cannot give is an error at start-up, never
-/// ignored: Zenoh accepts a `transport.auth.usrpwd` section without the `auth_usrpwd` feature and
-/// then authenticates nobody, and a `tls/` endpoint fails only when it is opened.
+/// ignored: Zenoh accepts a `transport.auth.pubkey` section without the `auth_pubkey` feature and
+/// then authenticates nobody, and a `tls/` endpoint fails only when it is opened. (`auth_usrpwd`
+/// is built in: user/password authentication is enforced.)
 fn refuse_unenforceable(c: &zenoh::Config) -> Result<(), BusError> {
     let set = |key: &str| {
         c.get_json(key).ok().and_then(|v| serde_json::from_str::<serde_json::Value>(&v).ok()).filter(|v| !v.is_null())
     };
     for (key, feature) in [
-        ("transport/auth/usrpwd/user", "auth_usrpwd"),
-        ("transport/auth/usrpwd/password", "auth_usrpwd"),
-        ("transport/auth/usrpwd/dictionary_file", "auth_usrpwd"),
         ("transport/auth/pubkey/public_key_pem", "auth_pubkey"),
         ("transport/auth/pubkey/private_key_file", "auth_pubkey"),
         ("transport/link/tls/root_ca_certificate", "transport_tls"),
@@ -125,8 +123,11 @@ mod tests {
     /// Issue 16: authentication the build cannot enforce fails at start-up, naming the key.
     #[test]
     fn a_config_asking_for_protection_this_build_lacks_is_refused() {
-        let e = from_json5(r#"{ transport: { auth: { usrpwd: { user: "targetd", password: "x" } } } }"#).unwrap_err();
-        assert!(e.to_string().contains("transport/auth/usrpwd/user") && e.to_string().contains("auth_usrpwd"), "{e}");
+        let e = from_json5(r#"{ transport: { auth: { pubkey: { public_key_pem: "x" } } } }"#).unwrap_err();
+        assert!(
+            e.to_string().contains("transport/auth/pubkey/public_key_pem") && e.to_string().contains("auth_pubkey"),
+            "{e}"
+        );
         let e = from_json5(r#"{ listen: { endpoints: ["tls/127.0.0.1:7447"] } }"#).unwrap_err();
         assert!(e.to_string().contains("tls/127.0.0.1:7447") && e.to_string().contains("no `tls`"), "{e}");
         let e =

@@ -36,7 +36,7 @@ pub const CANCEL_REQUEST: SchemaInfo =
     schema!("lunar_proto::CancelRequestMsg", "CancelRequest { header: Header, request_id: String }");
 pub const REQUEST_ACK: SchemaInfo = schema!(
     "lunar_proto::RequestAckMsg",
-    "RequestAck { header: Header, request_id: String, status: AckStatus (0 Accepted, 1 FormatError, 2 ValidationError, 3 Busy, 4 Duplicate, 5 ExecutionError), field: Option<String>, message: String }"
+    "RequestAck { header: Header, request_id: String, status: AckStatus (0 Accepted, 1 FormatError, 2 ValidationError, 3 Busy, 4 Duplicate, 5 ExecutionError, 6 NotOwner), field: Option<String>, message: String }"
 );
 pub const TELEMETRY: SchemaInfo = schema!(
     "lunar_proto::ConvergenceTelemetryMsg",
@@ -149,21 +149,24 @@ pub fn schema_for_topic(topic: &str) -> SchemaInfo {
     let n = chunks.len();
     let last2 = |a: &str, b: &str| n >= 2 && chunks[n - 2] == a && chunks[n - 1] == b;
     let parent = |a: &str, b: &str| n >= 3 && chunks[n - 3] == a && chunks[n - 2] == b;
+    // `…/targeting/<kind>/<rid>` or, owned, `…/targeting/<kind>/<owner>/<rid>`.
+    let per_exchange =
+        |kind: &str| parent("targeting", kind) || (n >= 4 && chunks[n - 4] == "targeting" && chunks[n - 3] == kind);
     if parent("nav", "state") {
         NAV_STATE
-    } else if last2("targeting", "request") {
+    } else if last2("targeting", "request") || parent("targeting", "request") {
         TARGET_REQUEST
-    } else if last2("targeting", "cancel") {
+    } else if last2("targeting", "cancel") || parent("targeting", "cancel") {
         CANCEL_REQUEST
-    } else if parent("targeting", "ack") {
+    } else if per_exchange("ack") {
         REQUEST_ACK
-    } else if parent("targeting", "feedback") {
+    } else if per_exchange("feedback") {
         TELEMETRY
-    } else if parent("targeting", "result") {
+    } else if per_exchange("result") {
         RESULT
-    } else if parent("targeting", "progress") {
+    } else if per_exchange("progress") {
         PROGRESS
-    } else if parent("targeting", "grid") {
+    } else if per_exchange("grid") {
         GRID
     } else if parent("guidance", "burn") {
         BURN
@@ -196,6 +199,16 @@ mod tests {
         assert_eq!(schema_for_topic(&k.plan("sc1")), PLAN);
         assert_eq!(schema_for_topic(&k.progress("r")), PROGRESS);
         assert_eq!(schema_for_topic(&k.grid("r")), GRID);
+        // Issue 16: an owner's keys (one more chunk) carry the same schemas.
+        let x = lunar_proto::keys::exchange_id(Some("alice"), "r");
+        assert_eq!(schema_for_topic(&k.request_of(Some("alice"))), TARGET_REQUEST);
+        assert_eq!(schema_for_topic(&k.cancel_of(Some("alice"))), CANCEL_REQUEST);
+        for (key, schema) in [(k.ack(&x), REQUEST_ACK), (k.feedback(&x), TELEMETRY), (k.result(&x), RESULT)] {
+            assert_eq!(schema_for_topic(&key), schema);
+            assert_eq!(schema_for_topic(&channel_topic(&key)), schema);
+        }
+        assert_eq!(schema_for_topic(&k.progress(&x)), PROGRESS);
+        assert_eq!(schema_for_topic(&k.grid(&x)), GRID);
         assert_eq!(schema_for_topic(&k.housekeeping("td")), HOUSEKEEPING);
         assert_eq!(schema_for_topic(&k.event("td")), EVENT);
         assert_eq!(schema_for_topic(crate::record::OBSERVATION_TOPIC), OBSERVATION);

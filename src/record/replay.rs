@@ -215,9 +215,10 @@ fn describe(topic: &str, recorded: &[u8], replayed: &[u8]) -> (String, String, S
 }
 
 fn input_channel(keys: &lunar_proto::keys::Keys, topic: &str) -> Option<InputChannel> {
-    if topic == keys.request() {
+    let under = |base: String| topic == base || topic.strip_prefix(&base).is_some_and(|rest| rest.starts_with('/'));
+    if under(keys.request()) {
         Some(InputChannel::Request)
-    } else if topic == keys.cancel() {
+    } else if under(keys.cancel()) {
         Some(InputChannel::Cancel)
     } else if topic == keys.clock() {
         Some(InputChannel::Clock)
@@ -268,7 +269,7 @@ pub fn replay(recording: &Recording) -> Result<ReplayReport, RecordError> {
                 service.handle_observed(&Input { channel, key, payload: input.data.clone() }, &context);
                 inputs += 1;
                 while let Some(job) = shared.queue.try_pop() {
-                    pending.insert(job.request.request_id.clone(), job);
+                    pending.insert(job.exchange.clone(), job);
                 }
             }
             Observation::Restored { answers } => shared.restore(None, answers),

@@ -69,6 +69,7 @@ fn code_name(status: proto::AckStatus) -> &'static str {
         proto::AckStatus::Busy => "BUSY",
         proto::AckStatus::Duplicate => "DUPLICATE",
         proto::AckStatus::ExecutionError => "EXECUTION_ERROR",
+        proto::AckStatus::NotOwner => "NOT_OWNER",
     }
 }
 
@@ -97,6 +98,8 @@ pub struct Service {
     input_len: u64,
     input_fnv1a64: u64,
     admission: Option<(Admission, Option<Episode>)>,
+    /// The owner named by the key of the request or cancel being handled (`None`: anonymous).
+    owner: Option<String>,
 }
 
 impl Service {
@@ -122,6 +125,7 @@ impl Service {
             input_len: 0,
             input_fnv1a64: 0,
             admission: None,
+            owner: None,
         }
     }
 
@@ -206,8 +210,25 @@ impl Service {
         (self.input_len, self.input_fnv1a64) = (context.payload_len, context.payload_fnv1a64);
         let now = context.clock_ns.unwrap_or(0);
         match input.channel {
-            InputChannel::Request => self.on_request(&input.payload, now, context),
-            InputChannel::Cancel => self.on_cancel(&input.payload, now, context),
+            InputChannel::Request | InputChannel::Cancel => {
+                self.owner = match self.shared.keys.owner_of(&input.key) {
+                    Ok(owner) => owner.map(str::to_string),
+                    Err(e) => {
+                        // No ack: a key outside the owner layout has no answer key to use.
+                        let what = if input.channel == InputChannel::Request { "request" } else { "cancel" };
+                        return self.reject_input(
+                            "VALIDATION_ERROR",
+                            &format!("{what} on {}", input.key),
+                            e.to_string(),
+                        );
+                    }
+                };
+                if input.channel == InputChannel::Request {
+                    self.on_request(&input.payload, now, context)
+                } else {
+                    self.on_cancel(&input.payload, now, context)
+                }
+            }
             InputChannel::NavState => self.on_nav_state(&input.key, &input.payload, context),
             InputChannel::Clock => self.on_clock(&input.payload, context),
         }
@@ -232,7 +253,12 @@ impl Service {
         }
     }
 
-    /// Answers a request id on its ack key (sequence 0 of that id's exchange).
+    /// The exchange a request id names in the input being handled: its owner's, or anonymous.
+    fn exchange(&self, request_id: &str) -> String {
+        proto::keys::exchange_id(self.owner.as_deref(), request_id)
+    }
+
+    /// Answers a request id on its owner's ack key (sequence 0 of that exchange).
     fn ack(&self, request_id: &str, status: proto::AckStatus, field: Option<String>, message: String, now: i64) {
         let msg = proto::RequestAckMsg::V1(proto::RequestAck {
             header: self.shared.header(0, now),
@@ -241,7 +267,7 @@ impl Service {
             field,
             message: truncate(message, 1024),
         });
-        self.shared.publish_encoded(self.shared.keys.ack(request_id), &msg, Delivery::Reliable);
+        self.shared.publish_encoded(self.shared.keys.ack(&self.exchange(request_id)), &msg, Delivery::Reliable);
     }
 
     fn reject_request(
@@ -259,7 +285,7 @@ impl Service {
         };
         match request_id {
             Some(rid) => {
-                self.reject_input(code, &format!("request {rid}"), described);
+                self.reject_input(code, &format!("request {}", self.exchange(rid)), described);
                 self.ack(rid, status, field, message, now);
             }
             // Nobody can be answered by id: the event names the bytes, so that their sender
@@ -365,17 +391,18 @@ impl Service {
         }
         // Ack before the job can start, so the ack precedes its telemetry on the wire.
         let cancel = Arc::new(CancelFlag::default());
-        self.shared.jobs().entries.insert(rid.to_string(), JobEntry { cancel: cancel.clone(), finished: None });
+        let exchange = self.exchange(rid);
+        self.shared.jobs().entries.insert(exchange.clone(), JobEntry { cancel: cancel.clone(), finished: None });
         self.shared.stats.commands_accepted.fetch_add(1, Ordering::AcqRel);
         self.ack(rid, proto::AckStatus::Accepted, None, "accepted".into(), now);
-        let job = Job { request, nav, cancel, stamp_ns: now, mode: JobMode::Live };
+        let job = Job { exchange, request, nav, cancel, stamp_ns: now, mode: JobMode::Live };
         if let Err(job) = self.shared.queue.try_push(job) {
             // Only intake pushes and it checked for room: the queue was closed by a shutdown
             // that overtook this input. The job still gets its final result.
             job.cancel.raise(CancelReason::Shutdown);
             let answers = super::workers::unrun_answers(&self.shared, &job);
             self.shared.finish_job_ordered(
-                &job.request.request_id,
+                &job.exchange,
                 answers,
                 JobEnding { started: false, canceled: Some((CancelReason::Shutdown, 0)), solve_clock_ns: None },
             );
@@ -387,9 +414,10 @@ impl Service {
     /// published again: a guidance consumer on the vehicle's burn key would take a second copy
     /// for a second burn. A burn goes out once per request id.
     fn answer_duplicate(&mut self, rid: &str, now: i64) -> bool {
+        let exchange = self.exchange(rid);
         let stored = {
             let t = self.shared.jobs();
-            match t.entries.get(rid) {
+            match t.entries.get(&exchange) {
                 None => return false,
                 Some(e) => e.finished.clone(),
             }
@@ -399,7 +427,7 @@ impl Service {
             None => "request id already accepted and still running: its result will follow",
         };
         self.reject_request(Some(rid), proto::AckStatus::Duplicate, Some("request_id".into()), message.into(), now);
-        let result_key = self.shared.keys.result(rid);
+        let result_key = self.shared.keys.result(&exchange);
         for out in stored.into_iter().flatten().filter(|o| o.key == result_key) {
             self.shared.emit(out);
         }
@@ -420,14 +448,24 @@ impl Service {
             return;
         }
         let rid = cancel.request_id.as_str();
-        let flag = {
+        let exchange = self.exchange(rid);
+        let (flag, owned_by_another) = {
             let t = self.shared.jobs();
-            t.entries.get(rid).map(|e| (e.cancel.clone(), e.finished.is_some()))
+            let flag = t.entries.get(&exchange).map(|e| (e.cancel.clone(), e.finished.is_some()));
+            let another = flag.is_none() && t.entries.keys().any(|x| x.rsplit('/').next() == Some(rid));
+            (flag, another)
         };
         match flag {
+            // The id is known under another identity: refused on the sender's own ack key,
+            // and the owner's request runs on undisturbed.
+            None if owned_by_another => {
+                let message = format!("request {rid:?} belongs to another identity");
+                self.reject_input("NOT_OWNER", &format!("cancel {exchange}"), format!("request_id: {message}"));
+                self.ack(rid, proto::AckStatus::NotOwner, Some("request_id".into()), format!("cancel: {message}"), now);
+            }
             None => {
                 let message = format!("no request with id {rid:?} is known");
-                self.reject_input("VALIDATION_ERROR", &format!("cancel {rid}"), format!("request_id: {message}"));
+                self.reject_input("VALIDATION_ERROR", &format!("cancel {exchange}"), format!("request_id: {message}"));
                 self.ack(
                     rid,
                     proto::AckStatus::ValidationError,
@@ -438,12 +476,12 @@ impl Service {
             }
             Some((_, true)) => {
                 self.shared.stats.commands_accepted.fetch_add(1, Ordering::AcqRel);
-                self.shared.event(proto::Severity::Info, "CANCEL", format!("cancel {rid}: already finished"));
+                self.shared.event(proto::Severity::Info, "CANCEL", format!("cancel {exchange}: already finished"));
             }
             Some((flag, false)) => {
                 self.shared.stats.commands_accepted.fetch_add(1, Ordering::AcqRel);
                 flag.raise(CancelReason::Requested);
-                self.shared.event(proto::Severity::Info, "CANCEL", format!("cancel {rid}: requested"));
+                self.shared.event(proto::Severity::Info, "CANCEL", format!("cancel {exchange}: requested"));
             }
         }
     }

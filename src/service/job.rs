@@ -56,6 +56,9 @@ impl CancelFlag {
 /// An accepted request on its way to a worker.
 #[derive(Debug)]
 pub struct Job {
+    /// The request id within its owner's key space (`proto::keys::exchange_id`): what the
+    /// job table, the journal and every answer key use.
+    pub exchange: String,
     pub request: proto::TargetRequest,
     pub nav: Option<proto::NavState>,
     pub cancel: Arc<CancelFlag>,

@@ -341,21 +341,21 @@ impl Shared {
     /// to disk), published, and the job marked finished. An input handled meanwhile (a
     /// DUPLICATE of this id) finds the job either still running with its result to come, or
     /// finished with the stored result to send again, never in between.
-    pub fn finish_job(&self, request_id: &str, ending: JobEnding, answers: Vec<Output>) {
+    pub fn finish_job(&self, exchange: &str, ending: JobEnding, answers: Vec<Output>) {
         let _order = self.order();
-        self.finish_job_ordered(request_id, answers, ending);
+        self.finish_job_ordered(exchange, answers, ending);
     }
 
     /// `finish_job` for a caller that already holds the order lock (intake).
-    pub(super) fn finish_job_ordered(&self, request_id: &str, answers: Vec<Output>, ending: JobEnding) {
+    pub(super) fn finish_job_ordered(&self, exchange: &str, answers: Vec<Output>, ending: JobEnding) {
         if let Some(journal) = self.journal.lock().unwrap_or_else(|p| p.into_inner()).as_mut() {
             let stored = StoredAnswer {
-                request_id: request_id.to_string(),
+                request_id: exchange.to_string(),
                 outputs: answers.iter().map(|o| (o.key.clone(), o.payload.clone())).collect(),
             };
             if let Err(e) = journal.append(stored) {
                 // The answer still goes out: a restart may then solve this id again.
-                self.event(proto::Severity::Error, "JOURNAL_ERROR", format!("request {request_id}: {e}"));
+                self.event(proto::Severity::Error, "JOURNAL_ERROR", format!("request {exchange}: {e}"));
             }
         }
         for out in &answers {
@@ -363,7 +363,7 @@ impl Shared {
         }
         self.observe(
             &Observation::JobFinished {
-                request_id: request_id.to_string(),
+                request_id: exchange.to_string(),
                 started: ending.started,
                 canceled: ending.canceled.map(|(reason, n)| (reason.code(), n)),
                 solve_clock_ns: ending.solve_clock_ns,
@@ -371,10 +371,10 @@ impl Shared {
             self.clock.now_ns(),
         );
         let mut t = self.jobs();
-        if let Some(e) = t.entries.get_mut(request_id) {
+        if let Some(e) = t.entries.get_mut(exchange) {
             e.finished = Some(answers);
         }
-        t.finished_order.push_back(request_id.to_string());
+        t.finished_order.push_back(exchange.to_string());
         self.forget_oldest(&mut t);
         drop(t);
         self.notify_if_idle();

@@ -88,14 +88,14 @@ pub fn run_job(shared: &Shared, engine: &Engine, job: &Job) {
     if never_started {
         let canceled = Some((job.cancel.reason(), 0));
         let ending = JobEnding { started: false, canceled, solve_clock_ns: None };
-        return shared.finish_job(&job.request.request_id, ending, unrun_answers(shared, job));
+        return shared.finish_job(&job.exchange, ending, unrun_answers(shared, job));
     }
     let solve_started_ns = match job.mode {
         JobMode::Live => shared.clock.now_ns(),
         JobMode::Replay { solve_clock_ns, .. } => solve_clock_ns.map(|(start, _)| start),
     };
-    let rid = &job.request.request_id;
-    let mut telemetry = Telemetry { shared, job, key: shared.keys.feedback(rid), next_sequence: 1, last_iteration: 0 };
+    let mut telemetry =
+        Telemetry { shared, job, key: shared.keys.feedback(&job.exchange), next_sequence: 1, last_iteration: 0 };
     let stop = StopRule::of(job);
     let stop_after = |published: u64| {
         if let Some(reason) = stop.after_telemetry(shared, published) {
@@ -158,7 +158,7 @@ pub fn run_job(shared: &Shared, engine: &Engine, job: &Job) {
     let canceled = job.cancel.is_raised().then(|| (job.cancel.reason(), telemetry_published));
     let ending = JobEnding { started: true, canceled, solve_clock_ns };
     let timed = Timed { message: with_solve_time(message, job, solve_clock_ns), solve_clock_ns };
-    shared.finish_job(rid, ending, final_answers(shared, job, sequence, state, timed, solution.as_ref()));
+    shared.finish_job(&job.exchange, ending, final_answers(shared, job, sequence, state, timed, solution.as_ref()));
 }
 
 /// A final answer's text and the active-clock readings around its solve.
@@ -243,7 +243,7 @@ impl Telemetry<'_> {
             total_dv_km_s: c.outcome.as_ref().ok().copied(),
             failure: c.outcome.as_ref().err().map(|r| truncated(r)),
         });
-        let key = self.shared.keys.progress(&self.job.request.request_id);
+        let key = self.shared.keys.progress(&self.job.exchange);
         self.shared.publish_encoded(key, &msg, Delivery::Droppable);
         self.next_sequence += 1;
         self.next_sequence - 1
@@ -336,7 +336,7 @@ fn final_answers(
         }),
     });
     let mut published: Vec<Output> = Vec::with_capacity(3);
-    published.extend(shared.encode_output(shared.keys.result(rid), &result, Delivery::Reliable));
+    published.extend(shared.encode_output(shared.keys.result(&job.exchange), &result, Delivery::Reliable));
     if let Some(s) = solution.filter(|s| succeeded && s.grid.is_none()) {
         let mut next_sequence = sequence + 1;
         if let Some(burn) = &s.command {
@@ -380,7 +380,7 @@ fn final_answers(
             cells: grid.cells,
             reasons: grid.reasons,
         });
-        published.extend(shared.encode_output(shared.keys.grid(rid), &msg, Delivery::Reliable));
+        published.extend(shared.encode_output(shared.keys.grid(&job.exchange), &msg, Delivery::Reliable));
     }
     if state == proto::GoalState::Aborted {
         shared.stats.jobs_failed.fetch_add(1, Ordering::AcqRel);

@@ -151,7 +151,7 @@ class Reader:
             raise ValueError(f"{len(self.data) - self.pos} trailing bytes")
 
 
-ACK_STATUS = ["Accepted", "FormatError", "ValidationError", "Busy", "Duplicate", "ExecutionError"]
+ACK_STATUS = ["Accepted", "FormatError", "ValidationError", "Busy", "Duplicate", "ExecutionError", "NotOwner"]
 GOAL_STATE = ["Succeeded", "Canceled", "Aborted"]
 
 
