@@ -151,25 +151,6 @@ async fn a_de421_loi_request_with_finite_burns_is_answered_with_its_plan() {
     assert_eq!(replay_session(&dir), (1, 0));
 }
 
-fn scan_request(request_id: &str, nodes: proto::GridAxis, inclinations: proto::GridAxis) -> proto::TargetRequest {
-    proto::TargetRequest {
-        header: header(),
-        request_id: request_id.into(),
-        vehicle: "sc1".into(),
-        deadline_ns: None,
-        spec: proto::TargetSpec::Scan(proto::ScanSpec {
-            llo_altitude_km: 100.0,
-            node_longitudes: nodes,
-            inclinations,
-            free_return: proto::ScanFreeReturn::Fixed,
-        }),
-    }
-}
-
-fn axis(first_deg: f64, step_deg: f64, count: u32) -> proto::GridAxis {
-    proto::GridAxis { first_deg, step_deg, count }
-}
-
 // A 2 × 2 scan around seed-001's LLO from the fixed 0Ai free return (Fig. 5.9): one progress
 // message per cell, in cell order on the telemetry's sequence, then the grid (after the result,
 // no burns), equal to the engine's own scan. (225°, 120°) costs Table 5.1's optimum, 1206 m/s

@@ -1,19 +1,13 @@
 //! config/ and deploy/ are parsed and used here, so they cannot rot: every JSON5 file is a
 //! valid Zenoh config, the TOML files load, the systemd unit's command line is accepted by the
-//! binary, and the router topology of deploy/ carries a real request end to end.
+//! binary (the router topology of deploy/ is exercised in tests/security.rs).
 #![cfg(feature = "bus")]
-
-mod support;
 
 use std::path::{Path, PathBuf};
 
-use lunar_proto::keys::Keys;
-use lunar_targeting::bus::client::Client;
 use lunar_targeting::bus::zconfig::zenoh_config;
 use lunar_targeting::service::DaemonConfig;
 use lunar_targeting::service::config::DEFAULT_LISTEN_ENDPOINT;
-use support::*;
-use tokio::sync::oneshot;
 
 fn repo(p: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join(p)
@@ -77,49 +71,5 @@ fn the_systemd_unit_runs_the_daemon_with_a_command_line_it_accepts() {
     assert!(stop_s * 1000 > printed.drain_timeout_ms + printed.close_timeout_ms);
 }
 
-// The multi-host rig of deploy/ on one machine: a router from deploy/zenohd.json5, the daemon
-// as a client from deploy/lunar-targetd.toml + zenoh-client.json5, and a client host — each
-// with only its endpoint moved to a Unix socket.
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn the_router_topology_of_deploy_carries_a_request_end_to_end() {
-    let (endpoint, namespace) = unique("router");
-    let mut router_conf = zenoh::Config::from_file(repo("deploy/zenohd.json5")).unwrap();
-    router_conf.insert_json5("listen/endpoints", &serde_json::to_string(&[&endpoint]).unwrap()).unwrap();
-    let router = tokio::time::timeout(STEP, zenoh::open(router_conf)).await.unwrap().expect("router opens");
-
-    let mut daemon_conf = DaemonConfig::load(&repo("deploy/lunar-targetd.toml")).unwrap();
-    assert_eq!(zenoh_config(&daemon_conf.zenoh).unwrap().get_json("mode").unwrap(), "\"client\"");
-    daemon_conf.zenoh.connect = Some(vec![endpoint.clone()]);
-    daemon_conf.namespace = Some(namespace.clone());
-    assert_eq!(daemon_conf.record.dir, Path::new("/var/lib/lunar-targetd"), "systemd's StateDirectory");
-    daemon_conf.record.dir = std::env::temp_dir().join(format!("lt-rec-{namespace}"));
-    assert_eq!(daemon_conf.answers.path, Path::new("/var/lib/lunar-targetd/answers.journal"));
-    daemon_conf.answers.path = std::env::temp_dir().join(format!("lt-state-{namespace}/answers.journal"));
-    let (stop_tx, stop_rx) = oneshot::channel::<()>();
-    let daemon = tokio::spawn(lunar_targetd_run(daemon_conf.clone(), stop_rx));
-
-    let mut client_conf = zenoh::Config::from_file(repo("deploy/zenoh-client.json5")).unwrap();
-    client_conf.insert_json5("connect/endpoints", &serde_json::to_string(&[&endpoint]).unwrap()).unwrap();
-    let session = tokio::time::timeout(STEP, zenoh::open(client_conf)).await.unwrap().unwrap();
-    let client = Client { session, keys: Keys::new("lunar", Some(&namespace)).unwrap(), owner: None };
-    client.wait_for_daemon(Some("targetd-rig"), STEP).await.unwrap();
-    let ex = client.request(&nominal_tli("via-router"), STEP, &mut |_| {}).await.unwrap();
-    assert!(ex.succeeded(), "{ex:?}");
-    assert!(ex.burn.is_some());
-
-    stop_tx.send(()).unwrap();
-    let report = tokio::time::timeout(STEP, daemon).await.unwrap().unwrap().unwrap();
-    assert!(report.drained);
-    let _ = tokio::time::timeout(STEP, client.session.close()).await;
-    let _ = tokio::time::timeout(STEP, router.close()).await;
-}
-
-async fn lunar_targetd_run(
-    config: DaemonConfig,
-    stop: oneshot::Receiver<()>,
-) -> Result<lunar_targeting::service::shutdown::ShutdownReport, lunar_targeting::bus::BusError> {
-    lunar_targeting::bus::daemon::run(config, async move {
-        let _ = stop.await;
-    })
-    .await
-}
+// The router topology of deploy/ (router, the daemon as its client, commanders) carries real
+// requests end to end in tests/security.rs, with its authentication and access control.

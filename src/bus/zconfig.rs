@@ -39,8 +39,63 @@ pub fn zenoh_config(section: &ZenohSection) -> Result<zenoh::Config, BusError> {
     if let Some(connect) = &section.connect {
         insert(&mut c, "connect/endpoints", &endpoints_json(connect))?;
     }
+    // A JSON5 file or dictionary that holds secrets itself must be as private as a password file.
+    let set = |c: &zenoh::Config, key: &str| c.get_json(key).ok().filter(|v| v != "null");
+    if let Some(path) = section.config_file.as_deref().filter(|_| set(&c, "transport/auth/usrpwd/password").is_some()) {
+        private_file(path, "zenoh.config_file (it holds transport.auth.usrpwd.password)")?;
+    }
+    if let Some(user) = &section.user {
+        let password = password(section.password_file.as_deref())?;
+        insert(&mut c, "transport/auth/usrpwd/user", &serde_json::to_string(user).unwrap_or_default())?;
+        insert(&mut c, "transport/auth/usrpwd/password", &serde_json::to_string(&password).unwrap_or_default())?;
+    } else if section.password_file.is_some() {
+        return Err(BusError::Config("zenoh.password_file is set without zenoh.user".into()));
+    }
     refuse_unenforceable(&c)?;
+    if let Some(dictionary) = set(&c, "transport/auth/usrpwd/dictionary_file") {
+        let path: String = serde_json::from_str(&dictionary).unwrap_or_default();
+        private_file(std::path::Path::new(&path), "transport.auth.usrpwd.dictionary_file")?;
+    }
     Ok(c)
+}
+
+/// The environment variable a password comes from when no file is configured.
+pub const PASSWORD_ENV: &str = "LUNAR_TARGETD_ZENOH_PASSWORD";
+
+/// The daemon's Zenoh password: the first line of `file`, else [`PASSWORD_ENV`].
+fn password(file: Option<&std::path::Path>) -> Result<String, BusError> {
+    let text = match file {
+        Some(path) => {
+            private_file(path, "zenoh.password_file")?;
+            std::fs::read_to_string(path)
+                .map_err(|e| BusError::Config(format!("zenoh.password_file {}: {e}", path.display())))?
+        }
+        None => std::env::var(PASSWORD_ENV).map_err(|_| {
+            BusError::Config(format!("zenoh.user is set but neither zenoh.password_file nor {PASSWORD_ENV} is"))
+        })?,
+    };
+    let password = text.lines().next().unwrap_or_default().to_string();
+    if password.is_empty() {
+        return Err(BusError::Config("the zenoh password is empty".into()));
+    }
+    Ok(password)
+}
+
+/// A file with a secret in it must exist and give group and others no access (like ssh's keys).
+fn private_file(path: &std::path::Path, what: &str) -> Result<(), BusError> {
+    use std::os::unix::fs::PermissionsExt;
+    let mode = std::fs::metadata(path)
+        .map_err(|e| BusError::Config(format!("{what} {}: {e}", path.display())))?
+        .permissions()
+        .mode();
+    if mode & 0o077 != 0 {
+        return Err(BusError::Config(format!(
+            "{what} {} has mode {:o}: a file with a secret must not be readable by group or others (chmod 600)",
+            path.display(),
+            mode & 0o777
+        )));
+    }
+    Ok(())
 }
 
 /// The link protocols this build of Zenoh carries (`Cargo.toml`: `transport_tcp`,
@@ -117,7 +172,7 @@ mod tests {
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("z.json5");
         std::fs::write(&path, text).unwrap();
-        zenoh_config(&ZenohSection { config_file: Some(path), mode: None, listen: None, connect: None })
+        zenoh_config(&ZenohSection { config_file: Some(path), ..ZenohSection::default() })
     }
 
     /// Issue 16: authentication the build cannot enforce fails at start-up, naming the key.
@@ -137,5 +192,45 @@ mod tests {
             from_json5(r#"{ listen: { endpoints: ["tcp/127.0.0.1:7447", "unixsock-stream//tmp/x.sock"] } }"#).is_ok()
         );
         assert!(zenoh_config(&ZenohSection::default()).is_ok());
+    }
+}
+
+#[cfg(test)]
+mod secret_tests {
+    use super::*;
+    use std::os::unix::fs::PermissionsExt;
+
+    fn file(tag: &str, text: &str, mode: u32) -> std::path::PathBuf {
+        let dir = std::env::temp_dir().join(format!("lt-secret-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join(tag);
+        std::fs::write(&path, text).unwrap();
+        std::fs::set_permissions(&path, std::fs::Permissions::from_mode(mode)).unwrap();
+        path
+    }
+
+    /// Issue 16 item 5: a password comes from a private file (or the environment), never from
+    /// the TOML; a secret in a file others can read stops the start.
+    #[test]
+    fn passwords_come_from_private_files_only() {
+        let section =
+            |password_file| ZenohSection { user: Some("lunar-targetd".into()), password_file, ..Default::default() };
+        let c = zenoh_config(&section(Some(file("pw-ok", "s3cret\n", 0o600)))).unwrap();
+        assert_eq!(c.get_json("transport/auth/usrpwd/user").unwrap(), "\"lunar-targetd\"");
+        assert_eq!(c.get_json("transport/auth/usrpwd/password").unwrap(), "\"s3cret\"");
+        let e = zenoh_config(&section(Some(file("pw-open", "s3cret\n", 0o644)))).unwrap_err();
+        assert!(e.to_string().contains("mode 644") && e.to_string().contains("zenoh.password_file"), "{e}");
+        let e = zenoh_config(&section(Some(file("pw-empty", "\n", 0o600)))).unwrap_err();
+        assert!(e.to_string().contains("empty"), "{e}");
+        let orphan = ZenohSection { password_file: Some(file("pw-orphan", "x", 0o600)), ..Default::default() };
+        assert!(zenoh_config(&orphan).unwrap_err().to_string().contains("without zenoh.user"));
+        let inline = r#"{ transport: { auth: { usrpwd: { user: "u", password: "p" } } } }"#;
+        for (mode, ok) in [(0o644, false), (0o600, true)] {
+            let s = ZenohSection {
+                config_file: Some(file(&format!("z-{mode:o}.json5"), inline, mode)),
+                ..Default::default()
+            };
+            assert_eq!(zenoh_config(&s).is_ok(), ok, "JSON5 with an inline password, mode {mode:o}");
+        }
     }
 }

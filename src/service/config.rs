@@ -142,6 +142,14 @@ pub struct ZenohSection {
     pub mode: Option<String>,
     pub listen: Option<Vec<String>>,
     pub connect: Option<Vec<String>>,
+    /// Zenoh user/password authentication (a router with a credentials dictionary,
+    /// `deploy/zenohd.json5`): the user this daemon authenticates as; its identity in the
+    /// router's ACL.
+    pub user: Option<String>,
+    /// The password, as the only line of this file, which must not be readable by group or
+    /// others (relative to the TOML's directory). Unset: the environment variable
+    /// `LUNAR_TARGETD_ZENOH_PASSWORD`. Never in the TOML itself, so never in a recording.
+    pub password_file: Option<PathBuf>,
 }
 
 /// Where the daemon listens when nothing else is configured (loopback only).
@@ -183,7 +191,7 @@ impl Default for DaemonConfig {
 
 impl Default for ZenohSection {
     fn default() -> Self {
-        Self { config_file: None, mode: None, listen: None, connect: None }
+        Self { config_file: None, mode: None, listen: None, connect: None, user: None, password_file: None }
     }
 }
 
@@ -209,6 +217,7 @@ impl DaemonConfig {
             }
         };
         rebase(&mut config.zenoh.config_file);
+        rebase(&mut config.zenoh.password_file);
         rebase(&mut config.engine.spk);
         rebase(&mut config.engine.pck);
         rebase(&mut config.engine.frame_kernel);

@@ -221,3 +221,23 @@ pub fn replay_session(dir: &std::path::Path) -> (usize, usize) {
     }
     (report.jobs_run, report.divergences)
 }
+
+/// A CRTBP LOI scan from the fixed free return over `nodes` × `inclinations`, vehicle sc1.
+pub fn scan_request(request_id: &str, nodes: proto::GridAxis, inclinations: proto::GridAxis) -> proto::TargetRequest {
+    proto::TargetRequest {
+        header: header(),
+        request_id: request_id.into(),
+        vehicle: "sc1".into(),
+        deadline_ns: None,
+        spec: proto::TargetSpec::Scan(proto::ScanSpec {
+            llo_altitude_km: 100.0,
+            node_longitudes: nodes,
+            inclinations,
+            free_return: proto::ScanFreeReturn::Fixed,
+        }),
+    }
+}
+
+pub fn axis(first_deg: f64, step_deg: f64, count: u32) -> proto::GridAxis {
+    proto::GridAxis { first_deg, step_deg, count }
+}
