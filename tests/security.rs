@@ -239,6 +239,12 @@ async fn another_identity_can_neither_command_nor_read_nor_disturb_a_commander()
     drop(hil_cancel);
     let _ = hil_2.session.close().await;
     assert_eq!(early.ack.as_ref().map(|a| a.status), Some(proto::AckStatus::ValidationError), "unknown id: {early:?}");
+    // hil-rig's request for gnc-sim's vehicle, on its own key: NOT_OWNER (access.vehicles).
+    let mut hijack = nominal_tli("hil-hijack");
+    hijack.vehicle = "sc1".into();
+    let refused = request(&hil, &hijack).await;
+    let ack = refused.ack.expect("answered on hil-rig's key");
+    assert_eq!((ack.status, ack.field.as_deref()), (proto::AckStatus::NotOwner, Some("vehicle")), "{ack:?}");
     let mut squat = nominal_tli("gnc-1");
     squat.vehicle = "sc2".into();
     let squatted = request(&hil, &squat).await;
@@ -306,10 +312,11 @@ async fn another_identity_can_neither_command_nor_read_nor_disturb_a_commander()
         "no reply to hil-rig's query of gnc-sim's result"
     );
 
-    // The daemon saw: hil-rig's early cancel (rejected), its request, gnc-sim's request, the
-    // scan, and the foreign cancel (rejected as NOT_OWNER). Nothing of the refused puts.
+    // The daemon saw: hil-rig's early cancel (rejected), its request for sc1 (NOT_OWNER), its
+    // own gnc-1, gnc-sim's request, the scan, and the foreign cancel (NOT_OWNER). Nothing of the
+    // puts the router refused.
     let hk = rig.housekeeping(&observer, |hk| hk.jobs_done == 3).await;
-    assert_eq!((hk.commands_accepted, hk.commands_rejected), (3, 2), "{hk:?}");
+    assert_eq!((hk.commands_accepted, hk.commands_rejected), (3, 3), "{hk:?}");
     for c in [gnc, hil, observer] {
         let _ = c.session.close().await;
     }

@@ -526,3 +526,66 @@ fn an_oversize_flood_is_recorded_within_its_budget_on_a_bounded_set_of_channels(
     assert_eq!(report.inputs, 1050);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Issue 16 item 3: with `access.vehicles` set, an owner commands only its own vehicles and
+/// anonymous requests are refused, each with NOT_OWNER naming the field on the sender's own ack
+/// key; and one request id from two owners is two requests, neither a DUPLICATE of the other.
+#[test]
+fn owners_command_only_their_vehicles_and_their_ids_are_their_own() {
+    let (mut service, outbox) = service(8);
+    let (mut config, shared) = (service.shared().config.clone(), service.shared().clone());
+    config.access.vehicles.insert("gnc-sim".into(), vec!["orion".into()]);
+    config.access.vehicles.insert("hil-rig".into(), vec!["sc2".into()]);
+    let shared = lunar_targeting::service::Shared::new(config, shared.clock.clone(), outbox.clone(), None);
+    shared.mark_running();
+    outbox.take();
+    service = Service::new(shared);
+    let keys = service.shared().keys.clone();
+    let request_from = |owner: Option<&str>| Input {
+        channel: InputChannel::Request,
+        key: keys.request_of(owner),
+        payload: request_bytes(),
+    };
+    let ack_on = |outputs: &[lunar_targeting::service::outbox::Output], key: &str| {
+        let o = outputs.iter().find(|o| o.key == key).unwrap_or_else(|| panic!("no ack on {key}: {outputs:?}"));
+        let proto::RequestAckMsg::V1(a) = proto::decode(&o.payload).unwrap();
+        a
+    };
+    let x = |owner| proto::keys::exchange_id(Some(owner), "req-0001");
+
+    service.handle(&request_from(Some("hil-rig")));
+    let a = ack_on(&outbox.take(), &keys.ack(&x("hil-rig")));
+    assert_eq!((a.status, a.field.as_deref()), (proto::AckStatus::NotOwner, Some("vehicle")), "{a:?}");
+    service.handle(&request_from(None));
+    let a = ack_on(&outbox.take(), &keys.ack("req-0001"));
+    assert_eq!((a.status, a.field.as_deref()), (proto::AckStatus::NotOwner, Some("key")), "{a:?}");
+    service.handle(&request_from(Some("mallory")));
+    assert_eq!(ack_on(&outbox.take(), &keys.ack(&x("mallory"))).status, proto::AckStatus::NotOwner);
+
+    service.handle(&request_from(Some("gnc-sim")));
+    let outputs = outbox.take();
+    assert_eq!(ack_on(&outputs, &keys.ack(&x("gnc-sim"))).status, proto::AckStatus::Accepted);
+    assert!(outputs.iter().all(|o| !o.key.contains("/hil-rig/") && !o.key.ends_with("/ack/req-0001")));
+    // The same id from gnc-sim again is its DUPLICATE; nobody else's.
+    service.handle(&request_from(Some("gnc-sim")));
+    assert_eq!(ack_on(&outbox.take(), &keys.ack(&x("gnc-sim"))).status, proto::AckStatus::Duplicate);
+    // hil-rig cancelling gnc-sim's id: NOT_OWNER on hil-rig's key; gnc-sim's job not canceled.
+    let cancel = proto::encode(&proto::CancelRequestMsg::V1(proto::CancelRequest {
+        header: proto::Header { proto_version: 1, sequence: 1, stamp_ns: 0, source: "hil".into() },
+        request_id: "req-0001".into(),
+    }))
+    .unwrap();
+    service.handle(&Input { channel: InputChannel::Cancel, key: keys.cancel_of(Some("hil-rig")), payload: cancel });
+    let a = ack_on(&outbox.take(), &keys.ack(&x("hil-rig")));
+    assert_eq!((a.status, a.field.as_deref()), (proto::AckStatus::NotOwner, Some("request_id")), "{a:?}");
+    let job = service.shared().queue.try_pop().expect("gnc-sim's job is queued");
+    assert_eq!(job.exchange, x("gnc-sim"));
+    assert!(!job.cancel.is_raised(), "another identity's cancel does not touch it");
+    // A key outside the owner layout is refused without an ack.
+    let deep =
+        Input { channel: InputChannel::Request, key: format!("{}/a/b", keys.request()), payload: request_bytes() };
+    let rejected = service.shared().stats.commands_rejected.load(std::sync::atomic::Ordering::Acquire);
+    service.handle(&deep);
+    assert_eq!(service.shared().stats.commands_rejected.load(std::sync::atomic::Ordering::Acquire), rejected + 1);
+    assert!(outbox.take().iter().all(|o| !o.key.contains("/ack/")), "no ack for a key with no owner chunk to answer");
+}

@@ -268,8 +268,10 @@ pub enum AckStatus {
     Busy,
     Duplicate,
     ExecutionError,
-    /// A cancel of a request id that another identity owns (issue 16). Appended, so every
-    /// earlier ack keeps its bytes.
+    /// The sender may not do this (issue 16): a cancel of a request id that another identity
+    /// owns (`field = "request_id"`), a request for a vehicle its owner may not command
+    /// (`"vehicle"`), or an anonymous request where owners are required (`"key"`). Appended, so
+    /// every earlier ack keeps its bytes.
     NotOwner,
 }
 

@@ -45,6 +45,36 @@ pub struct DaemonConfig {
     pub zenoh: ZenohSection,
     pub engine: EngineSection,
     pub record: RecordSection,
+    pub access: AccessSection,
+}
+
+/// Who may command which vehicle (issue 16). The owner of a request is the chunk after
+/// `…/targeting/request/` that the router's ACL lets only that identity put on; this table is
+/// the daemon's own rule on top: an owner commands only its listed vehicles, so a commander
+/// cannot have the daemon burn another's spacecraft. Empty (the default): any vehicle, and
+/// anonymous requests too (a bus without authentication).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AccessSection {
+    /// Owner → the vehicles it may command. When set, anonymous requests are refused.
+    pub vehicles: std::collections::BTreeMap<String, Vec<String>>,
+}
+
+impl AccessSection {
+    /// `Err((field, reason))` when `owner` may not command `vehicle`.
+    pub fn check(&self, owner: Option<&str>, vehicle: &str) -> Result<(), (&'static str, String)> {
+        if self.vehicles.is_empty() {
+            return Ok(());
+        }
+        let Some(owner) = owner else {
+            return Err(("key", "anonymous requests are refused: access.vehicles names who may command".into()));
+        };
+        match self.vehicles.get(owner) {
+            Some(list) if list.iter().any(|v| v == vehicle) => Ok(()),
+            Some(_) => Err(("vehicle", format!("{owner} may not command vehicle {vehicle:?} (access.vehicles)"))),
+            None => Err(("vehicle", format!("{owner} may command no vehicle (access.vehicles)"))),
+        }
+    }
 }
 
 /// Session recording (MCAP): one file per daemon session.
@@ -185,6 +215,7 @@ impl Default for DaemonConfig {
             zenoh: ZenohSection::default(),
             engine: EngineSection::default(),
             record: RecordSection::default(),
+            access: AccessSection::default(),
         }
     }
 }
@@ -254,6 +285,13 @@ impl DaemonConfig {
         }
         if self.queue_capacity == 0 {
             return invalid("queue_capacity", "must be at least 1".into());
+        }
+        for (owner, vehicles) in &self.access.vehicles {
+            if let Some(e) =
+                std::iter::once(owner).chain(vehicles).find_map(|id| lunar_proto::validate::identifier("", id).err())
+            {
+                return invalid("access.vehicles", format!("{owner}: {}", e.reason));
+            }
         }
         if self.housekeeping_period_ms == 0 {
             return invalid("housekeeping_period_ms", "must be at least 1".into());

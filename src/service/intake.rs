@@ -328,6 +328,10 @@ impl Service {
             return;
         }
         let rid = request.request_id.as_str();
+        if let Err((field, reason)) = self.shared.config.access.check(self.owner.as_deref(), &request.vehicle) {
+            self.reject_request(Some(rid), proto::AckStatus::NotOwner, Some(field.into()), reason, now);
+            return;
+        }
         if let Some(engine) = &self.engine
             && let Err(JobError::Invalid { field, reason }) = engine.check(&request)
         {
