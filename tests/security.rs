@@ -115,7 +115,7 @@ impl Rig {
     /// A commander or observer client, sending as its own identity.
     async fn client(&self, user: &str) -> zenoh::Result<Client> {
         let session = self.session(Some(user), "client").await?;
-        Ok(Client { session, keys: self.keys.clone(), owner: Some(user.to_string()) })
+        Ok(Client { session, keys: self.keys.clone(), owner: Some(user.to_string()), verify_key: None })
     }
 
     async fn housekeeping(
@@ -173,7 +173,7 @@ async fn an_unauthenticated_session_cannot_reach_the_daemon() {
     assert!(wrong.is_err(), "a wrong password is refused");
 
     let peer = rig.session(None, "peer").await.expect("a peer opens on its own");
-    let anon = Client { session: peer, keys: rig.keys.clone(), owner: None };
+    let anon = Client { session: peer, keys: rig.keys.clone(), owner: None, verify_key: None };
     let anon_request = nominal_tli("anon-1");
     let attempt = tokio::time::timeout(REFUSED_WITHIN, anon.request(&anon_request, REFUSED_WITHIN, &mut |_| {})).await;
     assert!(!matches!(attempt, Ok(Ok(ref ex)) if ex.ack.is_some()), "no answer reaches an unauthenticated peer");

@@ -115,6 +115,9 @@ impl Keys {
     pub fn plan(&self, vehicle: &str) -> String {
         format!("{}/guidance/plan/{vehicle}", self.prefix)
     }
+    pub fn signature(&self, vehicle: &str) -> String {
+        format!("{}/guidance/signature/{vehicle}", self.prefix)
+    }
     pub fn housekeeping(&self, instance: &str) -> String {
         format!("{}/targeting/{instance}/hk", self.prefix)
     }

@@ -338,6 +338,24 @@ pub struct BurnCommand {
     pub dv_vnc_km_s: [f64; 3],
 }
 
+/// The daemon's Ed25519 signature of one burn command or burn plan it published (issue 16):
+/// for consumers behind bridges and recorders, where the bus's ACL no longer vouches for the
+/// sender. Published right after the signed message on `guidance/signature/<vehicle>`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BurnSignature {
+    pub header: Header,
+    pub request_id: String,
+    pub vehicle: String,
+    /// The key the signed payload was published on (`…/guidance/burn/<vehicle>` or
+    /// `…/guidance/plan/<vehicle>`).
+    pub signed_key: String,
+    /// The signer's Ed25519 public key (32 bytes). It names the key; trust comes from the
+    /// consumer's own copy of it, never from this field.
+    pub public_key: Vec<u8>,
+    /// Ed25519 (RFC 8032, pure) over the signed payload's exact bytes (64 bytes).
+    pub signature: Vec<u8>,
+}
+
 /// The axes (and origin) of a planned burn's ΔV and state.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub enum BurnFrame {
@@ -525,6 +543,7 @@ envelope! {
     TargetingResultMsg => TargetingResult,
     BurnCommandMsg => BurnCommand,
     BurnPlanMsg => BurnPlan,
+    BurnSignatureMsg => BurnSignature,
     ScanProgressMsg => ScanProgress,
     ScanGridMsg => ScanGrid,
     HousekeepingMsg => Housekeeping,

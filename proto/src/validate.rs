@@ -313,6 +313,22 @@ impl Validate for BurnCommand {
     }
 }
 
+impl Validate for BurnSignature {
+    fn validate(&self) -> Result<(), ValidationError> {
+        self.header.validate()?;
+        identifier("request_id", &self.request_id)?;
+        identifier("vehicle", &self.vehicle)?;
+        text("signed_key", &self.signed_key, 512)?;
+        if self.public_key.len() != 32 {
+            return err("public_key", format!("{} bytes is not an Ed25519 public key (32)", self.public_key.len()));
+        }
+        if self.signature.len() != 64 {
+            return err("signature", format!("{} bytes is not an Ed25519 signature (64)", self.signature.len()));
+        }
+        Ok(())
+    }
+}
+
 impl Validate for ScanSpec {
     fn validate(&self) -> Result<(), ValidationError> {
         finite("spec.llo_altitude_km", self.llo_altitude_km)?;

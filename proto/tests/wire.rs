@@ -274,6 +274,18 @@ fn canonical() -> Vec<(&'static str, Vec<u8>)> {
         ),
         ("burn_plan", encode(&burn_plan()).unwrap()),
         (
+            "burn_signature",
+            encode(&BurnSignatureMsg::V1(BurnSignature {
+                header: h.clone(),
+                request_id: "req-0001".into(),
+                vehicle: "orion".into(),
+                signed_key: "lunar/v1/guidance/burn/orion".into(),
+                public_key: (0u8..32).collect(),
+                signature: (0u8..64).map(|b| b.wrapping_mul(3)).collect(),
+            }))
+            .unwrap(),
+        ),
+        (
             "housekeeping",
             encode(&HousekeepingMsg::V1(Housekeeping {
                 header: h.clone(),

@@ -20,6 +20,9 @@ pub struct Client {
     /// `…/targeting/{request,cancel}/<owner>` and its answers come under `…/<kind>/<owner>/<rid>`
     /// (proto/README.md, "Owners"). `None`: the anonymous keys.
     pub owner: Option<String>,
+    /// The daemon's Ed25519 public key: when set, a success waits for the signatures of its
+    /// burns and checks them ([`Exchange::verified`]).
+    pub verify_key: Option<[u8; 32]>,
 }
 
 /// What one request produced, in arrival order per key.
@@ -33,6 +36,10 @@ pub struct Exchange {
     /// A scan's cells as they finish, and its grid.
     pub progress: Vec<proto::ScanProgress>,
     pub grid: Option<proto::ScanGrid>,
+    /// The daemon's signatures of this request's burn command and plan, when it signs.
+    pub signatures: Vec<proto::BurnSignature>,
+    /// With [`Client::verify_key`] set and burns received: how many verified, or why not.
+    pub verified: Option<Result<usize, String>>,
     /// The daemon's event for these bytes when it could not read a request id from them
     /// (nothing else answers such a request): matched by the payload's FNV-1a digest.
     pub unread_rejection: Option<proto::Event>,
@@ -44,6 +51,35 @@ impl Exchange {
     }
     pub fn succeeded(&self) -> bool {
         self.result.as_ref().is_some_and(|r| r.state == proto::GoalState::Succeeded)
+    }
+
+    /// Checks that the burn command and the plan received are the ones the holder of
+    /// `public_key` signed (`service::signing`): each must have a signature on its key that
+    /// verifies over its exact bytes (re-encoded: postcard has one encoding per value and the
+    /// decoder refuses any other). Returns how many messages were checked.
+    pub fn verify_signatures(&self, keys: &Keys, public_key: &[u8; 32]) -> Result<usize, String> {
+        let bytes = |r: Result<Vec<u8>, proto::EncodeError>| r.map_err(|e| e.to_string());
+        let mut signed: Vec<(String, Vec<u8>, &str)> = Vec::new();
+        if let Some(b) = &self.burn {
+            let payload = bytes(proto::encode(&proto::BurnCommandMsg::V1(b.clone())))?;
+            signed.push((keys.burn(&b.vehicle), payload, b.request_id.as_str()));
+        }
+        if let Some(p) = &self.plan {
+            let payload = bytes(proto::encode(&proto::BurnPlanMsg::V1(p.clone())))?;
+            signed.push((keys.plan(&p.vehicle), payload, p.request_id.as_str()));
+        }
+        if signed.is_empty() {
+            return Err("nothing to verify: no burn command or plan was received".into());
+        }
+        for (key, bytes, request_id) in &signed {
+            let sig = self
+                .signatures
+                .iter()
+                .find(|s| s.signed_key == *key && s.request_id == *request_id)
+                .ok_or_else(|| format!("{key}: no signature was received for {request_id}"))?;
+            crate::service::signing::verify(public_key, bytes, &sig.signature).map_err(|e| format!("{key}: {e}"))?;
+        }
+        Ok(signed.len())
     }
 }
 
@@ -67,7 +103,7 @@ impl Client {
     /// Opens a peer session that only connects (no listener, no scouting).
     pub async fn connect(endpoints: &[String], keys: Keys) -> Result<Self, BusError> {
         let session = zenoh::open(connect_only(endpoints)?).await.map_err(BusError::zenoh)?;
-        Ok(Self { session, keys, owner: None })
+        Ok(Self { session, keys, owner: None, verify_key: None })
     }
 
     /// The same client, sending as `owner`.
@@ -142,10 +178,12 @@ impl Client {
             result: sub(self.keys.result(&x)).await?,
             burn: sub(self.keys.burn(vehicle)).await?,
             plan: sub(self.keys.plan(vehicle)).await?,
+            signature: sub(self.keys.signature(vehicle)).await?,
             progress: sub(self.keys.progress(&x)).await?,
             grid: sub(self.keys.grid(&x)).await?,
             expects_burn_command: true,
             expects_grid: false,
+            expects_signatures: false,
             events: sub(self.keys.event("*")).await?,
             payload_digest: None,
             ack_query,
@@ -164,12 +202,19 @@ impl Client {
         let mut follower = self.follow(&request.request_id, &request.vehicle).await?;
         follower.expects_burn_command = request.spec.answers_with_burn_command();
         follower.expects_grid = request.spec.answers_with_grid();
+        follower.expects_signatures = self.verify_key.is_some() && !follower.expects_grid;
         let bytes =
             proto::encode(&proto::TargetRequestMsg::V1(request.clone())).map_err(|e| BusError::Setup(e.to_string()))?;
         follower.expect_payload(&bytes);
         let deadline = Instant::now() + within;
         self.put_when_matched(&self.keys.request_of(self.owner.as_deref()), bytes, within).await?;
-        follower.collect(deadline.saturating_duration_since(Instant::now()), progress).await
+        let mut ex = follower.collect(deadline.saturating_duration_since(Instant::now()), progress).await?;
+        if let Some(key) = &self.verify_key
+            && (ex.burn.is_some() || ex.plan.is_some())
+        {
+            ex.verified = Some(ex.verify_signatures(&self.keys, key));
+        }
+        Ok(ex)
     }
 }
 
@@ -190,6 +235,7 @@ pub struct Follower {
     result: Subscriber<FifoChannelHandler<Sample>>,
     burn: Subscriber<FifoChannelHandler<Sample>>,
     plan: Subscriber<FifoChannelHandler<Sample>>,
+    signature: Subscriber<FifoChannelHandler<Sample>>,
     progress: Subscriber<FifoChannelHandler<Sample>>,
     grid: Subscriber<FifoChannelHandler<Sample>>,
     /// Whether a success ends with a `BurnCommand` as well as the plan (every kind but LOI
@@ -197,6 +243,9 @@ pub struct Follower {
     pub expects_burn_command: bool,
     /// Whether a success ends with a `ScanGrid` instead of burns (a scan).
     pub expects_grid: bool,
+    /// Whether a success waits for the daemon's signatures of its burns too (a daemon with a
+    /// signing key, and a client that verifies).
+    pub expects_signatures: bool,
     /// The daemons' events, for a rejection of bytes without a readable id.
     events: Subscriber<FifoChannelHandler<Sample>>,
     /// How the daemon names the request's bytes in such an event (`fnv1a64 <16 hex>`).
@@ -245,8 +294,11 @@ impl Follower {
                     ex.grid.is_some() || r.state == proto::GoalState::Aborted
                 }
                 (Some(a), Some(r)) => {
+                    let signed = |n: usize| !self.expects_signatures || ex.signatures.len() >= n;
                     r.state != proto::GoalState::Succeeded
-                        || (ex.plan.is_some() && (ex.burn.is_some() || !self.expects_burn_command))
+                        || (ex.plan.is_some()
+                            && (ex.burn.is_some() || !self.expects_burn_command)
+                            && signed(1 + usize::from(self.expects_burn_command)))
                         || a.status == proto::AckStatus::Duplicate
                 }
                 _ => false,
@@ -287,6 +339,7 @@ impl Follower {
                     }
                     s = self.burn.recv_async() => Got::Burn(s.map_err(z)?),
                     s = self.plan.recv_async() => Got::Plan(s.map_err(z)?),
+                    s = self.signature.recv_async() => Got::Signature(s.map_err(z)?),
                     s = self.progress.recv_async() => Got::Progress(s.map_err(z)?),
                     s = self.grid.recv_async() => Got::Grid(s.map_err(z)?),
                     s = self.events.recv_async(), if self.payload_digest.is_some() => Got::Event(s.map_err(z)?),
@@ -328,6 +381,12 @@ impl Follower {
                         ex.plan = Some(p);
                     }
                 }
+                Got::Signature(sample) => {
+                    let proto::BurnSignatureMsg::V1(s) = decode_sample(&sample, "burn signature")?;
+                    if s.request_id == self.request_id {
+                        ex.signatures.push(s);
+                    }
+                }
                 Got::Progress(sample) => {
                     let proto::ScanProgressMsg::V1(p) = decode_sample(&sample, "scan progress")?;
                     progress(Update::Cell(&p));
@@ -362,6 +421,7 @@ enum Got {
     Result(Sample),
     Burn(Sample),
     Plan(Sample),
+    Signature(Sample),
     Progress(Sample),
     Grid(Sample),
     Event(Sample),

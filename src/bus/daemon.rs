@@ -19,6 +19,7 @@ use crate::record::{Recorder, RecorderOptions, SessionInfo};
 use crate::service::answers::AnswerJournal;
 use crate::service::engine::Engine;
 use crate::service::shutdown::{ShutdownReport, drain_or_cancel};
+use crate::service::signing::{BurnSigner, hex};
 use crate::service::workers::WorkerPool;
 use crate::service::{ActiveClock, DaemonConfig, Input, InputChannel, Service};
 use crate::service::{SessionLog, Shared};
@@ -33,6 +34,10 @@ const HELD_QUERIES: usize = 4096;
 pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> Result<ShutdownReport, BusError> {
     let ephemeris = Engine::load_ephemeris(&config.engine).map_err(BusError::Setup)?;
     let engine = Arc::new(Engine::new(ephemeris, &config.engine));
+    let signer = match &config.signing.key_file {
+        Some(path) => Some(BurnSigner::load(path).map_err(|e| BusError::Config(e.to_string()))?),
+        None => None,
+    };
     let zconf = zenoh_config(&config.zenoh)?;
     let session = zenoh::open(zconf).await.map_err(BusError::zenoh)?;
     tracing::info!(zid = %session.zid(), instance = %config.instance, "zenoh session open");
@@ -66,6 +71,10 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> Re
     };
     let shared = Shared::new(config, clock, outbox.clone(), recorder.clone().map(|r| r as Arc<dyn SessionLog>));
     let keys = shared.keys.clone();
+    if let Some(signer) = signer {
+        tracing::info!(public_key = %hex(&signer.public_key()), "burns are signed (Ed25519)");
+        shared.set_signer(signer);
+    }
     if shared.config.answers.journal {
         let path = &shared.config.answers.path;
         let (journal, restored) =

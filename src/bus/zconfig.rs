@@ -6,7 +6,7 @@
 //! set, override it.
 
 use super::BusError;
-use crate::service::config::{DEFAULT_LISTEN_ENDPOINT, ZenohSection};
+use crate::service::config::{DEFAULT_LISTEN_ENDPOINT, ZenohSection, read_private_file};
 
 fn insert(c: &mut zenoh::Config, key: &str, value: &str) -> Result<(), BusError> {
     c.insert_json5(key, value).map_err(|e| BusError::Config(format!("{key} = {value}: {e}")))
@@ -42,7 +42,8 @@ pub fn zenoh_config(section: &ZenohSection) -> Result<zenoh::Config, BusError> {
     // A JSON5 file or dictionary that holds secrets itself must be as private as a password file.
     let set = |c: &zenoh::Config, key: &str| c.get_json(key).ok().filter(|v| v != "null");
     if let Some(path) = section.config_file.as_deref().filter(|_| set(&c, "transport/auth/usrpwd/password").is_some()) {
-        private_file(path, "zenoh.config_file (it holds transport.auth.usrpwd.password)")?;
+        read_private_file(path, "zenoh.config_file (it holds transport.auth.usrpwd.password)")
+            .map_err(BusError::Config)?;
     }
     if let Some(user) = &section.user {
         let password = password(section.password_file.as_deref())?;
@@ -54,7 +55,8 @@ pub fn zenoh_config(section: &ZenohSection) -> Result<zenoh::Config, BusError> {
     refuse_unenforceable(&c)?;
     if let Some(dictionary) = set(&c, "transport/auth/usrpwd/dictionary_file") {
         let path: String = serde_json::from_str(&dictionary).unwrap_or_default();
-        private_file(std::path::Path::new(&path), "transport.auth.usrpwd.dictionary_file")?;
+        read_private_file(std::path::Path::new(&path), "transport.auth.usrpwd.dictionary_file")
+            .map_err(BusError::Config)?;
     }
     Ok(c)
 }
@@ -65,11 +67,7 @@ pub const PASSWORD_ENV: &str = "LUNAR_TARGETD_ZENOH_PASSWORD";
 /// The daemon's Zenoh password: the first line of `file`, else [`PASSWORD_ENV`].
 fn password(file: Option<&std::path::Path>) -> Result<String, BusError> {
     let text = match file {
-        Some(path) => {
-            private_file(path, "zenoh.password_file")?;
-            std::fs::read_to_string(path)
-                .map_err(|e| BusError::Config(format!("zenoh.password_file {}: {e}", path.display())))?
-        }
+        Some(path) => read_private_file(path, "zenoh.password_file").map_err(BusError::Config)?,
         None => std::env::var(PASSWORD_ENV).map_err(|_| {
             BusError::Config(format!("zenoh.user is set but neither zenoh.password_file nor {PASSWORD_ENV} is"))
         })?,
@@ -79,23 +77,6 @@ fn password(file: Option<&std::path::Path>) -> Result<String, BusError> {
         return Err(BusError::Config("the zenoh password is empty".into()));
     }
     Ok(password)
-}
-
-/// A file with a secret in it must exist and give group and others no access (like ssh's keys).
-fn private_file(path: &std::path::Path, what: &str) -> Result<(), BusError> {
-    use std::os::unix::fs::PermissionsExt;
-    let mode = std::fs::metadata(path)
-        .map_err(|e| BusError::Config(format!("{what} {}: {e}", path.display())))?
-        .permissions()
-        .mode();
-    if mode & 0o077 != 0 {
-        return Err(BusError::Config(format!(
-            "{what} {} has mode {:o}: a file with a secret must not be readable by group or others (chmod 600)",
-            path.display(),
-            mode & 0o777
-        )));
-    }
-    Ok(())
 }
 
 /// The link protocols this build of Zenoh carries (`Cargo.toml`: `transport_tcp`,

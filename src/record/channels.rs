@@ -54,6 +54,10 @@ pub const PLAN: SchemaInfo = schema!(
     "lunar_proto::BurnPlanMsg",
     "BurnPlan { header: Header, request_id: String, vehicle: String, burn_count: u32, burns: Vec<PlannedBurn { index: u32, label: String, epoch_tdb_s: Option<f64>, time_from_tli_s: Option<f64>, frame: BurnFrame (0 IcrfEarth, 1 IcrfMoon, 2 CrtbpRotatingMoon, 3 CrtbpRotatingEarth), position_km: [f64;3], velocity_km_s: [f64;3], dv_km_s: [f64;3], dv_vnc_km_s: [f64;3], finite: Option<FiniteBurnPlan { start_epoch_tdb_s: f64, duration_s: f64, thrust_n: f64, specific_impulse_s: f64, steering: Steering (0 Linear { right_ascension_rad: f64, declination_rad: f64, right_ascension_rate_rad_s: f64, declination_rate_rad_s: f64 }), mass_before_kg: f64, mass_after_kg: f64 }> }> }"
 );
+pub const SIGNATURE: SchemaInfo = schema!(
+    "lunar_proto::BurnSignatureMsg",
+    "BurnSignature { header: Header, request_id: String, vehicle: String, signed_key: String, public_key: Vec<u8> (varint length, then bytes; 32), signature: Vec<u8> (64: Ed25519 over the signed payload's bytes) }"
+);
 pub const PROGRESS: SchemaInfo = schema!(
     "lunar_proto::ScanProgressMsg",
     "ScanProgress { header: Header, request_id: String, cell_index: u32, cell_count: u32, node_longitude_deg: f64, inclination_deg: f64, total_dv_km_s: Option<f64>, failure: Option<String> }"
@@ -75,7 +79,7 @@ pub const OBSERVATION: SchemaInfo = SchemaInfo {
     description: "postcard: enum Observation { 0 Intake { input_sequence: u64, clock_ns: Option<i64>, queue_len: u32, lifecycle: varint (0 Starting, 1 Running, 2 Draining, 3 Stopped), key: Option<String> (the nav-state key it arrived on), truncated: Option<{ len: u64, fnv1a64: u64 }> (an oversize input: only its first 256 bytes are recorded) }, 1 JobFinished { request_id: String, started: bool, canceled: Option<(u8 reason: 1 request, 2 deadline, 3 shutdown; u32 telemetry messages published)>, solve_clock_ns: Option<(i64 start, i64 end)> (active-clock readings around the solve) }, 2 Restored { answers: Vec<{ request_id: String, outputs: Vec<(String key, bytes payload)> }> } (answers remembered from earlier sessions at start-up) }",
 };
 
-pub const ALL: [SchemaInfo; 14] = [
+pub const ALL: [SchemaInfo; 15] = [
     NAV_STATE,
     CLOCK_TICK,
     TARGET_REQUEST,
@@ -85,6 +89,7 @@ pub const ALL: [SchemaInfo; 14] = [
     RESULT,
     BURN,
     PLAN,
+    SIGNATURE,
     PROGRESS,
     GRID,
     HOUSEKEEPING,
@@ -100,7 +105,7 @@ pub const ALL: [SchemaInfo; 14] = [
 /// memory) with every request. Other keys are their own channel.
 pub fn channel_topic(key: &str) -> std::borrow::Cow<'_, str> {
     let schema = schema_for_topic(key);
-    let per_id = [NAV_STATE, REQUEST_ACK, TELEMETRY, RESULT, BURN, PLAN, PROGRESS, GRID].contains(&schema);
+    let per_id = [NAV_STATE, REQUEST_ACK, TELEMETRY, RESULT, BURN, PLAN, SIGNATURE, PROGRESS, GRID].contains(&schema);
     match key.rsplit_once('/') {
         Some((prefix, last)) if per_id && last != "*" => format!("{prefix}/*").into(),
         _ => key.into(),
@@ -130,6 +135,8 @@ pub fn concrete_key(topic: &str, data: &[u8]) -> Option<String> {
         proto::decode::<proto::BurnCommandMsg>(data).ok().map(|proto::BurnCommandMsg::V1(m)| m.vehicle)
     } else if s == PLAN {
         proto::decode::<proto::BurnPlanMsg>(data).ok().map(|proto::BurnPlanMsg::V1(m)| m.vehicle)
+    } else if s == SIGNATURE {
+        proto::decode::<proto::BurnSignatureMsg>(data).ok().map(|proto::BurnSignatureMsg::V1(m)| m.vehicle)
     } else if s == PROGRESS {
         proto::decode::<proto::ScanProgressMsg>(data).ok().map(|proto::ScanProgressMsg::V1(m)| m.request_id)
     } else if s == GRID {
@@ -172,6 +179,8 @@ pub fn schema_for_topic(topic: &str) -> SchemaInfo {
         BURN
     } else if parent("guidance", "plan") {
         PLAN
+    } else if parent("guidance", "signature") {
+        SIGNATURE
     } else if n >= 1 && chunks[n - 1] == "clock" {
         CLOCK_TICK
     } else if n >= 1 && chunks[n - 1] == "hk" {
@@ -197,6 +206,8 @@ mod tests {
         assert_eq!(schema_for_topic(&k.result("r")), RESULT);
         assert_eq!(schema_for_topic(&k.burn("sc1")), BURN);
         assert_eq!(schema_for_topic(&k.plan("sc1")), PLAN);
+        assert_eq!(schema_for_topic(&k.signature("sc1")), SIGNATURE);
+        assert_eq!(schema_for_topic(&channel_topic(&k.signature("sc1"))), SIGNATURE);
         assert_eq!(schema_for_topic(&k.progress("r")), PROGRESS);
         assert_eq!(schema_for_topic(&k.grid("r")), GRID);
         // Issue 16: an owner's keys (one more chunk) carry the same schemas.

@@ -120,6 +120,19 @@ fn is_compared(topic: &str) -> bool {
     .contains(&s)
 }
 
+/// Checks a recorded `BurnSignature` against the replayed payload on its signed key for its
+/// request; `Err` says why it does not hold.
+fn verify_recorded_signature(data: &[u8], replayed: &[crate::service::Output]) -> Result<(), String> {
+    let proto::BurnSignatureMsg::V1(sig) =
+        proto::decode::<proto::BurnSignatureMsg>(data).map_err(|e| format!("undecodable signature: {e}"))?;
+    let signed = replayed
+        .iter()
+        .find(|o| o.key == sig.signed_key && request_id_of(&o.key, &o.payload) == sig.request_id)
+        .ok_or_else(|| format!("no replayed message on {} for {}", sig.signed_key, sig.request_id))?;
+    crate::service::signing::verify(&sig.public_key, &signed.payload, &sig.signature)
+        .map_err(|e| format!("{}: {e}", sig.signed_key))
+}
+
 /// The request id an output answers (decoded), for grouping.
 fn request_id_of(topic: &str, data: &[u8]) -> String {
     let s = channels::schema_for_topic(topic);
@@ -135,6 +148,8 @@ fn request_id_of(topic: &str, data: &[u8]) -> String {
         proto::decode::<proto::BurnCommandMsg>(data).ok().map(|proto::BurnCommandMsg::V1(m)| m.request_id)
     } else if s == channels::PLAN {
         proto::decode::<proto::BurnPlanMsg>(data).ok().map(|proto::BurnPlanMsg::V1(m)| m.request_id)
+    } else if s == channels::SIGNATURE {
+        proto::decode::<proto::BurnSignatureMsg>(data).ok().map(|proto::BurnSignatureMsg::V1(m)| m.request_id)
     } else if s == channels::PROGRESS {
         proto::decode::<proto::ScanProgressMsg>(data).ok().map(|proto::ScanProgressMsg::V1(m)| m.request_id)
     } else if s == channels::GRID {
@@ -303,7 +318,8 @@ pub fn replay(recording: &Recording) -> Result<ReplayReport, RecordError> {
         }
     }
     let mut replayed: Groups = BTreeMap::new();
-    for o in outbox.take().into_iter().filter(|o| is_compared(&o.key)) {
+    let outputs = outbox.take();
+    for o in outputs.iter().filter(|o| is_compared(&o.key)).cloned() {
         let rid = request_id_of(&o.key, &o.payload);
         // Grouped by channel, as the recording is (one channel per kind of per-id key).
         let topic = channels::channel_topic(&o.key).into_owned();
@@ -341,6 +357,25 @@ pub fn replay(recording: &Recording) -> Result<ReplayReport, RecordError> {
                     });
                 }
             }
+        }
+    }
+    // Signatures cannot be made again (the key is not recorded): each recorded one must verify
+    // against the replayed bytes it signs, which holds exactly when they are bit-identical.
+    for m in recording.messages.iter().filter(|m| channels::schema_for_topic(&m.topic) == channels::SIGNATURE) {
+        compared += 1;
+        outputs_not_compared = outputs_not_compared.saturating_sub(1);
+        let Err(reason) = verify_recorded_signature(&m.data, &outputs) else { continue };
+        divergences += 1;
+        if first.is_none() {
+            first = Some(Divergence {
+                topic: m.topic.clone(),
+                request_id: request_id_of(&m.topic, &m.data),
+                index: 0,
+                recorded_sequence: Some(m.sequence),
+                field: "signature".into(),
+                recorded: "a signature".into(),
+                replayed: reason,
+            });
         }
     }
     Ok(ReplayReport {

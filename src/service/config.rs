@@ -46,6 +46,31 @@ pub struct DaemonConfig {
     pub engine: EngineSection,
     pub record: RecordSection,
     pub access: AccessSection,
+    pub signing: SigningSection,
+}
+
+/// Ed25519 signatures of published burns (`service::signing`).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SigningSection {
+    /// The private key: 64 hex digits on one line, mode 600 (`lunar-targetd keygen`); relative
+    /// to the TOML's directory. Unset: burns go out unsigned. Only this path is recorded.
+    pub key_file: Option<PathBuf>,
+}
+
+/// The contents of a file that holds a secret, which must exist and give group and others no
+/// access (as ssh insists for its keys). `Err` names `what`, the path and the mode.
+pub fn read_private_file(path: &Path, what: &str) -> Result<String, String> {
+    use std::os::unix::fs::PermissionsExt;
+    let mode = std::fs::metadata(path).map_err(|e| format!("{what} {}: {e}", path.display()))?.permissions().mode();
+    if mode & 0o077 != 0 {
+        return Err(format!(
+            "{what} {} has mode {:o}: a file with a secret must not be readable by group or others (chmod 600)",
+            path.display(),
+            mode & 0o777
+        ));
+    }
+    std::fs::read_to_string(path).map_err(|e| format!("{what} {}: {e}", path.display()))
 }
 
 /// Who may command which vehicle (issue 16). The owner of a request is the chunk after
@@ -216,6 +241,7 @@ impl Default for DaemonConfig {
             engine: EngineSection::default(),
             record: RecordSection::default(),
             access: AccessSection::default(),
+            signing: SigningSection::default(),
         }
     }
 }
@@ -249,6 +275,7 @@ impl DaemonConfig {
         };
         rebase(&mut config.zenoh.config_file);
         rebase(&mut config.zenoh.password_file);
+        rebase(&mut config.signing.key_file);
         rebase(&mut config.engine.spk);
         rebase(&mut config.engine.pck);
         rebase(&mut config.engine.frame_kernel);

@@ -19,10 +19,11 @@
 //! - [`intake`]: decoding, validation, rejection codes, duplicates, cancel, nav-state table;
 //! - [`rejections`]: which rejections are logged, published and recorded in a flood;
 //! - [`answers`]: the answered-request journal a restart reads back;
+//! - [`signing`]: Ed25519 signatures of the burns published, and their check;
 //! - [`workers`]: the pool of solver threads, their telemetry and stop rule, what they publish;
 //! - [`shutdown`]: the drain-or-cancel sequence.
 //!
-//! Imports go one way: `config, clock, outbox, observation, queue, job, answers, rejections` ←
+//! Imports go one way: `config, clock, outbox, observation, queue, job, answers, rejections, signing` ←
 //! `shared` ← `workers` ← `intake`, and `shutdown` on `shared` and `workers`. This module must not know Zenoh or
 //! MCAP: it sees inputs as `(channel, key, bytes)`, publishes through [`Outbox`] and logs
 //! through [`SessionLog`]. That is what lets `record::replay` run the same logic from a
@@ -42,6 +43,7 @@ pub mod rejections;
 pub mod scan;
 pub mod shared;
 pub mod shutdown;
+pub mod signing;
 pub mod workers;
 
 pub use clock::{ActiveClock, ClockMode};

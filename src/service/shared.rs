@@ -15,6 +15,7 @@ use super::job::{CancelFlag, CancelReason, Job, JobEnding};
 use super::observation::{Observation, SessionLog};
 use super::outbox::{Delivery, Outbox, Output};
 use super::queue::JobQueue;
+use super::signing::BurnSigner;
 
 /// The `tracing` target of the daemon's events (one log line per published event).
 pub const EVENT_LOG_TARGET: &str = "lunar_targetd::event";
@@ -113,6 +114,8 @@ pub struct Shared {
     event_sequence: AtomicU64,
     idle: Condvar,
     idle_lock: Mutex<()>,
+    /// Signs published burns when the daemon has a key (never in replay: the key is not recorded).
+    signer: std::sync::OnceLock<BurnSigner>,
 }
 
 impl Shared {
@@ -139,7 +142,18 @@ impl Shared {
             event_sequence: AtomicU64::new(0),
             idle: Condvar::new(),
             idle_lock: Mutex::new(()),
+            signer: std::sync::OnceLock::new(),
         })
+    }
+
+    /// From now on every burn command and plan is followed by its signature. Set once, before
+    /// the first input.
+    pub fn set_signer(&self, signer: BurnSigner) {
+        let _ = self.signer.set(signer);
+    }
+
+    pub fn signer(&self) -> Option<&BurnSigner> {
+        self.signer.get()
     }
 
     pub(super) fn order(&self) -> std::sync::MutexGuard<'_, ()> {

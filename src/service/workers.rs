@@ -15,6 +15,7 @@ use super::job::{CancelReason, Job, JobEnding, JobMode};
 use super::outbox::{Delivery, Output};
 use super::scan::{CellReport, GridAnswer, truncated};
 use super::shared::Shared;
+use super::signing::BurnSigner;
 use crate::solve::{IterationReport, SolveControl, Termination};
 
 pub struct WorkerPool {
@@ -362,6 +363,11 @@ fn final_answers(
             burns,
         });
         published.extend(shared.encode_output(shared.keys.plan(&job.request.vehicle), &plan, Delivery::Reliable));
+        next_sequence += 1;
+        if let Some(signer) = shared.signer() {
+            let signatures = signatures(shared, signer, job, &published, next_sequence, stamp_ns);
+            published.extend(signatures);
+        }
     }
     // A scan's grid, finished or as far as it got before a cancel (every cell Canceled when it
     // never started): a scan that ends SUCCEEDED or CANCELED always has one.
@@ -387,6 +393,32 @@ fn final_answers(
     }
     shared.stats.jobs_done.fetch_add(1, Ordering::AcqRel);
     published
+}
+
+/// The signatures of the burn command and plan among `outputs` (`service::signing`), numbered
+/// on from `first_sequence`.
+fn signatures(
+    shared: &Shared,
+    signer: &BurnSigner,
+    job: &Job,
+    outputs: &[Output],
+    first_sequence: u64,
+    stamp_ns: i64,
+) -> Vec<Output> {
+    let signed = [shared.keys.burn(&job.request.vehicle), shared.keys.plan(&job.request.vehicle)];
+    let mut out = Vec::new();
+    for (o, sequence) in outputs.iter().filter(|o| signed.contains(&o.key)).zip(first_sequence..) {
+        let msg = proto::BurnSignatureMsg::V1(proto::BurnSignature {
+            header: shared.header(sequence, stamp_ns),
+            request_id: job.request.request_id.clone(),
+            vehicle: job.request.vehicle.clone(),
+            signed_key: o.key.clone(),
+            public_key: signer.public_key().to_vec(),
+            signature: signer.sign(&o.payload).to_vec(),
+        });
+        out.extend(shared.encode_output(shared.keys.signature(&job.request.vehicle), &msg, Delivery::Reliable));
+    }
+    out
 }
 
 fn saturate(n: usize) -> u32 {

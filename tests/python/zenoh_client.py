@@ -11,7 +11,9 @@ published before a subscription reached the daemon is not lost; a request the da
 an id from is recognised on the event stream by the FNV-1a digest of its bytes. It prints what
 it decoded as one JSON object on stdout; the Rust test compares that with the engine's own
 answer. Exit status 0 when the request succeeded and its plan (and, for every kind but LOI, its
-burn command) arrived, 2 when it was rejected before an id could be read, 1 otherwise.
+burn command) arrived, 2 when it was rejected before an id could be read, 3 when --verify-key is
+given and the burns' Ed25519 signatures (guidance/signature/<vehicle>) do not verify over the
+exact bytes received, 1 otherwise.
 """
 
 import argparse
@@ -118,6 +120,12 @@ class Reader:
 
     def f64x3(self):
         return [self.f64(), self.f64(), self.f64()]
+
+    def bytes(self) -> bytes:
+        n = self.varint()
+        b = self.data[self.pos:self.pos + n]
+        self.pos += n
+        return bytes(b)
 
     def string(self) -> str:
         n = self.varint()
@@ -336,6 +344,32 @@ def decode_plan(b: bytes) -> dict:
 
 # ---- the exchange ------------------------------------------------------------------------
 
+def decode_signature(b: bytes) -> dict:
+    r = Reader(b)
+    r.envelope()
+    m = {"header": r.header(), "request_id": r.string(), "vehicle": r.string(), "signed_key": r.string(),
+         "public_key": r.bytes(), "signature": r.bytes()}
+    r.end()
+    return m
+
+
+def verify_signatures(public_key_hex: str, signed: dict, signatures: list) -> str | None:
+    """None when every signed payload (key -> exact bytes received) has a signature by this key
+    that verifies (Ed25519, RFC 8032); else the reason. The key is the consumer's own copy."""
+    from cryptography.exceptions import InvalidSignature
+    from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PublicKey
+    key = Ed25519PublicKey.from_public_bytes(bytes.fromhex(public_key_hex))
+    for signed_key, payload in signed.items():
+        found = [s for s in signatures if s["signed_key"] == signed_key]
+        if not found:
+            return f"{signed_key}: no signature received"
+        try:
+            key.verify(found[-1]["signature"], payload)
+        except InvalidSignature:
+            return f"{signed_key}: the signature does not verify over the bytes received"
+    return None
+
+
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--connect", required=True)
@@ -347,6 +381,10 @@ def main() -> int:
     ap.add_argument("--kind", choices=["tli", "free-return", "loi-crtbp", "loi-de421", "scan"], default="tli")
     ap.add_argument("--cancel-after-cells", type=int, default=None,
                     help="scan: publish a cancel once this many progress messages have arrived")
+    ap.add_argument("--verify-key", default=None,
+                    help="the daemon's Ed25519 public key (hex): wait for the burns' signatures and verify them")
+    ap.add_argument("--alter-burn-byte", type=int, default=None,
+                    help="flip this byte of the received burn command before verifying (tests the verify step)")
     a = ap.parse_args()
     prefix = (a.namespace + "/" if a.namespace else "") + a.root + "/v1"
 
@@ -383,6 +421,7 @@ def main() -> int:
         session.declare_subscriber(f"{prefix}/targeting/result/{rid}", on("result")),
         session.declare_subscriber(f"{prefix}/guidance/burn/{a.vehicle}", on("burn")),
         session.declare_subscriber(f"{prefix}/guidance/plan/{a.vehicle}", on("plan")),
+        session.declare_subscriber(f"{prefix}/guidance/signature/{a.vehicle}", on("signature")),
         session.declare_subscriber(f"{prefix}/targeting/progress/{rid}", on("progress")),
         session.declare_subscriber(f"{prefix}/targeting/grid/{rid}", on("grid")),
         session.declare_subscriber(f"{prefix}/targeting/*/event", on("event")),
@@ -421,6 +460,8 @@ def main() -> int:
 
     out = {"ack": None, "telemetry": [], "result": None, "burn": None, "plan": None, "progress": [], "grid": None,
            "rejected_unread": None}
+    signed: dict = {}       # key -> the exact bytes received, for --verify-key
+    signatures: list = []
 
     def complete() -> bool:
         # Callbacks of different subscribers may run on different threads: the burn can be
@@ -435,6 +476,8 @@ def main() -> int:
         if expects_grid:
             return out["grid"] is not None or result["state"] == "Aborted"
         answered = out["plan"] is not None and (out["burn"] is not None or not expects_burn_command)
+        if a.verify_key is not None:
+            answered = answered and len(signatures) >= len(signed)
         return result["state"] != "Succeeded" or answered
 
     try:
@@ -455,6 +498,7 @@ def main() -> int:
                 burn = decode_burn(payload)
                 if burn["request_id"] == rid:
                     out["burn"] = burn
+                    signed[f"{prefix}/guidance/burn/{a.vehicle}"] = payload
             elif kind == "progress":
                 out["progress"].append(decode_progress(payload))
                 if canceler is not None and len(out["progress"]) == a.cancel_after_cells:
@@ -465,6 +509,11 @@ def main() -> int:
                 plan = decode_plan(payload)
                 if plan["request_id"] == rid:
                     out["plan"] = plan
+                    signed[f"{prefix}/guidance/plan/{a.vehicle}"] = payload
+            elif kind == "signature":
+                s = decode_signature(payload)
+                if s["request_id"] == rid:
+                    signatures.append(s)
     except queue.Empty:
         print("timed out waiting for the exchange", file=sys.stderr)
     # Telemetry sent before the result may still be queued.
@@ -484,7 +533,18 @@ def main() -> int:
     plan = out["plan"]
     if plan is not None:
         out["plan_total_dv_km_s"] = sum(math.sqrt(sum(x * x for x in b["dv_km_s"])) for b in plan["burns"])
+    failed_verification = None
+    if a.verify_key is not None and signed:
+        burn_key = f"{prefix}/guidance/burn/{a.vehicle}"
+        if a.alter_burn_byte is not None and burn_key in signed:
+            altered = bytearray(signed[burn_key])
+            altered[a.alter_burn_byte] ^= 0x01
+            signed[burn_key] = bytes(altered)
+        failed_verification = verify_signatures(a.verify_key, signed, signatures)
+        out["verified"] = failed_verification or f"{len(signed)} messages"
     print(json.dumps(out))
+    if failed_verification is not None:
+        return 3
     if out["rejected_unread"] is not None:
         return 2
     if expects_grid:

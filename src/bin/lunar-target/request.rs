@@ -25,12 +25,35 @@ pub struct BusArgs {
     /// How long to wait for the daemon, the ack and the result, seconds.
     #[arg(long, default_value_t = 120.0)]
     timeout_s: f64,
+    /// A Zenoh JSON5 client config to use instead of --connect (e.g. a rig client's, with its
+    /// user/password for the router of deploy/; a file holding a password must be chmod 600).
+    #[arg(long)]
+    zenoh_config: Option<PathBuf>,
+    /// Send as this owner: requests and cancels on targeting/{request,cancel}/<owner>, answers
+    /// under …/<owner>/<id> (proto/README.md, "Owners"). The router's ACL decides who may.
+    #[arg(long)]
+    owner: Option<String>,
 }
 
 impl BusArgs {
     async fn client(&self) -> Result<Client> {
         let keys = Keys::new(&self.root, self.namespace.as_deref()).map_err(|e| anyhow::anyhow!("{e}"))?;
-        let client = Client::connect(&self.connect, keys).await?;
+        let client = match &self.zenoh_config {
+            Some(path) => {
+                let section = lunar_targeting::service::config::ZenohSection {
+                    config_file: Some(path.clone()),
+                    ..Default::default()
+                };
+                let config = lunar_targeting::bus::zconfig::zenoh_config(&section)?;
+                let session = zenoh::open(config).await.map_err(|e| anyhow::anyhow!("zenoh: {e}"))?;
+                Client { session, keys, owner: None, verify_key: None }
+            }
+            None => Client::connect(&self.connect, keys).await?,
+        };
+        if let Some(owner) = &self.owner {
+            proto::validate::identifier("--owner", owner).map_err(|e| anyhow::anyhow!("{e}"))?;
+        }
+        let client = client.owned_by(self.owner.clone());
         client.wait_for_daemon(None, self.timeout()).await?;
         Ok(client)
     }
@@ -177,6 +200,10 @@ pub struct RequestArgs {
     /// Print the exchange as JSON on stdout.
     #[arg(long)]
     json: bool,
+    /// The daemon's Ed25519 public key (64 hex digits, `lunar-targetd public-key`): wait for
+    /// the signatures of the burns and verify them; exit status 3 if they do not verify.
+    #[arg(long)]
+    verify_key: Option<String>,
 }
 
 fn read_spec(path: &PathBuf) -> Result<proto::TargetSpec> {
@@ -386,9 +413,17 @@ pub fn run_request(a: RequestArgs) -> Result<std::process::ExitCode> {
         deadline_ns: a.deadline_ns,
         spec: a.spec()?,
     };
+    let verify_key = match &a.verify_key {
+        Some(hex) => Some(
+            lunar_targeting::service::signing::unhex::<32>(hex.trim())
+                .map_err(|e| anyhow::anyhow!("--verify-key: {e}"))?,
+        ),
+        None => None,
+    };
     let rt = runtime()?;
     let exchange = rt.block_on(async {
-        let client = a.bus.client().await?;
+        let mut client = a.bus.client().await?;
+        client.verify_key = verify_key;
         let mut progress = |u: Update<'_>| {
             if a.json {
                 return;
@@ -427,7 +462,9 @@ pub fn run_request(a: RequestArgs) -> Result<std::process::ExitCode> {
 }
 
 fn exit_code(ex: &Exchange) -> std::process::ExitCode {
-    if !ex.accepted() {
+    if matches!(ex.verified, Some(Err(_))) {
+        std::process::ExitCode::from(3)
+    } else if !ex.accepted() {
         std::process::ExitCode::from(2)
     } else if ex.succeeded() {
         std::process::ExitCode::SUCCESS
@@ -448,6 +485,11 @@ fn print_exchange(request: &proto::TargetRequest, ex: &Exchange, json: bool) -> 
             "plan": ex.plan,
             "progress": ex.progress,
             "grid": ex.grid,
+            "signatures": ex.signatures,
+            "verified": ex.verified.as_ref().map(|v| match v {
+                Ok(n) => serde_json::json!({ "ok": n }),
+                Err(e) => serde_json::json!({ "error": e }),
+            }),
             "rejected_before_an_id_could_be_read": ex.unread_rejection,
         });
         writeln!(out, "{}", serde_json::to_string_pretty(&v)?)?;
@@ -501,6 +543,11 @@ fn print_exchange(request: &proto::TargetRequest, ex: &Exchange, json: bool) -> 
     // A one-burn plan repeats the burn line above.
     if let Some(p) = ex.plan.as_ref().filter(|p| ex.burn.is_none() || p.burns.len() > 1) {
         print_plan(&mut out, p)?;
+    }
+    match &ex.verified {
+        Some(Ok(n)) => writeln!(out, "signed  {n} messages verified (Ed25519, the daemon's key)")?,
+        Some(Err(e)) => writeln!(out, "signed  NOT VERIFIED: {e}: do not execute these burns")?,
+        None => {}
     }
     if let Some(g) = &ex.grid {
         print_grid(&mut out, g)?;

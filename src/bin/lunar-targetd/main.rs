@@ -68,6 +68,12 @@ enum Tool {
     Recover { part: PathBuf, out: Option<PathBuf> },
     /// A session's requests, answers and burns as a table.
     Summary { file: PathBuf },
+    /// Write a new Ed25519 burn-signing key (`[signing] key_file`): 32 random bytes from the
+    /// OS as 64 hex digits, mode 600, never over an existing file. Prints the public key, which
+    /// consumers verify burns with.
+    Keygen { out: PathBuf },
+    /// Print the public key of a signing key file.
+    PublicKey { key_file: PathBuf },
     /// Rewrite a session with Foxglove's well-known schemas: a 3D scene of the Earth, the Moon,
     /// each solved arc and its burn; plottable telemetry; events as logs.
     Export { file: PathBuf, out: PathBuf },
@@ -93,6 +99,7 @@ enum Tool {
 
 fn run_tool(tool: Tool) -> Result<std::process::ExitCode> {
     use lunar_targeting::record::{recover, replay, summary};
+    use lunar_targeting::service::signing;
     let read = |p: &PathBuf| -> Result<replay::Recording> {
         let bytes = std::fs::read(p).with_context(|| format!("reading {}", p.display()))?;
         Ok(replay::Recording::read(&bytes).with_context(|| format!("{} is not a readable recording", p.display()))?)
@@ -170,6 +177,28 @@ fn run_tool(tool: Tool) -> Result<std::process::ExitCode> {
         }
         Tool::Summary { file } => {
             print!("{}", summary::summary(&read(&file)?));
+            Ok(std::process::ExitCode::SUCCESS)
+        }
+        Tool::Keygen { out } => {
+            use std::io::{Read, Write};
+            use std::os::unix::fs::OpenOptionsExt;
+            let mut seed = [0u8; 32];
+            std::fs::File::open("/dev/urandom")
+                .and_then(|mut f| f.read_exact(&mut seed))
+                .context("reading /dev/urandom")?;
+            let mut file = std::fs::OpenOptions::new()
+                .write(true)
+                .create_new(true)
+                .mode(0o600)
+                .open(&out)
+                .with_context(|| format!("creating {} (an existing key is never overwritten)", out.display()))?;
+            writeln!(file, "{}", signing::hex(&seed))?;
+            println!("public key {}", signing::hex(&signing::BurnSigner::from_seed(seed).public_key()));
+            Ok(std::process::ExitCode::SUCCESS)
+        }
+        Tool::PublicKey { key_file } => {
+            let signer = signing::BurnSigner::load(&key_file)?;
+            println!("public key {}", signing::hex(&signer.public_key()));
             Ok(std::process::ExitCode::SUCCESS)
         }
     }
