@@ -114,12 +114,6 @@ async fn after_kill_9_a_restarted_daemon_answers_resent_ids_duplicate_with_no_ne
     assert!(second.terminate().await.success());
 }
 
-fn nominal_dv_from_the_engine() -> [f64; 3] {
-    let engine = Engine::new(KernelSet::embedded_de421(), &EngineSection::default());
-    let sol = engine.solve(&nominal_tli("direct"), None, &mut lunar_targeting::SolveControl::default()).unwrap();
-    sol.command.unwrap().dv_icrf_km_s.into()
-}
-
 // The independent client: eclipse-zenoh (pinned to the Rust crate's 1.10.2) and a hand-written
 // postcard codec. The burn it decodes equals the engine's, bit for bit.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

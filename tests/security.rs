@@ -44,8 +44,58 @@ fn private(path: &Path, text: &str) {
 /// ingress, so each check is also closed by a later message that does arrive (see uses).
 const REFUSED_WITHIN: Duration = Duration::from_millis(1500);
 
+/// A rig's certificate authority and the certificates it issues, made fresh by each test
+/// (rcgen, ECDSA P-256): no private key is ever committed.
+struct Pki {
+    dir: PathBuf,
+    ca: rcgen::Certificate,
+    ca_key: rcgen::KeyPair,
+}
+
+impl Pki {
+    fn new(dir: &Path, name: &str) -> Self {
+        let ca_key = rcgen::KeyPair::generate().unwrap();
+        let mut params = rcgen::CertificateParams::new(Vec::<String>::new()).unwrap();
+        params.is_ca = rcgen::IsCa::Ca(rcgen::BasicConstraints::Unconstrained);
+        params.distinguished_name.push(rcgen::DnType::CommonName, name);
+        let ca = params.self_signed(&ca_key).unwrap();
+        let dir = dir.join(name);
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join("ca.pem"), ca.pem()).unwrap();
+        Self { dir, ca, ca_key }
+    }
+
+    fn ca_pem(&self) -> PathBuf {
+        self.dir.join("ca.pem")
+    }
+
+    /// A certificate with common name `cn` (valid for localhost): (certificate, private key).
+    fn issue(&self, cn: &str) -> (PathBuf, PathBuf) {
+        let key = rcgen::KeyPair::generate().unwrap();
+        let mut params = rcgen::CertificateParams::new(vec!["localhost".to_string()]).unwrap();
+        params.distinguished_name.push(rcgen::DnType::CommonName, cn);
+        let cert = params.signed_by(&key, &self.ca, &self.ca_key).unwrap();
+        let (cert_path, key_path) = (self.dir.join(format!("{cn}.pem")), self.dir.join(format!("{cn}-key.pem")));
+        std::fs::write(&cert_path, cert.pem()).unwrap();
+        private(&key_path, &key.serialize_pem());
+        (cert_path, key_path)
+    }
+}
+
+/// Inserts a TLS client's certificate, key and trusted CA into a Zenoh config.
+fn tls_client(c: &mut zenoh::Config, ca: &Path, (cert, key): &(PathBuf, PathBuf)) {
+    let json = |p: &Path| serde_json::to_string(p).unwrap();
+    c.insert_json5("transport/link/tls/root_ca_certificate", &json(ca)).unwrap();
+    c.insert_json5("transport/link/tls/connect_certificate", &json(cert)).unwrap();
+    c.insert_json5("transport/link/tls/connect_private_key", &json(key)).unwrap();
+    // Without it a Zenoh client does not show its certificate.
+    c.insert_json5("transport/link/tls/enable_mtls", "true").unwrap();
+}
+
 struct Rig {
     endpoint: String,
+    /// The router's TLS endpoint (`tls/localhost:<port>`), when it has one.
+    tls: Option<(String, Pki)>,
     keys: Keys,
     dir: PathBuf,
     router: zenoh::Session,
@@ -57,6 +107,12 @@ struct Rig {
 
 impl Rig {
     async fn start(tag: &str) -> Self {
+        Self::start_with(tag, false).await
+    }
+
+    /// With `tls`, the router also listens on TLS with mutual authentication (the deploy
+    /// config's, on a free loopback port with test certificates) and the daemon connects there.
+    async fn start_with(tag: &str, tls: bool) -> Self {
         let _ = tracing_subscriber::fmt().with_env_filter(tracing_subscriber::EnvFilter::from_default_env()).try_init();
         let (endpoint, namespace) = unique(tag);
         let dir = std::env::temp_dir().join(format!("lt-sec-{namespace}"));
@@ -66,7 +122,21 @@ impl Rig {
         private(&dictionary, &USERS.iter().map(|(u, p)| format!("{u}:{p}\n")).collect::<String>());
 
         let mut router_conf = zenoh::Config::from_file(repo("deploy/zenohd.json5")).unwrap();
-        router_conf.insert_json5("listen/endpoints", &serde_json::to_string(&[&endpoint]).unwrap()).unwrap();
+        assert_eq!(router_conf.get_json("transport/link/tls/enable_mtls").unwrap(), "true", "mutual TLS");
+        let tls = tls.then(|| {
+            let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+            (format!("tls/localhost:{port}"), Pki::new(&dir, "rig-ca"))
+        });
+        let mut listen = vec![endpoint.clone()];
+        if let Some((tls_endpoint, pki)) = &tls {
+            listen.push(tls_endpoint.clone());
+            let (cert, key) = pki.issue("router");
+            let json = |p: &Path| serde_json::to_string(p).unwrap();
+            router_conf.insert_json5("transport/link/tls/root_ca_certificate", &json(&pki.ca_pem())).unwrap();
+            router_conf.insert_json5("transport/link/tls/listen_certificate", &json(&cert)).unwrap();
+            router_conf.insert_json5("transport/link/tls/listen_private_key", &json(&key)).unwrap();
+        }
+        router_conf.insert_json5("listen/endpoints", &serde_json::to_string(&listen).unwrap()).unwrap();
         router_conf
             .insert_json5("transport/auth/usrpwd/dictionary_file", &serde_json::to_string(&dictionary).unwrap())
             .unwrap();
@@ -79,6 +149,15 @@ impl Rig {
         private(&password_file, password("lunar-targetd"));
         config.zenoh.password_file = Some(password_file);
         config.zenoh.connect = Some(vec![endpoint.clone()]);
+        if let Some((tls_endpoint, pki)) = &tls {
+            // The daemon's own client config: deploy's, plus its certificate (CN lunar-targetd).
+            let mut c = zenoh::Config::from_file(repo("deploy/zenoh-client.json5")).unwrap();
+            tls_client(&mut c, &pki.ca_pem(), &pki.issue("lunar-targetd"));
+            let file = dir.join("zenoh-client-tls.json5");
+            std::fs::write(&file, format!("{c}")).unwrap();
+            config.zenoh.config_file = Some(file);
+            config.zenoh.connect = Some(vec![tls_endpoint.clone()]);
+        }
         config.namespace = Some(namespace.clone());
         config.housekeeping_period_ms = 100;
         assert_eq!(config.record.dir, Path::new("/var/lib/lunar-targetd"), "systemd's StateDirectory");
@@ -89,7 +168,7 @@ impl Rig {
         let daemon = tokio::spawn(lunar_targeting::bus::daemon::run(config.clone(), async move {
             let _ = stop_rx.await;
         }));
-        let mut rig = Self { endpoint, keys: config.keys(), dir, router, stop, daemon };
+        let mut rig = Self { endpoint, tls, keys: config.keys(), dir, router, stop, daemon };
         let observer = rig.client("observer").await.expect("observer connects");
         tokio::select! {
             up = observer.wait_for_daemon(Some("targetd-rig"), STEP) => { up.expect("the daemon is up behind the router"); }
@@ -320,5 +399,42 @@ async fn another_identity_can_neither_command_nor_read_nor_disturb_a_commander()
     for c in [gnc, hil, observer] {
         let _ = c.session.close().await;
     }
+    rig.stop().await;
+}
+
+// TLS with mutual authentication (issue 16 item 1): the router of deploy/ on TLS, the daemon and
+// gnc-sim connecting with certificates from the rig's CA (and their passwords). The nominal burn
+// comes back bit for bit the engine's. A client whose certificate another CA issued, or that
+// shows none, is refused at the handshake.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn over_mutual_tls_a_commander_gets_the_nominal_burn_and_strangers_are_refused() {
+    let rig = Rig::start_with("sec-tls", true).await;
+    let (tls_endpoint, pki) = rig.tls.as_ref().expect("a TLS listener");
+    let session = |user: &str, cert: Option<(PathBuf, PathBuf)>, ca: PathBuf| {
+        let mut c = zenoh::Config::from_file(repo("deploy/zenoh-client.json5")).unwrap();
+        c.insert_json5("connect/endpoints", &serde_json::to_string(&[tls_endpoint]).unwrap()).unwrap();
+        c.insert_json5("transport/auth/usrpwd/user", &format!("{user:?}")).unwrap();
+        c.insert_json5("transport/auth/usrpwd/password", &format!("{:?}", password(user))).unwrap();
+        match &cert {
+            Some(pair) => tls_client(&mut c, &ca, pair),
+            None => {
+                // A client that trusts the router but shows no certificate of its own.
+                c.insert_json5("transport/link/tls/root_ca_certificate", &serde_json::to_string(&ca).unwrap()).unwrap()
+            }
+        }
+        async move { tokio::time::timeout(STEP, zenoh::open(c)).await.expect("open returns in time") }
+    };
+
+    let gnc_session = session("gnc-sim", Some(pki.issue("gnc-sim")), pki.ca_pem()).await.expect("gnc-sim over mTLS");
+    let gnc = Client { session: gnc_session, keys: rig.keys.clone(), owner: Some("gnc-sim".into()), verify_key: None };
+    gnc.wait_for_daemon(Some("targetd-rig"), STEP).await.expect("the daemon, over TLS too");
+    let ex = request(&gnc, &nominal_tli("tls-1")).await;
+    assert!(ex.succeeded(), "{ex:?}");
+    assert_eq!(ex.burn.expect("burn").dv_icrf_km_s, nominal_dv_from_the_engine(), "bit for bit");
+
+    let rogue = Pki::new(&rig.dir, "rogue-ca");
+    assert!(session("gnc-sim", Some(rogue.issue("gnc-sim")), pki.ca_pem()).await.is_err(), "another CA's certificate");
+    assert!(session("gnc-sim", None, pki.ca_pem()).await.is_err(), "no client certificate");
+    let _ = gnc.session.close().await;
     rig.stop().await;
 }

@@ -39,8 +39,9 @@ pub fn zenoh_config(section: &ZenohSection) -> Result<zenoh::Config, BusError> {
     if let Some(connect) = &section.connect {
         insert(&mut c, "connect/endpoints", &endpoints_json(connect))?;
     }
-    // A JSON5 file or dictionary that holds secrets itself must be as private as a password file.
+    // A JSON5 file that holds secrets itself must be as private as a password file.
     let set = |c: &zenoh::Config, key: &str| c.get_json(key).ok().filter(|v| v != "null");
+    // (Zenoh hides its `*_base64` TLS fields from `get_json`: keep keys in files, checked below.)
     if let Some(path) = section.config_file.as_deref().filter(|_| set(&c, "transport/auth/usrpwd/password").is_some()) {
         read_private_file(path, "zenoh.config_file (it holds transport.auth.usrpwd.password)")
             .map_err(BusError::Config)?;
@@ -53,10 +54,16 @@ pub fn zenoh_config(section: &ZenohSection) -> Result<zenoh::Config, BusError> {
         return Err(BusError::Config("zenoh.password_file is set without zenoh.user".into()));
     }
     refuse_unenforceable(&c)?;
-    if let Some(dictionary) = set(&c, "transport/auth/usrpwd/dictionary_file") {
-        let path: String = serde_json::from_str(&dictionary).unwrap_or_default();
-        read_private_file(std::path::Path::new(&path), "transport.auth.usrpwd.dictionary_file")
-            .map_err(BusError::Config)?;
+    // So must the files it names that hold secrets.
+    for key in [
+        "transport/auth/usrpwd/dictionary_file",
+        "transport/link/tls/listen_private_key",
+        "transport/link/tls/connect_private_key",
+    ] {
+        if let Some(value) = set(&c, key) {
+            let path: String = serde_json::from_str(&value).unwrap_or_default();
+            read_private_file(std::path::Path::new(&path), &key.replace('/', ".")).map_err(BusError::Config)?;
+        }
     }
     Ok(c)
 }
@@ -80,8 +87,8 @@ fn password(file: Option<&std::path::Path>) -> Result<String, BusError> {
 }
 
 /// The link protocols this build of Zenoh carries (`Cargo.toml`: `transport_tcp`,
-/// `transport_unixsock-stream`).
-const BUILT_PROTOCOLS: [&str; 2] = ["tcp", "unixsock-stream"];
+/// `transport_unixsock-stream`, `transport_tls`).
+const BUILT_PROTOCOLS: [&str; 3] = ["tcp", "unixsock-stream", "tls"];
 
 /// A config that asks for protection this build cannot give is an error at start-up, never
 /// ignored: Zenoh accepts a `transport.auth.pubkey` section without the `auth_pubkey` feature and
@@ -94,9 +101,6 @@ fn refuse_unenforceable(c: &zenoh::Config) -> Result<(), BusError> {
     for (key, feature) in [
         ("transport/auth/pubkey/public_key_pem", "auth_pubkey"),
         ("transport/auth/pubkey/private_key_file", "auth_pubkey"),
-        ("transport/link/tls/root_ca_certificate", "transport_tls"),
-        ("transport/link/tls/listen_certificate", "transport_tls"),
-        ("transport/link/tls/connect_certificate", "transport_tls"),
     ] {
         if set(key).is_some() {
             return Err(BusError::Config(format!(
@@ -164,8 +168,9 @@ mod tests {
             e.to_string().contains("transport/auth/pubkey/public_key_pem") && e.to_string().contains("auth_pubkey"),
             "{e}"
         );
-        let e = from_json5(r#"{ listen: { endpoints: ["tls/127.0.0.1:7447"] } }"#).unwrap_err();
-        assert!(e.to_string().contains("tls/127.0.0.1:7447") && e.to_string().contains("no `tls`"), "{e}");
+        let e = from_json5(r#"{ listen: { endpoints: ["ws/127.0.0.1:7447"] } }"#).unwrap_err();
+        assert!(e.to_string().contains("ws/127.0.0.1:7447") && e.to_string().contains("no `ws`"), "{e}");
+        assert!(from_json5(r#"{ listen: { endpoints: ["tls/127.0.0.1:7447"] } }"#).is_ok(), "TLS is built in");
         let e =
             from_json5(r#"{ mode: "peer", connect: { endpoints: { peer: ["quic/10.0.0.1:7447"] } } }"#).unwrap_err();
         assert!(e.to_string().contains("quic"), "{e}");

@@ -241,3 +241,12 @@ pub fn scan_request(request_id: &str, nodes: proto::GridAxis, inclinations: prot
 pub fn axis(first_deg: f64, step_deg: f64, count: u32) -> proto::GridAxis {
     proto::GridAxis { first_deg, step_deg, count }
 }
+
+/// The ΔV of [`nominal_tli`] as the engine solves it directly, without the bus.
+pub fn nominal_dv_from_the_engine() -> [f64; 3] {
+    use lunar_targeting::astro::ephemeris::KernelSet;
+    use lunar_targeting::service::{config::EngineSection, engine::Engine};
+    let engine = Engine::new(KernelSet::embedded_de421(), &EngineSection::default());
+    let sol = engine.solve(&nominal_tli("direct"), None, &mut lunar_targeting::SolveControl::default()).unwrap();
+    sol.command.unwrap().dv_icrf_km_s.into()
+}
