@@ -1,5 +1,8 @@
 //! lunar-targetd under load, over loopback TCP (run with `cargo bench --bench daemon`).
 //!
+//! 0. Topologies compared in the same run: peer to peer, through a plain router, and through the
+//!    router of deploy/ (mutual TLS, user/password, ACL, owner keys, access.vehicles).
+//!
 //! 1. Latency overhead: request published → burn received, minus the engine's own solve time
 //!    for the same request measured in this process right after. The request is a mid-course
 //!    correction from a state already on target (one propagation), so the solve is short and
@@ -25,6 +28,8 @@ const STEP: Duration = Duration::from_secs(120);
 
 #[path = "common/mod.rs"]
 mod common;
+#[path = "../tests/support/pki.rs"]
+mod pki;
 use common::{header, on_target_midcourse};
 
 fn free_loopback_endpoint() -> String {
@@ -53,28 +58,142 @@ fn summary(name: &str, mut v: Vec<f64>) {
 
 type Sub = zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>;
 
-async fn latency(engine: &Engine, nav: &proto::NavState, spec: &proto::TargetSpec, record: bool) -> f64 {
-    let endpoint = free_loopback_endpoint();
+/// Where the daemon and the client meet.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Topology {
+    /// Client and daemon peers over loopback TCP (the default config).
+    Peer,
+    /// Both clients of a router, over plain TCP, no authentication, no ACL.
+    Router,
+    /// The router of deploy/zenohd.json5: TLS with mutual authentication, user/password, the ACL;
+    /// the client sends as owner gnc-sim, the daemon checks access.vehicles.
+    SecuredRouter,
+}
+
+/// The daemon and a commanding client in `topology`: (client, request key, what to keep alive).
+async fn rig(
+    topology: Topology,
+    nav: &proto::NavState,
+    record: bool,
+) -> (Client, String, oneshot::Sender<()>, tokio::task::JoinHandle<()>, Option<zenoh::Session>) {
+    let dir = std::env::temp_dir().join(format!("lt-bench-latency-{}-{topology:?}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("dir");
     let mut config = DaemonConfig::default();
     config.record.enabled = record;
-    config.record.dir = std::env::temp_dir().join(format!("lt-bench-latency-{}", std::process::id()));
-    config.answers.path = std::env::temp_dir().join(format!("lt-bench-latency-{}/answers.journal", std::process::id()));
+    config.record.dir = dir.join("rec");
+    config.answers.path = dir.join("answers.journal");
     // The nav state is at seed-000's 2000 epoch: a sim clock (never ticked) leaves the age and
     // ignition guards nothing to compare with, as a rig replaying history would run it.
     config.clock = lunar_targeting::service::ClockMode::Sim;
-    config.namespace = Some(format!("bench-{}", std::process::id()));
-    config.zenoh.listen = Some(vec![endpoint.clone()]);
+    config.namespace = Some(format!("bench-{}-{topology:?}", std::process::id()));
     config.workers = 1;
     let keys = config.keys();
+    let (mut router, mut nav_conf) = (None, None);
+    let client_conf: zenoh::Config;
+    match topology {
+        Topology::Peer => {
+            let endpoint = free_loopback_endpoint();
+            config.zenoh.listen = Some(vec![endpoint.clone()]);
+            client_conf = lunar_targeting::bus::zconfig::connect_only(&[endpoint]).expect("client config");
+        }
+        Topology::Router | Topology::SecuredRouter => {
+            let secured = topology == Topology::SecuredRouter;
+            let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+            let endpoint = if secured { format!("tls/localhost:{port}") } else { format!("tcp/127.0.0.1:{port}") };
+            let deploy = |f: &str| std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("deploy").join(f);
+            let mut r = zenoh::Config::from_file(deploy("zenohd.json5")).expect("router config");
+            r.insert_json5("listen/endpoints", &serde_json::to_string(&[&endpoint]).unwrap()).unwrap();
+            let client = |user: &str, pki: Option<&pki::Pki>| {
+                let mut c = zenoh::Config::from_file(deploy("zenoh-client.json5")).expect("client config");
+                c.insert_json5("connect/endpoints", &serde_json::to_string(&[&endpoint]).unwrap()).unwrap();
+                if let Some(pki) = pki {
+                    pki::tls_client(&mut c, &pki.ca_pem(), &pki.issue(user));
+                    c.insert_json5("transport/auth/usrpwd/user", &format!("{user:?}")).unwrap();
+                    c.insert_json5("transport/auth/usrpwd/password", &format!("{:?}", format!("pw-{user}"))).unwrap();
+                }
+                c
+            };
+            let daemon_conf = if secured {
+                let pki = pki::Pki::new(&dir, "bench-ca");
+                let dictionary = dir.join("credentials.txt");
+                pki::private(&dictionary, "lunar-targetd:pw-lunar-targetd\ngnc-sim:pw-gnc-sim\nnav:pw-nav\n");
+                let (cert, key) = pki.issue("router");
+                let json = |p: &std::path::Path| serde_json::to_string(p).unwrap();
+                r.insert_json5("transport/auth/usrpwd/dictionary_file", &json(&dictionary)).unwrap();
+                r.insert_json5("transport/link/tls/root_ca_certificate", &json(&pki.ca_pem())).unwrap();
+                r.insert_json5("transport/link/tls/listen_certificate", &json(&cert)).unwrap();
+                r.insert_json5("transport/link/tls/listen_private_key", &json(&key)).unwrap();
+                client_conf = client("gnc-sim", Some(&pki));
+                nav_conf = Some(client("nav", Some(&pki)));
+                let mut d = client("lunar-targetd", Some(&pki));
+                d.remove("transport/auth/usrpwd/password").ok();
+                let password = dir.join("zenoh-password");
+                pki::private(&password, "pw-lunar-targetd\n");
+                config.zenoh.user = Some("lunar-targetd".into());
+                config.zenoh.password_file = Some(password);
+                config.access.vehicles.insert("gnc-sim".into(), vec!["sc1".into()]);
+                d
+            } else {
+                // The same router without its protection: the deploy file's ACL and auth removed.
+                r = zenoh::Config::default();
+                r.insert_json5("mode", "\"router\"").unwrap();
+                r.insert_json5("listen/endpoints", &serde_json::to_string(&[&endpoint]).unwrap()).unwrap();
+                r.insert_json5("scouting/multicast/enabled", "false").unwrap();
+                r.insert_json5("scouting/gossip/enabled", "false").unwrap();
+                client_conf = client("gnc-sim", None);
+                client("lunar-targetd", None)
+            };
+            router = Some(zenoh::open(r).await.expect("router opens"));
+            let file = dir.join("daemon-zenoh.json5");
+            pki::private(&file, &format!("{daemon_conf}"));
+            config.zenoh.config_file = Some(file);
+        }
+    }
     let (stop_tx, stop_rx) = oneshot::channel::<()>();
-    let daemon = tokio::spawn(lunar_targeting::bus::daemon::run(config.clone(), async move {
-        let _ = stop_rx.await;
-    }));
-    let client = Client::connect(&[endpoint], keys.clone()).await.expect("connect");
+    let daemon = tokio::spawn(async move {
+        lunar_targeting::bus::daemon::run(config, async move {
+            let _ = stop_rx.await;
+        })
+        .await
+        .expect("daemon runs");
+    });
+    let session = zenoh::open(client_conf).await.expect("client opens");
+    let owner = (topology != Topology::Peer).then(|| "gnc-sim".to_string());
+    let client = Client { session, keys: keys.clone(), owner: owner.clone(), verify_key: None };
     client.wait_for_daemon(None, STEP).await.expect("daemon");
-    client.publish_nav(nav.clone(), STEP).await.expect("nav");
+    match nav_conf {
+        Some(c) => {
+            let nav_client = Client {
+                session: zenoh::open(c).await.expect("nav opens"),
+                keys: keys.clone(),
+                owner: None,
+                verify_key: None,
+            };
+            nav_client.publish_nav(nav.clone(), STEP).await.expect("nav");
+            let _ = nav_client.session.close().await;
+        }
+        None => client.publish_nav(nav.clone(), STEP).await.expect("nav"),
+    }
+    let request_key = keys.request_of(owner.as_deref());
+    (client, request_key, stop_tx, daemon, router)
+}
+
+async fn latency(
+    engine: &Engine,
+    nav: &proto::NavState,
+    spec: &proto::TargetSpec,
+    topology: Topology,
+    record: bool,
+) -> f64 {
+    let (client, request_key, stop_tx, daemon, router) = rig(topology, nav, record).await;
+    let keys = client.keys.clone();
     let burns: Sub = client.session.declare_subscriber(keys.burn("sc1")).await.expect("sub");
-    let publisher = client.session.declare_publisher(keys.request()).await.expect("publisher");
+    let publisher = client.session.declare_publisher(request_key).await.expect("publisher");
+    let matching = publisher.matching_listener().await.expect("listener");
+    while !publisher.matching_status().await.expect("status").matching() {
+        let _ = tokio::time::timeout(STEP, matching.recv_async()).await.expect("the daemon's subscription");
+    }
 
     let (mut end_to_end, mut engine_only, mut overhead) = (Vec::new(), Vec::new(), Vec::new());
     let n = 300;
@@ -104,7 +223,7 @@ async fn latency(engine: &Engine, nav: &proto::NavState, spec: &proto::TargetSpe
         }
     }
     println!(
-        "latency over loopback TCP (mid-course from an on-target state, 1 worker, recording {}):",
+        "latency, {topology:?} (mid-course from an on-target state, 1 worker, recording {}):",
         if record { "on" } else { "off" }
     );
     let mut sorted = end_to_end.clone();
@@ -116,6 +235,9 @@ async fn latency(engine: &Engine, nav: &proto::NavState, spec: &proto::TargetSpe
     let _ = stop_tx.send(());
     let _ = tokio::time::timeout(STEP, daemon).await;
     let _ = client.session.close().await;
+    if let Some(r) = router {
+        let _ = r.close().await;
+    }
     median
 }
 
@@ -223,11 +345,17 @@ fn main() {
     let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().expect("runtime");
     let engine = Engine::new(KernelSet::embedded_de421(), &EngineSection::default());
     let (nav, spec) = on_target_midcourse(&engine);
-    let off = rt.block_on(latency(&engine, &nav, &spec, false));
-    let on = rt.block_on(latency(&engine, &nav, &spec, true));
+    let off = rt.block_on(latency(&engine, &nav, &spec, Topology::Peer, false));
+    let on = rt.block_on(latency(&engine, &nav, &spec, Topology::Peer, true));
     println!(
         "recording's effect on the median request → burn latency: {:+.1} % ({off:.3} → {on:.3} ms)",
         (on / off - 1.0) * 100.0
+    );
+    let plain = rt.block_on(latency(&engine, &nav, &spec, Topology::Router, false));
+    let secured = rt.block_on(latency(&engine, &nav, &spec, Topology::SecuredRouter, false));
+    println!(
+        "security's effect on the median request → burn latency through a router: {:+.1} % (plain TCP {plain:.3} → TLS + usrpwd + ACL {secured:.3} ms; peer-to-peer {off:.3} ms)",
+        (secured / plain - 1.0) * 100.0
     );
     rt.block_on(burst(&nav, &spec));
 }
