@@ -73,3 +73,35 @@ fn the_systemd_unit_runs_the_daemon_with_a_command_line_it_accepts() {
 
 // The router topology of deploy/ (router, the daemon as its client, commanders) carries real
 // requests end to end in tests/security.rs, with its authentication and access control.
+
+// Issue 16: a config that asks for protection this build cannot give stops the daemon binary at
+// start-up, exit status non-zero, with the key named; so does a password file others can read.
+#[test]
+fn the_daemon_refuses_to_start_with_protection_it_cannot_enforce() {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = std::env::temp_dir().join(format!("lt-unenforceable-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let zenoh = dir.join("zenoh.json5");
+    std::fs::write(&zenoh, r#"{ mode: "peer", transport: { auth: { pubkey: { public_key_pem: "x" } } } }"#).unwrap();
+    let password = dir.join("zenoh-password");
+    std::fs::write(&password, "s3cret\n").unwrap();
+    std::fs::set_permissions(&password, std::fs::Permissions::from_mode(0o644)).unwrap();
+    for (toml, named) in [
+        (format!("[zenoh]\nconfig_file = {:?}\n", zenoh.display().to_string()), "transport/auth/pubkey/public_key_pem"),
+        (
+            format!("[zenoh]\nuser = \"lunar-targetd\"\npassword_file = {:?}\n", password.display().to_string()),
+            "mode 644",
+        ),
+    ] {
+        let file = dir.join("lunar-targetd.toml");
+        std::fs::write(&file, format!("{toml}[record]\nenabled = false\n[answers]\njournal = false\n")).unwrap();
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_lunar-targetd"))
+            .args(["--config", file.to_str().unwrap()])
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{stderr}");
+        assert!(stderr.contains(named), "{named}: {stderr}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
