@@ -9,6 +9,7 @@ mod free_return;
 mod integrators;
 mod loi;
 mod map;
+mod picture;
 mod propagate;
 #[cfg(feature = "bus")]
 mod request;

@@ -19,6 +19,7 @@ use std::fmt::Write as _;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 
+mod picture;
 mod report;
 
 use report::{print_report, report_json, tli_burn_and_perilune, tli_burn_json, write_trajectory};
@@ -113,6 +114,9 @@ struct SymmetricArgs {
     /// Write the whole Earth–Moon–Earth path (t from flyby, rotating-frame state) as CSV.
     #[arg(long)]
     trajectory: Option<PathBuf>,
+    /// Draw the path as SVG: rotating frame, Earth-centred inertial, around the Moon.
+    #[arg(long)]
+    plot: Option<PathBuf>,
     #[arg(long)]
     json: bool,
 }
@@ -146,6 +150,9 @@ struct GeneralArgs {
     targets: EntryArgs,
     #[arg(long)]
     trajectory: Option<PathBuf>,
+    /// Draw the path as SVG (CRTBP only, for now).
+    #[arg(long)]
+    plot: Option<PathBuf>,
     #[arg(long)]
     json: bool,
 }
@@ -241,14 +248,26 @@ fn run_symmetric(a: SymmetricArgs) -> Result<()> {
         &a.targets.eei(),
         &mut SolveControl::default(),
     )?;
-    output_crtbp(m, &fr, &format!("type {ty} free return"), a.trajectory.as_deref(), a.json)
+    let outputs = Outputs { trajectory: a.trajectory.as_deref(), plot: a.plot.as_deref(), json: a.json };
+    output_crtbp(m, &fr, &format!("type {ty} free return"), outputs)
 }
 
-/// A CRTBP free return's outputs: the trajectory file if asked, then the JSON or text report
-/// with its closure flown from the TLI state.
-fn output_crtbp(m: &CrtbpModel, fr: &FreeReturn, what: &str, trajectory: Option<&Path>, as_json: bool) -> Result<()> {
-    if let Some(path) = trajectory {
+/// What a CRTBP free return writes besides its report.
+struct Outputs<'a> {
+    trajectory: Option<&'a Path>,
+    plot: Option<&'a Path>,
+    json: bool,
+}
+
+/// A CRTBP free return's outputs: the trajectory file and picture if asked, then the JSON or
+/// text report with its closure flown from the TLI state.
+fn output_crtbp(m: &CrtbpModel, fr: &FreeReturn, what: &str, outputs: Outputs<'_>) -> Result<()> {
+    let as_json = outputs.json;
+    if let Some(path) = outputs.trajectory {
         write_trajectory(path, m, fr, "crtbp_barycentric_rotating")?;
+    }
+    if let Some(path) = outputs.plot {
+        picture::write_picture(path, m, fr, what)?;
     }
     let (dr, dv) = closure_at_eei(m, fr)?;
     if as_json {
@@ -279,7 +298,13 @@ fn run_general(a: GeneralArgs) -> Result<()> {
         }
         ModelArg::Crtbp => {
             let fr = targeter.general_free_return(&g, &tli, &eei, &mut SolveControl::default())?;
-            output_crtbp(crtbp, &fr, "general free return", a.trajectory.as_deref(), a.json)?;
+            let outputs = Outputs { trajectory: a.trajectory.as_deref(), plot: a.plot.as_deref(), json: a.json };
+            output_crtbp(crtbp, &fr, "general free return", outputs)?;
+        }
+        ModelArg::De421 if a.plot.is_some() => {
+            anyhow::bail!(
+                "--plot: only CRTBP free returns are drawn so far (issue 18); use --trajectory for the DE421 path"
+            )
         }
         ModelArg::De421 => {
             let epoch = parse_epoch(a.epoch.as_deref().unwrap_or("2024-12-31T06:00:00 TDB"))?;

@@ -1,0 +1,88 @@
+//! `--plot FILE.svg` for a CRTBP free return (issue 18): the path in the Earth–Moon rotating
+//! frame, in Earth-centred inertial axes, and around the Moon, like seed-001's Figs. 3.x.
+
+use std::path::Path;
+
+use anyhow::{Context, Result};
+use lunar_targeting::mission::free_return::CrtbpModel;
+use lunar_targeting::mission::free_return::flyby::FreeReturn;
+
+use crate::picture::{Body, Mark, Panel, panels};
+
+/// Sampling of the picture: two minutes of the dense output (a 6-day path: ~4300 points).
+const PICTURE_INTERVAL_S: f64 = 120.0;
+
+pub(super) fn write_picture(path: &Path, m: &CrtbpModel, fr: &FreeReturn, what: &str) -> Result<()> {
+    let c = &m.crtbp;
+    let mu = c.gm_moon_km3_s2 / (c.gm_earth_km3_s2 + c.gm_moon_km3_s2);
+    let d = c.distance_km;
+    let n_rad_s = ((c.gm_earth_km3_s2 + c.gm_moon_km3_s2) / d.powi(3)).sqrt();
+    let samples = fr.sampled_trajectory(m, PICTURE_INTERVAL_S)?;
+    // Earth-centred, in the rotating axes (x towards the Moon) and in the inertial axes that
+    // coincide with them at the flyby (t measured from it).
+    let rotating: Vec<[f64; 2]> = samples.iter().map(|(_, s)| [s.position_km.x + mu * d, s.position_km.y]).collect();
+    let inertial: Vec<[f64; 2]> = samples
+        .iter()
+        .zip(&rotating)
+        .map(|((t, _), r)| {
+            let (sin, cos) = (n_rad_s * t).sin_cos();
+            [r[0] * cos - r[1] * sin, r[0] * sin + r[1] * cos]
+        })
+        .collect();
+    let flyby = samples.iter().position(|(t, _)| *t == 0.0).context("the flyby sample")?;
+    let (first, last) = (0, samples.len() - 1);
+    let marks = |path: &[[f64; 2]]| {
+        vec![
+            Mark { label: format!("TLI (h {:.0} km)", fr.tli.altitude_km), at_km: path[first], above: false },
+            Mark { label: flyby_label(fr), at_km: path[flyby], above: true },
+            Mark { label: format!("EEI (h {:.0} km)", fr.eei.altitude_km), at_km: path[last], above: true },
+        ]
+    };
+    let earth = || Body { name: "Earth", centre_km: [0.0, 0.0], radius_km: m.earth_radius_km, colour: "#3a7bd5" };
+    let moon = || Body { name: "Moon", centre_km: [d, 0.0], radius_km: m.moon_radius_km, colour: "#888" };
+    let zoom_half_km = (4.0 * (m.moon_radius_km + fr.geometry.altitude_km)).max(8.0 * m.moon_radius_km);
+    let near_moon: Vec<[f64; 2]> = rotating
+        .iter()
+        .copied()
+        .filter(|q| (q[0] - d).abs() < 1.5 * zoom_half_km && q[1].abs() < 1.5 * zoom_half_km)
+        .collect();
+    let svg = panels(
+        &format!("{what} (CRTBP), TLI → EEI {:.3} d", (fr.eei.time_from_flyby_s - fr.tli.time_from_flyby_s) / 86400.0),
+        &[
+            Panel {
+                title: "Earth–Moon rotating frame, Earth-centred".into(),
+                marks: marks(&rotating),
+                path_km: rotating.clone(),
+                bodies: vec![earth(), moon()],
+                view_km: None,
+            },
+            Panel {
+                title: "Earth-centred inertial (rotating axes at the flyby)".into(),
+                marks: marks(&inertial),
+                path_km: inertial,
+                bodies: vec![earth(), moon()],
+                view_km: None,
+            },
+            Panel {
+                title: "around the Moon, rotating frame".into(),
+                marks: vec![Mark { label: marks(&rotating)[1].label.clone(), at_km: rotating[flyby], above: false }],
+                path_km: near_moon,
+                bodies: vec![moon()],
+                view_km: Some(([d, 0.0], zoom_half_km)),
+            },
+        ],
+    );
+    std::fs::write(path, svg).with_context(|| format!("writing {}", path.display()))
+}
+
+/// The flyby point is the perilune only when its flight-path angle is zero (every symmetric free
+/// return); a general free return's flyby point is where its conditions are set, not its
+/// closest approach (issue 15).
+fn flyby_label(fr: &FreeReturn) -> String {
+    let g = &fr.geometry;
+    if g.flight_path_deg.abs() < 1e-9 {
+        format!("perilune (h {:.0} km)", g.altitude_km)
+    } else {
+        format!("flyby point (h {:.0} km, γ {:+.1}°)", g.altitude_km, g.flight_path_deg)
+    }
+}

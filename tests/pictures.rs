@@ -1,0 +1,67 @@
+//! Issue 18 item 2 (first slice): `lunar-target free-return … --plot FILE.svg` draws the path.
+//! The file parses as XML (roxmltree, an independent parser) and holds what a reader of
+//! seed-001's figures looks for: three panels (rotating frame, Earth-centred inertial, around
+//! the Moon), the Earth and the Moon to scale, and the TLI, perilune and EEI marked.
+
+use std::process::Command;
+
+fn plot(args: &[&str], tag: &str) -> (String, std::process::Output) {
+    let path = std::env::temp_dir().join(format!("lt-plot-{tag}-{}.svg", std::process::id()));
+    let out = Command::new(env!("CARGO_BIN_EXE_lunar-target"))
+        .args(["free-return"])
+        .args(args)
+        .arg("--plot")
+        .arg(&path)
+        .output()
+        .expect("lunar-target runs");
+    let svg = std::fs::read_to_string(&path).unwrap_or_default();
+    let _ = std::fs::remove_file(&path);
+    (svg, out)
+}
+
+#[test]
+fn a_crtbp_free_return_is_drawn_in_three_panels_with_its_bodies_and_events() {
+    let (svg, out) = plot(&["symmetric", "--type", "0Ai"], "0ai");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let doc = roxmltree::Document::parse(&svg).expect("the picture is well-formed XML");
+    let root = doc.root_element();
+    assert_eq!(root.tag_name().name(), "svg");
+    let class = |n: &roxmltree::Node, c: &str| n.attribute("class") == Some(c);
+    let paths: Vec<_> = doc.descendants().filter(|n| n.has_tag_name("path") && class(n, "trajectory")).collect();
+    assert_eq!(paths.len(), 3, "rotating, inertial, around the Moon");
+    // 5.714 days at two minutes: thousands of points in the whole-path panels.
+    let points = |n: &roxmltree::Node| n.attribute("d").unwrap().matches(" L").count() + 1;
+    assert!(points(&paths[0]) > 4000 && points(&paths[1]) == points(&paths[0]), "{}", points(&paths[0]));
+    let bodies: Vec<String> = doc
+        .descendants()
+        .filter(|n| n.has_tag_name("circle") && class(n, "body"))
+        .map(|n| n.children().find(|c| c.has_tag_name("title")).and_then(|t| t.text()).unwrap_or("").to_string())
+        .collect();
+    assert_eq!(bodies, ["Earth", "Moon", "Earth", "Moon", "Moon"]);
+    let labels: Vec<&str> = doc.descendants().filter(|n| class(n, "label")).filter_map(|n| n.text()).collect();
+    for wanted in ["TLI (h 121 km)", "perilune (h 100 km)", "EEI (h 121 km)"] {
+        assert_eq!(
+            labels.iter().filter(|l| **l == wanted).count(),
+            if wanted.starts_with("perilune") { 3 } else { 2 },
+            "{wanted}: {labels:?}"
+        );
+    }
+    // To scale: the zoomed panel is 420 px across 2 × max(4 r_p, 8 R_M) = 27808 km, so the
+    // Moon's 1738 km radius is 26.25 px.
+    let moon_r: f64 = doc
+        .descendants()
+        .filter(|n| n.has_tag_name("circle") && class(n, "body"))
+        .last()
+        .and_then(|n| n.attribute("r"))
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!((moon_r - 1738.0 * 420.0 / (2.0 * 8.0 * 1738.0)).abs() < 0.01, "{moon_r}");
+}
+
+#[test]
+fn a_de421_free_return_plot_is_refused_by_name_for_now() {
+    let (_, out) = plot(&["general", "--model", "de421"], "de421");
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--plot: only CRTBP free returns"), "{out:?}");
+}
