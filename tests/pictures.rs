@@ -65,3 +65,39 @@ fn a_de421_free_return_plot_is_refused_by_name_for_now() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("--plot: only CRTBP free returns"), "{out:?}");
 }
+
+// seed-000's nominal TLI, drawn: the zoomed panel's last point (the perilune) lies r_p from the
+// Moon's centre, read back from the SVG's own coordinates (panel 3: 420 px across
+// 2 × max(4 r_p, 8 R_M) km; projected on the Moon's orbit plane: 2605.45 km of r_p = 2605.5 km).
+#[test]
+fn the_nominal_tli_is_drawn_and_its_perilune_sits_r_p_from_the_moon() {
+    let path = std::env::temp_dir().join(format!("lt-plot-tli-{}.svg", std::process::id()));
+    let out = Command::new(env!("CARGO_BIN_EXE_lunar-target"))
+        .args(["tli", "--epoch", "2000-01-11T12:00:00 TDB", "--altitude-km", "300", "--rp-km", "2605.5"])
+        .args(["--lat-deg", "3", "--plot"])
+        .arg(&path)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let svg = std::fs::read_to_string(&path).unwrap();
+    let _ = std::fs::remove_file(&path);
+    let doc = roxmltree::Document::parse(&svg).expect("well-formed XML");
+    let class = |n: &roxmltree::Node, c: &str| n.attribute("class") == Some(c);
+    let paths: Vec<_> = doc.descendants().filter(|n| n.has_tag_name("path") && class(n, "trajectory")).collect();
+    assert_eq!(paths.len(), 3);
+    let last_point = |d: &str| -> (f64, f64) {
+        let p = d.rsplit(['L', 'M']).next().unwrap().trim();
+        let (x, y) = p.split_once(',').unwrap();
+        (x.parse().unwrap(), y.parse().unwrap())
+    };
+    let (px, py) = last_point(paths[2].attribute("d").unwrap());
+    let moon = doc.descendants().filter(|n| n.has_tag_name("circle") && class(n, "body")).last().unwrap();
+    let (cx, cy): (f64, f64) =
+        (moon.attribute("cx").unwrap().parse().unwrap(), moon.attribute("cy").unwrap().parse().unwrap());
+    let km_per_px = 2.0 * (4.0f64 * 2605.5).max(8.0 * 1737.4) / 420.0;
+    let r_km = ((px - cx).powi(2) + (py - cy).powi(2)).sqrt() * km_per_px;
+    assert!((2590.0..2606.0).contains(&r_km), "the perilune is drawn {r_km:.1} km from the Moon's centre");
+    let labels: Vec<&str> = doc.descendants().filter(|n| class(n, "label")).filter_map(|n| n.text()).collect();
+    assert!(labels.iter().any(|l| l.starts_with("burn (|ΔV| 3.1041 km/s)")), "{labels:?}");
+    assert!(labels.iter().any(|l| l.starts_with("perilune (r_p 2605.5 km, lat +3.00°)")), "{labels:?}");
+}

@@ -16,6 +16,7 @@ mod request;
 mod svg;
 mod tables;
 mod tli;
+mod tli_picture;
 
 use clap::{Parser, Subcommand};
 

@@ -48,6 +48,9 @@ pub struct TargetArgs {
     /// Print one line per corrector iteration on stderr.
     #[arg(long)]
     pub progress: bool,
+    /// Draw the coast from the burn to perilune as SVG (rotating frame, inertial, around the Moon).
+    #[arg(long)]
+    pub plot: Option<std::path::PathBuf>,
 }
 
 impl TargetArgs {
@@ -187,6 +190,9 @@ pub fn run_tli(a: TliArgs) -> Result<()> {
     if !sol.converged {
         bail!("did not converge: {:?}", sol.termination);
     }
+    if let Some(path) = &a.t.plot {
+        crate::tli_picture::write_picture(path, targeter.predictor(a.t.model.into()), &sol, "TLI")?;
+    }
     Ok(())
 }
 
@@ -220,6 +226,9 @@ pub fn run_midcourse(a: MidcourseArgs) -> Result<()> {
     print_solution(&sol, a.t.json, started.elapsed().as_secs_f64())?;
     if !sol.converged {
         bail!("did not converge: {:?}", sol.termination);
+    }
+    if let Some(path) = &a.t.plot {
+        crate::tli_picture::write_picture(path, targeter.predictor(a.t.model.into()), &sol, "mid-course correction")?;
     }
     Ok(())
 }
