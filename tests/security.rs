@@ -387,3 +387,34 @@ async fn over_mutual_tls_a_commander_gets_the_nominal_burn_and_strangers_are_ref
     let _ = gnc.session.close().await;
     rig.stop().await;
 }
+
+// The independent client (Python eclipse-zenoh, codec from proto/README.md) against the deploy
+// router: as gnc-sim, with its password from a file and its owner chunk, it gets the nominal burn
+// bit for bit the engine's; as hil-rig asking for gnc-sim's vehicle it is answered NOT_OWNER.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_python_client_commands_as_its_own_identity_through_the_router() {
+    let rig = Rig::start("sec-py").await;
+    let namespace = rig.keys.request().split("/lunar/").next().unwrap().to_string();
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/python/zenoh_client.py");
+    let python = |user: &str, id: &str| {
+        let password_file = rig.dir.join(format!("{user}.password"));
+        private(&password_file, password(user));
+        let mut c = tokio::process::Command::new("python3");
+        c.args([script, "--connect", &rig.endpoint, "--namespace", &namespace, "--request-id", id])
+            .args(["--mode", "client", "--user", user, "--owner", user, "--timeout-s", "30"])
+            .arg("--password-file")
+            .arg(password_file);
+        c
+    };
+    let ok = tokio::time::timeout(STEP, python("gnc-sim", "py-gnc-1").output()).await.unwrap().unwrap();
+    let v: serde_json::Value = serde_json::from_slice(&ok.stdout).expect("JSON from the python client");
+    assert!(ok.status.success(), "{v}\n{}", String::from_utf8_lossy(&ok.stderr));
+    let dv: Vec<f64> = v["burn"]["dv_icrf_km_s"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+    assert_eq!(dv, nominal_dv_from_the_engine().to_vec());
+
+    let refused = tokio::time::timeout(STEP, python("hil-rig", "py-hil-1").output()).await.unwrap().unwrap();
+    let v: serde_json::Value = serde_json::from_slice(&refused.stdout).expect("JSON from the python client");
+    assert_eq!(refused.status.code(), Some(1), "{v}");
+    assert_eq!((v["ack"]["status"].as_str(), v["ack"]["field"].as_str()), (Some("NotOwner"), Some("vehicle")), "{v}");
+    rig.stop().await;
+}

@@ -383,17 +383,27 @@ def main() -> int:
                     help="scan: publish a cancel once this many progress messages have arrived")
     ap.add_argument("--verify-key", default=None,
                     help="the daemon's Ed25519 public key (hex): wait for the burns' signatures and verify them")
+    ap.add_argument("--owner", default=None,
+                    help="send as this owner: targeting/request/<owner>, answers under …/<owner>/<id> (proto/README.md, Owners)")
+    ap.add_argument("--user", default=None, help="Zenoh user/password authentication: the user")
+    ap.add_argument("--password-file", default=None, help="…and a file holding its password (one line)")
+    ap.add_argument("--mode", default="peer", choices=["peer", "client"])
     ap.add_argument("--alter-burn-byte", type=int, default=None,
                     help="flip this byte of the received burn command before verifying (tests the verify step)")
     a = ap.parse_args()
     prefix = (a.namespace + "/" if a.namespace else "") + a.root + "/v1"
 
     conf = zenoh.Config()
-    conf.insert_json5("mode", '"peer"')
+    conf.insert_json5("mode", json.dumps(a.mode))
     conf.insert_json5("listen/endpoints", "[]")
     conf.insert_json5("connect/endpoints", json.dumps([a.connect]))
     conf.insert_json5("scouting/multicast/enabled", "false")
     conf.insert_json5("scouting/gossip/enabled", "false")
+    if a.user is not None:
+        with open(a.password_file, encoding="utf-8") as f:
+            password = f.readline().rstrip("\n")
+        conf.insert_json5("transport/auth/usrpwd/user", json.dumps(a.user))
+        conf.insert_json5("transport/auth/usrpwd/password", json.dumps(password))
     session = zenoh.open(conf)
 
     inbox: "queue.Queue[tuple[str, bytes]]" = queue.Queue()
@@ -414,23 +424,26 @@ def main() -> int:
             alive.set()
 
     rid = a.request_id
+    # An owned exchange's keys carry the owner as one more chunk (proto/README.md, "Owners").
+    x = f"{a.owner}/{rid}" if a.owner else rid
     subs = [
         session.liveliness().declare_subscriber(f"{prefix}/targeting/*/alive", on_alive, history=True),
-        session.declare_subscriber(f"{prefix}/targeting/ack/{rid}", on("ack")),
-        session.declare_subscriber(f"{prefix}/targeting/feedback/{rid}", on("telemetry")),
-        session.declare_subscriber(f"{prefix}/targeting/result/{rid}", on("result")),
+        session.declare_subscriber(f"{prefix}/targeting/ack/{x}", on("ack")),
+        session.declare_subscriber(f"{prefix}/targeting/feedback/{x}", on("telemetry")),
+        session.declare_subscriber(f"{prefix}/targeting/result/{x}", on("result")),
         session.declare_subscriber(f"{prefix}/guidance/burn/{a.vehicle}", on("burn")),
         session.declare_subscriber(f"{prefix}/guidance/plan/{a.vehicle}", on("plan")),
         session.declare_subscriber(f"{prefix}/guidance/signature/{a.vehicle}", on("signature")),
-        session.declare_subscriber(f"{prefix}/targeting/progress/{rid}", on("progress")),
-        session.declare_subscriber(f"{prefix}/targeting/grid/{rid}", on("grid")),
+        session.declare_subscriber(f"{prefix}/targeting/progress/{x}", on("progress")),
+        session.declare_subscriber(f"{prefix}/targeting/grid/{x}", on("grid")),
         session.declare_subscriber(f"{prefix}/targeting/*/event", on("event")),
     ]
     if not alive.wait(a.timeout_s):
         print("no daemon liveliness token", file=sys.stderr)
         return 1
 
-    publisher = session.declare_publisher(f"{prefix}/targeting/request")
+    owned = f"/{a.owner}" if a.owner else ""
+    publisher = session.declare_publisher(f"{prefix}/targeting/request{owned}")
     matched = threading.Event()
     listener = publisher.declare_matching_listener(lambda status: matched.set() if status.matching else None)
     if publisher.matching_status.matching:
@@ -450,13 +463,13 @@ def main() -> int:
     expects_burn_command = not (a.kind.startswith("loi-") or a.kind == "scan")
     # A scan's grid follows its result when that is Succeeded or Canceled.
     expects_grid = a.kind == "scan"
-    canceler = session.declare_publisher(f"{prefix}/targeting/cancel") if a.cancel_after_cells else None
+    canceler = session.declare_publisher(f"{prefix}/targeting/cancel{owned}") if a.cancel_after_cells else None
     digest = f"fnv1a64 {fnv1a64(payload):016x}"
     # Held by the daemon for the next ack on this id: sent before the request.
-    session.get(f"{prefix}/targeting/ack/{rid}", on_reply("ack"), timeout=a.timeout_s)
+    session.get(f"{prefix}/targeting/ack/{x}", on_reply("ack"), timeout=a.timeout_s)
     publisher.put(payload)
     # Replied with the result as soon as it is published (or at once if it already is).
-    session.get(f"{prefix}/targeting/result/{rid}", on_reply("result"), timeout=a.timeout_s)
+    session.get(f"{prefix}/targeting/result/{x}", on_reply("result"), timeout=a.timeout_s)
 
     out = {"ack": None, "telemetry": [], "result": None, "burn": None, "plan": None, "progress": [], "grid": None,
            "rejected_unread": None}
