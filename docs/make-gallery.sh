@@ -5,9 +5,15 @@ cd "$(dirname "$0")/.."
 cargo build --release --bin lunar-target
 bin=target/release/lunar-target
 out=docs/figures
-$bin tli --epoch "2000-01-11T12:00:00 TDB" --altitude-km 300 --rp-km 2605.5 --lat-deg 3 \
-  --plot $out/trajectory_tli_nominal.svg > /dev/null
+nominal=(--epoch "2000-01-11T12:00:00 TDB" --altitude-km 300 --rp-km 2605.5 --lat-deg 3)
+$bin tli "${nominal[@]}" --plot $out/trajectory_tli_nominal.svg > /dev/null
+$bin tli "${nominal[@]}" --guess 3.1158,136.9 --plot $out/trajectory_tli_second.svg > /dev/null
+# One day after the nominal burn, with a 1 m/s error in the x velocity.
+$bin midcourse --epoch "2000-01-12T12:00:00 TDB" --position=182632.288419,79209.180041,14618.844955 \
+  --velocity=1.077974863,0.835102360,0.223789564 --rp-km 2605.5 --lat-deg 3 \
+  --plot $out/trajectory_midcourse.svg > /dev/null
 $bin free-return symmetric --type 0Ai --plot $out/trajectory_free_return_0Ai.svg > /dev/null
 $bin free-return symmetric --type 2Bi --plot $out/trajectory_free_return_2Bi.svg > /dev/null
 $bin free-return general --plot $out/trajectory_free_return_general.svg > /dev/null
-echo "wrote $out/trajectory_tli_nominal.svg $out/trajectory_free_return_{0Ai,2Bi,general}.svg"
+$bin free-return general --model de421 --plot $out/trajectory_free_return_de421.svg > /dev/null
+echo "wrote $out/trajectory_*.svg"

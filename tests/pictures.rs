@@ -59,11 +59,23 @@ fn a_crtbp_free_return_is_drawn_in_three_panels_with_its_bodies_and_events() {
     assert!((moon_r - 1738.0 * 420.0 / (2.0 * 8.0 * 1738.0)).abs() < 0.01, "{moon_r}");
 }
 
+// A DE421 free return (§3.7's flyby at seed-001's epoch) is drawn against the ephemeris Moon:
+// three panels, the TLI, the flyby point (not the perilune: γ ≠ 0) and the EEI labelled.
 #[test]
-fn a_de421_free_return_plot_is_refused_by_name_for_now() {
-    let (_, out) = plot(&["general", "--model", "de421"], "de421");
-    assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("--plot: only CRTBP free returns"), "{out:?}");
+fn a_de421_free_return_is_drawn_against_the_ephemeris_moon() {
+    let (svg, out) = plot(&["general", "--model", "de421"], "de421");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let doc = roxmltree::Document::parse(&svg).expect("well-formed XML");
+    let class = |n: &roxmltree::Node, c: &str| n.attribute("class") == Some(c);
+    assert_eq!(doc.descendants().filter(|n| n.has_tag_name("path") && class(n, "trajectory")).count(), 3);
+    let labels: Vec<&str> = doc.descendants().filter(|n| class(n, "label")).filter_map(|n| n.text()).collect();
+    for wanted in ["TLI (h 350 km)", "flyby point (h 15000 km, γ -6.8°)", "EEI (h 121 km)"] {
+        assert!(labels.contains(&wanted), "{wanted}: {labels:?}");
+    }
+    assert!(
+        !labels.iter().any(|l| l.starts_with("perilune")),
+        "the flyby point of a general free return is no perilune"
+    );
 }
 
 // seed-000's nominal TLI, drawn: the zoomed panel's last point (the perilune) lies r_p from the

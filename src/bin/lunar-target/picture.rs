@@ -115,7 +115,7 @@ fn draw_panel(s: &mut String, p: &Panel, x0: f64, y0: f64) {
         let _ = writeln!(
             s,
             "<text class=\"label\" {} y=\"{:.1}\" fill=\"#333\">{}</text>",
-            label_x(cx + r + 3.0, x0),
+            label_x(cx + r + 3.0, x0, b.name),
             // High enough to clear a mark's label above a point at the body's limb.
             cy - r - 22.0,
             b.name
@@ -133,17 +133,19 @@ fn draw_panel(s: &mut String, p: &Panel, x0: f64, y0: f64) {
         let _ = writeln!(
             s,
             "<circle class=\"mark\" cx=\"{x:.2}\" cy=\"{y:.2}\" r=\"3.5\" fill=\"#d62728\"/><text class=\"label\" {} y=\"{y_label:.1}\" fill=\"#d62728\">{}</text>",
-            label_x(x + 5.0, x0),
+            label_x(x + 5.0, x0, &m.label),
             xml(&m.label)
         );
     }
     s.push_str("</g>\n");
 }
 
-/// A label's x, anchored at its end when it would run past the panel's right edge.
-fn label_x(x: f64, x0: f64) -> String {
+/// A label's x, anchored at its end when it would run past the panel's right edge and fits to
+/// the left (at about 6.2 px a character of the 11 px sans-serif).
+fn label_x(x: f64, x0: f64, text: &str) -> String {
+    let width = 6.2 * text.chars().count() as f64;
     // Moved up a line as well, clear of a label to the point's left at the same height.
-    if x > x0 + SIZE - 110.0 {
+    if x + width > x0 + SIZE && x - 10.0 - width >= x0 {
         format!("x=\"{:.1}\" dy=\"-14\" text-anchor=\"end\"", x - 10.0)
     } else {
         format!("x=\"{x:.1}\"")

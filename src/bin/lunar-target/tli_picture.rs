@@ -1,12 +1,14 @@
-//! `tli|midcourse --plot FILE.svg` (issue 18): the coast from the burn to perilune, flown again
-//! in the targeter's own model, drawn in the Earth–Moon rotating frame (x towards the Moon at
-//! each instant, z along the Moon's orbital angular momentum), in Earth-centred inertial axes
-//! (the Moon's orbit plane at perilune), and around the Moon.
+//! `--plot FILE.svg` for paths in the ephemeris model (issue 18): `tli|midcourse` (the coast
+//! from the burn to perilune, flown again in the targeter's own model) and DE421 free returns,
+//! drawn in the Earth–Moon rotating frame (x towards the Moon at each instant, z along the
+//! Moon's orbital angular momentum), in Earth-centred inertial axes (the Moon's orbit plane at
+//! the flyby), and around the Moon.
 
 use std::path::Path;
 
 use anyhow::{Context, Result};
 use lunar_targeting::astro::constants::de421::{EARTH_MEAN_RADIUS_KM, MOON_MEAN_RADIUS_KM};
+use lunar_targeting::astro::ephemeris::Ephemeris;
 use lunar_targeting::astro::{Body as Ephem, EpochTdb};
 use lunar_targeting::mission::tli::{Predictor, TliSolution};
 use lunar_targeting::propagate::propagate_state_recorded;
@@ -18,8 +20,8 @@ use crate::picture::{Body, Mark, Panel, panels};
 const PICTURE_INTERVAL_S: f64 = 120.0;
 
 /// Rotating axes at `t`: x̂ towards the Moon, ẑ along r_M × v_M, ŷ = ẑ × x̂.
-fn earth_moon_axes(predictor: &Predictor, t_s: f64) -> Result<(Vector3<f64>, Vector3<f64>, Vector3<f64>)> {
-    let moon = predictor.ephemeris().state(Ephem::Moon, Ephem::Earth, EpochTdb::from_tdb_seconds(t_s)?)?;
+fn earth_moon_axes(eph: &dyn Ephemeris, t_s: f64) -> Result<(Vector3<f64>, Vector3<f64>, Vector3<f64>)> {
+    let moon = eph.state(Ephem::Moon, Ephem::Earth, EpochTdb::from_tdb_seconds(t_s)?)?;
     let x = moon.position_km.normalize();
     let z = moon.position_km.cross(&moon.velocity_km_s).normalize();
     Ok((x, z.cross(&x), moon.position_km))
@@ -32,63 +34,89 @@ pub fn write_picture(path: &Path, predictor: &Predictor, sol: &TliSolution, what
     let (_, traj) = propagate_state_recorded(&predictor.dynamics, t0, &y0, t_p, &predictor.integrator, &mut [])
         .context("flying the coast again for the picture")?;
     let n = ((t_p - t0) / PICTURE_INTERVAL_S).ceil().max(1.0) as usize;
-    let (xp, yp, moon_p) = earth_moon_axes(predictor, t_p)?;
-    let d_p = moon_p.norm();
-    let (mut rotating, mut inertial, mut near_moon) = (Vec::new(), Vec::new(), Vec::new());
-    let zoom_half_km = (4.0 * sol.perilune.radius_km).max(8.0 * MOON_MEAN_RADIUS_KM);
-    for i in 0..=n {
-        let t = t0 + (t_p - t0) * i as f64 / n as f64;
-        let Some(y) = traj.at(t) else { continue };
-        let r = Vector3::new(y[0], y[1], y[2]);
-        let (x, yy, moon) = earth_moon_axes(predictor, t)?;
-        rotating.push([r.dot(&x), r.dot(&yy)]);
-        inertial.push([r.dot(&xp), r.dot(&yp)]);
-        // Moon-centred in the rotating axes, drawn where the Moon is at perilune.
-        let m = [(r - moon).dot(&x) + d_p, (r - moon).dot(&yy)];
-        if (m[0] - d_p).abs() < 1.5 * zoom_half_km && m[1].abs() < 1.5 * zoom_half_km {
-            near_moon.push(m);
-        }
+    let samples: Vec<(f64, Vector3<f64>)> = (0..=n)
+        .map(|i| t0 + (t_p - t0) * i as f64 / n as f64)
+        .filter_map(|t| traj.at(t).map(|y| (t, Vector3::new(y[0], y[1], y[2]))))
+        .collect();
+    let last = samples.len().saturating_sub(1);
+    let events = [
+        Event { label: format!("burn (|ΔV| {:.4} km/s)", sol.burn.dv_icrf_km_s.norm()), index: 0, above: false },
+        Event {
+            label: format!("perilune (r_p {:.1} km, lat {:+.2}°)", sol.perilune.radius_km, sol.perilune.latitude_deg),
+            index: last,
+            above: true,
+        },
+    ];
+    let title = format!("{what}, {:.3} d to perilune (DE421 Moon)", (t_p - t0) / 86400.0);
+    let svg = ephemeris_panels(predictor.ephemeris(), &title, &samples, &events, 1, sol.perilune.radius_km)?;
+    std::fs::write(path, svg).with_context(|| format!("writing {}", path.display()))
+}
+
+/// A labelled sample of the path.
+pub struct Event {
+    pub label: String,
+    pub index: usize,
+    pub above: bool,
+}
+
+/// An Earth-centred ICRF path `(TDB s, position)` against the ephemeris Moon, in three panels:
+/// the rotating frame, the inertial axes of the Moon's orbit plane at `events[flyby]`, and
+/// around the Moon (a view of max(4 r, 8 R_M) with `flyby_radius_km` = r).
+pub fn ephemeris_panels(
+    eph: &dyn Ephemeris,
+    title: &str,
+    samples: &[(f64, Vector3<f64>)],
+    events: &[Event],
+    flyby: usize,
+    flyby_radius_km: f64,
+) -> Result<String> {
+    let flyby_index = events.get(flyby).context("the flyby event")?.index;
+    let t_f = samples.get(flyby_index).context("the flyby sample")?.0;
+    let (xf, yf, moon_f) = earth_moon_axes(eph, t_f)?;
+    let d_f = moon_f.norm();
+    let zoom_half_km = (4.0 * flyby_radius_km).max(8.0 * MOON_MEAN_RADIUS_KM);
+    let (mut rotating, mut inertial, mut moon_centred) = (Vec::new(), Vec::new(), Vec::new());
+    for (t, r) in samples {
+        let (x, y, moon) = earth_moon_axes(eph, *t)?;
+        rotating.push([r.dot(&x), r.dot(&y)]);
+        inertial.push([r.dot(&xf), r.dot(&yf)]);
+        // Moon-centred in the rotating axes, drawn where the Moon is at the flyby.
+        moon_centred.push([(r - moon).dot(&x) + d_f, (r - moon).dot(&y)]);
     }
-    let (first, last) = (*rotating.first().context("a sampled coast")?, *rotating.last().context("a sampled coast")?);
-    let tli_label = format!("burn (|ΔV| {:.4} km/s)", sol.burn.dv_icrf_km_s.norm());
-    let perilune_label =
-        format!("perilune (r_p {:.1} km, lat {:+.2}°)", sol.perilune.radius_km, sol.perilune.latitude_deg);
-    let earth = || Body { name: "Earth", centre_km: [0.0, 0.0], radius_km: EARTH_MEAN_RADIUS_KM, colour: "#3a7bd5" };
-    let moon = || Body { name: "Moon", centre_km: [d_p, 0.0], radius_km: MOON_MEAN_RADIUS_KM, colour: "#888" };
-    let marks = |a: [f64; 2], b: [f64; 2]| {
-        vec![
-            Mark { label: tli_label.clone(), at_km: a, above: false },
-            Mark { label: perilune_label.clone(), at_km: b, above: true },
-        ]
+    let marks = |path: &[[f64; 2]]| -> Vec<Mark> {
+        events
+            .iter()
+            .filter_map(|e| Some(Mark { label: e.label.clone(), at_km: *path.get(e.index)?, above: e.above }))
+            .collect()
     };
-    let svg = panels(
-        &format!("{what}, {:.3} d to perilune (DE421 Moon)", (t_p - t0) / 86400.0),
+    let near = |q: &[f64; 2]| (q[0] - d_f).abs() < 1.5 * zoom_half_km && q[1].abs() < 1.5 * zoom_half_km;
+    let zoom_marks = vec![Mark { label: events[flyby].label.clone(), at_km: moon_centred[flyby_index], above: false }];
+    let earth = || Body { name: "Earth", centre_km: [0.0, 0.0], radius_km: EARTH_MEAN_RADIUS_KM, colour: "#3a7bd5" };
+    let moon = || Body { name: "Moon", centre_km: [d_f, 0.0], radius_km: MOON_MEAN_RADIUS_KM, colour: "#888" };
+    Ok(panels(
+        title,
         &[
             Panel {
                 title: "Earth–Moon rotating frame, Earth-centred".into(),
-                marks: marks(first, last),
+                marks: marks(&rotating),
                 path_km: rotating,
                 bodies: vec![earth(), moon()],
                 view_km: None,
             },
             Panel {
-                title: "Earth-centred inertial (Moon's orbit plane at perilune)".into(),
-                marks: marks(*inertial.first().unwrap_or(&first), *inertial.last().unwrap_or(&last)),
+                title: "Earth-centred inertial (Moon's orbit plane at the flyby)".into(),
+                marks: marks(&inertial),
                 path_km: inertial,
                 bodies: vec![earth(), moon()],
                 view_km: None,
             },
             Panel {
                 title: "around the Moon, rotating frame".into(),
-                marks: near_moon
-                    .last()
-                    .map(|m| vec![Mark { label: perilune_label.clone(), at_km: *m, above: false }])
-                    .unwrap_or_default(),
-                path_km: near_moon,
+                marks: zoom_marks,
+                path_km: moon_centred.into_iter().filter(near).collect(),
                 bodies: vec![moon()],
-                view_km: Some(([d_p, 0.0], zoom_half_km)),
+                view_km: Some(([d_f, 0.0], zoom_half_km)),
             },
         ],
-    );
-    std::fs::write(path, svg).with_context(|| format!("writing {}", path.display()))
+    ))
 }

@@ -150,7 +150,7 @@ struct GeneralArgs {
     targets: EntryArgs,
     #[arg(long)]
     trajectory: Option<PathBuf>,
-    /// Draw the path as SVG (CRTBP only, for now).
+    /// Draw the path as SVG: rotating frame, Earth-centred inertial, around the Moon.
     #[arg(long)]
     plot: Option<PathBuf>,
     #[arg(long)]
@@ -301,11 +301,6 @@ fn run_general(a: GeneralArgs) -> Result<()> {
             let outputs = Outputs { trajectory: a.trajectory.as_deref(), plot: a.plot.as_deref(), json: a.json };
             output_crtbp(crtbp, &fr, "general free return", outputs)?;
         }
-        ModelArg::De421 if a.plot.is_some() => {
-            anyhow::bail!(
-                "--plot: only CRTBP free returns are drawn so far (issue 18); use --trajectory for the DE421 path"
-            )
-        }
         ModelArg::De421 => {
             let epoch = parse_epoch(a.epoch.as_deref().unwrap_or("2024-12-31T06:00:00 TDB"))?;
             let EphemerisFreeReturn { free_return: fr, estimate: est, path, model } =
@@ -313,6 +308,9 @@ fn run_general(a: GeneralArgs) -> Result<()> {
             let (dr, dv) = closure_at_eei(&model, &fr)?;
             if let Some(path) = &a.trajectory {
                 write_trajectory(path, &model, &fr, "icrf_earth_centred")?;
+            }
+            if let Some(path) = &a.plot {
+                picture::write_ephemeris_picture(path, targeter.ephemeris().as_ref(), &model, &fr)?;
             }
             let mut report = report_json(&model, &fr, "de421_earth_moon_sun", Some(epoch));
             report["dilation"] = json!({

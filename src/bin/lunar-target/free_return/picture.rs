@@ -4,10 +4,14 @@
 use std::path::Path;
 
 use anyhow::{Context, Result};
+use lunar_targeting::astro::ephemeris::Ephemeris;
 use lunar_targeting::mission::free_return::CrtbpModel;
+use lunar_targeting::mission::free_return::ephemeris::EphemerisModel;
 use lunar_targeting::mission::free_return::flyby::FreeReturn;
+use lunar_targeting::mission::free_return::flyby::FreeReturnModel;
 
 use crate::picture::{Body, Mark, Panel, panels};
+use crate::tli_picture::{Event, ephemeris_panels};
 
 /// Sampling of the picture: two minutes of the dense output (a 6-day path: ~4300 points).
 const PICTURE_INTERVAL_S: f64 = 120.0;
@@ -72,6 +76,30 @@ pub(super) fn write_picture(path: &Path, m: &CrtbpModel, fr: &FreeReturn, what: 
             },
         ],
     );
+    std::fs::write(path, svg).with_context(|| format!("writing {}", path.display()))
+}
+
+/// A DE421 free return, integrated Earth-centred in ICRF axes, against the ephemeris Moon.
+pub(super) fn write_ephemeris_picture(
+    path: &Path,
+    eph: &dyn Ephemeris,
+    m: &EphemerisModel,
+    fr: &FreeReturn,
+) -> Result<()> {
+    let t_f = m.flyby_time_s();
+    let samples: Vec<_> =
+        fr.sampled_trajectory(m, PICTURE_INTERVAL_S)?.into_iter().map(|(t, s)| (t_f + t, s.position_km)).collect();
+    let flyby = samples.iter().position(|(t, _)| *t == t_f).context("the flyby sample")?;
+    let events = [
+        Event { label: format!("TLI (h {:.0} km)", fr.tli.altitude_km), index: 0, above: false },
+        Event { label: flyby_label(fr), index: flyby, above: true },
+        Event { label: format!("EEI (h {:.0} km)", fr.eei.altitude_km), index: samples.len() - 1, above: true },
+    ];
+    let title = format!(
+        "DE421 free return, TLI → EEI {:.3} d",
+        (fr.eei.time_from_flyby_s - fr.tli.time_from_flyby_s) / 86400.0
+    );
+    let svg = ephemeris_panels(eph, &title, &samples, &events, 1, m.moon_radius_km + fr.geometry.altitude_km)?;
     std::fs::write(path, svg).with_context(|| format!("writing {}", path.display()))
 }
 
