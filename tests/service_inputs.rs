@@ -506,9 +506,16 @@ fn an_oversize_flood_is_recorded_within_its_budget_on_a_bounded_set_of_channels(
         bytes[at..at + 8].copy_from_slice(format!("q{i:07}").as_bytes());
         service.handle(&Input { channel: InputChannel::Request, key: keys.request(), payload: bytes });
     }
+    // Issue 16: requests under 200 made-up owners, and on 100 keys below the owner layout
+    // (refused by name), add one channel, not 300.
+    for i in 0..300 {
+        let key = if i < 200 { keys.request_of(Some(&format!("o{i}"))) } else { format!("{}/x/{i}", keys.request()) };
+        service.handle(&Input { channel: InputChannel::Request, key, payload: template.clone() });
+    }
     let stats = &shared.stats;
-    assert_eq!(stats.commands_accepted.load(std::sync::atomic::Ordering::Acquire), 1000);
-    assert_eq!(stats.rejections_suppressed.load(std::sync::atomic::Ordering::Acquire), 50);
+    assert_eq!(stats.commands_accepted.load(std::sync::atomic::Ordering::Acquire), 1200);
+    // The 50 oversize inputs past the burst, and the 100 refused keys after them.
+    assert_eq!(stats.rejections_suppressed.load(std::sync::atomic::Ordering::Acquire), 150);
     assert!(shared.housekeeping().recorder_drops >= 50, "withheld records are reported");
     let path = recorder.finish().unwrap();
 
@@ -523,7 +530,11 @@ fn an_oversize_flood_is_recorded_within_its_budget_on_a_bounded_set_of_channels(
     assert!(summary.channels.len() <= 12, "{} channels for 1000 request ids", summary.channels.len());
     let report = replay(&recording).unwrap();
     assert_eq!(report.divergences, 0, "{:?}", report.first_divergence);
-    assert_eq!(report.inputs, 1050);
+    assert_eq!(
+        report.inputs,
+        1050 + 200,
+        "the owned requests replayed (the refused keys are withheld, past the burst)"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -76,7 +76,7 @@ pub const EVENT: SchemaInfo = schema!(
 );
 pub const OBSERVATION: SchemaInfo = SchemaInfo {
     name: "lunar_targeting::record::Observation",
-    description: "postcard: enum Observation { 0 Intake { input_sequence: u64, clock_ns: Option<i64>, queue_len: u32, lifecycle: varint (0 Starting, 1 Running, 2 Draining, 3 Stopped), key: Option<String> (the nav-state key it arrived on), truncated: Option<{ len: u64, fnv1a64: u64 }> (an oversize input: only its first 256 bytes are recorded) }, 1 JobFinished { request_id: String, started: bool, canceled: Option<(u8 reason: 1 request, 2 deadline, 3 shutdown; u32 telemetry messages published)>, solve_clock_ns: Option<(i64 start, i64 end)> (active-clock readings around the solve) }, 2 Restored { answers: Vec<{ request_id: String, outputs: Vec<(String key, bytes payload)> }> } (answers remembered from earlier sessions at start-up) }",
+    description: "postcard: enum Observation { 0 Intake { input_sequence: u64, clock_ns: Option<i64>, queue_len: u32, lifecycle: varint (0 Starting, 1 Running, 2 Draining, 3 Stopped), key: Option<String> (the key it arrived on: a nav state's, an owned request's or cancel's), truncated: Option<{ len: u64, fnv1a64: u64 }> (an oversize input: only its first 256 bytes are recorded) }, 1 JobFinished { request_id: String (the exchange: <owner>/<rid> or <rid>), started: bool, canceled: Option<(u8 reason: 1 request, 2 deadline, 3 shutdown; u32 telemetry messages published)>, solve_clock_ns: Option<(i64 start, i64 end)> (active-clock readings around the solve) }, 2 Restored { answers: Vec<{ request_id: String, outputs: Vec<(String key, bytes payload)> }> } (answers remembered from earlier sessions at start-up) }",
 };
 
 pub const ALL: [SchemaInfo; 15] = [
@@ -97,14 +97,29 @@ pub const ALL: [SchemaInfo; 15] = [
     OBSERVATION,
 ];
 
-/// The MCAP channel a key is recorded on. Keys that end in a request id or a vehicle
-/// (`…/nav/state/<v>`, `…/targeting/{ack,feedback,result,progress,grid}/<rid>`,
-/// `…/guidance/{burn,plan}/<v>`) share
+/// The MCAP channel a key is recorded on. Keys that end in a request id, an owner or a vehicle
+/// (`…/nav/state/<v>`, `…/targeting/{ack,feedback,result,progress,grid}/[<owner>/]<rid>`,
+/// `…/targeting/{request,cancel}/<owner>`, `…/guidance/{burn,plan,signature}/<v>`) share
 /// one channel per kind, named with `*` in place of that chunk: the id is in every payload on
 /// those keys, and a channel per id would grow the file's channel table (and the writer's
 /// memory) with every request. Other keys are their own channel.
 pub fn channel_topic(key: &str) -> std::borrow::Cow<'_, str> {
+    // Requests and cancels under an owner, or any deeper key a sender made up: one channel per
+    // kind (`…/targeting/request/*`); the concrete key is in the input's observation.
+    for marker in ["/targeting/request/", "/targeting/cancel/"] {
+        if let Some(i) = key.find(marker) {
+            return format!("{}*", &key[..i + marker.len()]).into();
+        }
+    }
     let schema = schema_for_topic(key);
+    // An owner's answers, `…/<kind>/<owner>/<rid>`: one channel for every owner too (the
+    // payload has the request id; replay groups by it, in recorded order).
+    let chunks: Vec<&str> = key.split('/').collect();
+    let n = chunks.len();
+    let kinds = ["ack", "feedback", "result", "progress", "grid"];
+    if n >= 4 && chunks[n - 4] == "targeting" && kinds.contains(&chunks[n - 3]) {
+        return format!("{}/*/*", chunks[..n - 2].join("/")).into();
+    }
     let per_id = [NAV_STATE, REQUEST_ACK, TELEMETRY, RESULT, BURN, PLAN, SIGNATURE, PROGRESS, GRID].contains(&schema);
     match key.rsplit_once('/') {
         Some((prefix, last)) if per_id && last != "*" => format!("{prefix}/*").into(),
@@ -220,6 +235,14 @@ mod tests {
         }
         assert_eq!(schema_for_topic(&k.progress(&x)), PROGRESS);
         assert_eq!(schema_for_topic(&k.grid(&x)), GRID);
+        // …and one channel per kind for every owner, so that owners cannot grow the file's table.
+        let y = lunar_proto::keys::exchange_id(Some("bob"), "s");
+        assert_eq!(channel_topic(&k.ack(&x)), channel_topic(&k.ack(&y)));
+        assert_eq!(channel_topic(&k.ack(&x)), "rig/lunar/v1/targeting/ack/*/*");
+        assert_eq!(schema_for_topic(&channel_topic(&k.result(&x))), RESULT);
+        assert_eq!(channel_topic(&k.request_of(Some("alice"))), channel_topic(&format!("{}/a/b", k.request())));
+        assert_eq!(channel_topic(&k.request_of(Some("alice"))), "rig/lunar/v1/targeting/request/*");
+        assert_eq!(channel_topic(&k.request()), k.request());
         assert_eq!(schema_for_topic(&k.housekeeping("td")), HOUSEKEEPING);
         assert_eq!(schema_for_topic(&k.event("td")), EVENT);
         assert_eq!(schema_for_topic(crate::record::OBSERVATION_TOPIC), OBSERVATION);

@@ -171,7 +171,7 @@ impl Service {
                     clock_ns,
                     queue_len: context.queue_len,
                     lifecycle: context.lifecycle,
-                    key: (input.channel == InputChannel::NavState).then(|| input.key.clone()),
+                    key: recorded_key(&shared, input),
                     truncated,
                 },
                 clock_ns,
@@ -211,6 +211,7 @@ impl Service {
         let now = context.clock_ns.unwrap_or(0);
         match input.channel {
             InputChannel::Request | InputChannel::Cancel => {
+                self.owner = None;
                 self.owner = match self.shared.keys.owner_of(&input.key) {
                     Ok(owner) => owner.map(str::to_string),
                     Err(e) => {
@@ -550,6 +551,19 @@ impl Service {
 }
 
 /// One event when flood suppression begins, and one (with the count) when it ends.
+/// The key an input's observation must carry for replay to give it back: a nav state's (its
+/// vehicle), and an owned request's or cancel's (its owner: the recording keeps such inputs on
+/// one channel per kind, `…/targeting/request/*`, so that senders cannot grow its channel table).
+fn recorded_key(shared: &Shared, input: &Input) -> Option<String> {
+    let anonymous = match input.channel {
+        InputChannel::NavState => return Some(input.key.clone()),
+        InputChannel::Clock => return None,
+        InputChannel::Request => shared.keys.request(),
+        InputChannel::Cancel => shared.keys.cancel(),
+    };
+    (input.key != anonymous).then(|| input.key.clone())
+}
+
 fn announce(shared: &Shared, episode: Episode) {
     let record = &shared.config.record;
     match episode {
