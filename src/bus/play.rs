@@ -30,11 +30,12 @@ pub struct PlayReport {
 
 /// Rewrites a recorded input key for the live keys: the recorded prefix is replaced.
 fn retarget(recorded: &Keys, live: &Keys, topic: &str) -> Option<String> {
-    if topic == recorded.request() {
-        return Some(live.request());
+    if topic == recorded.request() || topic == recorded.cancel() {
+        return Some(if topic == recorded.request() { live.request() } else { live.cancel() });
     }
-    if topic == recorded.cancel() {
-        return Some(live.cancel());
+    if let Ok(Some(owner)) = recorded.owner_of(topic) {
+        let is_request = topic.starts_with(&format!("{}/", recorded.request()));
+        return Some(if is_request { live.request_of(Some(owner)) } else { live.cancel_of(Some(owner)) });
     }
     if topic == recorded.clock() {
         return Some(live.clock());
@@ -52,10 +53,25 @@ pub async fn play(recording: &Recording, client: &Client, options: &PlayOptions)
         .map_err(|e| BusError::Setup(format!("recorded config: {e}")))?
         .ok_or_else(|| BusError::Setup("the recording has no config attachment".into()))?;
     let recorded_keys = config.keys();
+    // An input's concrete key: from its observation (a nav state's, an owned request's), else
+    // what its payload and channel tell.
+    let observed: std::collections::HashMap<u64, String> = recording
+        .messages
+        .iter()
+        .filter(|m| m.topic == crate::record::OBSERVATION_TOPIC)
+        .filter_map(|m| postcard::from_bytes::<crate::service::Observation>(&m.data).ok())
+        .filter_map(|o| match o {
+            crate::service::Observation::Intake { input_sequence, key: Some(key), .. } => Some((input_sequence, key)),
+            _ => None,
+        })
+        .collect();
     let inputs: Vec<(String, u64, &[u8])> = recording
         .messages
         .iter()
-        .filter_map(|m| retarget(&recorded_keys, &options.keys, &m.topic).map(|k| (k, m.log_time, m.data.as_slice())))
+        .filter_map(|m| {
+            let key = observed.get(&u64::from(m.sequence)).unwrap_or(&m.key);
+            retarget(&recorded_keys, &options.keys, key).map(|k| (k, m.log_time, m.data.as_slice()))
+        })
         .collect();
     let Some(t0) = inputs.iter().map(|i| i.1).min() else {
         return Ok(PlayReport { inputs_published: 0, clock_ticks: 0 });
@@ -97,4 +113,21 @@ pub async fn play(recording: &Recording, client: &Client, options: &PlayOptions)
         published += 1;
     }
     Ok(PlayReport { inputs_published: published, clock_ticks: ticks })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Inputs keep their owner and vehicle when moved to the live daemon's keys.
+    #[test]
+    fn recorded_input_keys_are_retargeted_with_their_owner_and_vehicle() {
+        let (rec, live) = (Keys::new("lunar", Some("rec")).unwrap(), Keys::new("lunar", Some("live")).unwrap());
+        assert_eq!(retarget(&rec, &live, &rec.request()), Some(live.request()));
+        assert_eq!(retarget(&rec, &live, &rec.request_of(Some("gnc-sim"))), Some(live.request_of(Some("gnc-sim"))));
+        assert_eq!(retarget(&rec, &live, &rec.cancel_of(Some("gnc-sim"))), Some(live.cancel_of(Some("gnc-sim"))));
+        assert_eq!(retarget(&rec, &live, &rec.nav_state("sc1")), Some(live.nav_state("sc1")));
+        assert_eq!(retarget(&rec, &live, &rec.clock()), Some(live.clock()));
+        assert_eq!(retarget(&rec, &live, &rec.ack("r1")), None, "outputs are not inputs");
+    }
 }
