@@ -170,3 +170,77 @@ fn fit(p: &Panel) -> ([f64; 2], f64) {
 fn km_tick(v: f64) -> String {
     if v.abs() >= 1e5 { format!("{:.0}k", v / 1e3) } else { format!("{v:.0}") }
 }
+
+/// A labelled sample of the path.
+pub struct Event {
+    pub label: String,
+    pub index: usize,
+    pub above: bool,
+}
+
+/// One path seen three ways, for the three panels every trajectory picture has.
+pub struct EarthMoonPath {
+    /// Earth-centred, in rotating axes (x towards the Moon).
+    pub rotating: Vec<[f64; 2]>,
+    /// Earth-centred, in inertial axes described by `inertial_title`.
+    pub inertial: Vec<[f64; 2]>,
+    pub inertial_title: &'static str,
+    /// Moon-centred in the rotating axes, shifted to where the Moon is drawn (`[moon_distance_km, 0]`).
+    pub moon_centred: Vec<[f64; 2]>,
+    pub moon_distance_km: f64,
+    pub earth_radius_km: f64,
+    pub moon_radius_km: f64,
+}
+
+/// The rotating frame, the inertial axes and the flyby around the Moon (a view of
+/// max(4 r, 8 R_M), r = `flyby_radius_km`), with `events` marked and `events[flyby]` in the zoom.
+pub fn earth_moon_panels(
+    title: &str,
+    p: EarthMoonPath,
+    events: &[Event],
+    flyby: usize,
+    flyby_radius_km: f64,
+) -> String {
+    let d = p.moon_distance_km;
+    let zoom_half_km = (4.0 * flyby_radius_km).max(8.0 * p.moon_radius_km);
+    let marks = |path: &[[f64; 2]]| -> Vec<Mark> {
+        events
+            .iter()
+            .filter_map(|e| Some(Mark { label: e.label.clone(), at_km: *path.get(e.index)?, above: e.above }))
+            .collect()
+    };
+    let zoom_marks: Vec<Mark> = events
+        .get(flyby)
+        .and_then(|e| Some(Mark { label: e.label.clone(), at_km: *p.moon_centred.get(e.index)?, above: false }))
+        .into_iter()
+        .collect();
+    let near = |q: &[f64; 2]| (q[0] - d).abs() < 1.5 * zoom_half_km && q[1].abs() < 1.5 * zoom_half_km;
+    let earth = || Body { name: "Earth", centre_km: [0.0, 0.0], radius_km: p.earth_radius_km, colour: "#3a7bd5" };
+    let moon = || Body { name: "Moon", centre_km: [d, 0.0], radius_km: p.moon_radius_km, colour: "#888" };
+    panels(
+        title,
+        &[
+            Panel {
+                title: "Earth–Moon rotating frame, Earth-centred".into(),
+                marks: marks(&p.rotating),
+                path_km: p.rotating.clone(),
+                bodies: vec![earth(), moon()],
+                view_km: None,
+            },
+            Panel {
+                title: p.inertial_title.into(),
+                marks: marks(&p.inertial),
+                path_km: p.inertial.clone(),
+                bodies: vec![earth(), moon()],
+                view_km: None,
+            },
+            Panel {
+                title: "around the Moon, rotating frame".into(),
+                marks: zoom_marks,
+                path_km: p.moon_centred.iter().copied().filter(near).collect(),
+                bodies: vec![moon()],
+                view_km: Some(([d, 0.0], zoom_half_km)),
+            },
+        ],
+    )
+}

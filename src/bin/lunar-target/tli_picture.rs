@@ -14,7 +14,7 @@ use lunar_targeting::mission::tli::{Predictor, TliSolution};
 use lunar_targeting::propagate::propagate_state_recorded;
 use nalgebra::Vector3;
 
-use crate::picture::{Body, Mark, Panel, panels};
+use crate::picture::{EarthMoonPath, Event, earth_moon_panels};
 
 /// Sampling of the picture along the coast: two minutes of the dense output.
 const PICTURE_INTERVAL_S: f64 = 120.0;
@@ -52,13 +52,6 @@ pub fn write_picture(path: &Path, predictor: &Predictor, sol: &TliSolution, what
     std::fs::write(path, svg).with_context(|| format!("writing {}", path.display()))
 }
 
-/// A labelled sample of the path.
-pub struct Event {
-    pub label: String,
-    pub index: usize,
-    pub above: bool,
-}
-
 /// An Earth-centred ICRF path `(TDB s, position)` against the ephemeris Moon, in three panels:
 /// the rotating frame, the inertial axes of the Moon's orbit plane at `events[flyby]`, and
 /// around the Moon (a view of max(4 r, 8 R_M) with `flyby_radius_km` = r).
@@ -74,7 +67,6 @@ pub fn ephemeris_panels(
     let t_f = samples.get(flyby_index).context("the flyby sample")?.0;
     let (xf, yf, moon_f) = earth_moon_axes(eph, t_f)?;
     let d_f = moon_f.norm();
-    let zoom_half_km = (4.0 * flyby_radius_km).max(8.0 * MOON_MEAN_RADIUS_KM);
     let (mut rotating, mut inertial, mut moon_centred) = (Vec::new(), Vec::new(), Vec::new());
     for (t, r) in samples {
         let (x, y, moon) = earth_moon_axes(eph, *t)?;
@@ -83,40 +75,14 @@ pub fn ephemeris_panels(
         // Moon-centred in the rotating axes, drawn where the Moon is at the flyby.
         moon_centred.push([(r - moon).dot(&x) + d_f, (r - moon).dot(&y)]);
     }
-    let marks = |path: &[[f64; 2]]| -> Vec<Mark> {
-        events
-            .iter()
-            .filter_map(|e| Some(Mark { label: e.label.clone(), at_km: *path.get(e.index)?, above: e.above }))
-            .collect()
+    let path = EarthMoonPath {
+        rotating,
+        inertial,
+        inertial_title: "Earth-centred inertial (Moon's orbit plane at the flyby)",
+        moon_centred,
+        moon_distance_km: d_f,
+        earth_radius_km: EARTH_MEAN_RADIUS_KM,
+        moon_radius_km: MOON_MEAN_RADIUS_KM,
     };
-    let near = |q: &[f64; 2]| (q[0] - d_f).abs() < 1.5 * zoom_half_km && q[1].abs() < 1.5 * zoom_half_km;
-    let zoom_marks = vec![Mark { label: events[flyby].label.clone(), at_km: moon_centred[flyby_index], above: false }];
-    let earth = || Body { name: "Earth", centre_km: [0.0, 0.0], radius_km: EARTH_MEAN_RADIUS_KM, colour: "#3a7bd5" };
-    let moon = || Body { name: "Moon", centre_km: [d_f, 0.0], radius_km: MOON_MEAN_RADIUS_KM, colour: "#888" };
-    Ok(panels(
-        title,
-        &[
-            Panel {
-                title: "Earth–Moon rotating frame, Earth-centred".into(),
-                marks: marks(&rotating),
-                path_km: rotating,
-                bodies: vec![earth(), moon()],
-                view_km: None,
-            },
-            Panel {
-                title: "Earth-centred inertial (Moon's orbit plane at the flyby)".into(),
-                marks: marks(&inertial),
-                path_km: inertial,
-                bodies: vec![earth(), moon()],
-                view_km: None,
-            },
-            Panel {
-                title: "around the Moon, rotating frame".into(),
-                marks: zoom_marks,
-                path_km: moon_centred.into_iter().filter(near).collect(),
-                bodies: vec![moon()],
-                view_km: Some(([d_f, 0.0], zoom_half_km)),
-            },
-        ],
-    ))
+    Ok(earth_moon_panels(title, path, events, flyby, flyby_radius_km))
 }

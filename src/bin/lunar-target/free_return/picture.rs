@@ -10,8 +10,8 @@ use lunar_targeting::mission::free_return::ephemeris::EphemerisModel;
 use lunar_targeting::mission::free_return::flyby::FreeReturn;
 use lunar_targeting::mission::free_return::flyby::FreeReturnModel;
 
-use crate::picture::{Body, Mark, Panel, panels};
-use crate::tli_picture::{Event, ephemeris_panels};
+use crate::picture::{EarthMoonPath, Event, earth_moon_panels};
+use crate::tli_picture::ephemeris_panels;
 
 /// Sampling of the picture: two minutes of the dense output (a 6-day path: ~4300 points).
 const PICTURE_INTERVAL_S: f64 = 120.0;
@@ -34,48 +34,24 @@ pub(super) fn write_picture(path: &Path, m: &CrtbpModel, fr: &FreeReturn, what: 
         })
         .collect();
     let flyby = samples.iter().position(|(t, _)| *t == 0.0).context("the flyby sample")?;
-    let (first, last) = (0, samples.len() - 1);
-    let marks = |path: &[[f64; 2]]| {
-        vec![
-            Mark { label: format!("TLI (h {:.0} km)", fr.tli.altitude_km), at_km: path[first], above: false },
-            Mark { label: flyby_label(fr), at_km: path[flyby], above: true },
-            Mark { label: format!("EEI (h {:.0} km)", fr.eei.altitude_km), at_km: path[last], above: true },
-        ]
+    let events = [
+        Event { label: format!("TLI (h {:.0} km)", fr.tli.altitude_km), index: 0, above: false },
+        Event { label: flyby_label(fr), index: flyby, above: true },
+        Event { label: format!("EEI (h {:.0} km)", fr.eei.altitude_km), index: samples.len() - 1, above: true },
+    ];
+    let title =
+        format!("{what} (CRTBP), TLI → EEI {:.3} d", (fr.eei.time_from_flyby_s - fr.tli.time_from_flyby_s) / 86400.0);
+    let picture = EarthMoonPath {
+        // In the CRTBP the Moon stands still in the rotating frame: Moon-centred is Earth-centred.
+        moon_centred: rotating.clone(),
+        rotating,
+        inertial,
+        inertial_title: "Earth-centred inertial (rotating axes at the flyby)",
+        moon_distance_km: d,
+        earth_radius_km: m.earth_radius_km,
+        moon_radius_km: m.moon_radius_km,
     };
-    let earth = || Body { name: "Earth", centre_km: [0.0, 0.0], radius_km: m.earth_radius_km, colour: "#3a7bd5" };
-    let moon = || Body { name: "Moon", centre_km: [d, 0.0], radius_km: m.moon_radius_km, colour: "#888" };
-    let zoom_half_km = (4.0 * (m.moon_radius_km + fr.geometry.altitude_km)).max(8.0 * m.moon_radius_km);
-    let near_moon: Vec<[f64; 2]> = rotating
-        .iter()
-        .copied()
-        .filter(|q| (q[0] - d).abs() < 1.5 * zoom_half_km && q[1].abs() < 1.5 * zoom_half_km)
-        .collect();
-    let svg = panels(
-        &format!("{what} (CRTBP), TLI → EEI {:.3} d", (fr.eei.time_from_flyby_s - fr.tli.time_from_flyby_s) / 86400.0),
-        &[
-            Panel {
-                title: "Earth–Moon rotating frame, Earth-centred".into(),
-                marks: marks(&rotating),
-                path_km: rotating.clone(),
-                bodies: vec![earth(), moon()],
-                view_km: None,
-            },
-            Panel {
-                title: "Earth-centred inertial (rotating axes at the flyby)".into(),
-                marks: marks(&inertial),
-                path_km: inertial,
-                bodies: vec![earth(), moon()],
-                view_km: None,
-            },
-            Panel {
-                title: "around the Moon, rotating frame".into(),
-                marks: vec![Mark { label: marks(&rotating)[1].label.clone(), at_km: rotating[flyby], above: false }],
-                path_km: near_moon,
-                bodies: vec![moon()],
-                view_km: Some(([d, 0.0], zoom_half_km)),
-            },
-        ],
-    );
+    let svg = earth_moon_panels(&title, picture, &events, 1, m.moon_radius_km + fr.geometry.altitude_km);
     std::fs::write(path, svg).with_context(|| format!("writing {}", path.display()))
 }
 
