@@ -4,7 +4,8 @@
 //! bytes into the intake channel (never blocking Zenoh's receive path); one intake thread runs
 //! [`Service::handle`] in arrival order; `workers` solver threads; one publisher thread; one
 //! housekeeping thread. The async side only opens and closes the session and waits for the
-//! shutdown signal.
+//! shutdown signal. With `[live_view]`, the subscribers and the outbox also offer what they
+//! carry to the live view (`live_view`), which never blocks them.
 
 use std::future::Future;
 use std::sync::Arc;
@@ -12,6 +13,7 @@ use std::sync::mpsc;
 use std::time::Duration;
 
 use super::BusError;
+use super::live_view::{LiveView, LiveViewOutbox};
 use super::lookup::AnswerLookup;
 use super::publisher::ZenohOutbox;
 use super::zconfig::zenoh_config;
@@ -21,18 +23,26 @@ use crate::service::engine::Engine;
 use crate::service::shutdown::{ShutdownReport, drain_or_cancel};
 use crate::service::signing::{BurnSigner, hex};
 use crate::service::workers::WorkerPool;
-use crate::service::{ActiveClock, DaemonConfig, Input, InputChannel, Service};
+use crate::service::{ActiveClock, DaemonConfig, Input, InputChannel, Outbox, Service};
 use crate::service::{SessionLog, Shared};
 
 /// Outputs waiting for the publisher thread.
 const OUTBOX_CAPACITY: usize = 4096;
 /// Unanswered ack/result queries held for their answer (`lookup`).
 const HELD_QUERIES: usize = 4096;
+/// Inputs larger than this are not offered to the live view (a request is a few hundred bytes;
+/// a flood of large payloads must not be copied twice).
+const LIVE_VIEW_MAX_INPUT_BYTES: usize = 64 * 1024;
 
 /// Runs the daemon until `shutdown` resolves, then drains or cancels, publishes the final
 /// results and closes the session. Returns what the shutdown did.
 pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> Result<ShutdownReport, BusError> {
     let ephemeris = Engine::load_ephemeris(&config.engine).map_err(BusError::Setup)?;
+    let live_view = if config.live_view.enabled {
+        Some(LiveView::start(&config.live_view, ephemeris.clone()).await?)
+    } else {
+        None
+    };
     let engine = Arc::new(Engine::new(ephemeris, &config.engine));
     let signer = match &config.signing.key_file {
         Some(path) => Some(BurnSigner::load(path).map_err(|e| BusError::Config(e.to_string()))?),
@@ -69,7 +79,11 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> Re
     } else {
         None
     };
-    let shared = Shared::new(config, clock, outbox.clone(), recorder.clone().map(|r| r as Arc<dyn SessionLog>));
+    let published: Arc<dyn Outbox> = match &live_view {
+        Some(view) => Arc::new(LiveViewOutbox { inner: outbox.clone(), view: view.clone() }),
+        None => outbox.clone(),
+    };
+    let shared = Shared::new(config, clock, published, recorder.clone().map(|r| r as Arc<dyn SessionLog>));
     let keys = shared.keys.clone();
     if let Some(signer) = signer {
         tracing::info!(public_key = %hex(&signer.public_key()), "burns are signed (Ed25519)");
@@ -105,6 +119,8 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> Re
         (InputChannel::Cancel, keys.cancel_all()),
     ] {
         let tx = input_tx.clone();
+        // The view draws arcs from nav states and requests; it has no use for the rest.
+        let view = live_view.clone().filter(|_| matches!(channel, InputChannel::NavState | InputChannel::Request));
         let sub = session
             .declare_subscriber(&key)
             .callback(move |sample: zenoh::sample::Sample| {
@@ -113,6 +129,11 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> Re
                     key: sample.key_expr().as_str().to_string(),
                     payload: sample.payload().to_bytes().into_owned(),
                 };
+                if let Some(view) = &view
+                    && input.payload.len() <= LIVE_VIEW_MAX_INPUT_BYTES
+                {
+                    view.offer(&input.key, &input.payload);
+                }
                 // Fails only once intake has stopped, during shutdown.
                 let _ = tx.send(input);
             })
@@ -136,13 +157,23 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> Re
     let housekeeping = {
         let shared = shared.clone();
         let outbox = outbox.clone();
+        let view = live_view.clone();
         std::thread::Builder::new()
             .name("housekeeping".into())
             .spawn(move || {
                 shared.publish_housekeeping();
+                let mut view_drops_reported = 0;
                 while let Err(mpsc::RecvTimeoutError::Timeout) = hk_stop_rx.recv_timeout(hk_period) {
                     if outbox.dropped() > 0 {
                         tracing::debug!(dropped = outbox.dropped(), "droppable outputs dropped by the publisher");
+                    }
+                    // Logged, not published: nothing of the live view reaches the bus's
+                    // recorded outputs (the view shows the count on its /housekeeping).
+                    if let Some(view) = &view
+                        && view.dropped() > view_drops_reported
+                    {
+                        view_drops_reported = view.dropped();
+                        tracing::warn!(dropped = view_drops_reported, "live view: messages dropped (the view thread was behind)");
                     }
                     shared.publish_housekeeping();
                 }
@@ -189,6 +220,9 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> Re
     {
         let outbox = outbox.clone();
         let _ = tokio::task::spawn_blocking(move || outbox.flush_and_stop()).await;
+    }
+    if let Some(view) = &live_view {
+        view.stop(close_timeout).await;
     }
     if let Some(r) = recorder {
         match tokio::task::spawn_blocking(move || r.finish()).await {

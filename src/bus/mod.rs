@@ -7,13 +7,16 @@
 //! - [`daemon`]: subscribers → intake thread → workers → publisher; housekeeping; liveliness;
 //!   the shutdown sequence;
 //! - [`client`]: `lunar-target request` and `lunar-target nav`;
-//! - [`play`]: a recording's inputs republished onto Zenoh with their recorded timing.
+//! - [`play`]: a recording's inputs republished onto Zenoh with their recorded timing;
+//! - [`live_view`]: the session served to Foxglove over its WebSocket protocol as it happens
+//!   (not Zenoh, but the same edge: it taps the subscribers and the outbox, never the service).
 //!
 //! Everything here is plumbing. Decisions (what to accept, what to answer) are in
 //! [`crate::service`], which never sees a Zenoh type.
 
 pub mod client;
 pub mod daemon;
+pub mod live_view;
 pub mod lookup;
 pub mod play;
 pub mod publisher;

@@ -8,7 +8,9 @@
 //!   byte compared;
 //! - [`recover`]: a crashed session's `.part` rewritten as a valid file;
 //! - [`summary`]: requests, results and burns as a table;
-//! - [`export`]: the session in Foxglove's well-known schemas (3D scene, plots, logs).
+//! - [`foxglove_view`]: lunar-targetd messages drawn in Foxglove's well-known schemas (3D scene,
+//!   plots, logs), one at a time: for [`export`] and the daemon's live view;
+//! - [`export`]: a recording through that view into an MCAP file Foxglove opens.
 //!
 //! `record` depends on `service`'s public types only: the [`Recorder`] implements
 //! `service::SessionLog`. What replay needs beyond the raw inputs is recorded too, as
@@ -19,6 +21,7 @@
 
 pub mod channels;
 pub mod export;
+pub mod foxglove_view;
 pub mod recorder;
 pub mod recover;
 pub mod replay;

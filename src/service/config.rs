@@ -47,6 +47,38 @@ pub struct DaemonConfig {
     pub record: RecordSection,
     pub access: AccessSection,
     pub signing: SigningSection,
+    pub live_view: LiveViewSection,
+}
+
+/// The live view (`bus::live_view`): the session drawn in Foxglove's schemas and served over
+/// Foxglove's WebSocket protocol while it happens. Off by default; never recorded or replayed.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LiveViewSection {
+    pub enabled: bool,
+    /// `host:port` the WebSocket server listens on (port 0: any free port, logged).
+    pub address: String,
+    /// Messages waiting for the view thread; beyond this they are dropped and counted (the
+    /// view's `/housekeeping` `live_view_drops`, and the daemon's log).
+    pub queue_capacity: usize,
+    /// Messages waiting for one viewer's socket; beyond this the oldest are dropped (the
+    /// `foxglove` server's backlog), so a viewer that stops reading costs no more than this.
+    pub viewer_backlog: usize,
+    /// The view has no authentication and shows every owner's requests and burns: an address
+    /// other than loopback is refused unless this is set.
+    pub allow_non_loopback: bool,
+}
+
+impl Default for LiveViewSection {
+    fn default() -> Self {
+        Self {
+            enabled: false,
+            address: "127.0.0.1:8765".into(),
+            queue_capacity: 1024,
+            viewer_backlog: 1024,
+            allow_non_loopback: false,
+        }
+    }
 }
 
 /// Ed25519 signatures of published burns (`service::signing`).
@@ -242,6 +274,7 @@ impl Default for DaemonConfig {
             record: RecordSection::default(),
             access: AccessSection::default(),
             signing: SigningSection::default(),
+            live_view: LiveViewSection::default(),
         }
     }
 }
@@ -318,6 +351,25 @@ impl DaemonConfig {
                 std::iter::once(owner).chain(vehicles).find_map(|id| lunar_proto::validate::identifier("", id).err())
             {
                 return invalid("access.vehicles", format!("{owner}: {}", e.reason));
+            }
+        }
+        if self.live_view.enabled {
+            let lv = &self.live_view;
+            let addr: std::net::SocketAddr = lv.address.parse().map_err(|e| ConfigError::Invalid {
+                field: "live_view.address",
+                reason: format!("{:?} is not an IP address and port: {e}", lv.address),
+            })?;
+            if !addr.ip().is_loopback() && !lv.allow_non_loopback {
+                return invalid(
+                    "live_view.address",
+                    format!(
+                        "{addr} is not loopback: the live view has no authentication and shows every owner's \
+                         burns (set live_view.allow_non_loopback to mean it)"
+                    ),
+                );
+            }
+            if lv.queue_capacity == 0 || lv.viewer_backlog == 0 {
+                return invalid("live_view", "queue_capacity and viewer_backlog must be at least 1".into());
             }
         }
         if self.housekeeping_period_ms == 0 {

@@ -50,6 +50,10 @@ struct Cli {
     /// resent one again).
     #[arg(long)]
     no_answers_journal: bool,
+    /// Serve the live view (Foxglove's WebSocket protocol) on this `host:port`, e.g.
+    /// 127.0.0.1:8765; replaces `[live_view] address` and turns it on.
+    #[arg(long, value_name = "ADDR")]
+    live_view: Option<String>,
     /// JSON log lines instead of text.
     #[arg(long)]
     log_json: bool,
@@ -252,6 +256,10 @@ fn effective_config(cli: &Cli) -> Result<DaemonConfig> {
     }
     if cli.no_answers_journal {
         c.answers.journal = false;
+    }
+    if let Some(addr) = &cli.live_view {
+        c.live_view.enabled = true;
+        c.live_view.address = addr.clone();
     }
     if cli.log_json {
         c.log_format = LogFormat::Json;
