@@ -1,7 +1,9 @@
 //! lunar-targetd under load, over loopback TCP (run with `cargo bench --bench daemon`).
 //!
 //! 0. Topologies compared in the same run: peer to peer, through a plain router, and through the
-//!    router of deploy/ (mutual TLS, user/password, ACL, owner keys, access.vehicles).
+//!    router of deploy/ (mutual TLS, user/password, ACL, owner keys, access.vehicles); and peer
+//!    to peer with the live view on and a Foxglove viewer connected that never reads (issue 18:
+//!    the view must not delay a burn).
 //!
 //! 1. Latency overhead: request published → burn received, minus the engine's own solve time
 //!    for the same request measured in this process right after. The request is a mid-course
@@ -75,6 +77,7 @@ async fn rig(
     topology: Topology,
     nav: &proto::NavState,
     record: bool,
+    live_view_port: Option<u16>,
 ) -> (Client, String, oneshot::Sender<()>, tokio::task::JoinHandle<()>, Option<zenoh::Session>) {
     let dir = std::env::temp_dir().join(format!("lt-bench-latency-{}-{topology:?}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
@@ -88,6 +91,10 @@ async fn rig(
     config.clock = lunar_targeting::service::ClockMode::Sim;
     config.namespace = Some(format!("bench-{}-{topology:?}", std::process::id()));
     config.workers = 1;
+    if let Some(port) = live_view_port {
+        config.live_view.enabled = true;
+        config.live_view.address = format!("127.0.0.1:{port}");
+    }
     let keys = config.keys();
     let (mut router, mut nav_conf) = (None, None);
     let client_conf: zenoh::Config;
@@ -185,8 +192,14 @@ async fn latency(
     spec: &proto::TargetSpec,
     topology: Topology,
     record: bool,
+    hung_viewer: bool,
 ) -> f64 {
-    let (client, request_key, stop_tx, daemon, router) = rig(topology, nav, record).await;
+    let port = hung_viewer.then(|| std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port());
+    let (client, request_key, stop_tx, daemon, router) = rig(topology, nav, record, port).await;
+    let _viewer = match port {
+        Some(port) => Some(hung_viewer_on(port).await),
+        None => None,
+    };
     let keys = client.keys.clone();
     let burns: Sub = client.session.declare_subscriber(keys.burn("sc1")).await.expect("sub");
     let publisher = client.session.declare_publisher(request_key).await.expect("publisher");
@@ -223,8 +236,9 @@ async fn latency(
         }
     }
     println!(
-        "latency, {topology:?} (mid-course from an on-target state, 1 worker, recording {}):",
-        if record { "on" } else { "off" }
+        "latency, {topology:?} (mid-course from an on-target state, 1 worker, recording {}{}):",
+        if record { "on" } else { "off" },
+        if hung_viewer { ", live view on with a viewer that never reads" } else { "" }
     );
     let mut sorted = end_to_end.clone();
     sorted.sort_by(f64::total_cmp);
@@ -239,6 +253,32 @@ async fn latency(
         let _ = r.close().await;
     }
     median
+}
+
+/// A Foxglove viewer that connects with a 4 KiB receive buffer, subscribes to every channel and
+/// then never reads: its socket fills at once and the server's backlog for it soon after.
+async fn hung_viewer_on(port: u16) -> impl Sized {
+    use futures_util::{SinkExt, StreamExt};
+    use tokio_tungstenite::tungstenite::{Message, client::IntoClientRequest};
+    let socket = tokio::net::TcpSocket::new_v4().expect("socket");
+    socket.set_recv_buffer_size(4096).expect("small receive buffer");
+    let stream = socket.connect(([127, 0, 0, 1], port).into()).await.expect("viewer connects");
+    let mut request = format!("ws://127.0.0.1:{port}").into_client_request().expect("request");
+    request.headers_mut().insert("sec-websocket-protocol", "foxglove.sdk.v1".parse().unwrap());
+    let (mut ws, _) = tokio_tungstenite::client_async(request, stream).await.expect("handshake");
+    let mut ids = Vec::new();
+    while ids.len() < 4 {
+        let Some(Ok(Message::Text(text))) = ws.next().await else { continue };
+        let msg: serde_json::Value = serde_json::from_str(&text).expect("JSON");
+        if msg["op"] == "advertise" {
+            ids.extend(msg["channels"].as_array().unwrap().iter().map(|c| c["id"].as_u64().unwrap()));
+        }
+    }
+    let subscriptions: Vec<_> =
+        ids.iter().enumerate().map(|(i, id)| serde_json::json!({ "id": i + 1, "channelId": id })).collect();
+    let subscribe = serde_json::json!({ "op": "subscribe", "subscriptions": subscriptions });
+    ws.send(Message::text(subscribe.to_string())).await.expect("subscribe");
+    ws
 }
 
 fn peak_rss_kib(pid: u32) -> Option<u64> {
@@ -345,14 +385,19 @@ fn main() {
     let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().expect("runtime");
     let engine = Engine::new(KernelSet::embedded_de421(), &EngineSection::default());
     let (nav, spec) = on_target_midcourse(&engine);
-    let off = rt.block_on(latency(&engine, &nav, &spec, Topology::Peer, false));
-    let on = rt.block_on(latency(&engine, &nav, &spec, Topology::Peer, true));
+    let off = rt.block_on(latency(&engine, &nav, &spec, Topology::Peer, false, false));
+    let on = rt.block_on(latency(&engine, &nav, &spec, Topology::Peer, true, false));
     println!(
         "recording's effect on the median request → burn latency: {:+.1} % ({off:.3} → {on:.3} ms)",
         (on / off - 1.0) * 100.0
     );
-    let plain = rt.block_on(latency(&engine, &nav, &spec, Topology::Router, false));
-    let secured = rt.block_on(latency(&engine, &nav, &spec, Topology::SecuredRouter, false));
+    let viewed = rt.block_on(latency(&engine, &nav, &spec, Topology::Peer, false, true));
+    println!(
+        "the live view's effect (a viewer that never reads) on the median request → burn latency: {:+.1} % ({off:.3} → {viewed:.3} ms)",
+        (viewed / off - 1.0) * 100.0
+    );
+    let plain = rt.block_on(latency(&engine, &nav, &spec, Topology::Router, false, false));
+    let secured = rt.block_on(latency(&engine, &nav, &spec, Topology::SecuredRouter, false, false));
     println!(
         "security's effect on the median request → burn latency through a router: {:+.1} % (plain TCP {plain:.3} → TLS + usrpwd + ACL {secured:.3} ms; peer-to-peer {off:.3} ms)",
         (secured / plain - 1.0) * 100.0

@@ -24,6 +24,7 @@
 //!   hybrid) behind one residual-problem trait, and [`SolveControl`];
 //! - [`mission`]: the targeting problems of the seeds (TLI, mid-course, free returns, LOI);
 //! - `targeter`: the façade over `mission`, re-exported here;
+//! - [`picture`]: trajectory pictures as SVG (drawing only: paths in, text out);
 //! - `service`, `record`, `bus` (the last with feature `bus`): the daemon — its transport-free
 //!   decisions, its MCAP session recording and replay, its Zenoh transport and client. Public
 //!   for the binaries and the tests, hidden from these docs.
@@ -35,6 +36,7 @@
 
 pub mod astro;
 pub mod mission;
+pub mod picture;
 pub mod propagate;
 pub mod solve;
 mod targeter;

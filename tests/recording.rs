@@ -305,14 +305,34 @@ async fn play_republishes_a_recording_into_a_live_daemon_that_answers_the_same()
 }
 
 // Export to Foxglove's schemas: the file validates in the independent reader, carries the
-// well-known schemas, and the arc drawn is the one solved (it ends at the recorded perilune).
+// well-known schemas, and the arc drawn is the one solved (it ends at the recorded perilune);
+// with --pictures, the same arc as an SVG of the three trajectory panels (issue 18).
 #[test]
 fn export_writes_foxglove_schemas_and_the_drawn_arc_ends_at_the_recorded_perilune() {
     let src = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/session-nominal.mcap");
     let out = std::env::temp_dir().join(format!("lt-export-{}.mcap", std::process::id()));
+    let pictures = std::env::temp_dir().join(format!("lt-export-pictures-{}", std::process::id()));
     let _ = std::fs::remove_file(&out);
+    let _ = std::fs::remove_dir_all(&pictures);
     let recording = Recording::read(&std::fs::read(src).unwrap()).unwrap();
-    let report = lunar_targeting::record::export::export(&recording, &out).unwrap();
+    let report = lunar_targeting::record::export::export(&recording, &out, Some(&pictures)).unwrap();
+    assert_eq!(report.pictures.len(), 1, "one picture per solved request: {report:?}");
+    let svg = std::fs::read_to_string(&report.pictures[0]).unwrap();
+    let doc = roxmltree::Document::parse(&svg).expect("the picture is XML");
+    let class = |c: &str| doc.descendants().filter(|n| n.attribute("class") == Some(c)).count();
+    assert_eq!(class("trajectory"), 3, "rotating, inertial, around the Moon");
+    let labels: Vec<&str> = doc.descendants().filter(|n| n.attribute("class") == Some("label")).filter_map(|n| n.text()).collect();
+    assert!(labels.iter().any(|l| l.starts_with("perilune (r_p 2605.5 km")), "{labels:?}");
+    let burn = recording
+        .messages
+        .iter()
+        .filter(|m| channels::schema_for_topic(&m.topic) == channels::BURN)
+        .find_map(|m| proto::decode::<proto::BurnCommandMsg>(&m.data).ok())
+        .map(|proto::BurnCommandMsg::V1(b)| b)
+        .expect("the recorded burn");
+    let dv = burn.dv_icrf_km_s.iter().map(|x| x * x).sum::<f64>().sqrt();
+    assert!(labels.contains(&format!("burn (|ΔV| {dv:.4} km/s)").as_str()), "{labels:?}");
+    let _ = std::fs::remove_dir_all(&pictures);
     assert_eq!(report.scene_updates, 2, "the Earth, and the one succeeded request");
     assert_eq!(report.telemetry, 6);
     assert!(report.logs >= 4, "{report:?}");
@@ -323,5 +343,6 @@ fn export_writes_foxglove_schemas_and_the_drawn_arc_ends_at_the_recorded_perilun
     assert_eq!(py["schemas"]["foxglove.Log"], "protobuf");
     assert_eq!(py["schemas"]["lunar.ConvergenceTelemetry"], "jsonschema");
     assert_eq!(py["topics"]["/targeting/telemetry"], 6);
+    assert_eq!(py["topics"]["/housekeeping"].as_u64(), Some(report.housekeeping as u64));
     let _ = std::fs::remove_file(&out);
 }

@@ -30,6 +30,7 @@ use crate::astro::Body;
 use crate::astro::constants::de421;
 use crate::astro::ephemeris::Ephemeris;
 use crate::astro::forces::{EphemerisGravity, ZonalHarmonics};
+use crate::picture::ephemeris::{Coast, sample_coast};
 use crate::propagate::integrator::IntegratorOptions;
 use crate::propagate::propagate_state_recorded;
 
@@ -43,6 +44,8 @@ pub struct ExportReport {
     /// Per drawn arc: | |arc end − Moon| − recorded r_p |, km. Small when the arc drawn is the
     /// trajectory the daemon solved for.
     pub arc_perilune_error_km: Vec<f64>,
+    /// Pictures written (`export --pictures`).
+    pub pictures: Vec<std::path::PathBuf>,
 }
 
 const TELEMETRY_SCHEMA: &str = r#"{"type":"object","properties":{"request_id":{"type":"string"},"iteration":{"type":"integer"},"residual_norm":{"type":"number"},"tolerance_ratio":{"type":"number"},"step_norm":{"type":"number"},"function_evaluations":{"type":"integer"},"jacobian_evaluations":{"type":"integer"}}}"#;
@@ -76,6 +79,9 @@ pub struct FoxgloveView {
     kept: Vec<SceneEntity>,
     /// Messages the live view could not take (its queue was full); `None` for an export.
     live_view_drops: Option<u64>,
+    /// Each drawn coast with its request id, sampled for a picture, when
+    /// [`FoxgloveView::keep_coasts`] asked.
+    pub coasts: Option<Vec<(String, Coast)>>,
     pub report: ExportReport,
 }
 
@@ -101,8 +107,15 @@ impl FoxgloveView {
             earth_drawn: false,
             kept: Vec::new(),
             live_view_drops: None,
+            coasts: None,
             report: ExportReport::default(),
         })
+    }
+
+    /// From now on every drawn coast is also kept, sampled for a picture (`export --pictures`;
+    /// not the live view, whose memory must stay bounded).
+    pub fn keep_coasts(&mut self) {
+        self.coasts.get_or_insert_with(Vec::new);
     }
 
     /// The live view's own drop count, shown with the daemon's housekeeping counters.
@@ -231,10 +244,15 @@ impl FoxgloveView {
         };
         ex.drawn = true;
         let log_time = *log_time;
-        let Some((entity, miss_km)) = arc_entity(self.ephemeris.clone(), request, ex.nav.as_ref(), result, burn, log_time)
+        let keep = self.coasts.is_some();
+        let Some((entity, miss_km, coast)) =
+            arc_entity(self.ephemeris.clone(), request, ex.nav.as_ref(), result, burn, log_time, keep)
         else {
             return;
         };
+        if let (Some(coasts), Some(coast)) = (&mut self.coasts, coast) {
+            coasts.push((id.to_string(), coast));
+        }
         self.report.arc_perilune_error_km.push(miss_km);
         self.keep(entity.clone());
         self.scene.log_with_time(&SceneUpdate { deletions: vec![], entities: vec![entity] }, log_time);
@@ -243,7 +261,7 @@ impl FoxgloveView {
 }
 
 /// The coast from the burn to perilune, the Moon there and the burn arrow; with the arc's miss
-/// of the recorded perilune radius, km.
+/// of the recorded perilune radius, km, and (`keep_coast`) the coast sampled for a picture.
 fn arc_entity(
     eph: Arc<dyn Ephemeris>,
     request: &proto::TargetRequest,
@@ -251,7 +269,8 @@ fn arc_entity(
     result: &proto::TargetingResult,
     burn: &proto::BurnCommand,
     log_time: u64,
-) -> Option<(SceneEntity, f64)> {
+    keep_coast: bool,
+) -> Option<(SceneEntity, f64, Option<Coast>)> {
     let perilune = result.perilune.as_ref()?;
     let model = match &request.spec {
         proto::TargetSpec::Tli(t) => t.model,
@@ -308,7 +327,14 @@ fn arc_entity(
         arrows: vec![arrow],
         ..Default::default()
     };
-    Some((entity, miss_km))
+    let coast = keep_coast.then(|| Coast {
+        what: format!("request {}", request.request_id),
+        samples: sample_coast(t0, perilune.epoch_tdb_s, |t| traj.at(t).map(|y| V3::new(y[0], y[1], y[2]))),
+        dv_km_s: dv.norm(),
+        perilune_radius_km: perilune.radius_km,
+        perilune_latitude_deg: perilune.latitude_deg,
+    });
+    Some((entity, miss_km, coast))
 }
 
 /// The post-burn state at ignition: the parking-orbit state the coplanar formulation departs

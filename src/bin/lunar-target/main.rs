@@ -9,7 +9,6 @@ mod free_return;
 mod integrators;
 mod loi;
 mod map;
-mod picture;
 mod propagate;
 #[cfg(feature = "bus")]
 mod request;

@@ -7,10 +7,15 @@ use lunar_targeting::astro::EpochTdb;
 use lunar_targeting::astro::constants::{LUNAR_SOI_RADIUS_KM, de421};
 use lunar_targeting::astro::forces::{Centre, EphemerisGravity, SolarRadiationPressure, ZonalHarmonics};
 use lunar_targeting::propagate::events::{MoonDistance, MoonLocation, OriginDistance, Perilune};
+use lunar_targeting::astro::Body as Ephem;
+use lunar_targeting::astro::ephemeris::Ephemeris;
 use lunar_targeting::propagate::{
-    Crossing, EventFunction, IntegratorOptions, Method, propagate_state, propagate_with_stm,
+    Crossing, EventFunction, IntegratorOptions, Method, propagate_state, propagate_state_recorded, propagate_with_stm,
 };
-use nalgebra::SVector;
+
+use lunar_targeting::picture::Event;
+use lunar_targeting::picture::ephemeris::ephemeris_panels;
+use nalgebra::{SVector, Vector3};
 use serde_json::json;
 
 #[derive(Args)]
@@ -52,6 +57,10 @@ pub struct PropagateArgs {
     /// Also propagate and print the state-transition matrix.
     #[arg(long)]
     stm: bool,
+    /// Draw the path (Earth–Moon rotating frame, Earth-centred inertial, around the Moon at the
+    /// closest approach) as SVG.
+    #[arg(long, value_name = "FILE.svg")]
+    plot: Option<std::path::PathBuf>,
     #[command(flatten)]
     eph: EphemerisArgs,
     #[arg(long)]
@@ -145,6 +154,10 @@ pub fn run(a: PropagateArgs) -> Result<()> {
     let v = nalgebra::Vector3::new(y_end[3], y_end[4], y_end[5]);
     let rel_moon = MoonLocation::for_centre(centre, eph.as_ref()).relative(t_end.tdb_seconds(), &y_end)?;
     let stop_reason = if stopped { a.stop.clone() } else { "duration".to_string() };
+    if let Some(path) = &a.plot {
+        let path_of = Propagation { model: &model, options: &options, centre, t0_s: t0.tdb_seconds(), y0, t_end_s: t_end.tdb_seconds() };
+        write_picture(path, eph.as_ref(), &path_of, &stop_reason)?;
+    }
     if a.json {
         let mut out = json!({
             "ephemeris": eph.name(),
@@ -191,4 +204,48 @@ pub fn run(a: PropagateArgs) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// What `propagate` flew, for its picture.
+struct Propagation<'a> {
+    model: &'a EphemerisGravity,
+    options: &'a IntegratorOptions,
+    centre: Centre,
+    t0_s: f64,
+    y0: SVector<f64, 6>,
+    t_end_s: f64,
+}
+
+/// Flies the same arc again with dense output (to the stop the first flight found) and draws it
+/// with the start, the stop and the closest approach to the Moon marked.
+fn write_picture(path: &std::path::Path, eph: &dyn Ephemeris, p: &Propagation, stop_reason: &str) -> Result<()> {
+    use anyhow::Context;
+    let (_, traj) = propagate_state_recorded(p.model, p.t0_s, &p.y0, p.t_end_s, p.options, &mut [])
+        .context("flying the arc again for the picture")?;
+    let n = ((p.t_end_s - p.t0_s).abs() / 120.0).ceil().clamp(1.0, 20_000.0) as usize;
+    let mut samples = Vec::with_capacity(n + 1);
+    let mut moon_distances = Vec::with_capacity(n + 1);
+    for i in 0..=n {
+        let t = p.t0_s + (p.t_end_s - p.t0_s) * i as f64 / n as f64;
+        let Some(y) = traj.at(t) else { continue };
+        let moon = eph.state(Ephem::Moon, Ephem::Earth, EpochTdb::from_tdb_seconds(t)?)?.position_km;
+        let r = Vector3::new(y[0], y[1], y[2]);
+        // Earth-centred whatever the integration centre was.
+        let r_earth = if p.centre == Centre::Moon { r + moon } else { r };
+        moon_distances.push((r_earth - moon).norm());
+        samples.push((t, r_earth));
+    }
+    let closest = (0..moon_distances.len()).min_by(|&i, &j| moon_distances[i].total_cmp(&moon_distances[j]));
+    let closest = closest.context("no sample of the arc")?;
+    let last = samples.len() - 1;
+    let mut events = vec![
+        Event { label: "start".into(), index: 0, above: false },
+        Event { label: format!("closest to the Moon ({:.1} km)", moon_distances[closest]), index: closest, above: true },
+    ];
+    if closest != last {
+        events.push(Event { label: format!("stop: {stop_reason}"), index: last, above: false });
+    }
+    let title = format!("propagate, {:.3} d ({stop_reason})", (p.t_end_s - p.t0_s) / 86400.0);
+    let svg = ephemeris_panels(eph, &title, &samples, &events, 1, moon_distances[closest])?;
+    std::fs::write(path, svg).with_context(|| format!("writing {}", path.display()))
 }

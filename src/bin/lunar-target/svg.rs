@@ -2,6 +2,7 @@
 //! heat maps.
 
 use std::fmt::Write as _;
+use lunar_targeting::picture::nice_ticks;
 
 pub struct Series {
     pub label: String,
@@ -296,15 +297,6 @@ pub fn line_chart(title: &str, x_label: &str, y_label: &str, series: &[Series]) 
     s
 }
 
-/// Round tick values (1, 2 or 5 × 10ⁿ apart, about six of them) inside [lo, hi].
-pub(crate) fn nice_ticks(lo: f64, hi: f64) -> Vec<f64> {
-    let raw = (hi - lo) / 6.0;
-    let mag = 10f64.powf(raw.log10().floor());
-    let step = [1.0, 2.0, 5.0, 10.0].iter().map(|m| m * mag).find(|s| *s >= raw).unwrap_or(10.0 * mag);
-    let first = (lo / step).ceil() as i64;
-    let last = (hi / step).floor() as i64;
-    (first..=last).map(|k| k as f64 * step).collect()
-}
 
 fn tick(v: f64, span: f64) -> String {
     let decimals = if span >= 60.0 {

@@ -79,8 +79,16 @@ enum Tool {
     /// Print the public key of a signing key file.
     PublicKey { key_file: PathBuf },
     /// Rewrite a session with Foxglove's well-known schemas: a 3D scene of the Earth, the Moon,
-    /// each solved arc and its burn; plottable telemetry; events as logs.
-    Export { file: PathBuf, out: PathBuf },
+    /// each solved arc and its burn; plottable telemetry and housekeeping; events as logs. The
+    /// live view (`--live-view`) serves the same channels while a session runs.
+    Export {
+        file: PathBuf,
+        out: PathBuf,
+        /// Also draw each solved arc as DIR/<request id>.svg (the panels of `lunar-target tli
+        /// --plot`).
+        #[arg(long, value_name = "DIR")]
+        pictures: Option<PathBuf>,
+    },
     /// Republish a recording's inputs onto Zenoh with their recorded spacing, and a ClockTick
     /// stream on the recorded timeline, to drive a live daemon.
     Play {
@@ -166,17 +174,21 @@ fn run_tool(tool: Tool) -> Result<std::process::ExitCode> {
             );
             Ok(std::process::ExitCode::SUCCESS)
         }
-        Tool::Export { file, out } => {
-            let r = lunar_targeting::record::export::export(&read(&file)?, &out)?;
+        Tool::Export { file, out, pictures } => {
+            let r = lunar_targeting::record::export::export(&read(&file)?, &out, pictures.as_deref())?;
             println!(
-                "exported {} → {}: {} scene updates, {} telemetry messages, {} logs; arcs end within {:.3e} km of their recorded perilune radius",
+                "exported {} → {}: {} scene updates, {} telemetry messages, {} housekeeping, {} logs; arcs end within {:.3e} km of their recorded perilune radius",
                 file.display(),
                 out.display(),
                 r.scene_updates,
                 r.telemetry,
+                r.housekeeping,
                 r.logs,
                 r.arc_perilune_error_km.iter().cloned().fold(0.0, f64::max)
             );
+            for p in &r.pictures {
+                println!("wrote {}", p.display());
+            }
             Ok(std::process::ExitCode::SUCCESS)
         }
         Tool::Summary { file } => {

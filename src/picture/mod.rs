@@ -1,7 +1,12 @@
-//! Trajectory pictures (`--plot FILE.svg`): a path in the plane of the Earth–Moon orbit, drawn
-//! in panels side by side like seed-001's trajectory figures, with the bodies to scale, the
-//! burn and event points marked and labelled, axes in km. Hand-written SVG like `svg.rs`
-//! (ARCHITECTURE.md: no fonts or native libraries needed).
+//! Trajectory pictures: a path in the plane of the Earth–Moon orbit, drawn in panels side by
+//! side like seed-001's trajectory figures, with the bodies to scale, the burn and event points
+//! marked and labelled, axes in km. Hand-written SVG (ARCHITECTURE.md: no fonts or native
+//! libraries needed). Used by `lunar-target … --plot` and `lunar-targetd export --pictures`;
+//! [`ephemeris`] draws an Earth-centred ICRF path against an ephemeris Moon.
+//!
+//! Drawing only: it reads no clock, no file and no network, and takes every path as numbers.
+
+pub mod ephemeris;
 
 use std::fmt::Write as _;
 
@@ -74,7 +79,7 @@ fn draw_panel(s: &mut String, p: &Panel, x0: f64, y0: f64) {
         s,
         "<rect x=\"{x0:.1}\" y=\"{y0:.1}\" width=\"{SIZE}\" height=\"{SIZE}\" fill=\"none\" stroke=\"#444\"/>"
     );
-    for t in super::svg::nice_ticks(centre[0] - half, centre[0] + half) {
+    for t in nice_ticks(centre[0] - half, centre[0] + half) {
         let (x, _) = px([t, 0.0]);
         let _ = writeln!(
             s,
@@ -85,7 +90,7 @@ fn draw_panel(s: &mut String, p: &Panel, x0: f64, y0: f64) {
             km_tick(t)
         );
     }
-    for t in super::svg::nice_ticks(centre[1] - half, centre[1] + half) {
+    for t in nice_ticks(centre[1] - half, centre[1] + half) {
         let (_, y) = px([0.0, t]);
         let _ = writeln!(
             s,
@@ -243,4 +248,14 @@ pub fn earth_moon_panels(
             },
         ],
     )
+}
+
+/// Round tick values (1, 2 or 5 × 10ⁿ apart, about six of them) inside [lo, hi].
+pub fn nice_ticks(lo: f64, hi: f64) -> Vec<f64> {
+    let raw = (hi - lo) / 6.0;
+    let mag = 10f64.powf(raw.log10().floor());
+    let step = [1.0, 2.0, 5.0, 10.0].iter().map(|m| m * mag).find(|s| *s >= raw).unwrap_or(10.0 * mag);
+    let first = (lo / step).ceil() as i64;
+    let last = (hi / step).floor() as i64;
+    (first..=last).map(|k| k as f64 * step).collect()
 }
