@@ -72,6 +72,14 @@ enum Topology {
     SecuredRouter,
 }
 
+/// The live view during a latency run.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum View {
+    Off,
+    NoViewer,
+    HungViewer,
+}
+
 /// The daemon and a commanding client in `topology`: (client, request key, what to keep alive).
 async fn rig(
     topology: Topology,
@@ -192,13 +200,13 @@ async fn latency(
     spec: &proto::TargetSpec,
     topology: Topology,
     record: bool,
-    hung_viewer: bool,
+    view: View,
 ) -> f64 {
-    let port = hung_viewer.then(|| std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port());
+    let port = (view != View::Off).then(|| std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port());
     let (client, request_key, stop_tx, daemon, router) = rig(topology, nav, record, port).await;
-    let _viewer = match port {
-        Some(port) => Some(hung_viewer_on(port).await),
-        None => None,
+    let _viewer = match (view, port) {
+        (View::HungViewer, Some(port)) => Some(hung_viewer_on(port).await),
+        _ => None,
     };
     let keys = client.keys.clone();
     let burns: Sub = client.session.declare_subscriber(keys.burn("sc1")).await.expect("sub");
@@ -238,7 +246,11 @@ async fn latency(
     println!(
         "latency, {topology:?} (mid-course from an on-target state, 1 worker, recording {}{}):",
         if record { "on" } else { "off" },
-        if hung_viewer { ", live view on with a viewer that never reads" } else { "" }
+        match view {
+            View::Off => "",
+            View::NoViewer => ", live view on, nobody connected",
+            View::HungViewer => ", live view on with a viewer that never reads",
+        }
     );
     let mut sorted = end_to_end.clone();
     sorted.sort_by(f64::total_cmp);
@@ -385,19 +397,46 @@ fn main() {
     let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().expect("runtime");
     let engine = Engine::new(KernelSet::embedded_de421(), &EngineSection::default());
     let (nav, spec) = on_target_midcourse(&engine);
-    let off = rt.block_on(latency(&engine, &nav, &spec, Topology::Peer, false, false));
-    let on = rt.block_on(latency(&engine, &nav, &spec, Topology::Peer, true, false));
+    if std::env::args().any(|a| a == "live-view") {
+        // `cargo bench --bench daemon -- live-view`: the three live-view cases interleaved, three
+        // rounds, so that drift between daemon sessions falls on all three alike.
+        let mut medians: HashMap<&str, Vec<f64>> = HashMap::new();
+        for _ in 0..3 {
+            for (name, view) in [("off", View::Off), ("nobody", View::NoViewer), ("hung", View::HungViewer)] {
+                medians.entry(name).or_default().push(rt.block_on(latency(&engine, &nav, &spec, Topology::Peer, false, view)));
+            }
+        }
+        let mid = |name: &str| {
+            let mut v = medians[name].clone();
+            v.sort_by(f64::total_cmp);
+            v[1]
+        };
+        println!("medians per round (ms): {medians:?}");
+        println!(
+            "the live view's effect on the median request → burn latency (median of 3 rounds): nobody connected {:+.1} %, a viewer that never reads {:+.1} % ({:.3} → {:.3} / {:.3} ms)",
+            (mid("nobody") / mid("off") - 1.0) * 100.0,
+            (mid("hung") / mid("off") - 1.0) * 100.0,
+            mid("off"),
+            mid("nobody"),
+            mid("hung")
+        );
+        return;
+    }
+    let off = rt.block_on(latency(&engine, &nav, &spec, Topology::Peer, false, View::Off));
+    let on = rt.block_on(latency(&engine, &nav, &spec, Topology::Peer, true, View::Off));
     println!(
         "recording's effect on the median request → burn latency: {:+.1} % ({off:.3} → {on:.3} ms)",
         (on / off - 1.0) * 100.0
     );
-    let viewed = rt.block_on(latency(&engine, &nav, &spec, Topology::Peer, false, true));
+    let unwatched = rt.block_on(latency(&engine, &nav, &spec, Topology::Peer, false, View::NoViewer));
+    let hung = rt.block_on(latency(&engine, &nav, &spec, Topology::Peer, false, View::HungViewer));
     println!(
-        "the live view's effect (a viewer that never reads) on the median request → burn latency: {:+.1} % ({off:.3} → {viewed:.3} ms)",
-        (viewed / off - 1.0) * 100.0
+        "the live view's effect on the median request → burn latency: nobody connected {:+.1} %, a viewer that never reads {:+.1} % ({off:.3} → {unwatched:.3} / {hung:.3} ms)",
+        (unwatched / off - 1.0) * 100.0,
+        (hung / off - 1.0) * 100.0
     );
-    let plain = rt.block_on(latency(&engine, &nav, &spec, Topology::Router, false, false));
-    let secured = rt.block_on(latency(&engine, &nav, &spec, Topology::SecuredRouter, false, false));
+    let plain = rt.block_on(latency(&engine, &nav, &spec, Topology::Router, false, View::Off));
+    let secured = rt.block_on(latency(&engine, &nav, &spec, Topology::SecuredRouter, false, View::Off));
     println!(
         "security's effect on the median request → burn latency through a router: {:+.1} % (plain TCP {plain:.3} → TLS + usrpwd + ACL {secured:.3} ms; peer-to-peer {off:.3} ms)",
         (secured / plain - 1.0) * 100.0

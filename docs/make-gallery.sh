@@ -16,4 +16,7 @@ $bin free-return symmetric --type 0Ai --plot $out/trajectory_free_return_0Ai.svg
 $bin free-return symmetric --type 2Bi --plot $out/trajectory_free_return_2Bi.svg > /dev/null
 $bin free-return general --plot $out/trajectory_free_return_general.svg > /dev/null
 $bin free-return general --model de421 --plot $out/trajectory_free_return_de421.svg > /dev/null
+$bin propagate --epoch "2000-01-11T12:00:00 TDB" --position=-5146.304636,-4107.773048,-1113.217688 \
+  --velocity=6.851238513,-7.655325577,-3.424505815 --stop duration --duration-s 864000 \
+  --plot $out/trajectory_propagate_coast.svg > /dev/null
 echo "wrote $out/trajectory_*.svg"

@@ -81,6 +81,7 @@ impl LiveView {
             std::thread::Builder::new()
                 .name("live-view".into())
                 .spawn(move || {
+                    idle_priority();
                     // The context (and its channels) lives as long as this thread.
                     let _ctx = ctx;
                     loop {
@@ -143,6 +144,18 @@ impl LiveView {
         {
             tracing::warn!("live view: the WebSocket server took longer than {timeout:?} to stop");
         }
+    }
+}
+
+/// Puts the calling thread in Linux's SCHED_IDLE class: it runs only on CPU time nothing else
+/// wants, so redrawing arcs never takes a core from a solver (2 cores, 1–2 workers). If the
+/// kernel refuses, the view still runs, at normal priority, and says so.
+fn idle_priority() {
+    let param = libc::sched_param { sched_priority: 0 };
+    // SAFETY: sched_setscheduler with pid 0 changes only the calling thread; `param` is valid.
+    let rc = unsafe { libc::sched_setscheduler(0, libc::SCHED_IDLE, &param) };
+    if rc != 0 {
+        tracing::warn!("live view: SCHED_IDLE refused ({}); drawing at normal priority", std::io::Error::last_os_error());
     }
 }
 
