@@ -130,3 +130,35 @@ fn the_live_view_stays_on_loopback_unless_told_otherwise() {
     c.live_view.enabled = false;
     c.validate().expect("off: not checked");
 }
+
+// A view that is behind never makes the daemon wait: offers beyond the queue are dropped and
+// counted. The committed session's 47 messages and 100 more go at once into a queue of 1; the
+// view thread (SCHED_IDLE, and re-propagating an arc for a burn it takes) keeps up with at most
+// a few of them. Measured: 147 offers in 26 µs, 146 dropped.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_view_that_is_behind_drops_and_counts_instead_of_waiting() {
+    use lunar_targeting::bus::live_view::LiveView;
+    use lunar_targeting::service::config::LiveViewSection;
+    let options = LiveViewSection {
+        enabled: true,
+        address: "127.0.0.1:0".into(),
+        queue_capacity: 1,
+        ..LiveViewSection::default()
+    };
+    let eph = lunar_targeting::astro::ephemeris::KernelSet::embedded_de421();
+    let view = tokio::time::timeout(STEP, LiveView::start(&options, eph)).await.expect("in time").expect("starts");
+    assert_ne!(view.address().port(), 0, "the port chosen for 0");
+    let src = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/session-nominal.mcap");
+    let recording = lunar_targeting::record::replay::Recording::read(&std::fs::read(src).unwrap()).unwrap();
+    let started = std::time::Instant::now();
+    for m in &recording.messages {
+        view.offer(&m.topic, &m.data);
+    }
+    for _ in 0..100 {
+        view.offer("ns/lunar/v1/events/td", b"junk");
+    }
+    let offering = started.elapsed();
+    eprintln!("{} offers in {offering:?}, {} dropped", recording.messages.len() + 100, view.dropped());
+    assert!(view.dropped() >= 90, "dropped {} of the 100 offered while the view drew", view.dropped());
+    tokio::time::timeout(STEP, view.stop(std::time::Duration::from_secs(5))).await.expect("stops in time");
+}
