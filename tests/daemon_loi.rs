@@ -149,6 +149,18 @@ async fn a_de421_loi_request_with_finite_burns_is_answered_with_its_plan() {
     let dir = d.config.record.dir.clone();
     d.stop().await;
     assert_eq!(replay_session(&dir), (1, 0));
+
+    // Drawn for Foxglove (export and the live view share the code): the legs flown again from
+    // the plan's pre-burn states and impulses meet the next burn (issue 18).
+    let file = std::fs::read_dir(&dir).unwrap().flatten().map(|e| e.path()).find(|p| p.extension().is_some_and(|x| x == "mcap"));
+    let recording = lunar_targeting::record::replay::Recording::read(&std::fs::read(file.unwrap()).unwrap()).unwrap();
+    let out = std::env::temp_dir().join(format!("lt-export-loi-{}.mcap", std::process::id()));
+    let report = lunar_targeting::record::export::export(&recording, &out, None).unwrap();
+    let _ = std::fs::remove_file(&out);
+    eprintln!("LOI legs end {:?} km from the next burn", report.loi_leg_error_km);
+    assert_eq!(report.loi_leg_error_km.len(), 3, "LOI-0 → 1 → 2 → 3: {report:?}");
+    assert!(report.loi_leg_error_km.iter().all(|e| *e < 1.0), "{report:?}");
+    assert_eq!(report.scene_updates, 2, "the Earth and the LOI");
 }
 
 // A 2 × 2 scan around seed-001's LLO from the fixed 0Ai free return (Fig. 5.9): one progress

@@ -4,7 +4,8 @@
 //! channels, same schemas:
 //! - `/scene` (`foxglove.SceneUpdate`, frame `icrf_earth`, 1 unit = 1 km): the Earth, and per
 //!   succeeded request the coast arc from the burn to perilune (re-propagated with the engine's
-//!   dynamics), the Moon at perilune, and the burn as an arrow along ΔV;
+//!   dynamics), the Moon at perilune, and the burn as an arrow along ΔV; per DE421 LOI, its
+//!   legs LOI-0 → … → LOI-3 and one period of the LLO after it, each burn an arrow;
 //! - `/targeting/telemetry` (JSON with a JSON schema): every convergence telemetry field,
 //!   plottable, with the request id;
 //! - `/housekeeping` (JSON): the daemon's counters, plottable;
@@ -44,6 +45,8 @@ pub struct ExportReport {
     /// Per drawn arc: | |arc end − Moon| − recorded r_p |, km. Small when the arc drawn is the
     /// trajectory the daemon solved for.
     pub arc_perilune_error_km: Vec<f64>,
+    /// Per drawn LOI leg (LOI-k → LOI-k+1): how far its end is from the plan's next burn, km.
+    pub loi_leg_error_km: Vec<f64>,
     /// Pictures written (`export --pictures`).
     pub pictures: Vec<std::path::PathBuf>,
 }
@@ -62,6 +65,7 @@ struct Exchange {
     nav: Option<proto::NavState>,
     result: Option<proto::TargetingResult>,
     burn: Option<(u64, proto::BurnCommand)>,
+    plan: Option<(u64, proto::BurnPlan)>,
     drawn: bool,
 }
 
@@ -199,6 +203,12 @@ impl FoxgloveView {
                 self.exchanges.entry(id.clone()).or_default().burn.get_or_insert((log_time_ns, b));
                 completed = Some(id);
             }
+        } else if s == channels::PLAN {
+            if let Ok(proto::BurnPlanMsg::V1(p)) = proto::decode(data) {
+                let id = p.request_id.clone();
+                self.exchanges.entry(id.clone()).or_default().plan.get_or_insert((log_time_ns, p));
+                completed = Some(id);
+            }
         } else if s == channels::EVENT {
             if let Ok(proto::EventMsg::V1(e)) = proto::decode(data) {
                 let level = match e.severity {
@@ -235,9 +245,23 @@ impl FoxgloveView {
         self.kept.push(entity);
     }
 
-    /// Draws request `id`'s arc once its request, result and burn are all known.
+    /// Draws request `id`'s arc once its request, result and burn (an LOI: its plan) are all
+    /// known.
     fn draw_arc(&mut self, id: &str) {
         let Some(ex) = self.exchanges.get_mut(id) else { return };
+        if let (false, Some(request), Some(_), Some((log_time, plan))) = (ex.drawn, &ex.request, &ex.result, &ex.plan)
+            && let proto::TargetSpec::Loi(loi) = &request.spec
+        {
+            ex.drawn = true;
+            let log_time = *log_time;
+            if let Some((entity, errors)) = loi_entity(self.ephemeris.clone(), &request.request_id, loi, plan, log_time) {
+                self.report.loi_leg_error_km.extend(errors);
+                self.keep(entity.clone());
+                self.scene.log_with_time(&SceneUpdate { deletions: vec![], entities: vec![entity] }, log_time);
+                self.report.scene_updates += 1;
+            }
+            return;
+        }
         let (false, Some(request), Some(result), Some((log_time, burn))) = (ex.drawn, &ex.request, &ex.result, &ex.burn)
         else {
             return;
@@ -335,6 +359,87 @@ fn arc_entity(
         perilune_latitude_deg: perilune.latitude_deg,
     });
     Some((entity, miss_km, coast))
+}
+
+/// A DE421 LOI's legs flown again from the plan (each burn's pre-burn state plus its ΔV, in
+/// the LOI's own forces), Earth-centred for the scene; with each leg's miss of the next burn.
+/// The CRTBP's plans have no calendar and are not drawn in this frame.
+fn loi_entity(
+    eph: Arc<dyn Ephemeris>,
+    request_id: &str,
+    loi: &proto::LoiSpec,
+    plan: &proto::BurnPlan,
+    log_time: u64,
+) -> Option<(SceneEntity, Vec<f64>)> {
+    use crate::mission::loi::ephemeris::{EphemerisLoiModel, ExtraForces};
+    let proto::LoiModel::De421 { free_return_epoch_tdb_s, earth_j2, solar_radiation_pressure } = loi.model else {
+        return None;
+    };
+    let forces = ExtraForces {
+        earth_j2,
+        srp: solar_radiation_pressure.then(crate::astro::forces::SolarRadiationPressure::seed001_example),
+    };
+    let epoch = crate::astro::EpochTdb::from_tdb_seconds(free_return_epoch_tdb_s).ok()?;
+    let model = EphemerisLoiModel::new(eph.clone(), epoch, forces).ok()?;
+    let moon_at = |t: f64| -> Option<V3<f64>> {
+        let epoch = crate::astro::EpochTdb::from_tdb_seconds(t).ok()?;
+        Some(eph.state(Body::Moon, Body::Earth, epoch).ok()?.position_km)
+    };
+    let burns: Vec<&proto::PlannedBurn> = plan.burns.iter().filter(|b| b.frame == proto::BurnFrame::IcrfMoon).collect();
+    let (mut lines, mut arrows, mut errors) = (Vec::new(), Vec::new(), Vec::new());
+    for (k, b) in burns.iter().enumerate() {
+        let t0 = b.epoch_tdb_s?;
+        let (r, v, dv) = (V3::from(b.position_km), V3::from(b.velocity_km_s), V3::from(b.dv_km_s));
+        let at_burn = r + moon_at(t0)?;
+        arrows.push(ArrowPrimitive {
+            pose: Some(Pose { position: Some(Vector3 { x: at_burn.x, y: at_burn.y, z: at_burn.z }), orientation: Some(along(dv)) }),
+            shaft_length: 2_000.0,
+            shaft_diameter: 150.0,
+            head_length: 800.0,
+            head_diameter: 400.0,
+            color: color(1.0, 0.3, 0.1),
+        });
+        // To the next burn, or once round the LLO after the last.
+        let t1 = match burns.get(k + 1) {
+            Some(next) => next.epoch_tdb_s?,
+            None => t0 + std::f64::consts::TAU * (r.norm().powi(3) / de421::GM_MOON_KM3_S2).sqrt(),
+        };
+        let state = SVector::<f64, 6>::new(r.x, r.y, r.z, v.x + dv.x, v.y + dv.y, v.z + dv.z);
+        let (sol, traj) =
+            propagate_state_recorded(&model.moon_centred, t0, &state, t1, &IntegratorOptions::default(), &mut []).ok()?;
+        if let Some(next) = burns.get(k + 1) {
+            errors.push((V3::new(sol.y[0], sol.y[1], sol.y[2]) - V3::from(next.position_km)).norm());
+        }
+        let n = 200;
+        let points = (0..=n)
+            .map(|i| t0 + (t1 - t0) * i as f64 / n as f64)
+            .filter_map(|t| {
+                let y = traj.at(t)?;
+                let p = V3::new(y[0], y[1], y[2]) + moon_at(t)?;
+                Some(Point3 { x: p.x, y: p.y, z: p.z })
+            })
+            .collect();
+        lines.push(LinePrimitive {
+            r#type: 0,
+            pose: at(V3::zeros()),
+            thickness: 2.0,
+            scale_invariant: true,
+            points,
+            color: if k + 1 < burns.len() { color(1.0, 1.0, 0.3) } else { color(0.3, 1.0, 0.5) },
+            ..Default::default()
+        });
+    }
+    let moon = moon_at(burns.last()?.epoch_tdb_s?)?;
+    let entity = SceneEntity {
+        timestamp: Some(timestamp(log_time)),
+        frame_id: "icrf_earth".into(),
+        id: format!("request/{request_id}"),
+        lines,
+        spheres: vec![sphere(moon, de421::MOON_MEAN_RADIUS_KM, color(0.7, 0.7, 0.7))],
+        arrows,
+        ..Default::default()
+    };
+    Some((entity, errors))
 }
 
 /// The post-burn state at ignition: the parking-orbit state the coplanar formulation departs
