@@ -56,6 +56,11 @@ const HOUSEKEEPING_SCHEMA: &str = r#"{"type":"object","properties":{"lifecycle":
 
 /// Arcs kept to draw again for a viewer that subscribes late (the live view).
 const KEPT_ARCS: usize = 64;
+/// Requests waiting for their answer (the oldest forgotten first), and vehicles whose last nav
+/// state is held (a new one beyond this is ignored, as the daemon refuses it): a live view's
+/// memory must not grow with traffic.
+const PENDING_EXCHANGES: usize = 1024;
+const NAV_VEHICLES: usize = 256;
 
 #[derive(Default)]
 struct Exchange {
@@ -77,6 +82,8 @@ pub struct FoxgloveView {
     housekeeping: Arc<RawChannel>,
     ephemeris: Arc<dyn Ephemeris>,
     exchanges: HashMap<String, Exchange>,
+    /// Exchange ids in order of arrival, for forgetting the oldest (may hold ids already gone).
+    arrival: std::collections::VecDeque<String>,
     last_nav: HashMap<String, proto::NavState>,
     earth_drawn: bool,
     /// The Earth and the latest arcs, oldest first, for [`FoxgloveView::redraw_scene`].
@@ -107,6 +114,7 @@ impl FoxgloveView {
             housekeeping: json("/housekeeping", "lunar.Housekeeping", HOUSEKEEPING_SCHEMA)?,
             ephemeris,
             exchanges: HashMap::new(),
+            arrival: std::collections::VecDeque::new(),
             last_nav: HashMap::new(),
             earth_drawn: false,
             kept: Vec::new(),
@@ -154,12 +162,14 @@ impl FoxgloveView {
         let mut completed = None;
         if s == channels::NAV_STATE {
             if let Ok(proto::NavStateMsg::V1(n)) = proto::decode(data) {
-                self.last_nav.insert(n.vehicle.clone(), n);
+                if self.last_nav.len() < NAV_VEHICLES || self.last_nav.contains_key(&n.vehicle) {
+                    self.last_nav.insert(n.vehicle.clone(), n);
+                }
             }
         } else if s == channels::TARGET_REQUEST {
             if let Ok(proto::TargetRequestMsg::V1(r)) = proto::decode(data) {
                 let nav = self.last_nav.get(&r.vehicle).cloned();
-                let ex = self.exchanges.entry(r.request_id.clone()).or_default();
+                let ex = self.exchange(&r.request_id);
                 if ex.request.is_none() {
                     ex.nav = nav;
                     ex.request = Some(r);
@@ -194,19 +204,19 @@ impl FoxgloveView {
         } else if s == channels::RESULT {
             if let Ok(proto::TargetingResultMsg::V1(r)) = proto::decode(data) {
                 let id = r.request_id.clone();
-                self.exchanges.entry(id.clone()).or_default().result.get_or_insert(r);
+                self.exchange(&id).result.get_or_insert(r);
                 completed = Some(id);
             }
         } else if s == channels::BURN {
             if let Ok(proto::BurnCommandMsg::V1(b)) = proto::decode(data) {
                 let id = b.request_id.clone();
-                self.exchanges.entry(id.clone()).or_default().burn.get_or_insert((log_time_ns, b));
+                self.exchange(&id).burn.get_or_insert((log_time_ns, b));
                 completed = Some(id);
             }
         } else if s == channels::PLAN {
             if let Ok(proto::BurnPlanMsg::V1(p)) = proto::decode(data) {
                 let id = p.request_id.clone();
-                self.exchanges.entry(id.clone()).or_default().plan.get_or_insert((log_time_ns, p));
+                self.exchange(&id).plan.get_or_insert((log_time_ns, p));
                 completed = Some(id);
             }
         } else if s == channels::EVENT {
@@ -228,6 +238,23 @@ impl FoxgloveView {
         if let Some(id) = completed {
             self.draw_arc(&id);
         }
+    }
+
+    /// Request `id`'s exchange, made if new; the oldest is forgotten beyond
+    /// [`PENDING_EXCHANGES`].
+    fn exchange(&mut self, id: &str) -> &mut Exchange {
+        if !self.exchanges.contains_key(id) {
+            while self.exchanges.len() >= PENDING_EXCHANGES {
+                let Some(oldest) = self.arrival.pop_front() else { break };
+                self.exchanges.remove(&oldest);
+            }
+            if self.arrival.len() > 2 * PENDING_EXCHANGES {
+                let exchanges = &self.exchanges;
+                self.arrival.retain(|a| exchanges.contains_key(a));
+            }
+            self.arrival.push_back(id.to_string());
+        }
+        self.exchanges.entry(id.to_string()).or_default()
     }
 
     fn log(&mut self, log_time_ns: u64, level: i32, name: String, message: String) {
@@ -521,4 +548,45 @@ fn along(dir: V3<f64>) -> Quaternion {
     let angle = s.atan2(c);
     let a = axis / s * (angle / 2.0).sin();
     Quaternion { x: a.x, y: a.y, z: a.z, w: (angle / 2.0).cos() }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    // A live view runs as long as the daemon: requests that never get an answer (rejected, or a
+    // flood) and nav states of made-up vehicles must not grow it.
+    #[test]
+    fn pending_requests_and_vehicles_stay_bounded() {
+        let ctx = Context::new();
+        let mut view = FoxgloveView::new(&ctx, crate::astro::ephemeris::KernelSet::embedded_de421()).unwrap();
+        let header = proto::Header { proto_version: 1, sequence: 0, stamp_ns: 0, source: "t".into() };
+        for i in 0..5000 {
+            let request = proto::TargetRequest {
+                header: header.clone(),
+                request_id: format!("r{i}"),
+                vehicle: format!("v{i}"),
+                deadline_ns: None,
+                spec: proto::TargetSpec::Loi(proto::LoiSpec {
+                    llo: proto::LloSpec { altitude_km: 100.0, node_longitude_deg: 0.0, inclination_deg: 90.0 },
+                    model: proto::LoiModel::Crtbp,
+                    finite_burns: None,
+                }),
+            };
+            let nav = proto::NavState {
+                header: header.clone(),
+                vehicle: format!("v{i}"),
+                epoch_tdb_s: 0.0,
+                frame: proto::StateFrame::IcrfEarth,
+                position_km: [7000.0, 0.0, 0.0],
+                velocity_km_s: [0.0, 7.5, 0.0],
+            };
+            view.observe("ns/lunar/v1/nav/state/x", 0, &proto::encode(&proto::NavStateMsg::V1(nav)).unwrap());
+            view.observe("ns/lunar/v1/targeting/request", 0, &proto::encode(&proto::TargetRequestMsg::V1(request)).unwrap());
+        }
+        assert_eq!(view.exchanges.len(), PENDING_EXCHANGES);
+        assert!(view.arrival.len() <= 2 * PENDING_EXCHANGES + 1, "{}", view.arrival.len());
+        assert!(view.exchanges.contains_key("r4999") && !view.exchanges.contains_key("r0"), "the oldest forgotten");
+        assert_eq!(view.last_nav.len(), NAV_VEHICLES);
+    }
 }
