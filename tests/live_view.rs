@@ -46,8 +46,10 @@ async fn an_independent_foxglove_viewer_sees_the_nominal_arc_and_telemetry_and_t
         c.clock = ClockMode::Sim;
         c.live_view.enabled = true;
         c.live_view.address = format!("127.0.0.1:{port}");
-        // Small, so that the hung viewer's backlog overflows during one request.
-        c.live_view.viewer_backlog = 4;
+        // The backlog is per viewer and drops the oldest: big enough for the one that reads to
+        // get a whole request (~20 messages) even when it reads slowly (a backlog of 4 lost 10
+        // of 13 telemetry messages under load), and the hung viewer keeps no one waiting.
+        c.live_view.viewer_backlog = 256;
     })
     .await;
     let url = format!("ws://127.0.0.1:{port}");

@@ -5,8 +5,8 @@
 //! It must never slow a solver or change what is recorded, so it taps the daemon's edges, not
 //! the service: the subscriber callbacks offer it each nav state and request, and the outbox
 //! ([`LiveViewOutbox`]) each output, by a non-blocking `try_send` into a bounded queue (a full
-//! queue drops the message and counts it). One thread drains the queue, re-propagates arcs and
-//! logs to the Foxglove channels; the server keeps a bounded backlog per viewer and drops a slow
+//! queue drops the message and counts it). One thread at nice 19 drains the queue,
+//! re-propagates arcs and logs to the Foxglove channels; the server keeps a bounded backlog per viewer and drops a slow
 //! viewer's oldest messages. The session log and the recorder never see any of it, so a
 //! session with the live view on records and replays exactly as one without.
 
@@ -81,7 +81,7 @@ impl LiveView {
             std::thread::Builder::new()
                 .name("live-view".into())
                 .spawn(move || {
-                    idle_priority();
+                    low_priority();
                     // The context (and its channels) lives as long as this thread.
                     let _ctx = ctx;
                     loop {
@@ -147,15 +147,15 @@ impl LiveView {
     }
 }
 
-/// Puts the calling thread in Linux's SCHED_IDLE class: it runs only on CPU time nothing else
-/// wants, so redrawing arcs never takes a core from a solver (2 cores, 1–2 workers). If the
-/// kernel refuses, the view still runs, at normal priority, and says so.
-fn idle_priority() {
-    let param = libc::sched_param { sched_priority: 0 };
-    // SAFETY: sched_setscheduler with pid 0 changes only the calling thread; `param` is valid.
-    let rc = unsafe { libc::sched_setscheduler(0, libc::SCHED_IDLE, &param) };
+/// Gives the calling thread the lowest CPU share (nice 19: weight 15 against a solver's 1024
+/// on Linux's fair scheduler), so that redrawing arcs takes no core a solver wants, yet the
+/// view still moves when the solvers keep both cores busy (SCHED_IDLE would freeze it then).
+/// If the kernel refuses, the view runs at normal priority and says so.
+fn low_priority() {
+    // SAFETY: gettid has no preconditions; setpriority on a thread id changes only that thread.
+    let rc = unsafe { libc::setpriority(libc::PRIO_PROCESS, libc::gettid() as libc::id_t, 19) };
     if rc != 0 {
-        tracing::warn!("live view: SCHED_IDLE refused ({}); drawing at normal priority", std::io::Error::last_os_error());
+        tracing::warn!("live view: nice 19 refused ({}); drawing at normal priority", std::io::Error::last_os_error());
     }
 }
 

@@ -5,7 +5,7 @@ Speaks Foxglove's WebSocket protocol (subprotocol `foxglove.sdk.v1`) with the `w
 package, subscribes to every advertised channel, and decodes what comes: JSON channels with
 `json`, protobuf channels with Google's `protobuf` package built from the FileDescriptorSet the
 server advertises (so nothing here knows Foxglove's message layouts). Prints one line `ready`
-once subscribed, then, when it has seen a scene entity named `--entity` and at least one
+once subscribed (its first housekeeping message has come), then, when it has seen a scene entity named `--entity` and at least one
 telemetry message of that request (or on timeout), one JSON summary on stdout and exits.
 
 --stall: subscribe, then never read again (a viewer that hangs), until killed.
@@ -65,6 +65,13 @@ async def main():
         await ws.send(
             json.dumps({"op": "subscribe", "subscriptions": [{"id": s, "channelId": c["id"]} for s, c in subs.items()]})
         )
+        # The protocol does not acknowledge a subscription: the first housekeeping message (the
+        # daemon publishes one every period) shows the server has taken it.
+        hk_sub = next(s for s, c in subs.items() if c["topic"] == "/housekeeping")
+        while True:
+            m = await asyncio.wait_for(ws.recv(), args.timeout)
+            if isinstance(m, bytes) and m[0] == 1 and struct.unpack_from("<I", m, 1)[0] == hk_sub:
+                break
         print("ready", flush=True)
         if args.stall:
             await asyncio.sleep(3600)
