@@ -56,6 +56,22 @@ async fn signed_burns_verify_in_the_client_and_in_replay_and_altered_ones_do_not
     let _ = std::fs::remove_file(path);
 }
 
+// A client that verifies, against a daemon that does not sign: the exchange ends soon after
+// the burns, unverified and saying why (it used to wait for its whole deadline and time out).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_verifying_client_is_told_an_unsigning_daemon_signed_nothing() {
+    let mut d = TestDaemon::start("unsigned", |_| {}).await;
+    d.client.verify_key = Some(BurnSigner::from_seed([7; 32]).public_key());
+    let started = std::time::Instant::now();
+    let ex = d.client.request(&nominal_tli("unsigned-1"), STEP, &mut |_| {}).await.expect("no timeout");
+    let waited = started.elapsed();
+    assert!(ex.succeeded() && ex.burn.is_some() && ex.plan.is_some(), "{ex:?}");
+    let e = ex.verified.clone().expect("verification attempted").unwrap_err();
+    assert!(e.contains("no signature"), "{e}");
+    assert!(waited < STEP / 2, "ended {waited:?} after sending, not at the deadline");
+    d.stop().await;
+}
+
 // The daemon binary with a key from `lunar-targetd keygen`; the Python client and the CLI each
 // verify with the public key `lunar-targetd public-key` prints.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

@@ -224,6 +224,9 @@ const ANSWER_QUERY_TIMEOUT: Duration = Duration::from_secs(600);
 /// After a result query ends without a reply (evicted, or no daemon), the next one goes after
 /// this pause.
 const REQUERY_AFTER: Duration = Duration::from_millis(200);
+/// How long a verifying client waits for the signatures after the burns: the daemon publishes
+/// them right behind the burns, so a daemon that has not signed by then does not sign.
+const SIGNATURE_GRACE: Duration = Duration::from_secs(2);
 
 /// Subscriptions to one request's keys, and its ack query.
 pub struct Follower {
@@ -284,6 +287,9 @@ impl Follower {
         let mut ack_query = Some(&self.ack_query);
         let mut result_query = None;
         let mut requery_at = Instant::now();
+        // When the last of the burns came: signatures are published right after it, so after
+        // SIGNATURE_GRACE without them the daemon is not signing (the exchange ends, unverified).
+        let mut burns_done_at: Option<Instant> = None;
         loop {
             // The ack is always awaited: a known id's stored result can come (by query) first.
             let done = match (&ex.ack, &ex.result) {
@@ -294,11 +300,14 @@ impl Follower {
                     ex.grid.is_some() || r.state == proto::GoalState::Aborted
                 }
                 (Some(a), Some(r)) => {
-                    let signed = |n: usize| !self.expects_signatures || ex.signatures.len() >= n;
+                    let burns = ex.plan.is_some() && (ex.burn.is_some() || !self.expects_burn_command);
+                    if burns && burns_done_at.is_none() {
+                        burns_done_at = Some(Instant::now());
+                    }
+                    let gave_up = burns_done_at.is_some_and(|t| t.elapsed() >= SIGNATURE_GRACE);
+                    let signed = |n: usize| !self.expects_signatures || ex.signatures.len() >= n || gave_up;
                     r.state != proto::GoalState::Succeeded
-                        || (ex.plan.is_some()
-                            && (ex.burn.is_some() || !self.expects_burn_command)
-                            && signed(1 + usize::from(self.expects_burn_command)))
+                        || (burns && signed(1 + usize::from(self.expects_burn_command)))
                         || a.status == proto::AckStatus::Duplicate
                 }
                 _ => false,
@@ -324,6 +333,8 @@ impl Follower {
             }
             let what = if ex.ack.is_none() { "the ack" } else { "the result" };
             let waiting_for_result = ex.result.is_none();
+            let waiting_for_signatures = self.expects_signatures && burns_done_at.is_some();
+            let signatures_due = burns_done_at.map_or(requery_at, |t| t + SIGNATURE_GRACE);
             // Biased, in publication order: when several are already queued (a late reader),
             // the ack is taken before the telemetry, the telemetry before the result.
             let step = async {
@@ -346,6 +357,7 @@ impl Follower {
                     _ = tokio::time::sleep_until(requery_at), if result_query.is_none() && waiting_for_result => {
                         Got::Requery
                     }
+                    _ = tokio::time::sleep_until(signatures_due), if waiting_for_signatures => Got::SignaturesDue,
                 })
             };
             let got = match timeout_at(deadline, step).await {
@@ -408,7 +420,7 @@ impl Follower {
                     result_query = None;
                     requery_at = Instant::now() + REQUERY_AFTER;
                 }
-                Got::Requery => {}
+                Got::Requery | Got::SignaturesDue => {}
             }
         }
     }
@@ -428,4 +440,5 @@ enum Got {
     AckQueryEnded,
     ResultQueryEnded,
     Requery,
+    SignaturesDue,
 }
