@@ -19,4 +19,8 @@ $bin free-return general --model de421 --plot $out/trajectory_free_return_de421.
 $bin propagate --epoch "2000-01-11T12:00:00 TDB" --position=-5146.304636,-4107.773048,-1113.217688 \
   --velocity=6.851238513,-7.655325577,-3.424505815 --stop duration --duration-s 864000 \
   --plot $out/trajectory_propagate_coast.svg > /dev/null
+tmp=$(mktemp -d)
+$bin loi optimize --plot "$tmp/loi" > /dev/null
+mv "$tmp/loi-panels.svg" $out/trajectory_loi_fixed.svg
+rm -rf "$tmp"
 echo "wrote $out/trajectory_*.svg"

@@ -113,3 +113,30 @@ fn the_nominal_tli_is_drawn_and_its_perilune_sits_r_p_from_the_moon() {
     assert!(labels.iter().any(|l| l.starts_with("burn (|ΔV| 3.1041 km/s)")), "{labels:?}");
     assert!(labels.iter().any(|l| l.starts_with("perilune (r_p 2605.5 km, lat +3.00°)")), "{labels:?}");
 }
+
+// `loi optimize --plot STEM` also draws STEM-panels.svg (issue 18): the CRTBP flight from TLI to
+// the LLO epoch in the three panels, TLI and LOI-0 … LOI-3 marked with their |ΔV|, and the
+// optimum's Σ|ΔV| (Table 5.2: 1206 m/s) in the title.
+#[test]
+fn the_crtbp_loi_is_drawn_in_the_trajectory_panels_with_its_four_burns() {
+    let dir = std::env::temp_dir().join(format!("lt-plot-loi-{}", std::process::id()));
+    let stem = dir.join("loi");
+    let out = Command::new(env!("CARGO_BIN_EXE_lunar-target"))
+        .args(["loi", "optimize", "--plot"])
+        .arg(&stem)
+        .output()
+        .expect("lunar-target runs");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let svg = std::fs::read_to_string(dir.join("loi-panels.svg")).expect("the panels");
+    let _ = std::fs::remove_dir_all(&dir);
+    let doc = roxmltree::Document::parse(&svg).expect("well-formed XML");
+    let class = |n: &roxmltree::Node, c: &str| n.attribute("class") == Some(c);
+    assert_eq!(doc.descendants().filter(|n| n.has_tag_name("path") && class(n, "trajectory")).count(), 3);
+    let labels: Vec<&str> = doc.descendants().filter(|n| class(n, "label")).filter_map(|n| n.text()).collect();
+    assert_eq!(labels.iter().filter(|l| **l == "TLI").count(), 2, "{labels:?}");
+    for burn in ["LOI-0 (", "LOI-1 (", "LOI-2 (", "LOI-3 ("] {
+        assert!(labels.iter().any(|l| l.starts_with(burn) && l.ends_with(" m/s)")), "{burn}: {labels:?}");
+    }
+    let title = doc.descendants().find(|n| n.has_tag_name("text")).and_then(|n| n.text()).unwrap();
+    assert!(title.contains("Σ|ΔV| 1206."), "{title}");
+}

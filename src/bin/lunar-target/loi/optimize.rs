@@ -344,7 +344,56 @@ pub fn with_suffix(stem: &Path, suffix: &str) -> PathBuf {
     PathBuf::from(s)
 }
 
-/// The flight in the rotating frame: x–y, Earth–Moon view and Moon-centred view.
+/// The flight from TLI to the LLO epoch in the trajectory panels (issue 18): rotating frame,
+/// inertial axes (the rotating ones at LOI-1), and around the Moon; TLI and each burn marked.
+fn plot_panels(model: &CrtbpModel, o: &OptimalLoi, path: &Path) -> Result<()> {
+    use lunar_targeting::picture::{EarthMoonPath, Event, earth_moon_panels};
+    let flight = fly_forward(model, &o.tli_state, &o.plan, Some(60.0))?;
+    let c = &model.crtbp;
+    let d = c.distance_km;
+    let mu = c.gm_moon_km3_s2 / (c.gm_earth_km3_s2 + c.gm_moon_km3_s2);
+    let rotating: Vec<[f64; 2]> =
+        flight.samples.iter().map(|(_, s, _)| [s.position_km.x + mu * d, s.position_km.y]).collect();
+    // A leg's first sample is just after its burn.
+    let starts: Vec<usize> = (1..flight.samples.len()).filter(|&i| flight.samples[i].2 != flight.samples[i - 1].2).collect();
+    anyhow::ensure!(starts.len() == 4, "the flight has {} burns, not LOI-0 … LOI-3", starts.len());
+    let t_loi1 = flight.samples[starts[1]].0;
+    let inertial: Vec<[f64; 2]> = flight
+        .samples
+        .iter()
+        .zip(&rotating)
+        .map(|((t, _, _), r)| {
+            let (sin, cos) = (c.omega_rad_s() * (t - t_loi1)).sin_cos();
+            [r[0] * cos - r[1] * sin, r[0] * sin + r[1] * cos]
+        })
+        .collect();
+    let mut events = vec![Event { label: "TLI".into(), index: 0, above: false }];
+    for (k, &i) in starts.iter().enumerate() {
+        let b = &o.plan.burns[k];
+        events.push(Event { label: format!("{} ({:.1} m/s)", b.label, b.dv_km_s.norm() * 1e3), index: i, above: k % 2 == 1 });
+    }
+    let title = format!(
+        "LOI from the free return (CRTBP), Σ|ΔV| {:.2} m/s, TLI → LLO {:.2} d",
+        o.total_dv_km_s * 1e3,
+        flight.samples.last().map_or(0.0, |s| s.0) / 86400.0
+    );
+    let picture = EarthMoonPath {
+        // The CRTBP Moon stands still in the rotating frame: Moon-centred is Earth-centred.
+        moon_centred: rotating.clone(),
+        rotating,
+        inertial,
+        inertial_title: "Earth-centred inertial (rotating axes at LOI-1)",
+        moon_distance_km: d,
+        earth_radius_km: model.earth_radius_km,
+        moon_radius_km: model.moon_radius_km,
+    };
+    let llo_radius_km = model.moon_radius_km + o.plan.llo.altitude_km;
+    std::fs::write(path, earth_moon_panels(&title, picture, &events, 2, llo_radius_km))?;
+    Ok(())
+}
+
+/// The flight in the rotating frame: x–y, Earth–Moon view and Moon-centred view, and the
+/// trajectory panels (STEM-panels.svg).
 fn plot(model: &CrtbpModel, free_return: &FreeReturn, o: &OptimalLoi, stem: &Path) -> Result<()> {
     let flight = fly_forward(model, &o.tli_state, &o.plan, Some(600.0))?;
     let moon = model.crtbp.moon_position_km();
@@ -400,7 +449,7 @@ fn plot(model: &CrtbpModel, free_return: &FreeReturn, o: &OptimalLoi, stem: &Pat
         }
         std::fs::write(&path, line_chart(&title, "x (km)", "y (km)", &series))?;
     }
-    Ok(())
+    plot_panels(model, o, &with_suffix(stem, "-panels.svg"))
 }
 
 #[derive(Args)]
