@@ -214,12 +214,20 @@ pub fn earth_moon_panels(
             .filter_map(|e| Some(Mark { label: e.label.clone(), at_km: *path.get(e.index)?, above: e.above }))
             .collect()
     };
-    let zoom_marks: Vec<Mark> = events
-        .get(flyby)
-        .and_then(|e| Some(Mark { label: e.label.clone(), at_km: *p.moon_centred.get(e.index)?, above: false }))
-        .into_iter()
-        .collect();
     let near = |q: &[f64; 2]| (q[0] - d).abs() < 1.5 * zoom_half_km && q[1].abs() < 1.5 * zoom_half_km;
+    let inside = |q: &[f64; 2]| (q[0] - d).abs() < zoom_half_km && q[1].abs() < zoom_half_km;
+    // The flyby, and every other event the zoomed view holds (an LOI's burns at the Moon).
+    let zoom_marks: Vec<Mark> = events
+        .iter()
+        .enumerate()
+        .filter_map(|(k, e)| {
+            let at_km = *p.moon_centred.get(e.index)?;
+            match k == flyby {
+                true => Some(Mark { label: e.label.clone(), at_km, above: false }),
+                false => inside(&at_km).then(|| Mark { label: e.label.clone(), at_km, above: e.above }),
+            }
+        })
+        .collect();
     let earth = || Body { name: "Earth", centre_km: [0.0, 0.0], radius_km: p.earth_radius_km, colour: "#3a7bd5" };
     let moon = || Body { name: "Moon", centre_km: [d, 0.0], radius_km: p.moon_radius_km, colour: "#888" };
     panels(
