@@ -129,6 +129,15 @@ fn cli_loi_optimize_de421_with_finite_burns() {
         let svg = std::fs::read_to_string(format!("{stem_text}{suffix}")).unwrap();
         assert!(svg.starts_with("<svg") && svg.contains("LOI-3 → LLO epoch"), "{suffix}");
     }
+    // The trajectory panels (issue 18): three paths against the ephemeris Moon, every burn marked.
+    let panels = std::fs::read_to_string(format!("{stem_text}-panels.svg")).unwrap();
+    let doc = roxmltree::Document::parse(&panels).expect("well-formed XML");
+    assert_eq!(doc.descendants().filter(|n| n.attribute("class") == Some("trajectory")).count(), 3);
+    let labels: Vec<&str> =
+        doc.descendants().filter(|n| n.attribute("class") == Some("label")).filter_map(|n| n.text()).collect();
+    for burn in ["TLI", "LOI-0 (", "LOI-1 (", "LOI-2 (", "LOI-3 ("] {
+        assert!(labels.iter().any(|l| l.starts_with(burn)), "{burn}: {labels:?}");
+    }
     std::fs::remove_dir_all(&dir).ok();
 }
 

@@ -112,6 +112,8 @@ pub fn run_optimize(
 /// way home), STEM-moon.svg Moon-centred from LOI-0 on.
 fn plot(model: &EphemerisLoiModel, o: &EphemerisLoi, stem: &std::path::Path) -> Result<()> {
     use crate::svg::{Series, line_chart};
+    use lunar_targeting::picture::Event;
+    use lunar_targeting::picture::ephemeris::ephemeris_panels;
     use lunar_targeting::astro::frames::rtn_to_icrf;
     let burns: [(f64, nalgebra::Vector3<f64>); 4] =
         std::array::from_fn(|k| (o.burns[k].epoch_tdb_s, o.burns[k].dv_km_s));
@@ -180,6 +182,26 @@ fn plot(model: &EphemerisLoiModel, o: &EphemerisLoi, stem: &std::path::Path) -> 
         std::fs::write(&path, line_chart(&title, "x (km)", "y (km)", &series))?;
         eprintln!("wrote {}", path.display());
     }
+    // The trajectory panels (issue 18): TLI to the LLO epoch against the ephemeris Moon, TLI
+    // and each burn marked, the zoom around the Moon at LOI-1.
+    let samples: Vec<(f64, nalgebra::Vector3<f64>)> =
+        flight.samples.iter().map(|(t, x, _)| (*t, x.fixed_rows::<3>(0).into_owned())).collect();
+    let mut events = vec![Event { label: "TLI".into(), index: 0, above: false }];
+    for (k, b) in o.burns.iter().enumerate() {
+        // The first sample at or after the burn.
+        let index = samples.iter().position(|(t, _)| *t >= b.epoch_tdb_s).unwrap_or(samples.len() - 1);
+        events.push(Event { label: format!("{} ({:.1} m/s)", b.label, b.dv_km_s.norm() * 1e3), index, above: k % 2 == 1 });
+    }
+    let title = format!(
+        "LOI from a general free return (DE421), Σ|ΔV| {:.2} m/s, TLI → LLO {:.2} d",
+        o.total_dv_km_s * 1e3,
+        o.tli_to_llo_epoch_s / 86400.0
+    );
+    let llo_radius_km = lunar_targeting::astro::constants::de421::MOON_MEAN_RADIUS_KM + o.llo.altitude_km;
+    let svg = ephemeris_panels(ephemeris.as_ref(), &title, &samples, &events, 2, llo_radius_km)?;
+    let path = super::optimize::with_suffix(stem, "-panels.svg");
+    std::fs::write(&path, svg)?;
+    eprintln!("wrote {}", path.display());
     Ok(())
 }
 
