@@ -140,3 +140,28 @@ fn the_crtbp_loi_is_drawn_in_the_trajectory_panels_with_its_four_burns() {
     let title = doc.descendants().find(|n| n.has_tag_name("text")).and_then(|n| n.text()).unwrap();
     assert!(title.contains("Σ|ΔV| 1206."), "{title}");
 }
+
+// `propagate --plot`: seed-000's departure coasted past its perilune (docs/engine.md: 2085.697
+// km from the Moon's centre with Earth, Moon and Sun point masses), the start, the closest
+// approach and the stop marked in the three panels.
+#[test]
+fn a_propagation_is_drawn_with_its_closest_approach_to_the_moon() {
+    let path = std::env::temp_dir().join(format!("lt-plot-propagate-{}.svg", std::process::id()));
+    let out = Command::new(env!("CARGO_BIN_EXE_lunar-target"))
+        .args(["propagate", "--epoch", "2000-01-11T12:00:00 TDB"])
+        .args(["--position=-5146.304636,-4107.773048,-1113.217688", "--velocity=6.851238513,-7.655325577,-3.424505815"])
+        .args(["--stop", "duration", "--duration-s", "864000", "--plot"])
+        .arg(&path)
+        .output()
+        .expect("lunar-target runs");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let svg = std::fs::read_to_string(&path).unwrap();
+    let _ = std::fs::remove_file(&path);
+    let doc = roxmltree::Document::parse(&svg).expect("well-formed XML");
+    let class = |n: &roxmltree::Node, c: &str| n.attribute("class") == Some(c);
+    assert_eq!(doc.descendants().filter(|n| n.has_tag_name("path") && class(n, "trajectory")).count(), 3);
+    let labels: Vec<&str> = doc.descendants().filter(|n| class(n, "label")).filter_map(|n| n.text()).collect();
+    for wanted in ["start", "closest to the Moon (2085.7 km)", "stop: duration"] {
+        assert!(labels.contains(&wanted), "{wanted}: {labels:?}");
+    }
+}

@@ -14,7 +14,7 @@ use lunar_targeting::propagate::{
 };
 
 use lunar_targeting::picture::Event;
-use lunar_targeting::picture::ephemeris::ephemeris_panels;
+use lunar_targeting::picture::ephemeris::{ephemeris_panels, sample_coast};
 use nalgebra::{SVector, Vector3};
 use serde_json::json;
 
@@ -222,19 +222,20 @@ fn write_picture(path: &std::path::Path, eph: &dyn Ephemeris, p: &Propagation, s
     use anyhow::Context;
     let (_, traj) = propagate_state_recorded(p.model, p.t0_s, &p.y0, p.t_end_s, p.options, &mut [])
         .context("flying the arc again for the picture")?;
-    let n = ((p.t_end_s - p.t0_s).abs() / 120.0).ceil().clamp(1.0, 20_000.0) as usize;
-    let mut samples = Vec::with_capacity(n + 1);
-    let mut moon_distances = Vec::with_capacity(n + 1);
-    for i in 0..=n {
-        let t = p.t0_s + (p.t_end_s - p.t0_s) * i as f64 / n as f64;
-        let Some(y) = traj.at(t) else { continue };
-        let moon = eph.state(Ephem::Moon, Ephem::Earth, EpochTdb::from_tdb_seconds(t)?)?.position_km;
+    let moon_at = |t: f64| -> Option<Vector3<f64>> {
+        Some(eph.state(Ephem::Moon, Ephem::Earth, EpochTdb::from_tdb_seconds(t).ok()?).ok()?.position_km)
+    };
+    // Earth-centred whatever the integration centre was.
+    let samples = sample_coast(p.t0_s, p.t_end_s, |t| {
+        let y = traj.at(t)?;
         let r = Vector3::new(y[0], y[1], y[2]);
-        // Earth-centred whatever the integration centre was.
-        let r_earth = if p.centre == Centre::Moon { r + moon } else { r };
-        moon_distances.push((r_earth - moon).norm());
-        samples.push((t, r_earth));
-    }
+        Some(if p.centre == Centre::Moon { r + moon_at(t)? } else { r })
+    });
+    let moon_distances: Vec<f64> = samples
+        .iter()
+        .map(|(t, r)| moon_at(*t).map(|m| (r - m).norm()))
+        .collect::<Option<_>>()
+        .context("the Moon along the arc")?;
     let closest = (0..moon_distances.len()).min_by(|&i, &j| moon_distances[i].total_cmp(&moon_distances[j]));
     let closest = closest.context("no sample of the arc")?;
     let last = samples.len() - 1;
