@@ -370,7 +370,7 @@ fn tangents_ride_on_the_bare_propagations_steps() {
     ];
     let t = 2.5 * 86_400.0;
     let bare = propagate_state(&crtbp, 0.0, &x0, t, &opts, &mut []).unwrap();
-    let (sol, x, tangents) = propagate_with_tangents::<18>(&crtbp, 0.0, &x0, &d, t, &opts).unwrap();
+    let (sol, x, tangents) = propagate_with_tangents::<18>(&crtbp, 0.0, &x0, &d, t, &opts, &mut []).unwrap();
     assert_eq!(x, bare.y);
     assert_eq!(sol.stats.accepted_steps, bare.stats.accepted_steps);
     let (_, xs, phi) = propagate_with_stm(&crtbp, 0.0, &x0, t, &opts, &mut []).unwrap();

@@ -10,7 +10,7 @@ use lunar_targeting::astro::{EpochTdb, StateVector};
 use lunar_targeting::mission::midcourse::{MidcourseProblem, solve_midcourse};
 use lunar_targeting::mission::tli::*;
 use lunar_targeting::propagate::{IntegratorOptions, propagate_state};
-use lunar_targeting::solve::{CorrectorMethod, CorrectorOptions, SolveControl, solve};
+use lunar_targeting::solve::{CorrectorMethod, CorrectorOptions, JacobianSource, SolveControl, solve};
 use nalgebra::{DVector, Vector3};
 
 fn epoch(s: &str) -> EpochTdb {
@@ -41,6 +41,8 @@ fn solve_from(p: &Predictor, guess: [f64; 2], method: CorrectorMethod) -> TliSol
         corrector: CorrectorOptions {
             method,
             fd_step: if method == CorrectorMethod::Broyden { 1e-3 } else { 1e-6 },
+            // The seed's correctors difference their Jacobians.
+            jacobian: JacobianSource::FiniteDifference,
             ..Default::default()
         },
         initial_guess: Some(guess.to_vec()),
@@ -258,7 +260,7 @@ fn tables_1_to_4_corners_converge_for_every_corrector() {
     // Deviations about our nominal solution, as the seed's grid is about its own.
     let (dv0, g0) = (3.104093, 125.8484f64.to_radians());
     for method in CorrectorMethod::ALL {
-        let opts = CorrectorOptions { method, ..Default::default() };
+        let opts = CorrectorOptions { method, jacobian: JacobianSource::FiniteDifference, ..Default::default() };
         let mut converged = 0;
         for (ddv, dg) in [(-0.001, -0.001), (0.001, 0.001), (-0.001, 0.001), (0.001, -0.001)] {
             let x0 = DVector::from_vec(vec![dv0 * (1.0 + ddv), g0 * (1.0 + dg)]);

@@ -86,6 +86,7 @@ pub fn propagate_with_tangents<const N: usize>(
     directions: &[SVector<f64, 6>],
     t_final_s: f64,
     options: &IntegratorOptions,
+    events: &mut [&mut dyn EventFunction],
 ) -> Result<(Solution<N>, SVector<f64, 6>, Vec<SVector<f64, 6>>), IntegrationError> {
     assert!(N % 6 == 0 && directions.len() == N / 6 - 1, "N = 6 (1 + number of directions)");
     let mut y0 = SVector::<f64, N>::zeros();
@@ -93,7 +94,7 @@ pub fn propagate_with_tangents<const N: usize>(
     for (k, d) in directions.iter().enumerate() {
         y0.fixed_rows_mut::<6>(6 * (k + 1)).copy_from(d);
     }
-    let sol = integrate(&mut TangentOde { dynamics }, t0_s, &y0, t_final_s, options, &mut [], None)?;
+    let sol = integrate(&mut TangentOde { dynamics }, t0_s, &y0, t_final_s, options, events, None)?;
     let x = SVector::<f64, 6>::from_fn(|i, _| sol.y[i]);
     let tangents = (1..N / 6).map(|k| SVector::<f64, 6>::from_fn(|i, _| sol.y[6 * k + i])).collect();
     Ok((sol, x, tangents))

@@ -100,6 +100,9 @@ pub enum JacobianSource {
     FiniteDifference,
     /// The problem's variational (STM) Jacobian.
     Analytic,
+    /// The variational Jacobian where the problem has one, forward differences where it has
+    /// not (a TLI from a live nav state, whose departure needs a propagation).
+    Auto,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -120,7 +123,7 @@ impl Default for CorrectorOptions {
     fn default() -> Self {
         Self {
             method: CorrectorMethod::Dogleg,
-            jacobian: JacobianSource::FiniteDifference,
+            jacobian: JacobianSource::Auto,
             fd_step: 1e-6,
             max_iterations: 50,
             max_evaluations: 500,
@@ -246,19 +249,43 @@ impl<P: ResidualProblem + ?Sized> Run<'_, '_, P> {
         }
     }
 
+    /// F at a trial point together with its variational Jacobian, from one propagation: a
+    /// corrector that recomputes J after every accepted step then needs no second propagation
+    /// there. The Jacobian is `None` when the trial has no value.
+    fn f_and_jacobian(&mut self, x: &DVector<f64>) -> Result<(Eval, Option<DMatrix<f64>>), SolveError> {
+        let Some(both) = self.problem.residuals_and_jacobian(x) else {
+            return match self.options.jacobian {
+                JacobianSource::Analytic => Err(SolveError::NoAnalyticJacobian),
+                _ => Ok((self.f(x)?, None)),
+            };
+        };
+        self.evaluations += 1;
+        self.jacobians += 1;
+        match both {
+            Ok((f, j)) if f.iter().chain(j.iter()).all(|v| v.is_finite()) => Ok((Eval::Value(f), Some(j))),
+            Ok(_) => Ok((Eval::Infeasible("a residual or its derivative is not finite".into()), None)),
+            Err(EvaluationError::Infeasible(reason)) => Ok((Eval::Infeasible(reason), None)),
+            Err(e) => Err(SolveError::Evaluation(e)),
+        }
+    }
+
     fn jacobian(&mut self, x: &DVector<f64>, f: &DVector<f64>) -> Result<Option<DMatrix<f64>>, SolveError> {
         self.jacobians += 1;
-        match self.options.jacobian {
-            JacobianSource::Analytic => {
+        let variational = match self.options.jacobian {
+            JacobianSource::FiniteDifference => None,
+            JacobianSource::Analytic => Some(self.problem.residuals_and_jacobian(x).ok_or(SolveError::NoAnalyticJacobian)?),
+            JacobianSource::Auto => self.problem.residuals_and_jacobian(x),
+        };
+        match variational {
+            Some(result) => {
                 self.evaluations += 1;
-                match self.problem.residuals_and_jacobian(x) {
-                    None => Err(SolveError::NoAnalyticJacobian),
-                    Some(Ok((_, j))) => Ok(Some(j)),
-                    Some(Err(EvaluationError::Infeasible(_))) => Ok(None),
-                    Some(Err(e)) => Err(SolveError::Evaluation(e)),
+                match result {
+                    Ok((_, j)) => Ok(Some(j)),
+                    Err(EvaluationError::Infeasible(_)) => Ok(None),
+                    Err(e) => Err(SolveError::Evaluation(e)),
                 }
             }
-            JacobianSource::FiniteDifference => {
+            None => {
                 let n = x.len();
                 let mut j = DMatrix::zeros(f.len(), n);
                 for k in 0..n {

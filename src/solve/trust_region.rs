@@ -2,7 +2,7 @@
 //! a Broyden-updated Jacobian, MINPACK hybrj), one loop for both.
 
 use super::newton::newton_step;
-use super::{CorrectorResult, Eval, ResidualProblem, Run, SolveError, Termination};
+use super::{CorrectorResult, Eval, JacobianSource, ResidualProblem, Run, SolveError, Termination};
 use nalgebra::{DMatrix, DVector};
 
 /// The dogleg step in a trust region of radius Δ: the Gauss–Newton step if it fits, else the
@@ -69,6 +69,7 @@ fn trust_region<P: ResidualProblem + ?Sized>(
         Some(j) => j,
         None => return Ok(run.finish(x, f, Termination::Stalled, 0)),
     };
+    let fused_jacobian = policy == JacobianPolicy::Fresh && run.options.jacobian != JacobianSource::FiniteDifference;
     let mut poor = 0;
     let mut iteration = 0;
     while iteration < run.options.max_iterations {
@@ -78,7 +79,9 @@ fn trust_region<P: ResidualProblem + ?Sized>(
         }
         let p = dogleg_step(&j, &f, delta);
         let predicted = f.norm_squared() - (&f + &j * &p).norm_squared();
-        let trial = run.f(&(&x + &p))?;
+        // With variational Jacobians the dogleg takes J at the trial point from the same
+        // propagation as F: one propagation per iteration instead of two.
+        let (trial, trial_jacobian) = if fused_jacobian { run.f_and_jacobian(&(&x + &p))? } else { (run.f(&(&x + &p))?, None) };
         let (rho, f_new) = match trial {
             Eval::Value(fv) => ((f.norm_squared() - fv.norm_squared()) / predicted.max(1e-300), Some(fv)),
             Eval::Infeasible(_) => (-1.0, None),
@@ -119,7 +122,11 @@ fn trust_region<P: ResidualProblem + ?Sized>(
             if let Some(t) = run.out_of_budget() {
                 return Ok(run.finish(x, f, t, iteration));
             }
-            j = match run.jacobian(&x, &f)? {
+            let fresh = match trial_jacobian {
+                Some(j) if accepted => Some(j),
+                _ => run.jacobian(&x, &f)?,
+            };
+            j = match fresh {
                 Some(j) => j,
                 None => return Ok(run.finish(x, f, Termination::Stalled, iteration)),
             };

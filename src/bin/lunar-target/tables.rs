@@ -4,7 +4,7 @@
 use anyhow::Result;
 use clap::Args;
 use lunar_targeting::mission::tli::{CoplanarParkingOrbit, SeedTliProblem, SeedVariables};
-use lunar_targeting::solve::{CorrectorMethod, CorrectorOptions, SolveControl, solve};
+use lunar_targeting::solve::{CorrectorMethod, CorrectorOptions, JacobianSource, SolveControl, solve};
 use lunar_targeting::{CoplanarTli, Targeter};
 use nalgebra::DVector;
 use std::fmt::Write as _;
@@ -66,7 +66,9 @@ pub fn run(a: TablesArgs) -> Result<()> {
             s if s.starts_with("broyden-") => (CorrectorMethod::Broyden, s["broyden-".len()..].parse::<f64>()?),
             s => (s.parse::<CorrectorMethod>().map_err(anyhow::Error::msg)?, 1e-6),
         };
-        let opts = CorrectorOptions { method, fd_step, ..CorrectorOptions::default() };
+        // Seed-000's correctors took their Jacobians by forward differences (Table 1's steps).
+        let opts =
+            CorrectorOptions { method, fd_step, jacobian: JacobianSource::FiniteDifference, ..CorrectorOptions::default() };
         let mut cells = Vec::new();
         for &ddv in &devs {
             for &dg in &devs {

@@ -12,6 +12,8 @@ use std::io::Write;
 
 #[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
 pub enum JacobianArg {
+    /// The state-transition matrix where the formulation has one, differences elsewhere.
+    Auto,
     Fd,
     Stm,
 }
@@ -36,8 +38,8 @@ pub struct TargetArgs {
     #[arg(long, default_value_t = 1e-6, allow_negative_numbers = true)]
     pub fd_step: f64,
     /// Jacobians from finite differences or the state-transition matrix (seed formulation and
-    /// mid-course; the onboard formulation uses differences).
-    #[arg(long, value_enum, default_value_t = JacobianArg::Fd)]
+    /// mid-course; the onboard formulation uses differences). `auto`: the STM where there is one.
+    #[arg(long, value_enum, default_value_t = JacobianArg::Auto)]
     pub jacobian: JacobianArg,
     #[arg(long, default_value_t = 50)]
     pub max_iterations: usize,
@@ -62,6 +64,7 @@ impl TargetArgs {
     }
     pub fn corrector(&self) -> CorrectorOptions {
         let jacobian = match self.jacobian {
+            JacobianArg::Auto => JacobianSource::Auto,
             JacobianArg::Fd => JacobianSource::FiniteDifference,
             JacobianArg::Stm => JacobianSource::Analytic,
         };
@@ -245,6 +248,8 @@ fn print_solution(s: &TliSolution, as_json: bool, solve_time_s: f64) -> Result<(
             "iterations": s.iterations,
             "function_evaluations": s.function_evaluations,
             "propagations": s.propagations,
+            "coarse_propagations": s.coarse_propagations,
+            "force_evaluations": s.force_evaluations,
             "variables": s.variables,
             "notes": s.notes,
             "alternatives": s.alternatives,
@@ -275,13 +280,14 @@ fn print_solution(s: &TliSolution, as_json: bool, solve_time_s: f64) -> Result<(
         return Ok(());
     }
     println!(
-        "{} ({:?}) with {}: {} iterations, {} evaluations, {} propagations",
+        "{} ({:?}) with {}: {} iterations, {} evaluations, {} propagations ({} at the early iterations' tolerance)",
         if s.converged { "converged" } else { "NOT converged" },
         s.termination,
         s.method.name(),
         s.iterations,
         s.function_evaluations,
-        s.propagations
+        s.propagations,
+        s.coarse_propagations
     );
     let v = &s.variables;
     let mut vars = format!("  ΔV {:.6} km/s", v.dv_km_s);

@@ -265,11 +265,11 @@ pub fn shoot(
             (sol.t_s, sol.y, Vec::new(), sol.stats)
         }
         1 => {
-            let (sol, x, d) = propagate_with_tangents::<12>(dy, t0, x0, directions, tf, opts)?;
+            let (sol, x, d) = propagate_with_tangents::<12>(dy, t0, x0, directions, tf, opts, &mut [])?;
             (sol.t_s, x, d, sol.stats)
         }
         2 => {
-            let (sol, x, d) = propagate_with_tangents::<18>(dy, t0, x0, directions, tf, opts)?;
+            let (sol, x, d) = propagate_with_tangents::<18>(dy, t0, x0, directions, tf, opts, &mut [])?;
             (sol.t_s, x, d, sol.stats)
         }
         _ => {

@@ -332,7 +332,7 @@ pub fn solve_seed(
             } else {
                 options.corrector.clone()
             };
-            let r = match crate::solve::solve(&mut problem, x0, &tol, &corrector, control) {
+            let r = match problem.solve(x0, &tol, &corrector, control) {
                 Ok(r) => r,
                 Err(SolveError::Evaluation(e)) | Err(SolveError::InitialGuess(e))
                     if multi && matches!(e, EvaluationError::Infeasible(_)) =>

@@ -16,13 +16,14 @@ pub(super) fn automatic_starts(
     max_tof_s: f64,
 ) -> Result<Vec<DVector<f64>>, TliError> {
     let n = problem.n_variables();
+    let predictor = problem.predictor.for_scan(max_tof_s);
     let mut scan: Vec<(f64, f64)> = Vec::new();
     let mut gamma_deg = 70.0;
     while gamma_deg <= 200.0 + 1e-9 {
         let mut x = DVector::zeros(n);
         x[0] = dv_hohmann;
         x[1] = f64::to_radians(gamma_deg);
-        match problem.predict(&x) {
+        match problem.predict_scan(&predictor, &x) {
             Ok(p) if p.time_of_flight_s <= max_tof_s => {
                 scan.push((gamma_deg, problem.targets.residuals(&p, &problem.scaling).norm()))
             }
@@ -63,12 +64,14 @@ pub(super) fn radius_contour(
 ) -> Vec<(f64, f64, f64, f64)> {
     let dv0 = problem.orbit().hohmann_dv_km_s();
     let n = problem.n_variables();
+    // Points on the contour are starts and band limits, found to 1 km.
+    let predictor = problem.predictor.for_scan(max_tof_s);
     let rp_at = |dv: f64, gamma_deg: f64| -> Option<(f64, f64, f64)> {
         let mut x = DVector::zeros(n);
         x[0] = dv;
         x[1] = gamma_deg.to_radians();
         problem
-            .predict(&x)
+            .predict_scan(&predictor, &x)
             .ok()
             .filter(|p| p.time_of_flight_s <= max_tof_s)
             .map(|p| (p.radius_km - rp_target, p.latitude_deg, p.inclination_deg))
@@ -216,13 +219,14 @@ pub(super) fn onboard_starts(problem: &OnboardTliProblem<'_>) -> Result<Vec<(f64
     let dv = (2.0 * mu * (1.0 / r - 1.0 / (r + r_moon))).sqrt() - s.velocity_km_s.norm();
     let lead = problem.departure.min_lead_s.max(0.0);
     let max_tof = problem.departure.max_time_of_flight_s;
+    let predictor = problem.predictor.for_scan(max_tof);
     let mut minima = Vec::new();
     for ddv in [0.0, 0.01] {
         let scan: Vec<(f64, f64)> = (0..24)
             .map(|k| {
                 let delay = lead + period * k as f64 / 24.0;
                 let x = DVector::from_vec(vec![delay / problem.departure.delay_scale_s, dv + ddv, 0.0, 0.0]);
-                let f = match problem.predict(&x) {
+                let f = match problem.predict_scan(&predictor, &x) {
                     Ok(p) if p.time_of_flight_s <= max_tof => problem.targets.residuals(&p, &problem.scaling).norm(),
                     _ => f64::INFINITY,
                 };

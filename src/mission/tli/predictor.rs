@@ -9,7 +9,7 @@ use crate::astro::frames::{self, LunarOrientationSource};
 use crate::astro::{EpochTdb, StateVector};
 use crate::propagate::events::{GuardedPerilune, MoonDistance, MoonLocation, Perilune};
 use crate::propagate::{Crossing, EventFunction, IntegrationStats, IntegratorOptions, propagate_state};
-use nalgebra::{DMatrix, Matrix3, Vector3};
+use nalgebra::{DMatrix, Matrix3, SVector, Vector3};
 use serde::{Deserialize, Serialize};
 
 /// Perilune conditions of a predicted trajectory.
@@ -65,7 +65,19 @@ pub struct Predictor {
     /// Perilunes closer than this to the Earth are oscillations of a departure orbit, not flybys.
     pub min_earth_distance_km: f64,
     pub method: PeriluneMethod,
+    /// The integrator tolerance of the early iterations (see [`coarse`](Self::coarse)); `None`
+    /// integrates every iteration at `integrator`'s own.
+    pub early_iteration_tolerance: Option<f64>,
 }
+
+/// The automatic guesses' scans: they rank trajectories by their residual (at 1e-7 the
+/// nominal perilune radius is 10 m off), for 35 % of the force evaluations of 1e-12.
+pub const SCAN_TOLERANCE: f64 = 1e-7;
+
+/// The early iterations' tolerance. At 1e-9 the nominal perilune radius is 0.4 m from its
+/// 1e-13 value and the latitude 3e-7° (1e-12: 1 mm): inside the 1 m / 0.001° targets, for
+/// 55 % of the force evaluations.
+pub const EARLY_ITERATION_TOLERANCE: f64 = 1e-9;
 
 impl Predictor {
     pub fn new(dynamics: EphemerisGravity) -> Self {
@@ -75,7 +87,44 @@ impl Predictor {
             max_time_of_flight_s: 10.0 * 86_400.0,
             min_earth_distance_km: 100_000.0,
             method: PeriluneMethod::Integrate,
+            early_iteration_tolerance: Some(EARLY_ITERATION_TOLERANCE),
         }
+    }
+
+    /// The predictor a scan over starts uses: [`SCAN_TOLERANCE`] (when looser than the
+    /// integrator's own) and no flight past `max_time_of_flight_s`, since a scan counts a
+    /// perilune beyond its window as none.
+    pub fn for_scan(&self, max_time_of_flight_s: f64) -> Predictor {
+        let o = &self.integrator;
+        let loosen = Self::adaptive(o) && SCAN_TOLERANCE > o.relative_tolerance.max(o.absolute_tolerance);
+        let integrator = if loosen {
+            IntegratorOptions { relative_tolerance: SCAN_TOLERANCE, absolute_tolerance: SCAN_TOLERANCE, ..*o }
+        } else {
+            *o
+        };
+        Predictor {
+            integrator,
+            max_time_of_flight_s: self.max_time_of_flight_s.min(max_time_of_flight_s),
+            early_iteration_tolerance: None,
+            ..self.clone()
+        }
+    }
+
+    fn adaptive(o: &IntegratorOptions) -> bool {
+        matches!(o.method, crate::propagate::Method::Dop853 | crate::propagate::Method::Dopri5)
+    }
+
+    /// The same predictor at the early iterations' looser tolerance, for the iterations far
+    /// from the answer and for the automatic guess's scans; `None` when it would not be looser
+    /// (or the integrator has a fixed step). The answer is always re-evaluated at full accuracy.
+    pub fn coarse(&self) -> Option<Predictor> {
+        let tol = self.early_iteration_tolerance?;
+        let o = &self.integrator;
+        if !Self::adaptive(o) || !(tol > o.relative_tolerance.max(o.absolute_tolerance)) {
+            return None;
+        }
+        let integrator = IntegratorOptions { relative_tolerance: tol, absolute_tolerance: tol, ..*o };
+        Some(Predictor { integrator, early_iteration_tolerance: None, ..self.clone() })
     }
 
     pub fn ephemeris(&self) -> &dyn Ephemeris {
@@ -152,23 +201,8 @@ impl Predictor {
         state: &StateVector,
         dy0_dx: &DMatrix<f64>,
     ) -> Result<(PerilunePrediction, DMatrix<f64>), TliError> {
-        use crate::propagate::propagate_with_stm;
         let eph = self.ephemeris();
-        let mut peri = GuardedPerilune {
-            perilune: Perilune { moon: MoonLocation::Ephemeris(eph), terminal: true },
-            min_origin_distance_km: self.min_earth_distance_km,
-        };
-        let mut evs: [&mut dyn EventFunction; 1] = [&mut peri];
-        let tf = t0.tdb_seconds() + self.max_time_of_flight_s;
-        // Step control on the state alone: the STM rides along at the state's accuracy (checked
-        // against differences in the tests) with fewer steps.
-        let stm_options = IntegratorOptions { error_control_components: Some(6), ..self.integrator };
-        let (sol, y_p, phi) =
-            propagate_with_stm(&self.dynamics, t0.tdb_seconds(), &state.to_vector6(), tf, &stm_options, &mut evs)?;
-        if sol.stopped_by_event.is_none() {
-            return Err(TliError::NoPerilune { max_days: self.max_time_of_flight_s / 86_400.0 });
-        }
-        let t_p = sol.t_s;
+        let (t_p, y_p, s, stats) = self.propagate_tangents(t0, state, dy0_dx)?;
         let epoch_p = EpochTdb::from_tdb_seconds(t_p).map_err(|_| EphemerisError::NonFiniteEpoch)?;
         let (rho, rho_dot) = MoonLocation::Ephemeris(eph).relative(t_p, &y_p)?;
         let r = Vector3::new(y_p[0], y_p[1], y_p[2]);
@@ -182,7 +216,6 @@ impl Predictor {
         let a_moon = (vm(h)? - vm(-h)?) / (2.0 * h);
         let a_rel = a_sc - a_moon;
         let g_dot = rho_dot.norm_squared() + rho.dot(&a_rel);
-        let s = phi * dy0_dx; // 6 × n, at fixed time
         let n = dy0_dx.ncols();
         let (to_me, source) = frames::icrf_to_moon_me_or_iau(epoch_p, eph)?;
         let rot = |dt: f64| -> Result<Matrix3<f64>, TliError> {
@@ -223,8 +256,57 @@ impl Predictor {
             position_me_km: rm,
             velocity_me_km_s: vme,
             lunar_orientation: source,
-            integration: sol.stats,
+            integration: stats,
         };
         Ok((prediction, jac))
+    }
+
+    /// The state at perilune and the sensitivity Φ(t_p, t0)·dy0/dx (6 × n) at fixed time.
+    ///
+    /// The columns of dy0/dx ride along as tangent vectors (6 + 6n states) rather than the whole
+    /// 36-entry Φ: for the 2–4 variables of a TLI problem that is 18–30 states instead of 42.
+    /// Step control is on the state alone, so the steps are those of [`predict`](Self::predict)
+    /// and the tangents are the exact derivatives of what it computes.
+    fn propagate_tangents(
+        &self,
+        t0: EpochTdb,
+        state: &StateVector,
+        dy0_dx: &DMatrix<f64>,
+    ) -> Result<(f64, SVector<f64, 6>, DMatrix<f64>, IntegrationStats), TliError> {
+        use crate::propagate::{propagate_with_stm, propagate_with_tangents};
+        let eph = self.ephemeris();
+        let mut peri = GuardedPerilune {
+            perilune: Perilune { moon: MoonLocation::Ephemeris(eph), terminal: true },
+            min_origin_distance_km: self.min_earth_distance_km,
+        };
+        let mut evs: [&mut dyn EventFunction; 1] = [&mut peri];
+        let (t0_s, y0) = (t0.tdb_seconds(), state.to_vector6());
+        let tf = t0_s + self.max_time_of_flight_s;
+        let options = IntegratorOptions { error_control_components: Some(6), ..self.integrator };
+        let directions: Vec<SVector<f64, 6>> =
+            (0..dy0_dx.ncols()).map(|k| SVector::<f64, 6>::from_fn(|i, _| dy0_dx[(i, k)])).collect();
+        let dy = &self.dynamics;
+        macro_rules! tangents {
+            ($n:literal) => {{
+                let (sol, y, d) = propagate_with_tangents::<$n>(dy, t0_s, &y0, &directions, tf, &options, &mut evs)?;
+                (sol.t_s, y, d, sol.stats, sol.stopped_by_event.is_some())
+            }};
+        }
+        let (t_p, y_p, columns, stats, stopped) = match directions.len() {
+            1 => tangents!(12),
+            2 => tangents!(18),
+            3 => tangents!(24),
+            4 => tangents!(30),
+            _ => {
+                let (sol, y, phi) = propagate_with_stm(dy, t0_s, &y0, tf, &options, &mut evs)?;
+                let d = directions.iter().map(|d| phi * d).collect();
+                (sol.t_s, y, d, sol.stats, sol.stopped_by_event.is_some())
+            }
+        };
+        if !stopped {
+            return Err(TliError::NoPerilune { max_days: self.max_time_of_flight_s / 86_400.0 });
+        }
+        let s = DMatrix::from_fn(6, columns.len(), |i, k| columns[k][i]);
+        Ok((t_p, y_p, s, stats))
     }
 }

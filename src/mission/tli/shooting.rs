@@ -12,8 +12,8 @@ use super::targets::{PeriluneTargets, TargetScaling};
 use super::{ImpulsiveBurn, TliError};
 use crate::astro::StateVector;
 use crate::solve::{
-    CorrectorMethod, CorrectorOptions, CorrectorResult, EvaluationError, ResidualProblem, SolveControl, SolveError,
-    Termination,
+    CorrectorMethod, CorrectorOptions, CorrectorResult, EvaluationError, IterationReport, ResidualProblem, SolveControl,
+    SolveError, Termination,
 };
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
@@ -57,7 +57,12 @@ pub struct PeriluneShooting<'a, D> {
     pub departure: D,
     pub targets: PeriluneTargets,
     pub scaling: TargetScaling,
+    /// The predictor at the early iterations' tolerance (`Predictor::coarse`).
+    coarse: Option<Predictor>,
+    accuracy: Cell<Accuracy>,
     propagations: Cell<usize>,
+    coarse_propagations: Cell<usize>,
+    force_evaluations: Cell<u64>,
     recent: RefCell<VecDeque<Evaluated>>,
     /// The cause of the last evaluation that failed fatally: the corrector only sees a string.
     fatal: RefCell<Option<TliError>>,
@@ -83,7 +88,11 @@ impl<'a, D: Departure> PeriluneShooting<'a, D> {
             departure,
             targets,
             scaling: TargetScaling::default(),
+            coarse: predictor.coarse(),
+            accuracy: Cell::new(Accuracy::Fine),
             propagations: Cell::new(0),
+            coarse_propagations: Cell::new(0),
+            force_evaluations: Cell::new(0),
             recent: RefCell::new(VecDeque::new()),
             fatal: RefCell::new(None),
         })
@@ -94,9 +103,38 @@ impl<'a, D: Departure> PeriluneShooting<'a, D> {
         self.propagations.get()
     }
 
-    fn count_propagation(&self) {
-        self.propagations.set(self.propagations.get() + 1);
+    /// Of [`propagations`](Self::propagations), those at the early iterations' tolerance.
+    pub fn coarse_propagations(&self) -> usize {
+        self.coarse_propagations.get()
     }
+
+    /// Force-model evaluations over every propagation so far: the work, whatever the tolerance.
+    pub fn force_evaluations(&self) -> u64 {
+        self.force_evaluations.get()
+    }
+
+    fn count_propagation(&self, coarse: bool, p: Option<&PerilunePrediction>) {
+        self.propagations.set(self.propagations.get() + 1);
+        if coarse {
+            self.coarse_propagations.set(self.coarse_propagations.get() + 1);
+        }
+        if let Some(p) = p {
+            self.force_evaluations.set(self.force_evaluations.get() + p.integration.function_evaluations);
+        }
+    }
+
+    fn active_accuracy(&self) -> Accuracy {
+        if self.coarse.is_some() { self.accuracy.get() } else { Accuracy::Fine }
+    }
+
+    /// The predictor evaluations use now.
+    fn active(&self) -> &Predictor {
+        match (self.accuracy.get(), &self.coarse) {
+            (Accuracy::Coarse, Some(c)) => c,
+            _ => self.predictor,
+        }
+    }
+
 
     fn depart_checked(&self, x: &DVector<f64>) -> Result<Departed, TliError> {
         if x.iter().any(|v| !v.is_finite()) {
@@ -107,10 +145,25 @@ impl<'a, D: Departure> PeriluneShooting<'a, D> {
 
     /// The departure burn and the predicted perilune for scaled variables `x` (counted).
     pub fn shoot(&self, x: &DVector<f64>) -> Result<(Departed, PerilunePrediction), TliError> {
+        self.shoot_with(self.active(), self.active_accuracy() == Accuracy::Coarse, x)
+    }
+
+    fn shoot_with(
+        &self,
+        predictor: &Predictor,
+        coarse: bool,
+        x: &DVector<f64>,
+    ) -> Result<(Departed, PerilunePrediction), TliError> {
         let departed = self.depart_checked(x)?;
-        self.count_propagation();
-        let perilune = self.predictor.predict(departed.burn.ignition_epoch, &departed.post_burn_state)?;
-        Ok((departed, perilune))
+        let perilune = predictor.predict(departed.burn.ignition_epoch, &departed.post_burn_state);
+        self.count_propagation(coarse, perilune.as_ref().ok());
+        Ok((departed, perilune?))
+    }
+
+    /// The perilune for `x` by a scan's predictor ([`Predictor::for_scan`]), counted as a
+    /// coarse propagation: for the automatic guesses, which only rank trajectories.
+    pub fn predict_scan(&self, scan: &Predictor, x: &DVector<f64>) -> Result<PerilunePrediction, TliError> {
+        self.shoot_with(scan, true, x).map(|(_, p)| p)
     }
 
     /// The predicted perilune for scaled variables `x` (counted).
@@ -119,6 +172,10 @@ impl<'a, D: Departure> PeriluneShooting<'a, D> {
     }
 
     fn remember(&self, x: &DVector<f64>, departed: Departed, perilune: PerilunePrediction) {
+        // Only full-accuracy evaluations may become an answer.
+        if self.active_accuracy() == Accuracy::Coarse {
+            return;
+        }
         let mut recent = self.recent.borrow_mut();
         // A finite-difference Jacobian evaluates n points after the one that may be the answer.
         if recent.len() > self.departure.n_variables() + 1 {
@@ -153,7 +210,48 @@ impl<'a, D: Departure> PeriluneShooting<'a, D> {
         control: &mut SolveControl<'_>,
     ) -> Result<CorrectorResult, TliError> {
         let tol = self.targets.tolerances(&self.scaling);
-        crate::solve::solve(self, x0, &tol, options, control).map_err(|e| self.solver_error(e))
+        self.solve(x0, &tol, options, control).map_err(|e| self.solver_error(e))
+    }
+
+    /// The corrector from `x0`, in two stages when the predictor has a coarse twin: first
+    /// every iteration at the early iterations' tolerance, then on from that answer at full
+    /// accuracy, where it usually converges at once (one propagation). A coarse stage that
+    /// does not converge is discarded and the corrector starts again from `x0` at full
+    /// accuracy, so the schedule never loses a solution the single-stage corrector finds.
+    /// Iterations, evaluations and telemetry run on across the stages.
+    pub fn solve(
+        &mut self,
+        x0: &DVector<f64>,
+        tol: &DVector<f64>,
+        options: &CorrectorOptions,
+        control: &mut SolveControl<'_>,
+    ) -> Result<CorrectorResult, SolveError> {
+        if self.coarse.is_none() {
+            return crate::solve::solve(self, x0, tol, options, control);
+        }
+        let outer = self.accuracy.replace(Accuracy::Coarse);
+        let early = staged(control, None, |c| crate::solve::solve(self, x0, tol, options, c));
+        self.accuracy.set(outer);
+        let early = match early {
+            Ok(r) => r,
+            Err(SolveError::Evaluation(EvaluationError::Fatal(m))) => {
+                return Err(SolveError::Evaluation(EvaluationError::Fatal(m)));
+            }
+            // An initial guess with no coarse value has none at full accuracy either, in all
+            // but knife-edge cases: those are left to the full-accuracy start below.
+            Err(_) => return crate::solve::solve(self, x0, tol, options, control),
+        };
+        if early.termination == Termination::Canceled {
+            return Ok(early);
+        }
+        let from = if early.converged() { early.x.clone() } else { x0.clone() };
+        let late = staged(control, Some(&early), |c| crate::solve::solve(self, &from, tol, options, c))?;
+        Ok(CorrectorResult {
+            iterations: early.iterations + late.iterations,
+            function_evaluations: early.function_evaluations + late.function_evaluations,
+            jacobian_evaluations: early.jacobian_evaluations + late.jacobian_evaluations,
+            ..late
+        })
     }
 
     /// The burn and perilune at the corrector's answer: from the evaluation the corrector made
@@ -190,6 +288,8 @@ impl<'a, D: Departure> PeriluneShooting<'a, D> {
             function_evaluations: r.function_evaluations,
             jacobian_evaluations: r.jacobian_evaluations,
             propagations: self.propagations(),
+            coarse_propagations: self.coarse_propagations(),
+            force_evaluations: self.force_evaluations(),
             variables,
             branch: perilune.branch(),
             burn: departed.burn,
@@ -228,12 +328,13 @@ impl<D: Departure> ResidualProblem for PeriluneShooting<'_, D> {
         let run = || -> Result<(DVector<f64>, DMatrix<f64>), TliError> {
             let departed = self.depart_checked(x)?;
             let dy0_dx = dy0_dx?;
-            self.count_propagation();
-            let (p, jac) = self.predictor.predict_with_sensitivity(
+            let predicted = self.active().predict_with_sensitivity(
                 departed.burn.ignition_epoch,
                 &departed.post_burn_state,
                 &dy0_dx,
-            )?;
+            );
+            self.count_propagation(self.active_accuracy() == Accuracy::Coarse, predicted.as_ref().ok().map(|(p, _)| p));
+            let (p, jac) = predicted?;
             let f = self.targets.residuals(&p, &self.scaling);
             let j = self.targets.scaled_jacobian(&jac, &self.scaling);
             self.remember(x, departed, p);
@@ -241,6 +342,34 @@ impl<D: Departure> ResidualProblem for PeriluneShooting<'_, D> {
         };
         Some(run().map_err(|e| self.failed(e)))
     }
+}
+
+/// Which tolerance evaluations integrate at.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Accuracy {
+    Coarse,
+    Fine,
+}
+
+/// Runs one stage of a staged solve with the caller's cancel flag, its reports numbered on
+/// from the earlier stage's counts.
+fn staged<R>(
+    control: &mut SolveControl<'_>,
+    after: Option<&CorrectorResult>,
+    stage: impl FnOnce(&mut SolveControl<'_>) -> R,
+) -> R {
+    let (iterations, evaluations, jacobians) =
+        after.map_or((0, 0, 0), |r| (r.iterations, r.function_evaluations, r.jacobian_evaluations));
+    let cancel = control.cancel;
+    let mut shifted = |r: &IterationReport| {
+        control.report(&IterationReport {
+            iteration: r.iteration + iterations,
+            function_evaluations: r.function_evaluations + evaluations,
+            jacobian_evaluations: r.jacobian_evaluations + jacobians,
+            ..r.clone()
+        })
+    };
+    stage(&mut SolveControl { cancel, report: Some(&mut shifted) })
 }
 
 /// A converged (or best-effort) TLI answer.
@@ -255,6 +384,13 @@ pub struct TliSolution {
     pub jacobian_evaluations: usize,
     /// Trajectory propagations, including those of the automatic initial guess.
     pub propagations: usize,
+    /// Of `propagations`, those at the early iterations' looser tolerance
+    /// (`Predictor::early_iteration_tolerance`).
+    #[serde(default)]
+    pub coarse_propagations: usize,
+    /// Force-model evaluations over all propagations: the solve's work whatever the tolerance.
+    #[serde(default)]
+    pub force_evaluations: u64,
     /// The solution variables, physical units.
     pub variables: TliVariables,
     pub burn: ImpulsiveBurn,
