@@ -35,7 +35,12 @@ impl Departure for MidcourseDeparture {
     }
 
     /// dy₀/dx = [0; 10⁻³ I] (x in m/s).
-    fn post_burn_sensitivity(&self, _x: &DVector<f64>) -> Option<Result<DMatrix<f64>, TliError>> {
+    fn post_burn_sensitivity(
+        &self,
+        _predictor: &Predictor,
+        _x: &DVector<f64>,
+        _departed: &Departed,
+    ) -> Option<Result<DMatrix<f64>, TliError>> {
         let mut dy0 = DMatrix::zeros(6, 3);
         for k in 0..3 {
             dy0[(3 + k, k)] = 1e-3;

@@ -178,7 +178,12 @@ impl Departure for CoplanarDeparture {
     }
 
     /// Central differences of the closed-form departure (Eqs. 24–26): no propagation involved.
-    fn post_burn_sensitivity(&self, x: &DVector<f64>) -> Option<Result<DMatrix<f64>, TliError>> {
+    fn post_burn_sensitivity(
+        &self,
+        _predictor: &Predictor,
+        x: &DVector<f64>,
+        _departed: &Departed,
+    ) -> Option<Result<DMatrix<f64>, TliError>> {
         let n = self.n_variables();
         let run = || -> Result<DMatrix<f64>, TliError> {
             let mut dy0 = DMatrix::zeros(6, n);

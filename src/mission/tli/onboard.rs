@@ -5,11 +5,12 @@ use super::shooting::{Departed, Departure, PeriluneShooting, TliAlternative, Tli
 use super::targets::PeriluneTargets;
 use super::{ImpulsiveBurn, TliError};
 use crate::astro::constants::de421;
+use crate::astro::forces::Dynamics;
 use crate::astro::frames::icrf_to_vnc;
 use crate::astro::{Body, EpochTdb, StateVector};
 use crate::propagate::propagate_state;
 use crate::solve::{CorrectorMethod, CorrectorOptions, SolveControl};
-use nalgebra::{DVector, Vector3};
+use nalgebra::{DMatrix, DVector, Vector3};
 
 /// The burn `ignition_delay_s` after the nav epoch, of magnitude ΔV, turned by `pitch` toward
 /// −Ĉ (radially outward for a circular orbit) in the orbit plane and by `yaw` toward N̂ out of
@@ -59,11 +60,51 @@ impl Departure for NavStateDeparture {
             )?;
             StateVector::from_slice(sol.y.as_slice())
         };
-        let (dv, pitch, yaw) = (x[1], x[2], x[3]);
-        let dir_vnc = Vector3::new(yaw.cos() * pitch.cos(), yaw.sin(), -yaw.cos() * pitch.sin());
-        let dv_icrf = icrf_to_vnc(&pre).transpose() * dir_vnc * dv;
+        let dv_icrf = burn_icrf(&pre, x[1], x[2], x[3]);
         let burn = ImpulsiveBurn::from_icrf(self.nav_epoch.plus_seconds(delay), pre, dv_icrf);
         Ok(Departed { post_burn_state: burn.post_burn_state(), burn })
+    }
+
+    /// dy₀/dx without a propagation: the coast to ignition is already flown, and its end moves
+    /// with the delay along ṡ = (v, a). The start of the prediction moves too, so the delay's
+    /// column is dy₀/dτ − f(t_ig, y₀) = (−ΔV, a(v₋) − a(v₊) + dΔV/dτ) · delay scale, with
+    /// dΔV/dτ (the VNC axes turning along the orbit) by central differences of the closed form.
+    fn post_burn_sensitivity(
+        &self,
+        predictor: &Predictor,
+        x: &DVector<f64>,
+        departed: &Departed,
+    ) -> Option<Result<DMatrix<f64>, TliError>> {
+        let run = || -> Result<DMatrix<f64>, TliError> {
+            let pre = &departed.burn.pre_burn_state;
+            let post = &departed.post_burn_state;
+            let t_ig = departed.burn.ignition_epoch.tdb_seconds();
+            let accel = |v: &Vector3<f64>| Dynamics::acceleration(&predictor.dynamics, t_ig, &pre.position_km, v);
+            let (a_pre, a_post) = (accel(&pre.velocity_km_s)?, accel(&post.velocity_km_s)?);
+            let (dv, pitch, yaw) = (x[1], x[2], x[3]);
+            let moved = |h: f64| {
+                StateVector::new(pre.position_km + pre.velocity_km_s * h, pre.velocity_km_s + a_pre * h)
+            };
+            let h = 1.0;
+            let d_dv_dt = (burn_icrf(&moved(h), dv, pitch, yaw) - burn_icrf(&moved(-h), dv, pitch, yaw)) / (2.0 * h);
+            let dv_icrf = departed.burn.dv_icrf_km_s;
+            let to_icrf = icrf_to_vnc(pre).transpose();
+            let (sp, cp, sy, cy) = (pitch.sin(), pitch.cos(), yaw.sin(), yaw.cos());
+            let d_pitch = to_icrf * Vector3::new(-cy * sp, 0.0, -cy * cp) * dv;
+            let d_yaw = to_icrf * Vector3::new(-sy * cp, cy, sy * sp) * dv;
+            let d_mag = to_icrf * Vector3::new(cy * cp, sy, -cy * sp);
+            let delay_velocity = (a_pre - a_post + d_dv_dt) * self.delay_scale_s;
+            let mut dy0 = DMatrix::zeros(6, 4);
+            for i in 0..3 {
+                dy0[(i, 0)] = -dv_icrf[i] * self.delay_scale_s;
+                dy0[(3 + i, 0)] = delay_velocity[i];
+                dy0[(3 + i, 1)] = d_mag[i];
+                dy0[(3 + i, 2)] = d_pitch[i];
+                dy0[(3 + i, 3)] = d_yaw[i];
+            }
+            Ok(dy0)
+        };
+        Some(run())
     }
 
     fn variables(&self, x: &DVector<f64>, _burn: &ImpulsiveBurn) -> TliVariables {
@@ -75,6 +116,12 @@ impl Departure for NavStateDeparture {
             ..TliVariables::default()
         }
     }
+}
+
+/// The ΔV of magnitude `dv` turned by `pitch` toward −Ĉ and by `yaw` toward N̂, in ICRF at `pre`.
+fn burn_icrf(pre: &StateVector, dv: f64, pitch: f64, yaw: f64) -> Vector3<f64> {
+    let dir_vnc = Vector3::new(yaw.cos() * pitch.cos(), yaw.sin(), -yaw.cos() * pitch.sin());
+    icrf_to_vnc(pre).transpose() * dir_vnc * dv
 }
 
 /// TLI from a live nav state.
@@ -131,6 +178,16 @@ impl Departure for PinnedIgnition {
     fn depart(&self, predictor: &Predictor, x: &DVector<f64>) -> Result<Departed, TliError> {
         self.nav.depart(predictor, &self.full(x))
     }
+    /// The nav departure's columns for ΔV, pitch and yaw.
+    fn post_burn_sensitivity(
+        &self,
+        predictor: &Predictor,
+        x: &DVector<f64>,
+        departed: &Departed,
+    ) -> Option<Result<DMatrix<f64>, TliError>> {
+        let full = self.nav.post_burn_sensitivity(predictor, &self.full(x), departed)?;
+        Some(full.map(|m| m.columns(1, 3).into_owned()))
+    }
     fn variables(&self, x: &DVector<f64>, burn: &ImpulsiveBurn) -> TliVariables {
         self.nav.variables(&self.full(x), burn)
     }
@@ -180,11 +237,14 @@ pub fn solve_onboard(
         "the least-change solution ignites {:.3} s after the nav epoch, before the earliest allowed {lead} s",
         delay
     );
-    if let Ok(rp) = pinned.solve_from(&x_pinned, options, control)
+    let pinned_result = pinned.solve_from(&x_pinned, options, control);
+    // The pinned problem's work counts as the onboard problem's.
+    problem.absorb_work(&pinned);
+    if let Ok(rp) = pinned_result
         && rp.converged()
     {
         let mut s = pinned.solution(&rp, options.method)?;
-        s.propagations += first.propagations;
+        problem.stamp_work(&mut s);
         s.notes.push(format!("{early}; ignition pinned at {lead} s and re-solved"));
         return Ok(s);
     }
@@ -193,7 +253,6 @@ pub fn solve_onboard(
     let next = [delay + period, r.x[1], r.x[2].to_degrees(), r.x[3].to_degrees()];
     let rn = problem.solve_from(&to_x(next), options, control)?;
     let mut s = problem.solution(&rn, options.method)?;
-    s.propagations += pinned.propagations();
     let d = s.variables.ignition_delay_s.unwrap_or(f64::NAN);
     if s.converged && d >= lead {
         s.notes.push(format!("{early}, and none was found with the ignition there; next opportunity taken, {d:.3} s"));
@@ -267,7 +326,7 @@ pub fn solve_onboard_automatic(
         }));
     }
     let mut chosen = solutions.remove(0);
-    chosen.propagations = problem.propagations();
+    problem.stamp_work(&mut chosen);
     chosen.alternatives = solutions
         .iter()
         .map(|s| TliAlternative {

@@ -34,9 +34,16 @@ pub trait Departure {
     fn n_variables(&self) -> usize;
     /// The burn for scaled variables `x` (finite: checked by the caller).
     fn depart(&self, predictor: &Predictor, x: &DVector<f64>) -> Result<Departed, TliError>;
-    /// d(post-burn state)/dx (6 × n) when the departure is closed-form, for STM Jacobians;
-    /// `None` when it needs a propagation (the correctors then take finite differences).
-    fn post_burn_sensitivity(&self, _x: &DVector<f64>) -> Option<Result<DMatrix<f64>, TliError>> {
+    /// d(post-burn state)/dx (6 × n) at `departed` (the departure of `x`), for STM Jacobians;
+    /// `None` when the departure has none (the correctors then take finite differences). The
+    /// prediction starts at the ignition epoch, so a variable that moves the ignition enters as
+    /// dy₀/dτ − f(t_ig, y₀): the flow's own shift of the start is taken out.
+    fn post_burn_sensitivity(
+        &self,
+        _predictor: &Predictor,
+        _x: &DVector<f64>,
+        _departed: &Departed,
+    ) -> Option<Result<DMatrix<f64>, TliError>> {
         None
     }
     /// The solution variables in physical units.
@@ -111,6 +118,20 @@ impl<'a, D: Departure> PeriluneShooting<'a, D> {
     /// Force-model evaluations over every propagation so far: the work, whatever the tolerance.
     pub fn force_evaluations(&self) -> u64 {
         self.force_evaluations.get()
+    }
+
+    /// Adds another problem's work to this one's (a sub-problem solved on its behalf).
+    pub fn absorb_work<E>(&self, other: &PeriluneShooting<'_, E>) {
+        self.propagations.set(self.propagations.get() + other.propagations.get());
+        self.coarse_propagations.set(self.coarse_propagations.get() + other.coarse_propagations.get());
+        self.force_evaluations.set(self.force_evaluations.get() + other.force_evaluations.get());
+    }
+
+    /// Sets an answer's work to this problem's totals so far.
+    pub fn stamp_work(&self, s: &mut TliSolution) {
+        s.propagations = self.propagations();
+        s.coarse_propagations = self.coarse_propagations();
+        s.force_evaluations = self.force_evaluations();
     }
 
     fn count_propagation(&self, coarse: bool, p: Option<&PerilunePrediction>) {
@@ -324,9 +345,12 @@ impl<D: Departure> ResidualProblem for PeriluneShooting<'_, D> {
         &mut self,
         x: &DVector<f64>,
     ) -> Option<Result<(DVector<f64>, DMatrix<f64>), EvaluationError>> {
-        let dy0_dx = self.departure.post_burn_sensitivity(x)?;
+        let departed = match self.depart_checked(x) {
+            Ok(d) => d,
+            Err(e) => return Some(Err(self.failed(e))),
+        };
+        let dy0_dx = self.departure.post_burn_sensitivity(self.active(), x, &departed)?;
         let run = || -> Result<(DVector<f64>, DMatrix<f64>), TliError> {
-            let departed = self.depart_checked(x)?;
             let dy0_dx = dy0_dx?;
             let predicted = self.active().predict_with_sensitivity(
                 departed.burn.ignition_epoch,
