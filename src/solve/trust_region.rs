@@ -71,6 +71,10 @@ fn trust_region<P: ResidualProblem + ?Sized>(
     };
     let fused_jacobian = policy == JacobianPolicy::Fresh && run.options.jacobian != JacobianSource::FiniteDifference;
     let mut poor = 0;
+    // MINPACK hybrd's "not making good progress" test (its info = 5): ten iterations in a row
+    // that each take less than 0.1 % off ‖F‖ mean a local minimum of ‖F‖ that is not a root,
+    // or a valley too flat to follow; the rest of the budget would be spent in it.
+    let mut slow = 0;
     let mut iteration = 0;
     while iteration < run.options.max_iterations {
         iteration += 1;
@@ -102,6 +106,8 @@ fn trust_region<P: ResidualProblem + ?Sized>(
         }
         let accepted = rho > 1e-4 && f_new.is_some();
         if let (true, Some(fv)) = (accepted, f_new) {
+            let reduction = 1.0 - fv.norm() / f.norm();
+            slow = if reduction >= 1e-3 { 0 } else { slow + 1 };
             x += &p;
             f = fv;
             run.tell(iteration, &f, p.norm());
@@ -109,10 +115,14 @@ fn trust_region<P: ResidualProblem + ?Sized>(
                 return Ok(run.finish(x, f, Termination::Converged, iteration));
             }
         } else {
+            slow += 1;
             run.tell(iteration, &f, 0.0);
             if delta < 1e-14 {
                 return Ok(run.finish(x, f, Termination::Stalled, iteration));
             }
+        }
+        if slow >= 10 {
+            return Ok(run.finish(x, f, Termination::Stalled, iteration));
         }
         let refresh = match policy {
             JacobianPolicy::Fresh => accepted,

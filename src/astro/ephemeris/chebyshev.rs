@@ -184,36 +184,6 @@ impl ChebyshevSegment {
         })
     }
 
-    /// The factor c with self = c · other, coefficient by coefficient, when the two segments
-    /// share their records and agree so to 1e-13 of each record's largest coefficient; `None`
-    /// otherwise. (A DE kernel's Earth about the EMB is −μ_M/(μ_E + μ_M) times the geocentric
-    /// Moon, by construction of the barycentre.)
-    pub fn proportional_to(&self, other: &ChebyshevSegment) -> Option<f64> {
-        if self.init_s != other.init_s
-            || self.interval_s != other.interval_s
-            || self.n_records != other.n_records
-            || self.n_coefficients != other.n_coefficients
-            || self.n_records == 0
-        {
-            return None;
-        }
-        fn record(seg: &ChebyshevSegment, r: usize) -> &[f64] {
-            &seg.records[r * seg.record_words..(r + 1) * seg.record_words]
-        }
-        let (a0, b0) = (record(self, 0), record(other, 0));
-        let k = (2..a0.len()).max_by(|&i, &j| b0[i].abs().total_cmp(&b0[j].abs()))?;
-        let c = a0[k] / b0[k];
-        if !c.is_finite() {
-            return None;
-        }
-        (0..self.n_records).all(|r| {
-            let (a, b) = (record(self, r), record(other, r));
-            let largest = a[2..].iter().fold(0.0f64, |m, v| m.max(v.abs()));
-            a[..2] == b[..2] && a[2..].iter().zip(&b[2..]).all(|(x, y)| (x - c * y).abs() <= 1e-13 * largest)
-        })
-        .then_some(c)
-    }
-
     /// The records overlapping `[from_s, to_s]`, as a new segment array (records + directory)
     /// with its coverage. Coefficients are copied bit for bit.
     pub fn subset(&self, from_s: f64, to_s: f64) -> Option<(f64, f64, Vec<f64>)> {

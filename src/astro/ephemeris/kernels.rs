@@ -88,18 +88,14 @@ pub fn read_pck(daf: &Daf) -> Result<Vec<PckSegment>, DafError> {
     Ok(out)
 }
 
-/// The geocentric Moon+Sun query in two Chebyshev evaluations instead of four: DE kernels
+/// The geocentric Moon+Sun query in three Chebyshev evaluations instead of four: DE kernels
 /// give Moon and Earth relative to the EMB on identical records, and Sun and EMB relative to the
-/// SSB on identical records, so Moon − Earth and Sun − EMB are precombined at load; and the
-/// Earth about the EMB is a fixed multiple of the geocentric Moon (checked at load, coefficient
-/// by coefficient), so the geocentric Sun is Sun − EMB minus that multiple of the Moon.
+/// SSB on identical records, so Moon − Earth and Sun − EMB are precombined at load.
 #[derive(Clone, Debug)]
 struct FastPath {
     moon_wrt_earth: ChebyshevSegment,
     sun_wrt_emb: ChebyshevSegment,
     earth_emb: usize,
-    /// c in Earth − EMB = c · (Moon − Earth), when the kernel's segments are so.
-    earth_emb_per_moon: Option<f64>,
 }
 
 /// A DE ephemeris: SPK segments for the bodies, optionally lunar librations and the PA→ME
@@ -205,8 +201,7 @@ impl KernelSet {
                 let sun_wrt_emb = set.spk[sun_ssb].data.difference(&set.spk[emb_ssb].data);
                 match (moon_wrt_earth, sun_wrt_emb) {
                     (Some(moon_wrt_earth), Some(sun_wrt_emb)) => {
-                        let earth_emb_per_moon = set.spk[earth_emb].data.proportional_to(&moon_wrt_earth);
-                        Some(Box::new(FastPath { moon_wrt_earth, sun_wrt_emb, earth_emb, earth_emb_per_moon }))
+                        Some(Box::new(FastPath { moon_wrt_earth, sun_wrt_emb, earth_emb }))
                     }
                     _ => None,
                 }
@@ -361,10 +356,7 @@ impl Ephemeris for KernelSet {
         self.check_fast(ts)?;
         let moon = Vector3::from(f.moon_wrt_earth.value(ts));
         let sun_emb = Vector3::from(f.sun_wrt_emb.value(ts));
-        let earth_emb = match f.earth_emb_per_moon {
-            Some(c) => moon * c,
-            None => Vector3::from(self.spk[f.earth_emb].data.value(ts)),
-        };
+        let earth_emb = Vector3::from(self.spk[f.earth_emb].data.value(ts));
         Ok((moon, sun_emb - earth_emb))
     }
 
@@ -399,21 +391,5 @@ impl Ephemeris for KernelSet {
 
     fn moon_pa_to_me(&self) -> Option<Matrix3<f64>> {
         self.pa_to_me
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::astro::constants::de421;
-
-    /// DE421's Earth about the EMB is −μ_M/(μ_E + μ_M) times the geocentric Moon, so the fast
-    /// path needs two Chebyshev evaluations (the DE421 masses give the factor to 1e-9).
-    #[test]
-    fn de421_earth_about_the_emb_is_a_multiple_of_the_geocentric_moon() {
-        let k = KernelSet::embedded_de421();
-        let c = k.fast.as_ref().and_then(|f| f.earth_emb_per_moon).expect("proportional segments");
-        let mu_star = de421::GM_MOON_KM3_S2 / (de421::GM_EARTH_KM3_S2 + de421::GM_MOON_KM3_S2);
-        assert!((c + mu_star).abs() < 1e-9 * mu_star, "c = {c:e}, −μ* = {:e}", -mu_star);
     }
 }

@@ -309,16 +309,23 @@ pub fn solve_seed(
     let mut found: Vec<Attempt> = Vec::new();
     let multi = options.initial_guess.is_none();
     let mut contour = None;
-    for phase in 0..2 {
+    for phase in 0..3 {
+        let on_branch = |p: &PerilunePrediction| options.branch.is_none_or(|b| p.branch() == b);
+        if phase > 0 && (!multi || found.iter().any(|(.., p)| on_branch(p)) || is_canceled(&best)) {
+            break;
+        }
         let phase_starts = if phase == 0 {
             starts.clone()
+        } else if phase == 1 {
+            // Phase 1b: the same γ scan 50 m/s above the Hohmann estimate, where seed-000's
+            // second solution family lies (3.1158 km/s at 136.9°; ours 3.150989 km/s at
+            // 137.171°). The Hohmann row's starts can all stall in a local minimum of ‖F‖ when
+            // the target latitude is only reached on that family (Earth J2–J4 at 5°), and this
+            // costs 66 scan propagations where the contour below costs about a thousand.
+            automatic_starts(&problem, orbit.hohmann_dv_km_s() + 0.05, options.max_direct_time_of_flight_s)?
         } else {
             // Phase 2 of the automatic guess: follow the r_p contour to the target latitude, when
             // nothing (or nothing on the asked-for branch) was found.
-            let on_branch = |p: &PerilunePrediction| options.branch.is_none_or(|b| p.branch() == b);
-            if !multi || found.iter().any(|(.., p)| on_branch(p)) || is_canceled(&best) {
-                break;
-            }
             let (Some(rp), Some(lat)) = (targets.radius_km, targets.latitude_deg) else { break };
             let c = radius_contour(&problem, rp, options.max_direct_time_of_flight_s);
             let s = contour_starts(&problem, &c, lat, options.branch);
@@ -336,6 +343,10 @@ pub fn solve_seed(
                 }
             } else {
                 options.corrector.clone()
+            };
+            let x0 = &match (multi, variables) {
+                (true, SeedVariables::DvGammaPhi) => coplanar_first(&problem, x0, &corrector, control),
+                _ => x0.clone(),
             };
             let r = match problem.solve(x0, &tol, &corrector, control) {
                 Ok(r) => r,
@@ -409,6 +420,36 @@ pub fn solve_seed(
         ));
     }
     Ok(solution)
+}
+
+/// A start for the three-variable problem: the two-variable one (φ = 0, radius and latitude
+/// only) solved from it first, when there are three targets. With φ free the 3 × 3 Jacobian is
+/// nearly singular (φ, γ and ΔV all act in the Moon's orbit plane, so latitude and inclination
+/// move almost together): from the scan's start the dogleg wanders in the flat valley, while
+/// from the coplanar solution only the small inclination mismatch is left (none at all for the
+/// nominal's own 6.9806°). Falls back to the start itself when the coplanar solve fails.
+fn coplanar_first(
+    problem: &SeedTliProblem<'_>,
+    x0: &DVector<f64>,
+    corrector: &CorrectorOptions,
+    control: &mut SolveControl<'_>,
+) -> DVector<f64> {
+    let targets = &problem.targets;
+    if targets.count() < 3 || x0.len() != 3 {
+        return x0.clone();
+    }
+    let two = PeriluneTargets { inclination_deg: None, ..targets.clone() };
+    let orbit = problem.orbit().clone();
+    let Ok(mut coplanar) = SeedTliProblem::new(problem.predictor, orbit, two, SeedVariables::DvGamma) else {
+        return x0.clone();
+    };
+    let tol = coplanar.targets.tolerances(&coplanar.scaling);
+    let solved = coplanar.solve(&DVector::from_vec(vec![x0[0], x0[1]]), &tol, corrector, control);
+    problem.absorb_work(&coplanar);
+    match solved {
+        Ok(r) if r.converged() => DVector::from_vec(vec![r.x[0], r.x[1], 0.0]),
+        _ => x0.clone(),
+    }
 }
 
 fn is_canceled(best: &Option<Attempt>) -> bool {

@@ -237,9 +237,12 @@ impl<'a, D: Departure> PeriluneShooting<'a, D> {
     /// The corrector from `x0`, in two stages when the predictor has a coarse twin: first
     /// every iteration at the early iterations' tolerance, then on from that answer at full
     /// accuracy, where it usually converges at once (one propagation). A coarse stage that
-    /// does not converge is discarded and the corrector starts again from `x0` at full
-    /// accuracy, so the schedule never loses a solution the single-stage corrector finds.
-    /// Iterations, evaluations and telemetry run on across the stages.
+    /// stops short but near a root (tolerance ratio ≤ [`NEAR_ROOT_RATIO`]) goes on at full
+    /// accuracy from where it stopped; one that stops far from any root is the answer: the
+    /// coarse tolerance moves the residuals by under one tolerance unit (see
+    /// `EARLY_ITERATION_TOLERANCE`), so full accuracy cannot turn such a point into a root,
+    /// and the caller re-evaluates the point it keeps. Iterations, evaluations and telemetry
+    /// run on across the stages.
     pub fn solve(
         &mut self,
         x0: &DVector<f64>,
@@ -262,10 +265,11 @@ impl<'a, D: Departure> PeriluneShooting<'a, D> {
             // but knife-edge cases: those are left to the full-accuracy start below.
             Err(_) => return crate::solve::solve(self, x0, tol, options, control),
         };
-        if early.termination == Termination::Canceled {
+        let near_root = early.residuals.iter().zip(tol.iter()).all(|(f, t)| f.abs() <= NEAR_ROOT_RATIO * t);
+        if early.termination == Termination::Canceled || !near_root {
             return Ok(early);
         }
-        let from = if early.converged() { early.x.clone() } else { x0.clone() };
+        let from = early.x.clone();
         let late = staged(control, Some(&early), |c| crate::solve::solve(self, &from, tol, options, c))?;
         Ok(CorrectorResult {
             iterations: early.iterations + late.iterations,
@@ -367,6 +371,10 @@ impl<D: Departure> ResidualProblem for PeriluneShooting<'_, D> {
         Some(run().map_err(|e| self.failed(e)))
     }
 }
+
+/// How far from the targets, in tolerance units, a coarse stage that stopped short may be and
+/// still go on at full accuracy.
+pub const NEAR_ROOT_RATIO: f64 = 100.0;
 
 /// Which tolerance evaluations integrate at.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
