@@ -344,6 +344,9 @@ async fn shutdown_while_jobs_run_gives_every_accepted_request_a_final_result() {
         c.drain_timeout_ms = 0;
     })
     .await;
+    // Subscribed before the requests go out: the first job's telemetry can come before
+    // intake has acked the fourth (its guess scans and stalled starts are quick).
+    let feedback = d.client.session.declare_subscriber(d.client.keys.feedback("sd-0")).await.unwrap();
     let mut followers = Vec::new();
     for i in 0..4 {
         let rid = format!("sd-{i}");
@@ -355,7 +358,6 @@ async fn shutdown_while_jobs_run_gives_every_accepted_request_a_final_result() {
         d.client.put_when_matched(&d.client.keys.request(), encode_request(&r), STEP).await.unwrap();
     }
     d.housekeeping_until(|hk| hk.commands_accepted == 4).await;
-    let feedback = d.client.session.declare_subscriber(d.client.keys.feedback("sd-0")).await.unwrap();
     tokio::time::timeout(STEP, feedback.recv_async()).await.expect("first job running").unwrap();
     let client_session = d.client.session.clone();
     let keys = d.config.keys();
