@@ -379,6 +379,8 @@ async fn lunar_target_request_cli_prints_the_burn_and_exits_2_on_rejection() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn sigterm_with_jobs_running_publishes_every_final_result_then_exits_zero() {
     let d = DaemonProcess::start("sigterm", &["--workers", "1", "--drain-timeout-ms", "0"]).await;
+    // Subscribed before the requests go out, so the first job's first telemetry cannot be missed.
+    let feedback = d.client.session.declare_subscriber(d.client.keys.feedback("term-0")).await.unwrap();
     let mut followers = Vec::new();
     for i in 0..3 {
         let rid = format!("term-{i}");
@@ -389,7 +391,6 @@ async fn sigterm_with_jobs_running_publishes_every_final_result_then_exits_zero(
         followers.push(d.client.follow(&rid, "sc1").await.unwrap());
         d.client.put_when_matched(&d.client.keys.request(), encode_request(&r), STEP).await.unwrap();
     }
-    let feedback = d.client.session.declare_subscriber(d.client.keys.feedback("term-0")).await.unwrap();
     tokio::time::timeout(STEP, feedback.recv_async()).await.expect("first job running").unwrap();
     let session = d.client.session.clone();
     // No drain time: the running job and the queued ones are canceled, each with a result.
