@@ -1,5 +1,5 @@
 //! Mid-course correction (seed-000's predictor from a coast state): the ΔV vector that restores
-//! the perilune targets. x = ΔV in ICRF, m/s (a step of 1 is 1 m/s). With fewer targets than
+//! the perilune targets. x = ΔV in ICRF, km/s (scaled as the TLI's ΔV). With fewer targets than
 //! three the least-squares correctors take the minimum-norm step, i.e. the smallest correction.
 
 use crate::astro::{EpochTdb, StateVector};
@@ -18,8 +18,11 @@ pub struct MidcourseDeparture {
 }
 
 impl MidcourseDeparture {
+    /// x is the ΔV in km/s, scaled as the TLI's ΔV is: the corrector's first trust region
+    /// (0.01) is then 10 m/s, the size of a mid-course correction. (In m/s, as it was, the
+    /// dogleg spent ten iterations doubling its way up from 1 cm/s to an 18 m/s correction.)
     fn dv_km_s(x: &DVector<f64>) -> Vector3<f64> {
-        Vector3::new(x[0], x[1], x[2]) * 1e-3
+        Vector3::new(x[0], x[1], x[2])
     }
 }
 
@@ -34,7 +37,7 @@ impl Departure for MidcourseDeparture {
         Ok(Departed { burn: ImpulsiveBurn::from_icrf(self.epoch, self.state, dv), post_burn_state })
     }
 
-    /// dy₀/dx = [0; 10⁻³ I] (x in m/s).
+    /// dy₀/dx = [0; I] (x in km/s).
     fn post_burn_sensitivity(
         &self,
         _predictor: &Predictor,
@@ -43,7 +46,7 @@ impl Departure for MidcourseDeparture {
     ) -> Option<Result<DMatrix<f64>, TliError>> {
         let mut dy0 = DMatrix::zeros(6, 3);
         for k in 0..3 {
-            dy0[(3 + k, k)] = 1e-3;
+            dy0[(3 + k, k)] = 1.0;
         }
         Some(Ok(dy0))
     }
