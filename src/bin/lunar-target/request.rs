@@ -526,18 +526,20 @@ fn print_exchange(request: &proto::TargetRequest, ex: &Exchange, json: bool) -> 
     }
     if let Some(b) = &ex.burn {
         let norm = b.dv_icrf_km_s.iter().map(|x| x * x).sum::<f64>().sqrt();
+        // Below the printed precision a component is shown as 0, not as "-0.000000".
+        let shown = |x: f64| if x.abs() < 5e-7 { 0.0 } else { x };
         writeln!(
             out,
             "burn    {}: ignition {:.3} s TDB  |ΔV| {:.6} km/s  ICRF [{:.6}, {:.6}, {:.6}]  VNC [{:.6}, {:.6}, {:.6}]",
             b.vehicle,
             b.ignition_epoch_tdb_s,
             norm,
-            b.dv_icrf_km_s[0],
-            b.dv_icrf_km_s[1],
-            b.dv_icrf_km_s[2],
-            b.dv_vnc_km_s[0],
-            b.dv_vnc_km_s[1],
-            b.dv_vnc_km_s[2]
+            shown(b.dv_icrf_km_s[0]),
+            shown(b.dv_icrf_km_s[1]),
+            shown(b.dv_icrf_km_s[2]),
+            shown(b.dv_vnc_km_s[0]),
+            shown(b.dv_vnc_km_s[1]),
+            shown(b.dv_vnc_km_s[2])
         )?;
     }
     // A one-burn plan repeats the burn line above.
