@@ -3,13 +3,13 @@
 //! automatic guess + solve from nothing.
 
 use criterion::{Criterion, criterion_group, criterion_main};
+use lunar_targeting::astro::{EpochTdb, StateVector};
+use lunar_targeting::mission::tli::TliSolution;
 use lunar_targeting::mission::tli::{
     CoplanarParkingOrbit, PeriluneTargets, Predictor, SeedSolveOptions, SeedVariables, solve_seed,
 };
-use lunar_targeting::solve::{CorrectorMethod, CorrectorOptions, JacobianSource, SolveControl};
-use lunar_targeting::astro::{EpochTdb, StateVector};
-use lunar_targeting::mission::tli::TliSolution;
 use lunar_targeting::propagate::propagate_state;
+use lunar_targeting::solve::{CorrectorMethod, CorrectorOptions, JacobianSource, SolveControl};
 use lunar_targeting::{CoplanarTli, ForceModel, Midcourse, OnboardTli, Targeter};
 use std::hint::black_box;
 

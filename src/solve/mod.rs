@@ -273,7 +273,9 @@ impl<P: ResidualProblem + ?Sized> Run<'_, '_, P> {
         self.jacobians += 1;
         let variational = match self.options.jacobian {
             JacobianSource::FiniteDifference => None,
-            JacobianSource::Analytic => Some(self.problem.residuals_and_jacobian(x).ok_or(SolveError::NoAnalyticJacobian)?),
+            JacobianSource::Analytic => {
+                Some(self.problem.residuals_and_jacobian(x).ok_or(SolveError::NoAnalyticJacobian)?)
+            }
             JacobianSource::Auto => self.problem.residuals_and_jacobian(x),
         };
         match variational {

@@ -85,7 +85,8 @@ fn trust_region<P: ResidualProblem + ?Sized>(
         let predicted = f.norm_squared() - (&f + &j * &p).norm_squared();
         // With variational Jacobians the dogleg takes J at the trial point from the same
         // propagation as F: one propagation per iteration instead of two.
-        let (trial, trial_jacobian) = if fused_jacobian { run.f_and_jacobian(&(&x + &p))? } else { (run.f(&(&x + &p))?, None) };
+        let (trial, trial_jacobian) =
+            if fused_jacobian { run.f_and_jacobian(&(&x + &p))? } else { (run.f(&(&x + &p))?, None) };
         let (rho, f_new) = match trial {
             Eval::Value(fv) => ((f.norm_squared() - fv.norm_squared()) / predicted.max(1e-300), Some(fv)),
             Eval::Infeasible(_) => (-1.0, None),

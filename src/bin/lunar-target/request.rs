@@ -527,19 +527,12 @@ fn print_exchange(request: &proto::TargetRequest, ex: &Exchange, json: bool) -> 
     if let Some(b) = &ex.burn {
         let norm = b.dv_icrf_km_s.iter().map(|x| x * x).sum::<f64>().sqrt();
         // Below the printed precision a component is shown as 0, not as "-0.000000".
-        let shown = |x: f64| if x.abs() < 5e-7 { 0.0 } else { x };
+        let shown = |v: [f64; 3]| v.map(|x| if x.abs() < 5e-7 { 0.0 } else { x });
+        let ([i0, i1, i2], [v0, v1, v2]) = (shown(b.dv_icrf_km_s), shown(b.dv_vnc_km_s));
         writeln!(
             out,
-            "burn    {}: ignition {:.3} s TDB  |ΔV| {:.6} km/s  ICRF [{:.6}, {:.6}, {:.6}]  VNC [{:.6}, {:.6}, {:.6}]",
-            b.vehicle,
-            b.ignition_epoch_tdb_s,
-            norm,
-            shown(b.dv_icrf_km_s[0]),
-            shown(b.dv_icrf_km_s[1]),
-            shown(b.dv_icrf_km_s[2]),
-            shown(b.dv_vnc_km_s[0]),
-            shown(b.dv_vnc_km_s[1]),
-            shown(b.dv_vnc_km_s[2])
+            "burn    {}: ignition {:.3} s TDB  |ΔV| {norm:.6} km/s  ICRF [{i0:.6}, {i1:.6}, {i2:.6}]  VNC [{v0:.6}, {v1:.6}, {v2:.6}]",
+            b.vehicle, b.ignition_epoch_tdb_s,
         )?;
     }
     // A one-burn plan repeats the burn line above.

@@ -67,8 +67,12 @@ pub fn run(a: TablesArgs) -> Result<()> {
             s => (s.parse::<CorrectorMethod>().map_err(anyhow::Error::msg)?, 1e-6),
         };
         // Seed-000's correctors took their Jacobians by forward differences (Table 1's steps).
-        let opts =
-            CorrectorOptions { method, fd_step, jacobian: JacobianSource::FiniteDifference, ..CorrectorOptions::default() };
+        let opts = CorrectorOptions {
+            method,
+            fd_step,
+            jacobian: JacobianSource::FiniteDifference,
+            ..CorrectorOptions::default()
+        };
         let mut cells = Vec::new();
         for &ddv in &devs {
             for &dg in &devs {

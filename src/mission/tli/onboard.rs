@@ -82,9 +82,8 @@ impl Departure for NavStateDeparture {
             let accel = |v: &Vector3<f64>| Dynamics::acceleration(&predictor.dynamics, t_ig, &pre.position_km, v);
             let (a_pre, a_post) = (accel(&pre.velocity_km_s)?, accel(&post.velocity_km_s)?);
             let (dv, pitch, yaw) = (x[1], x[2], x[3]);
-            let moved = |h: f64| {
-                StateVector::new(pre.position_km + pre.velocity_km_s * h, pre.velocity_km_s + a_pre * h)
-            };
+            let moved =
+                |h: f64| StateVector::new(pre.position_km + pre.velocity_km_s * h, pre.velocity_km_s + a_pre * h);
             let h = 1.0;
             let d_dv_dt = (burn_icrf(&moved(h), dv, pitch, yaw) - burn_icrf(&moved(-h), dv, pitch, yaw)) / (2.0 * h);
             let dv_icrf = departed.burn.dv_icrf_km_s;

@@ -12,8 +12,8 @@ use super::targets::{PeriluneTargets, TargetScaling};
 use super::{ImpulsiveBurn, TliError};
 use crate::astro::StateVector;
 use crate::solve::{
-    CorrectorMethod, CorrectorOptions, CorrectorResult, EvaluationError, IterationReport, ResidualProblem, SolveControl,
-    SolveError, Termination,
+    CorrectorMethod, CorrectorOptions, CorrectorResult, EvaluationError, IterationReport, ResidualProblem,
+    SolveControl, SolveError, Termination,
 };
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
@@ -155,7 +155,6 @@ impl<'a, D: Departure> PeriluneShooting<'a, D> {
             _ => self.predictor,
         }
     }
-
 
     fn depart_checked(&self, x: &DVector<f64>) -> Result<Departed, TliError> {
         if x.iter().any(|v| !v.is_finite()) {
