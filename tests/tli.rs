@@ -410,6 +410,72 @@ fn stm_jacobian_matches_finite_differences_and_solves() {
     assert!((r.x[0] - 3.104093).abs() < 1e-5);
 }
 
+/// The onboard formulation's STM Jacobian (issue 17): no propagation of the coast, the delay's
+/// column dy₀/dτ − f(t_ig, y₀) with the prediction's start moving with the ignition, ΔV, pitch
+/// and yaw in closed form. It equals central differences of the residuals, at a delay where the
+/// coast is flown (600 s) and at the nav epoch itself.
+#[test]
+fn onboard_stm_jacobian_matches_finite_differences() {
+    use lunar_targeting::solve::ResidualProblem;
+    let p = point_mass();
+    let first = solve_from(&p, [3.1034, 124.4], CorrectorMethod::Dogleg);
+    let nav = first.burn.pre_burn_state;
+    let targets = PeriluneTargets { radius_km: Some(2605.5), latitude_deg: Some(3.0), inclination_deg: Some(7.0) };
+    let mut problem = OnboardTliProblem::new(&p, first.burn.ignition_epoch, nav, targets).unwrap();
+    let scale = problem.departure.delay_scale_s;
+    for delay_s in [600.0, 0.0] {
+        let x = DVector::from_vec(vec![delay_s / scale, 3.1045, 0.2f64.to_radians(), -0.1f64.to_radians()]);
+        let (f, j) = problem.residuals_and_jacobian(&x).expect("a sensitivity").unwrap();
+        assert!((&f - problem.residuals(&x).unwrap()).norm() < 1e-9 * f.norm().max(1.0));
+        for k in 0..4 {
+            let h = 1e-6;
+            let (mut xp, mut xm) = (x.clone(), x.clone());
+            xp[k] += h;
+            xm[k] -= h;
+            let col = (problem.residuals(&xp).unwrap() - problem.residuals(&xm).unwrap()) / (2.0 * h);
+            let rel = (j.column(k) - &col).norm() / col.norm();
+            assert!(rel < 1e-4, "delay {delay_s} s, column {k}: STM {:?} vs FD {:?} ({rel:e})", j.column(k), col);
+        }
+    }
+}
+
+/// Coarse iterations, fine answer (issue 17): from the seed's guess the corrector iterates at
+/// 1e-9 and finishes at the predictor's 1e-12. The answer is a full-accuracy evaluation (flown
+/// again from its burn it has the same perilune), within the 1 m / 0.001° targets, and it costs
+/// fewer force evaluations than the single-stage solve; the iteration budget covers both stages.
+#[test]
+fn coarse_iterations_give_a_full_accuracy_answer_for_less_work() {
+    let staged = point_mass();
+    let single = Predictor { early_iteration_tolerance: None, ..staged.clone() };
+    let solve_with = |p: &Predictor, max_iterations: usize| {
+        let options = SeedSolveOptions {
+            corrector: CorrectorOptions { max_iterations, ..CorrectorOptions::default() },
+            initial_guess: Some(vec![3.1034, 124.4]),
+            ..Default::default()
+        };
+        solve_seed(
+            p,
+            &nominal_orbit(p),
+            &nominal_targets(),
+            SeedVariables::DvGamma,
+            &options,
+            &mut SolveControl::default(),
+        )
+        .unwrap()
+    };
+    let (a, b) = (solve_with(&staged, 50), solve_with(&single, 50));
+    assert!(a.converged && b.converged);
+    assert!(a.coarse_propagations > 0 && a.coarse_propagations < a.propagations, "{a:?}");
+    assert_eq!(b.coarse_propagations, 0);
+    assert!(a.force_evaluations < b.force_evaluations, "{} vs {}", a.force_evaluations, b.force_evaluations);
+    let again = staged.predict(a.burn.ignition_epoch, &a.burn.post_burn_state()).unwrap();
+    assert!((again.radius_km - a.perilune.radius_km).abs() < 1e-4, "{} vs {}", again.radius_km, a.perilune.radius_km);
+    assert!((a.perilune.radius_km - 2605.5).abs() <= 1e-3 && (a.perilune.latitude_deg - 3.0).abs() <= 1e-3);
+    // Seven iterations are needed; with a budget of three neither stage may spend more.
+    let short = solve_with(&staged, 3);
+    assert!(!short.converged && short.iterations <= 3, "{} iterations", short.iterations);
+}
+
 /// A targeter working from a live nav state never commands a burn in the past (issue seen on
 /// the J2–J4 onboard example of docs/tli.md: the least-change solution ignited 8.3 s before the nav epoch).
 /// The ignition is pinned at the earliest allowed time and the rest re-solved, with a note;

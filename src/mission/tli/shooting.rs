@@ -240,8 +240,8 @@ impl<'a, D: Departure> PeriluneShooting<'a, D> {
     /// accuracy from where it stopped; one that stops far from any root is the answer: the
     /// coarse tolerance moves the residuals by under one tolerance unit (see
     /// `EARLY_ITERATION_TOLERANCE`), so full accuracy cannot turn such a point into a root,
-    /// and the caller re-evaluates the point it keeps. Iterations, evaluations and telemetry
-    /// run on across the stages.
+    /// and the caller re-evaluates the point it keeps. Iterations, evaluations, their budgets
+    /// and telemetry run on across the stages.
     pub fn solve(
         &mut self,
         x0: &DVector<f64>,
@@ -269,7 +269,14 @@ impl<'a, D: Departure> PeriluneShooting<'a, D> {
             return Ok(early);
         }
         let from = early.x.clone();
-        let late = staged(control, Some(&early), |c| crate::solve::solve(self, &from, tol, options, c))?;
+        // One budget for both stages: the late stage gets what the early one left (and always
+        // its one full-accuracy evaluation, the check of the answer).
+        let remaining = CorrectorOptions {
+            max_iterations: options.max_iterations.saturating_sub(early.iterations).max(1),
+            max_evaluations: options.max_evaluations.saturating_sub(early.function_evaluations).max(1),
+            ..options.clone()
+        };
+        let late = staged(control, Some(&early), |c| crate::solve::solve(self, &from, tol, &remaining, c))?;
         Ok(CorrectorResult {
             iterations: early.iterations + late.iterations,
             function_evaluations: early.function_evaluations + late.function_evaluations,
