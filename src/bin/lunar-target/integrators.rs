@@ -6,7 +6,7 @@
 
 use crate::svg::{Series, log_log_chart};
 use anyhow::Result;
-use clap::Args;
+use clap::{Args, ValueEnum};
 use lunar_targeting::astro::constants::de421::{GM_EARTH_KM3_S2, GM_MOON_KM3_S2};
 use lunar_targeting::astro::ephemeris::{Ephemeris, KernelSet};
 use lunar_targeting::astro::forces::TwoBody;
@@ -17,8 +17,23 @@ use nalgebra::{SVector, Vector3};
 use std::path::PathBuf;
 use std::time::Instant;
 
+/// Which problem `integrators` measures.
+#[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
+pub enum Problem {
+    /// The Earth–Moon two-body orbit over one period (seed-000 Figs. 4–8): CSV + SVG.
+    TwoBody,
+    /// The CRTBP 0Ai free return, TLI to EEI (issue 17's comparison with heyoka): a table, or
+    /// `--json` for `benches/heyoka_crtbp.py`.
+    CrtbpFreeReturn,
+}
+
 #[derive(Args)]
 pub struct IntegratorsArgs {
+    #[arg(long, value_enum, default_value_t = Problem::TwoBody)]
+    problem: Problem,
+    /// JSON instead of the table (`--problem crtbp-free-return`).
+    #[arg(long)]
+    json: bool,
     /// CSV output.
     #[arg(long, default_value = "integrators.csv")]
     csv: PathBuf,
@@ -46,6 +61,10 @@ pub struct Row {
 }
 
 pub fn run(a: IntegratorsArgs) -> Result<()> {
+    if a.problem == Problem::CrtbpFreeReturn {
+        return crate::integrators_crtbp::run(a.repeats, a.json);
+    }
+    anyhow::ensure!(!a.json, "--json is for --problem crtbp-free-return");
     let de = KernelSet::embedded_de421();
     let t0 = EpochTdb::parse("2010-01-01T00:00:00 TDB")?;
     let s0 = de.state(Body::Moon, Body::Earth, t0)?;

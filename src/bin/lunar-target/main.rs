@@ -7,6 +7,7 @@ mod common;
 mod ephem;
 mod free_return;
 mod integrators;
+mod integrators_crtbp;
 mod loi;
 mod map;
 mod propagate;
