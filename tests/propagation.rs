@@ -379,3 +379,33 @@ fn tangents_ride_on_the_bare_propagations_steps() {
         assert!((tan - phi * dir).norm() <= 1e-9 * (phi * dir).norm());
     }
 }
+
+/// `integrators --problem crtbp-free-return --json` (issue 17's heyoka comparison): the 0Ai free
+/// return's span and start, a reference far tighter than every row, and DOP853's error falling
+/// with its tolerance (the table is measured, not assumed).
+#[test]
+fn integrators_crtbp_free_return_json_is_a_measured_error_table() {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_lunar-target"))
+        .args(["integrators", "--problem", "crtbp-free-return", "--json", "--repeats", "1"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let p = &v["problem"];
+    let days = (p["tf_s"].as_f64().unwrap() - p["t0_s"].as_f64().unwrap()) / 86_400.0;
+    assert!((days - 5.714).abs() < 1e-3, "{days} d");
+    assert_eq!(p["state0"].as_array().unwrap().len(), 6);
+    let uncertainty = v["reference"]["uncertainty_km"].as_f64().unwrap();
+    let dop853: Vec<(f64, f64)> = v["rows"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|r| r["method"] == "dop853")
+        .map(|r| (r["tolerance"].as_f64().unwrap(), r["position_error_km"].as_f64().unwrap()))
+        .collect();
+    assert_eq!(dop853.len(), 7);
+    for w in dop853.windows(2) {
+        assert!(w[1].1 < w[0].1, "error must fall with the tolerance: {dop853:?}");
+    }
+    assert!(uncertainty < 0.1 * dop853.last().unwrap().1, "reference ±{uncertainty} km");
+}

@@ -39,7 +39,7 @@ enum Command {
     EphemSubset(ephem::SubsetArgs),
     /// Error of the analytic Moon/Sun model against DE421 over a span.
     EphemAccuracy(ephem::AccuracyArgs),
-    /// Error versus work of every integrator on the Earth–Moon two-body problem (seed-000 Figs. 4–8).
+    /// Error versus work of every integrator: the Earth–Moon two-body problem (seed-000 Figs. 4–8), or the CRTBP free return against heyoka (`--problem crtbp-free-return`).
     Integrators(integrators::IntegratorsArgs),
     /// Translunar-injection targeting: seed-000's coplanar formulation (--altitude-km) or the
     /// onboard one from a nav state (--nav-position/--nav-velocity).
