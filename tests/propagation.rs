@@ -380,20 +380,19 @@ fn tangents_ride_on_the_bare_propagations_steps() {
     }
 }
 
-/// `integrators --problem crtbp-free-return --json` (issue 17's heyoka comparison): the 0Ai free
-/// return's span and start, a reference far tighter than every row, and DOP853's error falling
-/// with its tolerance (the table is measured, not assumed).
-#[test]
-fn integrators_crtbp_free_return_json_is_a_measured_error_table() {
+/// `integrators --problem P --json` (issue 17's heyoka comparison, `benches/heyoka_compare.py`):
+/// the problem's span and start, a reference far tighter than every row, and DOP853's error
+/// falling with its tolerance (the table is measured, not assumed).
+fn heyoka_comparison_json(problem: &str, span_days: f64, rows: usize) -> serde_json::Value {
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_lunar-target"))
-        .args(["integrators", "--problem", "crtbp-free-return", "--json", "--repeats", "1"])
+        .args(["integrators", "--problem", problem, "--json", "--repeats", "1"])
         .output()
         .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let p = &v["problem"];
     let days = (p["tf_s"].as_f64().unwrap() - p["t0_s"].as_f64().unwrap()) / 86_400.0;
-    assert!((days - 5.714).abs() < 1e-3, "{days} d");
+    assert!((days - span_days).abs() < 1e-3, "{days} d");
     assert_eq!(p["state0"].as_array().unwrap().len(), 6);
     let uncertainty = v["reference"]["uncertainty_km"].as_f64().unwrap();
     let dop853: Vec<(f64, f64)> = v["rows"]
@@ -403,9 +402,38 @@ fn integrators_crtbp_free_return_json_is_a_measured_error_table() {
         .filter(|r| r["method"] == "dop853")
         .map(|r| (r["tolerance"].as_f64().unwrap(), r["position_error_km"].as_f64().unwrap()))
         .collect();
-    assert_eq!(dop853.len(), 7);
+    assert_eq!(dop853.len(), rows);
     for w in dop853.windows(2) {
         assert!(w[1].1 < w[0].1, "error must fall with the tolerance: {dop853:?}");
     }
     assert!(uncertainty < 0.1 * dop853.last().unwrap().1, "reference ±{uncertainty} km");
+    v
+}
+
+/// The CRTBP 0Ai free return, TLI to EEI (seed-001 §3.6: 5.714 d; 1e-8 … 1e-14).
+#[test]
+fn integrators_crtbp_free_return_json_is_a_measured_error_table() {
+    heyoka_comparison_json("crtbp-free-return", 5.714, 7);
+}
+
+/// Seed-000's nominal coast, TLI to perilune (3.783 d; 1e-8 … 1e-13), with DE421's geocentric Moon and Sun
+/// sampled over the span, ends included, for heyoka's fits: the samples are DE421's own.
+#[test]
+fn integrators_translunar_coast_json_carries_de421_samples_over_the_span() {
+    let v = heyoka_comparison_json("translunar-coast", 3.783, 6);
+    let samples = &v["problem"]["ephemeris_samples"];
+    let times: Vec<f64> = samples["t_s"].as_array().unwrap().iter().map(|t| t.as_f64().unwrap()).collect();
+    assert_eq!(times.len(), 401);
+    assert_eq!(times[0], v["problem"]["t0_s"].as_f64().unwrap());
+    assert_eq!(*times.last().unwrap(), v["problem"]["tf_s"].as_f64().unwrap());
+    let de = KernelSet::embedded_de421();
+    for k in [0, 200, 400] {
+        let t = EpochTdb::from_tdb_seconds(times[k]).unwrap();
+        for (name, body) in [("moon_km", Body::Moon), ("sun_km", Body::Sun)] {
+            let want = de.state(body, Body::Earth, t).unwrap().position_km;
+            let got: Vec<f64> = samples[name][k].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+            // Our combined Moon + Sun evaluation against the generic SPK chain: 1 mm.
+            assert!((Vector3::from_column_slice(&got) - want).norm() < 1e-6, "{name} at sample {k}");
+        }
+    }
 }

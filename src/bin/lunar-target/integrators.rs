@@ -23,15 +23,18 @@ pub enum Problem {
     /// The Earth–Moon two-body orbit over one period (seed-000 Figs. 4–8): CSV + SVG.
     TwoBody,
     /// The CRTBP 0Ai free return, TLI to EEI (issue 17's comparison with heyoka): a table, or
-    /// `--json` for `benches/heyoka_crtbp.py`.
+    /// `--json` for `benches/heyoka_compare.py`.
     CrtbpFreeReturn,
+    /// Seed-000's nominal coast, TLI to perilune, Earth + Moon + Sun point masses from DE421
+    /// (issue 17's second comparison with heyoka): a table, or `--json` for `benches/heyoka_compare.py`.
+    TranslunarCoast,
 }
 
 #[derive(Args)]
 pub struct IntegratorsArgs {
     #[arg(long, value_enum, default_value_t = Problem::TwoBody)]
     problem: Problem,
-    /// JSON instead of the table (`--problem crtbp-free-return`).
+    /// JSON instead of the table (`--problem crtbp-free-return | translunar-coast`).
     #[arg(long)]
     json: bool,
     /// CSV output.
@@ -61,10 +64,10 @@ pub struct Row {
 }
 
 pub fn run(a: IntegratorsArgs) -> Result<()> {
-    if a.problem == Problem::CrtbpFreeReturn {
-        return crate::integrators_crtbp::run(a.repeats, a.json);
+    if a.problem != Problem::TwoBody {
+        return crate::integrators_heyoka::run(a.problem, a.repeats, a.json);
     }
-    anyhow::ensure!(!a.json, "--json is for --problem crtbp-free-return");
+    anyhow::ensure!(!a.json, "--json is for --problem crtbp-free-return or translunar-coast");
     let de = KernelSet::embedded_de421();
     let t0 = EpochTdb::parse("2010-01-01T00:00:00 TDB")?;
     let s0 = de.state(Body::Moon, Body::Earth, t0)?;

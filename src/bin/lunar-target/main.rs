@@ -7,7 +7,7 @@ mod common;
 mod ephem;
 mod free_return;
 mod integrators;
-mod integrators_crtbp;
+mod integrators_heyoka;
 mod loi;
 mod map;
 mod propagate;
@@ -39,7 +39,7 @@ enum Command {
     EphemSubset(ephem::SubsetArgs),
     /// Error of the analytic Moon/Sun model against DE421 over a span.
     EphemAccuracy(ephem::AccuracyArgs),
-    /// Error versus work of every integrator: the Earth–Moon two-body problem (seed-000 Figs. 4–8), or the CRTBP free return against heyoka (`--problem crtbp-free-return`).
+    /// Error versus work of every integrator: the Earth–Moon two-body problem (seed-000 Figs. 4–8), or against heyoka: the CRTBP free return (`--problem crtbp-free-return`) and the Earth–Moon–Sun translunar coast (`--problem translunar-coast`).
     Integrators(integrators::IntegratorsArgs),
     /// Translunar-injection targeting: seed-000's coplanar formulation (--altitude-km) or the
     /// onboard one from a nav state (--nav-position/--nav-velocity).
