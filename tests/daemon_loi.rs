@@ -152,7 +152,11 @@ async fn a_de421_loi_request_with_finite_burns_is_answered_with_its_plan() {
 
     // Drawn for Foxglove (export and the live view share the code): the legs flown again from
     // the plan's pre-burn states and impulses meet the next burn (issue 18).
-    let file = std::fs::read_dir(&dir).unwrap().flatten().map(|e| e.path()).find(|p| p.extension().is_some_and(|x| x == "mcap"));
+    let file = std::fs::read_dir(&dir)
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .find(|p| p.extension().is_some_and(|x| x == "mcap"));
     let recording = lunar_targeting::record::replay::Recording::read(&std::fs::read(file.unwrap()).unwrap()).unwrap();
     let out = std::env::temp_dir().join(format!("lt-export-loi-{}.mcap", std::process::id()));
     let report = lunar_targeting::record::export::export(&recording, &out, None).unwrap();
@@ -189,9 +193,8 @@ async fn a_scan_request_streams_its_cells_in_order_and_ends_with_the_grid() {
     assert!((total_dv_km_s * 1e3 - 1206.17).abs() < 0.5, "{} m/s", total_dv_km_s * 1e3);
 
     let engine = Engine::new(KernelSet::embedded_de421(), &EngineSection::default());
-    let proto::TargetSpec::Scan(spec) = &request.spec else { unreachable!() };
     let never = std::sync::atomic::AtomicBool::new(false);
-    let direct = engine.scan(spec, 1, &never, &mut |_| {}).expect("the engine scans");
+    let direct = engine.scan(&request.spec, 1, &never, &mut |_| {}).expect("the engine scans");
     assert_eq!(direct.grid.as_ref().unwrap().cells, grid.cells, "one thread or two, the same grid");
     let dir = d.config.record.dir.clone();
     d.stop().await;
@@ -224,6 +227,52 @@ async fn a_canceled_scan_keeps_the_cells_told_before_the_cancel() {
     let told = grid.cells.iter().take_while(|c| !matches!(c, proto::CellOutcome::Canceled)).count();
     assert!((2..12).contains(&told), "{told} cells told before the cancel");
     assert!(grid.cells[told..].iter().all(|c| matches!(c, proto::CellOutcome::Canceled)), "{:?}", grid.cells);
+    let dir = d.config.record.dir.clone();
+    d.stop().await;
+    assert_eq!(replay_session(&dir), (1, 0));
+}
+
+// A DE421 scan (issue 15): the CRTBP scan from a general free return, then each cell carried
+// into DE421 with the flyby at seed-001's 2024-12-31 06:00 (the CLI's `loi scan --model
+// de421`). One progress message per DE421 cell, in cell order, then the grid, equal to the
+// engine's own on one thread. (225°, 120°) is oracle 37's 953.386 ± 1 m/s. A flyby epoch whose
+// window leaves the ephemeris is refused at intake by field. The session replays exactly.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_de421_scan_request_streams_its_de421_cells_and_ends_with_the_grid() {
+    let d = TestDaemon::start("scan-de421", |_| {}).await;
+    let de421_scan = |id: &str, free_return_epoch_tdb_s: f64| proto::TargetRequest {
+        spec: proto::TargetSpec::De421Scan(proto::De421ScanSpec {
+            llo_altitude_km: 100.0,
+            node_longitudes: axis(225.0, 10.0, 1),
+            inclinations: axis(110.0, 10.0, 2),
+            free_return_epoch_tdb_s,
+            earth_j2: false,
+            solar_radiation_pressure: false,
+        }),
+        ..scan_request(id, axis(0.0, 1.0, 1), axis(90.0, 1.0, 1))
+    };
+    let request = de421_scan("scan-d1", SEED_LOI_FREE_RETURN_TDB_S);
+    let ex = send(&d, &request).await;
+    let result = ex.result.as_ref().expect("result");
+    assert_eq!(result.state, proto::GoalState::Succeeded, "{}", result.message);
+    assert!(result.message.contains("DE421 LOI scan 1 × 2"), "{}", result.message);
+    assert!(ex.burn.is_none() && ex.plan.is_none(), "a scan commands no burn");
+    let cells: Vec<(u32, f64)> = ex.progress.iter().map(|p| (p.cell_index, p.inclination_deg)).collect();
+    assert_eq!(cells, [(0, 110.0), (1, 120.0)], "one progress message per cell, in cell order");
+    let grid = ex.grid.as_ref().expect("the grid");
+    let proto::CellOutcome::Solved { total_dv_km_s } = &grid.cells[1] else { panic!("{:?}", grid.cells) };
+    assert!((total_dv_km_s * 1e3 - 953.386).abs() < 1.0, "{} m/s (oracle 37: 953.386)", total_dv_km_s * 1e3);
+
+    let engine = Engine::new(KernelSet::embedded_de421(), &EngineSection::default());
+    let never = std::sync::atomic::AtomicBool::new(false);
+    let direct = engine.scan(&request.spec, 1, &never, &mut |_| {}).expect("the engine scans");
+    assert_eq!(direct.grid.as_ref().unwrap().cells, grid.cells, "one thread or two, the same grid");
+
+    // A flyby at 2050-01-01, whose free return's window leaves DE421: refused by field.
+    let late = send(&d, &de421_scan("scan-d2", 1_577_880_000.0)).await;
+    let ack = late.ack.as_ref().expect("ack");
+    assert_eq!(ack.status, proto::AckStatus::ValidationError, "{}", ack.message);
+    assert_eq!(ack.field.as_deref(), Some("spec.free_return_epoch_tdb_s"));
     let dir = d.config.record.dir.clone();
     d.stop().await;
     assert_eq!(replay_session(&dir), (1, 0));

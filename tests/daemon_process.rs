@@ -190,9 +190,10 @@ async fn python_client_encodes_a_tli_request_by_hand_and_decodes_ack_telemetry_a
 // proto/README.md's LoiSpec and the BurnPlan it answers with decoded the same way (plan only, no
 // BurnCommand). The CRTBP plan (times from TLI, rotating axes) and the DE421 plan at seed-001's
 // free-return epoch with finite burns (oracle 37: Σ|ΔV| 953.386 m/s ± 1) equal the engine's own,
-// bit for bit. The 2024 epoch is in the wall clock's past: the daemon runs on a sim clock.
+// bit for bit; so does a 1 × 2 DE421 scan's grid. The 2024 epoch is in the wall clock's past:
+// the daemon runs on a sim clock.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn python_client_encodes_loi_requests_by_hand_and_decodes_their_burn_plans() {
+async fn python_client_encodes_loi_requests_by_hand_and_decodes_their_burn_plans_and_a_de421_grid() {
     let d = DaemonProcess::start("py-loi", &["--clock", "sim"]).await;
     let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/python/zenoh_client.py");
     let engine = Engine::new(KernelSet::embedded_de421(), &EngineSection::default());
@@ -247,6 +248,47 @@ async fn python_client_encodes_loi_requests_by_hand_and_decodes_their_burn_plans
             assert_eq!(mass_after, own.finite.as_ref().map(|f| f.mass_after_kg), "{kind} {}", own.label);
         }
     }
+
+    // A DE421 scan (issue 15), 1 × 2 at Ω = 225°, encoded from proto/README.md's De421ScanSpec:
+    // the grid the client decodes equals the engine's own, (225°, 120°) oracle 37's 953.386 m/s.
+    let out = tokio::time::timeout(
+        STEP,
+        Command::new("python3")
+            .args([script, "--connect", &d.endpoint, "--namespace", &d.namespace, "--request-id", "py-scan-de421"])
+            .args(["--kind", "scan-de421", "--timeout-s", "50"])
+            .output(),
+    )
+    .await
+    .expect("python client in time")
+    .expect("python3 runs");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{}\n{stdout}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON from the python client");
+    assert_eq!(v["result"]["state"], "Succeeded", "{v}");
+    let cells: Vec<Option<f64>> =
+        v["grid"]["cells"].as_array().expect("the grid").iter().map(|c| c["solved_total_dv_km_s"].as_f64()).collect();
+    let spec = proto::TargetSpec::De421Scan(proto::De421ScanSpec {
+        llo_altitude_km: 100.0,
+        node_longitudes: axis(225.0, 10.0, 1),
+        inclinations: axis(110.0, 10.0, 2),
+        free_return_epoch_tdb_s: SEED_LOI_FREE_RETURN_TDB_S,
+        earth_j2: false,
+        solar_radiation_pressure: false,
+    });
+    let never = std::sync::atomic::AtomicBool::new(false);
+    let direct = engine.scan(&spec, 1, &never, &mut |_| {}).expect("the engine scans");
+    let own: Vec<Option<f64>> = direct
+        .grid
+        .unwrap()
+        .cells
+        .iter()
+        .map(|c| match c {
+            proto::CellOutcome::Solved { total_dv_km_s } => Some(*total_dv_km_s),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(cells, own, "the Python client's grid is the engine's");
+    assert!(own[1].is_some_and(|dv| (dv * 1e3 - 953.386).abs() < 1.0), "{own:?} (oracle 37: 953.386 m/s)");
     assert!(d.terminate().await.success());
 }
 
@@ -371,6 +413,29 @@ async fn lunar_target_request_cli_prints_the_burn_and_exits_2_on_rejection() {
     let refused = run(loi("cli-loi-2", &["--finite-burns"])).await;
     assert!(!refused.status.success());
     assert!(String::from_utf8_lossy(&refused.stderr).contains("DE421 options"), "{refused:?}");
+
+    // `--kind scan --scan-model de421` (issue 15): one cell at seed-001's (225°, 120°) with the
+    // flyby at its 2024-12-31 06:00, oracle 37's 953.386 m/s in the printed grid; a DE421 scan
+    // from the fixed free return is refused before anything is sent.
+    let scan = |id: &str, extra: &[&str]| -> Vec<String> {
+        ["request", "--connect", &d.endpoint, "--namespace", &d.namespace, "--id", id, "--timeout-s", "120"]
+            .iter()
+            .chain(["--kind", "scan", "--scan-model", "de421", "--scan-nodes", "225:10:1"].iter())
+            .chain(["--scan-inclinations", "120:10:1"].iter())
+            .chain(extra)
+            .map(|s| s.to_string())
+            .collect()
+    };
+    let grid = run(scan("cli-scan-de421", &[])).await;
+    let stdout = String::from_utf8_lossy(&grid.stdout);
+    assert!(grid.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&grid.stderr));
+    assert!(stdout.contains("DE421 LOI scan 1 × 1"), "{stdout}");
+    let row = stdout.lines().find(|l| l.trim_start().starts_with("120 ")).expect("the grid's row");
+    let dv: f64 = row.split_whitespace().nth(1).and_then(|v| v.parse().ok()).expect("a solved cell");
+    assert!((dv - 953.386).abs() < 1.0, "{dv} m/s (oracle 37: 953.386)");
+    let fixed = run(scan("cli-scan-de421-2", &["--scan-free-return", "fixed"])).await;
+    assert!(!fixed.status.success());
+    assert!(String::from_utf8_lossy(&fixed.stderr).contains("general free return"), "{fixed:?}");
     assert!(d.terminate().await.success());
 }
 

@@ -132,6 +132,7 @@ pub enum TargetSpec {
     Loi(LoiSpec),
     Scan(ScanSpec),
     CrtbpFreeReturn(CrtbpFreeReturnSpec),
+    De421Scan(De421ScanSpec),
 }
 
 /// A free return in the Earth–Moon CRTBP (seed-001 §3.5–3.7). The CRTBP has no calendar: the
@@ -197,6 +198,20 @@ pub struct ScanSpec {
     pub free_return: ScanFreeReturn,
 }
 
+/// A grid of DE421 LOI optima over LLO orientations (seed-001 §6.1.5, Fig. 6.2): the CRTBP
+/// scan from a general free return, then every solved cell carried into DE421 (Earth + Moon +
+/// Sun, the flyby at `free_return_epoch_tdb_s`) and optimised there. Answered as a
+/// [`ScanSpec`] is, each cell's Σ|ΔV| the DE421 optimum's.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct De421ScanSpec {
+    pub llo_altitude_km: f64,
+    pub node_longitudes: GridAxis,
+    pub inclinations: GridAxis,
+    pub free_return_epoch_tdb_s: f64,
+    pub earth_j2: bool,
+    pub solar_radiation_pressure: bool,
+}
+
 /// `count` values `first_deg + k step_deg`, k = 0 … count − 1.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct GridAxis {
@@ -233,12 +248,24 @@ impl TargetSpec {
     /// single-impulse kind with an epoch. An LOI's several burns, and a CRTBP free return's TLI
     /// (no calendar), go out as the plan only; a scan commands none.
     pub fn answers_with_burn_command(&self) -> bool {
-        !matches!(self, TargetSpec::Loi(_) | TargetSpec::Scan(_) | TargetSpec::CrtbpFreeReturn(_))
+        !matches!(
+            self,
+            TargetSpec::Loi(_) | TargetSpec::Scan(_) | TargetSpec::CrtbpFreeReturn(_) | TargetSpec::De421Scan(_)
+        )
     }
 
     /// Whether a success ends with a [`ScanGrid`] (and no burns).
     pub fn answers_with_grid(&self) -> bool {
-        matches!(self, TargetSpec::Scan(_))
+        self.scan_axes().is_some()
+    }
+
+    /// A scan's (node longitude, inclination) axes; `None` for every other kind.
+    pub fn scan_axes(&self) -> Option<(&GridAxis, &GridAxis)> {
+        match self {
+            TargetSpec::Scan(s) => Some((&s.node_longitudes, &s.inclinations)),
+            TargetSpec::De421Scan(s) => Some((&s.node_longitudes, &s.inclinations)),
+            _ => None,
+        }
     }
 }
 

@@ -138,6 +138,10 @@ impl Validate for TargetRequest {
             TargetSpec::Loi(l) => l.validate(),
             TargetSpec::Scan(g) => g.validate(),
             TargetSpec::CrtbpFreeReturn(f) => f.validate(),
+            TargetSpec::De421Scan(g) => {
+                finite("spec.free_return_epoch_tdb_s", g.free_return_epoch_tdb_s)?;
+                scan_grid(g.llo_altitude_km, &g.node_longitudes, &g.inclinations)
+            }
         }
     }
 }
@@ -331,41 +335,46 @@ impl Validate for BurnSignature {
 
 impl Validate for ScanSpec {
     fn validate(&self) -> Result<(), ValidationError> {
-        finite("spec.llo_altitude_km", self.llo_altitude_km)?;
-        if !(MIN_LLO_ALTITUDE_KM..=MAX_LLO_ALTITUDE_KM).contains(&self.llo_altitude_km) {
-            return err(
-                "spec.llo_altitude_km",
-                format!("{} is not in [{MIN_LLO_ALTITUDE_KM}, {MAX_LLO_ALTITUDE_KM}]", self.llo_altitude_km),
-            );
-        }
-        for (name, axis, range) in [
-            ("node_longitudes", &self.node_longitudes, 0.0..360.0),
-            ("inclinations", &self.inclinations, 0.0..180.0 + 1e-9),
-        ] {
-            let field = |f: &str| format!("spec.{name}.{f}");
-            finite(&field("first_deg"), axis.first_deg)?;
-            finite(&field("step_deg"), axis.step_deg)?;
-            if axis.count == 0 {
-                return err(&field("count"), "at least one value");
-            }
-            if axis.count > 1 && axis.step_deg <= 0.0 {
-                return err(&field("step_deg"), format!("{} must be positive", axis.step_deg));
-            }
-            let last = axis.first_deg + f64::from(axis.count - 1) * axis.step_deg;
-            if !range.contains(&axis.first_deg) || !range.contains(&last) {
-                let (lo, hi) = (range.start, range.end.round());
-                return err(&field("first_deg"), format!("the axis {} … {last} leaves [{lo}, {hi}]", axis.first_deg));
-            }
-        }
-        let cells = u64::from(self.node_longitudes.count) * u64::from(self.inclinations.count);
-        if cells > u64::from(MAX_SCAN_CELLS) {
-            return err(
-                "spec.inclinations.count",
-                format!("{cells} cells are more than {MAX_SCAN_CELLS} (one grid message): split the scan"),
-            );
-        }
-        Ok(())
+        scan_grid(self.llo_altitude_km, &self.node_longitudes, &self.inclinations)
     }
+}
+
+/// A scan's LLO altitude and axes (CRTBP and DE421 scans alike): the altitude in the LLO range,
+/// each axis inside its angle's range with a positive step, at most [`MAX_SCAN_CELLS`] cells.
+fn scan_grid(llo_altitude_km: f64, node_longitudes: &GridAxis, inclinations: &GridAxis) -> Result<(), ValidationError> {
+    finite("spec.llo_altitude_km", llo_altitude_km)?;
+    if !(MIN_LLO_ALTITUDE_KM..=MAX_LLO_ALTITUDE_KM).contains(&llo_altitude_km) {
+        return err(
+            "spec.llo_altitude_km",
+            format!("{llo_altitude_km} is not in [{MIN_LLO_ALTITUDE_KM}, {MAX_LLO_ALTITUDE_KM}]"),
+        );
+    }
+    for (name, axis, range) in
+        [("node_longitudes", node_longitudes, 0.0..360.0), ("inclinations", inclinations, 0.0..180.0 + 1e-9)]
+    {
+        let field = |f: &str| format!("spec.{name}.{f}");
+        finite(&field("first_deg"), axis.first_deg)?;
+        finite(&field("step_deg"), axis.step_deg)?;
+        if axis.count == 0 {
+            return err(&field("count"), "at least one value");
+        }
+        if axis.count > 1 && axis.step_deg <= 0.0 {
+            return err(&field("step_deg"), format!("{} must be positive", axis.step_deg));
+        }
+        let last = axis.first_deg + f64::from(axis.count - 1) * axis.step_deg;
+        if !range.contains(&axis.first_deg) || !range.contains(&last) {
+            let (lo, hi) = (range.start, range.end.round());
+            return err(&field("first_deg"), format!("the axis {} … {last} leaves [{lo}, {hi}]", axis.first_deg));
+        }
+    }
+    let cells = u64::from(node_longitudes.count) * u64::from(inclinations.count);
+    if cells > u64::from(MAX_SCAN_CELLS) {
+        return err(
+            "spec.inclinations.count",
+            format!("{cells} cells are more than {MAX_SCAN_CELLS} (one grid message): split the scan"),
+        );
+    }
+    Ok(())
 }
 
 impl Validate for BurnPlan {

@@ -198,6 +198,24 @@ fn canonical() -> Vec<(&'static str, Vec<u8>)> {
             .unwrap(),
         ),
         (
+            "target_request_de421_scan",
+            encode(&TargetRequestMsg::V1(TargetRequest {
+                header: h.clone(),
+                request_id: "req-0007".into(),
+                vehicle: "orion".into(),
+                deadline_ns: None,
+                spec: TargetSpec::De421Scan(De421ScanSpec {
+                    llo_altitude_km: 100.0,
+                    node_longitudes: GridAxis { first_deg: 220.0, step_deg: 5.0, count: 3 },
+                    inclinations: GridAxis { first_deg: 115.0, step_deg: 5.0, count: 3 },
+                    free_return_epoch_tdb_s: 788_932_869.183_929_3,
+                    earth_j2: true,
+                    solar_radiation_pressure: true,
+                }),
+            }))
+            .unwrap(),
+        ),
+        (
             "scan_progress",
             encode(&ScanProgressMsg::V1(ScanProgress {
                 header: h.clone(),
@@ -485,6 +503,25 @@ fn scan_specs_and_grids_are_validated_by_field() {
         Err("spec.inclinations.count".into())
     );
     assert_eq!(scan(&|s| s.llo_altitude_km = 99.0), Err("spec.llo_altitude_km".into()));
+    // A DE421 scan's grid is checked as a CRTBP scan's, and its epoch must be a number.
+    let de421 = |f: &dyn Fn(&mut De421ScanSpec)| {
+        let mut spec = De421ScanSpec {
+            llo_altitude_km: 100.0,
+            node_longitudes: GridAxis { first_deg: 0.0, step_deg: 10.0, count: 36 },
+            inclinations: GridAxis { first_deg: 90.0, step_deg: 10.0, count: 10 },
+            free_return_epoch_tdb_s: 788_932_869.0,
+            earth_j2: false,
+            solar_radiation_pressure: false,
+        };
+        f(&mut spec);
+        let TargetRequestMsg::V1(mut r) = tli_request();
+        r.spec = TargetSpec::De421Scan(spec);
+        r.validate().map_err(|e| e.field)
+    };
+    assert_eq!(de421(&|_| ()), Ok(()));
+    assert_eq!(de421(&|s| s.free_return_epoch_tdb_s = f64::NAN), Err("spec.free_return_epoch_tdb_s".into()));
+    assert_eq!(de421(&|s| s.inclinations.first_deg = 181.0), Err("spec.inclinations.first_deg".into()));
+    assert_eq!(de421(&|s| s.llo_altitude_km = 6000.0), Err("spec.llo_altitude_km".into()));
 
     let ScanGridMsg::V1(grid) = scan_grid();
     grid.validate().unwrap();

@@ -281,7 +281,8 @@ impl FoxgloveView {
         {
             ex.drawn = true;
             let log_time = *log_time;
-            if let Some((entity, errors)) = loi_entity(self.ephemeris.clone(), &request.request_id, loi, plan, log_time) {
+            if let Some((entity, errors)) = loi_entity(self.ephemeris.clone(), &request.request_id, loi, plan, log_time)
+            {
                 self.report.loi_leg_error_km.extend(errors);
                 self.keep(entity.clone());
                 self.scene.log_with_time(&SceneUpdate { deletions: vec![], entities: vec![entity] }, log_time);
@@ -289,7 +290,8 @@ impl FoxgloveView {
             }
             return;
         }
-        let (false, Some(request), Some(result), Some((log_time, burn))) = (ex.drawn, &ex.request, &ex.result, &ex.burn)
+        let (false, Some(request), Some(result), Some((log_time, burn))) =
+            (ex.drawn, &ex.request, &ex.result, &ex.burn)
         else {
             return;
         };
@@ -330,7 +332,10 @@ fn arc_entity(
         proto::TargetSpec::FreeReturn(_) => proto::GravityModel::PointMass,
         // An LOI answers with a burn plan and no BurnCommand (its arcs are not drawn yet); a
         // scan with a grid.
-        proto::TargetSpec::Loi(_) | proto::TargetSpec::Scan(_) | proto::TargetSpec::CrtbpFreeReturn(_) => return None,
+        proto::TargetSpec::Loi(_)
+        | proto::TargetSpec::Scan(_)
+        | proto::TargetSpec::CrtbpFreeReturn(_)
+        | proto::TargetSpec::De421Scan(_) => return None,
     };
     let mut g = EphemerisGravity::earth_moon_sun(eph.clone());
     if model == proto::GravityModel::PointMassJ2J4 {
@@ -419,7 +424,10 @@ fn loi_entity(
         let (r, v, dv) = (V3::from(b.position_km), V3::from(b.velocity_km_s), V3::from(b.dv_km_s));
         let at_burn = r + moon_at(t0)?;
         arrows.push(ArrowPrimitive {
-            pose: Some(Pose { position: Some(Vector3 { x: at_burn.x, y: at_burn.y, z: at_burn.z }), orientation: Some(along(dv)) }),
+            pose: Some(Pose {
+                position: Some(Vector3 { x: at_burn.x, y: at_burn.y, z: at_burn.z }),
+                orientation: Some(along(dv)),
+            }),
             shaft_length: 2_000.0,
             shaft_diameter: 150.0,
             head_length: 800.0,
@@ -433,7 +441,8 @@ fn loi_entity(
         };
         let state = SVector::<f64, 6>::new(r.x, r.y, r.z, v.x + dv.x, v.y + dv.y, v.z + dv.z);
         let (sol, traj) =
-            propagate_state_recorded(&model.moon_centred, t0, &state, t1, &IntegratorOptions::default(), &mut []).ok()?;
+            propagate_state_recorded(&model.moon_centred, t0, &state, t1, &IntegratorOptions::default(), &mut [])
+                .ok()?;
         if let Some(next) = burns.get(k + 1) {
             errors.push((V3::new(sol.y[0], sol.y[1], sol.y[2]) - V3::from(next.position_km)).norm());
         }
@@ -582,7 +591,11 @@ mod tests {
                 velocity_km_s: [0.0, 7.5, 0.0],
             };
             view.observe("ns/lunar/v1/nav/state/x", 0, &proto::encode(&proto::NavStateMsg::V1(nav)).unwrap());
-            view.observe("ns/lunar/v1/targeting/request", 0, &proto::encode(&proto::TargetRequestMsg::V1(request)).unwrap());
+            view.observe(
+                "ns/lunar/v1/targeting/request",
+                0,
+                &proto::encode(&proto::TargetRequestMsg::V1(request)).unwrap(),
+            );
         }
         assert_eq!(view.exchanges.len(), PENDING_EXCHANGES);
         assert!(view.arrival.len() <= 2 * PENDING_EXCHANGES + 1, "{}", view.arrival.len());

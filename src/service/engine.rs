@@ -173,6 +173,9 @@ impl Engine {
                 model: proto::LoiModel::De421 { free_return_epoch_tdb_s, .. },
                 ..
             }) => return self.check_flyby_window("spec.model.free_return_epoch_tdb_s", *free_return_epoch_tdb_s),
+            proto::TargetSpec::De421Scan(s) => {
+                return self.check_flyby_window("spec.free_return_epoch_tdb_s", s.free_return_epoch_tdb_s);
+            }
             _ => {}
         }
         let proto::TargetSpec::Tli(spec) = &request.spec else { return Ok(()) };
@@ -255,7 +258,7 @@ impl Engine {
             proto::TargetSpec::Loi(spec) => return self.loi(spec, control),
             proto::TargetSpec::CrtbpFreeReturn(spec) => return self.crtbp_free_return(spec, control),
             // A scan reports per cell, not per iteration: the workers call `Engine::scan`.
-            proto::TargetSpec::Scan(_) => {
+            proto::TargetSpec::Scan(_) | proto::TargetSpec::De421Scan(_) => {
                 return Err(JobError::Execution("a scan is solved by Engine::scan, not Engine::solve".into()));
             }
             proto::TargetSpec::Tli(spec) => match &spec.departure {
@@ -529,7 +532,7 @@ fn method(c: proto::Corrector) -> CorrectorMethod {
     }
 }
 
-fn epoch(seconds: f64, field: &str) -> Result<EpochTdb, JobError> {
+pub(super) fn epoch(seconds: f64, field: &str) -> Result<EpochTdb, JobError> {
     EpochTdb::from_tdb_seconds(seconds).map_err(|e| JobError::Invalid { field: field.into(), reason: e.to_string() })
 }
 

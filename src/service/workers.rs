@@ -108,7 +108,7 @@ pub fn run_job(shared: &Shared, engine: &Engine, job: &Job) {
         // A scan streams a progress message per cell on the telemetry's sequence, with the
         // same stop rule, and solves its columns on as many threads as workers not busy with
         // other jobs when it starts (at least one; its grid does not depend on the count).
-        proto::TargetSpec::Scan(spec) => {
+        spec @ (proto::TargetSpec::Scan(_) | proto::TargetSpec::De421Scan(_)) => {
             let busy = usize::try_from(shared.stats.jobs_active.load(Ordering::Acquire)).unwrap_or(usize::MAX);
             let threads = shared.config.workers.saturating_sub(busy.saturating_sub(1)).max(1);
             let mut on_cell = |c: &CellReport| stop_after(telemetry.publish_progress(c));
@@ -371,12 +371,12 @@ fn final_answers(
     }
     // A scan's grid, finished or as far as it got before a cancel (every cell Canceled when it
     // never started): a scan that ends SUCCEEDED or CANCELED always has one.
-    if let proto::TargetSpec::Scan(spec) = &job.request.spec
+    if let Some((nodes, inclinations)) = job.request.spec.scan_axes()
         && state != proto::GoalState::Aborted
     {
         let grid = match solution.and_then(|s| s.grid.as_ref()) {
             Some(g) => g.clone(),
-            None => GridAnswer::canceled(spec),
+            None => GridAnswer::canceled(nodes, inclinations),
         };
         let msg = proto::ScanGridMsg::V1(proto::ScanGrid {
             header: shared.header(sequence + 1, stamp_ns),

@@ -268,6 +268,21 @@ def scan_request(request_id: str, vehicle: str) -> bytes:
     )
 
 
+def de421_scan_request(request_id: str, vehicle: str) -> bytes:
+    """TargetRequestMsg::V1 for a 1 x 2 DE421 LOI scan (proto/README.md, De421ScanSpec): node
+    longitude 225 deg, inclinations 110 and 120 deg, 100 km LLO, the flyby at seed-001's
+    2024-12-31T06:00:00 TDB, no J2, no SRP."""
+    return (
+        request_prefix(request_id, vehicle)
+        + varint(6)  # TargetSpec::De421Scan
+        + f64(100.0)  # llo_altitude_km
+        + f64(225.0) + f64(10.0) + varint(1)  # node_longitudes: first_deg, step_deg, count
+        + f64(110.0) + f64(10.0) + varint(2)  # inclinations
+        + f64(788896800.0)  # free_return_epoch_tdb_s
+        + b"\x00" + b"\x00"  # earth_j2, solar_radiation_pressure
+    )
+
+
 def cancel_request(request_id: str) -> bytes:
     """CancelRequestMsg::V1."""
     return varint(0) + header(1, 0, "py-client") + string(request_id)
@@ -378,7 +393,8 @@ def main() -> int:
     ap.add_argument("--request-id", default="py-0001")
     ap.add_argument("--vehicle", default="sc1")
     ap.add_argument("--timeout-s", type=float, default=120.0)
-    ap.add_argument("--kind", choices=["tli", "free-return", "loi-crtbp", "loi-de421", "scan"], default="tli")
+    ap.add_argument("--kind", choices=["tli", "free-return", "loi-crtbp", "loi-de421", "scan", "scan-de421"],
+                    default="tli")
     ap.add_argument("--cancel-after-cells", type=int, default=None,
                     help="scan: publish a cancel once this many progress messages have arrived")
     ap.add_argument("--verify-key", default=None,
@@ -455,14 +471,16 @@ def main() -> int:
         payload = free_return_request(rid, a.vehicle)
     elif a.kind == "scan":
         payload = scan_request(rid, a.vehicle)
+    elif a.kind == "scan-de421":
+        payload = de421_scan_request(rid, a.vehicle)
     elif a.kind.startswith("loi-"):
         payload = loi_request(rid, a.vehicle, de421=a.kind == "loi-de421")
     else:
         payload = tli_request(rid, a.vehicle)
     # proto/README.md: an LOI's burns go out as the plan only, every other kind also as a BurnCommand.
-    expects_burn_command = not (a.kind.startswith("loi-") or a.kind == "scan")
+    expects_burn_command = not (a.kind.startswith("loi-") or a.kind.startswith("scan"))
     # A scan's grid follows its result when that is Succeeded or Canceled.
-    expects_grid = a.kind == "scan"
+    expects_grid = a.kind.startswith("scan")
     canceler = session.declare_publisher(f"{prefix}/targeting/cancel{owned}") if a.cancel_after_cells else None
     digest = f"fnv1a64 {fnv1a64(payload):016x}"
     # Held by the daemon for the next ack on this id: sent before the request.

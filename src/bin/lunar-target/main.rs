@@ -13,6 +13,7 @@ mod map;
 mod propagate;
 #[cfg(feature = "bus")]
 mod request;
+mod request_print;
 mod svg;
 mod tables;
 mod tli;

@@ -151,6 +151,16 @@ pub struct EphemerisCell {
     pub from_neighbour: bool,
 }
 
+/// A cell of the DE421 pass's first pass, as soon as its worker has solved it.
+pub struct EphemerisCellDone<'a> {
+    /// Cells finished so far, this one included, and the grid's size.
+    pub done: usize,
+    pub total: usize,
+    pub node_index: usize,
+    pub inclination_index: usize,
+    pub outcome: &'a Result<EphemerisLoi, String>,
+}
+
 /// A DE421 optimum more than this above its CRTBP start is taken for another family and
 /// solved again from its neighbours (the seed: 1.56 m/s apart on average).
 const REPAIR_EXCESS_KM_S: f64 = 5e-3;
@@ -160,7 +170,8 @@ const REPAIR_EXCESS_KM_S: f64 = 5e-3;
 /// then each cell that failed or costs more than 5 m/s above its CRTBP start is solved again
 /// from each grid neighbour's first-pass optimum (those within 5 m/s of theirs), the cheapest
 /// kept. Each pass reads only what the one before wrote, so the result does not depend on the
-/// number of workers. `result[node][inclination]`.
+/// number of workers. `on_cell` sees each first-pass cell from the worker that solved it, in
+/// the order the workers finish them. `result[node][inclination]`.
 pub fn ephemeris_pass(
     model: &EphemerisLoiModel,
     crtbp: &CrtbpModel,
@@ -169,7 +180,7 @@ pub fn ephemeris_pass(
     options: &LoiSolveOptions,
     workers: usize,
     cancel: Option<&AtomicBool>,
-    progress: &(dyn Fn(usize, usize) + Sync),
+    on_cell: &(dyn Fn(&EphemerisCellDone<'_>) + Sync),
 ) -> Vec<Vec<EphemerisCell>> {
     let (columns, rows) = (crtbp_scan.cells.len(), crtbp_scan.cells.first().map_or(0, Vec::len));
     let crtbp_cost = |k: usize, j: usize| crtbp_scan.cells[k][j].outcome.as_ref().ok().map(|(o, _)| o.total_dv_km_s);
@@ -184,7 +195,14 @@ pub fn ephemeris_pass(
             }
             Err(e) => Err(format!("no CRTBP optimum to start from: {e}")),
         };
-        progress(done.fetch_add(1, Ordering::Relaxed) + 1, columns * rows);
+        let done = done.fetch_add(1, Ordering::Relaxed) + 1;
+        on_cell(&EphemerisCellDone {
+            done,
+            total: columns * rows,
+            node_index: k,
+            inclination_index: j,
+            outcome: &outcome,
+        });
         outcome
     });
     let good = |k: usize, j: usize| -> Option<&EphemerisLoi> {

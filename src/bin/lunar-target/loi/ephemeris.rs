@@ -112,9 +112,9 @@ pub fn run_optimize(
 /// way home), STEM-moon.svg Moon-centred from LOI-0 on.
 fn plot(model: &EphemerisLoiModel, o: &EphemerisLoi, stem: &std::path::Path) -> Result<()> {
     use crate::svg::{Series, line_chart};
+    use lunar_targeting::astro::frames::rtn_to_icrf;
     use lunar_targeting::picture::Event;
     use lunar_targeting::picture::ephemeris::ephemeris_panels;
-    use lunar_targeting::astro::frames::rtn_to_icrf;
     let burns: [(f64, nalgebra::Vector3<f64>); 4] =
         std::array::from_fn(|k| (o.burns[k].epoch_tdb_s, o.burns[k].dv_km_s));
     let step_s = 600.0;
@@ -190,7 +190,11 @@ fn plot(model: &EphemerisLoiModel, o: &EphemerisLoi, stem: &std::path::Path) -> 
     for (k, b) in o.burns.iter().enumerate() {
         // The first sample at or after the burn.
         let index = samples.iter().position(|(t, _)| *t >= b.epoch_tdb_s).unwrap_or(samples.len() - 1);
-        events.push(Event { label: format!("{} ({:.1} m/s)", b.label, b.dv_km_s.norm() * 1e3), index, above: k % 2 == 1 });
+        events.push(Event {
+            label: format!("{} ({:.1} m/s)", b.label, b.dv_km_s.norm() * 1e3),
+            index,
+            above: k % 2 == 1,
+        });
     }
     let title = format!(
         "LOI from a general free return (DE421), Σ|ΔV| {:.2} m/s, TLI → LLO {:.2} d",
@@ -335,7 +339,7 @@ pub fn run_scan(
         &LoiSolveOptions::default(),
         out.workers,
         None,
-        progress,
+        &|c| progress(c.done, c.total),
     );
     let wall_s = started.elapsed().as_secs_f64();
     let mut csv = String::from(
