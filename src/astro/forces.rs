@@ -60,6 +60,17 @@ pub fn point_mass_gradient(gm: f64, r: &Vector3<f64>) -> Matrix3<f64> {
     (r * r.transpose()) * (3.0 * gm / (r3 * r2)) - Matrix3::identity() * (gm / r3)
 }
 
+/// [`point_mass`] and [`point_mass_gradient`] at once, sharing |r|³ (the same operations, so
+/// the same bits as the two apart, for one square root instead of two).
+#[inline]
+pub fn point_mass_and_gradient(gm: f64, r: &Vector3<f64>) -> (Vector3<f64>, Matrix3<f64>) {
+    let r2 = r.norm_squared();
+    let r3 = r2 * r2.sqrt();
+    let a = -r * (gm / r3);
+    let g = (r * r.transpose()) * (3.0 * gm / (r3 * r2)) - Matrix3::identity() * (gm / r3);
+    (a, g)
+}
+
 /// Perturbation of a third body on a spacecraft in a frame centred on a non-inertial primary:
 /// the direct term and the indirect term (the centre's own acceleration toward the body).
 /// seed-000 Eqs. (14)–(15); seed-001 Eq. (2.18): −μ_b [ (r − r_b)/|r − r_b|³ + r_b/|r_b|³ ].
@@ -277,28 +288,34 @@ impl EphemerisGravity {
             Centre::Earth => (self.gm_earth_km3_s2, self.gm_moon_km3_s2, moon),
             Centre::Moon => (self.gm_moon_km3_s2, self.gm_earth_km3_s2, earth),
         };
-        let rn = r.norm();
-        if rn == 0.0 {
+        if r.norm_squared() == 0.0 {
             return Err(DynamicsError::Singular {
                 body: if self.centre == Centre::Earth { "earth" } else { "moon" },
                 distance_km: 0.0,
             });
         }
-        a += point_mass(gm_c, r);
-        if with_gradient {
-            g += point_mass_gradient(gm_c, r);
-        }
-        if self.include_other_primary {
-            a += third_body(gm_o, r, &other);
-            if with_gradient {
-                g += third_body_gradient(gm_o, r, &other);
+        // The terms in the order of `third_body` and its gradient, so that the fused
+        // evaluation gives the bits of the separate one.
+        let mut add = |gm: f64, to_body: Option<&Vector3<f64>>| match (with_gradient, to_body) {
+            (false, None) => a += point_mass(gm, r),
+            (false, Some(b)) => a += third_body(gm, r, b),
+            (true, None) => {
+                let (ab, gb) = point_mass_and_gradient(gm, r);
+                a += ab;
+                g += gb;
             }
+            (true, Some(b)) => {
+                let (direct, gb) = point_mass_and_gradient(gm, &(r - b));
+                a += direct - point_mass(gm, &(-b));
+                g += gb;
+            }
+        };
+        add(gm_c, None);
+        if self.include_other_primary {
+            add(gm_o, Some(&other));
         }
         if self.include_sun {
-            a += third_body(self.gm_sun_km3_s2, r, &sun);
-            if with_gradient {
-                g += third_body_gradient(self.gm_sun_km3_s2, r, &sun);
-            }
+            add(self.gm_sun_km3_s2, Some(&sun));
         }
         if let Some(z) = &self.earth_zonal {
             // Evaluated at the Earth→spacecraft vector; the Earth's pole is taken as ICRF ẑ
