@@ -13,12 +13,20 @@ use crate::astro::{Body, EpochTdb};
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum PictureError {
+    /// The message carries the ephemeris error, so it is not also the source (an error chain
+    /// would print it twice).
     #[error("the picture's ephemeris: {0}")]
-    Ephemeris(#[from] EphemerisError),
+    Ephemeris(EphemerisError),
     #[error("the picture's epoch: {0}")]
     Epoch(String),
     #[error("{0}")]
     Missing(&'static str),
+}
+
+impl From<EphemerisError> for PictureError {
+    fn from(e: EphemerisError) -> Self {
+        PictureError::Ephemeris(e)
+    }
 }
 
 /// Rotating axes at `t`: x̂ towards the Moon, ẑ along r_M × v_M, ŷ = ẑ × x̂.
@@ -81,11 +89,7 @@ pub struct Coast {
 
 /// The samples of `at` (a dense output) every [`COAST_PICTURE_INTERVAL_S`] from `t0_s` to
 /// `t_end_s`, both included.
-pub fn sample_coast(
-    t0_s: f64,
-    t_end_s: f64,
-    at: impl Fn(f64) -> Option<Vector3<f64>>,
-) -> Vec<(f64, Vector3<f64>)> {
+pub fn sample_coast(t0_s: f64, t_end_s: f64, at: impl Fn(f64) -> Option<Vector3<f64>>) -> Vec<(f64, Vector3<f64>)> {
     let n = ((t_end_s - t0_s).abs() / COAST_PICTURE_INTERVAL_S).ceil().max(1.0) as usize;
     (0..=n).map(|i| t0_s + (t_end_s - t0_s) * i as f64 / n as f64).filter_map(|t| Some((t, at(t)?))).collect()
 }

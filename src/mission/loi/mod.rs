@@ -53,9 +53,16 @@ pub enum LoiError {
     #[error(transparent)]
     FreeReturn(#[from] crate::mission::free_return::FreeReturnError),
     /// The optimiser ended without an optimum: infeasible, a budget, an undefined point, or
-    /// canceled (the variant says which).
+    /// canceled (the variant says which). The message carries the solver's reason, so it is not
+    /// also the error's source (an error chain would print it twice).
     #[error("the LOI optimisation ended without an optimum: {0}")]
-    NotOptimal(#[from] crate::solve::nlp::NlpError),
+    NotOptimal(crate::solve::nlp::NlpError),
+}
+
+impl From<crate::solve::nlp::NlpError> for LoiError {
+    fn from(e: crate::solve::nlp::NlpError) -> Self {
+        LoiError::NotOptimal(e)
+    }
 }
 
 /// The fixed free return of §5.2 for the tests: the minimum-time 0Ai, flyby 100 km, EEI 121 km
@@ -78,4 +85,19 @@ fn fixed_free_return() -> (crate::mission::free_return::CrtbpModel, crate::missi
     )
     .unwrap();
     (m, fr)
+}
+
+#[cfg(test)]
+mod error_tests {
+    use super::LoiError;
+    use crate::solve::nlp::NlpError;
+
+    /// The solver's reason is in the message once: an error chain (anyhow's `{:#}`, as the CLI
+    /// prints) used to repeat it, because it was also the error's source.
+    #[test]
+    fn a_solver_stop_is_told_once() {
+        let e = LoiError::from(NlpError::Canceled);
+        assert!(std::error::Error::source(&e).is_none());
+        assert_eq!(format!("{:#}", anyhow::Error::from(e)), "the LOI optimisation ended without an optimum: canceled");
+    }
 }
