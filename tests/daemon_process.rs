@@ -66,6 +66,22 @@ impl DaemonProcess {
         assert_eq!(unsafe { libc::kill(pid, libc::SIGTERM) }, 0);
         tokio::time::timeout(STEP, self.child.wait()).await.expect("exits after SIGTERM").expect("status")
     }
+
+    /// `tests/python/zenoh_client.py` against this daemon for `request_id`, with `args`, within
+    /// `within`.
+    async fn python_client(&self, request_id: &str, args: &[&str], within: Duration) -> std::process::Output {
+        let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/python/zenoh_client.py");
+        tokio::time::timeout(
+            within,
+            Command::new("python3")
+                .args([script, "--connect", &self.endpoint, "--namespace", &self.namespace, "--request-id", request_id])
+                .args(args)
+                .output(),
+        )
+        .await
+        .expect("python client in time")
+        .expect("python3 runs (pip install -r tests/python/requirements.txt)")
+    }
 }
 
 fn state_dir(namespace: &str) -> std::path::PathBuf {
@@ -119,17 +135,7 @@ async fn after_kill_9_a_restarted_daemon_answers_resent_ids_duplicate_with_no_ne
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn python_client_encodes_a_tli_request_by_hand_and_decodes_ack_telemetry_and_burn() {
     let d = DaemonProcess::start("py", &[]).await;
-    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/python/zenoh_client.py");
-    let out = tokio::time::timeout(
-        STEP,
-        Command::new("python3")
-            .args([script, "--connect", &d.endpoint, "--namespace", &d.namespace, "--request-id", "py-1"])
-            .args(["--timeout-s", "50"])
-            .output(),
-    )
-    .await
-    .expect("python client in time")
-    .expect("python3 runs (pip install -r tests/python/requirements.txt)");
+    let out = d.python_client("py-1", &["--timeout-s", "50"], STEP).await;
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "python client failed: {stderr}\n{}", String::from_utf8_lossy(&out.stdout));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON from the python client");
@@ -147,16 +153,7 @@ async fn python_client_encodes_a_tli_request_by_hand_and_decodes_ack_telemetry_a
 
     // A DE421 free return, encoded by hand from proto/README.md's FreeReturnSpec: the TLI burn
     // it decodes is the engine's own, bit for bit.
-    let out = tokio::time::timeout(
-        STEP,
-        Command::new("python3")
-            .args([script, "--connect", &d.endpoint, "--namespace", &d.namespace, "--request-id", "py-fr-1"])
-            .args(["--kind", "free-return", "--timeout-s", "50"])
-            .output(),
-    )
-    .await
-    .expect("python client in time")
-    .expect("python3 runs");
+    let out = d.python_client("py-fr-1", &["--kind", "free-return", "--timeout-s", "50"], STEP).await;
     assert!(out.status.success(), "{}\n{}", String::from_utf8_lossy(&out.stderr), String::from_utf8_lossy(&out.stdout));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON from the python client");
     assert_eq!(v["result"]["state"], "Succeeded", "{v}");
@@ -168,16 +165,7 @@ async fn python_client_encodes_a_tli_request_by_hand_and_decodes_ack_telemetry_a
 
     // Defect 8, for the independent client: an unreadable id is recognised on the event
     // stream by the digest of the bytes sent (exit status 2), not by a timeout.
-    let out = tokio::time::timeout(
-        STEP,
-        Command::new("python3")
-            .args([script, "--connect", &d.endpoint, "--namespace", &d.namespace, "--request-id", "not/an/id"])
-            .args(["--timeout-s", "50"])
-            .output(),
-    )
-    .await
-    .expect("python client in time")
-    .expect("python3 runs");
+    let out = d.python_client("not/an/id", &["--timeout-s", "50"], STEP).await;
     assert_eq!(out.status.code(), Some(2), "{}", String::from_utf8_lossy(&out.stderr));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON from the python client");
     assert_eq!(v["rejected_unread"]["code"], "VALIDATION_ERROR", "{v}");
@@ -195,7 +183,6 @@ async fn python_client_encodes_a_tli_request_by_hand_and_decodes_ack_telemetry_a
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn python_client_encodes_loi_requests_by_hand_and_decodes_their_burn_plans_and_a_de421_grid() {
     let d = DaemonProcess::start("py-loi", &["--clock", "sim"]).await;
-    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/python/zenoh_client.py");
     let engine = Engine::new(KernelSet::embedded_de421(), &EngineSection::default());
     for (kind, model) in [
         ("loi-crtbp", proto::LoiModel::Crtbp),
@@ -209,16 +196,7 @@ async fn python_client_encodes_loi_requests_by_hand_and_decodes_their_burn_plans
         ),
     ] {
         let rid = format!("py-{kind}");
-        let out = tokio::time::timeout(
-            STEP,
-            Command::new("python3")
-                .args([script, "--connect", &d.endpoint, "--namespace", &d.namespace, "--request-id", &rid])
-                .args(["--kind", kind, "--timeout-s", "50"])
-                .output(),
-        )
-        .await
-        .expect("python client in time")
-        .expect("python3 runs");
+        let out = d.python_client(&rid, &["--kind", kind, "--timeout-s", "50"], STEP).await;
         let stdout = String::from_utf8_lossy(&out.stdout);
         assert!(out.status.success(), "{kind}: {}\n{stdout}", String::from_utf8_lossy(&out.stderr));
         let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON from the python client");
@@ -251,16 +229,7 @@ async fn python_client_encodes_loi_requests_by_hand_and_decodes_their_burn_plans
 
     // A DE421 scan (issue 15), 1 × 2 at Ω = 225°, encoded from proto/README.md's De421ScanSpec:
     // the grid the client decodes equals the engine's own, (225°, 120°) oracle 37's 953.386 m/s.
-    let out = tokio::time::timeout(
-        STEP,
-        Command::new("python3")
-            .args([script, "--connect", &d.endpoint, "--namespace", &d.namespace, "--request-id", "py-scan-de421"])
-            .args(["--kind", "scan-de421", "--timeout-s", "50"])
-            .output(),
-    )
-    .await
-    .expect("python client in time")
-    .expect("python3 runs");
+    let out = d.python_client("py-scan-de421", &["--kind", "scan-de421", "--timeout-s", "50"], STEP).await;
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "{}\n{stdout}", String::from_utf8_lossy(&out.stderr));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON from the python client");
@@ -299,17 +268,9 @@ async fn python_client_encodes_loi_requests_by_hand_and_decodes_their_burn_plans
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn python_client_scans_a_10_by_10_grid_and_cancels_it_halfway() {
     let d = DaemonProcess::start("py-scan", &[]).await;
-    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/python/zenoh_client.py");
-    let out = tokio::time::timeout(
-        4 * STEP,
-        Command::new("python3")
-            .args([script, "--connect", &d.endpoint, "--namespace", &d.namespace, "--request-id", "py-scan"])
-            .args(["--kind", "scan", "--cancel-after-cells", "50", "--timeout-s", "200"])
-            .output(),
-    )
-    .await
-    .expect("python client in time")
-    .expect("python3 runs");
+    let out = d
+        .python_client("py-scan", &["--kind", "scan", "--cancel-after-cells", "50", "--timeout-s", "200"], 4 * STEP)
+        .await;
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "{}\n{stdout}", String::from_utf8_lossy(&out.stderr));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON from the python client");

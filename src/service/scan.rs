@@ -118,6 +118,26 @@ fn ephemeris_work(o: &Result<EphemerisLoi, String>) -> (usize, usize) {
 /// A finished cell, told by a solving thread: its index in the grid and its report.
 type Tell<'a> = dyn Fn(usize, CellReport) + Sync + 'a;
 
+/// Tells cell (node index, inclination index) of the grid `axes` (node-major).
+fn tell_cell(
+    tell: &Tell<'_>,
+    axes: (&[f64], &[f64]),
+    (k, j): (usize, usize),
+    outcome: Result<f64, String>,
+    work: (usize, usize),
+) {
+    let index = k * axes.1.len() + j;
+    let report = CellReport {
+        cell_index: index,
+        cell_count: axes.0.len() * axes.1.len(),
+        node_longitude_deg: axes.0[k],
+        inclination_deg: axes.1[j],
+        outcome,
+        work,
+    };
+    tell(index, report);
+}
+
 /// What a scan's solving threads hand back: every cell's final outcome and work (after the
 /// repair), node-major.
 type FinalCells = Vec<(Result<f64, String>, (usize, usize))>;
@@ -247,19 +267,10 @@ impl Engine {
             proto::ScanFreeReturn::General => LoiFreeReturn::General(FreeReturnLimits::default()),
         };
         let setup = self.scan_setup(spec.llo_altitude_km, kind)?;
-        let total = nodes.len() * inclinations.len();
         let solve = |tell: &Tell<'_>, stop: &AtomicBool| -> FinalCells {
             let send = |c: &CellDone<'_>| {
-                let index = c.node_index * inclinations.len() + c.inclination_index;
-                let report = CellReport {
-                    cell_index: index,
-                    cell_count: total,
-                    node_longitude_deg: c.cell.llo.node_longitude_deg,
-                    inclination_deg: c.cell.llo.inclination_deg,
-                    outcome: summary(c.cell),
-                    work: work(c.cell),
-                };
-                tell(index, report);
+                let at = (c.node_index, c.inclination_index);
+                tell_cell(tell, (&nodes, &inclinations), at, summary(c.cell), work(c.cell));
             };
             let scan = scan_cells(&setup, &nodes, &inclinations, workers, Some(stop), &send);
             scan.cells.iter().flatten().map(|c| (summary(c), work(c))).collect()
@@ -294,20 +305,11 @@ impl Engine {
             srp: spec.solar_radiation_pressure.then(SolarRadiationPressure::seed001_example),
         };
         let model = EphemerisLoiModel::new(self.targeter().ephemeris().clone(), flyby_epoch, forces)?;
-        let total = nodes.len() * inclinations.len();
         let solve = |tell: &Tell<'_>, stop: &AtomicBool| -> FinalCells {
             let crtbp = scan_cells(&setup, &nodes, &inclinations, workers, Some(stop), &|_| {});
             let send = |c: &EphemerisCellDone<'_>| {
-                let index = c.node_index * inclinations.len() + c.inclination_index;
-                let report = CellReport {
-                    cell_index: index,
-                    cell_count: total,
-                    node_longitude_deg: nodes[c.node_index],
-                    inclination_deg: inclinations[c.inclination_index],
-                    outcome: ephemeris_summary(c.outcome),
-                    work: ephemeris_work(c.outcome),
-                };
-                tell(index, report);
+                let at = (c.node_index, c.inclination_index);
+                tell_cell(tell, (&nodes, &inclinations), at, ephemeris_summary(c.outcome), ephemeris_work(c.outcome));
             };
             let cells = ephemeris_pass(
                 &model,
