@@ -5,10 +5,11 @@ use super::optimize::ProblemArgs;
 use anyhow::{Context, Result};
 use lunar_targeting::astro::EpochTdb;
 use lunar_targeting::astro::forces::SolarRadiationPressure;
+use lunar_targeting::mission::burn::FiniteBurn;
 use lunar_targeting::mission::burn::{Engine, Steering};
 use lunar_targeting::mission::loi::ephemeris::{
-    EphemerisGoal, EphemerisLoi, EphemerisLoiModel, ExtraForces, LoiObjective, convert_to_finite_burns,
-    fly_forward_ephemeris, optimize_ephemeris_loi,
+    EphemerisGoal, EphemerisLoi, EphemerisLoiModel, ExtraForces, LoiObjective, LunarBurns, SteeredLoi,
+    convert_to_finite_burns, fly_forward_ephemeris, optimize_ephemeris_loi, optimize_finite_burns,
 };
 use lunar_targeting::mission::loi::{FreeReturnLimits, LoiFreeReturn, LoiSolveOptions, optimize_loi};
 use lunar_targeting::solve::nlp::NlpTermination;
@@ -20,6 +21,7 @@ pub fn run_optimize(
     json: bool,
     progress: bool,
     plot_stem: Option<&std::path::Path>,
+    steered_burns: Option<LunarBurns>,
 ) -> Result<()> {
     let epoch = EpochTdb::parse(&problem.free_return_epoch).context("--free-return-epoch")?;
     let forces = ExtraForces { earth_j2: problem.j2, srp: problem.srp.then(SolarRadiationPressure::seed001_example) };
@@ -57,12 +59,31 @@ pub fn run_optimize(
     } else {
         None
     };
+    let steered_started = std::time::Instant::now();
+    let steered = match steered_burns {
+        Some(lunar) => Some(optimize_finite_burns(
+            &model,
+            &o,
+            lunar,
+            Engine::SEED001,
+            20_000.0,
+            problem.goal(limits),
+            &options,
+            &mut SolveControl::reporting(&mut report),
+        )?),
+        None => None,
+    };
+    let steered_time_s = steered_started.elapsed().as_secs_f64();
     if let Some(stem) = plot_stem {
         plot(&model, &o, stem)?;
     }
     if json {
         let mut v = serde_json::to_value(&o)?;
         v["finite_burns"] = serde_json::to_value(&finite)?;
+        v["steered_burns"] = serde_json::to_value(&steered)?;
+        if steered.is_some() {
+            v["steered_solve_time_s"] = steered_time_s.into();
+        }
         v["model"] = "de421".into();
         v["free_return_epoch_iso_tdb"] = epoch.iso_tdb().into();
         v["crtbp_solve_time_s"] = crtbp_time_s.into();
@@ -77,25 +98,7 @@ pub fn run_optimize(
             "  burn   start (TDB)                      duration s  before impulse s  α deg     β deg     α̇ deg/s     β̇ deg/s     mass before → after kg"
         );
         for c in &f.burns {
-            let Steering::Linear {
-                right_ascension_rad,
-                declination_rad,
-                right_ascension_rate_rad_s,
-                declination_rate_rad_s,
-            } = c.burn.steering;
-            println!(
-                "  {}  {:<32} {:>10.3}  {:>16.3}  {:>8.3}  {:>8.3}  {:>10.3e}  {:>10.3e}  {:.1} → {:.1}",
-                c.burn.label,
-                c.burn.start_epoch.iso_tdb(),
-                c.burn.duration_s,
-                c.before_impulse_s,
-                right_ascension_rad.to_degrees(),
-                declination_rad.to_degrees(),
-                right_ascension_rate_rad_s.to_degrees(),
-                declination_rate_rad_s.to_degrees(),
-                c.burn.mass_before_kg,
-                c.burn.mass_after_kg
-            );
+            print_finite_burn(&c.burn, Some(c.before_impulse_s));
         }
         println!(
             "  propellant {:.1} kg; the rocket equation for {:.3} m/s: {:.1} kg ({:+.3} %)",
@@ -105,7 +108,76 @@ pub fn run_optimize(
             f.excess_over_rocket_equation_percent
         );
     }
+    if let Some(s) = steered {
+        print_steered(&s, steered_time_s);
+    }
     Ok(())
+}
+
+/// One row of a finite-burn table (`before_impulse_s` for a converted burn).
+fn print_finite_burn(b: &FiniteBurn, before_impulse_s: Option<f64>) {
+    let Steering::Linear { right_ascension_rad, declination_rad, right_ascension_rate_rad_s, declination_rate_rad_s } =
+        b.steering;
+    let before = before_impulse_s.map_or(String::new(), |s| format!("{s:>16.3}  "));
+    println!(
+        "  {}  {:<32} {:>10.3}  {before}{:>8.3}  {:>8.3}  {:>10.3e}  {:>10.3e}  {:.1} → {:.1}",
+        b.label,
+        b.start_epoch.iso_tdb(),
+        b.duration_s,
+        right_ascension_rad.to_degrees(),
+        declination_rad.to_degrees(),
+        right_ascension_rate_rad_s.to_degrees(),
+        declination_rate_rad_s.to_degrees(),
+        b.mass_before_kg,
+        b.mass_after_kg
+    );
+}
+
+fn print_steered(s: &SteeredLoi, solve_time_s: f64) {
+    let which = match s.lunar_burns {
+        LunarBurns::Three => "LOI-0 … LOI-3",
+        LunarBurns::One => "LOI-0 and one lunar burn (§6.2.5)",
+    };
+    println!(
+        "  optimal steered finite burns ({which}, §6.2.2): {} after {} iterations ({} evaluations, {} derivative evaluations) in {solve_time_s:.3} s; stationarity {:.1e}",
+        match &s.termination {
+            NlpTermination::Converged => "converged".to_string(),
+            NlpTermination::Acceptable { reason } => format!("accepted ({reason})"),
+        },
+        s.iterations,
+        s.function_evaluations,
+        s.derivative_evaluations,
+        s.stationarity
+    );
+    println!(
+        "  burn   start (TDB)                      duration s  α deg     β deg     α̇ deg/s     β̇ deg/s     mass before → after kg"
+    );
+    for b in &s.burns {
+        print_finite_burn(b, None);
+    }
+    println!(
+        "  propellant {:.1} kg (converted {:.1} kg); the rocket equation for the impulsive {:.3} m/s: {:.1} kg ({:+.3} %); longest burn {:.1} s",
+        s.propellant_kg,
+        s.converted_propellant_kg,
+        s.impulsive_total_dv_km_s * 1e3,
+        s.rocket_equation_propellant_kg,
+        s.excess_over_rocket_equation_percent,
+        s.longest_burn_s()
+    );
+    let r = &s.recheck;
+    println!(
+        "  perilune before the first lunar burn {:.3} km; on the free return {:.3} d; defect {:.1e} km, {:.1e} km/s; forward from TLI: LLO missed by {:.1e} km, {:.1e} km/s (h {:.4} km, i {:.5}°), EEI h {:.4} km, γ {:.5}°",
+        s.incoming_perilune_altitude_km,
+        s.on_free_return_s / 86_400.0,
+        s.continuity_defect_km,
+        s.continuity_defect_km_s,
+        r.forward_llo_miss_km,
+        r.forward_llo_miss_km_s,
+        r.forward_llo_altitude_km,
+        r.forward_llo_inclination_deg,
+        r.forward_eei_altitude_km,
+        r.forward_eei_flight_path_deg
+    );
 }
 
 /// The flight in the rtn axes of each instant: STEM.svg Earth-centred (with the free return's

@@ -6,6 +6,7 @@ use crate::svg::{Series, heat_map, line_chart};
 use anyhow::Result;
 use clap::{Args, ValueEnum};
 use lunar_targeting::mission::free_return::{CrtbpModel, FreeReturn};
+use lunar_targeting::mission::loi::ephemeris::LunarBurns;
 use lunar_targeting::mission::loi::scan::{ScanSetup, ScanStart, scan};
 use lunar_targeting::mission::loi::{
     FreeReturnLimits, LoiFreeReturn, LoiLimits, LoiSolveOptions, OptimalLoi, SymmetricLimits, SymmetricType,
@@ -149,6 +150,18 @@ pub struct OptimizeArgs {
     /// Print each iteration (cost, constraint violation, step) to stderr.
     #[arg(long)]
     progress: bool,
+    /// DE421: then optimise linearly steered finite burns for the least propellant (§6.2.2),
+    /// starting from the conversion of --finite-burns; `one` removes LOI-1 and LOI-2 (§6.2.5).
+    #[arg(long, value_enum)]
+    steered_burns: Option<SteeredBurnsArg>,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum SteeredBurnsArg {
+    /// LOI-0 … LOI-3.
+    Three,
+    /// LOI-0 and one lunar burn.
+    One,
 }
 
 pub fn run_optimize(a: OptimizeArgs) -> Result<()> {
@@ -163,8 +176,13 @@ pub fn run_optimize(a: OptimizeArgs) -> Result<()> {
             a.problem.free_return == FreeReturnKind::General,
             "the DE421 LOI optimises the free return too (§6.1): use --free-return general"
         );
-        return super::ephemeris::run_optimize(&a.problem, &llo, a.json, a.progress, a.plot.as_deref());
+        let steered = a.steered_burns.map(|b| match b {
+            SteeredBurnsArg::Three => LunarBurns::Three,
+            SteeredBurnsArg::One => LunarBurns::One,
+        });
+        return super::ephemeris::run_optimize(&a.problem, &llo, a.json, a.progress, a.plot.as_deref(), steered);
     }
+    anyhow::ensure!(a.steered_burns.is_none(), "--steered-burns is a DE421 option (§6.2): add --model de421");
     let targeter = Targeter::embedded_de421();
     let free_return = targeter.fixed_free_return()?;
     let estimate = targeter.loi_two_body_estimate(&free_return, &llo, a.problem.apolune_radius_km)?;
@@ -355,7 +373,8 @@ fn plot_panels(model: &CrtbpModel, o: &OptimalLoi, path: &Path) -> Result<()> {
     let rotating: Vec<[f64; 2]> =
         flight.samples.iter().map(|(_, s, _)| [s.position_km.x + mu * d, s.position_km.y]).collect();
     // A leg's first sample is just after its burn.
-    let starts: Vec<usize> = (1..flight.samples.len()).filter(|&i| flight.samples[i].2 != flight.samples[i - 1].2).collect();
+    let starts: Vec<usize> =
+        (1..flight.samples.len()).filter(|&i| flight.samples[i].2 != flight.samples[i - 1].2).collect();
     anyhow::ensure!(starts.len() == 4, "the flight has {} burns, not LOI-0 … LOI-3", starts.len());
     let t_loi1 = flight.samples[starts[1]].0;
     let inertial: Vec<[f64; 2]> = flight
@@ -370,7 +389,11 @@ fn plot_panels(model: &CrtbpModel, o: &OptimalLoi, path: &Path) -> Result<()> {
     let mut events = vec![Event { label: "TLI".into(), index: 0, above: false }];
     for (k, &i) in starts.iter().enumerate() {
         let b = &o.plan.burns[k];
-        events.push(Event { label: format!("{} ({:.1} m/s)", b.label, b.dv_km_s.norm() * 1e3), index: i, above: k % 2 == 1 });
+        events.push(Event {
+            label: format!("{} ({:.1} m/s)", b.label, b.dv_km_s.norm() * 1e3),
+            index: i,
+            above: k % 2 == 1,
+        });
     }
     let title = format!(
         "LOI from the free return (CRTBP), Σ|ΔV| {:.2} m/s, TLI → LLO {:.2} d",

@@ -74,6 +74,11 @@ pub fn convert_to_finite_burns(
     delivered_mass_kg: f64,
     control: &mut SolveControl<'_>,
 ) -> Result<FiniteLoi, LoiError> {
+    convert_burns(model, &loi.burns, loi.total_dv_km_s, engine, delivered_mass_kg, control)
+}
+
+/// A positive, finite thrust, Isp and delivered mass, or the field that is not.
+pub(super) fn check_engine(engine: Engine, delivered_mass_kg: f64) -> Result<(), LoiError> {
     let bad = |field, reason: String| Err(LoiError::InvalidInput { field, reason });
     if !(engine.thrust_n.is_finite() && engine.thrust_n > 0.0) {
         return bad("engine.thrust_n", format!("{} N is not a positive thrust", engine.thrust_n));
@@ -84,9 +89,23 @@ pub fn convert_to_finite_burns(
     if !(delivered_mass_kg.is_finite() && delivered_mass_kg > 0.0) {
         return bad("delivered_mass_kg", format!("{delivered_mass_kg} kg is not a positive mass"));
     }
+    Ok(())
+}
+
+/// Converts `impulses` (last first), `delivered_mass_kg` after the last; `total_dv_km_s` is
+/// their Σ|Δv| for the rocket-equation comparison.
+pub(super) fn convert_burns(
+    model: &EphemerisLoiModel,
+    impulses: &[super::EphemerisLoiBurn],
+    total_dv_km_s: f64,
+    engine: Engine,
+    delivered_mass_kg: f64,
+    control: &mut SolveControl<'_>,
+) -> Result<FiniteLoi, LoiError> {
+    check_engine(engine, delivered_mass_kg)?;
     let mut mass_after_kg = delivered_mass_kg;
-    let mut burns = Vec::with_capacity(4);
-    for b in loi.burns.iter().rev() {
+    let mut burns = Vec::with_capacity(impulses.len());
+    for b in impulses.iter().rev() {
         let converted = convert_one(model, b, engine, mass_after_kg, control)?;
         mass_after_kg = converted.burn.mass_before_kg;
         burns.push(converted);
@@ -102,7 +121,7 @@ pub fn convert_to_finite_burns(
         }
     }
     let propellant_kg = mass_after_kg - delivered_mass_kg;
-    let rocket = engine.rocket_equation_propellant_kg(loi.total_dv_km_s, delivered_mass_kg);
+    let rocket = engine.rocket_equation_propellant_kg(total_dv_km_s, delivered_mass_kg);
     Ok(FiniteLoi {
         burns,
         delivered_mass_kg,
@@ -156,17 +175,28 @@ impl Conversion<'_> {
 /// put centimetre-level noise into it, enough to stall the corrector's differences at 0.5 m).
 const STEPS_PER_ARC: f64 = 256.0;
 
-fn fly(
+pub(super) fn fly(
     dynamics: &dyn crate::astro::forces::Dynamics,
     from: &State,
     t0_s: f64,
     t1_s: f64,
 ) -> Result<State, EvaluationError> {
+    fly_in_steps(dynamics, from, t0_s, t1_s, STEPS_PER_ARC)
+}
+
+/// From `t0_s` to `t1_s` in `steps` equal RK5 steps.
+pub(super) fn fly_in_steps(
+    dynamics: &dyn crate::astro::forces::Dynamics,
+    from: &State,
+    t0_s: f64,
+    t1_s: f64,
+    steps: f64,
+) -> Result<State, EvaluationError> {
     let span = (t1_s - t0_s).abs();
     if span < 1e-9 {
         return Ok(*from);
     }
-    let options = IntegratorOptions::fixed(Method::Rk5, span / STEPS_PER_ARC);
+    let options = IntegratorOptions::fixed(Method::Rk5, span / steps);
     Ok(propagate_state(dynamics, t0_s, from, t1_s, &options, &mut [])
         .map_err(|e| EvaluationError::Infeasible(e.to_string()))?
         .y)

@@ -20,6 +20,7 @@ mod epochs;
 mod finite;
 mod problem;
 mod start;
+mod steered;
 #[cfg(test)]
 mod tests;
 
@@ -47,6 +48,7 @@ use problem::{EphemerisLoiProblem, FLYBY_PERIAPSIS_ROW, MoonAt, Parameters};
 use serde::Serialize;
 use start::{InRtnAxes, carry, close_the_start, from_crtbp, from_ephemeris, with_free_return_solved};
 use std::sync::Arc;
+pub use steered::{LunarBurns, SteeredLoi, optimize_finite_burns};
 
 /// Half-width of the central difference of the ephemeris velocity that gives the Moon's
 /// acceleration (the seed does the same, §6.1.4).
@@ -479,6 +481,18 @@ fn recheck(
 ) -> Result<EphemerisRecheck, LoiError> {
     let plan: [(f64, Vector3<f64>); 4] = std::array::from_fn(|k| (burns[k].epoch_tdb_s, burns[k].dv_km_s));
     let arrived = fly_forward_ephemeris(model, tli, &plan, llo_epoch_tdb_s, None)?.llo_epoch_state;
+    arrival_recheck(model, tli, eei, llo_epoch_tdb_s, llo_state, &arrived)
+}
+
+/// The re-check of a forward flight that `arrived` at the LLO epoch, and of TLI → EEI.
+fn arrival_recheck(
+    model: &EphemerisLoiModel,
+    tli: &EarthEnd,
+    eei: &EarthEnd,
+    llo_epoch_tdb_s: f64,
+    llo_state: &State,
+    arrived: &State,
+) -> Result<EphemerisRecheck, LoiError> {
     let miss = arrived - llo_state;
     let axes = model.moon_at(llo_epoch_tdb_s).map_err(evaluation)?.rtn_to_icrf;
     let (r, v) = (Vector3::new(arrived[0], arrived[1], arrived[2]), Vector3::new(arrived[3], arrived[4], arrived[5]));

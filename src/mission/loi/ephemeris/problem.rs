@@ -187,33 +187,9 @@ impl EphemerisLoiProblem<'_> {
         x.iter().enumerate().map(|(j, v)| v / self.variable_scale(j)).collect()
     }
 
-    /// The Earth-centred flyby state x_F = x_M + [R r_MP; R v + ω × R r_MP], r_MP = (R_M + h)
-    /// (cos φ, 0, sin φ) in rtn axes at the FRE (§6.1.3), and ∂x_F/∂(h, φ, v).
+    /// The Earth-centred flyby state and ∂x_F/∂(h, φ, v) ([`flyby_state`]).
     pub fn flyby_state(&self, p: &Parameters) -> (State, Matrix6x5<f64>) {
-        let fr = &self.model.free_return;
-        let (rot, omega) = (fr.rtn_to_icrf, fr.rtn_rate_rad_s);
-        let rho = fr.moon_radius_km + p.flyby_altitude_km;
-        let (s, c) = p.flyby_latitude_rad.sin_cos();
-        let r_mp = rot * Vector3::new(rho * c, 0.0, rho * s);
-        let v_mp = rot * p.flyby_velocity_rtn_km_s + omega.cross(&r_mp);
-        let d_r = [rot * Vector3::new(c, 0.0, s), rot * Vector3::new(-rho * s, 0.0, rho * c)];
-        let mut d = Matrix6x5::zeros();
-        for (k, dr) in d_r.iter().enumerate() {
-            let dv = omega.cross(dr);
-            for i in 0..3 {
-                d[(i, k)] = dr[i];
-                d[(3 + i, k)] = dv[i];
-            }
-        }
-        for k in 0..3 {
-            for i in 0..3 {
-                d[(3 + i, 2 + k)] = rot[(i, k)];
-            }
-        }
-        let (m_r, m_v) = (fr.moon.position_km, fr.moon.velocity_km_s);
-        let r = m_r + r_mp;
-        let v = m_v + v_mp;
-        (State::new(r.x, r.y, r.z, v.x, v.y, v.z), d)
+        flyby_state(self.model, p.flyby_altitude_km, p.flyby_latitude_rad, &p.flyby_velocity_rtn_km_s)
     }
 
     /// ẋ = f(x, t) Earth-centred or Moon-centred.
@@ -320,6 +296,40 @@ impl EphemerisLoiProblem<'_> {
         linear_rows.extend([ROUND_TRIP_ROW, TLI_TO_LLO_ROW]);
         NlpBounds { variable_lower, variable_upper, constraint_lower, constraint_upper, linear_rows }
     }
+}
+
+/// The Earth-centred flyby state x_F = x_M + [R r_MP; R v + ω × R r_MP], r_MP = (R_M + h)
+/// (cos φ, 0, sin φ) in rtn axes at the FRE (§6.1.3), and ∂x_F/∂(h, φ, v).
+pub(super) fn flyby_state(
+    model: &EphemerisLoiModel,
+    altitude_km: f64,
+    latitude_rad: f64,
+    velocity_rtn_km_s: &Vector3<f64>,
+) -> (State, Matrix6x5<f64>) {
+    let fr = &model.free_return;
+    let (rot, omega) = (fr.rtn_to_icrf, fr.rtn_rate_rad_s);
+    let rho = fr.moon_radius_km + altitude_km;
+    let (s, c) = latitude_rad.sin_cos();
+    let r_mp = rot * Vector3::new(rho * c, 0.0, rho * s);
+    let v_mp = rot * velocity_rtn_km_s + omega.cross(&r_mp);
+    let d_r = [rot * Vector3::new(c, 0.0, s), rot * Vector3::new(-rho * s, 0.0, rho * c)];
+    let mut d = Matrix6x5::zeros();
+    for (k, dr) in d_r.iter().enumerate() {
+        let dv = omega.cross(dr);
+        for i in 0..3 {
+            d[(i, k)] = dr[i];
+            d[(3 + i, k)] = dv[i];
+        }
+    }
+    for k in 0..3 {
+        for i in 0..3 {
+            d[(3 + i, 2 + k)] = rot[(i, k)];
+        }
+    }
+    let (m_r, m_v) = (fr.moon.position_km, fr.moon.velocity_km_s);
+    let r = m_r + r_mp;
+    let v = m_v + v_mp;
+    (State::new(r.x, r.y, r.z, v.x, v.y, v.z), d)
 }
 
 /// ∂(epoch)/∂(t_R, τ₀ … τ₃): LOI-0 at FRE + t_R; burn k ≥ 1 at FRE + t_R − τ₀ + τ_k; the LLO

@@ -27,13 +27,13 @@ fn crtbp_optimum() -> &'static (CrtbpModel, OptimalLoi) {
     })
 }
 
-fn model(forces: ExtraForces) -> EphemerisLoiModel {
+pub(super) fn model(forces: ExtraForces) -> EphemerisLoiModel {
     let epoch = EpochTdb::from_tdb_seconds(DEFAULT_FREE_RETURN_EPOCH_TDB_S).unwrap();
     EphemerisLoiModel::new(KernelSet::embedded_de421(), epoch, forces).unwrap()
 }
 
 /// The four-body optimum and the J2 + SRP one, each solved once.
-fn optimum(forces: ExtraForces) -> EphemerisLoi {
+pub(super) fn optimum(forces: ExtraForces) -> EphemerisLoi {
     static FOUR_BODY: OnceLock<EphemerisLoi> = OnceLock::new();
     static WITH_J2_SRP: OnceLock<EphemerisLoi> = OnceLock::new();
     let cell = if forces == ExtraForces::default() { &FOUR_BODY } else { &WITH_J2_SRP };
