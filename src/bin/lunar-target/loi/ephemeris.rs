@@ -139,12 +139,13 @@ fn print_steered(s: &SteeredLoi, solve_time_s: f64) {
         LunarBurns::One => "LOI-0 and one lunar burn (§6.2.5)",
     };
     println!(
-        "  optimal steered finite burns ({which}, §6.2.2): {} after {} iterations ({} evaluations, {} derivative evaluations) in {solve_time_s:.3} s; stationarity {:.1e}",
+        "  optimal steered finite burns ({which}, §6.2.2): {} after {} iterations of the last of {} SQP runs ({} evaluations, {} derivative evaluations in all) in {solve_time_s:.3} s; stationarity {:.1e}",
         match &s.termination {
             NlpTermination::Converged => "converged".to_string(),
             NlpTermination::Acceptable { reason } => format!("accepted ({reason})"),
         },
         s.iterations,
+        s.solver_runs,
         s.function_evaluations,
         s.derivative_evaluations,
         s.stationarity

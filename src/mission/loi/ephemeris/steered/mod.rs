@@ -13,6 +13,7 @@
 //! Every optimum is re-flown forward from TLI through all burns, without the nodes, to the LLO
 //! epoch, and from TLI to EEI.
 
+mod derivatives;
 mod problem;
 #[cfg(test)]
 mod tests;
@@ -33,13 +34,13 @@ use crate::solve::nlp::{NlpError, NlpProblem, NlpSolution, NlpTermination};
 use problem::{BurnVariables, SteeredParameters, SteeredProblem};
 use serde::Serialize;
 
-/// The solver's feasibility, in the problem's units (10³ km, 0.1 km/s): 3 m and 0.3 mm/s. The
-/// difference Jacobians of the adaptive coasts leave a noise floor near 10⁻⁶ (measured: the
-/// one-burn solve's line search stalls at a violation of 1.01 × 10⁻⁶), so the impulsive
-/// problem's 10⁻⁷ cannot be reached.
-const FEASIBILITY_TOLERANCE: f64 = 3.0e-6;
+/// The solver's feasibility, in the problem's units (10³ km, 0.1 km/s): 1 m and 0.1 mm/s. The
+/// adaptive coasts' step choices put centimetre-level noise into a flight, and the SQP's line
+/// search stalls at violations of 5 × 10⁻⁷ (three lunar burns) with stationarity 1.7 × 10⁻⁴
+/// (one): the impulsive problem's 10⁻⁷ and 10⁻⁴ are not reached (measured 2026-12-17).
+const FEASIBILITY_TOLERANCE: f64 = 1.0e-6;
 /// Stationarity accepted where the line search can go no further (the impulsive: 10⁻⁴).
-const ACCEPTABLE_STATIONARITY: f64 = 1.0e-3;
+const ACCEPTABLE_STATIONARITY: f64 = 1.0e-2;
 
 /// Which lunar burns the finite LOI flies after LOI-0.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
@@ -93,7 +94,12 @@ pub struct SteeredLoi {
     pub recheck: EphemerisRecheck,
     pub termination: NlpTermination,
     pub stationarity: f64,
+    /// Of the last SQP run.
     pub iterations: usize,
+    /// SQP runs: the first, its restarts from where it stopped near feasibility, the careful
+    /// retry's.
+    pub solver_runs: usize,
+    /// Every flight and Jacobian of the problem, all runs and the restoration included.
     pub function_evaluations: usize,
     pub derivative_evaluations: usize,
 }
@@ -139,41 +145,64 @@ pub fn optimize_finite_burns(
 ) -> Result<SteeredLoi, LoiError> {
     let (mut problem, x0, converted_propellant_kg) =
         set_up(model, impulsive, lunar, engine, delivered_mass_kg, goal, control)?;
+    let solution = solve(&mut problem, x0, options, control)?;
+    finish(&mut problem, lunar, impulsive, converted_propellant_kg, solution)
+}
+
+/// Restarts from where the SQP stopped, with a fresh Hessian, while it stops this close to
+/// feasible (the quasi-Newton Hessian of a problem whose cost is linear goes bad; the point
+/// has not). Measured at (225°, 120°) from the library tests' start: "Hessian not positive
+/// definite" at violations of 1.5–1.7 × 10⁻³.
+const RESTART_VIOLATION: f64 = 1.0e-2;
+const RESTARTS: usize = 10;
+
+/// The SQP from `x0`, restarted as above; then, if `options` say so, the careful way from
+/// `x0` (continuity closed first, a shorter first step and a violation limit).
+fn solve(
+    problem: &mut SteeredProblem<'_>,
+    x0: Vec<f64>,
+    options: &LoiSolveOptions,
+    control: &mut SolveControl<'_>,
+) -> Result<NlpSolution, LoiError> {
     let bounds = problem.bounds();
-    let mut plain = options.clone();
-    plain.restore_continuity_first = false;
-    plain.nlp.feasibility_tolerance = FEASIBILITY_TOLERANCE;
-    plain.nlp.acceptable_optimality_tolerance = ACCEPTABLE_STATIONARITY;
-    let solution = match run_nlp(&mut problem, x0.clone(), &bounds, &plain, control) {
-        Ok(s) => s,
-        Err((LoiError::NotOptimal(NlpError::Canceled), _)) => return Err(LoiError::NotOptimal(NlpError::Canceled)),
-        Err((first, _)) if !options.retry_carefully || control.is_canceled() => return Err(first),
-        // The careful way, as the impulsive solves retry: continuity closed first, then a
-        // shorter first step and a violation limit.
+    let tolerances = |mut o: LoiSolveOptions| {
+        o.restore_continuity_first = false;
+        o.nlp.feasibility_tolerance = FEASIBILITY_TOLERANCE;
+        o.nlp.acceptable_optimality_tolerance = ACCEPTABLE_STATIONARITY;
+        o
+    };
+    let restarted =
+        |problem: &mut SteeredProblem<'_>, mut x: Vec<f64>, o: &LoiSolveOptions, control: &mut SolveControl<'_>| {
+            for _ in 0..RESTARTS {
+                problem.solver_runs += 1;
+                match run_nlp(problem, x, &bounds, o, control) {
+                    Err((LoiError::NotOptimal(NlpError::Stopped { last_point: Some(last), max_violation, .. }), _))
+                        if max_violation <= RESTART_VIOLATION && !control.is_canceled() =>
+                    {
+                        x = last;
+                    }
+                    done => return done.map_err(|(e, _)| e),
+                }
+            }
+            problem.solver_runs += 1;
+            run_nlp(problem, x, &bounds, o, control).map_err(|(e, _)| e)
+        };
+    match restarted(problem, x0.clone(), &tolerances(options.clone()), control) {
+        Ok(s) => Ok(s),
+        Err(e) if matches!(e, LoiError::NotOptimal(NlpError::Canceled)) || !options.retry_carefully => Err(e),
+        Err(_) if control.is_canceled() => Err(LoiError::NotOptimal(NlpError::Canceled)),
         Err(_) => {
-            let rows: Vec<(usize, f64)> = (0..6 * (lunar.count() + 1)).map(|i| (i, 0.0)).collect();
-            // Restoration to 10⁻⁷ can stall at the differences' noise floor; the careful
-            // solve then starts where it was.
-            let closed = match restore_rows(&mut problem, x0.clone(), &rows, control) {
+            let rows: Vec<(usize, f64)> = (0..problem.inequality_row()).map(|i| (i, 0.0)).collect();
+            // Restoration to 10⁻⁷ can stall at the flights' noise floor; the careful solve then
+            // starts where it was.
+            let closed = match restore_rows(problem, x0.clone(), &rows, control) {
                 Ok(closed) => closed,
                 Err(_) if !control.is_canceled() => x0,
                 Err(e) => return Err(e),
             };
-            let mut careful = options.careful();
-            careful.restore_continuity_first = false;
-            careful.nlp.feasibility_tolerance = FEASIBILITY_TOLERANCE;
-            careful.nlp.acceptable_optimality_tolerance = ACCEPTABLE_STATIONARITY;
-            match run_nlp(&mut problem, closed, &bounds, &careful, control) {
-                Ok(s) => s,
-                // Stopped near feasibility: once more from there with a fresh Hessian.
-                Err((_, Some(near))) if !control.is_canceled() => {
-                    run_nlp(&mut problem, near, &bounds, &careful, control).map_err(|(e, _)| e)?
-                }
-                Err((e, _)) => return Err(e),
-            }
+            restarted(problem, closed, &tolerances(options.careful()), control)
         }
-    };
-    finish(&mut problem, lunar, impulsive, converted_propellant_kg, solution)
+    }
 }
 
 /// The problem and its start: `impulsive` converted (§6.2.1), with the propellant of the
@@ -227,6 +256,9 @@ fn set_up<'a>(
         free_return: goal.free_return,
         lunar_burns: lunar.count(),
         last: None,
+        evaluations: 0,
+        derivative_evaluations: 0,
+        solver_runs: 0,
     };
     let x0 = problem.pack(&start);
     Ok((problem, x0, converted.propellant_kg))
@@ -307,8 +339,9 @@ fn finish(
         termination: s.termination,
         stationarity: s.stationarity,
         iterations: s.iterations,
-        function_evaluations: s.function_evaluations,
-        derivative_evaluations: s.derivative_evaluations,
+        solver_runs: problem.solver_runs,
+        function_evaluations: problem.evaluations,
+        derivative_evaluations: problem.derivative_evaluations,
     })
 }
 

@@ -45,11 +45,7 @@ const COST_UNIT_KG: f64 = 1.0e3;
 /// Burn arcs: one fixed RK5 step per this many seconds of burn, at least [`MIN_BURN_STEPS`].
 const BURN_STEP_S: f64 = 2.5;
 const MIN_BURN_STEPS: f64 = 8.0;
-/// Central-difference steps, relative to max(1, |x_j|) in scaled units (the adaptive coasts'
-/// step choices put noise into a flight; the Earth-centred ones are days long).
-const CHAIN_STEP: f64 = 1.0e-6;
-const EARTH_STEP: f64 = 1.0e-5;
-const VARIABLES_PER_BURN: usize = 6;
+pub(super) const VARIABLES_PER_BURN: usize = 6;
 
 /// The variables of one burn, physical units.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -112,43 +108,37 @@ pub(in crate::mission::loi::ephemeris) struct SteeredProblem<'a> {
     pub lunar_burns: usize,
     /// The last evaluation: x, and its flights.
     pub last: Option<(Vec<f64>, EarthArcs, Chain)>,
-}
-
-/// Which free-return arcs a variable moves.
-#[derive(Clone, Copy, PartialEq)]
-enum Moves {
-    Everything,
-    LoiAndChain,
-    Tli,
-    Eei,
-    Chain,
+    /// Calls of `evaluate` and `derivatives`, and SQP runs (counted by the caller).
+    pub evaluations: usize,
+    pub derivative_evaluations: usize,
+    pub solver_runs: usize,
 }
 
 impl SteeredProblem<'_> {
-    fn burns(&self) -> usize {
+    pub(super) fn burns(&self) -> usize {
         self.lunar_burns + 1
     }
-    fn node_base(&self) -> usize {
+    pub(super) fn node_base(&self) -> usize {
         1 + VARIABLES_PER_BURN * self.burns()
     }
-    fn flyby_base(&self) -> usize {
+    pub(super) fn flyby_base(&self) -> usize {
         self.node_base() + 6 * self.lunar_burns
     }
     pub fn n(&self) -> usize {
         self.flyby_base() + 7
     }
-    fn inequality_row(&self) -> usize {
+    pub(super) fn inequality_row(&self) -> usize {
         6 * (self.lunar_burns + 1)
     }
     /// h_P ≥ h_MIN, then the free-return rows.
-    fn perilune_row(&self) -> usize {
+    pub(super) fn perilune_row(&self) -> usize {
         self.inequality_row() + 2 + self.burns()
     }
     pub fn m(&self) -> usize {
         self.perilune_row() + 8
     }
 
-    fn variable_scale(&self, j: usize) -> f64 {
+    pub(super) fn variable_scale(&self, j: usize) -> f64 {
         let (nodes, flyby) = (self.node_base(), self.flyby_base());
         match j {
             0 => TIME_UNIT_S,
@@ -174,7 +164,7 @@ impl SteeredProblem<'_> {
         }
     }
 
-    fn row_scale(&self, i: usize) -> f64 {
+    pub(super) fn row_scale(&self, i: usize) -> f64 {
         let p = self.perilune_row();
         match i {
             i if i < self.inequality_row() => {
@@ -188,17 +178,6 @@ impl SteeredProblem<'_> {
             i if i == p || i == p + 1 || i == p + 4 || i == p + 7 => LENGTH_UNIT_KM,
             i if i == p + 2 || i == p + 5 => 1.0,
             _ => TIME_UNIT_S,
-        }
-    }
-
-    fn moves(&self, j: usize) -> Moves {
-        let flyby = self.flyby_base();
-        match j {
-            0 => Moves::LoiAndChain,
-            j if j < flyby => Moves::Chain,
-            j if j < flyby + 5 => Moves::Everything,
-            j if j == flyby + 5 => Moves::Tli,
-            _ => Moves::Eei,
         }
     }
 
@@ -271,58 +250,42 @@ impl SteeredProblem<'_> {
         self.delivered_mass_kg + self.engine.mass_flow_kg_s() * p.burns[k..].iter().map(|b| b.duration_s).sum::<f64>()
     }
 
-    fn earth_arc(&self, from: &State, t0_s: f64, t1_s: f64) -> Result<State, EvaluationError> {
+    pub(super) fn earth_arc(&self, from: &State, t0_s: f64, t1_s: f64) -> Result<State, EvaluationError> {
         let fr = &self.model.free_return;
         Ok(propagate_state(&fr.dynamics, t0_s, from, t1_s, &fr.integrator, &mut [])
             .map_err(|e| EvaluationError::Infeasible(format!("a free-return arc could not be flown: {e}")))?
             .y)
     }
 
-    /// The free-return arcs that `moves` moves, the rest kept from `previous`.
-    fn fly_earth(
-        &self,
-        p: &SteeredParameters,
-        previous: Option<&EarthArcs>,
-        moves: Moves,
-    ) -> Result<EarthArcs, EvaluationError> {
+    /// The free-return arcs.
+    fn fly_earth(&self, p: &SteeredParameters) -> Result<EarthArcs, EvaluationError> {
         let fre = self.model.free_return_epoch_s();
-        let flown = |what: Moves| previous.is_none() || moves == Moves::Everything || moves == what;
-        let flyby = match previous {
-            Some(e) if moves != Moves::Everything => e.flyby,
-            _ => flyby_state(self.model, p.flyby_altitude_km, p.flyby_latitude_rad, &p.flyby_velocity_rtn_km_s).0,
-        };
-        let keep = |f: fn(&EarthArcs) -> State| previous.map(f);
-        let at_loi0 = match keep(|e| e.at_loi0) {
-            Some(s) if !flown(Moves::LoiAndChain) => s,
-            _ => self.earth_arc(&flyby, fre, fre + p.loi0_from_fre_s)?,
-        };
-        let tli = match keep(|e| e.tli) {
-            Some(s) if !flown(Moves::Tli) => s,
-            _ => self.earth_arc(&flyby, fre, fre + p.tli_from_fre_s)?,
-        };
-        let eei = match keep(|e| e.eei) {
-            Some(s) if !flown(Moves::Eei) => s,
-            _ => self.earth_arc(&flyby, fre, fre + p.eei_from_fre_s)?,
-        };
-        Ok(EarthArcs { flyby, at_loi0, tli, eei })
+        let flyby = flyby_state(self.model, p.flyby_altitude_km, p.flyby_latitude_rad, &p.flyby_velocity_rtn_km_s).0;
+        Ok(EarthArcs {
+            flyby,
+            at_loi0: self.earth_arc(&flyby, fre, fre + p.loi0_from_fre_s)?,
+            tli: self.earth_arc(&flyby, fre, fre + p.tli_from_fre_s)?,
+            eei: self.earth_arc(&flyby, fre, fre + p.eei_from_fre_s)?,
+        })
+    }
+
+    /// Burn k's start epoch (TDB s): the LLO epoch + τ_k.
+    pub fn burn_start_s(&self, p: &SteeredParameters, k: usize) -> f64 {
+        self.model.free_return_epoch_s() + p.llo_from_fre_s() + p.burns[k].start_from_llo_s
     }
 
     /// One burn flown from `from` at its start.
     pub fn burn_arc(&self, p: &SteeredParameters, k: usize, from: &State) -> Result<State, EvaluationError> {
         let b = &p.burns[k];
-        let start_s = self.model.free_return_epoch_s() + p.llo_from_fre_s() + b.start_from_llo_s;
-        let arc = ThrustArc {
-            gravity: &self.model.moon_centred,
-            engine: self.engine,
-            steering: b.steering,
-            start_epoch_s: start_s,
-            start_mass_kg: self.mass_before_kg(p, k),
-        };
-        let steps = (b.duration_s / BURN_STEP_S).ceil().max(MIN_BURN_STEPS);
-        fly_in_steps(&arc, from, start_s, start_s + b.duration_s, steps)
+        let arc = self.thrust_arc(b.steering, self.burn_start_s(p, k), self.mass_before_kg(p, k));
+        fly_in_steps(&arc, from, arc.start_epoch_s, arc.start_epoch_s + b.duration_s, burn_steps(b.duration_s))
     }
 
-    fn coast(&self, from: &State, t0_s: f64, t1_s: f64) -> Result<State, EvaluationError> {
+    pub(super) fn thrust_arc(&self, steering: Steering, start_epoch_s: f64, start_mass_kg: f64) -> ThrustArc<'_> {
+        ThrustArc { gravity: &self.model.moon_centred, engine: self.engine, steering, start_epoch_s, start_mass_kg }
+    }
+
+    pub(super) fn coast(&self, from: &State, t0_s: f64, t1_s: f64) -> Result<State, EvaluationError> {
         let options = &self.model.free_return.integrator;
         Ok(propagate_state(&self.model.moon_centred, t0_s, from, t1_s, options, &mut [])
             .map_err(|e| EvaluationError::Infeasible(format!("an LOI arc could not be flown: {e}")))?
@@ -350,7 +313,7 @@ impl SteeredProblem<'_> {
         Ok(Chain { at_burn_start, at_llo_epoch: x, llo })
     }
 
-    fn x_a(&self, p: &SteeredParameters, earth: &EarthArcs) -> Result<State, EvaluationError> {
+    pub(super) fn x_a(&self, p: &SteeredParameters, earth: &EarthArcs) -> Result<State, EvaluationError> {
         let t_r = self.model.free_return_epoch_s() + p.loi0_from_fre_s;
         Ok(earth.at_loi0 - self.model.moon_at(t_r)?.state)
     }
@@ -415,18 +378,10 @@ impl SteeredProblem<'_> {
         c
     }
 
-    fn flights(
-        &self,
-        x: &[f64],
-        previous: Option<(&EarthArcs, &Chain)>,
-        moves: Moves,
-    ) -> Result<(EarthArcs, Chain), EvaluationError> {
+    fn flights(&self, x: &[f64]) -> Result<(EarthArcs, Chain), EvaluationError> {
         let p = self.unpack(x);
-        let earth = self.fly_earth(&p, previous.map(|(e, _)| e), moves)?;
-        let chain = match previous {
-            Some((_, chain)) if matches!(moves, Moves::Tli | Moves::Eei) => chain.clone(),
-            _ => self.fly_chain(&p, &self.x_a(&p, &earth)?, true)?,
-        };
+        let earth = self.fly_earth(&p)?;
+        let chain = self.fly_chain(&p, &self.x_a(&p, &earth)?, true)?;
         Ok((earth, chain))
     }
 
@@ -514,40 +469,22 @@ impl NlpProblem for SteeredProblem<'_> {
 
     fn evaluate(&mut self, x: &[f64], c: &mut [f64]) -> Result<f64, EvaluationError> {
         let p = self.unpack(x);
-        let (earth, chain) = self.flights(x, None, Moves::Everything)?;
+        self.evaluations += 1;
+        let (earth, chain) = self.flights(x)?;
         c.copy_from_slice(&self.scaled_rows(&p, &earth, &chain));
         self.last = Some((x.to_vec(), earth, chain));
         Ok(self.cost(&p))
     }
 
     fn derivatives(&mut self, x: &[f64], g: &mut [f64], jac: &mut [f64]) -> Result<(), EvaluationError> {
-        let cached = matches!(&self.last, Some((at, _, _)) if at.as_slice() == x);
-        if !cached {
-            let (earth, chain) = self.flights(x, None, Moves::Everything)?;
-            self.last = Some((x.to_vec(), earth, chain));
-        }
-        let Some((_, earth, chain)) = self.last.take() else { unreachable!("flown above") };
-        let (n, m) = (self.n(), self.m());
-        let mut xp = x.to_vec();
-        let mut column = |j: usize| -> Result<(), EvaluationError> {
-            let moves = self.moves(j);
-            let relative = if moves == Moves::Chain { CHAIN_STEP } else { EARTH_STEP };
-            let h = relative * x[j].abs().max(1.0);
-            xp[j] = x[j] + h;
-            let (e, ch) = self.flights(&xp, Some((&earth, &chain)), moves)?;
-            let rows = self.scaled_rows(&self.unpack(&xp), &e, &ch);
-            xp[j] = x[j] - h;
-            let (e, ch) = self.flights(&xp, Some((&earth, &chain)), moves)?;
-            let rows_m = self.scaled_rows(&self.unpack(&xp), &e, &ch);
-            xp[j] = x[j];
-            for i in 0..m {
-                jac[i * n + j] = (rows[i] - rows_m[i]) / (2.0 * h);
+        self.derivative_evaluations += 1;
+        let d = self.physical_jacobian(x)?;
+        let n = self.n();
+        for i in 0..self.m() {
+            for j in 0..n {
+                jac[i * n + j] = d[(i, j)] * self.variable_scale(j) / self.row_scale(i);
             }
-            Ok(())
-        };
-        let result = (0..n).try_for_each(&mut column);
-        self.last = Some((x.to_vec(), earth, chain));
-        result?;
+        }
         self.linear_rows_exactly(jac);
         g.fill(0.0);
         let per_second = self.engine.mass_flow_kg_s() / COST_UNIT_KG;
@@ -557,4 +494,10 @@ impl NlpProblem for SteeredProblem<'_> {
         }
         Ok(())
     }
+}
+
+/// Fixed RK5 steps for a burn of `duration_s`: one per [`BURN_STEP_S`], at least
+/// [`MIN_BURN_STEPS`].
+pub(super) fn burn_steps(duration_s: f64) -> f64 {
+    (duration_s / BURN_STEP_S).ceil().max(MIN_BURN_STEPS)
 }

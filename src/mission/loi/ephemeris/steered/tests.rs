@@ -34,9 +34,10 @@ fn impulsive_into(llo: &LunarOrbit) -> (EphemerisLoiModel, EphemerisLoi) {
     (model, o)
 }
 
-/// The forward-difference Jacobian (whole flights, the free-return arcs flown again only for
-/// the variables that move them) against central differences, Eq. 4.31's metric below 2: a
-/// variable whose arcs were wrongly kept would fail here.
+/// §4.2.2.1 for the steered problem: the Jacobian of `derivatives` (STMs of the coasts and
+/// the free return, the epoch terms of a non-autonomous model, central differences of the
+/// burn arcs alone, the masses' chain through every later duration) against central
+/// differences of whole flights, Eq. 4.31's metric below 2.
 #[test]
 fn section_6_2_2_steered_jacobian_passes_the_eq_4_31_check() {
     let m = model(ExtraForces::default());
@@ -53,11 +54,11 @@ fn section_6_2_2_steered_jacobian_passes_the_eq_4_31_check() {
 
 /// Oracle 46 (§6.2.5, (130°, 90°)): the one-burn linearly steered insertion, 7047 kg ± 5 in
 /// the seed. Measured here: 7100.9 kg, 53 kg (0.75 %) above the rocket equation for our
-/// impulsive optimum's 947.31 m/s (7047.7 kg) — the seed's 7047 kg would need no gravity loss
+/// impulsive optimum's 947.31 m/s (7047.7 kg): the seed's 7047 kg would need no gravity loss
 /// at all against our impulsive optimum, so the oracle is not reproduced (docs/loi.md). What
 /// is held: the one-burn optimum costs less than its converted start, exceeds the rocket
 /// equation by the seed's 0–1.04 % (item 45), and flown forward from TLI reaches the LLO (1 km,
-/// 0.01°) and the EEI.
+/// 0.01°) and the EEI (item 46's re-flight).
 #[test]
 fn oracle_46_one_burn_insertion_at_130_90_is_cheaper_than_its_conversion_and_reaches_the_llo() {
     let llo = LunarOrbit { altitude_km: 100.0, node_longitude_deg: 130.0, inclination_deg: 90.0 };
@@ -92,13 +93,58 @@ fn oracle_46_one_burn_insertion_at_130_90_is_cheaper_than_its_conversion_and_rea
         s.converted_propellant_kg
     );
     assert!((0.0..1.04).contains(&s.excess_over_rocket_equation_percent), "{}", s.excess_over_rocket_equation_percent);
-    let total: f64 = s.burns.iter().map(|b| b.propellant_kg()).sum();
-    assert!((total - s.propellant_kg).abs() < 1e-6);
-    assert_eq!(s.burns[1].mass_after_kg, 20_000.0);
+    assert_reaches_the_llo(&s, 90.0);
+}
+
+fn assert_reaches_the_llo(s: &SteeredLoi, inclination_deg: f64) {
     let r = &s.recheck;
     assert!((r.forward_llo_altitude_km - 100.0).abs() < 1.0, "{}", r.forward_llo_altitude_km);
-    assert!((r.forward_llo_inclination_deg - 90.0).abs() < 0.01, "{}", r.forward_llo_inclination_deg);
+    assert!((r.forward_llo_inclination_deg - inclination_deg).abs() < 0.01, "{}", r.forward_llo_inclination_deg);
     assert!(r.forward_llo_miss_km < 1.0, "{}", r.forward_llo_miss_km);
     assert!((r.forward_eei_altitude_km - s.eei.altitude_km).abs() < 0.1);
+    assert!((r.forward_eei_flight_path_deg - s.eei.flight_path_deg).abs() < 0.01);
     assert!(s.on_free_return_s >= LoiLimits::default().min_free_return_s - 1.0);
+    let total: f64 = s.burns.iter().map(|b| b.propellant_kg()).sum();
+    assert!((total - s.propellant_kg).abs() < 1e-6);
+    assert_eq!(s.burns.last().map(|b| b.mass_after_kg), Some(20_000.0));
+}
+
+/// §6.2.2 at (225°, 120°): the three lunar burns optimised from their §6.2.1 conversion
+/// (7125.0 kg). Measured: 7114.0 kg, +0.196 % over the rocket equation (7100.1 kg); the seed's
+/// linearly steered value here is ≈ 7127 kg (item 11, derived from its optimal-control 7117 kg
+/// + 10), so ours is 13 kg lower and flown forward it reaches the LLO.
+#[test]
+fn section_6_2_2_three_steered_burns_at_225_120_cost_less_than_their_conversion() {
+    let m = model(ExtraForces::default());
+    let o = optimum(ExtraForces::default());
+    let s = optimize_finite_burns(
+        &m,
+        &o,
+        LunarBurns::Three,
+        Engine::SEED001,
+        20_000.0,
+        EphemerisGoal::default(),
+        &LoiSolveOptions::default(),
+        &mut SolveControl::default(),
+    )
+    .unwrap();
+    eprintln!(
+        "three burns: {:.1} kg (converted {:.1}, rocket equation {:.1}, {:+.3} %), {} iterations, longest {:.1} s",
+        s.propellant_kg,
+        s.converted_propellant_kg,
+        s.rocket_equation_propellant_kg,
+        s.excess_over_rocket_equation_percent,
+        s.iterations,
+        s.longest_burn_s()
+    );
+    assert_eq!(s.burns.len(), 4);
+    assert!(
+        s.propellant_kg < s.converted_propellant_kg - 5.0,
+        "{} against {}",
+        s.propellant_kg,
+        s.converted_propellant_kg
+    );
+    assert!((0.0..1.04).contains(&s.excess_over_rocket_equation_percent), "{}", s.excess_over_rocket_equation_percent);
+    assert!((s.incoming_perilune_altitude_km - 100.0).abs() < 1e-2, "{}", s.incoming_perilune_altitude_km);
+    assert_reaches_the_llo(&s, 120.0);
 }
