@@ -141,6 +141,32 @@ fn cli_loi_optimize_de421_with_finite_burns() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
+/// `--steered-burns one` (seed-001 §6.2.5) through the CLI: the JSON carries the optimised
+/// burns next to the conversion, LOI-0 and one lunar burn, the last ending at 20000 kg, cheaper
+/// than the conversion and re-flown into the LLO (oracle 46's case; the number is in the
+/// library test and docs/loi.md).
+#[test]
+fn cli_loi_optimize_de421_steered_one_burn() {
+    let bin = env!("CARGO_BIN_EXE_lunar-target");
+    let args = [
+        "loi", "optimize", "--model", "de421", "--free-return", "general", "--node-deg", "130", "--inclination-deg",
+        "90", "--steered-burns", "one", "--json",
+    ];
+    let out = Command::new(bin).args(args).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let s = &v["steered_burns"];
+    assert_eq!(s["lunar_burns"], "one");
+    let burns = s["burns"].as_array().unwrap();
+    let labels: Vec<&str> = burns.iter().map(|b| b["label"].as_str().unwrap()).collect();
+    assert_eq!(labels, ["LOI-0", "LOI-3"]);
+    assert_eq!(burns[1]["mass_after_kg"].as_f64().unwrap(), 20_000.0);
+    assert_eq!(burns[1]["steering"]["law"], "linear");
+    assert!(s["propellant_kg"].as_f64().unwrap() < s["converted_propellant_kg"].as_f64().unwrap());
+    assert!((s["recheck"]["forward_llo_inclination_deg"].as_f64().unwrap() - 90.0).abs() < 0.01);
+    assert!(v["steered_solve_time_s"].as_f64().unwrap() > 0.0);
+}
+
 #[test]
 fn cli_loi_epochs_writes_the_sweep() {
     // Oracle 42's range (945–970 m/s) on two free-return epochs a day apart, through the CLI.
@@ -213,6 +239,7 @@ fn cli_loi_optimize() {
             "epoch",
         ),
         (vec!["loi", "optimize", "--inclination-deg", "200"], "llo.inclination_deg"),
+        (vec!["loi", "optimize", "--steered-burns", "one"], "--steered-burns is a DE421 option"),
     ] {
         let out = Command::new(bin).args(&args).output().unwrap();
         assert_eq!(out.status.code(), Some(1), "{args:?}");
