@@ -4,12 +4,18 @@
 //! SQP) from the fixed and from a general free return (issue targets: ≤ 0.3 s and ≤ 1 s).
 //! Baseline in the same run: the free return's TLI → SOI propagation, which every flight
 //! repeats. In DE421 (§6.1): the optimum from the CRTBP one at (225°, 120°), four-body and with
-//! J2 + SRP (issue target: ≤ 1 s), against the same TLI → SOI leg flown in DE421.
+//! J2 + SRP (issue target: ≤ 1 s), against the same TLI → SOI leg flown in DE421; its §6.2.1
+//! conversion to finite burns (target: ≤ 1 s more), and the steered finite-burn optima of
+//! §6.2.2 (three lunar burns, same LLO) and §6.2.5 (one burn at (130°, 90°)).
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use lunar_targeting::astro::EpochTdb;
+use lunar_targeting::mission::burn::Engine;
 use lunar_targeting::mission::free_return::ephemeris::DEFAULT_FREE_RETURN_EPOCH_TDB_S;
-use lunar_targeting::mission::loi::ephemeris::{EphemerisGoal, EphemerisLoiModel, ExtraForces, optimize_ephemeris_loi};
+use lunar_targeting::mission::loi::ephemeris::{
+    EphemerisGoal, EphemerisLoiModel, ExtraForces, LunarBurns, convert_to_finite_burns, optimize_ephemeris_loi,
+    optimize_finite_burns,
+};
 use lunar_targeting::mission::loi::{
     FreeReturnLimits, LoiFreeReturn, LoiLimits, LoiPlan, LoiSolveOptions, feasible_patch, fly, optimize_loi,
 };
@@ -103,6 +109,66 @@ fn loi(c: &mut Criterion) {
         let o = solve();
         eprintln!("DE421 {name}: {:.3} m/s, {} iterations", o.total_dv_km_s * 1e3, o.iterations);
         g.bench_function(format!("optimal LOI in DE421, {name}, from the CRTBP optimum (§6.1)"), |b| {
+            b.iter(|| black_box(solve()))
+        });
+    }
+    g.bench_function("impulses → finite burns (§6.2.1), (225°, 120°)", |b| {
+        b.iter(|| {
+            black_box(
+                convert_to_finite_burns(
+                    &four_body,
+                    &reference,
+                    Engine::SEED001,
+                    20_000.0,
+                    &mut SolveControl::default(),
+                )
+                .unwrap(),
+            )
+        })
+    });
+    let one_burn_llo = LunarOrbit { altitude_km: 100.0, node_longitude_deg: 130.0, inclination_deg: 90.0 };
+    let one_burn_estimate = targeter.loi_two_body_estimate(&fr, &one_burn_llo, 10_000.0).unwrap();
+    let options = LoiSolveOptions::default();
+    let one_burn_crtbp = optimize_loi(
+        m,
+        &fr,
+        &one_burn_estimate,
+        LoiFreeReturn::General(FreeReturnLimits::default()),
+        LoiLimits::default(),
+        &options,
+        &mut SolveControl::default(),
+    )
+    .unwrap();
+    let one_burn_impulsive = optimize_ephemeris_loi(
+        &four_body,
+        m,
+        &one_burn_crtbp,
+        EphemerisGoal::default(),
+        &options,
+        &mut SolveControl::default(),
+    )
+    .unwrap();
+    for (name, impulsive, lunar) in [
+        ("three lunar burns at (225°, 120°) (§6.2.2)", &reference, LunarBurns::Three),
+        ("one burn at (130°, 90°) (§6.2.5)", &one_burn_impulsive, LunarBurns::One),
+    ] {
+        let solve = || {
+            let goal = EphemerisGoal::default();
+            optimize_finite_burns(
+                &four_body,
+                impulsive,
+                lunar,
+                Engine::SEED001,
+                20_000.0,
+                goal,
+                &options,
+                &mut SolveControl::default(),
+            )
+            .unwrap()
+        };
+        let s = solve();
+        eprintln!("steered, {name}: {:.1} kg, {} SQP runs", s.propellant_kg, s.solver_runs);
+        g.bench_function(format!("steered finite burns from the impulsive optimum, {name}"), |b| {
             b.iter(|| black_box(solve()))
         });
     }

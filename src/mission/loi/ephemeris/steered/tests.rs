@@ -148,3 +148,33 @@ fn section_6_2_2_three_steered_burns_at_225_120_cost_less_than_their_conversion(
     assert!((s.incoming_perilune_altitude_km - 100.0).abs() < 1e-2, "{}", s.incoming_perilune_altitude_km);
     assert_reaches_the_llo(&s, 120.0);
 }
+
+/// Fig. 6.18's minimum (§6.2.4): ≈ 6300 kg of propellant at i = 180° with linearly steered
+/// burns, where the impulsive optimum is ≈ 858 m/s (oracle 38; the seed's cross-check: the
+/// rocket equation gives 6288.8 kg). Measured at (0°, 180°): 857.700 m/s impulsive, 6298.8 kg
+/// steered (converted 6338.4). The seed's figure is a map read to three figures, so ± 15 kg.
+#[test]
+fn fig_6_18_minimum_propellant_at_i_180_is_6300_kg() {
+    let llo = LunarOrbit { altitude_km: 100.0, node_longitude_deg: 0.0, inclination_deg: 180.0 };
+    let (model, impulsive) = impulsive_into(&llo);
+    assert!((impulsive.total_dv_km_s * 1e3 - 858.0).abs() < 3.0, "{}", impulsive.total_dv_km_s * 1e3);
+    let s = optimize_finite_burns(
+        &model,
+        &impulsive,
+        LunarBurns::Three,
+        Engine::SEED001,
+        20_000.0,
+        EphemerisGoal::default(),
+        &LoiSolveOptions::default(),
+        &mut SolveControl::default(),
+    )
+    .unwrap();
+    eprintln!(
+        "i = 180°: {:.1} kg (converted {:.1}), {} SQP runs",
+        s.propellant_kg, s.converted_propellant_kg, s.solver_runs
+    );
+    assert!((s.propellant_kg - 6300.0).abs() < 15.0, "{}", s.propellant_kg);
+    assert!(s.propellant_kg < s.converted_propellant_kg);
+    assert!((0.0..1.04).contains(&s.excess_over_rocket_equation_percent), "{}", s.excess_over_rocket_equation_percent);
+    assert_reaches_the_llo(&s, 180.0);
+}
