@@ -149,8 +149,19 @@ fn cli_loi_optimize_de421_with_finite_burns() {
 fn cli_loi_optimize_de421_steered_one_burn() {
     let bin = env!("CARGO_BIN_EXE_lunar-target");
     let args = [
-        "loi", "optimize", "--model", "de421", "--free-return", "general", "--node-deg", "130", "--inclination-deg",
-        "90", "--steered-burns", "one", "--json",
+        "loi",
+        "optimize",
+        "--model",
+        "de421",
+        "--free-return",
+        "general",
+        "--node-deg",
+        "130",
+        "--inclination-deg",
+        "90",
+        "--steered-burns",
+        "one",
+        "--json",
     ];
     let out = Command::new(bin).args(args).output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));

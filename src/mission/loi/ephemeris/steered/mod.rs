@@ -30,7 +30,7 @@ use crate::mission::loi::optimize::{restore_rows, run_nlp};
 use crate::mission::loi::{LoiError, LoiSolveOptions};
 use crate::propagate::propagate_state;
 use crate::solve::SolveControl;
-use crate::solve::nlp::{NlpError, NlpProblem, NlpSolution, NlpTermination};
+use crate::solve::nlp::{NlpError, NlpSolution, NlpTermination};
 use problem::{BurnVariables, SteeredParameters, SteeredProblem};
 use serde::Serialize;
 
@@ -255,7 +255,6 @@ fn set_up<'a>(
         limits: goal.limits,
         free_return: goal.free_return,
         lunar_burns: lunar.count(),
-        last: None,
         evaluations: 0,
         derivative_evaluations: 0,
         solver_runs: 0,
@@ -273,9 +272,8 @@ fn finish(
 ) -> Result<SteeredLoi, LoiError> {
     let model = problem.model;
     let p = problem.unpack(&s.x);
-    let mut c = vec![0.0; problem.m()];
-    problem.evaluate(&s.x, &mut c).map_err(|e| LoiError::Geometry(format!("the optimum cannot be re-flown: {e}")))?;
-    let Some((_, earth, chain)) = problem.last.clone() else { unreachable!("evaluated above") };
+    let (earth, chain) =
+        problem.flights(&s.x).map_err(|e| LoiError::Geometry(format!("the optimum cannot be re-flown: {e}")))?;
     let rows = problem.physical_rows(&p, &earth, &chain);
     let fre = model.free_return_epoch_s();
     let llo_epoch_tdb_s = fre + p.llo_from_fre_s();

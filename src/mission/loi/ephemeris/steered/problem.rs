@@ -106,8 +106,6 @@ pub(in crate::mission::loi::ephemeris) struct SteeredProblem<'a> {
     pub free_return: FreeReturnLimits,
     /// Lunar burns (1 or 3).
     pub lunar_burns: usize,
-    /// The last evaluation: x, and its flights.
-    pub last: Option<(Vec<f64>, EarthArcs, Chain)>,
     /// Calls of `evaluate` and `derivatives`, and SQP runs (counted by the caller).
     pub evaluations: usize,
     pub derivative_evaluations: usize,
@@ -378,7 +376,7 @@ impl SteeredProblem<'_> {
         c
     }
 
-    fn flights(&self, x: &[f64]) -> Result<(EarthArcs, Chain), EvaluationError> {
+    pub(super) fn flights(&self, x: &[f64]) -> Result<(EarthArcs, Chain), EvaluationError> {
         let p = self.unpack(x);
         let earth = self.fly_earth(&p)?;
         let chain = self.fly_chain(&p, &self.x_a(&p, &earth)?, true)?;
@@ -472,7 +470,6 @@ impl NlpProblem for SteeredProblem<'_> {
         self.evaluations += 1;
         let (earth, chain) = self.flights(x)?;
         c.copy_from_slice(&self.scaled_rows(&p, &earth, &chain));
-        self.last = Some((x.to_vec(), earth, chain));
         Ok(self.cost(&p))
     }
 
