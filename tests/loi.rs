@@ -251,6 +251,7 @@ fn cli_loi_optimize() {
         ),
         (vec!["loi", "optimize", "--inclination-deg", "200"], "llo.inclination_deg"),
         (vec!["loi", "optimize", "--steered-burns", "one"], "--steered-burns is a DE421 option"),
+        (vec!["loi", "scan", "--steered-burns"], "--steered-burns is a DE421 option"),
     ] {
         let out = Command::new(bin).args(&args).output().unwrap();
         assert_eq!(out.status.code(), Some(1), "{args:?}");

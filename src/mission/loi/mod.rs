@@ -57,6 +57,12 @@ pub enum LoiError {
     /// also the error's source (an error chain would print it twice).
     #[error("the LOI optimisation ended without an optimum: {0}")]
     NotOptimal(crate::solve::nlp::NlpError),
+    /// The steered finite-burn solve ended at a point that costs more than the conversion it
+    /// started from (a stationary point of another family, not an optimum worth flying).
+    #[error(
+        "the steered finite burns ended above their start: {propellant_kg:.1} kg against the conversion's {start_propellant_kg:.1} kg"
+    )]
+    AboveStart { propellant_kg: f64, start_propellant_kg: f64 },
 }
 
 impl From<crate::solve::nlp::NlpError> for LoiError {

@@ -10,12 +10,14 @@
 //! one before it wrote, so the result does not depend on the number of workers or their timing.
 
 use super::ephemeris::{
-    EphemerisGoal, EphemerisLoi, EphemerisLoiModel, optimize_ephemeris_loi, optimize_ephemeris_loi_from,
+    EphemerisGoal, EphemerisLoi, EphemerisLoiModel, LunarBurns, SteeredLoi, optimize_ephemeris_loi,
+    optimize_ephemeris_loi_from, optimize_finite_burns,
 };
 use super::{
     LoiError, LoiFreeReturn, LoiLimits, LoiSolveOptions, LunarOrbit, OptimalLoi, optimize_loi, optimize_loi_from,
     two_body_estimate,
 };
+use crate::mission::burn::Engine;
 use crate::mission::free_return::{CrtbpModel, FreeReturn};
 use crate::solve::SolveControl;
 use serde::Serialize;
@@ -248,6 +250,42 @@ pub fn ephemeris_pass(
                 .collect()
         })
         .collect()
+}
+
+/// §6.2.2's linearly steered finite burns (three lunar burns, `engine`, `delivered_mass_kg` in
+/// the LLO) for every solved cell of an ephemeris pass, on `workers` threads: the optimised
+/// propellant map of Fig. 6.18. `on_cell(done, total)` after each cell; `result[node][inclination]`,
+/// `None` where the cell had no impulsive optimum or the scan was canceled.
+#[allow(clippy::too_many_arguments)]
+pub fn steered_pass(
+    model: &EphemerisLoiModel,
+    cells: &[Vec<EphemerisCell>],
+    engine: Engine,
+    delivered_mass_kg: f64,
+    goal: EphemerisGoal,
+    options: &LoiSolveOptions,
+    workers: usize,
+    cancel: Option<&AtomicBool>,
+    on_cell: &(dyn Fn(usize, usize) + Sync),
+) -> Vec<Vec<Option<Result<SteeredLoi, String>>>> {
+    let rows = cells.first().map_or(0, Vec::len);
+    let total = cells.len() * rows;
+    let done = AtomicUsize::new(0);
+    let canceled = || cancel.is_some_and(|c| c.load(Ordering::Relaxed));
+    let solved = in_parallel(total, workers, &|n| {
+        let impulsive = cells[n / rows][n % rows].outcome.as_ref().ok().filter(|_| !canceled());
+        let steered = impulsive.map(|impulsive| {
+            let mut report = |_: &crate::solve::IterationReport| {};
+            let mut control = SolveControl::new(cancel, &mut report);
+            let lunar = LunarBurns::Three;
+            optimize_finite_burns(model, impulsive, lunar, engine, delivered_mass_kg, goal, options, &mut control)
+                .map_err(|e| e.to_string())
+        });
+        on_cell(done.fetch_add(1, Ordering::Relaxed) + 1, total);
+        steered
+    });
+    let mut solved = solved.into_iter();
+    cells.iter().map(|column| column.iter().map(|_| solved.next().flatten()).collect()).collect()
 }
 
 /// `solve(n)` for every n < `count` on `workers` threads, the results in order of n.

@@ -3,6 +3,7 @@
 //! optimal sequence from a fixed, general or no free return (`optimize`, `scan`).
 
 mod ephemeris;
+mod ephemeris_scan;
 mod optimize;
 
 use crate::common::vec_json;

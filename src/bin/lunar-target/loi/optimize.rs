@@ -494,10 +494,15 @@ pub struct ScanArgs {
     /// No progress bar on stderr.
     #[arg(long)]
     quiet: bool,
+    /// DE421: optimise linearly steered finite burns (LOI-0 … LOI-3, §6.2.2) from each cell's
+    /// optimum, on the workers: STEM-steered.svg maps the propellant (Fig. 6.18).
+    #[arg(long)]
+    steered_burns: bool,
 }
 
 pub fn run_scan(a: ScanArgs) -> Result<()> {
     let de421 = matches!(a.problem.model, Model::De421);
+    anyhow::ensure!(!a.steered_burns || de421, "--steered-burns is a DE421 option (§6.2): add --model de421");
     anyhow::ensure!(
         !de421 || a.problem.free_return == FreeReturnKind::General,
         "the DE421 scan starts from CRTBP optima from a general free return (§6.1): use --free-return general"
@@ -540,8 +545,14 @@ pub fn run_scan(a: ScanArgs) -> Result<()> {
     let result = scan(&setup, &nodes, &inclinations, workers, None, &progress);
     let wall_s = started.elapsed().as_secs_f64();
     if de421 {
-        let out = super::ephemeris::ScanOutput { stem: &a.out, workers, quiet, crtbp_wall_s: wall_s };
-        return super::ephemeris::run_scan(&a.problem, &result, out, &progress);
+        let out = super::ephemeris_scan::ScanOutput {
+            stem: &a.out,
+            workers,
+            quiet,
+            crtbp_wall_s: wall_s,
+            steered_burns: a.steered_burns,
+        };
+        return super::ephemeris_scan::run_scan(&a.problem, &result, out, &progress);
     }
     let mut csv = String::from("node_longitude_deg,inclination_deg,total_dv_m_s,start,iterations,failure\n");
     let mut grid: Vec<Vec<Option<f64>>> = vec![vec![None; nodes.len()]; inclinations.len()];

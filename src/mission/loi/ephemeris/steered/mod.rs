@@ -146,6 +146,13 @@ pub fn optimize_finite_burns(
     let (mut problem, x0, converted_propellant_kg) =
         set_up(model, impulsive, lunar, engine, delivered_mass_kg, goal, control)?;
     let solution = solve(&mut problem, x0, options, control)?;
+    // The start is feasible to a centimetre (the conversion's fit), so an end above it is a
+    // stationary point of something else: measured once, at (270°, 180°) in a 90° scan,
+    // 13107.9 kg against the conversion's 6352.0 kg.
+    let propellant_kg = problem.propellant_kg(&problem.unpack(&solution.x));
+    if propellant_kg > converted_propellant_kg {
+        return Err(LoiError::AboveStart { propellant_kg, start_propellant_kg: converted_propellant_kg });
+    }
     finish(&mut problem, lunar, impulsive, converted_propellant_kg, solution)
 }
 

@@ -112,22 +112,29 @@ fn assert_reaches_the_llo(s: &SteeredLoi, inclination_deg: f64) {
 /// §6.2.2 at (225°, 120°): the three lunar burns optimised from their §6.2.1 conversion
 /// (7125.0 kg). Measured: 7114.0 kg, +0.196 % over the rocket equation (7100.1 kg); the seed's
 /// linearly steered value here is ≈ 7127 kg (item 11, derived from its optimal-control 7117 kg
-/// + 10), so ours is 13 kg lower and flown forward it reaches the LLO.
+/// + 10), so ours is 13 kg lower and flown forward it reaches the LLO. Solved through the
+/// scan's `steered_pass` on two workers, next to a cell with no impulsive optimum, which stays
+/// empty.
 #[test]
 fn section_6_2_2_three_steered_burns_at_225_120_cost_less_than_their_conversion() {
+    use crate::mission::loi::scan::{EphemerisCell, steered_pass};
     let m = model(ExtraForces::default());
     let o = optimum(ExtraForces::default());
-    let s = optimize_finite_burns(
-        &m,
-        &o,
-        LunarBurns::Three,
-        Engine::SEED001,
-        20_000.0,
-        EphemerisGoal::default(),
-        &LoiSolveOptions::default(),
-        &mut SolveControl::default(),
-    )
-    .unwrap();
+    let cells = vec![vec![
+        EphemerisCell { outcome: Ok(o), from_neighbour: false },
+        EphemerisCell { outcome: Err("no CRTBP optimum".into()), from_neighbour: false },
+    ]];
+    let told = std::sync::atomic::AtomicUsize::new(0);
+    let tell = |_: usize, total: usize| {
+        assert_eq!(total, 2);
+        told.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    };
+    let options = LoiSolveOptions::default();
+    let mut grid =
+        steered_pass(&m, &cells, Engine::SEED001, 20_000.0, EphemerisGoal::default(), &options, 2, None, &tell);
+    assert_eq!(told.into_inner(), 2);
+    assert!(grid[0][1].is_none());
+    let s = grid[0][0].take().unwrap().unwrap();
     eprintln!(
         "three burns: {:.1} kg (converted {:.1}, rocket equation {:.1}, {:+.3} %), {} iterations, longest {:.1} s",
         s.propellant_kg,
