@@ -178,6 +178,46 @@ fn cli_loi_optimize_de421_steered_one_burn() {
     assert!(v["steered_solve_time_s"].as_f64().unwrap() > 0.0);
 }
 
+/// `loi scan --model de421` at i = 180° on a 90° grid (five cells): every CSV row has the
+/// header's fields (the steered columns are appended to every row, solved or not), and the
+/// summary is printed.
+#[test]
+fn cli_loi_scan_de421_rows_have_the_header_fields() {
+    let bin = env!("CARGO_BIN_EXE_lunar-target");
+    let dir = std::env::temp_dir().join(format!("lt-loi-scan-de421-{}", std::process::id()));
+    let stem = dir.join("scan");
+    let args = [
+        "loi",
+        "scan",
+        "--model",
+        "de421",
+        "--free-return",
+        "general",
+        "--step-deg",
+        "90",
+        "--inclination-min-deg",
+        "180",
+        "--quiet",
+        "--out",
+        stem.to_str().unwrap(),
+    ];
+    let out = Command::new(bin).args(args).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("LLOs optimised in DE421"));
+    let csv = std::fs::read_to_string(stem.with_extension("csv")).unwrap();
+    // Fields of a CSV line, commas inside quotes not counted.
+    let fields = |line: &str| 1 + line.split('"').step_by(2).map(|outside| outside.matches(',').count()).sum::<usize>();
+    let mut lines = csv.lines();
+    let header = fields(lines.next().unwrap());
+    assert!(header >= 19);
+    let rows: Vec<&str> = lines.collect();
+    assert_eq!(rows.len(), 5);
+    for row in rows {
+        assert_eq!(fields(row), header, "{row}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
 #[test]
 fn cli_loi_epochs_writes_the_sweep() {
     // Oracle 42's range (945–970 m/s) on two free-return epochs a day apart, through the CLI.

@@ -95,6 +95,28 @@ impl Steering {
         }
     }
 
+    /// The linear law from [α, β, α̇, β̇] (rad, rad/s).
+    pub fn linear(q: [f64; 4]) -> Self {
+        Steering::Linear {
+            right_ascension_rad: q[0],
+            declination_rad: q[1],
+            right_ascension_rate_rad_s: q[2],
+            declination_rate_rad_s: q[3],
+        }
+    }
+
+    /// [α, β, α̇, β̇] (rad, rad/s) of a linear law.
+    pub fn linear_parameters(&self) -> [f64; 4] {
+        match *self {
+            Steering::Linear {
+                right_ascension_rad,
+                declination_rad,
+                right_ascension_rate_rad_s,
+                declination_rate_rad_s,
+            } => [right_ascension_rad, declination_rad, right_ascension_rate_rad_s, declination_rate_rad_s],
+        }
+    }
+
     /// A linear law held along `direction` (no rates).
     pub fn fixed_along(direction: &Vector3<f64>) -> Self {
         let d = direction.normalize();

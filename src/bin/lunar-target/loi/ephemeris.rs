@@ -165,20 +165,27 @@ fn print_steered(s: &SteeredLoi, solve_time_s: f64) {
         s.excess_over_rocket_equation_percent,
         s.longest_burn_s()
     );
-    let r = &s.recheck;
     println!(
-        "  perilune before the first lunar burn {:.3} km; on the free return {:.3} d; defect {:.1e} km, {:.1e} km/s; forward from TLI: LLO missed by {:.1e} km, {:.1e} km/s (h {:.4} km, i {:.5}°), EEI h {:.4} km, γ {:.5}°",
+        "  perilune before the first lunar burn {:.3} km; on the free return {:.3} d; defect {:.1e} km, {:.1e} km/s; {}",
         s.incoming_perilune_altitude_km,
         s.on_free_return_s / 86_400.0,
         s.continuity_defect_km,
         s.continuity_defect_km_s,
+        forward_text(&s.recheck)
+    );
+}
+
+/// The forward re-flight's reading: "forward from TLI: LLO missed by …, EEI …".
+fn forward_text(r: &lunar_targeting::mission::loi::ephemeris::EphemerisRecheck) -> String {
+    format!(
+        "forward from TLI: LLO missed by {:.1e} km, {:.1e} km/s (h {:.4} km, i {:.5}°), EEI h {:.4} km, γ {:.5}°",
         r.forward_llo_miss_km,
         r.forward_llo_miss_km_s,
         r.forward_llo_altitude_km,
         r.forward_llo_inclination_deg,
         r.forward_eei_altitude_km,
         r.forward_eei_flight_path_deg
-    );
+    )
 }
 
 /// The flight in the rtn axes of each instant: STEM.svg Earth-centred (with the free return's
@@ -364,18 +371,12 @@ fn print_optimum(o: &EphemerisLoi, epoch: EpochTdb, crtbp_time_s: f64, ephemeris
         );
     }
     super::optimize::print_inequalities(&o.inequalities);
-    let r = &o.recheck;
     println!(
-        "  re-checked: start defect {:.1} km; multiple-shooting defect {:.1e} km, {:.1e} km/s; forward from TLI: LLO missed by {:.1e} km, {:.1e} km/s (h {:.4} km, i {:.5}°), EEI h {:.4} km, γ {:.5}°",
+        "  re-checked: start defect {:.1} km; multiple-shooting defect {:.1e} km, {:.1e} km/s; {}",
         o.start_defect_km,
         o.continuity_defect_km,
         o.continuity_defect_km_s,
-        r.forward_llo_miss_km,
-        r.forward_llo_miss_km_s,
-        r.forward_llo_altitude_km,
-        r.forward_llo_inclination_deg,
-        r.forward_eei_altitude_km,
-        r.forward_eei_flight_path_deg
+        forward_text(&o.recheck)
     );
 }
 

@@ -123,7 +123,7 @@ pub fn run_scan(
                             && (r.forward_llo_inclination_deg - e.llo.inclination_deg).abs() < 0.01,
                     );
                     csv += &format!(
-                        "{o},{i},{crtbp_text},{dv:.3},{:.3},{:.4},{:.4},{},{},{finite},{:.4},{:.5},",
+                        "{o},{i},{crtbp_text},{dv:.3},{:.3},{:.4},{:.4},{},{},{finite},{:.4},{:.5},,",
                         e.burns[0].dv_km_s.norm() * 1e3,
                         e.tli_to_llo_epoch_s / 86_400.0,
                         (e.burns[0].epoch_tdb_s - e.tli.epoch_tdb_s) / 86_400.0,
@@ -206,34 +206,33 @@ pub fn run_scan(
         let median = differences[differences.len() / 2];
         println!("  |DE421 − CRTBP| mean {mean:.2} m/s, median {median:.2} m/s over {} cells", differences.len());
     }
-    let by_mass = |a: &&(f64, f64, f64), b: &&(f64, f64, f64)| a.0.total_cmp(&b.0);
-    if let (Some(lo), Some(hi)) = (propellant.iter().min_by(by_mass), propellant.iter().max_by(by_mass)) {
-        println!(
-            "  finite burns (converted): propellant min {:.1} kg at ({}°, {}°), max {:.1} kg at ({}°, {}°)",
-            lo.0,
-            lo.1.round(),
-            lo.2,
-            hi.0,
-            hi.1.round(),
-            hi.2
-        );
+    if let Some(extremes) = mass_extremes(&propellant) {
+        println!("  finite burns (converted): propellant {extremes}");
     }
     if out.steered_burns {
-        let by_mass = |a: &&(f64, f64, f64), b: &&(f64, f64, f64)| a.0.total_cmp(&b.0);
-        if let (Some(lo), Some(hi)) = (steered_masses.iter().min_by(by_mass), steered_masses.iter().max_by(by_mass)) {
+        if let Some(extremes) = mass_extremes(&steered_masses) {
             println!(
-                "  steered finite burns: {} of {solved} optimised in {steered_wall_s:.1} s; propellant min {:.1} kg at ({}°, {}°), max {:.1} kg at ({}°, {}°)",
-                steered_masses.len(),
-                lo.0,
-                lo.1.round(),
-                lo.2,
-                hi.0,
-                hi.1.round(),
-                hi.2
+                "  steered finite burns: {} of {solved} optimised in {steered_wall_s:.1} s; propellant {extremes}",
+                steered_masses.len()
             );
         }
         println!("wrote {}", steered_svg_path.display());
     }
     println!("wrote {}\nwrote {}", csv_path.display(), svg_path.display());
     Ok(())
+}
+
+/// "min … kg at (Ω°, i°), max … kg at (Ω°, i°)" over (kg, Ω, i).
+fn mass_extremes(masses: &[(f64, f64, f64)]) -> Option<String> {
+    let by_mass = |a: &&(f64, f64, f64), b: &&(f64, f64, f64)| a.0.total_cmp(&b.0);
+    let (lo, hi) = (masses.iter().min_by(by_mass)?, masses.iter().max_by(by_mass)?);
+    Some(format!(
+        "min {:.1} kg at ({}°, {}°), max {:.1} kg at ({}°, {}°)",
+        lo.0,
+        lo.1.round(),
+        lo.2,
+        hi.0,
+        hi.1.round(),
+        hi.2
+    ))
 }

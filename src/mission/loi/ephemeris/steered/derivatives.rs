@@ -80,22 +80,11 @@ impl SteeredProblem<'_> {
         let options = IntegratorOptions::fixed(Method::Rk5, (b.duration_s / steps).max(1e-9));
         let (end, phi) =
             with_stm(&self.thrust_arc(b.steering, start_s, mass_kg), from, start_s, start_s + b.duration_s, &options)?;
-        let Steering::Linear {
-            right_ascension_rad,
-            declination_rad,
-            right_ascension_rate_rad_s,
-            declination_rate_rad_s,
-        } = b.steering;
-        let q = [right_ascension_rad, declination_rad, right_ascension_rate_rad_s, declination_rate_rad_s];
+        let q = b.steering.linear_parameters();
         let steering = |i: usize, h: f64| {
             let mut v = q;
             v[i] += h;
-            Steering::Linear {
-                right_ascension_rad: v[0],
-                declination_rad: v[1],
-                right_ascension_rate_rad_s: v[2],
-                declination_rate_rad_s: v[3],
-            }
+            Steering::linear(v)
         };
         let mut others = SMatrix::<f64, 6, 7>::zeros();
         for c in 0..7 {

@@ -146,25 +146,21 @@ pub fn optimize_finite_burns(
     let (mut problem, x0, converted_propellant_kg) =
         set_up(model, impulsive, lunar, engine, delivered_mass_kg, goal, control)?;
     let solution = solve(&mut problem, x0, options, control)?;
-    // The start is feasible to a centimetre (the conversion's fit), so an end above it is a
-    // stationary point of something else: measured once, at (270°, 180°) in a 90° scan,
-    // 13107.9 kg against the conversion's 6352.0 kg.
-    let propellant_kg = problem.propellant_kg(&problem.unpack(&solution.x));
-    if propellant_kg > converted_propellant_kg {
-        return Err(LoiError::AboveStart { propellant_kg, start_propellant_kg: converted_propellant_kg });
-    }
     finish(&mut problem, lunar, impulsive, converted_propellant_kg, solution)
 }
 
 /// Restarts from where the SQP stopped, with a fresh Hessian, while it stops this close to
-/// feasible (the quasi-Newton Hessian of a problem whose cost is linear goes bad; the point
+/// feasible and below the start (the quasi-Newton Hessian of a problem whose cost is linear goes bad; the point
 /// has not). Measured at (225°, 120°) from the library tests' start: "Hessian not positive
 /// definite" at violations of 1.5–1.7 × 10⁻³.
 const RESTART_VIOLATION: f64 = 1.0e-2;
 const RESTARTS: usize = 10;
 
 /// The SQP from `x0`, restarted as above; then, if `options` say so, the careful way from
-/// `x0` (continuity closed first, a shorter first step and a violation limit).
+/// `x0` (continuity closed first, a shorter first step and a violation limit). The start is
+/// feasible to a centimetre (the conversion's fit), so a run that ends above it is refused
+/// ([`LoiError::AboveStart`]; measured in a 90° scan at (270°, 180°): 13107.9 kg against the
+/// conversion's 6352.0 kg).
 fn solve(
     problem: &mut SteeredProblem<'_>,
     x0: Vec<f64>,
@@ -172,27 +168,38 @@ fn solve(
     control: &mut SolveControl<'_>,
 ) -> Result<NlpSolution, LoiError> {
     let bounds = problem.bounds();
+    let start_kg = problem.propellant_kg(&problem.unpack(&x0));
     let tolerances = |mut o: LoiSolveOptions| {
         o.restore_continuity_first = false;
         o.nlp.feasibility_tolerance = FEASIBILITY_TOLERANCE;
         o.nlp.acceptable_optimality_tolerance = ACCEPTABLE_STATIONARITY;
         o
     };
+    // A run that ends above the start is a stationary point of something else, and a point
+    // above it is no place to restart from.
+    let above = |problem: &SteeredProblem<'_>, x: &[f64]| problem.propellant_kg(&problem.unpack(x)) > start_kg;
     let restarted =
         |problem: &mut SteeredProblem<'_>, mut x: Vec<f64>, o: &LoiSolveOptions, control: &mut SolveControl<'_>| {
-            for _ in 0..RESTARTS {
+            for _ in 0..=RESTARTS {
                 problem.solver_runs += 1;
                 match run_nlp(problem, x, &bounds, o, control) {
                     Err((LoiError::NotOptimal(NlpError::Stopped { last_point: Some(last), max_violation, .. }), _))
-                        if max_violation <= RESTART_VIOLATION && !control.is_canceled() =>
+                        if max_violation <= RESTART_VIOLATION && !control.is_canceled() && !above(problem, &last) =>
                     {
                         x = last;
+                    }
+                    Ok(s) if above(problem, &s.x) => {
+                        let propellant_kg = problem.propellant_kg(&problem.unpack(&s.x));
+                        return Err(LoiError::AboveStart { propellant_kg, start_propellant_kg: start_kg });
                     }
                     done => return done.map_err(|(e, _)| e),
                 }
             }
-            problem.solver_runs += 1;
-            run_nlp(problem, x, &bounds, o, control).map_err(|(e, _)| e)
+            Err(LoiError::NotOptimal(NlpError::Stopped {
+                reason: format!("{RESTARTS} restarts from near-feasible points did not converge"),
+                last_point: None,
+                max_violation: f64::NAN,
+            }))
         };
     match restarted(problem, x0.clone(), &tolerances(options.clone()), control) {
         Ok(s) => Ok(s),

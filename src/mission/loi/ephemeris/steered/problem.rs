@@ -187,12 +187,7 @@ impl SteeredProblem<'_> {
                 BurnVariables {
                     start_from_llo_s: v(b),
                     duration_s: v(b + 1),
-                    steering: Steering::Linear {
-                        right_ascension_rad: v(b + 2),
-                        declination_rad: v(b + 3),
-                        right_ascension_rate_rad_s: v(b + 4),
-                        declination_rate_rad_s: v(b + 5),
-                    },
+                    steering: Steering::linear([v(b + 2), v(b + 3), v(b + 4), v(b + 5)]),
                 }
             })
             .collect();
@@ -214,21 +209,10 @@ impl SteeredProblem<'_> {
         let mut x = vec![0.0; self.n()];
         x[0] = p.loi0_from_fre_s;
         for (k, b) in p.burns.iter().enumerate() {
-            let Steering::Linear {
-                right_ascension_rad,
-                declination_rad,
-                right_ascension_rate_rad_s,
-                declination_rate_rad_s,
-            } = b.steering;
             let base = 1 + VARIABLES_PER_BURN * k;
-            x[base..base + VARIABLES_PER_BURN].copy_from_slice(&[
-                b.start_from_llo_s,
-                b.duration_s,
-                right_ascension_rad,
-                declination_rad,
-                right_ascension_rate_rad_s,
-                declination_rate_rad_s,
-            ]);
+            x[base] = b.start_from_llo_s;
+            x[base + 1] = b.duration_s;
+            x[base + 2..base + VARIABLES_PER_BURN].copy_from_slice(&b.steering.linear_parameters());
         }
         for (k, node) in p.nodes.iter().enumerate() {
             let base = self.node_base() + 6 * k;

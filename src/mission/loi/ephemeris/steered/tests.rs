@@ -34,6 +34,22 @@ fn impulsive_into(llo: &LunarOrbit) -> (EphemerisLoiModel, EphemerisLoi) {
     (model, o)
 }
 
+/// The steered optimum from `impulsive`: the seed's engine, 20000 kg in the LLO.
+fn steered(model: &EphemerisLoiModel, impulsive: &EphemerisLoi, lunar: LunarBurns) -> SteeredLoi {
+    let (goal, options) = (EphemerisGoal::default(), LoiSolveOptions::default());
+    optimize_finite_burns(
+        model,
+        impulsive,
+        lunar,
+        Engine::SEED001,
+        20_000.0,
+        goal,
+        &options,
+        &mut SolveControl::default(),
+    )
+    .unwrap()
+}
+
 /// §4.2.2.1 for the steered problem: the Jacobian of `derivatives` (STMs of the coasts and
 /// the free return, the epoch terms of a non-autonomous model, central differences of the
 /// burn arcs alone, the masses' chain through every later duration) against central
@@ -65,17 +81,7 @@ fn oracle_46_one_burn_insertion_at_130_90_is_cheaper_than_its_conversion_and_rea
     let (model, impulsive) = impulsive_into(&llo);
     // The impulsive optimum here is already one insertion (LOI-2 and LOI-3 a few mm/s).
     assert!(impulsive.burns[2].dv_km_s.norm() + impulsive.burns[3].dv_km_s.norm() < 1e-3);
-    let s = optimize_finite_burns(
-        &model,
-        &impulsive,
-        LunarBurns::One,
-        Engine::SEED001,
-        20_000.0,
-        EphemerisGoal::default(),
-        &LoiSolveOptions::default(),
-        &mut SolveControl::default(),
-    )
-    .unwrap();
+    let s = steered(&model, &impulsive, LunarBurns::One);
     eprintln!(
         "one burn: {:.1} kg (converted {:.1}, rocket equation {:.1}, {:+.3} %), {} iterations, longest burn {:.1} s",
         s.propellant_kg,
@@ -165,17 +171,7 @@ fn fig_6_18_minimum_propellant_at_i_180_is_6300_kg() {
     let llo = LunarOrbit { altitude_km: 100.0, node_longitude_deg: 0.0, inclination_deg: 180.0 };
     let (model, impulsive) = impulsive_into(&llo);
     assert!((impulsive.total_dv_km_s * 1e3 - 858.0).abs() < 3.0, "{}", impulsive.total_dv_km_s * 1e3);
-    let s = optimize_finite_burns(
-        &model,
-        &impulsive,
-        LunarBurns::Three,
-        Engine::SEED001,
-        20_000.0,
-        EphemerisGoal::default(),
-        &LoiSolveOptions::default(),
-        &mut SolveControl::default(),
-    )
-    .unwrap();
+    let s = steered(&model, &impulsive, LunarBurns::Three);
     eprintln!(
         "i = 180°: {:.1} kg (converted {:.1}), {} SQP runs",
         s.propellant_kg, s.converted_propellant_kg, s.solver_runs
