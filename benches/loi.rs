@@ -14,7 +14,6 @@ use lunar_targeting::mission::burn::Engine;
 use lunar_targeting::mission::free_return::ephemeris::DEFAULT_FREE_RETURN_EPOCH_TDB_S;
 use lunar_targeting::mission::loi::ephemeris::{
     EphemerisGoal, EphemerisLoiModel, ExtraForces, LunarBurns, convert_to_finite_burns, optimize_ephemeris_loi,
-    optimize_finite_burns,
 };
 use lunar_targeting::mission::loi::{
     FreeReturnLimits, LoiFreeReturn, LoiLimits, LoiPlan, LoiSolveOptions, feasible_patch, fly, optimize_loi,
@@ -127,45 +126,14 @@ fn loi(c: &mut Criterion) {
         })
     });
     let one_burn_llo = LunarOrbit { altitude_km: 100.0, node_longitude_deg: 130.0, inclination_deg: 90.0 };
-    let one_burn_estimate = targeter.loi_two_body_estimate(&fr, &one_burn_llo, 10_000.0).unwrap();
-    let options = LoiSolveOptions::default();
-    let one_burn_crtbp = optimize_loi(
-        m,
-        &fr,
-        &one_burn_estimate,
-        LoiFreeReturn::General(FreeReturnLimits::default()),
-        LoiLimits::default(),
-        &options,
-        &mut SolveControl::default(),
-    )
-    .unwrap();
-    let one_burn_impulsive = optimize_ephemeris_loi(
-        &four_body,
-        m,
-        &one_burn_crtbp,
-        EphemerisGoal::default(),
-        &options,
-        &mut SolveControl::default(),
-    )
-    .unwrap();
+    let one_burn_impulsive =
+        targeter.ephemeris_loi(&one_burn_llo, epoch, ExtraForces::default(), &mut SolveControl::default()).unwrap();
     for (name, impulsive, lunar) in [
         ("three lunar burns at (225°, 120°) (§6.2.2)", &reference, LunarBurns::Three),
         ("one burn at (130°, 90°) (§6.2.5)", &one_burn_impulsive, LunarBurns::One),
     ] {
-        let solve = || {
-            let goal = EphemerisGoal::default();
-            optimize_finite_burns(
-                &four_body,
-                impulsive,
-                lunar,
-                Engine::SEED001,
-                20_000.0,
-                goal,
-                &options,
-                &mut SolveControl::default(),
-            )
-            .unwrap()
-        };
+        let solve =
+            || targeter.steered_loi(impulsive, lunar, Engine::SEED001, 20_000.0, &mut SolveControl::default()).unwrap();
         let s = solve();
         eprintln!("steered, {name}: {:.1} kg, {} SQP runs", s.propellant_kg, s.solver_runs);
         g.bench_function(format!("steered finite burns from the impulsive optimum, {name}"), |b| {

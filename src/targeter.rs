@@ -19,8 +19,8 @@ use crate::mission::free_return::{
     CrtbpModel, EntryTarget, FlybyGeometry, FreeReturn, FreeReturnError, FreeReturnType,
 };
 use crate::mission::loi::ephemeris::{
-    EphemerisGoal, EphemerisLoi, EphemerisLoiModel, ExtraForces, FiniteLoi, convert_to_finite_burns,
-    optimize_ephemeris_loi,
+    EphemerisGoal, EphemerisLoi, EphemerisLoiModel, ExtraForces, FiniteLoi, LunarBurns, SteeredLoi,
+    convert_to_finite_burns, optimize_ephemeris_loi, optimize_finite_burns,
 };
 use crate::mission::loi::{
     FreeReturnLimits, LoiError, LoiFreeReturn, LoiLimits, LoiSolveOptions, LunarOrbit, OptimalLoi, TwoBodyEstimate,
@@ -311,5 +311,23 @@ impl Targeter {
             .map_err(|e| LoiError::InvalidInput { field: "free_return_epoch_tdb_s", reason: e.to_string() })?;
         let model = EphemerisLoiModel::new(self.ephemeris.clone(), epoch, loi.forces)?;
         convert_to_finite_burns(&model, loi, engine, delivered_mass_kg, control)
+    }
+
+    /// The least-propellant linearly steered finite burns into `loi`'s LLO (seed-001 §6.2.2;
+    /// [`LunarBurns::One`] is §6.2.5's one-burn insertion), started from `loi` converted as in
+    /// [`Targeter::finite_loi`], in the model `loi` was solved in, under Eq. 6.4's default limits.
+    pub fn steered_loi(
+        &self,
+        loi: &EphemerisLoi,
+        lunar_burns: LunarBurns,
+        engine: Engine,
+        delivered_mass_kg: f64,
+        control: &mut SolveControl<'_>,
+    ) -> Result<SteeredLoi, LoiError> {
+        let epoch = EpochTdb::from_tdb_seconds(loi.free_return_epoch_tdb_s)
+            .map_err(|e| LoiError::InvalidInput { field: "free_return_epoch_tdb_s", reason: e.to_string() })?;
+        let model = EphemerisLoiModel::new(self.ephemeris.clone(), epoch, loi.forces)?;
+        let (goal, options) = (EphemerisGoal::default(), LoiSolveOptions::default());
+        optimize_finite_burns(&model, loi, lunar_burns, engine, delivered_mass_kg, goal, &options, control)
     }
 }

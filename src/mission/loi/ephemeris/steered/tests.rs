@@ -1,37 +1,17 @@
 use super::super::tests::{model, optimum};
 use super::*;
-use crate::mission::loi::ephemeris::{ExtraForces, optimize_ephemeris_loi};
+use crate::mission::free_return::ephemeris::DEFAULT_FREE_RETURN_EPOCH_TDB_S;
+use crate::mission::loi::ephemeris::ExtraForces;
 use crate::mission::loi::optimize::tests::assert_jacobian_matches_differences;
-use crate::mission::loi::{FreeReturnLimits, LoiFreeReturn, LoiLimits, LunarOrbit, optimize_loi};
+use crate::mission::loi::{LoiLimits, LunarOrbit};
 
-/// The impulsive DE421 optimum into `llo` from the CRTBP general-free-return optimum, by the
-/// CLI's path (`lunar-target loi optimize --model de421`: the façade's free return and model).
+/// The impulsive DE421 optimum into `llo` by the façade (the CLI's path: the CRTBP optimum
+/// from a general free return, carried into DE421 at the seed's free-return epoch).
 fn impulsive_into(llo: &LunarOrbit) -> (EphemerisLoiModel, EphemerisLoi) {
     let targeter = crate::Targeter::embedded_de421();
-    let free_return = targeter.fixed_free_return().unwrap();
-    let estimate = targeter.loi_two_body_estimate(&free_return, llo, 10_000.0).unwrap();
-    let options = LoiSolveOptions::default();
-    let crtbp = optimize_loi(
-        targeter.crtbp(),
-        &free_return,
-        &estimate,
-        LoiFreeReturn::General(FreeReturnLimits::default()),
-        LoiLimits::default(),
-        &options,
-        &mut SolveControl::default(),
-    )
-    .unwrap();
-    let model = model(ExtraForces::default());
-    let o = optimize_ephemeris_loi(
-        &model,
-        targeter.crtbp(),
-        &crtbp,
-        EphemerisGoal::default(),
-        &options,
-        &mut SolveControl::default(),
-    )
-    .unwrap();
-    (model, o)
+    let epoch = crate::astro::EpochTdb::from_tdb_seconds(DEFAULT_FREE_RETURN_EPOCH_TDB_S).unwrap();
+    let o = targeter.ephemeris_loi(llo, epoch, ExtraForces::default(), &mut SolveControl::default()).unwrap();
+    (model(ExtraForces::default()), o)
 }
 
 /// The steered optimum from `impulsive`: the seed's engine, 20000 kg in the LLO.
