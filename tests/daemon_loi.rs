@@ -167,6 +167,79 @@ async fn a_de421_loi_request_with_finite_burns_is_answered_with_its_plan() {
     assert_eq!(report.scene_updates, 2, "the Earth and the LOI");
 }
 
+// Seed-001 §6.2.5's one-burn LOI on the bus (oracle 46: 7047 kg ± 5 at (130°, 90°); ours 7100.9
+// kg in `mission::loi`, 0.75 % over the rocket equation of our impulsive 947.31 m/s, inside the
+// seed's 0–1.04 %: docs/loi.md). The plan is LOI-0 and LOI-3, both finite from the start: each
+// burn's epoch is its start, its masses chain back from the delivered 20000 kg, and its ΔV is the
+// thrust's ∫ T/m û dt: at most the rocket equation's c ln(m₀/m_f), and at least its cosine of the
+// steering's widest angle from the burn's middle direction. The plan equals the engine's own bit for
+// bit, a free-return epoch out of the ephemeris is refused by field, and the session replays.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_steered_loi_request_is_answered_with_its_finite_burn_plan() {
+    let d = TestDaemon::start("loi-steered", |c| c.clock = lunar_targeting::service::ClockMode::Sim).await;
+    let request = steered_loi_request("loi-s1");
+    let ex = send(&d, &request).await;
+    assert_eq!(ex.ack.as_ref().expect("ack").status, proto::AckStatus::Accepted);
+    let result = ex.result.as_ref().expect("result");
+    assert_eq!(result.state, proto::GoalState::Succeeded, "{}", result.message);
+    assert!(ex.burn.is_none(), "a steered LOI commands no single BurnCommand");
+    assert!(!ex.telemetry.is_empty(), "one telemetry message per NLP iteration");
+    let plan = ex.plan.as_ref().expect("the burn plan");
+    let labels: Vec<&str> = plan.burns.iter().map(|b| b.label.as_str()).collect();
+    assert_eq!((plan.burn_count, labels), (2, vec!["LOI-0", "LOI-3"]));
+    let exhaust_km_s = 320.0 * 9.806_65e-3;
+    let mut mass_after_kg = 20_000.0;
+    for b in plan.burns.iter().rev() {
+        assert_eq!(b.frame, proto::BurnFrame::IcrfMoon);
+        let f = b.finite.as_ref().expect("every burn is finite");
+        assert_eq!(b.epoch_tdb_s, Some(f.start_epoch_tdb_s), "{}: given at its start", b.label);
+        assert_eq!(f.mass_after_kg, mass_after_kg, "{}: masses chain from the delivered mass", b.label);
+        let rocket_km_s = exhaust_km_s * (f.mass_before_kg / f.mass_after_kg).ln();
+        // |∫ w û| ≥ ∫ w û·û_mid ≥ cos φ ∫ w, φ the widest angle of û(t) from the burn's
+        // middle direction: the turning loss is bounded by the sweep.
+        let proto::Steering::Linear {
+            right_ascension_rad,
+            declination_rad,
+            right_ascension_rate_rad_s,
+            declination_rate_rad_s,
+        } = f.steering;
+        let direction = |t: f64| {
+            let (a, d) =
+                (right_ascension_rad + right_ascension_rate_rad_s * t, declination_rad + declination_rate_rad_s * t);
+            [a.cos() * d.cos(), a.sin() * d.cos(), d.sin()]
+        };
+        let mid = direction(f.duration_s / 2.0);
+        let widest = (0..=100)
+            .map(|k| direction(f.duration_s * f64::from(k) / 100.0))
+            .map(|u| (u[0] * mid[0] + u[1] * mid[1] + u[2] * mid[2]).clamp(-1.0, 1.0).acos())
+            .fold(0.0, f64::max);
+        let ratio = norm(&b.dv_km_s) / rocket_km_s;
+        eprintln!("{}: thrust ΔV / rocket equation {ratio:.6}, sweep ±{:.3}°", b.label, widest.to_degrees());
+        assert!(ratio <= 1.0 + 1e-12 && ratio >= widest.cos() - 1e-9, "{}: {ratio} (cos φ {})", b.label, widest.cos());
+        mass_after_kg = f.mass_before_kg;
+    }
+    let propellant_kg = mass_after_kg - 20_000.0;
+    assert!((7047.0 - 5.0..=7047.0 * 1.0104).contains(&propellant_kg), "{propellant_kg} kg (oracle 46: 7047)");
+    assert!(result.message.contains("propellant"), "{}", result.message);
+
+    let engine = Engine::new(KernelSet::embedded_de421(), &EngineSection::default());
+    let direct = engine.solve(&request, None, &mut SolveControl::default()).expect("engine solves");
+    assert_eq!(plan.burns, direct.plan, "same inputs, same bytes");
+
+    let mut late = steered_loi_request("loi-s2");
+    if let proto::TargetSpec::SteeredLoi(s) = &mut late.spec {
+        s.free_return_epoch_tdb_s = 1_577_880_000.0;
+    }
+    let a = send(&d, &late).await.ack.expect("ack");
+    assert_eq!(
+        (a.status, a.field.as_deref()),
+        (proto::AckStatus::ValidationError, Some("spec.free_return_epoch_tdb_s"))
+    );
+    let dir = d.config.record.dir.clone();
+    d.stop().await;
+    assert_eq!(replay_session(&dir), (1, 0));
+}
+
 // A 2 × 2 scan around seed-001's LLO from the fixed 0Ai free return (Fig. 5.9): one progress
 // message per cell, in cell order on the telemetry's sequence, then the grid (after the result,
 // no burns), equal to the engine's own scan. (225°, 120°) costs Table 5.1's optimum, 1206 m/s

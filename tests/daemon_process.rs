@@ -227,6 +227,28 @@ async fn python_client_encodes_loi_requests_by_hand_and_decodes_their_burn_plans
         }
     }
 
+    // A steered one-burn LOI (§6.2.5), encoded from proto/README.md's SteeredLoiSpec: the two
+    // finite burns the client decodes are the engine's own, bit for bit.
+    let out = d.python_client("py-loi-steered", &["--kind", "loi-steered", "--timeout-s", "100"], 2 * STEP).await;
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{}\n{stdout}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON from the python client");
+    assert_eq!(v["result"]["state"], "Succeeded", "{v}");
+    assert!(v["burn"].is_null(), "no BurnCommand for a steered LOI");
+    let burns = v["plan"]["burns"].as_array().expect("the plan's burns");
+    let direct =
+        engine.solve(&steered_loi_request("py-loi-steered"), None, &mut lunar_targeting::SolveControl::default());
+    let direct = direct.expect("the engine solves the steered LOI");
+    assert_eq!(burns.len(), 2);
+    for (wire, own) in burns.iter().zip(&direct.plan) {
+        let dv: Vec<f64> = wire["dv_km_s"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+        assert_eq!(dv, own.dv_km_s.to_vec(), "steered {}", own.label);
+        assert_eq!(wire["label"], own.label.as_str());
+        let f = own.finite.as_ref().expect("finite");
+        assert_eq!(wire["finite"]["duration_s"].as_f64(), Some(f.duration_s), "steered {}", own.label);
+        assert_eq!(wire["finite"]["mass_before_kg"].as_f64(), Some(f.mass_before_kg));
+    }
+
     // A DE421 scan (issue 15), 1 × 2 at Ω = 225°, encoded from proto/README.md's De421ScanSpec:
     // the grid the client decodes equals the engine's own, (225°, 120°) oracle 37's 953.386 m/s.
     let out = d.python_client("py-scan-de421", &["--kind", "scan-de421", "--timeout-s", "50"], STEP).await;

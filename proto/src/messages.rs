@@ -133,6 +133,7 @@ pub enum TargetSpec {
     Scan(ScanSpec),
     CrtbpFreeReturn(CrtbpFreeReturnSpec),
     De421Scan(De421ScanSpec),
+    SteeredLoi(SteeredLoiSpec),
 }
 
 /// A free return in the Earth–Moon CRTBP (seed-001 §3.5–3.7). The CRTBP has no calendar: the
@@ -235,6 +236,30 @@ pub enum ScanFreeReturn {
     General,
 }
 
+/// The least-propellant LOI with linearly steered constant-thrust burns in DE421 Earth + Moon +
+/// Sun (seed-001 §6.2.2–6.2.5): the impulsive DE421 optimum into `llo` (as [`LoiSpec`] with
+/// [`LoiModel::De421`]), converted to finite burns of `engine` (§6.2.1), then the burns' starts,
+/// durations and steering optimised. Answered with a [`BurnPlan`] of finite burns only (no
+/// [`BurnCommand`]): LOI-0 and LOI-1 … LOI-3, or LOI-0 and LOI-3 for [`LunarBurnCount::One`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SteeredLoiSpec {
+    pub llo: LloSpec,
+    pub free_return_epoch_tdb_s: f64,
+    pub earth_j2: bool,
+    pub solar_radiation_pressure: bool,
+    pub engine: FiniteBurnSpec,
+    pub lunar_burns: LunarBurnCount,
+}
+
+/// The finite burns a steered LOI flies at the Moon after LOI-0.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum LunarBurnCount {
+    /// LOI-1, LOI-2 and LOI-3 (§6.2.2).
+    Three,
+    /// One insertion, LOI-3, carrying the three lunar impulses' sum at the largest one (§6.2.5).
+    One,
+}
+
 /// The engine of a finite-burn conversion and the mass it delivers into the LLO.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct FiniteBurnSpec {
@@ -250,7 +275,11 @@ impl TargetSpec {
     pub fn answers_with_burn_command(&self) -> bool {
         !matches!(
             self,
-            TargetSpec::Loi(_) | TargetSpec::Scan(_) | TargetSpec::CrtbpFreeReturn(_) | TargetSpec::De421Scan(_)
+            TargetSpec::Loi(_)
+                | TargetSpec::Scan(_)
+                | TargetSpec::CrtbpFreeReturn(_)
+                | TargetSpec::De421Scan(_)
+                | TargetSpec::SteeredLoi(_)
         )
     }
 
@@ -424,7 +453,9 @@ pub struct PlannedBurn {
     /// The state just before the burn, in `frame`.
     pub position_km: [f64; 3],
     pub velocity_km_s: [f64; 3],
-    /// The impulsive ΔV in `frame`'s axes.
+    /// The impulsive ΔV in `frame`'s axes. For a burn planned finite from the start (a steered
+    /// LOI, which has no impulse), the thrust's own velocity change ∫ (T/m) û dt over the burn,
+    /// gravity excluded, and the epoch and state are the burn's start.
     pub dv_km_s: [f64; 3],
     /// Velocity / normal / co-normal components of the same ΔV (about the pre-burn state).
     pub dv_vnc_km_s: [f64; 3],

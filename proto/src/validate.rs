@@ -142,6 +142,11 @@ impl Validate for TargetRequest {
                 finite("spec.free_return_epoch_tdb_s", g.free_return_epoch_tdb_s)?;
                 scan_grid(g.llo_altitude_km, &g.node_longitudes, &g.inclinations)
             }
+            TargetSpec::SteeredLoi(l) => {
+                llo(&l.llo)?;
+                finite("spec.free_return_epoch_tdb_s", l.free_return_epoch_tdb_s)?;
+                finite_burn_engine("spec.engine", &l.engine)
+            }
         }
     }
 }
@@ -154,22 +159,7 @@ pub const MAX_LLO_ALTITUDE_KM: f64 = 5_000.0;
 
 impl Validate for LoiSpec {
     fn validate(&self) -> Result<(), ValidationError> {
-        let l = &self.llo;
-        finite("spec.llo.altitude_km", l.altitude_km)?;
-        if !(MIN_LLO_ALTITUDE_KM..=MAX_LLO_ALTITUDE_KM).contains(&l.altitude_km) {
-            return err(
-                "spec.llo.altitude_km",
-                format!("{} is not in [{MIN_LLO_ALTITUDE_KM}, {MAX_LLO_ALTITUDE_KM}]", l.altitude_km),
-            );
-        }
-        finite("spec.llo.node_longitude_deg", l.node_longitude_deg)?;
-        if !(0.0..360.0).contains(&l.node_longitude_deg) {
-            return err("spec.llo.node_longitude_deg", format!("{} is not in [0, 360)", l.node_longitude_deg));
-        }
-        finite("spec.llo.inclination_deg", l.inclination_deg)?;
-        if !(0.0..=180.0).contains(&l.inclination_deg) {
-            return err("spec.llo.inclination_deg", format!("{} is not in [0, 180]", l.inclination_deg));
-        }
+        llo(&self.llo)?;
         if let LoiModel::De421 { free_return_epoch_tdb_s, .. } = self.model {
             finite("spec.model.free_return_epoch_tdb_s", free_return_epoch_tdb_s)?;
         }
@@ -177,19 +167,46 @@ impl Validate for LoiSpec {
             if self.model == LoiModel::Crtbp {
                 return err("spec.finite_burns", "finite burns are planned in the DE421 model only");
             }
-            for (field, x, max) in [
-                ("spec.finite_burns.thrust_n", f.thrust_n, 1e7),
-                ("spec.finite_burns.specific_impulse_s", f.specific_impulse_s, 1e4),
-                ("spec.finite_burns.delivered_mass_kg", f.delivered_mass_kg, 1e7),
-            ] {
-                finite(field, x)?;
-                if !(x > 0.0 && x <= max) {
-                    return err(field, format!("{x} is not in (0, {max}]"));
-                }
-            }
+            finite_burn_engine("spec.finite_burns", f)?;
         }
         Ok(())
     }
+}
+
+/// An LLO the engine plans into (`spec.llo.*`).
+fn llo(l: &LloSpec) -> Result<(), ValidationError> {
+    finite("spec.llo.altitude_km", l.altitude_km)?;
+    if !(MIN_LLO_ALTITUDE_KM..=MAX_LLO_ALTITUDE_KM).contains(&l.altitude_km) {
+        return err(
+            "spec.llo.altitude_km",
+            format!("{} is not in [{MIN_LLO_ALTITUDE_KM}, {MAX_LLO_ALTITUDE_KM}]", l.altitude_km),
+        );
+    }
+    finite("spec.llo.node_longitude_deg", l.node_longitude_deg)?;
+    if !(0.0..360.0).contains(&l.node_longitude_deg) {
+        return err("spec.llo.node_longitude_deg", format!("{} is not in [0, 360)", l.node_longitude_deg));
+    }
+    finite("spec.llo.inclination_deg", l.inclination_deg)?;
+    if !(0.0..=180.0).contains(&l.inclination_deg) {
+        return err("spec.llo.inclination_deg", format!("{} is not in [0, 180]", l.inclination_deg));
+    }
+    Ok(())
+}
+
+/// A finite-burn engine and delivered mass at `prefix` (thrust, Isp, mass: positive, bounded).
+fn finite_burn_engine(prefix: &str, f: &FiniteBurnSpec) -> Result<(), ValidationError> {
+    for (name, x, max) in [
+        ("thrust_n", f.thrust_n, 1e7),
+        ("specific_impulse_s", f.specific_impulse_s, 1e4),
+        ("delivered_mass_kg", f.delivered_mass_kg, 1e7),
+    ] {
+        let field = format!("{prefix}.{name}");
+        finite(&field, x)?;
+        if !(x > 0.0 && x <= max) {
+            return err(&field, format!("{x} is not in (0, {max}]"));
+        }
+    }
+    Ok(())
 }
 
 /// Free-return flybys below the surface or beyond this altitude are no lunar flybys (the

@@ -216,6 +216,28 @@ fn canonical() -> Vec<(&'static str, Vec<u8>)> {
             .unwrap(),
         ),
         (
+            "target_request_steered_loi",
+            encode(&TargetRequestMsg::V1(TargetRequest {
+                header: h.clone(),
+                request_id: "req-0008".into(),
+                vehicle: "orion".into(),
+                deadline_ns: None,
+                spec: TargetSpec::SteeredLoi(SteeredLoiSpec {
+                    llo: LloSpec { altitude_km: 100.0, node_longitude_deg: 130.0, inclination_deg: 90.0 },
+                    free_return_epoch_tdb_s: 788_932_869.183_929_3,
+                    earth_j2: false,
+                    solar_radiation_pressure: true,
+                    engine: FiniteBurnSpec {
+                        thrust_n: 35_000.0,
+                        specific_impulse_s: 320.0,
+                        delivered_mass_kg: 20_000.0,
+                    },
+                    lunar_burns: LunarBurnCount::One,
+                }),
+            }))
+            .unwrap(),
+        ),
+        (
             "scan_progress",
             encode(&ScanProgressMsg::V1(ScanProgress {
                 header: h.clone(),
@@ -453,7 +475,7 @@ fn loi_specs_and_burn_plans_are_validated_by_field() {
     let de421 = LoiModel::De421 { free_return_epoch_tdb_s: f64::NAN, earth_j2: false, solar_radiation_pressure: false };
     assert_eq!(loi(&|s| s.model = de421.clone()), Err("spec.model.free_return_epoch_tdb_s".into()));
     let de421 = LoiModel::De421 { free_return_epoch_tdb_s: 7.9e8, earth_j2: false, solar_radiation_pressure: false };
-    let no_mass = FiniteBurnSpec { delivered_mass_kg: 0.0, ..finite };
+    let no_mass = FiniteBurnSpec { delivered_mass_kg: 0.0, ..finite.clone() };
     assert_eq!(
         loi(&|s| {
             s.model = de421.clone();
@@ -461,6 +483,27 @@ fn loi_specs_and_burn_plans_are_validated_by_field() {
         }),
         Err("spec.finite_burns.delivered_mass_kg".into())
     );
+
+    // The steered LOI shares the LLO's checks; its engine is named `spec.engine`.
+    let steered = |f: &dyn Fn(&mut SteeredLoiSpec)| {
+        let mut spec = SteeredLoiSpec {
+            llo: LloSpec { altitude_km: 100.0, node_longitude_deg: 130.0, inclination_deg: 90.0 },
+            free_return_epoch_tdb_s: 7.9e8,
+            earth_j2: false,
+            solar_radiation_pressure: false,
+            engine: finite.clone(),
+            lunar_burns: LunarBurnCount::Three,
+        };
+        f(&mut spec);
+        let TargetRequestMsg::V1(mut r) = tli_request();
+        r.spec = TargetSpec::SteeredLoi(spec);
+        r.validate().map_err(|e| e.field)
+    };
+    assert_eq!(steered(&|_| ()), Ok(()));
+    assert_eq!(steered(&|s| s.llo.inclination_deg = 180.5), Err("spec.llo.inclination_deg".into()));
+    assert_eq!(steered(&|s| s.free_return_epoch_tdb_s = f64::INFINITY), Err("spec.free_return_epoch_tdb_s".into()));
+    assert_eq!(steered(&|s| s.engine.thrust_n = -1.0), Err("spec.engine.thrust_n".into()));
+    assert_eq!(steered(&|s| s.engine.specific_impulse_s = f64::NAN), Err("spec.engine.specific_impulse_s".into()));
 
     let BurnPlanMsg::V1(plan) = burn_plan();
     plan.validate().unwrap();

@@ -150,6 +150,35 @@ impl FiniteBurn {
     pub fn propellant_kg(&self) -> f64 {
         self.mass_before_kg - self.mass_after_kg
     }
+
+    /// The thrust's own velocity change over the burn, ∫₀^d (T/m(t)) û(t) dt with gravity left
+    /// out, in the burn's axes: what an impulse standing in for the burn would be. Held along
+    /// one direction it is c ln(m₀/m_f) û, the rocket equation. Gauss–Legendre, 5 points on each
+    /// of 16 panels: the integrand is smooth and turns slowly (a few degrees over a burn).
+    pub fn thrust_dv_km_s(&self) -> Vector3<f64> {
+        const NODES: [f64; 5] =
+            [0.0, -0.538_469_310_105_683_1, 0.538_469_310_105_683_1, -0.906_179_845_938_664, 0.906_179_845_938_664];
+        const WEIGHTS: [f64; 5] = [
+            0.568_888_888_888_888_9,
+            0.478_628_670_499_366_5,
+            0.478_628_670_499_366_5,
+            0.236_926_885_056_189_1,
+            0.236_926_885_056_189_1,
+        ];
+        const PANELS: usize = 16;
+        let panel_s = self.duration_s / PANELS as f64;
+        let flow_kg_s = self.engine.mass_flow_kg_s();
+        let mut dv = Vector3::zeros();
+        for k in 0..PANELS {
+            let mid_s = (k as f64 + 0.5) * panel_s;
+            for (x, w) in NODES.iter().zip(WEIGHTS) {
+                let t_s = mid_s + 0.5 * panel_s * x;
+                let mass_kg = self.mass_before_kg - flow_kg_s * t_s;
+                dv += self.steering.direction(t_s) * (w * 0.5 * panel_s * self.engine.thrust_n / mass_kg / 1e3);
+            }
+        }
+        dv
+    }
 }
 
 /// A constant-thrust arc: `gravity` plus (T/m(t)) û(t), the mass falling linearly from
@@ -192,5 +221,60 @@ impl crate::astro::forces::Dynamics for ThrustArc<'_> {
     }
     fn central_gm_km3_s2(&self) -> f64 {
         self.gravity.central_gm_km3_s2()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::astro::forces::Centre;
+    use crate::astro::frames::Frame;
+
+    fn burn(steering: Steering) -> FiniteBurn {
+        let engine = Engine::SEED001;
+        let duration_s = 600.0;
+        let mass_before_kg = 27_000.0;
+        FiniteBurn {
+            label: "LOI-3".into(),
+            start_epoch: EpochTdb::from_tdb_seconds(7.9e8).unwrap(),
+            duration_s,
+            engine,
+            steering,
+            frame: Frame::Icrf,
+            centre: Centre::Moon,
+            mass_before_kg,
+            mass_after_kg: mass_before_kg - engine.mass_flow_kg_s() * duration_s,
+        }
+    }
+
+    /// Held along one direction, the thrust's ΔV is the rocket equation's c ln(m₀/m_f)
+    /// (App. E), to 1e-13 relative.
+    #[test]
+    fn a_fixed_direction_burn_gives_the_rocket_equation() {
+        let b = burn(Steering::fixed_along(&Vector3::new(1.0, -2.0, 0.5)));
+        let rocket_km_s = b.engine.exhaust_speed_km_s() * (b.mass_before_kg / b.mass_after_kg).ln();
+        let dv = b.thrust_dv_km_s();
+        assert!((dv.norm() - rocket_km_s).abs() < 1e-13 * rocket_km_s, "{} vs {rocket_km_s}", dv.norm());
+        assert!((dv.normalize() - Vector3::new(1.0, -2.0, 0.5).normalize()).norm() < 1e-14);
+    }
+
+    /// A turning burn (10× the steered optimum's 0.036 °/s): the quadrature against a
+    /// 200000-step midpoint sum of the same integrand, to 1e-9 km/s (the midpoint rule's own
+    /// error is about 1e-11 here).
+    #[test]
+    fn a_turning_burn_integrates_its_direction() {
+        let b = burn(Steering::linear([0.3, -0.2, 0.36f64.to_radians(), -0.1f64.to_radians()]));
+        let n = 200_000;
+        let h = b.duration_s / n as f64;
+        let mut midpoint = Vector3::zeros();
+        for k in 0..n {
+            let t = (k as f64 + 0.5) * h;
+            let m = b.mass_before_kg - b.engine.mass_flow_kg_s() * t;
+            midpoint += b.steering.direction(t) * (h * b.engine.thrust_n / m / 1e3);
+        }
+        let dv = b.thrust_dv_km_s();
+        assert!((dv - midpoint).norm() < 1e-9, "{dv} vs {midpoint}");
+        let rocket_km_s = b.engine.exhaust_speed_km_s() * (b.mass_before_kg / b.mass_after_kg).ln();
+        assert!(dv.norm() < rocket_km_s, "turning costs: {} < {rocket_km_s}", dv.norm());
     }
 }

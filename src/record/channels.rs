@@ -30,7 +30,7 @@ pub const CLOCK_TICK: SchemaInfo =
     schema!("lunar_proto::ClockTickMsg", "ClockTick { header: Header, sim_time_ns: i64 }");
 pub const TARGET_REQUEST: SchemaInfo = schema!(
     "lunar_proto::TargetRequestMsg",
-    "TargetRequest { header: Header, request_id: String, vehicle: String, deadline_ns: Option<i64>, spec: TargetSpec (0 Tli(TliSpec), 1 Midcourse(MidcourseSpec), 2 FreeReturn(FreeReturnSpec), 3 Loi(LoiSpec), 4 Scan(ScanSpec), 5 CrtbpFreeReturn(CrtbpFreeReturnSpec), 6 De421Scan(De421ScanSpec)) }"
+    "TargetRequest { header: Header, request_id: String, vehicle: String, deadline_ns: Option<i64>, spec: TargetSpec (0 Tli(TliSpec), 1 Midcourse(MidcourseSpec), 2 FreeReturn(FreeReturnSpec), 3 Loi(LoiSpec), 4 Scan(ScanSpec), 5 CrtbpFreeReturn(CrtbpFreeReturnSpec), 6 De421Scan(De421ScanSpec), 7 SteeredLoi(SteeredLoiSpec)) }"
 );
 pub const CANCEL_REQUEST: SchemaInfo =
     schema!("lunar_proto::CancelRequestMsg", "CancelRequest { header: Header, request_id: String }");

@@ -335,7 +335,8 @@ fn arc_entity(
         proto::TargetSpec::Loi(_)
         | proto::TargetSpec::Scan(_)
         | proto::TargetSpec::CrtbpFreeReturn(_)
-        | proto::TargetSpec::De421Scan(_) => return None,
+        | proto::TargetSpec::De421Scan(_)
+        | proto::TargetSpec::SteeredLoi(_) => return None,
     };
     let mut g = EphemerisGravity::earth_moon_sun(eph.clone());
     if model == proto::GravityModel::PointMassJ2J4 {

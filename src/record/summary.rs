@@ -36,6 +36,7 @@ fn spec_kind(spec: &proto::TargetSpec) -> &'static str {
         proto::TargetSpec::Scan(_) => "scan",
         proto::TargetSpec::CrtbpFreeReturn(_) => "free-return-crtbp",
         proto::TargetSpec::De421Scan(_) => "scan-de421",
+        proto::TargetSpec::SteeredLoi(_) => "loi-steered",
     }
 }
 

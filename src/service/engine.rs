@@ -13,16 +13,12 @@ use crate::mission::tli::PerilunePrediction;
 use crate::mission::tli::{
     CoplanarParkingOrbit, FlybyBranch, PeriluneTargets, SeedSolveOptions, SeedVariables, TliError, TliSolution,
 };
-use crate::solve::nlp::NlpTermination;
 use crate::solve::{CorrectorMethod, CorrectorOptions, SolveControl, Termination};
 use crate::targeter::{CoplanarTli, ForceModel, Midcourse, OnboardTli, Targeter};
 
 use super::config::EngineSection;
 use super::plan;
-use crate::astro::forces::SolarRadiationPressure;
-use crate::mission::burn::Engine as BurnEngine;
-use crate::mission::loi::ephemeris::ExtraForces;
-use crate::mission::loi::{FreeReturnLimits, LoiError, LoiFreeReturn, LunarOrbit};
+use crate::mission::loi::LoiError;
 
 /// Why a job did not produce a solution.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -69,7 +65,7 @@ impl Answer {
     /// A converged plan that goes out as the plan only (an LOI, a CRTBP free return's TLI): no
     /// single command, no perilune.
     /// `work` is (iterations, propagations).
-    fn plan(work: (usize, usize), note: String, plan: Vec<proto::PlannedBurn>) -> Self {
+    pub(super) fn plan(work: (usize, usize), note: String, plan: Vec<proto::PlannedBurn>) -> Self {
         Self {
             converged: true,
             termination: Termination::Converged,
@@ -176,6 +172,9 @@ impl Engine {
             proto::TargetSpec::De421Scan(s) => {
                 return self.check_flyby_window("spec.free_return_epoch_tdb_s", s.free_return_epoch_tdb_s);
             }
+            proto::TargetSpec::SteeredLoi(s) => {
+                return self.check_flyby_window("spec.free_return_epoch_tdb_s", s.free_return_epoch_tdb_s);
+            }
             _ => {}
         }
         let proto::TargetSpec::Tli(spec) = &request.spec else { return Ok(()) };
@@ -256,6 +255,7 @@ impl Engine {
         let tli = match &request.spec {
             proto::TargetSpec::FreeReturn(spec) => return self.free_return(spec, control),
             proto::TargetSpec::Loi(spec) => return self.loi(spec, control),
+            proto::TargetSpec::SteeredLoi(spec) => return self.steered_loi(spec, control),
             proto::TargetSpec::CrtbpFreeReturn(spec) => return self.crtbp_free_return(spec, control),
             // A scan reports per cell, not per iteration: the workers call `Engine::scan`.
             proto::TargetSpec::Scan(_) | proto::TargetSpec::De421Scan(_) => {
@@ -411,82 +411,6 @@ impl Engine {
             totals.corrector_calls,
         );
         Ok(Answer::plan((totals.iterations, totals.propagations), note, vec![burn]))
-    }
-
-    /// The minimum-ΔV LOI sequence into the requested LLO (seed-001 §5.4 in the CRTBP, §6.1 in
-    /// DE421), answered with the plan LOI-0 … LOI-3 and no perilune. Every NLP iteration (the
-    /// CRTBP optimum first, for DE421 then the ephemeris one) is one telemetry message, and the
-    /// result's counts are the totals of both solves.
-    fn loi(&self, spec: &proto::LoiSpec, control: &mut SolveControl<'_>) -> Result<Answer, JobError> {
-        let llo = LunarOrbit {
-            altitude_km: spec.llo.altitude_km,
-            node_longitude_deg: spec.llo.node_longitude_deg,
-            inclination_deg: spec.llo.inclination_deg,
-        };
-        let free_return = self.fixed_free_return()?;
-        let general = LoiFreeReturn::General(FreeReturnLimits::default());
-        let crtbp = self.targeter.optimal_loi(&free_return, &llo, general, control)?;
-        let orbit =
-            format!("into ({:.3}°, {:.3}°) at {:.1} km", llo.node_longitude_deg, llo.inclination_deg, llo.altitude_km);
-        let crtbp_work = (crtbp.iterations, crtbp.function_evaluations + crtbp.derivative_evaluations);
-        let (de421_epoch_s, earth_j2, srp) = match &spec.model {
-            proto::LoiModel::Crtbp => {
-                let note = format!(
-                    "CRTBP LOI {orbit}: Σ|ΔV| {:.3} m/s, TLI to LLO epoch {:.4} d, incoming perilune {:.3} km, {}; \
-                     times from TLI, Moon-centred rotating axes (the CRTBP has no calendar)",
-                    crtbp.total_dv_km_s * 1e3,
-                    crtbp.tli_to_llo_epoch_s / 86_400.0,
-                    crtbp.incoming_perilune_altitude_km,
-                    termination(&crtbp.termination),
-                );
-                let plan = plan::crtbp_loi(self.targeter.crtbp(), &crtbp)?;
-                return Ok(Answer::plan(crtbp_work, note, plan));
-            }
-            proto::LoiModel::De421 { free_return_epoch_tdb_s, earth_j2, solar_radiation_pressure } => {
-                (*free_return_epoch_tdb_s, *earth_j2, *solar_radiation_pressure)
-            }
-        };
-        let epoch = epoch(de421_epoch_s, "spec.model.free_return_epoch_tdb_s")?;
-        let forces = ExtraForces { earth_j2, srp: srp.then(SolarRadiationPressure::seed001_example) };
-        let o = self.targeter.ephemeris_loi_from_crtbp(&crtbp, epoch, forces, control)?;
-        let finite = match &spec.finite_burns {
-            Some(f) => {
-                let engine = BurnEngine { thrust_n: f.thrust_n, specific_impulse_s: f.specific_impulse_s };
-                Some(self.targeter.finite_loi(&o, engine, f.delivered_mass_kg, control)?)
-            }
-            None => None,
-        };
-        let mut note = format!(
-            "DE421 LOI {orbit}: Σ|ΔV| {:.3} m/s (CRTBP start {:.3}), LLO epoch {:.3} s TDB, TLI {:.3} s TDB, flyby \
-             {:.3} km, re-flown LLO miss {:.3} km, {}; CRTBP {} + DE421 {} iterations",
-            o.total_dv_km_s * 1e3,
-            o.crtbp_total_dv_km_s * 1e3,
-            o.llo_epoch_tdb_s,
-            o.tli.epoch_tdb_s,
-            o.flyby_altitude_km,
-            o.recheck.forward_llo_miss_km,
-            termination(&o.termination),
-            crtbp.iterations,
-            o.iterations,
-        );
-        if let Some(f) = &finite {
-            note.push_str(&format!(
-                "; finite burns: propellant {:.1} kg for {:.1} kg delivered ({:+.3} % over the rocket equation)",
-                f.propellant_kg, f.delivered_mass_kg, f.excess_over_rocket_equation_percent
-            ));
-        }
-        let work = (crtbp_work.0 + o.iterations, crtbp_work.1 + o.function_evaluations + o.derivative_evaluations);
-        Ok(Answer::plan(work, note, plan::ephemeris_loi(&o, finite.as_ref())))
-    }
-}
-
-/// An NLP's ending in a few words: converged, or accepted and why.
-fn termination(t: &NlpTermination) -> String {
-    match t {
-        NlpTermination::Converged => "optimality tolerance met".into(),
-        NlpTermination::Acceptable { reason } => {
-            format!("acceptable tolerance met where the solver stalled ({reason})")
-        }
     }
 }
 

@@ -8,6 +8,7 @@
 //! - [`queue`]: the bounded job queue between intake and the workers;
 //! - [`engine`]: one request → one engine solve (TLI, onboard TLI, mid-course, free return,
 //!   LOI);
+//! - [`loi`]: LOI requests, impulsive, converted to finite burns, or steered;
 //! - [`plan`]: a solution's burns as the wire's burn plan;
 //! - [`scan`]: a scan request's grid on several threads, its cells told in order;
 //! - [`observation`]: the [`SessionLog`] trait a recorder implements, and the [`Observation`]s
@@ -35,6 +36,7 @@ pub mod config;
 pub mod engine;
 pub mod intake;
 pub mod job;
+pub mod loi;
 pub mod observation;
 pub mod outbox;
 pub mod plan;

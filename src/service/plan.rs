@@ -9,7 +9,7 @@ use crate::astro::StateVector;
 use crate::astro::frames::icrf_to_vnc;
 use crate::mission::burn::{ImpulsiveBurn, Steering};
 use crate::mission::free_return::CrtbpModel;
-use crate::mission::loi::ephemeris::{EphemerisLoi, FiniteLoi};
+use crate::mission::loi::ephemeris::{EphemerisLoi, FiniteLoi, SteeredLoi};
 use crate::mission::loi::{LoiError, OptimalLoi, fly_forward};
 
 /// An impulse from the Earth-centred ICRF state before it: the TLI ("TLI", at 0 from the TLI)
@@ -50,6 +50,35 @@ pub fn ephemeris_loi(loi: &EphemerisLoi, finite: Option<&FiniteLoi>) -> Vec<prot
                 dv_km_s: b.dv_km_s.into(),
                 dv_vnc_km_s: (icrf_to_vnc(&before) * b.dv_km_s).into(),
                 finite: conversion.map(|c| finite_plan(&c.burn)),
+            }
+        })
+        .collect()
+}
+
+/// A steered finite-burn LOI: every burn finite from the start, so each is given at its start
+/// (epoch and Moon-centred ICRF state there) with the thrust's own ΔV, ∫ (T/m) û dt, as the
+/// impulse that stands in for it.
+pub fn steered_loi(loi: &SteeredLoi) -> Vec<proto::PlannedBurn> {
+    let tli_epoch_s = loi.tli.epoch_tdb_s;
+    loi.burns
+        .iter()
+        .zip(&loi.burn_start_states)
+        .zip(0u32..)
+        .map(|((b, start), index)| {
+            let before = six(start);
+            let dv_km_s = b.thrust_dv_km_s();
+            let start_epoch_tdb_s = b.start_epoch.tdb_seconds();
+            proto::PlannedBurn {
+                index,
+                label: b.label.clone(),
+                epoch_tdb_s: Some(start_epoch_tdb_s),
+                time_from_tli_s: Some(start_epoch_tdb_s - tli_epoch_s),
+                frame: proto::BurnFrame::IcrfMoon,
+                position_km: before.position_km.into(),
+                velocity_km_s: before.velocity_km_s.into(),
+                dv_km_s: dv_km_s.into(),
+                dv_vnc_km_s: (icrf_to_vnc(&before) * dv_km_s).into(),
+                finite: Some(finite_plan(b)),
             }
         })
         .collect()

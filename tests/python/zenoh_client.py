@@ -254,6 +254,22 @@ def loi_request(request_id: str, vehicle: str, de421: bool) -> bytes:
     )
 
 
+def steered_loi_request(request_id: str, vehicle: str) -> bytes:
+    """TargetRequestMsg::V1 for a steered one-burn LOI (proto/README.md, SteeredLoiSpec):
+    seed-001 section 6.2.5's LLO, 100 km at (130 deg, 90 deg), the flyby at the seed's
+    2024-12-31T06:00:00 TDB, no J2, no SRP, a 35 kN, Isp 320 s engine delivering 20000 kg, and
+    LunarBurnCount::One."""
+    return (
+        request_prefix(request_id, vehicle)
+        + varint(7)  # TargetSpec::SteeredLoi
+        + f64(100.0) + f64(130.0) + f64(90.0)  # llo: altitude_km, node_longitude_deg, inclination_deg
+        + f64(788896800.0)  # free_return_epoch_tdb_s
+        + b"\x00" + b"\x00"  # earth_j2, solar_radiation_pressure
+        + f64(35000.0) + f64(320.0) + f64(20000.0)  # engine: thrust_n, specific_impulse_s, delivered_mass_kg
+        + varint(1)  # LunarBurnCount::One
+    )
+
+
 def scan_request(request_id: str, vehicle: str) -> bytes:
     """TargetRequestMsg::V1 for a 10 x 10 CRTBP LOI scan (proto/README.md, ScanSpec): node
     longitudes 180..270 deg and inclinations 90..180 deg in 10 deg steps, 100 km LLO, from the
@@ -324,7 +340,7 @@ def decode_grid(b: bytes) -> dict:
     return m
 
 
-BURN_FRAME = ["IcrfEarth", "IcrfMoon", "CrtbpRotatingMoon"]
+BURN_FRAME = ["IcrfEarth", "IcrfMoon", "CrtbpRotatingMoon", "CrtbpRotatingEarth"]
 
 
 def decode_plan(b: bytes) -> dict:
@@ -393,7 +409,7 @@ def main() -> int:
     ap.add_argument("--request-id", default="py-0001")
     ap.add_argument("--vehicle", default="sc1")
     ap.add_argument("--timeout-s", type=float, default=120.0)
-    ap.add_argument("--kind", choices=["tli", "free-return", "loi-crtbp", "loi-de421", "scan", "scan-de421"],
+    ap.add_argument("--kind", choices=["tli", "free-return", "loi-crtbp", "loi-de421", "loi-steered", "scan", "scan-de421"],
                     default="tli")
     ap.add_argument("--cancel-after-cells", type=int, default=None,
                     help="scan: publish a cancel once this many progress messages have arrived")
@@ -473,6 +489,8 @@ def main() -> int:
         payload = scan_request(rid, a.vehicle)
     elif a.kind == "scan-de421":
         payload = de421_scan_request(rid, a.vehicle)
+    elif a.kind == "loi-steered":
+        payload = steered_loi_request(rid, a.vehicle)
     elif a.kind.startswith("loi-"):
         payload = loi_request(rid, a.vehicle, de421=a.kind == "loi-de421")
     else:

@@ -191,6 +191,29 @@ pub fn encode_request(r: &proto::TargetRequest) -> Vec<u8> {
 /// 2024-12-31T06:00:00 TDB, seed-001 §6.1.3's free-return epoch (2024-12-31 06:00).
 pub const SEED_LOI_FREE_RETURN_TDB_S: f64 = 788_896_800.0;
 
+/// Seed-001 §6.2.5's steered one-burn LOI (oracle 46): 100 km at (130°, 90°), the flyby at the
+/// seed's free-return epoch, no J2 or SRP, 35 kN at Isp 320 s delivering 20000 kg.
+pub fn steered_loi_request(request_id: &str) -> proto::TargetRequest {
+    proto::TargetRequest {
+        header: header(),
+        request_id: request_id.into(),
+        vehicle: "sc1".into(),
+        deadline_ns: None,
+        spec: proto::TargetSpec::SteeredLoi(proto::SteeredLoiSpec {
+            llo: proto::LloSpec { altitude_km: 100.0, node_longitude_deg: 130.0, inclination_deg: 90.0 },
+            free_return_epoch_tdb_s: SEED_LOI_FREE_RETURN_TDB_S,
+            earth_j2: false,
+            solar_radiation_pressure: false,
+            engine: proto::FiniteBurnSpec {
+                thrust_n: 35_000.0,
+                specific_impulse_s: 320.0,
+                delivered_mass_kg: 20_000.0,
+            },
+            lunar_burns: proto::LunarBurnCount::One,
+        }),
+    }
+}
+
 /// An LOI into seed-001's example LLO, 100 km at (Ω, i) = (225°, 120°) (§5.1).
 pub fn loi_request(request_id: &str, model: proto::LoiModel) -> proto::TargetRequest {
     proto::TargetRequest {

@@ -4,6 +4,7 @@ use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 use lunar_targeting::astro::EpochTdb;
 use lunar_targeting::astro::ephemeris::{AnalyticMoonSun, CircularEarthMoon, Ephemeris, KernelSet};
+use lunar_targeting::mission::loi::ephemeris::LunarBurns;
 use lunar_targeting::{FlybyBranch, ForceModel};
 use nalgebra::Vector3;
 use serde_json::{Value, json};
@@ -117,4 +118,22 @@ pub fn epoch_json(t: EpochTdb) -> Value {
 
 pub fn vec_json(v: &Vector3<f64>) -> Value {
     json!([v.x, v.y, v.z])
+}
+
+/// `--steered-burns`: the lunar burns of a steered finite-burn LOI (seed-001 §6.2.2, §6.2.5).
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum SteeredBurnsArg {
+    /// LOI-0 … LOI-3.
+    Three,
+    /// LOI-0 and one lunar burn.
+    One,
+}
+
+impl SteeredBurnsArg {
+    pub fn lunar_burns(self) -> LunarBurns {
+        match self {
+            SteeredBurnsArg::Three => LunarBurns::Three,
+            SteeredBurnsArg::One => LunarBurns::One,
+        }
+    }
 }

@@ -9,7 +9,7 @@ use clap::{Args, ValueEnum};
 use lunar_proto::{self as proto, keys::Keys};
 use lunar_targeting::bus::client::{Client, Exchange, Update};
 
-use crate::common::{BranchArg, CentreArg, ForceModelArg};
+use crate::common::{BranchArg, CentreArg, ForceModelArg, SteeredBurnsArg};
 use crate::common::{parse_epoch, parse_vec3};
 use lunar_targeting::solve::CorrectorMethod;
 
@@ -181,6 +181,11 @@ pub struct RequestArgs {
     /// --delivered-mass-kg into the LLO (seed-001 §6.2.1).
     #[arg(long)]
     finite_burns: bool,
+    /// LOI in DE421: optimise linearly steered finite burns of --thrust-n, --isp-s for the
+    /// least propellant (seed-001 §6.2.2; `one`: a single lunar burn, §6.2.5). Seconds of
+    /// solving: give --timeout-s to match.
+    #[arg(long, value_enum)]
+    steered_burns: Option<SteeredBurnsArg>,
     #[arg(long, default_value_t = 35_000.0)]
     thrust_n: f64,
     #[arg(long, default_value_t = 320.0)]
@@ -315,8 +320,10 @@ impl RequestArgs {
     fn scan_spec(&self) -> Result<proto::TargetSpec> {
         let (node_longitudes, inclinations) =
             (grid_axis(&self.scan_nodes, "--scan-nodes")?, grid_axis(&self.scan_inclinations, "--scan-inclinations")?);
-        if self.finite_burns {
-            bail!("--finite-burns is an option of one LOI (--kind loi): a scan's cells are impulsive");
+        if self.finite_burns || self.steered_burns.is_some() {
+            bail!(
+                "--finite-burns and --steered-burns are options of one LOI (--kind loi): a scan's cells are impulsive"
+            );
         }
         if self.scan_model == LoiModelArg::De421 {
             if self.scan_free_return == Some(ScanFreeReturnArg::Fixed) {
@@ -370,9 +377,10 @@ impl RequestArgs {
         }
         let model = match self.loi_model {
             LoiModelArg::Crtbp => {
-                if self.epoch.is_some() || self.j2 || self.srp || self.finite_burns {
+                if self.epoch.is_some() || self.j2 || self.srp || self.finite_burns || self.steered_burns.is_some() {
                     bail!(
-                        "--epoch, --j2, --srp and --finite-burns are DE421 options: drop them or use --loi-model de421"
+                        "--epoch, --j2, --srp, --finite-burns and --steered-burns are DE421 options: drop them or use \
+                         --loi-model de421"
                     );
                 }
                 proto::LoiModel::Crtbp
@@ -384,19 +392,35 @@ impl RequestArgs {
                 solar_radiation_pressure: self.srp,
             },
         };
-        Ok(proto::TargetSpec::Loi(proto::LoiSpec {
-            llo: proto::LloSpec {
-                altitude_km: self.llo_altitude_km,
-                node_longitude_deg: self.node_deg,
-                inclination_deg: self.inclination_deg,
-            },
-            model,
-            finite_burns: self.finite_burns.then_some(proto::FiniteBurnSpec {
-                thrust_n: self.thrust_n,
-                specific_impulse_s: self.isp_s,
-                delivered_mass_kg: self.delivered_mass_kg,
-            }),
-        }))
+        let llo = proto::LloSpec {
+            altitude_km: self.llo_altitude_km,
+            node_longitude_deg: self.node_deg,
+            inclination_deg: self.inclination_deg,
+        };
+        let engine = proto::FiniteBurnSpec {
+            thrust_n: self.thrust_n,
+            specific_impulse_s: self.isp_s,
+            delivered_mass_kg: self.delivered_mass_kg,
+        };
+        if let (Some(steered), proto::LoiModel::De421 { free_return_epoch_tdb_s, earth_j2, solar_radiation_pressure }) =
+            (self.steered_burns, &model)
+        {
+            if self.finite_burns {
+                bail!("--steered-burns optimises the finite burns of the conversion itself: drop --finite-burns");
+            }
+            return Ok(proto::TargetSpec::SteeredLoi(proto::SteeredLoiSpec {
+                llo,
+                free_return_epoch_tdb_s: *free_return_epoch_tdb_s,
+                earth_j2: *earth_j2,
+                solar_radiation_pressure: *solar_radiation_pressure,
+                engine,
+                lunar_burns: match steered {
+                    SteeredBurnsArg::Three => proto::LunarBurnCount::Three,
+                    SteeredBurnsArg::One => proto::LunarBurnCount::One,
+                },
+            }));
+        }
+        Ok(proto::TargetSpec::Loi(proto::LoiSpec { llo, model, finite_burns: self.finite_burns.then_some(engine) }))
     }
 }
 

@@ -1,12 +1,11 @@
 //! `loi optimize` and `loi scan`: the minimum-ΔV LOI sequence (seed-001 §5.2–5.4) for one LLO
 //! and over a grid of LLO orientations.
 
-use crate::common::vec_json;
+use crate::common::{SteeredBurnsArg, vec_json};
 use crate::svg::{Series, heat_map, line_chart};
 use anyhow::Result;
 use clap::{Args, ValueEnum};
 use lunar_targeting::mission::free_return::{CrtbpModel, FreeReturn};
-use lunar_targeting::mission::loi::ephemeris::LunarBurns;
 use lunar_targeting::mission::loi::scan::{ScanSetup, ScanStart, scan};
 use lunar_targeting::mission::loi::{
     FreeReturnLimits, LoiFreeReturn, LoiLimits, LoiSolveOptions, OptimalLoi, SymmetricLimits, SymmetricType,
@@ -156,14 +155,6 @@ pub struct OptimizeArgs {
     steered_burns: Option<SteeredBurnsArg>,
 }
 
-#[derive(Clone, Copy, Debug, ValueEnum)]
-pub enum SteeredBurnsArg {
-    /// LOI-0 … LOI-3.
-    Three,
-    /// LOI-0 and one lunar burn.
-    One,
-}
-
 pub fn run_optimize(a: OptimizeArgs) -> Result<()> {
     let llo = LunarOrbit {
         altitude_km: a.problem.altitude_km,
@@ -176,10 +167,7 @@ pub fn run_optimize(a: OptimizeArgs) -> Result<()> {
             a.problem.free_return == FreeReturnKind::General,
             "the DE421 LOI optimises the free return too (§6.1): use --free-return general"
         );
-        let steered = a.steered_burns.map(|b| match b {
-            SteeredBurnsArg::Three => LunarBurns::Three,
-            SteeredBurnsArg::One => LunarBurns::One,
-        });
+        let steered = a.steered_burns.map(SteeredBurnsArg::lunar_burns);
         return super::ephemeris::run_optimize(&a.problem, &llo, a.json, a.progress, a.plot.as_deref(), steered);
     }
     anyhow::ensure!(a.steered_burns.is_none(), "--steered-burns is a DE421 option (§6.2): add --model de421");

@@ -54,7 +54,8 @@ pub enum LunarBurns {
 }
 
 impl LunarBurns {
-    fn count(self) -> usize {
+    /// How many lunar burns follow LOI-0.
+    pub fn count(self) -> usize {
         match self {
             LunarBurns::Three => 3,
             LunarBurns::One => 1,
@@ -68,6 +69,9 @@ pub struct SteeredLoi {
     pub lunar_burns: LunarBurns,
     /// LOI-0, then the lunar burns, Moon-centred, steering in ICRF axes.
     pub burns: Vec<FiniteBurn>,
+    /// The trajectory at each burn's start, Moon-centred ICRF (km, km/s), as the optimum flies
+    /// it (LOI-0's on the free return; a lunar burn's where its node is met).
+    pub burn_start_states: Vec<State>,
     pub delivered_mass_kg: f64,
     /// m₀ − m_f: the cost.
     pub propellant_kg: f64,
@@ -331,6 +335,7 @@ fn finish(
     Ok(SteeredLoi {
         lunar_burns: lunar,
         burns,
+        burn_start_states: chain.at_burn_start.clone(),
         delivered_mass_kg: problem.delivered_mass_kg,
         propellant_kg,
         converted_propellant_kg,
