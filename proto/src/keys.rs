@@ -109,6 +109,14 @@ impl Keys {
     pub fn grid(&self, request_id: &str) -> String {
         format!("{}/targeting/grid/{request_id}", self.prefix)
     }
+    /// A feasibility map's cells as decided ([`crate::MapProgress`]).
+    pub fn map_progress(&self, request_id: &str) -> String {
+        format!("{}/targeting/map_progress/{request_id}", self.prefix)
+    }
+    /// A feasibility map's every cell at the end ([`crate::FeasibilityGrid`]).
+    pub fn map(&self, request_id: &str) -> String {
+        format!("{}/targeting/map/{request_id}", self.prefix)
+    }
     pub fn burn(&self, vehicle: &str) -> String {
         format!("{}/guidance/burn/{vehicle}", self.prefix)
     }

@@ -134,6 +134,23 @@ pub enum TargetSpec {
     CrtbpFreeReturn(CrtbpFreeReturnSpec),
     De421Scan(De421ScanSpec),
     SteeredLoi(SteeredLoiSpec),
+    FeasibilityMap(FeasibilityMapSpec),
+}
+
+/// The latitude × azimuth feasibility map of general free returns at one flyby altitude in the
+/// Earth–Moon CRTBP (seed-001 §3.7, Figs. 3.16–3.18; the CLI's `free-return map`): the flyby's
+/// flight-path angle solved at every (latitude, azimuth), leaving the Earth at `tli` and
+/// returning to `eei`. One request, a [`MapProgress`] per decided cell, one [`FeasibilityGrid`]
+/// at the end; no burns.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FeasibilityMapSpec {
+    pub flyby_altitude_km: f64,
+    /// Flyby latitudes in the Earth–Moon frame, deg, within [−90, 90].
+    pub latitudes: GridAxis,
+    /// Flyby velocity azimuths, deg east of north, within [0, 360] (270: planar posigrade).
+    pub azimuths: GridAxis,
+    pub tli: EntrySpec,
+    pub eei: EntrySpec,
 }
 
 /// A free return in the Earth–Moon CRTBP (seed-001 §3.5–3.7). The CRTBP has no calendar: the
@@ -280,12 +297,18 @@ impl TargetSpec {
                 | TargetSpec::CrtbpFreeReturn(_)
                 | TargetSpec::De421Scan(_)
                 | TargetSpec::SteeredLoi(_)
+                | TargetSpec::FeasibilityMap(_)
         )
     }
 
     /// Whether a success ends with a [`ScanGrid`] (and no burns).
     pub fn answers_with_grid(&self) -> bool {
         self.scan_axes().is_some()
+    }
+
+    /// Whether a success ends with a [`FeasibilityGrid`] (and no burns).
+    pub fn answers_with_map(&self) -> bool {
+        matches!(self, TargetSpec::FeasibilityMap(_))
     }
 
     /// A scan's (node longitude, inclination) axes; `None` for every other kind.
@@ -537,6 +560,55 @@ pub const MAX_SCAN_REASONS: usize = 16;
 /// Bytes of one failure reason, cut at a character boundary.
 pub const MAX_SCAN_REASON_BYTES: usize = 200;
 
+/// A feasibility-map cell: a free return through it, or none.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum MapCell {
+    /// A free return through this flyby latitude and azimuth.
+    Reached {
+        /// The TLI impulse from the circular parking orbit, as the CRTBP's rotating frame reads
+        /// it (seed-001 §3.6's convention, the CLI's `tli_impulse_km_s`).
+        tli_impulse_rotating_km_s: f64,
+        /// TLI to EEI.
+        round_trip_s: f64,
+        /// The flyby's solved flight-path angle.
+        flyby_flight_path_deg: f64,
+        /// The speed at EEI in inertial axes.
+        eei_speed_inertial_km_s: f64,
+    },
+    /// None was reached: the continuation from its neighbour failed here, or failed before it
+    /// along its row or column (the map's sweep, proto/README.md).
+    NotReached,
+    /// Not decided: the map was canceled first.
+    Canceled,
+}
+
+/// One decided cell of a feasibility map, in the order the sweep decides them (`cell_index` =
+/// latitude index × number of azimuths + azimuth index), numbered on from the ack like telemetry.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MapProgress {
+    pub header: Header,
+    pub request_id: String,
+    pub cell_index: u32,
+    pub cell_count: u32,
+    pub latitude_deg: f64,
+    pub azimuth_deg: f64,
+    /// `Reached` or `NotReached` (never `Canceled`).
+    pub cell: MapCell,
+}
+
+/// A feasibility map's every cell, latitude-major: `cells[latitude_index × azimuths.count +
+/// azimuth_index]`; for a canceled map, the cells decided before the cancel and the rest
+/// `Canceled`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FeasibilityGrid {
+    pub header: Header,
+    pub request_id: String,
+    pub flyby_altitude_km: f64,
+    pub latitudes: GridAxis,
+    pub azimuths: GridAxis,
+    pub cells: Vec<MapCell>,
+}
+
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Lifecycle {
     Starting,
@@ -604,6 +676,8 @@ envelope! {
     BurnSignatureMsg => BurnSignature,
     ScanProgressMsg => ScanProgress,
     ScanGridMsg => ScanGrid,
+    MapProgressMsg => MapProgress,
+    FeasibilityGridMsg => FeasibilityGrid,
     HousekeepingMsg => Housekeeping,
     EventMsg => Event,
     ClockTickMsg => ClockTick,

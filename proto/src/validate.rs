@@ -147,6 +147,15 @@ impl Validate for TargetRequest {
                 finite("spec.free_return_epoch_tdb_s", l.free_return_epoch_tdb_s)?;
                 finite_burn_engine("spec.engine", &l.engine)
             }
+            TargetSpec::FeasibilityMap(m) => {
+                flyby_altitude("spec.flyby_altitude_km", m.flyby_altitude_km)?;
+                grid_axes([
+                    ("latitudes", &m.latitudes, -90.0..90.0 + 1e-9),
+                    ("azimuths", &m.azimuths, 0.0..360.0 + 1e-9),
+                ])?;
+                entry("spec.tli", &m.tli)?;
+                entry("spec.eei", &m.eei)
+            }
         }
     }
 }
@@ -366,9 +375,13 @@ fn scan_grid(llo_altitude_km: f64, node_longitudes: &GridAxis, inclinations: &Gr
             format!("{llo_altitude_km} is not in [{MIN_LLO_ALTITUDE_KM}, {MAX_LLO_ALTITUDE_KM}]"),
         );
     }
-    for (name, axis, range) in
-        [("node_longitudes", node_longitudes, 0.0..360.0), ("inclinations", inclinations, 0.0..180.0 + 1e-9)]
-    {
+    grid_axes([("node_longitudes", node_longitudes, 0.0..360.0), ("inclinations", inclinations, 0.0..180.0 + 1e-9)])
+}
+
+/// Two grid axes (`spec.<name>.*`): finite, at least one value, positive steps, inside their
+/// ranges, and at most [`MAX_SCAN_CELLS`] cells together (the second axis's count is named).
+fn grid_axes(axes: [(&str, &GridAxis, std::ops::Range<f64>); 2]) -> Result<(), ValidationError> {
+    for (name, axis, range) in &axes {
         let field = |f: &str| format!("spec.{name}.{f}");
         finite(&field("first_deg"), axis.first_deg)?;
         finite(&field("step_deg"), axis.step_deg)?;
@@ -384,10 +397,10 @@ fn scan_grid(llo_altitude_km: f64, node_longitudes: &GridAxis, inclinations: &Gr
             return err(&field("first_deg"), format!("the axis {} … {last} leaves [{lo}, {hi}]", axis.first_deg));
         }
     }
-    let cells = u64::from(node_longitudes.count) * u64::from(inclinations.count);
+    let cells = u64::from(axes[0].1.count) * u64::from(axes[1].1.count);
     if cells > u64::from(MAX_SCAN_CELLS) {
         return err(
-            "spec.inclinations.count",
+            &format!("spec.{}.count", axes[1].0),
             format!("{cells} cells are more than {MAX_SCAN_CELLS} (one grid message): split the scan"),
         );
     }
@@ -457,6 +470,56 @@ impl Validate for ScanProgress {
             finite("total_dv_km_s", dv)?;
         }
         text("failure", self.failure.as_deref().unwrap_or(""), MAX_SCAN_REASON_BYTES)
+    }
+}
+
+impl Validate for MapCell {
+    fn validate(&self) -> Result<(), ValidationError> {
+        if let MapCell::Reached {
+            tli_impulse_rotating_km_s,
+            round_trip_s,
+            flyby_flight_path_deg,
+            eei_speed_inertial_km_s,
+        } = self
+        {
+            finite("tli_impulse_rotating_km_s", *tli_impulse_rotating_km_s)?;
+            finite("round_trip_s", *round_trip_s)?;
+            finite("flyby_flight_path_deg", *flyby_flight_path_deg)?;
+            finite("eei_speed_inertial_km_s", *eei_speed_inertial_km_s)?;
+        }
+        Ok(())
+    }
+}
+
+impl Validate for MapProgress {
+    fn validate(&self) -> Result<(), ValidationError> {
+        self.header.validate()?;
+        identifier("request_id", &self.request_id)?;
+        if self.cell_index >= self.cell_count {
+            return err("cell_index", format!("{} of {} cells", self.cell_index, self.cell_count));
+        }
+        finite("latitude_deg", self.latitude_deg)?;
+        finite("azimuth_deg", self.azimuth_deg)?;
+        if self.cell == MapCell::Canceled {
+            return err("cell", "a progress message tells a decided cell");
+        }
+        self.cell.validate().map_err(|e| ValidationError { field: format!("cell.{}", e.field), ..e })
+    }
+}
+
+impl Validate for FeasibilityGrid {
+    fn validate(&self) -> Result<(), ValidationError> {
+        self.header.validate()?;
+        identifier("request_id", &self.request_id)?;
+        finite("flyby_altitude_km", self.flyby_altitude_km)?;
+        let cells = u64::from(self.latitudes.count) * u64::from(self.azimuths.count);
+        if u64::try_from(self.cells.len()).ok() != Some(cells) {
+            return err("cells", format!("{} cells for a {cells}-cell map", self.cells.len()));
+        }
+        for (i, c) in self.cells.iter().enumerate() {
+            c.validate().map_err(|e| ValidationError { field: format!("cells[{i}].{}", e.field), ..e })?;
+        }
+        Ok(())
     }
 }
 

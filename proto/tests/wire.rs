@@ -238,6 +238,62 @@ fn canonical() -> Vec<(&'static str, Vec<u8>)> {
             .unwrap(),
         ),
         (
+            "target_request_feasibility_map",
+            encode(&TargetRequestMsg::V1(TargetRequest {
+                header: h.clone(),
+                request_id: "req-0009".into(),
+                vehicle: "orion".into(),
+                deadline_ns: None,
+                spec: TargetSpec::FeasibilityMap(FeasibilityMapSpec {
+                    flyby_altitude_km: 100.0,
+                    latitudes: GridAxis { first_deg: -15.0, step_deg: 5.0, count: 7 },
+                    azimuths: GridAxis { first_deg: 250.0, step_deg: 5.0, count: 9 },
+                    tli: EntrySpec { altitude_km: 185.0, flight_path_angle_deg: 0.0 },
+                    eei: EntrySpec { altitude_km: 121.0, flight_path_angle_deg: -6.0 },
+                }),
+            }))
+            .unwrap(),
+        ),
+        (
+            "map_progress",
+            encode(&MapProgressMsg::V1(MapProgress {
+                header: h.clone(),
+                request_id: "req-0009".into(),
+                cell_index: 31,
+                cell_count: 63,
+                latitude_deg: 0.0,
+                azimuth_deg: 270.0,
+                cell: MapCell::Reached {
+                    tli_impulse_rotating_km_s: 3.1432,
+                    round_trip_s: 518_400.0,
+                    flyby_flight_path_deg: 0.25,
+                    eei_speed_inertial_km_s: 11.0,
+                },
+            }))
+            .unwrap(),
+        ),
+        (
+            "feasibility_grid",
+            encode(&FeasibilityGridMsg::V1(FeasibilityGrid {
+                header: h.clone(),
+                request_id: "req-0009".into(),
+                flyby_altitude_km: 100.0,
+                latitudes: GridAxis { first_deg: 0.0, step_deg: 10.0, count: 1 },
+                azimuths: GridAxis { first_deg: 260.0, step_deg: 10.0, count: 3 },
+                cells: vec![
+                    MapCell::NotReached,
+                    MapCell::Reached {
+                        tli_impulse_rotating_km_s: 3.1432,
+                        round_trip_s: 518_400.0,
+                        flyby_flight_path_deg: 0.25,
+                        eei_speed_inertial_km_s: 11.0,
+                    },
+                    MapCell::Canceled,
+                ],
+            }))
+            .unwrap(),
+        ),
+        (
             "scan_progress",
             encode(&ScanProgressMsg::V1(ScanProgress {
                 header: h.clone(),
@@ -589,6 +645,77 @@ fn scan_specs_and_grids_are_validated_by_field() {
 
 /// CRTBP free returns: a Table 3.1 type, no out-of-plane angle for type 0, the flyby and Earth
 /// ends in range, each named by its path.
+/// Feasibility maps: latitudes within ±90°, azimuths within [0°, 360°], at most 1024 cells,
+/// the Earth ends' ranges; progress tells only decided cells, a grid one cell per (φ, θ).
+#[test]
+fn feasibility_maps_are_validated_by_field() {
+    let map = |f: &dyn Fn(&mut FeasibilityMapSpec)| {
+        let mut spec = FeasibilityMapSpec {
+            flyby_altitude_km: 100.0,
+            latitudes: GridAxis { first_deg: -15.0, step_deg: 5.0, count: 7 },
+            azimuths: GridAxis { first_deg: 250.0, step_deg: 5.0, count: 9 },
+            tli: EntrySpec { altitude_km: 185.0, flight_path_angle_deg: 0.0 },
+            eei: EntrySpec { altitude_km: 121.0, flight_path_angle_deg: -6.0 },
+        };
+        f(&mut spec);
+        let TargetRequestMsg::V1(mut r) = tli_request();
+        r.spec = TargetSpec::FeasibilityMap(spec);
+        r.validate().map_err(|e| e.field)
+    };
+    assert_eq!(map(&|_| ()), Ok(()));
+    assert_eq!(map(&|s| s.flyby_altitude_km = -1.0), Err("spec.flyby_altitude_km".into()));
+    assert_eq!(map(&|s| s.latitudes.count = 40), Err("spec.latitudes.first_deg".into()));
+    assert_eq!(map(&|s| s.azimuths.step_deg = 0.0), Err("spec.azimuths.step_deg".into()));
+    assert_eq!(map(&|s| s.azimuths.count = 0), Err("spec.azimuths.count".into()));
+    assert_eq!(
+        map(&|s| {
+            s.latitudes = GridAxis { first_deg: -90.0, step_deg: 0.1, count: 1801 };
+            s.azimuths = GridAxis { first_deg: 0.0, step_deg: 1.0, count: 2 };
+        }),
+        Err("spec.azimuths.count".into())
+    );
+    assert_eq!(map(&|s| s.eei.flight_path_angle_deg = 90.0), Err("spec.eei.flight_path_angle_deg".into()));
+    assert_eq!(map(&|s| s.tli.altitude_km = f64::NAN), Err("spec.tli.altitude_km".into()));
+
+    let MapProgressMsg::V1(p) = decode(&encode(&canonical_map_progress()).unwrap()).unwrap();
+    p.validate().unwrap();
+    let mut undecided = p.clone();
+    undecided.cell = MapCell::Canceled;
+    assert_eq!(undecided.validate().unwrap_err().field, "cell");
+    let mut bad = p;
+    bad.cell = MapCell::Reached {
+        tli_impulse_rotating_km_s: f64::NAN,
+        round_trip_s: 1.0,
+        flyby_flight_path_deg: 0.0,
+        eei_speed_inertial_km_s: 11.0,
+    };
+    assert_eq!(bad.validate().unwrap_err().field, "cell.tli_impulse_rotating_km_s");
+    let grid = FeasibilityGrid {
+        header: header(),
+        request_id: "req-0009".into(),
+        flyby_altitude_km: 100.0,
+        latitudes: GridAxis { first_deg: 0.0, step_deg: 10.0, count: 1 },
+        azimuths: GridAxis { first_deg: 260.0, step_deg: 10.0, count: 2 },
+        cells: vec![MapCell::NotReached, MapCell::Canceled],
+    };
+    grid.validate().unwrap();
+    let mut short = grid;
+    short.cells.pop();
+    assert_eq!(short.validate().unwrap_err().field, "cells");
+}
+
+fn canonical_map_progress() -> MapProgressMsg {
+    MapProgressMsg::V1(MapProgress {
+        header: header(),
+        request_id: "req-0009".into(),
+        cell_index: 3,
+        cell_count: 63,
+        latitude_deg: 0.0,
+        azimuth_deg: 265.0,
+        cell: MapCell::NotReached,
+    })
+}
+
 #[test]
 fn crtbp_free_returns_are_validated_by_field() {
     let check = |flyby: CrtbpFlyby| {
@@ -634,6 +761,8 @@ fn key_expressions() {
     assert_eq!(k.plan("orion"), "lunar/v1/guidance/plan/orion");
     assert_eq!(k.progress("req-1"), "lunar/v1/targeting/progress/req-1");
     assert_eq!(k.grid("req-1"), "lunar/v1/targeting/grid/req-1");
+    assert_eq!(k.map_progress("req-1"), "lunar/v1/targeting/map_progress/req-1");
+    assert_eq!(k.map("req-1"), "lunar/v1/targeting/map/req-1");
     assert_eq!(k.housekeeping("t1"), "lunar/v1/targeting/t1/hk");
     let n = Keys::new("lunar", Some("rig7/test-42")).unwrap();
     assert_eq!(n.clock(), "rig7/test-42/lunar/v1/clock");

@@ -36,6 +36,9 @@ pub struct Exchange {
     /// A scan's cells as they finish, and its grid.
     pub progress: Vec<proto::ScanProgress>,
     pub grid: Option<proto::ScanGrid>,
+    /// A feasibility map's cells as decided, and its grid.
+    pub map_progress: Vec<proto::MapProgress>,
+    pub map: Option<proto::FeasibilityGrid>,
     /// The daemon's signatures of this request's burn command and plan, when it signs.
     pub signatures: Vec<proto::BurnSignature>,
     /// With [`Client::verify_key`] set and burns received: how many verified, or why not.
@@ -88,6 +91,7 @@ impl Exchange {
 pub enum Update<'a> {
     Telemetry(&'a proto::ConvergenceTelemetry),
     Cell(&'a proto::ScanProgress),
+    MapCell(&'a proto::MapProgress),
 }
 
 fn timeout_error(what: &str, t: Duration) -> BusError {
@@ -181,8 +185,11 @@ impl Client {
             signature: sub(self.keys.signature(vehicle)).await?,
             progress: sub(self.keys.progress(&x)).await?,
             grid: sub(self.keys.grid(&x)).await?,
+            map_progress: sub(self.keys.map_progress(&x)).await?,
+            map: sub(self.keys.map(&x)).await?,
             expects_burn_command: true,
             expects_grid: false,
+            expects_map: false,
             expects_signatures: false,
             events: sub(self.keys.event("*")).await?,
             payload_digest: None,
@@ -202,7 +209,8 @@ impl Client {
         let mut follower = self.follow(&request.request_id, &request.vehicle).await?;
         follower.expects_burn_command = request.spec.answers_with_burn_command();
         follower.expects_grid = request.spec.answers_with_grid();
-        follower.expects_signatures = self.verify_key.is_some() && !follower.expects_grid;
+        follower.expects_map = request.spec.answers_with_map();
+        follower.expects_signatures = self.verify_key.is_some() && !follower.expects_grid && !follower.expects_map;
         let bytes =
             proto::encode(&proto::TargetRequestMsg::V1(request.clone())).map_err(|e| BusError::Setup(e.to_string()))?;
         follower.expect_payload(&bytes);
@@ -241,11 +249,15 @@ pub struct Follower {
     signature: Subscriber<FifoChannelHandler<Sample>>,
     progress: Subscriber<FifoChannelHandler<Sample>>,
     grid: Subscriber<FifoChannelHandler<Sample>>,
+    map_progress: Subscriber<FifoChannelHandler<Sample>>,
+    map: Subscriber<FifoChannelHandler<Sample>>,
     /// Whether a success ends with a `BurnCommand` as well as the plan (every kind but LOI
     /// and scans).
     pub expects_burn_command: bool,
     /// Whether a success ends with a `ScanGrid` instead of burns (a scan).
     pub expects_grid: bool,
+    /// Whether a success ends with a `FeasibilityGrid` instead of burns (a feasibility map).
+    pub expects_map: bool,
     /// Whether a success waits for the daemon's signatures of its burns too (a daemon with a
     /// signing key, and a client that verifies).
     pub expects_signatures: bool,
@@ -299,6 +311,9 @@ impl Follower {
                 (Some(a), Some(r)) if self.expects_grid && a.status != proto::AckStatus::Duplicate => {
                     ex.grid.is_some() || r.state == proto::GoalState::Aborted
                 }
+                (Some(a), Some(r)) if self.expects_map && a.status != proto::AckStatus::Duplicate => {
+                    ex.map.is_some() || r.state == proto::GoalState::Aborted
+                }
                 (Some(a), Some(r)) => {
                     let burns = ex.plan.is_some() && (ex.burn.is_some() || !self.expects_burn_command);
                     if burns && burns_done_at.is_none() {
@@ -324,7 +339,13 @@ impl Follower {
                     progress(Update::Cell(&p));
                     ex.progress.push(p);
                 }
+                while let Ok(Some(s)) = self.map_progress.try_recv() {
+                    let proto::MapProgressMsg::V1(p) = decode_sample(&s, "map progress")?;
+                    progress(Update::MapCell(&p));
+                    ex.map_progress.push(p);
+                }
                 ex.progress.sort_by_key(|p| p.header.sequence);
+                ex.map_progress.sort_by_key(|p| p.header.sequence);
                 return Ok(ex);
             }
             if ex.result.is_none() && result_query.is_none() && Instant::now() >= requery_at {
@@ -353,6 +374,8 @@ impl Follower {
                     s = self.signature.recv_async() => Got::Signature(s.map_err(z)?),
                     s = self.progress.recv_async() => Got::Progress(s.map_err(z)?),
                     s = self.grid.recv_async() => Got::Grid(s.map_err(z)?),
+                    s = self.map_progress.recv_async() => Got::MapProgress(s.map_err(z)?),
+                    s = self.map.recv_async() => Got::Map(s.map_err(z)?),
                     s = self.events.recv_async(), if self.payload_digest.is_some() => Got::Event(s.map_err(z)?),
                     _ = tokio::time::sleep_until(requery_at), if result_query.is_none() && waiting_for_result => {
                         Got::Requery
@@ -408,6 +431,15 @@ impl Follower {
                     let proto::ScanGridMsg::V1(g) = decode_sample(&sample, "scan grid")?;
                     ex.grid = Some(g);
                 }
+                Got::MapProgress(sample) => {
+                    let proto::MapProgressMsg::V1(p) = decode_sample(&sample, "map progress")?;
+                    progress(Update::MapCell(&p));
+                    ex.map_progress.push(p);
+                }
+                Got::Map(sample) => {
+                    let proto::FeasibilityGridMsg::V1(m) = decode_sample(&sample, "feasibility grid")?;
+                    ex.map = Some(m);
+                }
                 Got::Event(sample) => {
                     let proto::EventMsg::V1(e) = decode_sample(&sample, "event")?;
                     if self.payload_digest.as_ref().is_some_and(|d| e.message.contains(d.as_str())) {
@@ -436,6 +468,8 @@ enum Got {
     Signature(Sample),
     Progress(Sample),
     Grid(Sample),
+    MapProgress(Sample),
+    Map(Sample),
     Event(Sample),
     AckQueryEnded,
     ResultQueryEnded,

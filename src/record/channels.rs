@@ -30,7 +30,7 @@ pub const CLOCK_TICK: SchemaInfo =
     schema!("lunar_proto::ClockTickMsg", "ClockTick { header: Header, sim_time_ns: i64 }");
 pub const TARGET_REQUEST: SchemaInfo = schema!(
     "lunar_proto::TargetRequestMsg",
-    "TargetRequest { header: Header, request_id: String, vehicle: String, deadline_ns: Option<i64>, spec: TargetSpec (0 Tli(TliSpec), 1 Midcourse(MidcourseSpec), 2 FreeReturn(FreeReturnSpec), 3 Loi(LoiSpec), 4 Scan(ScanSpec), 5 CrtbpFreeReturn(CrtbpFreeReturnSpec), 6 De421Scan(De421ScanSpec), 7 SteeredLoi(SteeredLoiSpec)) }"
+    "TargetRequest { header: Header, request_id: String, vehicle: String, deadline_ns: Option<i64>, spec: TargetSpec (0 Tli(TliSpec), 1 Midcourse(MidcourseSpec), 2 FreeReturn(FreeReturnSpec), 3 Loi(LoiSpec), 4 Scan(ScanSpec), 5 CrtbpFreeReturn(CrtbpFreeReturnSpec), 6 De421Scan(De421ScanSpec), 7 SteeredLoi(SteeredLoiSpec), 8 FeasibilityMap(FeasibilityMapSpec)) }"
 );
 pub const CANCEL_REQUEST: SchemaInfo =
     schema!("lunar_proto::CancelRequestMsg", "CancelRequest { header: Header, request_id: String }");
@@ -66,6 +66,14 @@ pub const GRID: SchemaInfo = schema!(
     "lunar_proto::ScanGridMsg",
     "ScanGrid { header: Header, request_id: String, node_longitudes: GridAxis, inclinations: GridAxis, cells: Vec<CellOutcome (0 Solved { total_dv_km_s: f64 }, 1 Failed { reason_index: u32 }, 2 Canceled)>, reasons: Vec<String> }; GridAxis { first_deg: f64, step_deg: f64, count: u32 }"
 );
+pub const MAP_PROGRESS: SchemaInfo = schema!(
+    "lunar_proto::MapProgressMsg",
+    "MapProgress { header: Header, request_id: String, cell_index: u32, cell_count: u32, latitude_deg: f64, azimuth_deg: f64, cell: MapCell (0 Reached { tli_impulse_rotating_km_s: f64, round_trip_s: f64, flyby_flight_path_deg: f64, eei_speed_inertial_km_s: f64 }, 1 NotReached, 2 Canceled) }"
+);
+pub const MAP: SchemaInfo = schema!(
+    "lunar_proto::FeasibilityGridMsg",
+    "FeasibilityGrid { header: Header, request_id: String, flyby_altitude_km: f64, latitudes: GridAxis, azimuths: GridAxis, cells: Vec<MapCell (0 Reached { tli_impulse_rotating_km_s: f64, round_trip_s: f64, flyby_flight_path_deg: f64, eei_speed_inertial_km_s: f64 }, 1 NotReached, 2 Canceled)> }; GridAxis { first_deg: f64, step_deg: f64, count: u32 }"
+);
 pub const HOUSEKEEPING: SchemaInfo = schema!(
     "lunar_proto::HousekeepingMsg",
     "Housekeeping { header: Header, lifecycle: Lifecycle (0 Starting, 1 Running, 2 Draining, 3 Stopped), commands_accepted: u64, commands_rejected: u64, jobs_queued: u32, jobs_active: u32, jobs_done: u64, jobs_failed: u64, recorder_drops: u64 }"
@@ -79,7 +87,7 @@ pub const OBSERVATION: SchemaInfo = SchemaInfo {
     description: "postcard: enum Observation { 0 Intake { input_sequence: u64, clock_ns: Option<i64>, queue_len: u32, lifecycle: varint (0 Starting, 1 Running, 2 Draining, 3 Stopped), key: Option<String> (the key it arrived on: a nav state's, an owned request's or cancel's), truncated: Option<{ len: u64, fnv1a64: u64 }> (an oversize input: only its first 256 bytes are recorded) }, 1 JobFinished { request_id: String (the exchange: <owner>/<rid> or <rid>), started: bool, canceled: Option<(u8 reason: 1 request, 2 deadline, 3 shutdown; u32 telemetry messages published)>, solve_clock_ns: Option<(i64 start, i64 end)> (active-clock readings around the solve) }, 2 Restored { answers: Vec<{ request_id: String, outputs: Vec<(String key, bytes payload)> }> } (answers remembered from earlier sessions at start-up) }",
 };
 
-pub const ALL: [SchemaInfo; 15] = [
+pub const ALL: [SchemaInfo; 17] = [
     NAV_STATE,
     CLOCK_TICK,
     TARGET_REQUEST,
@@ -92,13 +100,15 @@ pub const ALL: [SchemaInfo; 15] = [
     SIGNATURE,
     PROGRESS,
     GRID,
+    MAP_PROGRESS,
+    MAP,
     HOUSEKEEPING,
     EVENT,
     OBSERVATION,
 ];
 
 /// The MCAP channel a key is recorded on. Keys that end in a request id, an owner or a vehicle
-/// (`…/nav/state/<v>`, `…/targeting/{ack,feedback,result,progress,grid}/[<owner>/]<rid>`,
+/// (`…/nav/state/<v>`, `…/targeting/{ack,feedback,result,progress,grid,map_progress,map}/[<owner>/]<rid>`,
 /// `…/targeting/{request,cancel}/<owner>`, `…/guidance/{burn,plan,signature}/<v>`) share
 /// one channel per kind, named with `*` in place of that chunk: the id is in every payload on
 /// those keys, and a channel per id would grow the file's channel table (and the writer's
@@ -116,11 +126,12 @@ pub fn channel_topic(key: &str) -> std::borrow::Cow<'_, str> {
     // payload has the request id; replay groups by it, in recorded order).
     let chunks: Vec<&str> = key.split('/').collect();
     let n = chunks.len();
-    let kinds = ["ack", "feedback", "result", "progress", "grid"];
+    let kinds = ["ack", "feedback", "result", "progress", "grid", "map_progress", "map"];
     if n >= 4 && chunks[n - 4] == "targeting" && kinds.contains(&chunks[n - 3]) {
         return format!("{}/*/*", chunks[..n - 2].join("/")).into();
     }
-    let per_id = [NAV_STATE, REQUEST_ACK, TELEMETRY, RESULT, BURN, PLAN, SIGNATURE, PROGRESS, GRID].contains(&schema);
+    let per_id = [NAV_STATE, REQUEST_ACK, TELEMETRY, RESULT, BURN, PLAN, SIGNATURE, PROGRESS, GRID, MAP_PROGRESS, MAP]
+        .contains(&schema);
     match key.rsplit_once('/') {
         Some((prefix, last)) if per_id && last != "*" => format!("{prefix}/*").into(),
         _ => key.into(),
@@ -156,6 +167,10 @@ pub fn concrete_key(topic: &str, data: &[u8]) -> Option<String> {
         proto::decode::<proto::ScanProgressMsg>(data).ok().map(|proto::ScanProgressMsg::V1(m)| m.request_id)
     } else if s == GRID {
         proto::decode::<proto::ScanGridMsg>(data).ok().map(|proto::ScanGridMsg::V1(m)| m.request_id)
+    } else if s == MAP_PROGRESS {
+        proto::decode::<proto::MapProgressMsg>(data).ok().map(|proto::MapProgressMsg::V1(m)| m.request_id)
+    } else if s == MAP {
+        proto::decode::<proto::FeasibilityGridMsg>(data).ok().map(|proto::FeasibilityGridMsg::V1(m)| m.request_id)
     } else {
         None
     }?;
@@ -190,6 +205,10 @@ pub fn schema_for_topic(topic: &str) -> SchemaInfo {
         PROGRESS
     } else if per_exchange("grid") {
         GRID
+    } else if per_exchange("map_progress") {
+        MAP_PROGRESS
+    } else if per_exchange("map") {
+        MAP
     } else if parent("guidance", "burn") {
         BURN
     } else if parent("guidance", "plan") {
@@ -225,6 +244,8 @@ mod tests {
         assert_eq!(schema_for_topic(&channel_topic(&k.signature("sc1"))), SIGNATURE);
         assert_eq!(schema_for_topic(&k.progress("r")), PROGRESS);
         assert_eq!(schema_for_topic(&k.grid("r")), GRID);
+        assert_eq!(schema_for_topic(&k.map_progress("r")), MAP_PROGRESS);
+        assert_eq!(schema_for_topic(&k.map("r")), MAP);
         // Issue 16: an owner's keys (one more chunk) carry the same schemas.
         let x = lunar_proto::keys::exchange_id(Some("alice"), "r");
         assert_eq!(schema_for_topic(&k.request_of(Some("alice"))), TARGET_REQUEST);
@@ -235,6 +256,7 @@ mod tests {
         }
         assert_eq!(schema_for_topic(&k.progress(&x)), PROGRESS);
         assert_eq!(schema_for_topic(&k.grid(&x)), GRID);
+        assert_eq!(schema_for_topic(&k.map(&x)), MAP);
         // …and one channel per kind for every owner, so that owners cannot grow the file's table.
         let y = lunar_proto::keys::exchange_id(Some("bob"), "s");
         assert_eq!(channel_topic(&k.ack(&x)), channel_topic(&k.ack(&y)));

@@ -336,7 +336,8 @@ fn arc_entity(
         | proto::TargetSpec::Scan(_)
         | proto::TargetSpec::CrtbpFreeReturn(_)
         | proto::TargetSpec::De421Scan(_)
-        | proto::TargetSpec::SteeredLoi(_) => return None,
+        | proto::TargetSpec::SteeredLoi(_)
+        | proto::TargetSpec::FeasibilityMap(_) => return None,
     };
     let mut g = EphemerisGravity::earth_moon_sun(eph.clone());
     if model == proto::GravityModel::PointMassJ2J4 {

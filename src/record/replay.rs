@@ -154,6 +154,10 @@ fn request_id_of(topic: &str, data: &[u8]) -> String {
         proto::decode::<proto::ScanProgressMsg>(data).ok().map(|proto::ScanProgressMsg::V1(m)| m.request_id)
     } else if s == channels::GRID {
         proto::decode::<proto::ScanGridMsg>(data).ok().map(|proto::ScanGridMsg::V1(m)| m.request_id)
+    } else if s == channels::MAP_PROGRESS {
+        proto::decode::<proto::MapProgressMsg>(data).ok().map(|proto::MapProgressMsg::V1(m)| m.request_id)
+    } else if s == channels::MAP {
+        proto::decode::<proto::FeasibilityGridMsg>(data).ok().map(|proto::FeasibilityGridMsg::V1(m)| m.request_id)
     } else {
         None
     };
@@ -182,6 +186,10 @@ pub fn decode_to_json(topic: &str, data: &[u8]) -> Option<Value> {
         j!(proto::ScanProgressMsg)
     } else if s == channels::GRID {
         j!(proto::ScanGridMsg)
+    } else if s == channels::MAP_PROGRESS {
+        j!(proto::MapProgressMsg)
+    } else if s == channels::MAP {
+        j!(proto::FeasibilityGridMsg)
     } else if s == channels::TARGET_REQUEST {
         j!(proto::TargetRequestMsg)
     } else if s == channels::HOUSEKEEPING {

@@ -37,6 +37,7 @@ fn spec_kind(spec: &proto::TargetSpec) -> &'static str {
         proto::TargetSpec::CrtbpFreeReturn(_) => "free-return-crtbp",
         proto::TargetSpec::De421Scan(_) => "scan-de421",
         proto::TargetSpec::SteeredLoi(_) => "loi-steered",
+        proto::TargetSpec::FeasibilityMap(_) => "feasibility-map",
     }
 }
 

@@ -59,6 +59,8 @@ pub struct Answer {
     pub plan: Vec<proto::PlannedBurn>,
     /// A scan's grid (published as a `ScanGrid`, also when the scan was canceled).
     pub grid: Option<super::scan::GridAnswer>,
+    /// A feasibility map's cells (published as a `FeasibilityGrid`, also when canceled).
+    pub map: Option<super::feasibility::MapAnswer>,
 }
 
 impl Answer {
@@ -76,6 +78,7 @@ impl Answer {
             command: None,
             plan,
             grid: None,
+            map: None,
         }
     }
 
@@ -91,6 +94,7 @@ impl Answer {
             plan: vec![plan::earth_impulse(label, &s.burn, time_from_tli_s)],
             command: Some(s.burn),
             grid: None,
+            map: None,
         }
     }
 }
@@ -261,6 +265,11 @@ impl Engine {
             proto::TargetSpec::Scan(_) | proto::TargetSpec::De421Scan(_) => {
                 return Err(JobError::Execution("a scan is solved by Engine::scan, not Engine::solve".into()));
             }
+            proto::TargetSpec::FeasibilityMap(_) => {
+                return Err(JobError::Execution(
+                    "a map is solved by Engine::feasibility_map, not Engine::solve".into(),
+                ));
+            }
             proto::TargetSpec::Tli(spec) => match &spec.departure {
                 proto::TliDeparture::Coplanar { epoch_tdb_s, parking_altitude_km } => {
                     let problem = CoplanarTli {
@@ -355,6 +364,7 @@ impl Engine {
             plan: vec![plan::earth_impulse("TLI", &burn, Some(0.0))],
             command: Some(burn),
             grid: None,
+            map: None,
         })
     }
 

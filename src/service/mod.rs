@@ -11,6 +11,7 @@
 //! - [`loi`]: LOI requests, impulsive, converted to finite burns, or steered;
 //! - [`plan`]: a solution's burns as the wire's burn plan;
 //! - [`scan`]: a scan request's grid on several threads, its cells told in order;
+//! - [`feasibility`]: a free-return feasibility map, its cells told as the sweep decides them;
 //! - [`observation`]: the [`SessionLog`] trait a recorder implements, and the [`Observation`]s
 //!   that make replay exact;
 //! - [`job`]: a job's life — the request, its cancel flag and reason, live or replayed, how it
@@ -34,6 +35,7 @@ pub mod answers;
 pub mod clock;
 pub mod config;
 pub mod engine;
+pub mod feasibility;
 pub mod intake;
 pub mod job;
 pub mod loi;

@@ -220,6 +220,7 @@ fn scan_answer(title: String, answer: GridAnswer, finished: bool, kept_work: (us
         command: None,
         plan: Vec::new(),
         grid: Some(answer),
+        map: None,
     }
 }
 

@@ -11,6 +11,7 @@ use std::thread::JoinHandle;
 use lunar_proto as proto;
 
 use super::engine::{Answer, Engine, JobError};
+use super::feasibility::{MapAnswer, MapCellReport};
 use super::job::{CancelReason, Job, JobEnding, JobMode};
 use super::outbox::{Delivery, Output};
 use super::scan::{CellReport, GridAnswer, truncated};
@@ -113,6 +114,11 @@ pub fn run_job(shared: &Shared, engine: &Engine, job: &Job) {
             let threads = shared.config.workers.saturating_sub(busy.saturating_sub(1)).max(1);
             let mut on_cell = |c: &CellReport| stop_after(telemetry.publish_progress(c));
             engine.scan(spec, threads, engine_flag, &mut on_cell)
+        }
+        // A feasibility map likewise, its cells told as its one-thread sweep decides them.
+        proto::TargetSpec::FeasibilityMap(spec) => {
+            let mut on_cell = |c: &MapCellReport| stop_after(telemetry.publish_map_cell(c));
+            engine.feasibility_map(spec, engine_flag, &mut on_cell)
         }
         _ => {
             let mut report = |it: &IterationReport| stop_after(telemetry.publish(it));
@@ -251,6 +257,27 @@ impl Telemetry<'_> {
     }
 }
 
+impl Telemetry<'_> {
+    /// Publishes one decided feasibility-map cell (droppable: the grid has every cell); returns
+    /// its sequence number.
+    fn publish_map_cell(&mut self, c: &MapCellReport) -> u64 {
+        self.last_iteration += 1;
+        let msg = proto::MapProgressMsg::V1(proto::MapProgress {
+            header: self.shared.header(self.next_sequence, self.job.stamp_ns),
+            request_id: self.job.request.request_id.clone(),
+            cell_index: saturate(c.cell_index),
+            cell_count: saturate(c.cell_count),
+            latitude_deg: c.latitude_deg,
+            azimuth_deg: c.azimuth_deg,
+            cell: c.cell.clone(),
+        });
+        let key = self.shared.keys.map_progress(&self.job.exchange);
+        self.shared.publish_encoded(key, &msg, Delivery::Droppable);
+        self.next_sequence += 1;
+        self.next_sequence - 1
+    }
+}
+
 /// When a running job is stopped from outside the engine.
 enum StopRule {
     /// Live: at the first iteration after the request's deadline on the active clock.
@@ -338,7 +365,7 @@ fn final_answers(
     });
     let mut published: Vec<Output> = Vec::with_capacity(3);
     published.extend(shared.encode_output(shared.keys.result(&job.exchange), &result, Delivery::Reliable));
-    if let Some(s) = solution.filter(|s| succeeded && s.grid.is_none()) {
+    if let Some(s) = solution.filter(|s| succeeded && s.grid.is_none() && s.map.is_none()) {
         let mut next_sequence = sequence + 1;
         if let Some(burn) = &s.command {
             let command = proto::BurnCommandMsg::V1(proto::BurnCommand {
@@ -387,6 +414,24 @@ fn final_answers(
             reasons: grid.reasons,
         });
         published.extend(shared.encode_output(shared.keys.grid(&job.exchange), &msg, Delivery::Reliable));
+    }
+    // A feasibility map's cells likewise.
+    if let proto::TargetSpec::FeasibilityMap(spec) = &job.request.spec
+        && state != proto::GoalState::Aborted
+    {
+        let map = match solution.and_then(|s| s.map.as_ref()) {
+            Some(m) => m.clone(),
+            None => MapAnswer::canceled(spec),
+        };
+        let msg = proto::FeasibilityGridMsg::V1(proto::FeasibilityGrid {
+            header: shared.header(sequence + 1, stamp_ns),
+            request_id: rid.clone(),
+            flyby_altitude_km: map.flyby_altitude_km,
+            latitudes: map.latitudes,
+            azimuths: map.azimuths,
+            cells: map.cells,
+        });
+        published.extend(shared.encode_output(shared.keys.map(&job.exchange), &msg, Delivery::Reliable));
     }
     if state == proto::GoalState::Aborted {
         shared.stats.jobs_failed.fetch_add(1, Ordering::AcqRel);

@@ -85,6 +85,11 @@ pub enum Kind {
     /// a general free return carried into DE421 with the flyby at --epoch; answered with a
     /// progress line per cell and the grid.
     Scan,
+    /// The CRTBP feasibility map of general free returns at --flyby-altitude-km over the
+    /// latitudes and azimuths of --map-latitudes and --map-azimuths (FIRST:STEP:COUNT, deg),
+    /// leaving at --tli-* and returning at --eei-*; answered with a line per decided cell and
+    /// the map (seed-001 Figs. 3.16–3.18).
+    Map,
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum, PartialEq, Eq)]
@@ -192,6 +197,12 @@ pub struct RequestArgs {
     isp_s: f64,
     #[arg(long, default_value_t = 20_000.0)]
     delivered_mass_kg: f64,
+    /// Map: flyby latitudes, FIRST:STEP:COUNT in deg.
+    #[arg(long, default_value = "-15:5:7", allow_hyphen_values = true)]
+    map_latitudes: String,
+    /// Map: flyby azimuths east of north, FIRST:STEP:COUNT in deg.
+    #[arg(long, default_value = "250:5:9")]
+    map_azimuths: String,
     /// Scan: node longitudes, FIRST:STEP:COUNT in deg.
     #[arg(long, default_value = "0:10:36")]
     scan_nodes: String,
@@ -314,6 +325,18 @@ impl RequestArgs {
                 proto::TargetSpec::CrtbpFreeReturn(proto::CrtbpFreeReturnSpec { flyby, eei: self.eei_spec() })
             }
             Kind::Scan => self.scan_spec()?,
+            Kind::Map => {
+                if self.epoch.is_some() || self.free_return_type.is_some() {
+                    bail!("--epoch and --free-return-type: a feasibility map is of general free returns in the CRTBP");
+                }
+                proto::TargetSpec::FeasibilityMap(proto::FeasibilityMapSpec {
+                    flyby_altitude_km: self.flyby_altitude_km,
+                    latitudes: grid_axis(&self.map_latitudes, "--map-latitudes")?,
+                    azimuths: grid_axis(&self.map_azimuths, "--map-azimuths")?,
+                    tli: self.tli_spec(),
+                    eei: self.eei_spec(),
+                })
+            }
         })
     }
 
@@ -501,6 +524,15 @@ pub fn run_request(a: RequestArgs) -> Result<std::process::ExitCode> {
                         (None, Some(why)) => format!("failed: {why}"),
                         (None, None) => "failed".to_string(),
                     }
+                ),
+                Update::MapCell(c) => writeln!(
+                    std::io::stderr(),
+                    "  cell {:>4}/{}: (φ, θ) = ({}°, {}°)  {}",
+                    c.cell_index + 1,
+                    c.cell_count,
+                    c.latitude_deg,
+                    c.azimuth_deg,
+                    crate::request_print::map_cell_text(&c.cell)
                 ),
             };
         };

@@ -1,5 +1,5 @@
-//! How `request` prints an exchange: the acknowledgement, telemetry, result, burn, plan and a
-//! scan's grid, as text or (`--json`) as one JSON document.
+//! How `request` prints an exchange: the acknowledgement, telemetry, result, burn, plan, a
+//! scan's grid and a feasibility map, as text or (`--json`) as one JSON document.
 
 use std::io::Write;
 
@@ -19,6 +19,8 @@ pub fn print_exchange(request: &proto::TargetRequest, ex: &Exchange, json: bool)
             "plan": ex.plan,
             "progress": ex.progress,
             "grid": ex.grid,
+            "map_progress": ex.map_progress,
+            "map": ex.map,
             "signatures": ex.signatures,
             "verified": ex.verified.as_ref().map(|v| match v {
                 Ok(n) => serde_json::json!({ "ok": n }),
@@ -80,6 +82,54 @@ pub fn print_exchange(request: &proto::TargetRequest, ex: &Exchange, json: bool)
     }
     if let Some(g) = &ex.grid {
         print_grid(&mut out, g)?;
+    }
+    if let Some(m) = &ex.map {
+        print_map(&mut out, m)?;
+    }
+    Ok(())
+}
+
+/// A decided map cell in a few words; its TLI impulse is the CRTBP rotating-frame reading.
+pub fn map_cell_text(c: &proto::MapCell) -> String {
+    match c {
+        proto::MapCell::Reached { tli_impulse_rotating_km_s, round_trip_s, flyby_flight_path_deg, .. } => format!(
+            "TLI impulse {:.3} m/s (rotating frame), round trip {:.3} d, flyby flight-path angle {:.3}°",
+            tli_impulse_rotating_km_s * 1e3,
+            round_trip_s / 86_400.0,
+            flyby_flight_path_deg
+        ),
+        proto::MapCell::NotReached => "not reached".into(),
+        proto::MapCell::Canceled => "canceled".into(),
+    }
+}
+
+/// The map as a table: a row per latitude, a column per azimuth, the TLI impulse in m/s
+/// (rotating-frame reading; "." not reached, "-" canceled).
+fn print_map(out: &mut impl Write, m: &proto::FeasibilityGrid) -> Result<()> {
+    let (lats, azs) = (m.latitudes.values_deg(), m.azimuths.values_deg());
+    writeln!(
+        out,
+        "map     TLI impulse m/s (rotating-frame reading) at a {} km flyby, a row per latitude, a column per azimuth (. not reached, - canceled)",
+        m.flyby_altitude_km
+    )?;
+    write!(out, "{:>8}", "φ \\ θ")?;
+    for z in &azs {
+        write!(out, " {z:>7}")?;
+    }
+    writeln!(out)?;
+    for (i, lat) in lats.iter().enumerate() {
+        write!(out, "{lat:>8}")?;
+        for j in 0..azs.len() {
+            let cell = match m.cells.get(i * azs.len() + j) {
+                Some(proto::MapCell::Reached { tli_impulse_rotating_km_s, .. }) => {
+                    format!("{:.1}", tli_impulse_rotating_km_s * 1e3)
+                }
+                Some(proto::MapCell::NotReached) => ".".into(),
+                Some(proto::MapCell::Canceled) | None => "-".into(),
+            };
+            write!(out, " {cell:>7}")?;
+        }
+        writeln!(out)?;
     }
     Ok(())
 }

@@ -7,6 +7,7 @@ use super::general::{GeneralSteps, continue_general_to, general_start};
 use super::symmetric::{altitude_family, continue_out_of_plane, planar_free_return};
 use super::{CrtbpModel, EntryTarget, FlybyGeometry, FreeReturn, FreeReturnError, FreeReturnType, Passage, Symmetry};
 use crate::solve::{CorrectorOptions, SolveControl};
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// A family over flyby altitude and where it ended early, if it did.
 #[derive(Debug)]
@@ -74,8 +75,11 @@ pub struct FeasibilityMap {
     pub altitude_km: f64,
     pub latitudes_deg: Vec<f64>,
     pub azimuths_deg: Vec<f64>,
-    /// `cells[i][j]` at (`latitudes_deg[i]`, `azimuths_deg[j]`); `None` where none was reached.
+    /// `cells[i][j]` at (`latitudes_deg[i]`, `azimuths_deg[j]`); `None` where none was reached
+    /// (or, when `canceled`, where the sweep had not decided yet).
     pub cells: Vec<Vec<Option<FreeReturn>>>,
+    /// The cancel flag stopped the sweep; the cells decided before it are the ones told.
+    pub canceled: bool,
 }
 
 impl FeasibilityMap {
@@ -89,12 +93,21 @@ impl FeasibilityMap {
     }
 }
 
+/// A decided cell of a feasibility map: (latitude index, azimuth index) and its free return,
+/// `None` where none is reached.
+pub type MapCellDecided<'a> = (usize, usize, Option<&'a FreeReturn>);
+
 /// The feasibility map of general free returns at `altitude_km` (circumlunar, flyby
 /// flight-path angle free). Rows go outward from the equator, each started at θ = 270° (the
 /// planar posigrade azimuth) and swept outward both ways, every cell continued from its
 /// neighbour. A cell that cannot be reached ends its direction: the feasible set is taken to be
 /// connected along rows and columns through θ = 270°, φ = 0, so islands beyond a gap are not
-/// found. `cells_done(n)` counts cells as they are decided (reached, or skipped with their row).
+/// found. `on_cell` sees every cell exactly once, as it is decided: reached, not reached, or
+/// beyond a gap in its row or column (told not reached at the gap), in the sweep's order.
+///
+/// `cancel` is looked at before every continuation and every cell told (so `on_cell` may raise
+/// it): once raised, the sweep stops, no further cell is told, and the map comes back with
+/// `canceled` set.
 #[allow(clippy::too_many_arguments)]
 pub fn feasibility_map(
     model: &CrtbpModel,
@@ -104,7 +117,8 @@ pub fn feasibility_map(
     tli: &EntryTarget,
     eei: &EntryTarget,
     corrector: &CorrectorOptions,
-    mut cells_done: impl FnMut(usize),
+    cancel: Option<&AtomicBool>,
+    mut on_cell: impl FnMut(MapCellDecided<'_>),
 ) -> Result<FeasibilityMap, FreeReturnError> {
     let steps = GeneralSteps::default();
     let at = |lat: f64, az: f64| FlybyGeometry {
@@ -114,55 +128,86 @@ pub fn feasibility_map(
         flight_path_deg: 0.0,
         passage: Passage::Circumlunar,
     };
-    let start = general_start(model, tli, eei, corrector, &mut SolveControl::default())?;
-    let centre =
-        continue_general_to(model, &start, &at(0.0, 270.0), tli, eei, steps, corrector, &mut SolveControl::default())?;
     let (lats, azs) = (latitudes_deg, azimuths_deg);
-    let mut cells: Vec<Vec<Option<FreeReturn>>> = vec![vec![None; azs.len()]; lats.len()];
+    let mut map = FeasibilityMap {
+        altitude_km,
+        latitudes_deg: lats.to_vec(),
+        azimuths_deg: azs.to_vec(),
+        cells: vec![vec![None; azs.len()]; lats.len()],
+        canceled: false,
+    };
+    let canceled = || cancel.is_some_and(|c| c.load(Ordering::Acquire));
+    let control = || SolveControl { cancel, report: None };
+    let reach = |from: &FreeReturn, lat: f64, az: f64| {
+        continue_general_to(model, from, &at(lat, az), tli, eei, steps, corrector, &mut control())
+    };
+    // Tells a cell unless the sweep is canceled; false once it is.
+    let mut tell = |cell: MapCellDecided<'_>| {
+        if canceled() {
+            return false;
+        }
+        on_cell(cell);
+        true
+    };
+    let stopped = |mut map: FeasibilityMap| {
+        map.canceled = true;
+        Ok(map)
+    };
+    let start = match general_start(model, tli, eei, corrector, &mut control()) {
+        Err(_) if canceled() => return stopped(map),
+        start => start?,
+    };
+    let centre = match reach(&start, 0.0, 270.0) {
+        Err(_) if canceled() => return stopped(map),
+        centre => centre?,
+    };
     let split = lats.iter().position(|&l| l >= 0.0).unwrap_or(lats.len());
     for rows in [(split..lats.len()).collect::<Vec<_>>(), (0..split).rev().collect()] {
         let mut row_start = centre.clone();
-        for i in rows {
-            match continue_general_to(
-                model,
-                &row_start,
-                &at(lats[i], 270.0),
-                tli,
-                eei,
-                steps,
-                corrector,
-                &mut SolveControl::default(),
-            ) {
+        for (n, &i) in rows.iter().enumerate() {
+            match reach(&row_start, lats[i], 270.0) {
                 Ok(fr) => row_start = fr,
+                Err(_) if canceled() => return stopped(map),
                 Err(_) => {
-                    cells_done(azs.len());
+                    // This row's start is unreachable, and so is every row beyond it.
+                    for &k in &rows[n..] {
+                        for j in 0..azs.len() {
+                            if !tell((k, j, None)) {
+                                return stopped(map);
+                            }
+                        }
+                    }
                     break;
                 }
             }
             let split_az = azs.iter().position(|&z| z >= 270.0).unwrap_or(azs.len());
             for cols in [(split_az..azs.len()).collect::<Vec<_>>(), (0..split_az).rev().collect()] {
                 let mut from = row_start.clone();
-                for j in cols {
-                    cells_done(1);
-                    match continue_general_to(
-                        model,
-                        &from,
-                        &at(lats[i], azs[j]),
-                        tli,
-                        eei,
-                        steps,
-                        corrector,
-                        &mut SolveControl::default(),
-                    ) {
+                for (m, &j) in cols.iter().enumerate() {
+                    if canceled() {
+                        return stopped(map);
+                    }
+                    match reach(&from, lats[i], azs[j]) {
                         Ok(fr) => {
-                            cells[i][j] = Some(fr.clone());
+                            if !tell((i, j, Some(&fr))) {
+                                return stopped(map);
+                            }
+                            map.cells[i][j] = Some(fr.clone());
                             from = fr;
                         }
-                        Err(_) => break,
+                        Err(_) if canceled() => return stopped(map),
+                        Err(_) => {
+                            for &k in &cols[m..] {
+                                if !tell((i, k, None)) {
+                                    return stopped(map);
+                                }
+                            }
+                            break;
+                        }
                     }
                 }
             }
         }
     }
-    Ok(FeasibilityMap { altitude_km, latitudes_deg: lats.to_vec(), azimuths_deg: azs.to_vec(), cells })
+    Ok(map)
 }

@@ -490,7 +490,7 @@ fn run_map(a: MapArgs) -> Result<()> {
     let lats = lin(a.lat_min_deg, a.lat_max_deg, a.lat_steps);
     let azs = lin(a.az_min_deg, a.az_max_deg, a.az_steps);
     let mut progress = Progress::new("map", lats.len() * azs.len());
-    let map = feasibility_map(&m, a.altitude_km, &lats, &azs, &tli, &eei, &c, |n| progress.tick(n))?;
+    let map = feasibility_map(&m, a.altitude_km, &lats, &azs, &tli, &eei, &c, None, |_| progress.tick(1))?;
     progress.finish();
     let mut csv = String::from(
         "latitude_deg,azimuth_deg,feasible,flyby_fpa_deg,flyby_speed_km_s,round_trip_days,tli_impulse_km_s,eei_inertial_speed_km_s\n",
