@@ -283,6 +283,50 @@ async fn python_client_encodes_loi_requests_by_hand_and_decodes_their_burn_plans
     assert!(d.terminate().await.success());
 }
 
+// A 5 × 5 feasibility map at a 100 km flyby (seed-001 Fig. 3.16) through the daemon binary, for
+// the independent client (encoded and decoded from proto/README.md's FeasibilityMapSpec,
+// MapProgress and FeasibilityGrid): every cell told once, and the map it decodes is the engine's
+// own, bit for bit.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn python_client_encodes_a_feasibility_map_and_decodes_its_cells() {
+    let d = DaemonProcess::start("py-map", &[]).await;
+    let out = d.python_client("py-map", &["--kind", "map", "--timeout-s", "50"], STEP).await;
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{}\n{stdout}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON from the python client");
+    assert_eq!(v["result"]["state"], "Succeeded", "{v}");
+    let told: std::collections::BTreeSet<u64> =
+        v["map_progress"].as_array().unwrap().iter().map(|p| p["cell_index"].as_u64().unwrap()).collect();
+    assert_eq!(told.len(), 25, "every cell told once: {told:?}");
+    let cells: Vec<Option<f64>> = v["map"]["cells"]
+        .as_array()
+        .expect("the map")
+        .iter()
+        .map(|c| c["reached"]["tli_impulse_rotating_km_s"].as_f64())
+        .collect();
+    let spec = proto::FeasibilityMapSpec {
+        flyby_altitude_km: 100.0,
+        latitudes: axis(-20.0, 10.0, 5),
+        azimuths: axis(250.0, 10.0, 5),
+        tli: proto::EntrySpec { altitude_km: 350.0, flight_path_angle_deg: 0.0 },
+        eei: proto::EntrySpec { altitude_km: 121.0, flight_path_angle_deg: -6.0 },
+    };
+    let engine = Engine::new(KernelSet::embedded_de421(), &EngineSection::default());
+    let never = std::sync::atomic::AtomicBool::new(false);
+    let own = engine.feasibility_map(&spec, &never, &mut |_| {}).expect("the engine maps").map.unwrap();
+    let own: Vec<Option<f64>> = own
+        .cells
+        .iter()
+        .map(|c| match c {
+            proto::MapCell::Reached { tli_impulse_rotating_km_s, .. } => Some(*tli_impulse_rotating_km_s),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(cells, own, "the Python client's map is the engine's");
+    assert_eq!(own.iter().flatten().count(), 5, "{own:?}");
+    assert!(d.terminate().await.success());
+}
+
 // A 10 × 10 scan through the daemon binary, for the independent client (encoded and decoded from
 // proto/README.md's ScanSpec, ScanProgress and ScanGrid), canceled halfway: the cells told
 // before the cancel keep their outcomes, every later one is Canceled, and the daemon's

@@ -299,6 +299,21 @@ def de421_scan_request(request_id: str, vehicle: str) -> bytes:
     )
 
 
+def map_request(request_id: str, vehicle: str) -> bytes:
+    """TargetRequestMsg::V1 for a 5 x 5 CRTBP feasibility map (proto/README.md,
+    FeasibilityMapSpec): flyby 100 km, latitudes -20..20 deg and azimuths 250..290 deg in 10 deg
+    steps, TLI 350 km at 0 deg, EEI 121 km at -6 deg."""
+    return (
+        request_prefix(request_id, vehicle)
+        + varint(8)  # TargetSpec::FeasibilityMap
+        + f64(100.0)  # flyby_altitude_km
+        + f64(-20.0) + f64(10.0) + varint(5)  # latitudes: first_deg, step_deg, count
+        + f64(250.0) + f64(10.0) + varint(5)  # azimuths
+        + f64(350.0) + f64(0.0)  # tli: altitude_km, flight_path_angle_deg
+        + f64(121.0) + f64(-6.0)  # eei
+    )
+
+
 def cancel_request(request_id: str) -> bytes:
     """CancelRequestMsg::V1."""
     return varint(0) + header(1, 0, "py-client") + string(request_id)
@@ -311,6 +326,44 @@ def decode_progress(b: bytes) -> dict:
          "node_longitude_deg": r.f64(), "inclination_deg": r.f64(), "total_dv_km_s": r.option(r.f64),
          "failure": r.option(r.string)}
     r.end()
+    return m
+
+
+def decode_map_cell(r) -> dict:
+    """MapCell: 0 Reached {...}, 1 NotReached, 2 Canceled."""
+    tag = r.varint()
+    if tag == 0:
+        return {"reached": {"tli_impulse_rotating_km_s": r.f64(), "round_trip_s": r.f64(),
+                            "flyby_flight_path_deg": r.f64(), "eei_speed_inertial_km_s": r.f64()}}
+    if tag == 1:
+        return "not_reached"
+    if tag == 2:
+        return "canceled"
+    raise ValueError(f"unknown map cell {tag}")
+
+
+def decode_map_progress(b: bytes) -> dict:
+    r = Reader(b)
+    r.envelope()
+    m = {"header": r.header(), "request_id": r.string(), "cell_index": r.varint(), "cell_count": r.varint(),
+         "latitude_deg": r.f64(), "azimuth_deg": r.f64(), "cell": decode_map_cell(r)}
+    r.end()
+    return m
+
+
+def decode_map(b: bytes) -> dict:
+    r = Reader(b)
+    r.envelope()
+
+    def axis():
+        return {"first_deg": r.f64(), "step_deg": r.f64(), "count": r.varint()}
+
+    m = {"header": r.header(), "request_id": r.string(), "flyby_altitude_km": r.f64(), "latitudes": axis(),
+         "azimuths": axis()}
+    m["cells"] = [decode_map_cell(r) for _ in range(r.varint())]
+    r.end()
+    if len(m["cells"]) != m["latitudes"]["count"] * m["azimuths"]["count"]:
+        raise ValueError("a map without one cell per (latitude, azimuth)")
     return m
 
 
@@ -409,7 +462,7 @@ def main() -> int:
     ap.add_argument("--request-id", default="py-0001")
     ap.add_argument("--vehicle", default="sc1")
     ap.add_argument("--timeout-s", type=float, default=120.0)
-    ap.add_argument("--kind", choices=["tli", "free-return", "loi-crtbp", "loi-de421", "loi-steered", "scan", "scan-de421"],
+    ap.add_argument("--kind", choices=["tli", "free-return", "loi-crtbp", "loi-de421", "loi-steered", "scan", "scan-de421", "map"],
                     default="tli")
     ap.add_argument("--cancel-after-cells", type=int, default=None,
                     help="scan: publish a cancel once this many progress messages have arrived")
@@ -468,6 +521,8 @@ def main() -> int:
         session.declare_subscriber(f"{prefix}/guidance/signature/{a.vehicle}", on("signature")),
         session.declare_subscriber(f"{prefix}/targeting/progress/{x}", on("progress")),
         session.declare_subscriber(f"{prefix}/targeting/grid/{x}", on("grid")),
+        session.declare_subscriber(f"{prefix}/targeting/map_progress/{x}", on("map_progress")),
+        session.declare_subscriber(f"{prefix}/targeting/map/{x}", on("map")),
         session.declare_subscriber(f"{prefix}/targeting/*/event", on("event")),
     ]
     if not alive.wait(a.timeout_s):
@@ -489,6 +544,8 @@ def main() -> int:
         payload = scan_request(rid, a.vehicle)
     elif a.kind == "scan-de421":
         payload = de421_scan_request(rid, a.vehicle)
+    elif a.kind == "map":
+        payload = map_request(rid, a.vehicle)
     elif a.kind == "loi-steered":
         payload = steered_loi_request(rid, a.vehicle)
     elif a.kind.startswith("loi-"):
@@ -496,9 +553,10 @@ def main() -> int:
     else:
         payload = tli_request(rid, a.vehicle)
     # proto/README.md: an LOI's burns go out as the plan only, every other kind also as a BurnCommand.
-    expects_burn_command = not (a.kind.startswith("loi-") or a.kind.startswith("scan"))
-    # A scan's grid follows its result when that is Succeeded or Canceled.
+    expects_burn_command = not (a.kind.startswith("loi-") or a.kind.startswith("scan") or a.kind == "map")
+    # A scan's grid (a map's cells) follows its result when that is Succeeded or Canceled.
     expects_grid = a.kind.startswith("scan")
+    expects_map = a.kind == "map"
     canceler = session.declare_publisher(f"{prefix}/targeting/cancel{owned}") if a.cancel_after_cells else None
     digest = f"fnv1a64 {fnv1a64(payload):016x}"
     # Held by the daemon for the next ack on this id: sent before the request.
@@ -508,7 +566,7 @@ def main() -> int:
     session.get(f"{prefix}/targeting/result/{x}", on_reply("result"), timeout=a.timeout_s)
 
     out = {"ack": None, "telemetry": [], "result": None, "burn": None, "plan": None, "progress": [], "grid": None,
-           "rejected_unread": None}
+           "map_progress": [], "map": None, "rejected_unread": None}
     signed: dict = {}       # key -> the exact bytes received, for --verify-key
     signatures: list = []
 
@@ -524,6 +582,8 @@ def main() -> int:
             return False
         if expects_grid:
             return out["grid"] is not None or result["state"] == "Aborted"
+        if expects_map:
+            return out["map"] is not None or result["state"] == "Aborted"
         answered = out["plan"] is not None and (out["burn"] is not None or not expects_burn_command)
         if a.verify_key is not None:
             answered = answered and len(signatures) >= len(signed)
@@ -554,6 +614,10 @@ def main() -> int:
                     canceler.put(cancel_request(rid))
             elif kind == "grid":
                 out["grid"] = decode_grid(payload)
+            elif kind == "map_progress":
+                out["map_progress"].append(decode_map_progress(payload))
+            elif kind == "map":
+                out["map"] = decode_map(payload)
             elif kind == "plan":
                 plan = decode_plan(payload)
                 if plan["request_id"] == rid:
@@ -570,7 +634,10 @@ def main() -> int:
         kind, payload = inbox.get_nowait()
         if kind == "telemetry":
             out["telemetry"].append(decode_telemetry(payload))
+        elif kind == "map_progress":
+            out["map_progress"].append(decode_map_progress(payload))
     out["telemetry"].sort(key=lambda t: t["header"]["sequence"])
+    out["map_progress"].sort(key=lambda t: t["header"]["sequence"])
 
     listener.undeclare()
     for s in subs:
@@ -596,7 +663,9 @@ def main() -> int:
         return 3
     if out["rejected_unread"] is not None:
         return 2
-    if expects_grid:
+    if expects_map:
+        ok = out["result"] is not None and out["result"]["state"] == "Succeeded" and out["map"] is not None
+    elif expects_grid:
         # A canceled scan that delivered its grid did what was asked of it.
         wanted = "Canceled" if a.cancel_after_cells else "Succeeded"
         ok = out["result"] is not None and out["result"]["state"] == wanted and out["grid"] is not None
