@@ -440,6 +440,32 @@ async fn lunar_target_request_cli_prints_the_burn_and_exits_2_on_rejection() {
     let refused = run(loi("cli-loi-2", &["--finite-burns"])).await;
     assert!(!refused.status.success());
     assert!(String::from_utf8_lossy(&refused.stderr).contains("DE421 options"), "{refused:?}");
+    let refused = run(loi("cli-loi-3", &["--steered-burns", "one"])).await;
+    assert!(!refused.status.success());
+    assert!(String::from_utf8_lossy(&refused.stderr).contains("--steered-burns"), "{refused:?}");
+    let mut both = loi("cli-loi-4", &["--steered-burns", "three", "--finite-burns"]);
+    both.retain(|a| a != "--loi-model" && a != "crtbp");
+    let refused = run(both).await;
+    assert!(!refused.status.success());
+    assert!(String::from_utf8_lossy(&refused.stderr).contains("drop --finite-burns"), "{refused:?}");
+
+    // `--kind map` (issue 15) prints a line per decided cell and the map as a table: at a
+    // 100 km flyby the planar posigrade centre is reached and ±20° of latitude is not (item 21).
+    let map: Vec<String> =
+        ["request", "--connect", &d.endpoint, "--namespace", &d.namespace, "--id", "cli-map", "--timeout-s", "50"]
+            .iter()
+            .chain(["--kind", "map", "--map-latitudes=-20:20:3", "--map-azimuths", "260:10:3"].iter())
+            .map(|s| s.to_string())
+            .collect();
+    let printed = run(map).await;
+    let stdout = String::from_utf8_lossy(&printed.stdout);
+    assert!(printed.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&printed.stderr));
+    assert!(stdout.contains("CRTBP feasibility map 3 × 3"), "{stdout}");
+    assert_eq!(String::from_utf8_lossy(&printed.stderr).matches("  cell ").count(), 9, "a line per cell");
+    let row = |lat: &str| stdout.lines().find(|l| l.split_whitespace().next() == Some(lat)).expect("a map row");
+    assert_eq!(row("-20").split_whitespace().skip(1).collect::<Vec<_>>(), [".", ".", "."], "{stdout}");
+    let centre: f64 = row("0").split_whitespace().nth(2).and_then(|v| v.parse().ok()).expect("reached");
+    assert!((centre - 3103.4).abs() < 0.05, "{centre} m/s at (0°, 270°)");
 
     // `--kind scan --scan-model de421` (issue 15): one cell at seed-001's (225°, 120°) with the
     // flyby at its 2024-12-31 06:00, oracle 37's 953.386 m/s in the printed grid; a DE421 scan
