@@ -4,10 +4,13 @@
 //! Each worker takes one node longitude Ω at a time and walks its inclinations in order. Every
 //! cell is started from its own two-body estimate and, when the previous inclination of the
 //! column was solved, also from that optimum (a warm start); the cheaper of the two optima is
-//! kept and the start that found it is reported. A second pass then revisits every cell that
-//! failed or costs more than a solved Ω-neighbour, starting from those neighbours (the two-body
-//! estimate is poor near Ω ≈ 100° and 280°, Fig. 5.4's ridges). Each pass reads only what the
-//! one before it wrote, so the result does not depend on the number of workers or their timing.
+//! kept and the start that found it is reported. Repair passes then sweep every row (along Ω)
+//! and then every column (along i), forward and back, solving each cell that failed or costs
+//! more than its neighbour again from that neighbour, through halfway LLOs where the direct
+//! warm start fails. The two-body estimate is poor near Ω ≈ 100° and 280° (Fig. 5.4's ridges),
+//! and at i = 90° it lands on a dearer family for some Ω that only a neighbour's optimum leaves.
+//! Each pass reads only what the one before it wrote, so the result does not depend on the
+//! number of workers or their timing.
 
 use super::ephemeris::{
     EphemerisGoal, EphemerisLoi, EphemerisLoiModel, LunarBurns, SteeredLoi, optimize_ephemeris_loi,
@@ -32,8 +35,10 @@ pub enum ScanStart {
     Estimate,
     /// The optimum of the previous inclination in the same column.
     Neighbour,
-    /// The optimum of a neighbouring node longitude, in the second pass.
+    /// The optimum of a neighbouring node longitude, in the row repair.
     NodeNeighbour,
+    /// The optimum of a neighbouring inclination, in the column repair (either direction).
+    InclinationNeighbour,
 }
 
 /// One cell of the grid.
@@ -312,59 +317,56 @@ fn in_parallel<T: Send>(count: usize, workers: usize, solve: &(dyn Fn(usize) -> 
     all.into_iter().map(|r| r.expect("every index is solved once")).collect()
 }
 
-/// The second pass, one inclination row per worker: a sweep up Ω and one back down, each cell
-/// that failed or costs more than 1 m/s above the neighbour just visited solved again from that
-/// neighbour's optimum (so a good optimum travels along the row); a cheaper optimum replaces it.
+/// The repair passes: every inclination row, every node column, and every row again, one
+/// line per worker. Each line is swept forward and back; a cell that failed or costs more than 1 m/s
+/// above the cell just visited is solved again from that cell's optimum ([`continue_to`]), and
+/// a cheaper optimum replaces it, so a good optimum travels along the line. A pass reads only
+/// what the pass before it wrote, and a line is one worker's, so the result does not depend on
+/// the number of workers.
 fn repair(setup: &ScanSetup<'_>, cells: &mut [Vec<ScanCell>], workers: usize, cancel: Option<&AtomicBool>) {
     let (columns, rows) = (cells.len(), cells.first().map_or(0, Vec::len));
-    // Row-major copies, so that each worker owns its row.
-    let mut by_row: Vec<Mutex<Vec<ScanCell>>> = (0..rows)
-        .map(|j| {
-            Mutex::new(
-                (0..columns)
-                    .map(|k| {
-                        let c = &cells[k][j];
-                        ScanCell { llo: c.llo, outcome: c.outcome.clone() }
-                    })
-                    .collect(),
-            )
-        })
-        .collect();
+    let by_row: Vec<Vec<(usize, usize)>> = (0..rows).map(|j| (0..columns).map(|k| (k, j)).collect()).collect();
+    let by_column: Vec<Vec<(usize, usize)>> = (0..columns).map(|k| (0..rows).map(|j| (k, j)).collect()).collect();
+    sweep_lines(setup, cells, &by_row, ScanStart::NodeNeighbour, workers, cancel);
+    sweep_lines(setup, cells, &by_column, ScanStart::InclinationNeighbour, workers, cancel);
+    // Once more along Ω: what the columns found travels on along the rows.
+    sweep_lines(setup, cells, &by_row, ScanStart::NodeNeighbour, workers, cancel);
+}
+
+/// One repair pass over disjoint `lines` of the grid (each a list of `(node, inclination)`
+/// indices in order), each line swept forward and back by one worker.
+fn sweep_lines(
+    setup: &ScanSetup<'_>,
+    cells: &mut [Vec<ScanCell>],
+    lines: &[Vec<(usize, usize)>],
+    start_kind: ScanStart,
+    workers: usize,
+    cancel: Option<&AtomicBool>,
+) {
+    let copy = |c: &ScanCell| ScanCell { llo: c.llo, outcome: c.outcome.clone() };
+    // Copies of each line, so that each worker owns its line.
+    let owned: Vec<Mutex<Vec<ScanCell>>> =
+        lines.iter().map(|line| Mutex::new(line.iter().map(|&(k, j)| copy(&cells[k][j])).collect())).collect();
     let next = AtomicUsize::new(0);
     std::thread::scope(|s| {
         for _ in 0..workers.max(1) {
             s.spawn(|| {
                 loop {
-                    let Some(row) = by_row.get(next.fetch_add(1, Ordering::Relaxed)) else { break };
-                    let Ok(mut row) = row.lock() else { break };
-                    let order: Vec<(usize, usize)> = (1..columns)
-                        .map(|k| (k - 1, k))
-                        .chain((0..columns.saturating_sub(1)).rev().map(|k| (k + 1, k)))
-                        .collect();
+                    let Some(line) = owned.get(next.fetch_add(1, Ordering::Relaxed)) else { break };
+                    let Ok(mut line) = line.lock() else { break };
+                    let n = line.len();
+                    let order = (1..n).map(|k| (k - 1, k)).chain((0..n.saturating_sub(1)).rev().map(|k| (k + 1, k)));
                     for (from, to) in order {
                         let cost = |c: &ScanCell| c.outcome.as_ref().ok().map(|(o, _)| o.total_dv_km_s);
-                        let (Some(there), here) = (cost(&row[from]), cost(&row[to])) else { continue };
+                        let (Some(there), here) = (cost(&line[from]), cost(&line[to])) else { continue };
                         if here.is_some_and(|h| h <= there + 1e-3) {
                             continue;
                         }
-                        let Ok((start, _)) = &row[from].outcome else { continue };
-                        let mut report = |_: &crate::solve::IterationReport| {};
-                        let mut control = SolveControl::new(cancel, &mut report);
-                        let llo = row[to].llo;
-                        let careful = setup.options.careful();
-                        let r = optimize_loi_from(
-                            setup.model,
-                            setup.free_return,
-                            &llo,
-                            start,
-                            setup.kind,
-                            setup.limits,
-                            &careful,
-                            &mut control,
-                        );
-                        if let Ok(o) = r {
+                        let Ok((start, _)) = &line[from].outcome else { continue };
+                        let llo = line[to].llo;
+                        if let Ok(o) = continue_to(setup, start, llo, CONTINUATION_HALVINGS, cancel) {
                             if here.is_none_or(|h| o.total_dv_km_s < h) {
-                                row[to].outcome = Ok((o, ScanStart::NodeNeighbour));
+                                line[to].outcome = Ok((o, start_kind));
                             }
                         }
                     }
@@ -372,11 +374,70 @@ fn repair(setup: &ScanSetup<'_>, cells: &mut [Vec<ScanCell>], workers: usize, ca
             });
         }
     });
-    for (j, row) in by_row.iter_mut().enumerate() {
-        let row = std::mem::take(row.get_mut().unwrap_or_else(|e| e.into_inner()));
-        for (k, cell) in row.into_iter().enumerate() {
+    for (line, solved) in lines.iter().zip(owned) {
+        let solved = solved.into_inner().unwrap_or_else(|e| e.into_inner());
+        for (&(k, j), cell) in line.iter().zip(solved) {
             cells[k][j] = cell;
         }
+    }
+}
+
+/// How many times a failed warm start in the repair is split in half: a 10° step becomes
+/// steps of 1.25° at the finest. Measured on the general scan's (210°, 90°): the warm start
+/// from (220°, 90°) fails at once (a line-search failure at 0.13 violation), while 1° steps
+/// follow the cheaper family.
+const CONTINUATION_HALVINGS: u32 = 3;
+
+/// A halfway LLO's solve gets this share of the iteration and evaluation budgets: a short step
+/// that needs more is not the way through.
+const HALFWAY_BUDGET_SHARE: f64 = 0.3;
+
+/// The optimum for `llo` warm-started from `from`, an optimum for a neighbouring LLO; when
+/// that fails, continued through the LLO halfway between (the same split again, up to
+/// `halvings` times, each halfway solve on a reduced budget). The error is the direct
+/// attempt's.
+fn continue_to(
+    setup: &ScanSetup<'_>,
+    from: &OptimalLoi,
+    llo: LunarOrbit,
+    halvings: u32,
+    cancel: Option<&AtomicBool>,
+) -> Result<OptimalLoi, LoiError> {
+    solve_halfway(setup, from, llo, halvings, 1.0, cancel)
+}
+
+fn solve_halfway(
+    setup: &ScanSetup<'_>,
+    from: &OptimalLoi,
+    llo: LunarOrbit,
+    halvings: u32,
+    budget_share: f64,
+    cancel: Option<&AtomicBool>,
+) -> Result<OptimalLoi, LoiError> {
+    let mut report = |_: &crate::solve::IterationReport| {};
+    let mut control = SolveControl::new(cancel, &mut report);
+    let mut careful = setup.options.careful();
+    let share = |n: usize| ((n as f64 * budget_share).ceil() as usize).max(1);
+    careful.nlp.max_iterations = share(careful.nlp.max_iterations);
+    careful.nlp.max_evaluations = share(careful.nlp.max_evaluations);
+    let direct =
+        optimize_loi_from(setup.model, setup.free_return, &llo, from, setup.kind, setup.limits, &careful, &mut control);
+    match direct {
+        Err(e) if halvings > 0 && !control.is_canceled() => {
+            let a = from.plan.llo;
+            // Halfway the short way round: 350° and 0° meet at 355°, not 175°.
+            let node_step_deg = (llo.node_longitude_deg - a.node_longitude_deg + 180.0).rem_euclid(360.0) - 180.0;
+            let halfway = LunarOrbit {
+                altitude_km: llo.altitude_km,
+                node_longitude_deg: (a.node_longitude_deg + 0.5 * node_step_deg).rem_euclid(360.0),
+                inclination_deg: 0.5 * (a.inclination_deg + llo.inclination_deg),
+            };
+            let share = HALFWAY_BUDGET_SHARE;
+            solve_halfway(setup, from, halfway, halvings - 1, share, cancel)
+                .and_then(|h| solve_halfway(setup, &h, llo, halvings - 1, share, cancel))
+                .map_err(|_| e)
+        }
+        r => r,
     }
 }
 
@@ -471,5 +532,35 @@ mod tests {
         let seed_cell = f64::from_bits(*one[3].as_ref().unwrap());
         assert!((seed_cell * 1e3 - 1206.17).abs() < 0.05, "{seed_cell}");
         assert!(one.iter().all(Result::is_ok), "{one:?}");
+    }
+
+    /// The repair's continuation: from the general free return's optimum at (220°, 90°), a
+    /// direct warm start into (217.5°, 90°) fails at once (a line-search failure at 0.13
+    /// violation), and so does one halving (through 218.75°); the scan's three halvings reach
+    /// the cheap family there, the optimum the cell's own estimate finds (1015.77 m/s).
+    #[test]
+    fn a_failed_warm_start_is_continued_through_the_llo_halfway() {
+        // The CLI's model and free return (the knife's edge is in their bits).
+        let targeter = crate::Targeter::embedded_de421();
+        let fr = targeter.fixed_free_return().unwrap();
+        let m = targeter.crtbp();
+        let setup = ScanSetup {
+            model: m,
+            free_return: &fr,
+            altitude_km: 100.0,
+            capture_apolune_radius_km: 10_000.0,
+            kind: LoiFreeReturn::General(crate::mission::loi::FreeReturnLimits::default()),
+            limits: LoiLimits::default(),
+            options: LoiSolveOptions::default(),
+        };
+        let llo = |node_longitude_deg| LunarOrbit { altitude_km: 100.0, node_longitude_deg, inclination_deg: 90.0 };
+        let mut control = SolveControl::default();
+        let estimate = two_body_estimate(m, &fr, &llo(220.0), 10_000.0).unwrap();
+        let from = optimize_loi(m, &fr, &estimate, setup.kind, setup.limits, &setup.options, &mut control).unwrap();
+        assert!((from.total_dv_km_s * 1e3 - 1003.8).abs() < 0.5, "{}", from.total_dv_km_s);
+        assert!(continue_to(&setup, &from, llo(217.5), 0, None).is_err());
+        let through = continue_to(&setup, &from, llo(217.5), CONTINUATION_HALVINGS, None).unwrap();
+        assert!((through.total_dv_km_s * 1e3 - 1015.77).abs() < 0.5, "{}", through.total_dv_km_s);
+        assert_eq!(through.plan.llo, llo(217.5));
     }
 }

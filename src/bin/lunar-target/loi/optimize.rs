@@ -551,7 +551,7 @@ pub fn run_scan(a: ScanArgs) -> Result<()> {
             match &cell.outcome {
                 Ok((opt, start)) => {
                     solved += 1;
-                    from_column += usize::from(*start == ScanStart::Neighbour);
+                    from_column += usize::from(matches!(start, ScanStart::Neighbour | ScanStart::InclinationNeighbour));
                     from_row += usize::from(*start == ScanStart::NodeNeighbour);
                     grid[j][k] = Some(opt.total_dv_km_s * 1e3);
                     csv += &format!("{o},{i},{:.3},{start:?},{},\n", opt.total_dv_km_s * 1e3, opt.iterations);
@@ -577,7 +577,7 @@ pub fn run_scan(a: ScanArgs) -> Result<()> {
     std::fs::write(&svg_path, svg)?;
     let cells = nodes.len() * inclinations.len();
     println!(
-        "{solved} of {cells} LLOs optimised ({from_column} best from the previous inclination's optimum, {from_row} from a neighbouring Ω's) in {wall_s:.1} s on {workers} workers"
+        "{solved} of {cells} LLOs optimised ({from_column} best from a neighbouring inclination's optimum, {from_row} from a neighbouring Ω's) in {wall_s:.1} s on {workers} workers"
     );
     if let Some(((lo, min), (hi, max))) = result.extremes() {
         println!(
