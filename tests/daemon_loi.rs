@@ -17,6 +17,14 @@ async fn send(d: &TestDaemon, r: &proto::TargetRequest) -> Exchange {
     d.client.request(r, STEP, &mut |_| {}).await.expect("exchange")
 }
 
+/// A scan's repair passes run after its last progress message, silent, and in a debug build
+/// on a busy machine they outlast [`STEP`] (measured: the DE421 scan below, 2026-12-17).
+const SCAN_WITHIN: std::time::Duration = std::time::Duration::from_secs(300);
+
+async fn send_scan(d: &TestDaemon, r: &proto::TargetRequest) -> Exchange {
+    d.client.request(r, SCAN_WITHIN, &mut |_| {}).await.expect("exchange")
+}
+
 fn norm(v: &[f64; 3]) -> f64 {
     v.iter().map(|x| x * x).sum::<f64>().sqrt()
 }
@@ -248,7 +256,7 @@ async fn a_steered_loi_request_is_answered_with_its_finite_burn_plan() {
 async fn a_scan_request_streams_its_cells_in_order_and_ends_with_the_grid() {
     let d = TestDaemon::start("scan", |_| {}).await;
     let request = scan_request("scan-1", axis(215.0, 10.0, 2), axis(110.0, 10.0, 2));
-    let ex = send(&d, &request).await;
+    let ex = send_scan(&d, &request).await;
     assert_eq!(ex.ack.as_ref().expect("ack").status, proto::AckStatus::Accepted);
     let result = ex.result.as_ref().expect("result");
     assert_eq!(result.state, proto::GoalState::Succeeded, "{}", result.message);
@@ -325,7 +333,7 @@ async fn a_de421_scan_request_streams_its_de421_cells_and_ends_with_the_grid() {
         ..scan_request(id, axis(0.0, 1.0, 1), axis(90.0, 1.0, 1))
     };
     let request = de421_scan("scan-d1", SEED_LOI_FREE_RETURN_TDB_S);
-    let ex = send(&d, &request).await;
+    let ex = send_scan(&d, &request).await;
     let result = ex.result.as_ref().expect("result");
     assert_eq!(result.state, proto::GoalState::Succeeded, "{}", result.message);
     assert!(result.message.contains("DE421 LOI scan 1 × 2"), "{}", result.message);

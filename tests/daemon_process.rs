@@ -251,7 +251,8 @@ async fn python_client_encodes_loi_requests_by_hand_and_decodes_their_burn_plans
 
     // A DE421 scan (issue 15), 1 × 2 at Ω = 225°, encoded from proto/README.md's De421ScanSpec:
     // the grid the client decodes equals the engine's own, (225°, 120°) oracle 37's 953.386 m/s.
-    let out = d.python_client("py-scan-de421", &["--kind", "scan-de421", "--timeout-s", "50"], STEP).await;
+    // The scan's repair passes are silent and slow in a debug build: a longer wait.
+    let out = d.python_client("py-scan-de421", &["--kind", "scan-de421", "--timeout-s", "250"], 5 * STEP).await;
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "{}\n{stdout}", String::from_utf8_lossy(&out.stderr));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON from the python client");
