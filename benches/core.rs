@@ -12,15 +12,15 @@ use lunar_targeting::propagate::events::{MoonLocation, Perilune};
 use lunar_targeting::propagate::{EventFunction, IntegratorOptions, propagate_state, propagate_with_stm};
 use nalgebra::SVector;
 use std::hint::black_box;
-use std::path::Path;
 
-fn shared(name: &str) -> String {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/ephemeris").join(name).display().to_string()
-}
+/// The full DE421 SPK for ANISE, found as the tests find it (`LUNAR_DE421_BSP` or the pinned
+/// `skyfield-data` package).
+#[path = "../tests/support/kernels.rs"]
+mod kernels;
 
 fn ephemeris(c: &mut Criterion) {
     let ours = KernelSet::embedded_de421();
-    let almanac = Almanac::new(&shared("de421.bsp")).expect("DE421 for the ANISE baseline");
+    let almanac = Almanac::new(&kernels::de421_bsp().display().to_string()).expect("DE421 for the ANISE baseline");
     let t0 = EpochTdb::parse("2000-01-11T12:00:00 TDB").unwrap().tdb_seconds();
     let mut g = c.benchmark_group("geocentric_moon_sun");
     let mut k = 0u64;

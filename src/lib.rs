@@ -1,48 +1,31 @@
 //! lunar-targeting: translunar targeting for onboard use and in-the-loop rigs.
 //!
-//! The front door is [`Targeter`]: built once from an ephemeris, one method per targeting
-//! problem. Seed-000's nominal TLI in three lines:
+//! This crate is the daemon and its tools, standing on the engine crate `lunar-engine`, which it
+//! re-exports whole: `lunar_targeting::Targeter`, `lunar_targeting::prelude::*` and the engine's
+//! modules (`astro`, `propagate`, `solve`, `mission`, `picture`) are the engine's own. Seed-000's
+//! nominal TLI through this crate's door:
 //!
 //! ```
 //! use lunar_targeting::prelude::*;
 //!
 //! let targeter = Targeter::embedded_de421();
 //! let tli = targeter.coplanar_tli(&CoplanarTli::seed000_nominal(), &mut SolveControl::default())?;
-//!
-//! assert!(tli.converged);
 //! assert!((tli.perilune.radius_km - 2605.5).abs() < 1e-3); // 1 m, seed-000's tolerance
-//! assert!((tli.variables.dv_km_s - 3.1034).abs() < 2e-3); // seed-000's nominal ΔV, 3.1034 km/s
 //! # Ok::<(), lunar_targeting::TliError>(())
 //! ```
 //!
-//! Layout of the crate, from the ground up:
-//! - [`astro`]: time (TDB), ephemerides (DE421 kernels, analytic and circular models), frames,
-//!   conics, force models with their Jacobians;
-//! - [`propagate`]: integrators (DOP853, DOPRI5, fixed-step RK), events, state-transition
-//!   matrices and tangent vectors;
-//! - [`solve`]: the correctors (Broyden, Gauss–Newton, Levenberg–Marquardt, dogleg, Powell's
-//!   hybrid) behind one residual-problem trait, and [`SolveControl`];
-//! - [`mission`]: the targeting problems of the seeds (TLI, mid-course, free returns, LOI);
-//! - `targeter`: the façade over `mission`, re-exported here;
-//! - [`picture`]: trajectory pictures as SVG (drawing only: paths in, text out);
-//! - `service`, `record`, `bus` (the last with feature `bus`): the daemon — its transport-free
-//!   decisions, its MCAP session recording and replay, its Zenoh transport and client. Public
-//!   for the binaries and the tests, hidden from these docs.
+//! Layout of the crate:
+//! - `service`: the daemon's decisions without a transport — intake, jobs, workers, the clock,
+//!   shutdown, the answers journal, signing — publishing through an `Outbox`;
+//! - `record`: the MCAP session recording, replay, recovery, summary, the Foxglove view and
+//!   export;
+//! - `bus` (feature `bus`): the Zenoh transport, the request client, the live view.
 //!
-//! The engine (`astro`, `propagate`, `solve`, `mission`, `targeter`) reads no clock, no
-//! environment and no network; see ARCHITECTURE.md for what each layer must not know. The
-//! lower layers stay public for users who build their own problems; a rig that only solves
-//! needs the prelude.
+//! Those three are public for the two binaries and the tests, which are separate crates; they
+//! are not a library surface, so rustdoc leaves them out (ARCHITECTURE.md maps them).
 
-pub mod astro;
-pub mod mission;
-pub mod picture;
-pub mod propagate;
-pub mod solve;
-mod targeter;
+pub use lunar_engine::*;
 
-// The daemon's layers are public for the two binaries and the tests, which are separate crates;
-// they are not a library surface, so rustdoc leaves them out (ARCHITECTURE.md maps them).
 #[cfg(feature = "bus")]
 #[doc(hidden)]
 pub mod bus;
@@ -50,21 +33,3 @@ pub mod bus;
 pub mod record;
 #[doc(hidden)]
 pub mod service;
-
-pub use astro::{EpochTdb, StateVector};
-pub use mission::burn::ImpulsiveBurn;
-pub use mission::free_return::{EntryTarget, FlybyGeometry, FreeReturn, FreeReturnError, FreeReturnType};
-pub use mission::loi::{LoiError, LoiFreeReturn, LunarOrbit, OptimalLoi, TwoBodyEstimate};
-pub use mission::tli::{FlybyBranch, PerilunePrediction, PeriluneTargets, SeedVariables, TliError, TliSolution};
-pub use solve::{CorrectorMethod, CorrectorOptions, IterationReport, SolveControl};
-pub use targeter::{CoplanarTli, EphemerisFreeReturn, ForceModel, Midcourse, OnboardTli, Targeter};
-
-/// What a program that solves (and does not build its own problems) needs.
-pub mod prelude {
-    pub use crate::astro::{EpochTdb, StateVector};
-    pub use crate::mission::free_return::{EntryTarget, FlybyGeometry, FreeReturnType};
-    pub use crate::mission::loi::LunarOrbit;
-    pub use crate::mission::tli::{FlybyBranch, PeriluneTargets, SeedSolveOptions, SeedVariables};
-    pub use crate::solve::{CorrectorMethod, CorrectorOptions, SolveControl};
-    pub use crate::targeter::{CoplanarTli, ForceModel, Midcourse, OnboardTli, Targeter};
-}

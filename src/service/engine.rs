@@ -14,7 +14,7 @@ use crate::mission::tli::{
     CoplanarParkingOrbit, FlybyBranch, PeriluneTargets, SeedSolveOptions, SeedVariables, TliError, TliSolution,
 };
 use crate::solve::{CorrectorMethod, CorrectorOptions, SolveControl, Termination};
-use crate::targeter::{CoplanarTli, ForceModel, Midcourse, OnboardTli, Targeter};
+use crate::{CoplanarTli, ForceModel, Midcourse, OnboardTli, Targeter};
 
 use super::config::EngineSection;
 use super::plan;
@@ -22,6 +22,7 @@ use crate::mission::loi::LoiError;
 
 /// Why a job did not produce a solution.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum JobError {
     /// The request or its nav state cannot be solved as given (VALIDATION_ERROR).
     #[error("{field}: {reason}")]
@@ -186,7 +187,7 @@ impl Engine {
             return Ok(());
         };
         // The wire's coplanar formulation frees (ΔV, γ): at most two perilune targets.
-        let targets = PeriluneTargets::from(&spec.targets).count();
+        let targets = perilune_targets(&spec.targets).count();
         if targets > 2 {
             return Err(JobError::Invalid {
                 field: "spec.targets".into(),
@@ -273,14 +274,14 @@ impl Engine {
             proto::TargetSpec::Tli(spec) => match &spec.departure {
                 proto::TliDeparture::Coplanar { epoch_tdb_s, parking_altitude_km } => {
                     let problem = CoplanarTli {
-                        model: spec.model.into(),
+                        model: force_model(spec.model),
                         epoch: epoch(*epoch_tdb_s, "spec.departure.epoch_tdb_s")?,
                         parking_altitude_km: *parking_altitude_km,
-                        targets: (&spec.targets).into(),
+                        targets: perilune_targets(&spec.targets),
                         variables: SeedVariables::DvGamma,
                         options: SeedSolveOptions {
                             corrector: self.corrector(spec.corrector),
-                            branch: spec.branch.map(Into::into),
+                            branch: spec.branch.map(flyby_branch),
                             ..SeedSolveOptions::default()
                         },
                     };
@@ -289,10 +290,10 @@ impl Engine {
                 proto::TliDeparture::FromNavState => {
                     let (nav_epoch, nav_state) = earth_centred(nav, eph)?;
                     let problem = OnboardTli {
-                        model: spec.model.into(),
+                        model: force_model(spec.model),
                         nav_epoch,
                         nav_state,
-                        targets: (&spec.targets).into(),
+                        targets: perilune_targets(&spec.targets),
                         corrector: self.corrector(spec.corrector),
                         initial_guess: None,
                     };
@@ -302,10 +303,10 @@ impl Engine {
             proto::TargetSpec::Midcourse(spec) => {
                 let (epoch, state) = earth_centred(nav, eph)?;
                 let problem = Midcourse {
-                    model: spec.model.into(),
+                    model: force_model(spec.model),
                     epoch,
                     state,
-                    targets: (&spec.targets).into(),
+                    targets: perilune_targets(&spec.targets),
                     corrector: self.corrector(spec.corrector),
                 };
                 return Ok(Answer::impulse(self.targeter.midcourse(&problem, control)?, "TCM", None));
@@ -433,27 +434,24 @@ impl From<LoiError> for JobError {
     }
 }
 
-impl From<proto::GravityModel> for ForceModel {
-    fn from(m: proto::GravityModel) -> Self {
-        match m {
-            proto::GravityModel::PointMass => ForceModel::PointMass,
-            proto::GravityModel::PointMassJ2J4 => ForceModel::PointMassJ2J4,
-        }
+// The wire's types into the engine's. Plain functions, not `From`: both sides are other crates'
+// types (lunar-proto's and lunar-engine's), so the orphan rule leaves the conversion here.
+
+fn force_model(m: proto::GravityModel) -> ForceModel {
+    match m {
+        proto::GravityModel::PointMass => ForceModel::PointMass,
+        proto::GravityModel::PointMassJ2J4 => ForceModel::PointMassJ2J4,
     }
 }
 
-impl From<&proto::PeriluneTargets> for PeriluneTargets {
-    fn from(t: &proto::PeriluneTargets) -> Self {
-        PeriluneTargets { radius_km: t.radius_km, latitude_deg: t.latitude_deg, inclination_deg: t.inclination_deg }
-    }
+fn perilune_targets(t: &proto::PeriluneTargets) -> PeriluneTargets {
+    PeriluneTargets { radius_km: t.radius_km, latitude_deg: t.latitude_deg, inclination_deg: t.inclination_deg }
 }
 
-impl From<proto::FlybyBranch> for FlybyBranch {
-    fn from(b: proto::FlybyBranch) -> Self {
-        match b {
-            proto::FlybyBranch::FrontSide => FlybyBranch::FrontSide,
-            proto::FlybyBranch::BackSide => FlybyBranch::BackSide,
-        }
+fn flyby_branch(b: proto::FlybyBranch) -> FlybyBranch {
+    match b {
+        proto::FlybyBranch::FrontSide => FlybyBranch::FrontSide,
+        proto::FlybyBranch::BackSide => FlybyBranch::BackSide,
     }
 }
 

@@ -99,10 +99,10 @@ pub fn run_frame(a: FrameArgs) -> Result<()> {
 
 #[derive(Args)]
 pub struct SubsetArgs {
-    /// Full SPK (e.g. ../shared/ephemeris/de421.bsp).
+    /// Full SPK (e.g. JPL's de421.bsp, as PyPI's skyfield-data ships it).
     #[arg(long)]
     spk: PathBuf,
-    /// Full lunar PA binary PCK (e.g. ../shared/ephemeris/moon_pa_de421_1900-2050.bpc).
+    /// Full lunar PA binary PCK (e.g. tests/data/kernels/moon_pa_de421_1900-2050.bpc).
     #[arg(long)]
     pck: PathBuf,
     #[arg(long, default_value = "2000-01-01T00:00:00 TDB")]

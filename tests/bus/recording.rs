@@ -1,8 +1,6 @@
 //! Session recordings: written by the real daemon, replayed bit for bit, recovered after
 //! kill -9, read by the independent Python `mcap` package with CRC validation.
-#![cfg(feature = "bus")]
-
-mod support;
+use crate::support;
 
 use std::path::{Path, PathBuf};
 use std::process::Stdio;

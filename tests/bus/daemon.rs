@@ -1,8 +1,6 @@
 //! lunar-targetd in this process, over a real Zenoh session on a Unix socket per test, with a
 //! unique namespace, multicast and gossip scouting off, readiness by liveliness.
-#![cfg(feature = "bus")]
-
-mod support;
+use crate::support;
 
 use lunar_proto as proto;
 use lunar_targeting::astro::ephemeris::KernelSet;

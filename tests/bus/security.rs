@@ -5,11 +5,8 @@
 //! by an unauthenticated session and by `hil-rig`, a commander of another identity, against the
 //! commander `gnc-sim` (vehicle sc1); every one fails, and the daemon's housekeeping counts only
 //! what reached it.
-#![cfg(feature = "bus")]
-
-#[path = "support/pki.rs"]
-mod pki;
-mod support;
+use crate::pki;
+use crate::support;
 
 use std::path::{Path, PathBuf};
 use std::time::Duration;

@@ -19,6 +19,7 @@ mod trust_region;
 
 /// Why a residual evaluation has no value.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum EvaluationError {
     /// This x has no answer (e.g. the trajectory never reaches a perilune): a corrector may
     /// step back and try a shorter step.

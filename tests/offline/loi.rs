@@ -1,6 +1,6 @@
 //! Lunar-orbit insertion from a free return (seed-001 chapter 5) through the façade and the CLI.
 //! The oracles themselves (Tables 5.1 and 5.2, oracles 2, 10, 23, 24 in docs/seed-notes.md) are
-//! unit tests in `src/mission/loi/estimate.rs`; here: the library's front door reaches the
+//! unit tests in `engine/src/mission/loi/estimate.rs`; here: the library's front door reaches the
 //! same numbers, and the `loi estimate` command carries them and refuses bad input by name.
 
 use lunar_targeting::{LoiError, LoiFreeReturn, LunarOrbit, SolveControl, Targeter};

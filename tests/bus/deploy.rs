@@ -1,8 +1,6 @@
 //! config/ and deploy/ are parsed and used here, so they cannot rot: every JSON5 file is a
 //! valid Zenoh config, the TOML files load, the systemd unit's command line is accepted by the
-//! binary (the router topology of deploy/ is exercised in tests/security.rs).
-#![cfg(feature = "bus")]
-
+//! binary (the router topology of deploy/ is exercised in tests/bus/security.rs).
 use std::path::{Path, PathBuf};
 
 use lunar_targeting::bus::zconfig::zenoh_config;
@@ -72,7 +70,7 @@ fn the_systemd_unit_runs_the_daemon_with_a_command_line_it_accepts() {
 }
 
 // The router topology of deploy/ (router, the daemon as its client, commanders) carries real
-// requests end to end in tests/security.rs, with its authentication and access control.
+// requests end to end in tests/bus/security.rs, with its authentication and access control.
 
 // Issue 16: a config that asks for protection this build cannot give stops the daemon binary at
 // start-up, exit status non-zero, with the key named; so does a password file others can read.

@@ -1,9 +1,8 @@
 //! Ephemerides and lunar frames against authoritative values: SPICE reference values (spkezr, pxform)
-//! and ANISE (an independent SPICE-compatible reader) reading the full DE421 kernels in
-//! `../shared/ephemeris`. Tolerances are stated per test.
+//! and ANISE (an independent SPICE-compatible reader) reading the full DE421 kernels
+//! (`tests/support/kernels.rs` says where they come from). Tolerances are stated per test.
 
-#[path = "support/rng.rs"]
-mod rng;
+use crate::{kernels, rng};
 
 use anise::prelude::{Almanac, Frame as AniseFrame};
 use lunar_targeting::astro::ephemeris::daf::Daf;
@@ -12,32 +11,24 @@ use lunar_targeting::astro::frames::{self, Frame};
 use lunar_targeting::astro::{Body, EpochTdb};
 use nalgebra::{Matrix3, Vector3};
 use rng::SplitMix64;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::OnceLock;
-
-fn shared(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join("shared").join("ephemeris").join(name)
-}
 
 fn full_kernels() -> &'static KernelSet {
     static SET: OnceLock<KernelSet> = OnceLock::new();
     SET.get_or_init(|| {
-        KernelSet::load(
-            &shared("de421.bsp"),
-            Some(&shared("moon_pa_de421_1900-2050.bpc")),
-            Some(&shared("moon_080317.tf")),
-        )
-        .expect("full DE421 kernels in ../shared/ephemeris")
+        KernelSet::load(kernels::de421_bsp(), Some(&kernels::moon_pa_bpc()), Some(&kernels::moon_frame_kernel()))
+            .expect("the full DE421 kernels (tests/support/kernels.rs)")
     })
 }
 
 fn almanac() -> &'static Almanac {
     static A: OnceLock<Almanac> = OnceLock::new();
     A.get_or_init(|| {
-        let fk = anise::naif::kpl::parser::convert_fk(shared("moon_080317.tf"), false)
+        let fk = anise::naif::kpl::parser::convert_fk(kernels::moon_frame_kernel(), false)
             .expect("anise reads the frame kernel");
-        Almanac::new(shared("de421.bsp").to_str().unwrap())
-            .and_then(|a| a.load(shared("moon_pa_de421_1900-2050.bpc").to_str().unwrap()))
+        Almanac::new(kernels::de421_bsp().to_str().unwrap())
+            .and_then(|a| a.load(kernels::moon_pa_bpc().to_str().unwrap()))
             .expect("anise loads DE421")
             .with_euler_parameters(fk)
     })
@@ -229,7 +220,7 @@ fn unknown_body_and_frame_names_are_named_errors() {
 
 #[test]
 fn malformed_kernels_are_rejected_with_a_reason() {
-    let good = std::fs::read(shared("de421.bsp")).unwrap();
+    let good = std::fs::read(kernels::de421_bsp()).unwrap();
     // Too short.
     assert!(Daf::from_bytes(good[..100].to_vec()).unwrap_err().to_string().contains("shorter"));
     // Not a DAF.
@@ -295,8 +286,8 @@ fn embedded_subset_regenerates_from_the_full_kernels() {
     use lunar_targeting::astro::ephemeris::kernels::{read_pck, read_spk};
     use lunar_targeting::astro::ephemeris::subset::{ENGINE_SPK_TARGETS, subset_pck, subset_spk};
     let (from, to) = (epoch("2000-01-01T00:00:00 TDB").tdb_seconds(), epoch("2050-01-01T00:00:00 TDB").tdb_seconds());
-    let spk = subset_spk(&Daf::open(&shared("de421.bsp")).unwrap(), &ENGINE_SPK_TARGETS, from, to, "test").unwrap();
-    let pck = subset_pck(&Daf::open(&shared("moon_pa_de421_1900-2050.bpc")).unwrap(), from, to, "test").unwrap();
+    let spk = subset_spk(&Daf::open(kernels::de421_bsp()).unwrap(), &ENGINE_SPK_TARGETS, from, to, "test").unwrap();
+    let pck = subset_pck(&Daf::open(&kernels::moon_pa_bpc()).unwrap(), from, to, "test").unwrap();
     let fresh = read_spk(&Daf::from_bytes(spk).unwrap()).unwrap();
     let embedded = KernelSet::embedded_de421();
     assert_eq!(fresh.len(), embedded.spk.len());

@@ -273,16 +273,12 @@ mod ephemeris_model {
     use lunar_targeting::mission::free_return::ephemeris::{
         DEFAULT_FREE_RETURN_EPOCH_TDB_S, EphemerisModel, closure_at_eei, ephemeris_free_return,
     };
-    use std::path::Path;
     use std::sync::Arc;
 
-    /// The full DE421 kernels of ../shared/ephemeris (the same data the embedded subset is cut
-    /// from; tests/ephemeris.rs checks the subset against them bit for bit).
+    /// The full DE421 SPK (the same data the embedded subset is cut from; the ephemeris tests
+    /// check the subset against it bit for bit).
     fn full_de421() -> Arc<dyn Ephemeris> {
-        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/ephemeris");
-        Arc::new(
-            KernelSet::load(&dir.join("de421.bsp"), None, None).expect("full DE421 kernels in ../shared/ephemeris"),
-        )
+        Arc::new(KernelSet::load(crate::kernels::de421_bsp(), None, None).expect("the full DE421 SPK"))
     }
 
     /// The seed's general example (h 15000 km, φ 50°, θ 280°) in the DE421 model at the FRE: the

@@ -3,9 +3,7 @@
 //! request` CLI and the independent Python client verify them with their own copy of the public
 //! key; an altered burn or another key fails; replay verifies the recorded signatures against
 //! the replayed bytes (the key itself is never recorded).
-#![cfg(feature = "bus")]
-
-mod support;
+use crate::support;
 
 use std::process::Stdio;
 

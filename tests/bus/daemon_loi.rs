@@ -1,9 +1,7 @@
 //! LOI requests through lunar-targetd in this process (a real Zenoh session on a Unix socket,
 //! unique namespace, no scouting): ack → telemetry → result → burn plan, the plan equal to the
 //! engine's own answer bit for bit, and every session replayed with zero divergence.
-#![cfg(feature = "bus")]
-
-mod support;
+use crate::support;
 
 use lunar_proto as proto;
 use lunar_targeting::astro::ephemeris::KernelSet;

@@ -4,8 +4,7 @@
 //! on each of the four inbound channels.
 
 #[allow(dead_code)]
-#[path = "support/rng.rs"]
-mod rng;
+use crate::rng;
 
 use std::sync::Arc;
 

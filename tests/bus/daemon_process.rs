@@ -1,9 +1,7 @@
 //! The real `lunar-targetd` binary in its own process, driven by the Rust client, the
 //! `lunar-target request` CLI and the independent Python client (eclipse-zenoh + a postcard
 //! codec written from proto/README.md).
-#![cfg(feature = "bus")]
-
-mod support;
+use crate::support;
 
 use std::process::Stdio;
 use std::time::Duration;

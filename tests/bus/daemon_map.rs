@@ -2,9 +2,7 @@
 //! Unix socket, unique namespace, no scouting): ack → a `MapProgress` per decided cell → result →
 //! `FeasibilityGrid`, the grid equal to the engine's own bit for bit, a cancel that keeps the
 //! cells decided before it, and every session replayed with zero divergence.
-#![cfg(feature = "bus")]
-
-mod support;
+use crate::support;
 
 use std::collections::BTreeSet;
 

@@ -3,9 +3,7 @@
 //! `protobuf` built from the advertised FileDescriptorSet) connects, subscribes and decodes what
 //! a nominal request draws, while a second viewer hangs without reading. The session's
 //! recording replays with 0 divergences and holds nothing of the view.
-#![cfg(feature = "bus")]
-
-mod support;
+use crate::support;
 
 use std::process::Stdio;
 
