@@ -17,6 +17,7 @@
 //! the time from TLI to LOI-0 in a [`LoiPlan`] (inside the NLP with a flyby it is from the flyby,
 //! as Eq. 5.139 has it).
 
+pub mod atlas;
 pub mod ephemeris;
 mod estimate;
 mod optimize;
@@ -27,8 +28,9 @@ mod sequence;
 pub use estimate::{EstimateMap, LoiBurn, TwoBodyEstimate, estimate_map, sphere_of_influence_km, two_body_estimate};
 pub use optimize::{
     FreeReturnLimits, InequalityReport, LoiFreeReturn, LoiLimits, LoiRecheck, LoiSolveOptions, LoiSolver,
-    OptimalFreeReturn, OptimalLoi, SymmetricLimits, SymmetricType, optimize_fixed_free_return, optimize_loi,
-    optimize_loi_from, optimize_loi_from_plan, periapsis_radius_gradient,
+    LoiWarmStart, OptimalFreeReturn, OptimalLoi, SymmetricLimits, SymmetricType, WarmFlyby,
+    optimize_fixed_free_return, optimize_loi, optimize_loi_from, optimize_loi_from_plan, optimize_loi_from_start,
+    periapsis_radius_gradient,
 };
 pub use orbit::{LunarOrbit, MIN_LLO_ALTITUDE_KM};
 pub use sequence::{FeasibleLoi, Flown, ForwardFlight, LoiPlan, feasible_patch, fly, fly_forward, fly_from_tli};
@@ -63,6 +65,10 @@ pub enum LoiError {
         "the steered finite burns ended above their start: {propellant_kg:.1} kg against the conversion's {start_propellant_kg:.1} kg"
     )]
     AboveStart { propellant_kg: f64, start_propellant_kg: f64 },
+    /// No start of a single-LLO search reached an optimum ([`atlas::search_loi`]): each
+    /// start's reason, in the order they were tried.
+    #[error("no start reached an optimum: {reasons}")]
+    NoStartConverged { reasons: String },
 }
 
 impl From<crate::solve::nlp::NlpError> for LoiError {

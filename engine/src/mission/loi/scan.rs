@@ -17,8 +17,8 @@ use super::ephemeris::{
     optimize_ephemeris_loi_from, optimize_finite_burns,
 };
 use super::{
-    LoiError, LoiFreeReturn, LoiLimits, LoiSolveOptions, LunarOrbit, OptimalLoi, optimize_loi, optimize_loi_from,
-    two_body_estimate,
+    LoiError, LoiFreeReturn, LoiLimits, LoiSolveOptions, LoiWarmStart, LunarOrbit, OptimalLoi, optimize_loi,
+    optimize_loi_from, optimize_loi_from_start, two_body_estimate,
 };
 use crate::mission::burn::Engine;
 use crate::mission::free_return::{CrtbpModel, FreeReturn};
@@ -403,28 +403,41 @@ fn continue_to(
     halvings: u32,
     cancel: Option<&AtomicBool>,
 ) -> Result<OptimalLoi, LoiError> {
-    solve_halfway(setup, from, llo, halvings, 1.0, cancel)
+    let mut report = |_: &crate::solve::IterationReport| {};
+    let mut control = SolveControl::new(cancel, &mut report);
+    let from = LoiWarmStart::from_optimum(from);
+    solve_halfway(setup, &from, llo, halvings, 1.0, &mut control, &mut 0)
 }
 
-fn solve_halfway(
+/// [`continue_to`] from a warm start, on `budget_share` of the careful budgets, counting the
+/// solves it starts in `attempts`.
+pub(super) fn solve_halfway(
     setup: &ScanSetup<'_>,
-    from: &OptimalLoi,
+    from: &LoiWarmStart,
     llo: LunarOrbit,
     halvings: u32,
     budget_share: f64,
-    cancel: Option<&AtomicBool>,
+    control: &mut SolveControl<'_>,
+    attempts: &mut usize,
 ) -> Result<OptimalLoi, LoiError> {
-    let mut report = |_: &crate::solve::IterationReport| {};
-    let mut control = SolveControl::new(cancel, &mut report);
     let mut careful = setup.options.careful();
     let share = |n: usize| ((n as f64 * budget_share).ceil() as usize).max(1);
     careful.nlp.max_iterations = share(careful.nlp.max_iterations);
     careful.nlp.max_evaluations = share(careful.nlp.max_evaluations);
-    let direct =
-        optimize_loi_from(setup.model, setup.free_return, &llo, from, setup.kind, setup.limits, &careful, &mut control);
+    *attempts += 1;
+    let direct = optimize_loi_from_start(
+        setup.model,
+        setup.free_return,
+        &llo,
+        from,
+        setup.kind,
+        setup.limits,
+        &careful,
+        control,
+    );
     match direct {
         Err(e) if halvings > 0 && !control.is_canceled() => {
-            let a = from.plan.llo;
+            let a = from.llo;
             // Halfway the short way round: 350° and 0° meet at 355°, not 175°.
             let node_step_deg = (llo.node_longitude_deg - a.node_longitude_deg + 180.0).rem_euclid(360.0) - 180.0;
             let halfway = LunarOrbit {
@@ -433,8 +446,11 @@ fn solve_halfway(
                 inclination_deg: 0.5 * (a.inclination_deg + llo.inclination_deg),
             };
             let share = HALFWAY_BUDGET_SHARE;
-            solve_halfway(setup, from, halfway, halvings - 1, share, cancel)
-                .and_then(|h| solve_halfway(setup, &h, llo, halvings - 1, share, cancel))
+            solve_halfway(setup, from, halfway, halvings - 1, share, control, attempts)
+                .and_then(|h| {
+                    let h = LoiWarmStart::from_optimum(&h);
+                    solve_halfway(setup, &h, llo, halvings - 1, share, control, attempts)
+                })
                 .map_err(|_| e)
         }
         r => r,

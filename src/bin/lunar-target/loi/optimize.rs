@@ -6,6 +6,7 @@ use crate::svg::{Series, heat_map, line_chart};
 use anyhow::Result;
 use clap::{Args, ValueEnum};
 use lunar_targeting::mission::free_return::{CrtbpModel, FreeReturn};
+use lunar_targeting::mission::loi::atlas::LoiAtlas;
 use lunar_targeting::mission::loi::scan::{ScanSetup, ScanStart, scan};
 use lunar_targeting::mission::loi::{
     FreeReturnLimits, LoiFreeReturn, LoiLimits, LoiSolveOptions, OptimalLoi, SymmetricLimits, SymmetricType,
@@ -486,6 +487,10 @@ pub struct ScanArgs {
     /// optimum, on the workers: STEM-steered.svg maps the propellant (Fig. 6.18).
     #[arg(long)]
     steered_burns: bool,
+    /// CRTBP: also write every solved cell's optimum as a warm start to FILE, the atlas single
+    /// LLO requests start from (engine/data/loi_atlas_<kind>.csv is this file for the 10° grid).
+    #[arg(long, value_name = "FILE")]
+    atlas: Option<PathBuf>,
 }
 
 pub fn run_scan(a: ScanArgs) -> Result<()> {
@@ -530,8 +535,14 @@ pub fn run_scan(a: ScanArgs) -> Result<()> {
             }
         }
     };
+    anyhow::ensure!(a.atlas.is_none() || !de421, "--atlas writes CRTBP optima: drop --model de421");
     let result = scan(&setup, &nodes, &inclinations, workers, None, &progress);
     let wall_s = started.elapsed().as_secs_f64();
+    if let Some(path) = &a.atlas {
+        let atlas = LoiAtlas::from_scan(&setup, &result)?;
+        std::fs::write(path, atlas.to_text())?;
+        println!("wrote {} ({} solved cells as warm starts)", path.display(), atlas.cells.len());
+    }
     if de421 {
         let out = super::ephemeris_scan::ScanOutput {
             stem: &a.out,

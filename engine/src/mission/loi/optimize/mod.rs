@@ -259,6 +259,55 @@ pub fn optimize_loi_from_plan(
     Problem { model, free_return, start: &start, kind, limits }.solve(parameters, options, control)
 }
 
+/// What a warm start needs of an optimum: its burn times and impulses, t_R, its two
+/// multiple-shooting nodes and (for a flyby outbound) its flyby. An [`OptimalLoi`] gives one
+/// ([`LoiWarmStart::from_optimum`]); a [`super::atlas::LoiAtlas`] stores one per solved cell.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LoiWarmStart {
+    /// The LLO the start was solved for.
+    pub llo: super::LunarOrbit,
+    /// t_R from TLI (as in [`LoiPlan`]).
+    pub tli_to_loi0_s: f64,
+    pub times_from_llo_epoch_s: [f64; 4],
+    /// Rotating axes.
+    pub dv_km_s: [Vector3<f64>; 4],
+    /// Barycentric rotating states just before LOI-1 and LOI-2.
+    pub nodes: [nalgebra::SVector<f64, 6>; 2],
+    pub flyby: Option<WarmFlyby>,
+}
+
+/// The flyby of a warm start (§5.3–5.4's free-return parameters).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WarmFlyby {
+    pub altitude_km: f64,
+    /// The latitude; for a symmetric free return its φ (type 1: the azimuth north of west).
+    pub angle_deg: f64,
+    /// Rotating axes.
+    pub velocity_km_s: Vector3<f64>,
+    pub tli_from_flyby_s: f64,
+    /// None without a return leg: the free return's own is used.
+    pub eei_from_flyby_s: Option<f64>,
+}
+
+impl LoiWarmStart {
+    pub fn from_optimum(o: &OptimalLoi) -> Self {
+        Self {
+            llo: o.plan.llo,
+            tli_to_loi0_s: o.plan.tli_to_loi0_s,
+            times_from_llo_epoch_s: std::array::from_fn(|k| o.plan.burns[k].time_from_llo_epoch_s),
+            dv_km_s: std::array::from_fn(|k| o.plan.burns[k].dv_km_s),
+            nodes: o.nodes,
+            flyby: o.free_return.as_ref().map(|f| WarmFlyby {
+                altitude_km: f.flyby_altitude_km,
+                angle_deg: f.symmetric_angle_deg.unwrap_or(f.flyby_latitude_deg),
+                velocity_km_s: f.flyby_velocity_km_s,
+                tli_from_flyby_s: f.tli_from_flyby_s,
+                eei_from_flyby_s: f.eei_from_flyby_s,
+            }),
+        }
+    }
+}
+
 /// [`optimize_loi`] into `llo`, started from an optimum for another (a neighbouring) LLO: its
 /// burns, times, nodes and free return. Only E₃ (the arrival in the LLO) starts violated.
 #[allow(clippy::too_many_arguments)]
@@ -272,15 +321,41 @@ pub fn optimize_loi_from(
     options: &LoiSolveOptions,
     control: &mut SolveControl<'_>,
 ) -> Result<OptimalLoi, LoiError> {
+    let start = LoiWarmStart::from_optimum(previous);
+    optimize_loi_from_start(model, free_return, llo, &start, kind, limits, options, control)
+}
+
+/// [`optimize_loi_from`] from a stored warm start.
+#[allow(clippy::too_many_arguments)]
+pub fn optimize_loi_from_start(
+    model: &CrtbpModel,
+    free_return: &FreeReturn,
+    llo: &super::LunarOrbit,
+    warm: &LoiWarmStart,
+    kind: LoiFreeReturn,
+    limits: LoiLimits,
+    options: &LoiSolveOptions,
+    control: &mut SolveControl<'_>,
+) -> Result<OptimalLoi, LoiError> {
     llo.validate()?;
-    let mut start = previous.plan.clone();
-    start.llo = *llo;
-    let flyby = match (kind, &previous.free_return) {
+    let labels = ["LOI-0", "LOI-1", "LOI-2", "LOI-3"];
+    let start = LoiPlan {
+        llo: *llo,
+        tli_to_loi0_s: warm.tli_to_loi0_s,
+        // The burns' positions are recomputed from the optimum when it is reported.
+        burns: std::array::from_fn(|k| super::LoiBurn {
+            label: labels[k],
+            time_from_llo_epoch_s: warm.times_from_llo_epoch_s[k],
+            position_km: Vector3::zeros(),
+            dv_km_s: warm.dv_km_s[k],
+        }),
+    };
+    let flyby = match (kind, &warm.flyby) {
         (LoiFreeReturn::Fixed, _) => None,
         (_, Some(f)) => Some(FlybyParameters {
-            altitude_km: f.flyby_altitude_km,
-            latitude_rad: f.symmetric_angle_deg.unwrap_or(f.flyby_latitude_deg).to_radians(),
-            velocity_km_s: f.flyby_velocity_km_s,
+            altitude_km: f.altitude_km,
+            latitude_rad: f.angle_deg.to_radians(),
+            velocity_km_s: f.velocity_km_s,
             tli_from_flyby_s: f.tli_from_flyby_s,
             eei_from_flyby_s: f.eei_from_flyby_s.unwrap_or(free_return.eei.time_from_flyby_s),
         }),
@@ -291,7 +366,7 @@ pub fn optimize_loi_from(
             });
         }
     };
-    let parameters = Parameters::from_plan(&start, previous.nodes, flyby);
+    let parameters = Parameters::from_plan(&start, warm.nodes, flyby);
     Problem { model, free_return, start: &start, kind, limits }.solve(parameters, options, control)
 }
 
