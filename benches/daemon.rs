@@ -202,7 +202,8 @@ async fn latency(
     record: bool,
     view: View,
 ) -> f64 {
-    let port = (view != View::Off).then(|| std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port());
+    let port =
+        (view != View::Off).then(|| std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port());
     let (client, request_key, stop_tx, daemon, router) = rig(topology, nav, record, port).await;
     let _viewer = match (view, port) {
         (View::HungViewer, Some(port)) => Some(hung_viewer_on(port).await),
@@ -403,7 +404,14 @@ fn main() {
         let mut medians: HashMap<&str, Vec<f64>> = HashMap::new();
         for _ in 0..3 {
             for (name, view) in [("off", View::Off), ("nobody", View::NoViewer), ("hung", View::HungViewer)] {
-                medians.entry(name).or_default().push(rt.block_on(latency(&engine, &nav, &spec, Topology::Peer, false, view)));
+                medians.entry(name).or_default().push(rt.block_on(latency(
+                    &engine,
+                    &nav,
+                    &spec,
+                    Topology::Peer,
+                    false,
+                    view,
+                )));
             }
         }
         let mid = |name: &str| {

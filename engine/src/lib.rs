@@ -45,7 +45,7 @@ pub use mission::free_return::{EntryTarget, FlybyGeometry, FreeReturn, FreeRetur
 pub use mission::loi::{LoiError, LoiFreeReturn, LunarOrbit, OptimalLoi, TwoBodyEstimate};
 pub use mission::tli::{FlybyBranch, PerilunePrediction, PeriluneTargets, SeedVariables, TliError, TliSolution};
 pub use solve::{CorrectorMethod, CorrectorOptions, IterationReport, SolveControl};
-pub use targeter::{CoplanarTli, EphemerisFreeReturn, ForceModel, Midcourse, OnboardTli, Targeter};
+pub use targeter::{CoplanarTli, EphemerisFreeReturn, ForceModel, LoiOptions, Midcourse, OnboardTli, Targeter};
 
 /// What a program that solves (and does not build its own problems) needs.
 pub mod prelude {
@@ -54,5 +54,5 @@ pub mod prelude {
     pub use crate::mission::loi::LunarOrbit;
     pub use crate::mission::tli::{FlybyBranch, PeriluneTargets, SeedSolveOptions, SeedVariables};
     pub use crate::solve::{CorrectorMethod, CorrectorOptions, SolveControl};
-    pub use crate::targeter::{CoplanarTli, ForceModel, Midcourse, OnboardTli, Targeter};
+    pub use crate::targeter::{CoplanarTli, ForceModel, LoiOptions, Midcourse, OnboardTli, Targeter};
 }

@@ -18,13 +18,15 @@ use crate::mission::free_return::symmetric::{default_corrector, symmetric_free_r
 use crate::mission::free_return::{
     CrtbpModel, EntryTarget, FlybyGeometry, FreeReturn, FreeReturnError, FreeReturnType,
 };
+use crate::mission::loi::atlas::{AtlasKind, LoiAtlas, SearchedLoi, search_loi};
 use crate::mission::loi::ephemeris::{
     EphemerisGoal, EphemerisLoi, EphemerisLoiModel, ExtraForces, FiniteLoi, LunarBurns, SteeredLoi,
     convert_to_finite_burns, optimize_ephemeris_loi, optimize_finite_burns,
 };
+use crate::mission::loi::scan::ScanSetup;
 use crate::mission::loi::{
     FreeReturnLimits, LoiError, LoiFreeReturn, LoiLimits, LoiSolveOptions, LunarOrbit, OptimalLoi, TwoBodyEstimate,
-    optimize_loi, two_body_estimate,
+    two_body_estimate,
 };
 use crate::mission::midcourse::{MidcourseProblem, solve_midcourse};
 use crate::mission::tli::{
@@ -100,6 +102,30 @@ pub struct EphemerisFreeReturn {
     pub estimate: DilatedEstimate,
     pub path: EstimatePath,
     pub model: EphemerisModel,
+}
+
+/// How [`Targeter::search_loi`] solves one LLO's optimal LOI (seed-001 §5.1–5.4).
+#[derive(Clone, Debug, PartialEq)]
+pub struct LoiOptions {
+    /// The two-body estimate's capture ellipse: its apolune radius (the seed: 10000 km).
+    pub capture_apolune_radius_km: f64,
+    /// Eq. 5.68's limits (the seed's by default). An atlas holds for the default limits only.
+    pub limits: LoiLimits,
+    pub solve: LoiSolveOptions,
+    /// Start from the embedded atlas where it serves the problem; false: from the two-body
+    /// estimate alone, as the seed does.
+    pub use_atlas: bool,
+}
+
+impl Default for LoiOptions {
+    fn default() -> Self {
+        Self {
+            capture_apolune_radius_km: 10_000.0,
+            limits: LoiLimits::default(),
+            solve: LoiSolveOptions::default(),
+            use_atlas: true,
+        }
+    }
 }
 
 /// The engine, built once: the predictors of each force model over one ephemeris.
@@ -237,10 +263,10 @@ impl Targeter {
         two_body_estimate(&self.crtbp, free_return, llo, capture_apolune_radius_km)
     }
 
-    /// The minimum-ΔV LOI sequence (seed-001 §5.2–5.4) from `free_return` into `llo`, started
-    /// from the two-body estimate (capture apolune 10000 km), with the seed's limits (1 day on
-    /// the free return, LOI-1 → LOI-3 within 1 day, perilune ≥ 100 km). `kind` says whether the
-    /// free return stays fixed, is optimised too, or is dropped.
+    /// The minimum-ΔV LOI sequence (seed-001 §5.2–5.4) from `free_return` into `llo` with the
+    /// seed's limits (1 day on the free return, LOI-1 → LOI-3 within 1 day, perilune ≥ 100 km):
+    /// [`Targeter::search_loi`] with [`LoiOptions::default`]. `kind` says whether the free return
+    /// stays fixed, is optimised too, or is dropped.
     pub fn optimal_loi(
         &self,
         free_return: &FreeReturn,
@@ -248,16 +274,33 @@ impl Targeter {
         kind: LoiFreeReturn,
         control: &mut SolveControl<'_>,
     ) -> Result<OptimalLoi, LoiError> {
-        let estimate = two_body_estimate(&self.crtbp, free_return, llo, 10_000.0)?;
-        optimize_loi(
-            &self.crtbp,
+        self.search_loi(free_return, llo, kind, &LoiOptions::default(), control).map(|s| s.optimum)
+    }
+
+    /// The minimum-ΔV LOI sequence into `llo`, with how it was found and the work of every
+    /// attempt: started from the embedded atlas's solved cells near `llo` where an atlas serves
+    /// the problem (the fixed or general free return of [`Targeter::fixed_free_return`] with the
+    /// default limits), else from the two-body estimate of §5.1 (`options.use_atlas = false`:
+    /// always, the seed's own method).
+    pub fn search_loi(
+        &self,
+        free_return: &FreeReturn,
+        llo: &LunarOrbit,
+        kind: LoiFreeReturn,
+        options: &LoiOptions,
+        control: &mut SolveControl<'_>,
+    ) -> Result<SearchedLoi, LoiError> {
+        let setup = ScanSetup {
+            model: &self.crtbp,
             free_return,
-            &estimate,
+            altitude_km: llo.altitude_km,
+            capture_apolune_radius_km: options.capture_apolune_radius_km,
             kind,
-            LoiLimits::default(),
-            &LoiSolveOptions::default(),
-            control,
-        )
+            limits: options.limits,
+            options: options.solve.clone(),
+        };
+        let atlas = if options.use_atlas { AtlasKind::of(kind).and_then(LoiAtlas::embedded) } else { None };
+        search_loi(&setup, llo, atlas, control)
     }
 
     /// The minimum-ΔV impulsive LOI in the DE421 model (seed-001 §6.1) into `llo`, the flyby

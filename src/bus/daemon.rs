@@ -173,7 +173,10 @@ pub async fn run(config: DaemonConfig, shutdown: impl Future<Output = ()>) -> Re
                         && view.dropped() > view_drops_reported
                     {
                         view_drops_reported = view.dropped();
-                        tracing::warn!(dropped = view_drops_reported, "live view: messages dropped (the view thread was behind)");
+                        tracing::warn!(
+                            dropped = view_drops_reported,
+                            "live view: messages dropped (the view thread was behind)"
+                        );
                     }
                     shared.publish_housekeeping();
                 }

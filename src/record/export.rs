@@ -5,8 +5,8 @@
 use std::path::Path;
 
 use super::RecordError;
-use super::foxglove_view::FoxgloveView;
 pub use super::foxglove_view::ExportReport;
+use super::foxglove_view::FoxgloveView;
 use super::replay::Recording;
 use crate::astro::ephemeris::KernelSet;
 use crate::picture::ephemeris::coast_panels;

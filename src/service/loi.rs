@@ -6,6 +6,7 @@ use lunar_proto as proto;
 
 use super::engine::{Answer, Engine, JobError, epoch};
 use super::plan;
+use crate::LoiOptions;
 use crate::astro::forces::SolarRadiationPressure;
 use crate::mission::burn::Engine as BurnEngine;
 use crate::mission::loi::ephemeris::{EphemerisLoi, ExtraForces, LunarBurns};
@@ -33,13 +34,15 @@ fn burn_engine(f: &proto::FiniteBurnSpec) -> BurnEngine {
 }
 
 impl Engine {
-    /// The CRTBP optimum into `llo` from a general free return (seed-001 §5.4).
+    /// The CRTBP optimum into `llo` from a general free return (seed-001 §5.4), from the
+    /// atlas's solved cells near `llo` (the estimate where none reaches one), with the work of
+    /// every attempt.
     fn crtbp_loi(&self, llo: &LunarOrbit, control: &mut SolveControl<'_>) -> Result<(OptimalLoi, Work), JobError> {
         let free_return = self.fixed_free_return()?;
         let general = LoiFreeReturn::General(FreeReturnLimits::default());
-        let crtbp = self.targeter().optimal_loi(free_return, llo, general, control)?;
-        let work = (crtbp.iterations, crtbp.function_evaluations + crtbp.derivative_evaluations);
-        Ok((crtbp, work))
+        let s = self.targeter().search_loi(free_return, llo, general, &LoiOptions::default(), control)?;
+        let work = (s.work.iterations, s.work.function_evaluations + s.work.derivative_evaluations);
+        Ok((s.optimum, work))
     }
 
     /// The CRTBP optimum carried into DE421 (seed-001 §6.1) with the flyby at

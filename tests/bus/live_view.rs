@@ -67,12 +67,19 @@ async fn an_independent_foxglove_viewer_sees_the_nominal_arc_and_telemetry_and_t
     // The channels and schemas of `lunar-targetd export`.
     let channel = |topic: &str| v["channels"].as_array().unwrap().iter().find(|c| c["topic"] == topic).cloned();
     let scene = channel("/scene").expect("/scene advertised");
-    assert_eq!((scene["encoding"].as_str(), scene["schemaName"].as_str()), (Some("protobuf"), Some("foxglove.SceneUpdate")));
+    assert_eq!(
+        (scene["encoding"].as_str(), scene["schemaName"].as_str()),
+        (Some("protobuf"), Some("foxglove.SceneUpdate"))
+    );
     let events = channel("/events").expect("/events advertised");
     assert_eq!(events["schemaName"], "foxglove.Log");
     for topic in ["/targeting/telemetry", "/housekeeping"] {
         let c = channel(topic).expect("advertised");
-        assert_eq!((c["encoding"].as_str(), c["schemaEncoding"].as_str()), (Some("json"), Some("jsonschema")), "{topic}");
+        assert_eq!(
+            (c["encoding"].as_str(), c["schemaEncoding"].as_str()),
+            (Some("json"), Some("jsonschema")),
+            "{topic}"
+        );
     }
 
     // The arc: the coast from the burn, re-propagated with the request's dynamics, ends at the
@@ -108,12 +115,13 @@ async fn an_independent_foxglove_viewer_sees_the_nominal_arc_and_telemetry_and_t
     d.stop().await;
     let (jobs, divergences) = replay_session(&dir);
     assert_eq!((jobs, divergences), (1, 0), "a session with the live view on replays exactly");
-    let file = std::fs::read_dir(&dir).unwrap().flatten().map(|e| e.path()).find(|p| p.extension().is_some_and(|x| x == "mcap"));
+    let file = std::fs::read_dir(&dir)
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .find(|p| p.extension().is_some_and(|x| x == "mcap"));
     let recording = lunar_targeting::record::replay::Recording::read(&std::fs::read(file.unwrap()).unwrap()).unwrap();
-    assert!(
-        recording.messages.iter().all(|m| !m.topic.starts_with('/')),
-        "nothing of the view is recorded"
-    );
+    assert!(recording.messages.iter().all(|m| !m.topic.starts_with('/')), "nothing of the view is recorded");
 }
 
 #[test]

@@ -319,7 +319,8 @@ fn export_writes_foxglove_schemas_and_the_drawn_arc_ends_at_the_recorded_perilun
     let doc = roxmltree::Document::parse(&svg).expect("the picture is XML");
     let class = |c: &str| doc.descendants().filter(|n| n.attribute("class") == Some(c)).count();
     assert_eq!(class("trajectory"), 3, "rotating, inertial, around the Moon");
-    let labels: Vec<&str> = doc.descendants().filter(|n| n.attribute("class") == Some("label")).filter_map(|n| n.text()).collect();
+    let labels: Vec<&str> =
+        doc.descendants().filter(|n| n.attribute("class") == Some("label")).filter_map(|n| n.text()).collect();
     assert!(labels.iter().any(|l| l.starts_with("perilune (r_p 2605.5 km")), "{labels:?}");
     let burn = recording
         .messages

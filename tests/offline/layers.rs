@@ -46,7 +46,8 @@ fn the_engine_reads_no_clock_environment_or_entropy() {
     let mut files = Vec::new();
     rust_files(&repo("engine/src"), &mut files);
     assert!(files.len() > 50, "found the engine's sources ({} files)", files.len());
-    let forbidden = ["Instant", "SystemTime", "std::env", "env::var", "thread_rng", "getrandom", "zenoh", "tokio", "mcap"];
+    let forbidden =
+        ["Instant", "SystemTime", "std::env", "env::var", "thread_rng", "getrandom", "zenoh", "tokio", "mcap"];
     let mut hits = Vec::new();
     for f in &files {
         let text = std::fs::read_to_string(f).expect("readable source");

@@ -3,12 +3,12 @@
 use crate::common::{CentreArg, EphemerisArgs, ForceModelArg, epoch_json, parse_epoch, parse_vec3, vec_json};
 use anyhow::{Result, bail};
 use clap::Args;
+use lunar_targeting::astro::Body as Ephem;
 use lunar_targeting::astro::EpochTdb;
 use lunar_targeting::astro::constants::{LUNAR_SOI_RADIUS_KM, de421};
+use lunar_targeting::astro::ephemeris::Ephemeris;
 use lunar_targeting::astro::forces::{Centre, EphemerisGravity, SolarRadiationPressure, ZonalHarmonics};
 use lunar_targeting::propagate::events::{MoonDistance, MoonLocation, OriginDistance, Perilune};
-use lunar_targeting::astro::Body as Ephem;
-use lunar_targeting::astro::ephemeris::Ephemeris;
 use lunar_targeting::propagate::{
     Crossing, EventFunction, IntegratorOptions, Method, propagate_state, propagate_state_recorded, propagate_with_stm,
 };
@@ -155,7 +155,14 @@ pub fn run(a: PropagateArgs) -> Result<()> {
     let rel_moon = MoonLocation::for_centre(centre, eph.as_ref()).relative(t_end.tdb_seconds(), &y_end)?;
     let stop_reason = if stopped { a.stop.clone() } else { "duration".to_string() };
     if let Some(path) = &a.plot {
-        let path_of = Propagation { model: &model, options: &options, centre, t0_s: t0.tdb_seconds(), y0, t_end_s: t_end.tdb_seconds() };
+        let path_of = Propagation {
+            model: &model,
+            options: &options,
+            centre,
+            t0_s: t0.tdb_seconds(),
+            y0,
+            t_end_s: t_end.tdb_seconds(),
+        };
         write_picture(path, eph.as_ref(), &path_of, &stop_reason)?;
     }
     if a.json {
@@ -241,7 +248,11 @@ fn write_picture(path: &std::path::Path, eph: &dyn Ephemeris, p: &Propagation, s
     let last = samples.len() - 1;
     let mut events = vec![
         Event { label: "start".into(), index: 0, above: false },
-        Event { label: format!("closest to the Moon ({:.1} km)", moon_distances[closest]), index: closest, above: true },
+        Event {
+            label: format!("closest to the Moon ({:.1} km)", moon_distances[closest]),
+            index: closest,
+            above: true,
+        },
     ];
     if closest != last {
         events.push(Event { label: format!("stop: {stop_reason}"), index: last, above: false });

@@ -1,8 +1,8 @@
 //! Minimal SVG charts (no fonts or native libraries needed): log–log and linear line charts,
 //! heat maps.
 
-use std::fmt::Write as _;
 use lunar_targeting::picture::nice_ticks;
+use std::fmt::Write as _;
 
 pub struct Series {
     pub label: String,
@@ -296,7 +296,6 @@ pub fn line_chart(title: &str, x_label: &str, y_label: &str, series: &[Series]) 
     s += "</svg>\n";
     s
 }
-
 
 fn tick(v: f64, span: f64) -> String {
     let decimals = if span >= 60.0 {

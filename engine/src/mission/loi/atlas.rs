@@ -17,9 +17,11 @@
 //! estimate. The atlas is data made by the project's own scan (`lunar-target loi atlas`), versioned
 //! in `engine/data/` and embedded; regenerating it is deterministic.
 
-use super::{LoiWarmStart, WarmFlyby};
 use super::scan::{LoiScan, ScanSetup, solve_halfway};
-use super::{FreeReturnLimits, LoiError, LoiFreeReturn, LoiLimits, LunarOrbit, OptimalLoi, optimize_loi, two_body_estimate};
+use super::{
+    FreeReturnLimits, LoiError, LoiFreeReturn, LoiLimits, LunarOrbit, OptimalLoi, optimize_loi, two_body_estimate,
+};
+use super::{LoiWarmStart, WarmFlyby};
 use crate::mission::free_return::FreeReturn;
 use crate::solve::{IterationReport, SolveControl};
 use nalgebra::{SVector, Vector3};
@@ -148,13 +150,8 @@ impl LoiAtlas {
             let d_inclination = c.start.llo.inclination_deg - llo.inclination_deg;
             d_node.hypot(d_inclination)
         };
-        let mut near: Vec<(f64, usize)> = self
-            .cells
-            .iter()
-            .enumerate()
-            .map(|(k, c)| (distance(c), k))
-            .filter(|(d, _)| *d <= within_deg)
-            .collect();
+        let mut near: Vec<(f64, usize)> =
+            self.cells.iter().enumerate().map(|(k, c)| (distance(c), k)).filter(|(d, _)| *d <= within_deg).collect();
         near.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         near.into_iter().take(count).map(|(_, k)| &self.cells[k]).collect()
     }
@@ -173,7 +170,8 @@ impl LoiAtlas {
         let _ = writeln!(out, "{COLUMNS}");
         for c in &self.cells {
             let s = &c.start;
-            let mut row: Vec<f64> = vec![s.llo.node_longitude_deg, s.llo.inclination_deg, c.total_dv_km_s, s.tli_to_loi0_s];
+            let mut row: Vec<f64> =
+                vec![s.llo.node_longitude_deg, s.llo.inclination_deg, c.total_dv_km_s, s.tli_to_loi0_s];
             row.extend(s.times_from_llo_epoch_s);
             row.extend(s.dv_km_s.iter().flat_map(|v| [v.x, v.y, v.z]));
             row.extend(s.nodes.iter().flat_map(|n| n.iter().copied()));
@@ -184,7 +182,8 @@ impl LoiAtlas {
                 }
                 None => row.extend([f64::NAN; 7]),
             }
-            let line: Vec<String> = row.iter().map(|v| if v.is_nan() { String::new() } else { format!("{v:?}") }).collect();
+            let line: Vec<String> =
+                row.iter().map(|v| if v.is_nan() { String::new() } else { format!("{v:?}") }).collect();
             let _ = writeln!(out, "{}", line.join(","));
         }
         out
@@ -230,7 +229,8 @@ impl LoiAtlas {
             }
             let v = |k: usize| number(n, fields[k]);
             let optional = |k: usize| if fields[k].is_empty() { Ok(None) } else { v(k).map(Some) };
-            let vector = |k: usize| -> Result<Vector3<f64>, AtlasError> { Ok(Vector3::new(v(k)?, v(k + 1)?, v(k + 2)?)) };
+            let vector =
+                |k: usize| -> Result<Vector3<f64>, AtlasError> { Ok(Vector3::new(v(k)?, v(k + 1)?, v(k + 2)?)) };
             let state = |k: usize| -> Result<SVector<f64, 6>, AtlasError> {
                 Ok(SVector::<f64, 6>::from_iterator((k..k + 6).map(v).collect::<Result<Vec<_>, _>>()?))
             };
@@ -299,8 +299,9 @@ pub struct LoiSearchWork {
     pub attempts: usize,
     /// Iterations reported over all attempts.
     pub iterations: usize,
-    /// Function evaluations over all attempts (each attempt's last report).
+    /// Function and derivative evaluations over all attempts (each attempt's last report).
     pub function_evaluations: usize,
+    pub derivative_evaluations: usize,
 }
 
 /// An optimum for one LLO and how it was found.
@@ -314,23 +315,29 @@ pub struct SearchedLoi {
 /// Counts the work of several solves that report through one [`SolveControl`].
 struct WorkMeter {
     work: LoiSearchWork,
-    last_evaluations: usize,
-    last_iteration: usize,
+    /// The running solve's last report: (iteration, function and derivative evaluations).
+    last: Option<(usize, usize, usize)>,
 }
 
 impl WorkMeter {
     fn note(&mut self, r: &IterationReport) {
         // A solve's counters start again: the previous one ended at its last report.
-        if r.iteration <= self.last_iteration {
-            self.work.function_evaluations += self.last_evaluations;
+        if self.last.is_some_and(|(iteration, ..)| r.iteration <= iteration) {
+            self.close();
         }
         self.work.iterations += 1;
-        self.last_iteration = r.iteration;
-        self.last_evaluations = r.function_evaluations;
+        self.last = Some((r.iteration, r.function_evaluations, r.jacobian_evaluations));
+    }
+
+    fn close(&mut self) {
+        if let Some((_, f, d)) = self.last.take() {
+            self.work.function_evaluations += f;
+            self.work.derivative_evaluations += d;
+        }
     }
 
     fn finish(mut self) -> LoiSearchWork {
-        self.work.function_evaluations += self.last_evaluations;
+        self.close();
         self.work
     }
 }
@@ -348,7 +355,7 @@ pub fn search_loi(
 ) -> Result<SearchedLoi, LoiError> {
     llo.validate()?;
     let cancel = control.cancel;
-    let mut meter = WorkMeter { work: LoiSearchWork::default(), last_evaluations: 0, last_iteration: usize::MAX };
+    let mut meter = WorkMeter { work: LoiSearchWork::default(), last: None };
     let mut best: Option<(OptimalLoi, LoiStart)> = None;
     // Each failed start: where it started, and why it failed.
     let mut failures: Vec<(String, LoiError)> = Vec::new();

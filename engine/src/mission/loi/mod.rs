@@ -27,10 +27,9 @@ mod sequence;
 
 pub use estimate::{EstimateMap, LoiBurn, TwoBodyEstimate, estimate_map, sphere_of_influence_km, two_body_estimate};
 pub use optimize::{
-    FreeReturnLimits, InequalityReport, LoiFreeReturn, LoiLimits, LoiRecheck, LoiSolveOptions, LoiSolver,
-    LoiWarmStart, OptimalFreeReturn, OptimalLoi, SymmetricLimits, SymmetricType, WarmFlyby,
-    optimize_fixed_free_return, optimize_loi, optimize_loi_from, optimize_loi_from_plan, optimize_loi_from_start,
-    periapsis_radius_gradient,
+    FreeReturnLimits, InequalityReport, LoiFreeReturn, LoiLimits, LoiRecheck, LoiSolveOptions, LoiSolver, LoiWarmStart,
+    OptimalFreeReturn, OptimalLoi, SymmetricLimits, SymmetricType, WarmFlyby, optimize_fixed_free_return, optimize_loi,
+    optimize_loi_from, optimize_loi_from_plan, optimize_loi_from_start, periapsis_radius_gradient,
 };
 pub use orbit::{LunarOrbit, MIN_LLO_ALTITUDE_KM};
 pub use sequence::{FeasibleLoi, Flown, ForwardFlight, LoiPlan, feasible_patch, fly, fly_forward, fly_from_tli};

@@ -10,8 +10,8 @@ use lunar_targeting::mission::free_return::ephemeris::EphemerisModel;
 use lunar_targeting::mission::free_return::flyby::FreeReturn;
 use lunar_targeting::mission::free_return::flyby::FreeReturnModel;
 
-use lunar_targeting::picture::{EarthMoonPath, Event, earth_moon_panels};
 use lunar_targeting::picture::ephemeris::ephemeris_panels;
+use lunar_targeting::picture::{EarthMoonPath, Event, earth_moon_panels};
 
 /// Sampling of the picture: two minutes of the dense output (a 6-day path: ~4300 points).
 const PICTURE_INTERVAL_S: f64 = 120.0;

@@ -11,7 +11,7 @@ use lunar_targeting::mission::loi::ephemeris::{
     EphemerisGoal, EphemerisLoi, EphemerisLoiModel, ExtraForces, LoiObjective, LunarBurns, SteeredLoi,
     convert_to_finite_burns, fly_forward_ephemeris, optimize_ephemeris_loi, optimize_finite_burns,
 };
-use lunar_targeting::mission::loi::{FreeReturnLimits, LoiFreeReturn, LoiSolveOptions, optimize_loi};
+use lunar_targeting::mission::loi::{FreeReturnLimits, LoiFreeReturn, LoiSolveOptions};
 use lunar_targeting::solve::nlp::NlpTermination;
 use lunar_targeting::{LunarOrbit, SolveControl, Targeter};
 
@@ -31,18 +31,17 @@ pub fn run_optimize(
     let mut report = super::optimize::iteration_printer(progress);
     let started = std::time::Instant::now();
     let free_return = targeter.fixed_free_return()?;
-    let estimate = targeter.loi_two_body_estimate(&free_return, llo, problem.apolune_radius_km)?;
     let options = LoiSolveOptions::default();
-    let crtbp = optimize_loi(
-        targeter.crtbp(),
-        &free_return,
-        &estimate,
-        LoiFreeReturn::General(FreeReturnLimits::default()),
-        limits,
-        &options,
-        &mut SolveControl::reporting(&mut report),
-    )
-    .context("the CRTBP optimum the DE421 one starts from")?;
+    let searched = targeter
+        .search_loi(
+            &free_return,
+            llo,
+            LoiFreeReturn::General(FreeReturnLimits::default()),
+            &problem.loi_options()?,
+            &mut SolveControl::reporting(&mut report),
+        )
+        .context("the CRTBP optimum the DE421 one starts from")?;
+    let crtbp = searched.optimum.clone();
     let crtbp_time_s = started.elapsed().as_secs_f64();
     let o = optimize_ephemeris_loi(
         &model,
@@ -87,11 +86,14 @@ pub fn run_optimize(
         v["model"] = "de421".into();
         v["free_return_epoch_iso_tdb"] = epoch.iso_tdb().into();
         v["crtbp_solve_time_s"] = crtbp_time_s.into();
+        v["crtbp_start"] = serde_json::to_value(searched.start)?;
+        v["crtbp_search"] = serde_json::to_value(searched.work)?;
         v["solve_time_s"] = ephemeris_time_s.into();
         println!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(());
     }
     print_optimum(&o, epoch, crtbp_time_s, ephemeris_time_s);
+    println!("  CRTBP start {}", super::optimize::describe_search(&searched));
     if let Some(f) = finite {
         println!("  finite burns (35 kN, Isp 320 s, {} kg in the LLO), linear steering, ICRF:", f.delivered_mass_kg);
         println!(

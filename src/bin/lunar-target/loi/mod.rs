@@ -5,6 +5,7 @@
 mod ephemeris;
 mod ephemeris_scan;
 mod optimize;
+mod robustness;
 
 use crate::common::vec_json;
 use crate::svg::heat_map;
@@ -37,6 +38,9 @@ enum LoiCommand {
     /// The DE421 optimum over a range of free-return epochs (§6.1.6.1), each epoch started from
     /// the CRTBP optimum and from the previous epoch's; CSV + SVG.
     Epochs(ephemeris::EpochsArgs),
+    /// Single cold requests at LLOs drawn at random (a stated seed): how many are solved, their
+    /// cost and time, from the atlas and (--compare) from the estimate alone.
+    Robustness(robustness::RobustnessArgs),
 }
 
 #[derive(Args)]
@@ -84,6 +88,7 @@ pub fn run(a: LoiArgs) -> Result<()> {
         LoiCommand::Optimize(a) => optimize::run_optimize(a),
         LoiCommand::Scan(a) => optimize::run_scan(a),
         LoiCommand::Epochs(a) => ephemeris::run_epochs(a),
+        LoiCommand::Robustness(a) => robustness::run(a),
     }
 }
 

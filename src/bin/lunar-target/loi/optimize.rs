@@ -6,13 +6,13 @@ use crate::svg::{Series, heat_map, line_chart};
 use anyhow::Result;
 use clap::{Args, ValueEnum};
 use lunar_targeting::mission::free_return::{CrtbpModel, FreeReturn};
-use lunar_targeting::mission::loi::atlas::LoiAtlas;
+use lunar_targeting::mission::loi::atlas::{LoiAtlas, LoiStart, SearchedLoi};
 use lunar_targeting::mission::loi::scan::{ScanSetup, ScanStart, scan};
 use lunar_targeting::mission::loi::{
     FreeReturnLimits, LoiFreeReturn, LoiLimits, LoiSolveOptions, OptimalLoi, SymmetricLimits, SymmetricType,
     fly_forward,
 };
-use lunar_targeting::{IterationReport, LunarOrbit, SolveControl, Targeter};
+use lunar_targeting::{IterationReport, LoiOptions, LunarOrbit, SolveControl, Targeter};
 use serde_json::json;
 use std::path::{Path, PathBuf};
 
@@ -42,7 +42,7 @@ pub enum FreeReturnKind {
 }
 
 impl FreeReturnKind {
-    fn kind(self) -> LoiFreeReturn {
+    pub fn kind(self) -> LoiFreeReturn {
         match self {
             FreeReturnKind::Fixed => LoiFreeReturn::Fixed,
             FreeReturnKind::Symmetric1 => LoiFreeReturn::Symmetric(SymmetricLimits::seed(SymmetricType::Type1)),
@@ -51,7 +51,7 @@ impl FreeReturnKind {
             FreeReturnKind::None => LoiFreeReturn::None(FreeReturnLimits::default()),
         }
     }
-    fn describe(self) -> &'static str {
+    pub fn describe(self) -> &'static str {
         match self {
             FreeReturnKind::Fixed => "fixed free return (0Ai, 100 km)",
             FreeReturnKind::Symmetric1 => "variable symmetric free return, type 1",
@@ -99,6 +99,16 @@ pub struct ProblemArgs {
     /// the LLO).
     #[arg(long)]
     pub finite_burns: bool,
+    /// Where the CRTBP optimisation starts: the embedded atlas's solved cells near the LLO
+    /// (falling back to the estimate), or the two-body estimate alone (§5.1, the seed's way).
+    #[arg(long, value_enum, default_value = "atlas")]
+    pub start: StartArg,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum StartArg {
+    Atlas,
+    Estimate,
 }
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
@@ -118,6 +128,16 @@ impl ProblemArgs {
             ObjectiveArg::DvAndFreeReturnTime => LoiObjective::DvAndFreeReturnTime,
         };
         EphemerisGoal { limits, free_return: FreeReturnLimits::default(), objective }
+    }
+
+    /// The façade's options for the CRTBP optimum of one LLO.
+    pub fn loi_options(&self) -> Result<LoiOptions> {
+        Ok(LoiOptions {
+            capture_apolune_radius_km: self.apolune_radius_km,
+            limits: self.limits()?,
+            solve: LoiSolveOptions::default(),
+            use_atlas: self.start == StartArg::Atlas,
+        })
     }
 
     pub fn limits(&self) -> Result<LoiLimits> {
@@ -174,25 +194,26 @@ pub fn run_optimize(a: OptimizeArgs) -> Result<()> {
     anyhow::ensure!(a.steered_burns.is_none(), "--steered-burns is a DE421 option (§6.2): add --model de421");
     let targeter = Targeter::embedded_de421();
     let free_return = targeter.fixed_free_return()?;
-    let estimate = targeter.loi_two_body_estimate(&free_return, &llo, a.problem.apolune_radius_km)?;
     let mut report = iteration_printer(a.progress);
     let started = std::time::Instant::now();
-    let o = lunar_targeting::mission::loi::optimize_loi(
-        targeter.crtbp(),
+    let searched = targeter.search_loi(
         &free_return,
-        &estimate,
+        &llo,
         a.problem.free_return.kind(),
-        a.problem.limits()?,
-        &LoiSolveOptions::default(),
+        &a.problem.loi_options()?,
         &mut SolveControl::reporting(&mut report),
     )?;
+    let o = &searched.optimum;
     let solve_time_s = started.elapsed().as_secs_f64();
     let omega = targeter.crtbp().crtbp.omega_rad_s();
     if let Some(stem) = &a.plot {
-        plot(targeter.crtbp(), &free_return, &o, stem)?;
+        plot(targeter.crtbp(), &free_return, o, stem)?;
     }
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&optimum_json(&o, omega, a.problem.free_return, solve_time_s))?);
+        let mut v = optimum_json(o, omega, a.problem.free_return, solve_time_s);
+        v["start"] = serde_json::to_value(searched.start)?;
+        v["search"] = serde_json::to_value(searched.work)?;
+        println!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(());
     }
     println!(
@@ -214,6 +235,7 @@ pub fn run_optimize(a: OptimizeArgs) -> Result<()> {
         solve_time_s,
         o.stationarity
     );
+    println!("  {}", describe_search(&searched));
     println!(
         "  burn   t from LLO epoch s   ΔV rotating axes km/s             ΔV inertial axes km/s (at LLO epoch)   |ΔV| m/s"
     );
@@ -312,6 +334,24 @@ fn optimum_json(o: &OptimalLoi, omega: f64, kind: FreeReturnKind, solve_time_s: 
         "derivative_evaluations": o.derivative_evaluations,
         "solve_time_s": solve_time_s,
     })
+}
+
+/// Where a single-LLO optimum started, and the work of every attempt.
+pub fn describe_search(s: &SearchedLoi) -> String {
+    let start = match s.start {
+        LoiStart::Atlas { node_longitude_deg, inclination_deg } => {
+            format!("started from the atlas's optimum at ({node_longitude_deg}°, {inclination_deg}°)")
+        }
+        LoiStart::Estimate => "started from the two-body estimate".to_string(),
+    };
+    format!(
+        "{start}; search: {} solve{}, {} iterations, {} evaluations, {} derivative evaluations in all",
+        s.work.attempts,
+        if s.work.attempts == 1 { "" } else { "s" },
+        s.work.iterations,
+        s.work.function_evaluations,
+        s.work.derivative_evaluations
+    )
 }
 
 /// The constraint table of an optimum.
