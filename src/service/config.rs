@@ -105,7 +105,7 @@ pub fn read_private_file(path: &Path, what: &str) -> Result<String, String> {
     std::fs::read_to_string(path).map_err(|e| format!("{what} {}: {e}", path.display()))
 }
 
-/// Who may command which vehicle (issue 16). The owner of a request is the chunk after
+/// Who may command which vehicle. The owner of a request is the chunk after
 /// `…/targeting/request/` that the router's ACL lets only that identity put on; this table is
 /// the daemon's own rule on top: an owner commands only its listed vehicles, so a commander
 /// cannot have the daemon burn another's spacecraft. Empty (the default): any vehicle, and

@@ -1,4 +1,4 @@
-//! Burn authenticity end to end (issue 16): the daemon signs the exact bytes of every
+//! Burn authenticity end to end: the daemon signs the exact bytes of every
 //! `BurnCommand` and `BurnPlan` it publishes with Ed25519, and publishes the signature as a
 //! `BurnSignature` on `guidance/signature/<vehicle>`, right after the signed message.
 //!

@@ -249,14 +249,26 @@ fn cli_loi_epochs_writes_the_sweep() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
+/// Oracle 26 (§5.2.4, Table 5.1: the fixed-free-return optimum 1206 m/s at (225°, 120°)) from
+/// the seed's own start, `--start estimate`: 1206.17 m/s. The default start, the atlas, may only
+/// do as well or better there.
 #[test]
 fn cli_loi_optimize() {
     let bin = env!("CARGO_BIN_EXE_lunar-target");
-    let out = Command::new(bin).args(["loi", "optimize", "--json"]).output().unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let json = |args: &[&str]| -> serde_json::Value {
+        let out = Command::new(bin).args(args).output().unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        serde_json::from_slice(&out.stdout).unwrap()
+    };
+    let atlas = json(&["loi", "optimize", "--json"]);
+    assert_eq!(atlas["start"]["start"], "atlas", "{}", atlas["start"]);
+    assert!(atlas["search"]["attempts"].as_u64().unwrap() >= 1);
+    let v = json(&["loi", "optimize", "--json", "--start", "estimate"]);
+    assert_eq!(v["start"]["start"], "estimate");
     let total = v["total_dv_km_s"].as_f64().unwrap() * 1e3;
     assert!((total - 1206.17).abs() < 0.05, "{total}");
+    let from_atlas = atlas["total_dv_km_s"].as_f64().unwrap() * 1e3;
+    assert!(from_atlas < total + 0.05, "the atlas start {from_atlas} m/s, the estimate's {total}");
     let burns = v["burns"].as_array().unwrap();
     assert_eq!(burns.len(), 4);
     for b in burns {

@@ -17,6 +17,7 @@ mod forces;
 mod free_return;
 mod layers;
 mod loi;
+mod loi_requests;
 mod picture_render;
 mod pictures;
 mod propagation;

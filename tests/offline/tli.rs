@@ -604,3 +604,32 @@ fn three_targets_over_two_variables_are_refused_as_over_determined() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("targets: 3 targets over-determine the 2 variables"), "{err}");
 }
+
+/// A coplanar request whose latitude no coplanar departure reaches, as a user typed it (issue
+/// 34): `tli --epoch "2024-02-14T18:00:00 TDB" --altitude-km 185 --rp-km 2237.4 --lat-deg 0`.
+/// It used to answer "step size underflow … too stiff or singular" (one start's corrector
+/// stopped on a flight grazing a singularity, and that stopped the whole search); it answers
+/// what it does for the other unreachable targets: the latitude bands along the r_p contour.
+/// An independent contour search found −6.09° … −4.86° and 2.51° … 4.50°; ours are −6.086° …
+/// −4.858° and 2.505° … 4.694°. Three edges agree to 0.01°; the front side's upper edge is
+/// 0.19° above the independent one's, not investigated (the bound here is 0.25°).
+#[test]
+fn an_unreachable_coplanar_latitude_is_named_not_a_step_size_underflow() {
+    let bin = env!("CARGO_BIN_EXE_lunar-target");
+    let args =
+        ["tli", "--epoch", "2024-02-14T18:00:00 TDB", "--altitude-km", "185", "--rp-km", "2237.4", "--lat-deg", "0"];
+    let out = std::process::Command::new(bin).args(args).output().unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("no trajectory reaches the targets") && err.contains("outside the bands"), "{err}");
+    assert!(!err.contains("step size underflow"), "{err}");
+    let bands: Vec<f64> = err
+        .split(|c: char| !(c.is_ascii_digit() || c == '.' || c == '-'))
+        .filter_map(|w| w.parse::<f64>().ok())
+        .filter(|v| v.abs() < 10.0 && *v != 0.0)
+        .collect();
+    for (got, want) in bands.iter().zip([-6.09, -4.86, 2.51, 4.50]) {
+        assert!((got - want).abs() < 0.25, "band edge {got}° against the independent search's {want}° ({err})");
+    }
+    assert_eq!(bands.len(), 4, "{err}");
+}

@@ -1,5 +1,5 @@
 //! Mission targeting problems: TLI and mid-course (seed-000), free returns (seed-001 ch. 3),
-//! lunar-orbit insertion (seed-001 ch. 5, so far the initial estimate and its feasible patch).
+//! lunar-orbit insertion (seed-001 ch. 5–6: the estimate, the optimum in the CRTBP and DE421, finite and steered burns).
 //!
 //! - [`tli`]: the perilune predictor and the TLI formulations (coplanar seed, onboard);
 //! - [`midcourse`]: the ΔV vector at a coast state that restores the perilune targets;

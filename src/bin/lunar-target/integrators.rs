@@ -22,11 +22,11 @@ use std::time::Instant;
 pub enum Problem {
     /// The Earth–Moon two-body orbit over one period (seed-000 Figs. 4–8): CSV + SVG.
     TwoBody,
-    /// The CRTBP 0Ai free return, TLI to EEI (issue 17's comparison with heyoka): a table, or
+    /// The CRTBP 0Ai free return, TLI to EEI (compared with heyoka in `benches/heyoka_compare.py`): a table, or
     /// `--json` for `benches/heyoka_compare.py`.
     CrtbpFreeReturn,
     /// Seed-000's nominal coast, TLI to perilune, Earth + Moon + Sun point masses from DE421
-    /// (issue 17's second comparison with heyoka): a table, or `--json` for `benches/heyoka_compare.py`.
+    /// (the second comparison with heyoka): a table, or `--json` for `benches/heyoka_compare.py`.
     TranslunarCoast,
 }
 

@@ -1,5 +1,5 @@
 //! `integrators --problem crtbp-free-return | translunar-coast`: error against time of our
-//! adaptive integrators on the two problems issue 17 compares with heyoka's Taylor integrator.
+//! adaptive integrators on the two problems `benches/heyoka_compare.py` compares with heyoka's Taylor integrator.
 //!
 //! - `crtbp-free-return`: the CRTBP 0Ai free return, TLI to EEI (5.71 d; seed-001 §3.6).
 //! - `translunar-coast`: seed-000's nominal coast, TLI to perilune (~3.5 d), Earth-centred ICRF,

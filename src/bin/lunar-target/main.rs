@@ -56,7 +56,7 @@ enum Command {
     /// Earth–Moon–Earth free returns (seed-001 ch. 3): symmetric, general, DE421; families,
     /// feasibility maps, largest out-of-plane angles.
     FreeReturn(free_return::FreeReturnArgs),
-    /// Lunar-orbit insertion from a free return (seed-001 chapter 5): the two-body estimate.
+    /// Lunar-orbit insertion from a free return (seed-001 chapters 5–6): estimate, optimum, scans, robustness.
     Loi(loi::LoiArgs),
     /// Send a targeting request to lunar-targetd and follow it: ack, convergence, result, burn.
     /// Exit status 0 = succeeded, 1 = failed or timed out, 2 = rejected.

@@ -1,4 +1,4 @@
-//! `--plot FILE.svg` for `tli|midcourse` (issue 18): the coast from the burn to perilune, flown
+//! `--plot FILE.svg` for `tli|midcourse`: the coast from the burn to perilune, flown
 //! again in the targeter's own model, drawn by `picture::ephemeris::coast_panels`.
 
 use std::path::Path;

@@ -359,8 +359,16 @@ pub fn search_loi(
     let mut best: Option<(OptimalLoi, LoiStart)> = None;
     // Each failed start: where it started, and why it failed.
     let mut failures: Vec<(String, LoiError)> = Vec::new();
-    let starts = atlas.filter(|a| a.serves(setup)).map(|a| a.nearest(llo, ATLAS_STARTS, ATLAS_REACH_DEG));
-    for cell in starts.unwrap_or_default() {
+    let mut starts = atlas.filter(|a| a.serves(setup)).map(|a| a.nearest(llo, ATLAS_STARTS, ATLAS_REACH_DEG));
+    // At a grid LLO the atlas holds the scan's optimum itself, already the cheapest its
+    // neighbours reached in the repair: it alone is the start (its neighbours when it fails).
+    if let Some(s) = starts.as_mut().filter(|s| s.first().is_some_and(|c| same_orientation(&c.start.llo, llo))) {
+        s.truncate(1);
+    }
+    let mut tried = 0;
+    loop {
+        let Some(cell) = starts.as_ref().and_then(|s| s.get(tried)).copied() else { break };
+        tried += 1;
         if control.is_canceled() {
             break;
         }
@@ -381,6 +389,10 @@ pub fn search_loi(
             }
             Ok(_) => {}
             Err(e) => failures.push((format!("from the atlas cell ({node_longitude_deg}°, {inclination_deg}°)"), e)),
+        }
+        // The grid LLO's own optimum failed: its neighbours, as for any other LLO.
+        if best.is_none() && tried == 1 && starts.as_ref().is_some_and(|s| s.len() == 1) {
+            starts = atlas.map(|a| a.nearest(llo, ATLAS_STARTS + 1, ATLAS_REACH_DEG));
         }
     }
     if best.is_none() && !control.is_canceled() {
@@ -410,5 +422,88 @@ pub fn search_loi(
     }
 }
 
+/// The same LLO orientation (Ω the short way round), to well below any grid's resolution.
+fn same_orientation(a: &LunarOrbit, b: &LunarOrbit) -> bool {
+    let d_node = (a.node_longitude_deg - b.node_longitude_deg + 180.0).rem_euclid(360.0) - 180.0;
+    d_node.abs() < 1e-6 && (a.inclination_deg - b.inclination_deg).abs() < 1e-6
+}
+
 /// Halvings of a failed atlas warm start: the scan repair's (a 10° step becomes 1.25° steps).
 const HALVINGS: u32 = 3;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cell(node_deg: f64, inclination_deg: f64, flyby: bool) -> AtlasCell {
+        let v = |a: f64| Vector3::new(a, -a / 3.0, 0.1 + 0.2 * a);
+        AtlasCell {
+            total_dv_km_s: 0.951_264_321_987_654_3,
+            start: LoiWarmStart {
+                llo: LunarOrbit { altitude_km: 100.0, node_longitude_deg: node_deg, inclination_deg },
+                tli_to_loi0_s: 318_123.456_789_012_3,
+                times_from_llo_epoch_s: [-101_715.1, -50_314.000_000_000_01, -27_510.0, -7072.5],
+                dv_km_s: [v(0.226), v(-1e-300), v(-0.0), v(0.173)],
+                nodes: [SVector::<f64, 6>::from_fn(|i, _| i as f64 * 1e5 / 3.0), SVector::<f64, 6>::repeat(-2.5e-7)],
+                flyby: flyby.then_some(WarmFlyby {
+                    altitude_km: 1234.567_890_123,
+                    angle_deg: -3.3,
+                    velocity_km_s: v(1.1),
+                    tli_from_flyby_s: -280_000.25,
+                    eei_from_flyby_s: Some(260_000.125),
+                }),
+            },
+        }
+    }
+
+    fn atlas() -> LoiAtlas {
+        LoiAtlas {
+            kind: AtlasKind::General,
+            altitude_km: 100.0,
+            capture_apolune_radius_km: 10_000.0,
+            flyby_state: [-379_730.1, 1e-12, -0.0, 0.123, -1.234_567_890_123_456_7, 0.0],
+            cells: vec![cell(350.0, 90.0, true), cell(0.0, 100.0, true), cell(10.0, 180.0, false)],
+        }
+    }
+
+    /// The text form gives back the same bits (shortest round-trip floats), a missing flyby
+    /// included, so a regenerated atlas diffs only where the scan moved.
+    #[test]
+    fn the_text_form_round_trips_bit_for_bit() {
+        let a = atlas();
+        let text = a.to_text();
+        let back = LoiAtlas::parse(&text).unwrap();
+        assert_eq!(back, a);
+        assert_eq!(back.to_text(), text);
+        let bits = |x: &LoiAtlas| x.cells[0].start.dv_km_s[2].y.to_bits();
+        assert_eq!(bits(&back), bits(&a), "−0.0 stays −0.0");
+    }
+
+    /// Bad atlas text is refused with the line and the reason.
+    #[test]
+    fn malformed_atlas_text_names_its_line() {
+        let text = atlas().to_text();
+        let err = |t: &str| LoiAtlas::parse(t).unwrap_err().to_string();
+        assert!(err("").contains("line 1"), "{}", err(""));
+        assert!(err(&text.replace("kind=general", "kind=sideways")).contains("unknown kind `sideways`"));
+        let mut lines: Vec<String> = text.lines().map(str::to_owned).collect();
+        lines[6] = lines[6].rsplit_once(',').map(|(head, _)| head.to_owned()).unwrap();
+        let short = lines.join("\n");
+        assert!(err(&short).contains("line 7: 38 fields, expected 39"), "{}", err(&short));
+        let bad_number = text.replacen("318123.4567890123", "31x8", 1);
+        assert!(err(&bad_number).contains("`31x8`"), "{}", err(&bad_number));
+    }
+
+    /// The nearest cells go the short way round in Ω, nearest first, ties in the atlas's order.
+    #[test]
+    fn nearest_cells_wrap_in_node_longitude() {
+        let a = atlas();
+        let llo = LunarOrbit { altitude_km: 100.0, node_longitude_deg: 356.0, inclination_deg: 94.0 };
+        let near: Vec<(f64, f64)> = a
+            .nearest(&llo, 4, 15.0)
+            .iter()
+            .map(|c| (c.start.llo.node_longitude_deg, c.start.llo.inclination_deg))
+            .collect();
+        assert_eq!(near, [(350.0, 90.0), (0.0, 100.0)], "(10°, 180°) is beyond 15°");
+    }
+}

@@ -357,7 +357,15 @@ pub fn solve_seed(
                 }
                 Err(e) => return Err(problem.solver_error(e)),
             };
-            let (d, p) = problem.evaluated_at(&r.x)?;
+            let (d, p) = match problem.evaluated_at(&r.x) {
+                Ok(flown) => flown,
+                // A start whose corrector stopped where the flight cannot be flown at full
+                // accuracy (it grazes a singularity: a step-size underflow) failed as a start that
+                // met an infeasible evaluation inside the corrector does; the search goes on, and
+                // ends with the contour's reason when nothing reaches the targets.
+                Err(e) if multi && matches!(e.as_evaluation_error(), EvaluationError::Infeasible(_)) => continue,
+                Err(e) => return Err(e),
+            };
             if multi && p.time_of_flight_s > options.max_direct_time_of_flight_s {
                 continue;
             }

@@ -1,4 +1,4 @@
-//! `--plot FILE.svg` for a CRTBP free return (issue 18): the path in the Earth–Moon rotating
+//! `--plot FILE.svg` for a CRTBP free return: the path in the Earth–Moon rotating
 //! frame, in Earth-centred inertial axes, and around the Moon, like seed-001's Figs. 3.x.
 
 use std::path::Path;
@@ -81,7 +81,7 @@ pub(super) fn write_ephemeris_picture(
 
 /// The flyby point is the perilune only when its flight-path angle is zero (every symmetric free
 /// return); a general free return's flyby point is where its conditions are set, not its
-/// closest approach (issue 15).
+/// closest approach.
 fn flyby_label(fr: &FreeReturn) -> String {
     let g = &fr.geometry;
     if g.flight_path_deg.abs() < 1e-9 {

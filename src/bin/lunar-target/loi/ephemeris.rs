@@ -264,7 +264,7 @@ fn plot(model: &EphemerisLoiModel, o: &EphemerisLoi, stem: &std::path::Path) -> 
         std::fs::write(&path, line_chart(&title, "x (km)", "y (km)", &series))?;
         eprintln!("wrote {}", path.display());
     }
-    // The trajectory panels (issue 18): TLI to the LLO epoch against the ephemeris Moon, TLI
+    // The trajectory panels: TLI to the LLO epoch against the ephemeris Moon, TLI
     // and each burn marked, the zoom around the Moon at LOI-1.
     let samples: Vec<(f64, nalgebra::Vector3<f64>)> =
         flight.samples.iter().map(|(t, x, _)| (*t, x.fixed_rows::<3>(0).into_owned())).collect();

@@ -391,7 +391,7 @@ pub fn with_suffix(stem: &Path, suffix: &str) -> PathBuf {
     PathBuf::from(s)
 }
 
-/// The flight from TLI to the LLO epoch in the trajectory panels (issue 18): rotating frame,
+/// The flight from TLI to the LLO epoch in the trajectory panels: rotating frame,
 /// inertial axes (the rotating ones at LOI-1), and around the Moon; TLI and each burn marked.
 fn plot_panels(model: &CrtbpModel, o: &OptimalLoi, path: &Path) -> Result<()> {
     use lunar_targeting::picture::{EarthMoonPath, Event, earth_moon_panels};
