@@ -18,7 +18,7 @@ use crate::mission::free_return::symmetric::{default_corrector, symmetric_free_r
 use crate::mission::free_return::{
     CrtbpModel, EntryTarget, FlybyGeometry, FreeReturn, FreeReturnError, FreeReturnType,
 };
-use crate::mission::loi::atlas::{AtlasKind, LoiAtlas, SearchedLoi, search_loi};
+use crate::mission::loi::atlas::{AtlasKind, DEFAULT_ATLAS_STARTS, LoiAtlas, SearchedLoi, search_loi};
 use crate::mission::loi::ephemeris::{
     EphemerisGoal, EphemerisLoi, EphemerisLoiModel, ExtraForces, FiniteLoi, LunarBurns, SteeredLoi,
     convert_to_finite_burns, optimize_ephemeris_loi, optimize_finite_burns,
@@ -115,6 +115,9 @@ pub struct LoiOptions {
     /// Start from the embedded atlas where it serves the problem; false: from the two-body
     /// estimate alone, as the seed does.
     pub use_atlas: bool,
+    /// How many of the atlas's solved cells nearest the LLO to start from (the cheapest
+    /// optimum is kept): 4, the corners of the 10° grid cell around it.
+    pub atlas_starts: usize,
 }
 
 impl Default for LoiOptions {
@@ -124,6 +127,7 @@ impl Default for LoiOptions {
             limits: LoiLimits::default(),
             solve: LoiSolveOptions::default(),
             use_atlas: true,
+            atlas_starts: DEFAULT_ATLAS_STARTS,
         }
     }
 }
@@ -299,8 +303,8 @@ impl Targeter {
             limits: options.limits,
             options: options.solve.clone(),
         };
-        let atlas = if options.use_atlas { AtlasKind::of(kind).and_then(LoiAtlas::embedded) } else { None };
-        search_loi(&setup, llo, atlas, control)
+        let atlas = AtlasKind::of(kind).and_then(LoiAtlas::embedded).filter(|_| options.use_atlas);
+        search_loi(&setup, llo, atlas.map(|a| (a, options.atlas_starts)), control)
     }
 
     /// The minimum-ΔV impulsive LOI in the DE421 model (seed-001 §6.1) into `llo`, the flyby

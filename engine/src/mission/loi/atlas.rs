@@ -143,7 +143,7 @@ impl LoiAtlas {
     }
 
     /// Up to `count` solved cells nearest `llo` in (Ω, i) (Ω the short way round), within
-    /// `within_deg`, nearest first; ties in the atlas's order.
+    /// `within_deg`, nearest first, one per orientation; ties in the atlas's order.
     pub fn nearest(&self, llo: &LunarOrbit, count: usize, within_deg: f64) -> Vec<&AtlasCell> {
         let distance = |c: &AtlasCell| {
             let d_node = (c.start.llo.node_longitude_deg - llo.node_longitude_deg + 180.0).rem_euclid(360.0) - 180.0;
@@ -153,7 +153,15 @@ impl LoiAtlas {
         let mut near: Vec<(f64, usize)> =
             self.cells.iter().enumerate().map(|(k, c)| (distance(c), k)).filter(|(d, _)| *d <= within_deg).collect();
         near.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-        near.into_iter().take(count).map(|(_, k)| &self.cells[k]).collect()
+        // Ω = 360° repeats 0° in the seed's grid: one start per orientation.
+        let mut chosen: Vec<&AtlasCell> = Vec::with_capacity(count);
+        for (_, k) in near {
+            let c = &self.cells[k];
+            if chosen.len() < count && !chosen.iter().any(|d| same_orientation(&d.start.llo, &c.start.llo)) {
+                chosen.push(c);
+            }
+        }
+        chosen
     }
 
     /// The atlas as text: a header naming the setup, then one CSV line per solved cell. Numbers
@@ -275,10 +283,10 @@ impl LoiAtlas {
 static EMBEDDED_FIXED: &str = include_str!("../../../data/loi_atlas_fixed.csv");
 static EMBEDDED_GENERAL: &str = include_str!("../../../data/loi_atlas_general.csv");
 
-/// The solved atlas cells a request starts from, at most this many, all within
-/// [`ATLAS_REACH_DEG`] of its LLO: the four corners of a 10° grid cell, or the cell itself and
-/// its nearest neighbours at a grid LLO.
-const ATLAS_STARTS: usize = 4;
+/// The solved atlas cells a request starts from by default, all within [`ATLAS_REACH_DEG`] of
+/// its LLO: the four corners of a 10° grid cell (at a grid LLO the cell itself, and these when
+/// it fails).
+pub const DEFAULT_ATLAS_STARTS: usize = 4;
 const ATLAS_REACH_DEG: f64 = 15.0;
 
 /// How a single-LLO optimum was found.
@@ -342,24 +350,25 @@ impl WorkMeter {
     }
 }
 
-/// The optimal LOI into `llo` for one request (§5.2–5.4): from each of the atlas's solved cells
-/// near `llo` (when `atlas` serves `setup`), continued through halfway LLOs where the direct
+/// The optimal LOI into `llo` for one request (§5.2–5.4): from each of the `atlas`'s nearest
+/// solved cells near `llo`, as many as asked (when the atlas serves `setup`), continued through halfway LLOs where the direct
 /// warm start fails, the cheapest optimum kept (the first of equals: the order is fixed, so the
 /// answer is too); from the two-body estimate when no atlas start reaches one. The warm starts
 /// use [`super::LoiSolveOptions::careful`], as the scan's repair does.
 pub fn search_loi(
     setup: &ScanSetup<'_>,
     llo: &LunarOrbit,
-    atlas: Option<&LoiAtlas>,
+    atlas: Option<(&LoiAtlas, usize)>,
     control: &mut SolveControl<'_>,
 ) -> Result<SearchedLoi, LoiError> {
+    let (atlas, atlas_starts) = (atlas.map(|(a, _)| a), atlas.map_or(0, |(_, n)| n.max(1)));
     llo.validate()?;
     let cancel = control.cancel;
     let mut meter = WorkMeter { work: LoiSearchWork::default(), last: None };
     let mut best: Option<(OptimalLoi, LoiStart)> = None;
     // Each failed start: where it started, and why it failed.
     let mut failures: Vec<(String, LoiError)> = Vec::new();
-    let mut starts = atlas.filter(|a| a.serves(setup)).map(|a| a.nearest(llo, ATLAS_STARTS, ATLAS_REACH_DEG));
+    let mut starts = atlas.filter(|a| a.serves(setup)).map(|a| a.nearest(llo, atlas_starts, ATLAS_REACH_DEG));
     // At a grid LLO the atlas holds the scan's optimum itself, already the cheapest its
     // neighbours reached in the repair: it alone is the start (its neighbours when it fails).
     if let Some(s) = starts.as_mut().filter(|s| s.first().is_some_and(|c| same_orientation(&c.start.llo, llo))) {
@@ -392,7 +401,7 @@ pub fn search_loi(
         }
         // The grid LLO's own optimum failed: its neighbours, as for any other LLO.
         if best.is_none() && tried == 1 && starts.as_ref().is_some_and(|s| s.len() == 1) {
-            starts = atlas.map(|a| a.nearest(llo, ATLAS_STARTS + 1, ATLAS_REACH_DEG));
+            starts = atlas.map(|a| a.nearest(llo, atlas_starts + 1, ATLAS_REACH_DEG));
         }
     }
     if best.is_none() && !control.is_canceled() {
@@ -497,13 +506,17 @@ mod tests {
     /// The nearest cells go the short way round in Ω, nearest first, ties in the atlas's order.
     #[test]
     fn nearest_cells_wrap_in_node_longitude() {
-        let a = atlas();
+        let mut a = atlas();
         let llo = LunarOrbit { altitude_km: 100.0, node_longitude_deg: 356.0, inclination_deg: 94.0 };
-        let near: Vec<(f64, f64)> = a
-            .nearest(&llo, 4, 15.0)
-            .iter()
-            .map(|c| (c.start.llo.node_longitude_deg, c.start.llo.inclination_deg))
-            .collect();
-        assert_eq!(near, [(350.0, 90.0), (0.0, 100.0)], "(10°, 180°) is beyond 15°");
+        let near = |a: &LoiAtlas| -> Vec<(f64, f64)> {
+            a.nearest(&llo, 4, 15.0)
+                .iter()
+                .map(|c| (c.start.llo.node_longitude_deg, c.start.llo.inclination_deg))
+                .collect()
+        };
+        assert_eq!(near(&a), [(350.0, 90.0), (0.0, 100.0)], "(10°, 180°) is beyond 15°");
+        // The scan's Ω = 360° column (359.999999°) is 0° again: one start, not two.
+        a.cells.push(cell(359.999_999, 100.0, true));
+        assert_eq!(near(&a), [(359.999_999, 100.0), (350.0, 90.0)], "nearest first");
     }
 }

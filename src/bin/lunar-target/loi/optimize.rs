@@ -137,6 +137,7 @@ impl ProblemArgs {
             limits: self.limits()?,
             solve: LoiSolveOptions::default(),
             use_atlas: self.start == StartArg::Atlas,
+            ..LoiOptions::default()
         })
     }
 

@@ -29,6 +29,9 @@ pub struct RobustnessArgs {
     /// Solver threads (default: the machine's cores); each request is one solve on one thread.
     #[arg(long)]
     workers: Option<usize>,
+    /// Atlas cells each request starts from (the nearest; the façade's default is 4).
+    #[arg(long, default_value_t = lunar_targeting::mission::loi::atlas::DEFAULT_ATLAS_STARTS)]
+    atlas_starts: usize,
     /// Write one CSV line per LLO and start here.
     #[arg(long)]
     csv: Option<PathBuf>,
@@ -118,7 +121,7 @@ pub fn run(a: RobustnessArgs) -> Result<()> {
     );
     let mut all: Vec<Vec<Outcome>> = Vec::new();
     for &(_, use_atlas) in &starts {
-        let options = LoiOptions { use_atlas, ..LoiOptions::default() };
+        let options = LoiOptions { use_atlas, atlas_starts: a.atlas_starts, ..LoiOptions::default() };
         let next = AtomicUsize::new(0);
         let outcomes: Mutex<Vec<Option<Outcome>>> = Mutex::new((0..llos.len()).map(|_| None).collect());
         std::thread::scope(|s| {
