@@ -388,7 +388,10 @@ pub fn search_loi(
         let mut attempts = 0;
         let outcome = {
             let mut child = SolveControl::new(cancel, &mut forward);
-            solve_halfway(setup, &cell.start, *llo, HALVINGS, 1.0, &mut child, &mut attempts)
+            // The nearest start is continued through halfway LLOs when its direct warm start
+            // fails; the others, tried for a cheaper family, get the direct start only.
+            let halvings = if tried == 1 || best.is_none() { HALVINGS } else { 0 };
+            solve_halfway(setup, &cell.start, *llo, halvings, 1.0, &mut child, &mut attempts)
         };
         meter.work.attempts += attempts;
         let (node_longitude_deg, inclination_deg) = (cell.start.llo.node_longitude_deg, cell.start.llo.inclination_deg);
