@@ -45,7 +45,9 @@ pub use mission::free_return::{EntryTarget, FlybyGeometry, FreeReturn, FreeRetur
 pub use mission::loi::{LoiError, LoiFreeReturn, LunarOrbit, OptimalLoi, TwoBodyEstimate};
 pub use mission::tli::{FlybyBranch, PerilunePrediction, PeriluneTargets, SeedVariables, TliError, TliSolution};
 pub use solve::{CorrectorMethod, CorrectorOptions, IterationReport, SolveControl};
-pub use targeter::{CoplanarTli, EphemerisFreeReturn, ForceModel, LoiOptions, Midcourse, OnboardTli, Targeter};
+pub use targeter::{
+    CoplanarTli, EphemerisFreeReturn, ForceModel, LoiOptions, Midcourse, OnboardTli, SearchedEphemerisLoi, Targeter,
+};
 
 /// What a program that solves (and does not build its own problems) needs.
 pub mod prelude {

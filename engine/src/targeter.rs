@@ -104,6 +104,13 @@ pub struct EphemerisFreeReturn {
     pub model: EphemerisModel,
 }
 
+/// A DE421 optimum ([`Targeter::search_ephemeris_loi`]) and the CRTBP optimum it started from.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct SearchedEphemerisLoi {
+    pub optimum: EphemerisLoi,
+    pub crtbp: SearchedLoi,
+}
+
 /// How [`Targeter::search_loi`] solves one LLO's optimal LOI (seed-001 §5.1–5.4).
 #[derive(Clone, Debug, PartialEq)]
 pub struct LoiOptions {
@@ -311,6 +318,7 @@ impl Targeter {
     /// pinned at `free_return_epoch` (§6.1.3; the seed's is 2024-12-31 06:00): the CRTBP optimum
     /// from a general free return (§5.4) first, then that optimum carried through the rtn axes
     /// and optimised in the ephemeris model with `forces` beyond the three point masses.
+    /// [`Targeter::search_ephemeris_loi`] with the seed's goal and [`LoiOptions::default`].
     pub fn ephemeris_loi(
         &self,
         llo: &LunarOrbit,
@@ -318,10 +326,46 @@ impl Targeter {
         forces: ExtraForces,
         control: &mut SolveControl<'_>,
     ) -> Result<EphemerisLoi, LoiError> {
+        let (goal, options) = (EphemerisGoal::default(), LoiOptions::default());
+        self.search_ephemeris_loi(llo, free_return_epoch, forces, goal, &options, control).map(|s| s.optimum)
+    }
+
+    /// [`Targeter::ephemeris_loi`] with its goal and options, and the CRTBP start it used.
+    ///
+    /// The CRTBP start is the seed's (§6.1: the optimum from the two-body estimate) first, and
+    /// the atlas's ([`Targeter::search_loi`]) when that CRTBP solve or its DE421 solve fails. Not
+    /// the atlas's first: at a coplanar LLO (i = 180°) the CRTBP optimum is a flat valley (LOI-0
+    /// and LOI-2 vanish), and the atlas's point in it gives the same impulsive DE421 cost
+    /// (857.702 against 857.700 m/s at (0°, 180°)) but other burn times, whose steered finite
+    /// burns cost 23 kg more (Fig. 6.18's test); and at (130°, 90°) the DE421 solve from the
+    /// atlas's CRTBP optimum stops at a line-search failure (stationarity 1.2e-3).
+    pub fn search_ephemeris_loi(
+        &self,
+        llo: &LunarOrbit,
+        free_return_epoch: EpochTdb,
+        forces: ExtraForces,
+        goal: EphemerisGoal,
+        options: &LoiOptions,
+        control: &mut SolveControl<'_>,
+    ) -> Result<SearchedEphemerisLoi, LoiError> {
         let free_return = self.fixed_free_return()?;
-        let crtbp =
-            self.optimal_loi(&free_return, llo, LoiFreeReturn::General(FreeReturnLimits::default()), control)?;
-        self.ephemeris_loi_from_crtbp(&crtbp, free_return_epoch, forces, control)
+        let model = EphemerisLoiModel::new(self.ephemeris.clone(), free_return_epoch, forces)?;
+        let general = LoiFreeReturn::General(FreeReturnLimits::default());
+        let from = |options: &LoiOptions, control: &mut SolveControl<'_>| {
+            let crtbp = self.search_loi(&free_return, llo, general, options, control)?;
+            let optimum = optimize_ephemeris_loi(&model, &self.crtbp, &crtbp.optimum, goal, &options.solve, control)?;
+            Ok::<_, LoiError>(SearchedEphemerisLoi { optimum, crtbp })
+        };
+        let seeds = LoiOptions { use_atlas: false, ..options.clone() };
+        match from(&seeds, control) {
+            Ok(found) => Ok(found),
+            Err(e) if !options.use_atlas || control.is_canceled() => Err(e),
+            Err(from_estimate) => from(options, control).map_err(|from_atlas| LoiError::NoStartConverged {
+                reasons: format!(
+                    "from the estimate's CRTBP optimum: {from_estimate}; from the atlas's CRTBP optimum: {from_atlas}"
+                ),
+            }),
+        }
     }
 
     /// The second half of [`Targeter::ephemeris_loi`]: a CRTBP optimum (from a general free

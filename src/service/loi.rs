@@ -9,7 +9,7 @@ use super::plan;
 use crate::LoiOptions;
 use crate::astro::forces::SolarRadiationPressure;
 use crate::mission::burn::Engine as BurnEngine;
-use crate::mission::loi::ephemeris::{EphemerisLoi, ExtraForces, LunarBurns};
+use crate::mission::loi::ephemeris::{EphemerisGoal, EphemerisLoi, ExtraForces, LunarBurns};
 use crate::mission::loi::{FreeReturnLimits, LoiFreeReturn, LunarOrbit, OptimalLoi};
 use crate::solve::SolveControl;
 use crate::solve::nlp::NlpTermination;
@@ -45,21 +45,30 @@ impl Engine {
         Ok((s.optimum, work))
     }
 
-    /// The CRTBP optimum carried into DE421 (seed-001 §6.1) with the flyby at
-    /// `free_return_epoch_tdb_s` (read from `field`), and the work of both solves.
+    /// The DE421 optimum into `llo` (seed-001 §6.1) with the flyby at `free_return_epoch_tdb_s`
+    /// (read from `field`), from the CRTBP optimum [`crate::Targeter::search_ephemeris_loi`]
+    /// picks, and the CRTBP optimum with the work of both searches.
     fn de421_loi(
         &self,
-        crtbp: &OptimalLoi,
+        llo: &LunarOrbit,
         (free_return_epoch_tdb_s, field): (f64, &str),
         earth_j2: bool,
         srp: bool,
         control: &mut SolveControl<'_>,
-    ) -> Result<(EphemerisLoi, Work), JobError> {
+    ) -> Result<(EphemerisLoi, OptimalLoi, Work), JobError> {
         let epoch = epoch(free_return_epoch_tdb_s, field)?;
         let forces = ExtraForces { earth_j2, srp: srp.then(SolarRadiationPressure::seed001_example) };
-        let o = self.targeter().ephemeris_loi_from_crtbp(crtbp, epoch, forces, control)?;
-        let work = (o.iterations, o.function_evaluations + o.derivative_evaluations);
-        Ok((o, work))
+        let goal = EphemerisGoal::default();
+        let s = self.targeter().search_ephemeris_loi(llo, epoch, forces, goal, &LoiOptions::default(), control)?;
+        let (o, crtbp) = (s.optimum, s.crtbp);
+        let work = (
+            crtbp.work.iterations + o.iterations,
+            crtbp.work.function_evaluations
+                + crtbp.work.derivative_evaluations
+                + o.function_evaluations
+                + o.derivative_evaluations,
+        );
+        Ok((o, crtbp.optimum, work))
     }
 
     /// The minimum-ΔV LOI sequence into the requested LLO (seed-001 §5.4 in the CRTBP, §6.1 in
@@ -68,10 +77,10 @@ impl Engine {
     /// result's counts are the totals of both solves.
     pub(super) fn loi(&self, spec: &proto::LoiSpec, control: &mut SolveControl<'_>) -> Result<Answer, JobError> {
         let llo = llo(&spec.llo);
-        let (crtbp, crtbp_work) = self.crtbp_loi(&llo, control)?;
         let orbit = orbit_text(&llo);
         let (de421_epoch_s, earth_j2, srp) = match &spec.model {
             proto::LoiModel::Crtbp => {
+                let (crtbp, crtbp_work) = self.crtbp_loi(&llo, control)?;
                 let note = format!(
                     "CRTBP LOI {orbit}: Σ|ΔV| {:.3} m/s, TLI to LLO epoch {:.4} d, incoming perilune {:.3} km, {}; \
                      times from TLI, Moon-centred rotating axes (the CRTBP has no calendar)",
@@ -88,7 +97,7 @@ impl Engine {
             }
         };
         let field = "spec.model.free_return_epoch_tdb_s";
-        let (o, de421_work) = self.de421_loi(&crtbp, (de421_epoch_s, field), earth_j2, srp, control)?;
+        let (o, crtbp, work) = self.de421_loi(&llo, (de421_epoch_s, field), earth_j2, srp, control)?;
         let finite = match &spec.finite_burns {
             Some(f) => Some(self.targeter().finite_loi(&o, burn_engine(f), f.delivered_mass_kg, control)?),
             None => None,
@@ -112,7 +121,6 @@ impl Engine {
                 f.propellant_kg, f.delivered_mass_kg, f.excess_over_rocket_equation_percent
             ));
         }
-        let work = (crtbp_work.0 + de421_work.0, crtbp_work.1 + de421_work.1);
         Ok(Answer::plan(work, note, plan::ephemeris_loi(&o, finite.as_ref())))
     }
 
@@ -126,10 +134,9 @@ impl Engine {
         control: &mut SolveControl<'_>,
     ) -> Result<Answer, JobError> {
         let llo = llo(&spec.llo);
-        let (crtbp, crtbp_work) = self.crtbp_loi(&llo, control)?;
         let epoch_field = (spec.free_return_epoch_tdb_s, "spec.free_return_epoch_tdb_s");
-        let (o, de421_work) =
-            self.de421_loi(&crtbp, epoch_field, spec.earth_j2, spec.solar_radiation_pressure, control)?;
+        let (o, _, (de421_iterations, de421_evaluations)) =
+            self.de421_loi(&llo, epoch_field, spec.earth_j2, spec.solar_radiation_pressure, control)?;
         let lunar_burns = match spec.lunar_burns {
             proto::LunarBurnCount::Three => LunarBurns::Three,
             proto::LunarBurnCount::One => LunarBurns::One,
@@ -156,10 +163,8 @@ impl Engine {
             s.solver_runs,
             if s.solver_runs == 1 { "" } else { "s" },
         );
-        let work = (
-            crtbp_work.0 + de421_work.0 + s.iterations,
-            crtbp_work.1 + de421_work.1 + s.function_evaluations + s.derivative_evaluations,
-        );
+        let work =
+            (de421_iterations + s.iterations, de421_evaluations + s.function_evaluations + s.derivative_evaluations);
         Ok(Answer::plan(work, note, plan::steered_loi(&s)))
     }
 }

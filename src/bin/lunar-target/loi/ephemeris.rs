@@ -9,7 +9,7 @@ use lunar_targeting::mission::burn::FiniteBurn;
 use lunar_targeting::mission::burn::{Engine, Steering};
 use lunar_targeting::mission::loi::ephemeris::{
     EphemerisGoal, EphemerisLoi, EphemerisLoiModel, ExtraForces, LoiObjective, LunarBurns, SteeredLoi,
-    convert_to_finite_burns, fly_forward_ephemeris, optimize_ephemeris_loi, optimize_finite_burns,
+    convert_to_finite_burns, fly_forward_ephemeris, optimize_finite_burns,
 };
 use lunar_targeting::mission::loi::{FreeReturnLimits, LoiFreeReturn, LoiSolveOptions};
 use lunar_targeting::solve::nlp::NlpTermination;
@@ -30,28 +30,17 @@ pub fn run_optimize(
     let limits = problem.limits()?;
     let mut report = super::optimize::iteration_printer(progress);
     let started = std::time::Instant::now();
-    let free_return = targeter.fixed_free_return()?;
     let options = LoiSolveOptions::default();
-    let searched = targeter
-        .search_loi(
-            &free_return,
-            llo,
-            LoiFreeReturn::General(FreeReturnLimits::default()),
-            &problem.loi_options()?,
-            &mut SolveControl::reporting(&mut report),
-        )
-        .context("the CRTBP optimum the DE421 one starts from")?;
-    let crtbp = searched.optimum.clone();
-    let crtbp_time_s = started.elapsed().as_secs_f64();
-    let o = optimize_ephemeris_loi(
-        &model,
-        targeter.crtbp(),
-        &crtbp,
+    let found = targeter.search_ephemeris_loi(
+        llo,
+        epoch,
+        forces,
         problem.goal(limits),
-        &options,
+        &problem.loi_options()?,
         &mut SolveControl::reporting(&mut report),
     )?;
-    let ephemeris_time_s = started.elapsed().as_secs_f64() - crtbp_time_s;
+    let solve_time_s = started.elapsed().as_secs_f64();
+    let (o, searched) = (found.optimum, found.crtbp);
     let finite = if problem.finite_burns {
         let f = convert_to_finite_burns(&model, &o, Engine::SEED001, 20_000.0, &mut SolveControl::default())?;
         Some(f)
@@ -85,15 +74,15 @@ pub fn run_optimize(
         }
         v["model"] = "de421".into();
         v["free_return_epoch_iso_tdb"] = epoch.iso_tdb().into();
-        v["crtbp_solve_time_s"] = crtbp_time_s.into();
         v["crtbp_start"] = serde_json::to_value(searched.start)?;
         v["crtbp_search"] = serde_json::to_value(searched.work)?;
-        v["solve_time_s"] = ephemeris_time_s.into();
+        // The CRTBP start and the DE421 solve together.
+        v["solve_time_s"] = solve_time_s.into();
         println!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(());
     }
-    print_optimum(&o, epoch, crtbp_time_s, ephemeris_time_s);
-    println!("  CRTBP start {}", super::optimize::describe_search(&searched));
+    print_optimum(&o, epoch, solve_time_s);
+    println!("  the CRTBP optimum it starts from was {}", super::optimize::describe_search(&searched));
     if let Some(f) = finite {
         println!("  finite burns (35 kN, Isp 320 s, {} kg in the LLO), linear steering, ICRF:", f.delivered_mass_kg);
         println!(
@@ -295,7 +284,7 @@ fn iso(tdb_s: f64) -> String {
     EpochTdb::from_tdb_seconds(tdb_s).map_or_else(|e| e.to_string(), |t| t.iso_tdb())
 }
 
-fn print_optimum(o: &EphemerisLoi, epoch: EpochTdb, crtbp_time_s: f64, ephemeris_time_s: f64) {
+fn print_optimum(o: &EphemerisLoi, epoch: EpochTdb, solve_time_s: f64) {
     let forces = match (o.forces.earth_j2, o.forces.srp.is_some()) {
         (false, false) => "Earth, Moon, Sun",
         (true, false) => "Earth, Moon, Sun, J2",
@@ -310,7 +299,7 @@ fn print_optimum(o: &EphemerisLoi, epoch: EpochTdb, crtbp_time_s: f64, ephemeris
         o.llo.inclination_deg
     );
     println!(
-        "  {} after {} iterations ({} evaluations, {} derivative evaluations) in {:.3} s (the CRTBP start: {:.3} s); stationarity {:.1e}",
+        "  {} after {} iterations ({} evaluations, {} derivative evaluations); {:.3} s with its CRTBP start; stationarity {:.1e}",
         match &o.termination {
             NlpTermination::Converged => "converged".to_string(),
             NlpTermination::Acceptable { reason } => format!("accepted ({reason})"),
@@ -318,8 +307,7 @@ fn print_optimum(o: &EphemerisLoi, epoch: EpochTdb, crtbp_time_s: f64, ephemeris
         o.iterations,
         o.function_evaluations,
         o.derivative_evaluations,
-        ephemeris_time_s,
-        crtbp_time_s,
+        solve_time_s,
         o.stationarity
     );
     println!(
