@@ -82,7 +82,7 @@ pub fn run_optimize(
         return Ok(());
     }
     print_optimum(&o, epoch, solve_time_s);
-    println!("  the CRTBP optimum it starts from was {}", super::optimize::describe_search(&searched));
+    println!("  its CRTBP start {}", super::optimize::describe_search(&searched));
     if let Some(f) = finite {
         println!("  finite burns (35 kN, Isp 320 s, {} kg in the LLO), linear steering, ICRF:", f.delivered_mass_kg);
         println!(

@@ -236,7 +236,7 @@ pub fn run_optimize(a: OptimizeArgs) -> Result<()> {
         solve_time_s,
         o.stationarity
     );
-    println!("  {}", describe_search(&searched));
+    println!("  started {}", describe_search(&searched));
     println!(
         "  burn   t from LLO epoch s   ΔV rotating axes km/s             ΔV inertial axes km/s (at LLO epoch)   |ΔV| m/s"
     );
@@ -337,13 +337,13 @@ fn optimum_json(o: &OptimalLoi, omega: f64, kind: FreeReturnKind, solve_time_s: 
     })
 }
 
-/// Where a single-LLO optimum started, and the work of every attempt.
+/// Where a single-LLO optimum started, and the work of every attempt: "from …; search: …".
 pub fn describe_search(s: &SearchedLoi) -> String {
     let start = match s.start {
         LoiStart::Atlas { node_longitude_deg, inclination_deg } => {
-            format!("started from the atlas's optimum at ({node_longitude_deg}°, {inclination_deg}°)")
+            format!("from the atlas's optimum at ({node_longitude_deg}°, {inclination_deg}°)")
         }
-        LoiStart::Estimate => "started from the two-body estimate".to_string(),
+        LoiStart::Estimate => "from the two-body estimate".to_string(),
     };
     format!(
         "{start}; search: {} solve{}, {} iterations, {} evaluations, {} derivative evaluations in all",
