@@ -350,11 +350,12 @@ impl WorkMeter {
     }
 }
 
-/// The optimal LOI into `llo` for one request (§5.2–5.4): from each of the `atlas`'s nearest
-/// solved cells near `llo`, as many as asked (when the atlas serves `setup`), continued through halfway LLOs where the direct
-/// warm start fails, the cheapest optimum kept (the first of equals: the order is fixed, so the
-/// answer is too); from the two-body estimate when no atlas start reaches one. The warm starts
-/// use [`super::LoiSolveOptions::careful`], as the scan's repair does.
+/// The optimal LOI into `llo` for one request (§5.2–5.4): from as many of the `atlas`'s solved
+/// cells nearest `llo` as asked (when the atlas serves `setup`), the nearest continued through
+/// halfway LLOs where its direct warm start fails, the cheapest optimum kept (the first of
+/// equals: the order is fixed, so the answer is too); from the two-body estimate when no atlas
+/// start reaches one. The warm starts use [`super::LoiSolveOptions::careful`], as the scan's
+/// repair does.
 pub fn search_loi(
     setup: &ScanSetup<'_>,
     llo: &LunarOrbit,
