@@ -15,8 +15,7 @@ use std::sync::OnceLock;
 /// sha256 of JPL's `de421.bsp` (16 788 480 bytes), as in `tests/data/kernels/README.md`.
 const DE421_BSP_SHA256: &str = "a20a7139da04cbc462454634918e9a9ca69127044e2cc9d4f9c16e238d2deedc";
 
-/// Finds `skyfield_data/data/de421.bsp` and checks its digest, in Python's own hashlib (the
-/// test crates carry no sha256 of their own).
+/// Finds `skyfield_data/data/de421.bsp` in the installed package.
 const LOCATE_PY: &str = r#"
 import importlib.util, os, sys
 spec = importlib.util.find_spec("skyfield_data")
@@ -26,6 +25,7 @@ path = os.path.join(spec.submodule_search_locations[0], "data", "de421.bsp")
 print(path)
 "#;
 
+/// A file's sha256, in Python's own hashlib (the test crates carry no sha256 of their own).
 const CHECK_PY: &str = r#"
 import hashlib, sys
 with open(sys.argv[1], "rb") as f:
