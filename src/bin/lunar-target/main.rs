@@ -13,6 +13,7 @@ mod map;
 mod propagate;
 #[cfg(feature = "bus")]
 mod request;
+#[cfg(feature = "bus")]
 mod request_print;
 mod svg;
 mod tables;
