@@ -327,10 +327,14 @@ impl Targeter {
         control: &mut SolveControl<'_>,
     ) -> Result<EphemerisLoi, LoiError> {
         let (goal, options) = (EphemerisGoal::default(), LoiOptions::default());
-        self.search_ephemeris_loi(llo, free_return_epoch, forces, goal, &options, control).map(|s| s.optimum)
+        let free_return = self.fixed_free_return()?;
+        self.search_ephemeris_loi(&free_return, llo, free_return_epoch, forces, goal, &options, control)
+            .map(|s| s.optimum)
     }
 
-    /// [`Targeter::ephemeris_loi`] with its goal and options, and the CRTBP start it used.
+    /// [`Targeter::ephemeris_loi`] from `free_return` (the CRTBP free return the general one is
+    /// continued from: [`Targeter::fixed_free_return`], which a caller solving many LLOs solves
+    /// once), with its goal and options, and the CRTBP start it used.
     ///
     /// The CRTBP start is the seed's (§6.1: the optimum from the two-body estimate) first, and
     /// the atlas's ([`Targeter::search_loi`]) when that CRTBP solve or its DE421 solve fails. Not
@@ -339,8 +343,10 @@ impl Targeter {
     /// (857.702 against 857.700 m/s at (0°, 180°)) but other burn times, whose steered finite
     /// burns cost 23 kg more (Fig. 6.18's test); and at (130°, 90°) the DE421 solve from the
     /// atlas's CRTBP optimum stops at a line-search failure (stationarity 1.2e-3).
+    #[allow(clippy::too_many_arguments)]
     pub fn search_ephemeris_loi(
         &self,
+        free_return: &FreeReturn,
         llo: &LunarOrbit,
         free_return_epoch: EpochTdb,
         forces: ExtraForces,
@@ -348,11 +354,10 @@ impl Targeter {
         options: &LoiOptions,
         control: &mut SolveControl<'_>,
     ) -> Result<SearchedEphemerisLoi, LoiError> {
-        let free_return = self.fixed_free_return()?;
         let model = EphemerisLoiModel::new(self.ephemeris.clone(), free_return_epoch, forces)?;
         let general = LoiFreeReturn::General(FreeReturnLimits::default());
         let from = |options: &LoiOptions, control: &mut SolveControl<'_>| {
-            let crtbp = self.search_loi(&free_return, llo, general, options, control)?;
+            let crtbp = self.search_loi(free_return, llo, general, options, control)?;
             let optimum = optimize_ephemeris_loi(&model, &self.crtbp, &crtbp.optimum, goal, &options.solve, control)?;
             Ok::<_, LoiError>(SearchedEphemerisLoi { optimum, crtbp })
         };

@@ -58,8 +58,9 @@ impl Engine {
     ) -> Result<(EphemerisLoi, OptimalLoi, Work), JobError> {
         let epoch = epoch(free_return_epoch_tdb_s, field)?;
         let forces = ExtraForces { earth_j2, srp: srp.then(SolarRadiationPressure::seed001_example) };
-        let goal = EphemerisGoal::default();
-        let s = self.targeter().search_ephemeris_loi(llo, epoch, forces, goal, &LoiOptions::default(), control)?;
+        let (goal, options) = (EphemerisGoal::default(), LoiOptions::default());
+        let free_return = self.fixed_free_return()?;
+        let s = self.targeter().search_ephemeris_loi(free_return, llo, epoch, forces, goal, &options, control)?;
         let (o, crtbp) = (s.optimum, s.crtbp);
         let work = (
             crtbp.work.iterations + o.iterations,

@@ -32,6 +32,7 @@ pub fn run_optimize(
     let started = std::time::Instant::now();
     let options = LoiSolveOptions::default();
     let found = targeter.search_ephemeris_loi(
+        &targeter.fixed_free_return()?,
         llo,
         epoch,
         forces,
