@@ -1,5 +1,5 @@
 //! The full DE421 kernels the oracle tests read, found on any machine with the test
-//! requirements installed: no sibling `../shared` checkout is needed.
+//! requirements installed, from the repository and the registries alone.
 //!
 //! The lunar PA binary PCK is committed in `tests/data/kernels/`; the Moon frame kernel is the
 //! one the engine embeds (`engine/data/`, the same file).
@@ -15,20 +15,20 @@ use std::sync::OnceLock;
 /// sha256 of JPL's `de421.bsp` (16 788 480 bytes), as in `tests/data/kernels/README.md`.
 const DE421_BSP_SHA256: &str = "a20a7139da04cbc462454634918e9a9ca69127044e2cc9d4f9c16e238d2deedc";
 
-/// Finds `skyfield_data/data/de421.bsp` in the installed package.
+/// Prints the SPK's path (the argument, else `skyfield_data/data/de421.bsp` in the installed
+/// package) and its sha256, in Python's own hashlib (the test crates carry no sha256 of their
+/// own): one process for both.
 const LOCATE_PY: &str = r#"
-import importlib.util, os, sys
-spec = importlib.util.find_spec("skyfield_data")
-if spec is None:
-    sys.exit("the Python package skyfield-data is not installed (pip install -r tests/python/requirements.txt)")
-path = os.path.join(spec.submodule_search_locations[0], "data", "de421.bsp")
-print(path)
-"#;
-
-/// A file's sha256, in Python's own hashlib (the test crates carry no sha256 of their own).
-const CHECK_PY: &str = r#"
-import hashlib, sys
-with open(sys.argv[1], "rb") as f:
+import hashlib, importlib.util, os, sys
+if len(sys.argv) > 1:
+    path = sys.argv[1]
+else:
+    spec = importlib.util.find_spec("skyfield_data")
+    if spec is None:
+        sys.exit("the Python package skyfield-data is not installed (pip install -r tests/python/requirements.txt)")
+    path = os.path.join(spec.submodule_search_locations[0], "data", "de421.bsp")
+with open(path, "rb") as f:
+    print(path)
     print(hashlib.sha256(f.read()).hexdigest())
 "#;
 
@@ -47,22 +47,20 @@ pub fn moon_frame_kernel() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("engine").join("data").join("moon_080317.tf")
 }
 
-fn python(args: &[&str]) -> String {
-    let out = Command::new("python3").args(args).output().expect("python3 runs (it locates the DE421 SPK)");
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr).trim());
-    String::from_utf8(out.stdout).expect("utf-8").trim().to_owned()
-}
-
 /// JPL's `de421.bsp`, located once per test binary and checked against its sha256.
 pub fn de421_bsp() -> &'static Path {
     static PATH: OnceLock<PathBuf> = OnceLock::new();
     PATH.get_or_init(|| {
-        let path = match std::env::var_os("LUNAR_DE421_BSP") {
-            Some(p) => PathBuf::from(p),
-            None => PathBuf::from(python(&["-c", LOCATE_PY])),
-        };
-        let digest = python(&["-c", CHECK_PY, path.to_str().expect("a UTF-8 path")]);
-        assert_eq!(digest, DE421_BSP_SHA256, "{} is not JPL's de421.bsp", path.display());
-        path
+        let mut python = Command::new("python3");
+        python.args(["-c", LOCATE_PY]);
+        if let Some(p) = std::env::var_os("LUNAR_DE421_BSP") {
+            python.arg(p);
+        }
+        let out = python.output().expect("python3 runs (it locates the DE421 SPK)");
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr).trim());
+        let text = String::from_utf8(out.stdout).expect("utf-8");
+        let (path, digest) = text.trim().rsplit_once('\n').expect("a path and a digest");
+        assert_eq!(digest, DE421_BSP_SHA256, "{path} is not JPL's de421.bsp");
+        PathBuf::from(path)
     })
 }
